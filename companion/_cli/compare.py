@@ -1,0 +1,17 @@
+"""`companion compare` (not yet implemented)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+HELP = "compare (not yet implemented)"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    pass
+
+
+def run(args: argparse.Namespace) -> int:
+    print("companion compare: not implemented yet", file=sys.stderr)
+    return 1

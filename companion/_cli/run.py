@@ -1,0 +1,17 @@
+"""`companion run` (not yet implemented)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+HELP = "run (not yet implemented)"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    pass
+
+
+def run(args: argparse.Namespace) -> int:
+    print("companion run: not implemented yet", file=sys.stderr)
+    return 1
