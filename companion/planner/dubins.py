@@ -1,0 +1,314 @@
+"""Shortest curvature-bounded (Dubins) paths, and the shortest such path to a tangent pose on a circle.
+
+This is the analytic half of the planner. The shortest path from the start pose to *any* pose tangent to the
+target circle (in the asked direction) is a lower bound on the length of every feasible transfer, because no
+feasible path can turn tighter than ``turn_radius_m = max(r_min, v_min^2 / a_lat_max)`` (Manyam et al.,
+"Shortest Dubins Path to a Circle", arXiv:1804.07238; Chen, arXiv:1907.09265). It also warm-starts the shooting
+solve, so that transfers that must loop round are found rather than lost to a local minimum.
+
+Frames: inputs and outputs are local NED ``(north, east)`` with headings measured from north towards east.
+Internally the classic Dubins formulas run in a right-handed ``x = east, y = north`` frame, where a left (``L``)
+turn is counter-clockwise as seen from above and a right (``R``) turn is clockwise.
+
+The path to a circle is found by minimising the six-word Dubins length over the arrival point: a dense
+vectorised sweep of the arrival angle, then golden-section refinement of the best local minima. Its error is far
+below a millimetre, which is what a certificate needs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+SegmentKind = Literal["L", "R", "S"]
+TWO_PI = 2.0 * math.pi
+
+__all__ = ["DubinsPath", "DubinsSegment", "DubinsToCircle", "dubins_path", "shortest_path_to_circle"]
+
+# The six words, as segment kinds.
+WORDS: tuple[str, ...] = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
+
+
+@dataclass(frozen=True, slots=True)
+class DubinsSegment:
+    """One segment: ``L`` (left, ccw from above), ``R`` (right, cw) or ``S`` (straight); length in metres."""
+
+    kind: SegmentKind
+    length_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class DubinsPath:
+    """A curvature-bounded path from a start pose (local NED, heading from north towards east)."""
+
+    start_ne: tuple[float, float]
+    start_heading_rad: float
+    turn_radius_m: float
+    segments: tuple[DubinsSegment, ...]
+
+    @property
+    def length_m(self) -> float:
+        return float(sum(s.length_m for s in self.segments))
+
+    @property
+    def word(self) -> str:
+        return "".join(s.kind for s in self.segments)
+
+    def sample(self, s_m: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Pose at arclengths ``s_m`` (clipped to ``[0, length]``).
+
+        Returns
+        -------
+        pos_ne : (k, 2) array, m (local NED)
+        heading_rad : (k,) array, from north towards east
+        curvature_per_m : (k,) array, positive = right turn (cw seen from above)
+        """
+        s = np.clip(np.atleast_1d(np.asarray(s_m, dtype=float)), 0.0, self.length_m)
+        r = self.turn_radius_m
+        x = np.empty_like(s)
+        y = np.empty_like(s)
+        th = np.empty_like(s)
+        kappa = np.zeros_like(s)
+        # start in x=east, y=north, heading theta from +x towards +y
+        x0, y0 = self.start_ne[1], self.start_ne[0]
+        th0 = math.pi / 2.0 - self.start_heading_rad
+        s0 = 0.0
+        assigned = np.zeros(s.shape, dtype=bool)
+        for i, seg in enumerate(self.segments):
+            last = i == len(self.segments) - 1
+            mask = ~assigned & ((s <= s0 + seg.length_m) | last)
+            ds = s[mask] - s0
+            if seg.kind == "S":
+                x[mask] = x0 + ds * math.cos(th0)
+                y[mask] = y0 + ds * math.sin(th0)
+                th[mask] = th0
+            elif seg.kind == "L":
+                x[mask] = x0 + r * (np.sin(th0 + ds / r) - math.sin(th0))
+                y[mask] = y0 - r * (np.cos(th0 + ds / r) - math.cos(th0))
+                th[mask] = th0 + ds / r
+                kappa[mask] = -1.0 / r
+            else:
+                x[mask] = x0 - r * (np.sin(th0 - ds / r) - math.sin(th0))
+                y[mask] = y0 + r * (np.cos(th0 - ds / r) - math.cos(th0))
+                th[mask] = th0 - ds / r
+                kappa[mask] = 1.0 / r
+            assigned |= mask
+            x0, y0, th0 = _advance(x0, y0, th0, seg, r)
+            s0 += seg.length_m
+        pos_ne = np.stack([y, x], axis=-1)
+        heading = np.mod(math.pi / 2.0 - th, TWO_PI)
+        return pos_ne, heading, kappa
+
+    def end_pose(self) -> tuple[FloatArray, float]:
+        pos, heading, _ = self.sample([self.length_m])
+        return pos[0], float(heading[0])
+
+
+def _advance(x0: float, y0: float, th0: float, seg: DubinsSegment, r: float) -> tuple[float, float, float]:
+    d = seg.length_m
+    if seg.kind == "S":
+        return x0 + d * math.cos(th0), y0 + d * math.sin(th0), th0
+    if seg.kind == "L":
+        return x0 + r * (math.sin(th0 + d / r) - math.sin(th0)), y0 - r * (math.cos(th0 + d / r) - math.cos(th0)), th0 + d / r
+    return x0 - r * (math.sin(th0 - d / r) - math.sin(th0)), y0 + r * (math.cos(th0 - d / r) - math.cos(th0)), th0 - d / r
+
+
+def _mod2pi(a: FloatArray) -> FloatArray:
+    return np.mod(a, TWO_PI)
+
+
+def _word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
+    """Normalised segment lengths ``(6, 3, k)`` of the six words (NaN where a word does not exist).
+
+    Classic formulas in the frame where the goal lies on the +x axis at distance ``d`` (in turn radii),
+    start heading ``alpha``, goal heading ``beta``.
+    """
+    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
+    cab = np.cos(alpha - beta)
+    out = np.full((6, 3) + np.shape(d), np.nan)
+    with np.errstate(invalid="ignore"):
+        # LSL
+        p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
+        tmp = np.arctan2(cb - ca, d + sa - sb)
+        ok = p2 >= 0
+        out[0, 0] = np.where(ok, _mod2pi(-alpha + tmp), np.nan)
+        out[0, 1] = np.where(ok, np.sqrt(np.maximum(p2, 0.0)), np.nan)
+        out[0, 2] = np.where(ok, _mod2pi(beta - tmp), np.nan)
+        # RSR
+        p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
+        tmp = np.arctan2(ca - cb, d - sa + sb)
+        ok = p2 >= 0
+        out[1, 0] = np.where(ok, _mod2pi(alpha - tmp), np.nan)
+        out[1, 1] = np.where(ok, np.sqrt(np.maximum(p2, 0.0)), np.nan)
+        out[1, 2] = np.where(ok, _mod2pi(-beta + tmp), np.nan)
+        # LSR
+        p2 = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
+        ok = p2 >= 0
+        p = np.sqrt(np.maximum(p2, 0.0))
+        tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
+        out[2, 0] = np.where(ok, _mod2pi(-alpha + tmp), np.nan)
+        out[2, 1] = np.where(ok, p, np.nan)
+        out[2, 2] = np.where(ok, _mod2pi(-_mod2pi(beta) + tmp), np.nan)
+        # RSL
+        p2 = d * d - 2.0 + 2.0 * cab - 2.0 * d * (sa + sb)
+        ok = p2 >= 0
+        p = np.sqrt(np.maximum(p2, 0.0))
+        tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
+        out[3, 0] = np.where(ok, _mod2pi(alpha - tmp), np.nan)
+        out[3, 1] = np.where(ok, p, np.nan)
+        out[3, 2] = np.where(ok, _mod2pi(beta - tmp), np.nan)
+        # RLR
+        c = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
+        ok = np.abs(c) <= 1.0
+        p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+        t = _mod2pi(alpha - np.arctan2(ca - cb, d - sa + sb) + p / 2.0)
+        out[4, 0] = np.where(ok, t, np.nan)
+        out[4, 1] = np.where(ok, p, np.nan)
+        out[4, 2] = np.where(ok, _mod2pi(alpha - beta - t + p), np.nan)
+        # LRL
+        c = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
+        ok = np.abs(c) <= 1.0
+        p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+        t = _mod2pi(-alpha - np.arctan2(ca - cb, d + sa - sb) + p / 2.0)
+        out[5, 0] = np.where(ok, t, np.nan)
+        out[5, 1] = np.where(ok, p, np.nan)
+        out[5, 2] = np.where(ok, _mod2pi(beta - alpha - t + p), np.nan)
+    return out
+
+
+def _normalise(
+    start_xy: FloatArray, th0: float, goal_xy: FloatArray, th1: FloatArray, r: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    dx = goal_xy[..., 0] - start_xy[0]
+    dy = goal_xy[..., 1] - start_xy[1]
+    d = np.hypot(dx, dy) / r
+    phi = np.arctan2(dy, dx)
+    return _mod2pi(th0 - phi), _mod2pi(th1 - phi), d
+
+
+def _lengths_to_goals(start_xy: FloatArray, th0: float, goal_xy: FloatArray, th1: FloatArray, r: float) -> FloatArray:
+    """Length (m) of every word to every goal: array ``(6, k)``, NaN where a word does not exist."""
+    alpha, beta, d = _normalise(start_xy, th0, goal_xy, th1, r)
+    segs = _word_lengths(alpha, beta, d)
+    return r * segs.sum(axis=1)
+
+
+def dubins_path(
+    start_ne: ArrayLike, start_heading_rad: float, goal_ne: ArrayLike, goal_heading_rad: float, turn_radius_m: float
+) -> DubinsPath:
+    """The shortest of the six Dubins words between two poses (local NED, headings from north towards east)."""
+    s = np.asarray(start_ne, dtype=float)
+    g = np.asarray(goal_ne, dtype=float)
+    start_xy = np.array([s[1], s[0]])
+    goal_xy = np.array([[g[1], g[0]]])
+    th0 = math.pi / 2.0 - start_heading_rad
+    th1 = np.array([math.pi / 2.0 - goal_heading_rad])
+    return _best_path(start_ne, start_heading_rad, start_xy, th0, goal_xy, th1, turn_radius_m)[0]
+
+
+def _best_path(
+    start_ne: ArrayLike,
+    start_heading_rad: float,
+    start_xy: FloatArray,
+    th0: float,
+    goal_xy: FloatArray,
+    th1: FloatArray,
+    r: float,
+) -> tuple[DubinsPath, float]:
+    alpha, beta, d = _normalise(start_xy, th0, goal_xy, th1, r)
+    segs = _word_lengths(alpha, beta, d)[:, :, 0]  # (6, 3)
+    total = segs.sum(axis=1)
+    total = np.where(np.isnan(total), np.inf, total)
+    w = int(np.argmin(total))
+    word = WORDS[w]
+    segments = tuple(DubinsSegment(word[i], float(r * segs[w, i])) for i in range(3))  # type: ignore[arg-type]
+    s = np.asarray(start_ne, dtype=float)
+    return DubinsPath((float(s[0]), float(s[1])), float(start_heading_rad), float(r), segments), float(r * total[w])
+
+
+@dataclass(frozen=True, slots=True)
+class DubinsToCircle:
+    """The shortest curvature-bounded path to a tangent pose on a circle."""
+
+    path: DubinsPath
+    arrival_direction: Literal["cw", "ccw"]
+    arrival_angle_rad: float  # bearing of the arrival point from the circle centre, from north towards east
+
+    @property
+    def length_m(self) -> float:
+        return self.path.length_m
+
+
+def _circle_goals(centre_xy: FloatArray, radius_m: float, phi: FloatArray, direction: str) -> tuple[FloatArray, FloatArray]:
+    goal = np.stack([centre_xy[0] + radius_m * np.cos(phi), centre_xy[1] + radius_m * np.sin(phi)], axis=-1)
+    # ccw (seen from above) = counter-clockwise in x=east, y=north
+    th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
+    return goal, th1
+
+
+def shortest_path_to_circle(
+    start_ne: ArrayLike,
+    heading_rad: float,
+    centre_ne: ArrayLike,
+    radius_m: float,
+    direction: Literal["cw", "ccw", "either"],
+    turn_radius_m: float,
+    *,
+    n_sweep: int = 720,
+) -> DubinsToCircle:
+    """Shortest curvature-bounded path from a pose to any pose tangent to a circle in ``direction``.
+
+    Parameters
+    ----------
+    start_ne : (2,) local NED position, m
+    heading_rad : start heading, rad from north towards east
+    centre_ne : (2,) circle centre, local NED, m
+    radius_m : circle radius, m
+    direction : ``"cw"``, ``"ccw"`` (as seen from above) or ``"either"``
+    turn_radius_m : minimum turn radius of the path, m
+    """
+    s = np.asarray(start_ne, dtype=float)
+    c = np.asarray(centre_ne, dtype=float)
+    start_xy = np.array([s[1], s[0]])
+    centre_xy = np.array([c[1], c[0]])
+    th0 = math.pi / 2.0 - heading_rad
+    r = float(turn_radius_m)
+    directions = ("cw", "ccw") if direction == "either" else (direction,)
+    phi = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
+    best: tuple[float, str, float] | None = None
+    for dirn in directions:
+
+        def length(ph: FloatArray, dirn: str = dirn) -> FloatArray:
+            goal, th1 = _circle_goals(centre_xy, radius_m, ph, dirn)
+            lengths = _lengths_to_goals(start_xy, th0, goal, th1, r)
+            return np.nanmin(np.where(np.isnan(lengths), np.inf, lengths), axis=0)
+
+        values = length(phi)
+        # local minima of the periodic sweep; refine the best few together by repeated zooming
+        prev = np.roll(values, 1)
+        nxt = np.roll(values, -1)
+        minima = np.flatnonzero((values <= prev) & (values <= nxt))
+        centres = phi[minima[np.argsort(values[minima])][:4]]
+        half = TWO_PI / n_sweep
+        offsets = np.linspace(-1.0, 1.0, 21)
+        for _ in range(9):
+            grid = centres[:, None] + half * offsets[None, :]
+            vals = length(grid.ravel()).reshape(grid.shape)
+            j = np.argmin(vals, axis=1)
+            centres = grid[np.arange(len(centres)), j]
+            half *= 0.2
+        final = length(centres)
+        k = int(np.argmin(final))
+        if best is None or final[k] < best[0]:
+            best = (float(final[k]), dirn, float(centres[k]))
+    assert best is not None
+    val, dirn, ph = best
+    goal, th1 = _circle_goals(centre_xy, radius_m, np.array([ph]), dirn)
+    path, _ = _best_path((float(s[0]), float(s[1])), heading_rad, start_xy, th0, goal, th1, r)
+    bearing = float(np.mod(math.pi / 2.0 - ph, TWO_PI))
+    return DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=bearing)  # type: ignore[arg-type]
