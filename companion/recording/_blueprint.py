@@ -1,0 +1,74 @@
+"""The Rerun blueprint a recording opens with: a top-down map of the NED world, the metrics, the events.
+
+``build_blueprint()`` is what the recorder stores in every ``.rrd`` (no scene bounds known yet: the viewer
+frames the scene itself). ``companion review`` passes the scene's bounds so the map looks straight down with
+north up on the screen.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["build_blueprint", "save_blueprint"]
+
+
+def _map_view(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | None) -> Any:
+    import rerun.blueprint as rrb
+
+    eye = None
+    if bounds_ned_m is not None:
+        (n_lo, n_hi), (e_lo, e_hi) = bounds_ned_m
+        centre = ((n_lo + n_hi) / 2.0, (e_lo + e_hi) / 2.0)
+        span = max(n_hi - n_lo, e_hi - e_lo, 50.0)
+        # NED: up is -z. Look straight down from above the centre, north (+x) up on the screen.
+        eye = rrb.EyeControls3D(
+            position=(centre[0], centre[1], -1.6 * span), look_target=(centre[0], centre[1], 0.0), eye_up=(1, 0, 0)
+        )
+    return rrb.Spatial3DView(
+        name="map (local NED, top-down)",
+        origin="world",
+        contents=["world/**"],
+        eye_controls=eye,
+    )
+
+
+def build_blueprint(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | None = None) -> Any:
+    """The layout: map on the left; limits-vs-values plots, other metrics and events on the right.
+
+    ``bounds_ned_m`` is ``((north_min, north_max), (east_min, east_max))`` in metres, if known.
+    """
+    import rerun.blueprint as rrb
+
+    def series(entity: str, name: str) -> Any:
+        return rrb.TimeSeriesView(name=name, origin=entity)
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            _map_view(bounds_ned_m),
+            rrb.Vertical(
+                rrb.Grid(
+                    series("metrics/speed", "speed vs v_min/v_max (m/s)"),
+                    series("metrics/curvature", "curvature vs ±1/r_min (1/m)"),
+                    series("metrics/accel_body_x", "body x accel vs box (m/s²)"),
+                    series("metrics/accel_body_y", "body y accel vs box (m/s²)"),
+                ),
+                rrb.Tabs(
+                    series("metrics/target_circle_distance", "distance to target circle (m)"),
+                    series("metrics/tracking_error", "tracking error (m)"),
+                    series("metrics/setpoint_interval", "setpoint interval (ms)"),
+                    series("metrics/solve_time", "solve time (ms)"),
+                    series("metrics/gap", "optimality gap"),
+                ),
+                rrb.TextLogView(name="events", origin="events"),
+                row_shares=[3, 2, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline="vehicle_time"),
+        collapse_panels=False,
+    )
+
+
+def save_blueprint(path: str, *, app_id: str, bounds_ned_m: Any = None) -> None:
+    """Write the blueprint to ``path`` (``.rbl``) for ``app_id`` (the recording's application id)."""
+    build_blueprint(bounds_ned_m).save(app_id, path)
