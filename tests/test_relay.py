@@ -1,0 +1,279 @@
+"""The relay over real loopback sockets: measured faults against what was asked, both directions, TCP.
+
+Each test sends a few thousand real HEARTBEATs (their custom_mode carries an index) through an in-process
+:class:`sitl_bridge.relay.Relay` at a paced high rate and parses what arrives with pymavlink. Tolerances are
+4 standard deviations of the binomial (or uniform) statistic; timing bounds are one-sided where the event
+loop's lateness could only add.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import math
+import statistics
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from sitl_bridge.relay import FaultConfig, Outage, Relay
+
+N_FRAMES = 2000
+LOOPBACK = "127.0.0.1"
+
+
+def heartbeat(index: int) -> bytes:
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    return mav.heartbeat_encode(2, 12, 0x81, index, 4).pack(mav)
+
+
+class Peer(asyncio.DatagramProtocol):
+    """A UDP MAVLink endpoint: records every datagram with its arrival time and parses it with pymavlink."""
+
+    def __init__(self) -> None:
+        self.loop = asyncio.get_running_loop()
+        self.transport: asyncio.DatagramTransport | None = None
+        self.parser = mavlink2.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.datagrams: list[tuple[float, bytes]] = []
+        self.messages: list[tuple[float, object]] = []  # valid messages only
+        self.bad: list[object] = []
+
+    def connection_made(self, transport) -> None:  # type: ignore[no-untyped-def]
+        self.transport = transport
+
+    def datagram_received(self, data: bytes, addr) -> None:  # type: ignore[no-untyped-def]
+        t = self.loop.time()
+        self.datagrams.append((t, data))
+        for msg in self.parser.parse_buffer(data) or []:
+            if msg.get_type() == "BAD_DATA":
+                self.bad.append(msg)
+            else:
+                self.messages.append((t, msg))
+
+    @property
+    def port(self) -> int:
+        assert self.transport is not None
+        return self.transport.get_extra_info("sockname")[1]
+
+    def indices(self) -> list[int]:
+        return [m.custom_mode for _, m in self.messages]
+
+    def close(self) -> None:
+        assert self.transport is not None
+        self.transport.close()
+
+
+async def open_peer() -> Peer:
+    loop = asyncio.get_running_loop()
+    _, peer = await loop.create_datagram_endpoint(Peer, local_addr=(LOOPBACK, 0))
+    return peer
+
+
+async def send_paced(peer: Peer, addr: tuple[str, int], frames: list[bytes], per_ms: int = 4) -> list[float]:
+    """Send ``per_ms`` frames then yield for about a millisecond; return each frame's send time."""
+    assert peer.transport is not None
+    times = []
+    for i, frame in enumerate(frames):
+        times.append(peer.loop.time())
+        peer.transport.sendto(frame, addr)
+        if i % per_ms == per_ms - 1:
+            await asyncio.sleep(0.001)
+    return times
+
+
+async def settle(relay: Relay, receiver: Peer, timeout_s: float = 5.0) -> None:
+    """Wait until the relay has nothing queued or held and the receiver got everything it sent."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while loop.time() < deadline:
+        s = relay.stats.a_to_b
+        if s.held == 0 and s.sent + s.undeliverable == s.delivered and len(receiver.datagrams) >= s.sent:
+            await asyncio.sleep(0.02)
+            return
+        await asyncio.sleep(0.01)
+    raise AssertionError(f"relay did not settle: {relay.stats}")
+
+
+def within(measured: float, expected: float, n: int, var: float) -> bool:
+    return abs(measured - expected) <= 4 * math.sqrt(var / n)
+
+
+async def through_relay(faults: FaultConfig, n: int = N_FRAMES):
+    """Send n HEARTBEATs sender -> relay(a udpin, b udpout) -> receiver; return (relay stats, receiver, times)."""
+    receiver = await open_peer()
+    sender = await open_peer()
+    try:
+        async with Relay(f"udpin:{LOOPBACK}:0", f"udpout:{LOOPBACK}:{receiver.port}", faults) as relay:
+            sent_at = await send_paced(sender, relay.local_address("a"), [heartbeat(i) for i in range(n)])
+            await settle(relay, receiver)
+            stats = relay.stats
+            t0_s = relay.started_at_s
+    finally:
+        sender.close()
+        receiver.close()
+    # nothing was lost by the kernel: what the relay handed to the socket is what arrived
+    assert stats.a_to_b.sent == len(receiver.datagrams)
+    assert stats.a_to_b.received == n
+    return stats.a_to_b, receiver, sent_at, t0_s
+
+
+async def test_loss_and_duplication_match_what_was_asked():
+    s, receiver, _, _ = await through_relay(FaultConfig(loss_p=0.2, dup_p=0.1, seed=1))
+    indices = receiver.indices()
+    distinct = set(indices)
+    assert len(indices) == s.sent  # every datagram one valid frame
+    assert within(1 - len(distinct) / N_FRAMES, 0.2, N_FRAMES, 0.2 * 0.8)
+    duplicates = len(indices) - len(distinct)
+    assert within(duplicates / len(distinct), 0.1, len(distinct), 0.1 * 0.9)
+    assert max(indices.count(i) for i in distinct) == 2
+    # the counters say what happened
+    assert N_FRAMES - len(distinct) == s.dropped_loss
+    assert duplicates == s.duplicated
+    assert s.delivered + s.dropped == s.received + s.duplicated
+
+
+async def test_delay_and_jitter_match_what_was_asked():
+    _, receiver, sent_at, _ = await through_relay(FaultConfig(delay_ms=40, jitter_ms=20, seed=2))
+    delays_ms = [1e3 * (t - sent_at[m.custom_mode]) for t, m in receiver.messages]
+    assert len(delays_ms) == N_FRAMES
+    # never early; late only by the event loop's scheduling
+    assert min(delays_ms) >= 40 - 0.5
+    assert statistics.quantiles(delays_ms, n=100)[94] <= 60 + 5
+    # uniform on [40, 60): mean 50, standard deviation 5.77, p10..p90 spread 16
+    assert 50 - 0.6 <= statistics.fmean(delays_ms) <= 50 + 3
+    assert 4.5 <= statistics.pstdev(delays_ms) <= 7.5
+    deciles = statistics.quantiles(delays_ms, n=10)
+    assert 13 <= deciles[8] - deciles[0] <= 19
+
+
+async def test_constant_delay_is_applied_to_every_frame():
+    _, receiver, sent_at, _ = await through_relay(FaultConfig(delay_ms=25, seed=3), n=500)
+    delays_ms = [1e3 * (t - sent_at[m.custom_mode]) for t, m in receiver.messages]
+    assert len(delays_ms) == 500
+    assert min(delays_ms) >= 25 - 0.5
+    assert statistics.median(delays_ms) <= 25 + 3
+    # no jitter: frames keep their order
+    assert receiver.indices() == list(range(500))
+
+
+async def test_reordering_happens_and_is_counted():
+    s, receiver, _, _ = await through_relay(FaultConfig(reorder_p=0.1, seed=4))
+    indices = receiver.indices()
+    assert sorted(indices) == list(range(N_FRAMES))  # nothing lost or invented
+    highest, late = -1, 0
+    for i in indices:
+        if i < highest:
+            late += 1
+        highest = max(highest, i)
+    assert late == s.reordered
+    # a frame is held with probability p when nothing else is held
+    assert within(s.reordered / N_FRAMES, 0.1 / 1.1, N_FRAMES, 0.1)
+
+
+async def test_an_outage_drops_everything_in_its_window():
+    # frames go out over about 0.5 s; the link is down for [0.2, 0.35) s after the relay starts
+    s, receiver, sent_at, t0_s = await through_relay(FaultConfig(outages=(Outage(0.2, 0.15),), seed=5))
+    got = set(receiver.indices())
+    rel = [t - t0_s for t in sent_at]
+    assert rel[-1] > 0.4, "the frames must straddle the window"
+    margin_s = 0.01  # a frame sent just before the window may reach the relay inside it
+    inside = [i for i, t in enumerate(rel) if 0.2 + margin_s <= t < 0.35 - margin_s]
+    outside = [i for i, t in enumerate(rel) if t < 0.2 - margin_s or t >= 0.35 + margin_s]
+    assert len(inside) > 200 and len(outside) > 200
+    assert got.isdisjoint(inside)
+    assert got.issuperset(outside)
+    assert s.dropped_outage == N_FRAMES - len(got)
+    assert s.dropped_loss == 0
+
+
+async def test_corrupted_frames_fail_the_receivers_crc_and_are_never_delivered_as_valid():
+    s, receiver, _, _ = await through_relay(FaultConfig(corrupt_p=0.3, seed=6))
+    assert within(s.corrupted / N_FRAMES, 0.3, N_FRAMES, 0.3 * 0.7)
+    assert len(receiver.bad) == s.corrupted
+    assert all("invalid MAVLink CRC" in m.reason for m in receiver.bad)
+    # every frame that parsed is exactly what was sent, and together they are the rest
+    for _, msg in receiver.messages:
+        assert bytes(msg.get_msgbuf()) == heartbeat(msg.custom_mode)
+    assert len(receiver.messages) == N_FRAMES - s.corrupted
+    assert len(set(receiver.indices())) == N_FRAMES - s.corrupted
+
+
+async def test_both_directions_and_udpin_learns_its_peer():
+    vehicle = await open_peer()
+    client = await open_peer()
+    try:
+        async with Relay(f"udpin:{LOOPBACK}:0", f"udpout:{LOOPBACK}:{vehicle.port}") as relay:
+            assert client.transport is not None and vehicle.transport is not None
+            # the vehicle speaks first: side a has no peer yet, so the frame cannot be delivered
+            vehicle.transport.sendto(heartbeat(0), relay.local_address("b"))
+            await asyncio.sleep(0.05)
+            assert relay.stats.b_to_a.undeliverable == 1
+            client.transport.sendto(heartbeat(1), relay.local_address("a"))
+            for _ in range(100):
+                if vehicle.messages:
+                    break
+                await asyncio.sleep(0.01)
+            # the vehicle answers the address the relay's udpout socket sent from
+            vehicle.transport.sendto(heartbeat(2), relay.local_address("b"))
+            for _ in range(100):
+                if client.messages:
+                    break
+                await asyncio.sleep(0.01)
+            stats = relay.stats
+    finally:
+        vehicle.close()
+        client.close()
+    assert vehicle.indices() == [1]
+    assert client.indices() == [2]
+    assert stats.a_to_b.sent == 1 and stats.b_to_a.sent == 1
+
+
+@pytest.mark.parametrize("listener_side", ["relay", "autopilot"])
+async def test_tcp_stream_is_reframed_into_whole_frames(listener_side):
+    """A TCP autopilot (as ArduPilot SITL on 5760) behind the relay; bytes arrive in arbitrary pieces."""
+    loop = asyncio.get_running_loop()
+    connected: asyncio.Future[tuple[asyncio.StreamReader, asyncio.StreamWriter]] = loop.create_future()
+
+    def on_client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        if not connected.done():
+            connected.set_result((reader, writer))
+
+    client = await open_peer()
+    server = None
+    if listener_side == "autopilot":
+        server = await asyncio.start_server(on_client, LOOPBACK, 0)
+        b = f"tcp:{LOOPBACK}:{server.sockets[0].getsockname()[1]}"
+    else:
+        b = f"tcpin:{LOOPBACK}:0"
+    frames = [heartbeat(i) for i in range(200)]
+    try:
+        async with Relay(f"udpin:{LOOPBACK}:0", b, tcp_retry_s=0.05) as relay:
+            if listener_side == "relay":
+                reader, writer = await asyncio.open_connection(LOOPBACK, relay.local_address("b")[1])
+            else:
+                reader, writer = await asyncio.wait_for(connected, 5)
+            assert client.transport is not None
+            client.transport.sendto(frames[0], relay.local_address("a"))  # so that side a learns its peer
+            got = await asyncio.wait_for(reader.readexactly(len(frames[0])), 5)
+            assert got == frames[0]
+            stream = b"".join(frames)
+            cuts = [0, 1, 2, 3, 7, 20, 21, 22, 50, 333, 1000, 2500, len(stream)]
+            for lo, hi in itertools.pairwise(cuts):
+                writer.write(stream[lo:hi])
+                await writer.drain()
+                await asyncio.sleep(0.002)
+            for _ in range(200):
+                if len(client.datagrams) >= len(frames):
+                    break
+                await asyncio.sleep(0.01)
+            writer.close()
+            stats = relay.stats
+    finally:
+        client.close()
+        if server is not None:
+            server.close()
+            await server.wait_closed()
+    # each frame crossed as one whole datagram, in order, whatever the TCP segmentation was
+    assert [d for _, d in client.datagrams] == frames
+    assert stats.b_to_a.junk == 0
