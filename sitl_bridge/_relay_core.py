@@ -20,8 +20,8 @@ How one unit (a MAVLink frame, or a run of bytes that is not one) travels throug
          (a held frame with no follower is released ``reorder_hold_ms`` later, not counted as reordered)
 
 Corruption flips exactly one byte (XOR with a nonzero mask) inside the payload or the checksum of a frame.
-The MAVLink checksum (CRC-16/MCRF4XX) detects every error burst of 16 bits or less, so every corrupted frame
-fails the receiver's CRC check; the header (start byte, length, flags, message id) is never touched, so the
+An error confined to one byte always changes the MAVLink CRC-16 (MCRF4XX), and a flipped checksum byte no longer
+matches, so every corrupted frame fails the receiver's CRC check; the header (start byte, length, flags, message id) is never touched, so the
 receiver's parser stays in step and consumes the bad frame whole. Bytes that are not a frame are corrupted
 anywhere.
 

@@ -232,6 +232,7 @@ class _TcpTransport(_Transport):
                 await asyncio.sleep(self._retry_s)
                 continue
             await self._serve(reader, writer)
+            await asyncio.sleep(self._retry_s)  # the server hung up: do not spin on connect/close
 
     async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         task = asyncio.current_task()

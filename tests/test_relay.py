@@ -277,3 +277,47 @@ async def test_tcp_stream_is_reframed_into_whole_frames(listener_side):
     # each frame crossed as one whole datagram, in order, whatever the TCP segmentation was
     assert [d for _, d in client.datagrams] == frames
     assert stats.b_to_a.junk == 0
+
+
+def test_public_names_are_pinned():
+    import sitl_bridge.relay as relay_module
+
+    assert sorted(relay_module.__all__) == [
+        "DEFAULT_TCP_RETRY_S",
+        "Endpoint",
+        "FaultConfig",
+        "LaneStats",
+        "Outage",
+        "Relay",
+        "RelayStats",
+        "format_stats",
+        "parse_endpoint",
+    ]
+    for name in relay_module.__all__:
+        assert hasattr(relay_module, name)
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("udpin:127.0.0.1:14550", ("udpin", "127.0.0.1", 14550)),
+        ("udp:0.0.0.0:0", ("udpin", "0.0.0.0", 0)),
+        ("udpout:localhost:14540", ("udpout", "localhost", 14540)),
+        ("tcp:127.0.0.1:5760", ("tcp", "127.0.0.1", 5760)),
+        ("tcpin:127.0.0.1:0", ("tcpin", "127.0.0.1", 0)),
+    ],
+)
+def test_endpoint_spellings(text, expected):
+    from sitl_bridge.relay import Endpoint, parse_endpoint
+
+    assert parse_endpoint(text) == Endpoint(*expected)
+
+
+@pytest.mark.parametrize("text", ["udpin:127.0.0.1", "serial:/dev/ttyS0:57600", "udpout:h:0", "tcp:h:x", "udpin::1"])
+def test_bad_endpoints_raise_config_error_naming_the_field(text):
+    from companion.errors import ConfigError
+    from sitl_bridge.relay import parse_endpoint
+
+    with pytest.raises(ConfigError) as err:
+        parse_endpoint(text, "--b")
+    assert err.value.field == "--b"
