@@ -1,17 +1,77 @@
-"""`companion run` (not yet implemented)."""
+"""`companion run`: the service itself (what deploy/companion.service starts)."""
 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import logging
+import signal
 import sys
 
-HELP = "run (not yet implemented)"
+HELP = "run the companion service: watch the vehicle, take orbit requests, stream optimal transfers"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("--config", metavar="FILE", help="TOML configuration (see deploy/companion.toml)")
+    parser.add_argument("--endpoint", help="override link.endpoint (udpin:HOST:PORT, udpout:, tcp:, /dev/X:BAUD)")
+    parser.add_argument("--speedup", type=float, help="override rates.speedup (for simulators only)")
+    parser.add_argument("--recording", metavar="FILE.rrd", help="override recording.path")
+    parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
+    parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
+
+
+def build_config(args: argparse.Namespace):  # -> ServiceConfig
+    import dataclasses
+
+    from companion.errors import ConfigError
+    from companion.service._config import ServiceConfig, load_config
+    from companion.service._transport import parse_endpoint
+
+    cfg = load_config(args.config) if args.config else ServiceConfig()
+    changes: dict[str, object] = {}
+    if args.endpoint is not None:
+        parse_endpoint(args.endpoint, field="--endpoint")
+        changes["endpoint"] = args.endpoint
+    if args.speedup is not None:
+        if not 0.0 < args.speedup <= 100.0:
+            raise ConfigError("--speedup", f"must be in (0, 100], got {args.speedup}")
+        changes["speedup"] = args.speedup
+    if args.recording is not None:
+        changes["recording_path"] = args.recording
+    return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
+def recording_path(template: str) -> str | None:
+    if not template:
+        return None
+    import datetime
+
+    return template.replace("{time}", datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%SZ"))
+
+
+async def _main(args: argparse.Namespace, cfg) -> int:
+    from companion.service._recorder import open_recorder
+    from companion.service._shell import CompanionService
+    from companion.service._worker import DEFAULT_PLANNER
+
+    log = logging.getLogger("companion.service")
+    rec = open_recorder(recording_path(cfg.recording_path), on_status=lambda s: log.warning("recorder: %s", s))
+    service = CompanionService(cfg, planner=args.planner or DEFAULT_PLANNER, recorder=rec)
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, stop.set)
+    return await service.run(stop)
 
 
 def run(args: argparse.Namespace) -> int:
-    print("companion run: not implemented yet", file=sys.stderr)
-    return 1
+    from companion.errors import LinkError
+
+    cfg = build_config(args)
+    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        return asyncio.run(_main(args, cfg))
+    except LinkError as exc:
+        print(f"companion run: error: {exc}", file=sys.stderr)
+        return 1

@@ -1,0 +1,156 @@
+"""The MAVLink codec boundary: bytes <-> :mod:`companion.service._events`, with pymavlink's ``MAVLink(None)``.
+
+No socket, no clock. ``decode(data)`` feeds ``parse_buffer`` and turns messages into our events (integer
+scalings undone: degE7 -> degrees, mm -> m, cm/s -> m/s); ``encode(command)`` packs one of our commands.
+Every exception pymavlink (or ``struct``) can raise is mapped here, at the boundary:
+
+- while decoding: :data:`FOREIGN_DECODE_ERRORS` -> :class:`companion.errors.RemoteProtocolError` (the peer's fault)
+- while encoding: :data:`FOREIGN_ENCODE_ERRORS` -> :class:`companion.errors.LocalProtocolError` (ours)
+
+Frames with a bad CRC or junk between frames come back as :class:`BadFrame` events (robust parsing), so a noisy
+link never raises at all.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.errors import LocalProtocolError, RemoteProtocolError
+from companion.modes import MAV_TYPE_ONBOARD_CONTROLLER
+from companion.service._events import (
+    BadFrame,
+    CommandAckIn,
+    CommandRequest,
+    ExtendedSysState,
+    FollowTarget,
+    Heartbeat,
+    HomePosition,
+    Ignored,
+    InEvent,
+    LocalPosition,
+    OutCommand,
+    SendCommand,
+    SendCommandAck,
+    SendHeartbeat,
+    SendSetpoint,
+    SendStatusText,
+    SendTimesync,
+    TimesyncIn,
+)
+
+__all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
+
+#: Everything pymavlink's parser and message constructors are known to raise.
+FOREIGN_DECODE_ERRORS: tuple[type[BaseException], ...] = (
+    mavlink.MAVError, struct.error, ValueError, TypeError, IndexError, KeyError, AttributeError, OverflowError,
+)
+FOREIGN_ENCODE_ERRORS: tuple[type[BaseException], ...] = FOREIGN_DECODE_ERRORS
+
+MAV_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
+MAV_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
+
+
+class MavlinkCodec:
+    """Stateful only in what pymavlink needs (parser buffer, sequence numbers, our ids)."""
+
+    def __init__(self, *, system_id: int, component_id: int) -> None:
+        self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self._mav.robust_parsing = True
+        self.bad_frames = 0
+        self.frames_in = 0
+
+    @property
+    def system_id(self) -> int:
+        return int(self._mav.srcSystem)
+
+    @system_id.setter
+    def system_id(self, value: int) -> None:
+        self._mav.srcSystem = value
+
+    # ------------------------------------------------------------------ decode
+    def decode(self, data: bytes) -> list[InEvent]:
+        """Parse a chunk of bytes (any split: whole frames, byte by byte, with junk) into events."""
+        try:
+            msgs = self._mav.parse_buffer(data) or []
+        except FOREIGN_DECODE_ERRORS as exc:
+            self._mav.buf = bytearray()
+            self._mav.buf_index = 0
+            self.bad_frames += 1
+            raise RemoteProtocolError(f"unparsable MAVLink from peer: {type(exc).__name__}: {exc}") from None
+        out: list[InEvent] = []
+        for msg in msgs:
+            try:
+                out.append(self._event(msg))
+            except FOREIGN_DECODE_ERRORS as exc:
+                self.bad_frames += 1
+                out.append(BadFrame(f"{type(exc).__name__}: {exc}"))
+        return out
+
+    def _event(self, msg: mavlink.MAVLink_message) -> InEvent:
+        name = msg.get_type()
+        if name == "BAD_DATA":
+            self.bad_frames += 1
+            return BadFrame(str(getattr(msg, "reason", "bad data")))
+        self.frames_in += 1
+        src = msg.get_srcSystem()
+        if name == "HEARTBEAT":
+            return Heartbeat(src, msg.get_srcComponent(), msg.type, msg.autopilot, msg.base_mode, msg.custom_mode,
+                             msg.system_status)
+        if name == "LOCAL_POSITION_NED":
+            return LocalPosition(src, int(msg.time_boot_ms), (float(msg.x), float(msg.y), float(msg.z)),
+                                 (float(msg.vx), float(msg.vy), float(msg.vz)))
+        if name == "HOME_POSITION":
+            return HomePosition(src, msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        if name == "EXTENDED_SYS_STATE":
+            return ExtendedSysState(src, int(msg.landed_state))
+        if name == "COMMAND_LONG":
+            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            return CommandRequest(src, msg.get_srcComponent(), msg.target_system, msg.target_component,
+                                  int(msg.command), tuple(float(x) for x in p))  # type: ignore[arg-type]
+        if name == "COMMAND_INT":
+            p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+            return CommandRequest(src, msg.get_srcComponent(), msg.target_system, msg.target_component,
+                                  int(msg.command), tuple(float(x) for x in p),  # type: ignore[arg-type]
+                                  frame=int(msg.frame), x=int(msg.x), y=int(msg.y))
+        if name == "COMMAND_ACK":
+            return CommandAckIn(src, int(msg.command), int(msg.result))
+        if name == "FOLLOW_TARGET":
+            vel = tuple(float(v) for v in msg.vel)
+            if not msg.est_capabilities & 2:  # bit 1: velocity valid
+                vel = (math.nan, math.nan, math.nan)
+            return FollowTarget(src, int(msg.timestamp), msg.lat * 1e-7, msg.lon * 1e-7, float(msg.alt),
+                                vel)  # type: ignore[arg-type]
+        if name == "TIMESYNC":
+            return TimesyncIn(src, int(msg.tc1), int(msg.ts1))
+        return Ignored(name)
+
+    # ------------------------------------------------------------------ encode
+    def encode(self, cmd: OutCommand) -> bytes:
+        """Pack one command; LocalProtocolError if it cannot be represented (out-of-range ids, wrong types)."""
+        try:
+            return bytes(self._message(cmd).pack(self._mav))
+        except FOREIGN_ENCODE_ERRORS as exc:
+            raise LocalProtocolError(f"cannot encode {type(cmd).__name__}: {type(exc).__name__}: {exc}") from None
+
+    def _message(self, cmd: OutCommand) -> mavlink.MAVLink_message:
+        m = self._mav
+        if isinstance(cmd, SendHeartbeat):
+            return m.heartbeat_encode(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, cmd.system_status)
+        if isinstance(cmd, SendSetpoint):
+            (x, y, z), (vx, vy, vz), (ax, ay, az) = cmd.position_ned_m, cmd.velocity_ned_mps, cmd.accel_ned_mps2
+            return m.set_position_target_local_ned_encode(
+                cmd.time_boot_ms, cmd.target_system, cmd.target_component, MAV_FRAME_LOCAL_NED, cmd.type_mask,
+                x, y, z, vx, vy, vz, ax, ay, az, 0.0, 0.0)
+        if isinstance(cmd, SendCommand):
+            return m.command_long_encode(cmd.target_system, cmd.target_component, cmd.command, 0, *cmd.params)
+        if isinstance(cmd, SendCommandAck):
+            return m.command_ack_encode(cmd.command, cmd.result, 0, 0, cmd.target_system, cmd.target_component)
+        if isinstance(cmd, SendStatusText):
+            text = cmd.text.encode("ascii", "replace")[:50]
+            return m.statustext_encode(cmd.severity, text)
+        if isinstance(cmd, SendTimesync):
+            return m.timesync_encode(cmd.tc1, cmd.ts1)
+        raise TypeError(f"not an outgoing command: {cmd!r}")

@@ -1,0 +1,250 @@
+"""The thin asyncio shell: owns the transport, the timers, the planning worker, sd_notify and the recorder.
+
+Everything it decides is decided by :class:`companion.service._core.CompanionCore`; the shell only moves bytes
+and time. Its clock is ``(monotonic - t0) * speedup`` seconds, so at ``speedup`` K every rate and timeout of the
+core runs in the simulated vehicle's time. The planner runs in a ``ProcessPoolExecutor`` (spawned workers) so
+that a long solve never delays a setpoint.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import contextlib
+import itertools
+import logging
+import multiprocessing
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any
+
+from companion.errors import CompanionError, LinkError, LocalProtocolError, RemoteProtocolError
+from companion.service import _worker
+from companion.service._codec import MavlinkCodec
+from companion.service._config import ServiceConfig
+from companion.service._core import CircleSet, CompanionCore, Log, Output, PlanStarted, StartPlanning
+from companion.service._events import LocalPosition, SendSetpoint
+from companion.service._offboard import ControlState
+from companion.service._recorder import NoOpRecorder
+from companion.service._sdnotify import SdNotifier
+from companion.service._transport import Transport, make_transport
+
+__all__ = ["CompanionService"]
+
+log = logging.getLogger("companion.service")
+_TRACK_MAX = 200_000
+
+
+class CompanionService:
+    """Run with ``await service.run(stop_event)``; returns the exit code (0 on a clean stop)."""
+
+    def __init__(self, config: ServiceConfig, *, transport: Transport | None = None,
+                 planner: str = _worker.DEFAULT_PLANNER, recorder: Any = None,
+                 notifier: SdNotifier | None = None) -> None:
+        self.cfg = config
+        self.core = CompanionCore(config)
+        self.codec = MavlinkCodec(system_id=config.system_id or 1, component_id=config.component_id)
+        self.transport = transport or make_transport(config.endpoint)
+        self.planner = planner
+        self.recorder = recorder if recorder is not None else NoOpRecorder()
+        self.notifier = notifier or SdNotifier.from_env()
+        self.speedup = config.speedup
+        self._t0 = time.monotonic()
+        self._executor: ProcessPoolExecutor | None = None
+        self._tasks: list[asyncio.Task[None]] = []
+        self._last_status = ""
+        #: (stream session, service time) of every setpoint sent; the service clock runs at the vehicle's rate
+        self.setpoint_times_s: list[tuple[int, float]] = []
+        self.track: collections.deque[tuple[float, float, float, float]] = collections.deque(maxlen=_TRACK_MAX)
+        self.plans: list[PlanStarted] = []
+        self.events: list[Log] = []
+        self.ready = asyncio.Event()
+
+    # ------------------------------------------------------------------ clock
+    def now_s(self) -> float:
+        return (time.monotonic() - self._t0) * self.speedup
+
+    # ------------------------------------------------------------------ I/O
+    def _on_bytes(self, data: bytes) -> None:
+        now = self.now_s()
+        try:
+            events = self.codec.decode(data)
+        except RemoteProtocolError as exc:
+            self._log(Log("warn", "link", str(exc)))
+            return
+        for ev in events:
+            try:
+                outs = self.core.handle(ev, now)
+            except CompanionError as exc:  # a bug in the core must not take the link down
+                log.exception("core failed on %r", ev)
+                outs = [Log("error", "core", f"{type(exc).__name__}: {exc}")]
+            self._apply(outs, now)
+            if isinstance(ev, LocalPosition) and ev.system_id == self.core.vehicle.system_id:
+                t_v = self.core.vehicle_time_s(now)
+                self.track.append((t_v, *ev.position_ned_m[:2], ev.position_ned_m[2]))
+                v = self.core.vehicle
+                self.recorder.log_vehicle(t_vehicle_s=t_v, position_ned_m=ev.position_ned_m,
+                                          velocity_ned_mps=ev.velocity_ned_mps, mode=v.mode, armed=v.armed)
+        if self.core.vehicle.system_id is not None and self.codec.system_id != self.core.vehicle.system_id:
+            self.codec.system_id = self.core.vehicle.system_id
+
+    def _apply(self, outs: list[Output], now: float) -> None:
+        for o in outs:
+            if isinstance(o, StartPlanning):
+                self._submit(o)
+            elif isinstance(o, Log):
+                self._log(o, now)
+            elif isinstance(o, PlanStarted):
+                self.plans.append(o)
+                self.recorder.log_plan(t_vehicle_s=self.core.vehicle_time_s(now), plan=o.plan,
+                                       plan_index=o.plan_index, t_start_vehicle_s=self.core.vehicle_time_s(o.t_start_s),
+                                       reason=o.reason, altitude_m=o.altitude_m)
+            elif isinstance(o, CircleSet):
+                self.recorder.log_circle(t_vehicle_s=self.core.vehicle_time_s(now), name=o.name,
+                                         centre_ne_m=o.centre_ne_m, radius_m=o.radius_m, direction=o.direction)
+            else:
+                try:
+                    self.transport.send(self.codec.encode(o))
+                except LocalProtocolError as exc:
+                    self._log(Log("error", "codec", str(exc)), now)
+                    continue
+                if isinstance(o, SendSetpoint):
+                    self.setpoint_times_s.append((self.core.stream_session, now))
+                    self.recorder.log_setpoint(t_vehicle_s=self.core.vehicle_time_s(now),
+                                               position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
+                                               accel_ned_mps2=o.accel_ned_mps2)
+
+    def _log(self, entry: Log, now: float | None = None) -> None:
+        self.events.append(entry)
+        del self.events[:-1000]
+        level = {"debug": logging.DEBUG, "info": logging.INFO, "warn": logging.WARNING}.get(entry.level, logging.ERROR)
+        log.log(level, "%s: %s", entry.kind, entry.text)
+        t = self.core.vehicle_time_s(self.now_s() if now is None else now)
+        self.recorder.log_event(t_vehicle_s=t, level=entry.level, kind=entry.kind, text=entry.text)
+
+    # ------------------------------------------------------------------ planning
+    def _submit(self, job: StartPlanning) -> None:
+        assert self._executor is not None
+        try:
+            fut = self._executor.submit(_worker.solve, self.planner, job.scenario)
+        except RuntimeError as exc:  # BrokenProcessPool and shutdown
+            self._apply(self.core.plan_error(job.plan_id, f"planner unavailable: {exc}", self.now_s()), self.now_s())
+            return
+        loop = asyncio.get_running_loop()
+        fut.add_done_callback(lambda f: loop.call_soon_threadsafe(self._plan_finished, job, f))
+
+    def _plan_finished(self, job: StartPlanning, fut: Future[tuple[Any, float]]) -> None:
+        now = self.now_s()
+        if fut.cancelled():
+            return
+        exc = fut.exception()
+        if exc is not None:
+            outs = self.core.plan_error(job.plan_id, f"planner raised {type(exc).__name__}: {exc}", now)
+        else:
+            plan, wall_s = fut.result()
+            outs = self.core.plan_done(job.plan_id, plan, now, solve_wall_s=wall_s)
+        self._apply(outs, now)
+
+    # ------------------------------------------------------------------ timers
+    async def _every(self, period_s: float, fn: Any) -> None:
+        """Call ``fn(now)`` every ``period_s`` of service time, on absolute deadlines (no drift, no bursts)."""
+        period_wall = period_s / self.speedup
+        loop = asyncio.get_running_loop()
+        deadline = loop.time()
+        while True:
+            now = self.now_s()
+            try:
+                self._apply(fn(now), now)
+            except CompanionError as exc:
+                log.exception("timer failed")
+                self._log(Log("error", "core", f"{type(exc).__name__}: {exc}"), now)
+            deadline += period_wall
+            delay = deadline - loop.time()
+            if delay < -period_wall:  # fell behind (a stalled loop): skip, never burst
+                deadline = loop.time()
+                delay = 0.0
+            await asyncio.sleep(max(delay, 0.0))
+
+    async def _housekeeping(self) -> None:
+        wd = self.notifier.watchdog_s
+        period_wall = min(wd / 2 if wd else 1.0, 1.0)
+        while True:
+            if wd:
+                self.notifier.watchdog()
+            status = self.status_line()
+            if status != self._last_status:
+                self._last_status = status
+                self.notifier.status(status)
+            await asyncio.sleep(period_wall)
+
+    def status_line(self) -> str:
+        v = self.core.vehicle
+        s = f"{self.core.state.value}; vehicle {v.system_id or '-'} {v.flavor or '?'} {v.mode}"
+        if self.core.state is ControlState.ACTIVE and self.core.request is not None:
+            r = self.core.request
+            s += f"; orbit r {r.radius_m:.0f} m {r.direction}"
+        return s
+
+    # ------------------------------------------------------------------ lifecycle
+    async def start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._executor = ProcessPoolExecutor(max_workers=self.cfg.workers, mp_context=ctx)
+        self._executor.submit(_worker.warm, self.planner)
+        try:
+            await self.transport.start(self._on_bytes)
+        except LinkError:
+            self._kill_workers()
+            raise
+        self._tasks = [
+            asyncio.create_task(self._every(self.cfg.setpoint_period_s, self.core.on_setpoint_timer)),
+            asyncio.create_task(self._every(1.0 / self.cfg.heartbeat_hz, self.core.on_heartbeat_timer)),
+            asyncio.create_task(self._housekeeping()),
+        ]
+        self.notifier.ready(self.status_line())
+        self.ready.set()
+        self._log(Log("info", "service", f"link {self.cfg.endpoint} open, speedup {self.speedup:g}"))
+
+    async def shutdown(self, reason: str = "SIGTERM") -> None:
+        """Stop streaming, ask the autopilot to hold if we had control, flush, close. Bounded by ~1.5 s."""
+        self.notifier.stopping()
+        now = self.now_s()
+        self._apply(self.core.stop(now, reason), now)
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await t
+        self._tasks = []
+        await asyncio.sleep(0.02)  # let the hold command leave the socket
+        self._kill_workers()
+        await asyncio.to_thread(self.recorder.close, 1.0)
+        await self.transport.close()
+        self.notifier.close()
+
+    def _kill_workers(self) -> None:
+        ex = self._executor
+        if ex is None:
+            return
+        procs = list(getattr(ex, "_processes", {}).values())  # our own workers: a solve may be running
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.terminate()
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.join(0.5)
+        self._executor = None
+
+    async def run(self, stop: asyncio.Event) -> int:
+        await self.start()
+        try:
+            await stop.wait()
+        finally:
+            await self.shutdown()
+        return 0
+
+    # ------------------------------------------------------------------ numbers
+    def setpoint_intervals_ms(self) -> list[float]:
+        """Intervals between successive setpoints of the same streaming session, ms of vehicle time."""
+        t = self.setpoint_times_s
+        return [1000.0 * (b[1] - a[1]) for a, b in itertools.pairwise(t) if a[0] == b[0]]

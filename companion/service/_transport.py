@@ -1,0 +1,227 @@
+"""Byte transports behind one small interface (the shell owns them; the core never sees a socket).
+
+``Transport`` is: ``await start(on_bytes)``, ``send(data)`` (never blocks, never raises: a send that fails is
+counted in ``send_errors``), ``await close()``, and ``peer`` for logging. Endpoints use pymavlink's spelling:
+
+- ``udpin:HOST:PORT``  listen; the peer is learnt from the first datagram (as mavutil does)
+- ``udpout:HOST:PORT`` send to HOST:PORT (bound to an ephemeral local port the peer replies to)
+- ``tcp:HOST:PORT``    connect to a TCP server (e.g. ArduPilot SITL's 5760)
+- ``/dev/ttyXXX:BAUD`` serial, only if pyserial is installed (it is not a dependency; refused with a reason)
+- ``memory:``          an in-process pair for tests (:func:`memory_pair`)
+
+OS errors are mapped to :class:`companion.errors.LinkError` here, at the boundary.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+from companion.errors import ConfigError, LinkError
+
+__all__ = ["Endpoint", "MemoryTransport", "TcpTransport", "Transport", "UdpTransport", "make_transport",
+           "memory_pair", "parse_endpoint"]
+
+OnBytes = Callable[[bytes], None]
+
+
+@dataclass(frozen=True, slots=True)
+class Endpoint:
+    kind: str  # "udpin" | "udpout" | "tcp" | "serial" | "memory"
+    host: str = ""
+    port: int = 0
+    device: str = ""
+    baud: int = 0
+
+
+def parse_endpoint(text: str, *, field: str = "endpoint") -> Endpoint:
+    """Parse an endpoint string; ConfigError naming ``field`` if it is malformed."""
+    if text == "memory:":
+        return Endpoint("memory")
+    if text.startswith("/dev/"):
+        dev, _, baud = text.rpartition(":")
+        if not dev or not baud.isdigit() or int(baud) <= 0:
+            raise ConfigError(field, f"serial endpoint must be /dev/NAME:BAUD, got {text!r}")
+        if importlib.util.find_spec("serial") is None:
+            raise ConfigError(field, "serial endpoints need pyserial, which is not installed (pip install pyserial)")
+        return Endpoint("serial", device=dev, baud=int(baud))
+    kind, sep, rest = text.partition(":")
+    if not sep or kind not in ("udpin", "udpout", "tcp", "udp"):
+        raise ConfigError(field, f"must be udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or /dev/X:BAUD, got {text!r}")
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ConfigError(field, f"needs HOST:PORT with a port in [0, 65535], got {text!r}")
+    if kind == "udp":
+        kind = "udpin"
+    if kind != "udpin" and int(port) == 0:
+        raise ConfigError(field, f"port 0 is only valid for udpin, got {text!r}")
+    return Endpoint(kind, host=host, port=int(port))
+
+
+class Transport(Protocol):
+    peer: str
+    send_errors: int
+
+    async def start(self, on_bytes: OnBytes) -> None: ...
+    def send(self, data: bytes) -> None: ...
+    async def close(self) -> None: ...
+
+
+class _Datagram(asyncio.DatagramProtocol):
+    def __init__(self, owner: UdpTransport) -> None:
+        self.owner = owner
+
+    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # type: ignore[override]
+        if self.owner.learn_peer:
+            self.owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
+            if len(self.owner.peers) > _MAX_PEERS:
+                del self.owner.peers[next(iter(self.owner.peers))]
+        self.owner.on_bytes(data)
+
+    def error_received(self, exc: Exception) -> None:
+        self.owner.send_errors += 1
+
+
+_MAX_PEERS = 8
+
+
+class UdpTransport:
+    """UDP ``udpin`` (listen; every address that has spoken gets every frame we send, as a MAVLink router does)
+    or ``udpout`` (send to one fixed peer)."""
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.peers: dict[tuple[str, int], None] = {}
+        self.learn_peer = endpoint.kind == "udpin"
+        self.send_errors = 0
+        self.on_bytes: OnBytes = lambda data: None
+        self._tr: asyncio.DatagramTransport | None = None
+
+    @property
+    def peer(self) -> str:
+        return f"{self.endpoint.kind}:{','.join(f'{h}:{p}' for h, p in self.peers) or '-'}"
+
+    @property
+    def local_port(self) -> int:
+        assert self._tr is not None
+        return int(self._tr.get_extra_info("sockname")[1])
+
+    async def start(self, on_bytes: OnBytes) -> None:
+        self.on_bytes = on_bytes
+        loop = asyncio.get_running_loop()
+        ep = self.endpoint
+        try:
+            if ep.kind == "udpin":
+                tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=(ep.host, ep.port))
+            else:
+                self.peers = {(ep.host, ep.port): None}
+                tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=("127.0.0.1", 0)
+                                                            if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0))
+        except OSError as exc:
+            raise LinkError(f"cannot open {ep.kind}:{ep.host}:{ep.port}: {exc.strerror or exc}") from None
+        self._tr = tr
+
+    def send(self, data: bytes) -> None:
+        if self._tr is None:
+            return
+        for addr in self.peers:
+            try:
+                self._tr.sendto(data, addr)
+            except OSError:
+                self.send_errors += 1
+
+    async def close(self) -> None:
+        if self._tr is not None:
+            self._tr.close()
+            self._tr = None
+
+
+class TcpTransport:
+    """TCP client; reconnects are the caller's business (a dropped link looks like a stale heartbeat)."""
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.send_errors = 0
+        self._writer: asyncio.StreamWriter | None = None
+        self._task: asyncio.Task[None] | None = None
+
+    @property
+    def peer(self) -> str:
+        return f"tcp:{self.endpoint.host}:{self.endpoint.port}"
+
+    async def start(self, on_bytes: OnBytes) -> None:
+        try:
+            reader, writer = await asyncio.open_connection(self.endpoint.host, self.endpoint.port)
+        except OSError as exc:
+            raise LinkError(f"cannot connect to {self.peer}: {exc.strerror or exc}") from None
+        self._writer = writer
+
+        async def pump() -> None:
+            with contextlib.suppress(OSError, asyncio.IncompleteReadError):
+                while data := await reader.read(65536):
+                    on_bytes(data)
+
+        self._task = asyncio.create_task(pump())
+
+    def send(self, data: bytes) -> None:
+        if self._writer is None or self._writer.is_closing():
+            self.send_errors += 1
+            return
+        try:
+            self._writer.write(data)
+        except OSError:
+            self.send_errors += 1
+
+    async def close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+        if self._writer is not None:
+            self._writer.close()
+            with contextlib.suppress(OSError):
+                await self._writer.wait_closed()
+
+
+class MemoryTransport:
+    """One end of an in-process pair: ``send`` delivers to the other end's callback on the next loop turn."""
+
+    def __init__(self) -> None:
+        self.other: MemoryTransport | None = None
+        self.send_errors = 0
+        self.peer = "memory"
+        self.on_bytes: OnBytes | None = None
+        self.sent: list[bytes] = []
+
+    async def start(self, on_bytes: OnBytes) -> None:
+        self.on_bytes = on_bytes
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(data)
+        other = self.other
+        if other is not None and other.on_bytes is not None:
+            asyncio.get_running_loop().call_soon(other.on_bytes, data)
+
+    async def close(self) -> None:
+        self.on_bytes = None
+
+
+def memory_pair() -> tuple[MemoryTransport, MemoryTransport]:
+    a, b = MemoryTransport(), MemoryTransport()
+    a.other, b.other = b, a
+    return a, b
+
+
+def make_transport(text: str) -> Transport:
+    ep = parse_endpoint(text)
+    if ep.kind in ("udpin", "udpout"):
+        return UdpTransport(ep)
+    if ep.kind == "tcp":
+        return TcpTransport(ep)
+    if ep.kind == "memory":
+        return MemoryTransport()
+    raise ConfigError("link.endpoint", "serial transport is not implemented in this build (pyserial not bundled)")
