@@ -1,17 +1,80 @@
-"""`companion review` (not yet implemented)."""
+"""`companion review FILE.rrd`: open the Rerun viewer on a recording, with the companion blueprint.
+
+Runs ``rerun FILE.rrd BLUEPRINT.rbl`` (the blueprint goes to a temporary directory unless --blueprint-out is given; it frames the map top-down
+on this flight). ``--dry-run`` prints the command instead of running it; ``--web`` serves the web viewer on
+127.0.0.1 instead of opening the native one.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import shlex
+import shutil
+import subprocess
 import sys
+import sysconfig
+import tempfile
 
-HELP = "review (not yet implemented)"
+HELP = "open a recorded flight (.rrd) in the Rerun viewer with the companion layout"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("recording", metavar="FILE.rrd")
+    parser.add_argument("--dry-run", action="store_true", help="print the viewer command and exit")
+    parser.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead")
+    parser.add_argument("--web-viewer-port", type=int, default=9090, metavar="PORT")
+    parser.add_argument("--blueprint-out", metavar="FILE.rbl", help="where to write the blueprint (default: temp)")
+
+
+def rerun_executable() -> str:
+    """The ``rerun`` next to this interpreter (the venv's), else the one on PATH."""
+    candidate = os.path.join(sysconfig.get_path("scripts"), "rerun")
+    if os.path.exists(candidate):
+        return candidate
+    found = shutil.which("rerun")
+    if found is None:
+        raise FileNotFoundError("the `rerun` viewer is not installed (pip install rerun-sdk)")
+    return found
+
+
+def viewer_command(recording: str, blueprint: str, *, web: bool = False, web_viewer_port: int = 9090) -> list[str]:
+    cmd = [rerun_executable()]
+    if web:
+        cmd += ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_viewer_port)]
+    return [*cmd, recording, blueprint]
 
 
 def run(args: argparse.Namespace) -> int:
-    print("companion review: not implemented yet", file=sys.stderr)
-    return 1
+    from companion.recording._blueprint import save_blueprint
+    from companion.recording._reader import read_recording
+    from companion.recording._summary import arrays_from_recording
+
+    rec = read_recording(args.recording)  # a bad FILE raises ConfigError -> exit 2
+    bounds = _bounds(arrays_from_recording(rec))
+    out = args.blueprint_out or os.path.join(tempfile.mkdtemp(prefix="companion-review-"), "companion.rbl")
+    save_blueprint(out, app_id=rec.application_id, bounds_ned_m=bounds)
+    cmd = viewer_command(args.recording, out, web=args.web, web_viewer_port=args.web_viewer_port)
+    if args.dry_run:
+        print(shlex.join(cmd))
+        return 0
+    try:
+        return subprocess.call(cmd)
+    except FileNotFoundError as exc:
+        print(f"companion review: {exc}", file=sys.stderr)
+        return 1
+
+
+def _bounds(a: object) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    import numpy as np
+
+    pts = [a.vehicle_pos_ned_m[:, :2]]  # type: ignore[attr-defined]
+    for p in a.plans:  # type: ignore[attr-defined]
+        pts.append(np.stack([p.north_m, p.east_m], axis=-1))
+    c, r = a.target_centre_ne_m, a.target_radius_m  # type: ignore[attr-defined]
+    if c is not None and r is not None:
+        pts.append(np.array([[c[0] - r, c[1] - r], [c[0] + r, c[1] + r]]))
+    allp = np.concatenate([p for p in pts if len(p)]) if any(len(p) for p in pts) else None
+    if allp is None:
+        return None
+    return ((float(allp[:, 0].min()), float(allp[:, 0].max())), (float(allp[:, 1].min()), float(allp[:, 1].max())))
