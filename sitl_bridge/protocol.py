@@ -1,0 +1,250 @@
+"""The simulator's MAVLink 2 codec: bytes in -> typed events, messages out -> bytes. No sockets, no clock.
+
+Built on pymavlink's ``MAVLink(None)`` (``parse_buffer`` to decode, ``msg.pack()`` to encode); this module is
+also the one place where MAVLink's units and integer scalings (degE7, mm, cm/s, cdeg, x/y * 1e4 of local
+COMMAND_INT) are turned into SI units and local NED, and back. Frames: local NED with the origin at home, a
+flat-earth (equirectangular) projection about home for latitude/longitude.
+
+:meth:`MavlinkCodec.receive` never raises: junk, truncated frames, CRC failures, unknown message ids and
+messages pymavlink cannot unpack are counted in :class:`CodecStats` and dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl_bridge.vehicle import Setpoint
+
+__all__ = [
+    "EARTH_RADIUS_M",
+    "BadSetpoint",
+    "CodecStats",
+    "Command",
+    "GlobalSetpoint",
+    "Home",
+    "LocalSetpoint",
+    "MavlinkCodec",
+    "Message",
+    "decode_setpoint",
+    "global_from_local",
+    "local_from_global",
+    "to_event",
+]
+
+EARTH_RADIUS_M = 6378137.0
+Message = Any  # a pymavlink MAVLink_message
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Home:
+    """Home position, which is also the local NED origin. Degrees and metres AMSL only here, at the codec."""
+
+    lat_deg: float = 47.397742
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
+
+
+def global_from_local(home: Home, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
+    """(lat_deg, lon_deg, alt_m AMSL) of a local NED point."""
+    lat = home.lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = home.lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(home.lat_deg))))
+    return lat, lon, home.alt_m - down_m
+
+
+def local_from_global(home: Home, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+    """(north_m, east_m) of a latitude/longitude."""
+    north = math.radians(lat_deg - home.lat_deg) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - home.lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(home.lat_deg))
+    return north, east
+
+
+@dataclass(slots=True)
+class CodecStats:
+    messages_in: int = 0
+    bad_frames: int = 0
+    messages_out: int = 0
+
+
+class MavlinkCodec:
+    """Frames <-> pymavlink messages, as system ``system_id`` component ``component_id``."""
+
+    def __init__(self, *, system_id: int = 1, component_id: int = 1) -> None:
+        self.system_id = system_id
+        self.component_id = component_id
+        self._packer = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self._parser = self._new_parser()
+        self.stats = CodecStats()
+
+    @staticmethod
+    def _new_parser() -> Any:
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        return parser
+
+    def receive(self, data: bytes) -> list[Message]:
+        """Decode whatever complete frames ``data`` (with what was buffered before) holds. Never raises."""
+        try:
+            msgs = self._parser.parse_buffer(data) or []
+        except Exception:  # pymavlink raises assorted errors on crafted frames: map them all to "bad frame"
+            self.stats.bad_frames += 1
+            self._parser = self._new_parser()
+            return []
+        good = []
+        for msg in msgs:
+            if msg.get_type() in ("BAD_DATA", "UNKNOWN") or msg.get_msgId() < 0:
+                self.stats.bad_frames += 1
+            else:
+                good.append(msg)
+        self.stats.messages_in += len(good)
+        return good
+
+    def pack(self, msg: Message) -> bytes:
+        self.stats.messages_out += 1
+        return bytes(msg.pack(self._packer))
+
+
+# ---------------------------------------------------------------------------------------------- inbound events
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Command:
+    """COMMAND_LONG or COMMAND_INT. For COMMAND_INT, ``x``/``y`` are raw ints and ``frame`` is set."""
+
+    command: int
+    params: tuple[float, ...]  # param1..param7 (COMMAND_INT: param1..4, then x, y as floats, z)
+    source: tuple[int, int]
+    target_system: int
+    target_component: int
+    is_int: bool = False
+    frame: int | None = None
+    x: int = 0
+    y: int = 0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LocalSetpoint:
+    setpoint: Setpoint
+    target_system: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GlobalSetpoint:
+    """SET_POSITION_TARGET_GLOBAL_INT converted to local NED (``setpoint``); ``alt_only_down_m`` for ArduPlane."""
+
+    setpoint: Setpoint
+    target_system: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BadSetpoint:
+    reason: str
+    target_system: int
+    frame: int = mavlink.MAV_FRAME_LOCAL_NED
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Other:
+    msg: Message = field(repr=False)
+
+
+_IGNORE_X, _IGNORE_Y, _IGNORE_Z = 1, 2, 4
+_IGNORE_VX, _IGNORE_VY, _IGNORE_VZ = 8, 16, 32
+_IGNORE_AX, _IGNORE_AY, _IGNORE_AZ = 64, 128, 256
+_FORCE = 512
+_IGNORE_YAW = 1024
+
+
+def _pair(mask: int, bx: int, by: int, what: str) -> bool | str:
+    """True if the pair is used, False if ignored, or a reason string if only one of them is ignored."""
+    ix, iy = bool(mask & bx), bool(mask & by)
+    if ix != iy:
+        return f"type_mask ignores only one of north/east {what}"
+    return not ix
+
+
+def decode_setpoint(msg: Message, home: Home) -> LocalSetpoint | GlobalSetpoint | BadSetpoint:
+    """SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT -> a local NED :class:`Setpoint` (type_mask honoured)."""
+    is_global = msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT"
+    target = int(msg.target_system)
+    frame = int(msg.coordinate_frame)
+    mask = int(msg.type_mask)
+    if is_global:
+        ok_frames = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+    else:
+        ok_frames = (mavlink.MAV_FRAME_LOCAL_NED,)
+    if frame not in ok_frames:
+        return BadSetpoint(reason=f"setpoint frame {frame} not supported", target_system=target, frame=frame)
+    use = {}
+    for key, bx, by, what in (("pos", _IGNORE_X, _IGNORE_Y, "position"), ("vel", _IGNORE_VX, _IGNORE_VY, "velocity"),
+                              ("acc", _IGNORE_AX, _IGNORE_AY, "acceleration")):
+        r = _pair(mask, bx, by, what)
+        if isinstance(r, str):
+            return BadSetpoint(reason=r, target_system=target, frame=frame)
+        use[key] = r
+    if mask & _FORCE:
+        return BadSetpoint(reason="force setpoints not supported", target_system=target, frame=frame)
+    use_z, use_vz, use_az = not mask & _IGNORE_Z, not mask & _IGNORE_VZ, not mask & _IGNORE_AZ
+    use_yaw = not mask & _IGNORE_YAW
+    if not any((*use.values(), use_z, use_vz, use_az)):
+        return BadSetpoint(reason="type_mask ignores every field", target_system=target, frame=frame)
+
+    if is_global:
+        xs, ys, zs = ("lat_int", "lon_int", "alt")
+    else:
+        xs, ys, zs = ("x", "y", "z")
+    checks = [(use["pos"], (xs, ys)), (use_z, (zs,)), (use["vel"], ("vx", "vy")), (use_vz, ("vz",)),
+              (use["acc"], ("afx", "afy")), (use_az, ("afz",)), (use_yaw, ("yaw",))]
+    for used, names in checks:
+        for name in names:
+            if used and not math.isfinite(float(getattr(msg, name))):
+                return BadSetpoint(reason=f"non-finite {name} in setpoint ignored", target_system=target,
+                                   frame=frame)
+    if is_global:
+        pos = local_from_global(home, msg.lat_int * 1e-7, msg.lon_int * 1e-7) if use["pos"] else None
+        if use_z:
+            relative = frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            down = -float(msg.alt) if relative else home.alt_m - float(msg.alt)
+        else:
+            down = None
+    else:
+        pos = (float(msg.x), float(msg.y)) if use["pos"] else None
+        down = float(msg.z) if use_z else None
+    sp = Setpoint(
+        position_ne_m=pos,
+        down_m=down,
+        velocity_ne_mps=(float(msg.vx), float(msg.vy)) if use["vel"] else None,
+        v_down_mps=float(msg.vz) if use_vz else None,
+        accel_ne_mps2=(float(msg.afx), float(msg.afy)) if use["acc"] else None,
+        a_down_mps2=float(msg.afz) if use_az else None,
+        yaw_rad=float(msg.yaw) if use_yaw else None,
+    )
+    if is_global:
+        return GlobalSetpoint(setpoint=sp, target_system=target)
+    return LocalSetpoint(setpoint=sp, target_system=target)
+
+
+def to_event(msg: Message, home: Home) -> Command | LocalSetpoint | GlobalSetpoint | BadSetpoint | Other:
+    """The typed event for a decoded message (commands and setpoints; everything else as :class:`Other`)."""
+    kind = msg.get_type()
+    source = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
+    if kind == "COMMAND_LONG":
+        return Command(
+            command=int(msg.command),
+            params=(msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7),
+            source=source, target_system=int(msg.target_system), target_component=int(msg.target_component),
+        )
+    if kind == "COMMAND_INT":
+        return Command(
+            command=int(msg.command),
+            params=(msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z),
+            source=source, target_system=int(msg.target_system), target_component=int(msg.target_component),
+            is_int=True, frame=int(msg.frame), x=int(msg.x), y=int(msg.y),
+        )
+    if kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
+        return decode_setpoint(msg, home)
+    return Other(msg=msg)

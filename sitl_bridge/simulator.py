@@ -1,0 +1,182 @@
+"""The thin asyncio shell around :class:`~sitl_bridge.autopilot.Autopilot`: UDP endpoints and the clock.
+
+Endpoints use pymavlink's spelling: ``udpout:HOST:PORT`` sends to a client that listens there (as PX4 SITL does to
+14540), from a socket bound to an ephemeral port that also takes the client's replies; ``udpin:HOST:PORT``
+listens (port 0 picks a free one) and learns each client from its first datagram. Every frame the autopilot
+sends goes to every known client on every endpoint, as through a real autopilot's MAVLink router.
+
+Nothing here decides anything: time comes from one :class:`~sitl_bridge.clock.Clock` (scaled real time, or a
+:class:`~sitl_bridge.clock.ManualClock` in tests), and all behaviour lives in the pure core.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from companion.errors import ConfigError
+from sitl_bridge.autopilot import Autopilot, AutopilotConfig
+from sitl_bridge.clock import Clock, ScaledClock
+from sitl_bridge.vehicle import VehicleState
+
+__all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator"]
+
+#: A udpin endpoint remembers at most this many clients (the oldest is forgotten first).
+MAX_PEERS_PER_ENDPOINT = 16
+
+
+@dataclass(frozen=True, slots=True)
+class Endpoint:
+    kind: Literal["udpout", "udpin"]
+    host: str
+    port: int
+
+    @classmethod
+    def parse(cls, text: str, *, field: str = "endpoint") -> Endpoint:
+        """``udpout:HOST:PORT`` or ``udpin:HOST:PORT``; raises ConfigError naming ``field``."""
+        parts = text.split(":")
+        if len(parts) != 3 or parts[0] not in ("udpout", "udpin"):
+            raise ConfigError(field, f"must be udpout:HOST:PORT or udpin:HOST:PORT, got {text!r}")
+        kind, host, port_text = parts
+        try:
+            port = int(port_text)
+        except ValueError:
+            raise ConfigError(field, f"port must be an integer, got {port_text!r}") from None
+        lo = 0 if kind == "udpin" else 1
+        if not lo <= port <= 65535:
+            raise ConfigError(field, f"port must be in {lo}..65535, got {port}")
+        if not host:
+            raise ConfigError(field, f"host missing in {text!r}")
+        return cls(kind, host, port)  # type: ignore[arg-type]
+
+    def __str__(self) -> str:
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+class _Datagrams(asyncio.DatagramProtocol):
+    def __init__(self, sim: Simulator, endpoint: Endpoint) -> None:
+        self.sim = sim
+        self.endpoint = endpoint
+        self.transport: asyncio.DatagramTransport | None = None
+        self.peers: dict[tuple[str, int], None] = {}
+        if endpoint.kind == "udpout":
+            self.peers[(endpoint.host, endpoint.port)] = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+
+    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
+        addr = (addr[0], addr[1])
+        if addr not in self.peers:
+            self.peers[addr] = None
+            while len(self.peers) > MAX_PEERS_PER_ENDPOINT:
+                del self.peers[next(iter(self.peers))]
+        self.sim._on_datagram(data)
+
+    def error_received(self, exc: Exception) -> None:
+        # ICMP "port unreachable" while a udpout client is not listening yet: keep sending, as PX4 does
+        self.sim.send_errors += 1
+
+    def send(self, frame: bytes) -> None:
+        if self.transport is None or self.transport.is_closing():
+            return
+        for peer in self.peers:
+            try:
+                self.transport.sendto(frame, peer)
+            except OSError:
+                self.sim.send_errors += 1
+
+
+class Simulator:
+    """The simulated vehicle on real UDP sockets.
+
+    >>> async with Simulator(config, ["udpin:127.0.0.1:0"], clock=ScaledClock(10)) as sim:  # doctest: +SKIP
+    ...     port = sim.bound_ports[0]
+    """
+
+    def __init__(
+        self, config: AutopilotConfig, endpoints: Sequence[Endpoint | str], *, clock: Clock | None = None
+    ) -> None:
+        if not endpoints:
+            raise ConfigError("endpoint", "at least one endpoint is needed")
+        self.endpoints = [e if isinstance(e, Endpoint) else Endpoint.parse(e) for e in endpoints]
+        self.autopilot = Autopilot(config)
+        self.clock: Clock = clock or ScaledClock(1.0)
+        self.bound_ports: list[int] = []
+        self.send_errors = 0
+        self.internal_errors = 0
+        self._protocols: list[_Datagrams] = []
+        self._task: asyncio.Task[None] | None = None
+
+    @property
+    def state(self) -> VehicleState:
+        """The truth state of the vehicle."""
+        return self.autopilot.state
+
+    @property
+    def mode(self) -> str:
+        return self.autopilot.mode
+
+    @property
+    def armed(self) -> bool:
+        return self.autopilot.armed
+
+    async def start(self) -> None:
+        loop = asyncio.get_running_loop()
+        for ep in self.endpoints:
+            local = (ep.host, ep.port) if ep.kind == "udpin" else ("127.0.0.1" if ep.host != "0.0.0.0" else ep.host,
+                                                                   0)
+            transport, proto = await loop.create_datagram_endpoint(
+                lambda ep=ep: _Datagrams(self, ep), local_addr=local
+            )
+            self._protocols.append(proto)
+            self.bound_ports.append(int(transport.get_extra_info("sockname")[1]))
+        self._task = asyncio.create_task(self._run(), name="sitl-bridge-sim")
+
+    async def stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        for proto in self._protocols:
+            if proto.transport is not None:
+                proto.transport.close()
+        self._protocols.clear()
+
+    async def __aenter__(self) -> Simulator:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+    async def _run(self) -> None:
+        while True:
+            await self.clock.sleep_until(self.autopilot.next_deadline_s())
+            try:
+                self.autopilot.advance(self.clock.now_s())
+            except Exception as exc:  # never let a bug in the core stop the vehicle's streams
+                self._internal_error(exc)
+            self._flush()
+
+    def _on_datagram(self, data: bytes) -> None:
+        try:
+            self.autopilot.receive(data, self.clock.now_s())
+        except Exception as exc:  # malformed input must never kill the simulator (issue 3, item 5)
+            self._internal_error(exc)
+        self._flush()
+
+    def _internal_error(self, exc: Exception) -> None:
+        self.internal_errors += 1
+        if self.internal_errors <= 10:
+            print(f"sitl-bridge: internal error ({type(exc).__name__}: {exc})", file=sys.stderr, flush=True)
+
+    def _flush(self) -> None:
+        for frame in self.autopilot.data_to_send():
+            for proto in self._protocols:
+                proto.send(frame)
