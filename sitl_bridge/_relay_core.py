@@ -13,8 +13,9 @@ How one unit (a MAVLink frame, or a run of bytes that is not one) travels throug
       ├─ loss draw < loss_p ............................................ dropped_loss
       ├─ deliver_at_s = now_s + delay + jitter·U[0,1)
       ├─ an outage overlaps [now_s, deliver_at_s] ..................... dropped_outage
-      ├─ corrupt draw < corrupt_p: XOR one byte of payload/checksum .... corrupted
-      ├─ dup draw < dup_p: a second copy with its own jitter draw ...... duplicated (its own outage check)
+      ├─ corrupt draw < corrupt_p: XOR one byte of payload/checksum .... corrupted (per copy delivered)
+      ├─ dup draw < dup_p: a second transmission with its own jitter
+      │  and its own corruption draw ................................... duplicated (its own outage check)
       └─ reorder draw < reorder_p and nothing held: hold the frame until the lane's next frame is
          scheduled, then deliver it right after that frame .............. reordered
          (a held frame with no follower is released ``reorder_hold_ms`` later, not counted as reordered)
@@ -235,7 +236,10 @@ def corrupt(chunk: Chunk, position_u: float, mask: int) -> bytes:
 
 @dataclass(frozen=True, slots=True)
 class Draws:
-    """The random numbers one frame consumes, all in [0, 1) except ``corrupt_mask`` (1..255)."""
+    """The random numbers one frame consumes, all in [0, 1) except the masks (1..255).
+
+    The duplicate is a second transmission: its own jitter and its own chance of corruption.
+    """
 
     loss_u: float
     jitter_u: float
@@ -244,24 +248,33 @@ class Draws:
     corrupt_mask: int
     dup_u: float
     dup_jitter_u: float
+    dup_corrupt_u: float
+    dup_corrupt_position_u: float
+    dup_corrupt_mask: int
     reorder_u: float
 
     @classmethod
     def from_rng(cls, rng: random.Random) -> Draws:
         r = rng.random
-        return cls(r(), r(), r(), r(), rng.randrange(1, 256), r(), r(), r())
+        return cls(r(), r(), r(), r(), rng.randrange(1, 256), r(), r(), r(), r(), rng.randrange(1, 256), r())
 
 
 Fate = Literal["deliver", "loss", "outage"]
 
 
 @dataclass(frozen=True, slots=True)
+class Copy:
+    """One transmission of a frame: its bytes (maybe corrupted) and when it is due."""
+
+    deliver_at_s: float
+    data: bytes
+    corrupted: bool = False
+
+
+@dataclass(frozen=True, slots=True)
 class Decision:
     fate: Fate
-    deliver_at_s: float = math.nan
-    data: bytes = b""
-    corrupted: bool = False
-    dup_at_s: float | None = None  # a duplicate is wanted, to be delivered then
+    copies: tuple[Copy, ...] = ()  # the frame, then its duplicate if one was drawn
     reorder: bool = False
 
 
@@ -276,19 +289,17 @@ def decide(config: FaultConfig, chunk: Chunk, now_s: float, draws: Draws) -> Dec
     deliver_at_s = now_s + delay_s + jitter_s * draws.jitter_u
     if config.in_outage(now_s, deliver_at_s):
         return Decision("outage")
-    corrupted = draws.corrupt_u < config.corrupt_p
-    data = corrupt(chunk, draws.corrupt_position_u, draws.corrupt_mask) if corrupted else chunk.data
-    dup_at_s = None
+
+    def copy(at_s: float, corrupt_u: float, position_u: float, mask: int) -> Copy:
+        if corrupt_u < config.corrupt_p:
+            return Copy(at_s, corrupt(chunk, position_u, mask), True)
+        return Copy(at_s, chunk.data)
+
+    copies = [copy(deliver_at_s, draws.corrupt_u, draws.corrupt_position_u, draws.corrupt_mask)]
     if draws.dup_u < config.dup_p:
         dup_at_s = max(deliver_at_s, now_s + delay_s + jitter_s * draws.dup_jitter_u)
-    return Decision(
-        "deliver",
-        deliver_at_s=deliver_at_s,
-        data=data,
-        corrupted=corrupted,
-        dup_at_s=dup_at_s,
-        reorder=draws.reorder_u < config.reorder_p,
-    )
+        copies.append(copy(dup_at_s, draws.dup_corrupt_u, draws.dup_corrupt_position_u, draws.dup_corrupt_mask))
+    return Decision("deliver", copies=tuple(copies), reorder=draws.reorder_u < config.reorder_p)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -304,7 +315,7 @@ class LaneStats:
     junk: int = 0  # of ``received``, how many were not MAVLink frames
     dropped_loss: int = 0
     dropped_outage: int = 0
-    corrupted: int = 0
+    corrupted: int = 0  # delivered copies that were corrupted (a duplicate is corrupted on its own draw)
     duplicated: int = 0
     reordered: int = 0
     delivered: int = 0  # scheduled for delivery, duplicates included
@@ -330,10 +341,8 @@ class Delivery:
 
 @dataclass(slots=True)
 class _Held:
-    data: bytes
     received_at_s: float
-    deliver_at_s: float
-    dup_at_s: float | None
+    copies: tuple[Copy, ...]
     release_at_s: float
 
 
@@ -379,25 +388,16 @@ class RelayCore:
         if decision.fate == "outage":
             c["dropped_outage"] += 1
             return
-        if decision.corrupted:
-            c["corrupted"] += 1
-        if decision.dup_at_s is not None:
+        if len(decision.copies) > 1:
             c["duplicated"] += 1
         if decision.reorder and state.held is None:
-            state.held = _Held(
-                data=decision.data,
-                received_at_s=now_s,
-                deliver_at_s=decision.deliver_at_s,
-                dup_at_s=decision.dup_at_s,
-                release_at_s=now_s + self.config.reorder_hold_ms / 1000.0,
-            )
+            state.held = _Held(now_s, decision.copies, release_at_s=now_s + self.config.reorder_hold_ms / 1000.0)
             c["held"] = 1
             return
-        self._schedule(lane, decision.data, now_s, decision.deliver_at_s)
-        if decision.dup_at_s is not None:
-            self._schedule(lane, decision.data, now_s, decision.dup_at_s)
+        for item in decision.copies:
+            self._schedule(lane, item, now_s, item.deliver_at_s)
         if state.held is not None:
-            self._release(lane, after_s=decision.deliver_at_s, reordered=True)
+            self._release(lane, after_s=decision.copies[0].deliver_at_s, reordered=True)
 
     # -- output --------------------------------------------------------------------------------------------
 
@@ -424,25 +424,28 @@ class RelayCore:
 
     # -- internals -----------------------------------------------------------------------------------------
 
-    def _schedule(self, lane: Lane, data: bytes, received_at_s: float, deliver_at_s: float) -> bool:
+    def _schedule(self, lane: Lane, item: Copy, received_at_s: float, deliver_at_s: float) -> bool:
         c = self._lanes[lane].counts
         if self.config.in_outage(received_at_s, deliver_at_s):
             c["dropped_outage"] += 1
             return False
         c["delivered"] += 1
-        c["delivered_bytes"] += len(data)
-        heapq.heappush(self._queue, (deliver_at_s, self._seq, lane, data))
+        c["delivered_bytes"] += len(item.data)
+        c["corrupted"] += item.corrupted
+        heapq.heappush(self._queue, (deliver_at_s, self._seq, lane, item.data))
         self._seq += 1
         return True
 
     def _release(self, lane: Lane, *, after_s: float, reordered: bool) -> None:
+        """Schedule the held frame (and its duplicate) no earlier than ``after_s``."""
         state = self._lanes[lane]
         held = state.held
         assert held is not None
         state.held = None
         state.counts["held"] = 0
-        t_s = max(held.deliver_at_s, after_s)
-        if self._schedule(lane, held.data, held.received_at_s, t_s) and reordered:
+        first, *rest = held.copies
+        t_s = max(first.deliver_at_s, after_s)
+        if self._schedule(lane, first, held.received_at_s, t_s) and reordered:
             state.counts["reordered"] += 1
-        if held.dup_at_s is not None:
-            self._schedule(lane, held.data, held.received_at_s, max(held.dup_at_s, t_s))
+        for item in rest:
+            self._schedule(lane, item, held.received_at_s, max(item.deliver_at_s, t_s))

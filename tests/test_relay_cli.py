@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
@@ -162,3 +163,70 @@ def test_a_port_in_use_is_one_line_and_exit_1():
     assert proc.returncode == 1
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("sitl-bridge relay: error: cannot open relay endpoint"), lines
+
+
+def test_cli_between_two_pymavlink_mavutil_endpoints_with_faults():
+    """Two stock pymavlink connections (MAVLink 1, as mavutil speaks by default) talk through the relay."""
+    from pymavlink import mavutil
+
+    proc = subprocess.Popen(
+        relay_cmd(
+            "--a", f"udpin:{LOOPBACK}:0", "--b", f"udpin:{LOOPBACK}:0",
+            "--loss", "0.2", "--corrupt", "0.1", "--dup", "0.05", "--seed", "9",
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    vehicle = gcs = None
+    got: dict[str, list] = {"vehicle": [], "gcs": []}
+    try:
+        m = re.fullmatch(r"sitl-bridge: ready relay a=udpin:[\d.]+:(\d+) b=udpin:[\d.]+:(\d+) seed=9\n", read_line(proc, 20))
+        assert m
+        vehicle = mavutil.mavlink_connection(f"udpout:{LOOPBACK}:{m.group(1)}", source_system=1, source_component=1)
+        gcs = mavutil.mavlink_connection(f"udpout:{LOOPBACK}:{m.group(2)}", source_system=255, source_component=190)
+
+        def drain() -> None:
+            for name, conn in (("vehicle", vehicle), ("gcs", gcs)):
+                while (msg := conn.recv_msg()) is not None:
+                    got[name].append(msg)
+
+        gcs.mav.heartbeat_send(6, 8, 0, 0, 4)  # the relay's side b learns the GCS (side a is not known yet)
+        time.sleep(0.05)
+        for i in range(400):
+            vehicle.mav.heartbeat_send(2, 12, 0x81, i, 4)
+            gcs.mav.heartbeat_send(6, 8, 0, 1000 + i, 4)
+            drain()
+            time.sleep(0.0005)
+        t_end = time.monotonic() + 0.3
+        while time.monotonic() < t_end:
+            drain()
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        for conn in (vehicle, gcs):
+            if conn is not None:
+                conn.close()
+    assert proc.returncode == 0, err
+    a_to_b, b_to_a = ({k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", line)} for line in out.splitlines()[-2:])
+    at_gcs, at_vehicle = got["gcs"], got["vehicle"]
+    # what arrived is what the relay sent: valid frames plus the corrupted ones, which pymavlink rejects by CRC
+    assert len(at_gcs) == a_to_b["sent"]
+    bad_at_gcs = [msg for msg in at_gcs if msg.get_type() == "BAD_DATA"]
+    assert len(bad_at_gcs) == a_to_b["corrupted"] > 0
+    assert all("invalid MAVLink CRC" in msg.reason for msg in bad_at_gcs)
+    good_at_gcs = [msg for msg in at_gcs if msg.get_type() == "HEARTBEAT"]
+    assert len(good_at_gcs) == len(at_gcs) - len(bad_at_gcs)
+    assert {msg.get_srcSystem() for msg in good_at_gcs} == {1}
+    assert all(0 <= msg.custom_mode < 400 for msg in good_at_gcs)
+    assert a_to_b["received"] == 400 and a_to_b["undeliverable"] == 0
+    # the other way: the GCS's first heartbeat came before side a had a peer
+    assert b_to_a["received"] == 401 and b_to_a["undeliverable"] == 1
+    assert len(at_vehicle) == b_to_a["sent"]
+    bad_at_vehicle = sum(msg.get_type() == "BAD_DATA" for msg in at_vehicle)
+    assert bad_at_vehicle <= b_to_a["corrupted"] <= bad_at_vehicle + 1
+    assert {msg.get_srcSystem() for msg in at_vehicle if msg.get_type() == "HEARTBEAT"} == {255}

@@ -195,6 +195,7 @@ def test_every_frame_is_accounted_for(config, frames, dt_s):
     assert len(out) == s.delivered
     assert sum(len(d.data) for d in out) == s.delivered_bytes
     assert s.reordered <= s.delivered
+    assert s.corrupted <= s.delivered
     assert core.stats("b_to_a") == type(s)()  # the other lane saw nothing
     assert [d.deliver_at_s for d in out] == sorted(d.deliver_at_s for d in out)
 
@@ -316,6 +317,20 @@ def test_corrupting_one_byte_is_always_caught_by_the_receivers_crc(index, kind, 
     msgs = parse_all(bad + frame)  # the parser must also stay in step for the next frame
     assert [m.get_type() for m in msgs] == ["BAD_DATA", "HEARTBEAT"]
     assert "invalid MAVLink CRC" in msgs[0].reason
+
+
+def test_a_duplicate_is_a_second_transmission_with_its_own_corruption():
+    n = 2000
+    frames = [heartbeat(i) for i in range(n)]
+    core, out, _ = run_core(FaultConfig(dup_p=1.0, corrupt_p=0.5, seed=12), frames)
+    s = core.stats("a_to_b")
+    assert s.duplicated == n and s.delivered == 2 * n
+    # no delay: frame i's two copies are deliveries 2i and 2i + 1
+    bad = [(out[2 * i].data != f, out[2 * i + 1].data != f) for i, f in enumerate(frames)]
+    assert s.corrupted == sum(a + b for a, b in bad)
+    # independent draws: both copies bad for about a quarter of the frames, just one for about half
+    assert abs(sum(a and b for a, b in bad) / n - 0.25) < 4 * math.sqrt(0.25 * 0.75 / n)
+    assert abs(sum(a != b for a, b in bad) / n - 0.5) < 4 * math.sqrt(0.5 * 0.5 / n)
 
 
 def test_corrupted_frames_are_counted_and_differ_from_the_original():
