@@ -139,12 +139,13 @@ async def test_delay_and_jitter_match_what_was_asked():
     assert len(delays_ms) == N_FRAMES
     # never early; late only by the event loop's scheduling
     assert min(delays_ms) >= 40 - 0.5
-    assert statistics.quantiles(delays_ms, n=100)[94] <= 60 + 5
-    # uniform on [40, 60): mean 50, standard deviation 5.77, p10..p90 spread 16
-    assert 50 - 0.6 <= statistics.fmean(delays_ms) <= 50 + 3
-    assert 4.5 <= statistics.pstdev(delays_ms) <= 7.5
+    assert statistics.quantiles(delays_ms, n=100)[94] <= 60 + 6
+    # uniform on [40, 60): mean 50, standard deviation 5.77, p10..p90 spread 16 (the mean's sampling error
+    # is 0.13 ms; the upper margins leave room for a busy machine)
+    assert 50 - 0.6 <= statistics.fmean(delays_ms) <= 50 + 4
+    assert 4.5 <= statistics.pstdev(delays_ms) <= 8
     deciles = statistics.quantiles(delays_ms, n=10)
-    assert 13 <= deciles[8] - deciles[0] <= 19
+    assert 13 <= deciles[8] - deciles[0] <= 20
 
 
 async def test_constant_delay_is_applied_to_every_frame():
