@@ -322,3 +322,50 @@ def test_bad_endpoints_raise_config_error_naming_the_field(text):
     with pytest.raises(ConfigError) as err:
         parse_endpoint(text, "--b")
     assert err.value.field == "--b"
+
+
+async def test_our_simulator_through_a_lossy_laggy_relay():
+    """`sitl-bridge sim` (a real subprocess) behind the relay; a raw MAVLink client commands it through faults."""
+    import sys
+
+    client = await open_peer()
+    faults = FaultConfig(loss_p=0.2, delay_ms=20, jitter_ms=10, dup_p=0.05, corrupt_p=0.05, seed=8)
+    async with Relay(f"udpin:{LOOPBACK}:0", f"udpin:{LOOPBACK}:0", faults) as relay:
+        sim = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "sitl_bridge", "sim", "--flavor", "px4", "--vehicle", "copter",
+            "--endpoint", f"udpout:{LOOPBACK}:{relay.local_address('a')[1]}", "--speedup", "5",
+            stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+        )  # fmt: skip
+        try:
+            assert sim.stdout is not None and client.transport is not None
+            ready = await asyncio.wait_for(sim.stdout.readline(), 20)
+            assert ready.startswith(b"sitl-bridge: ready"), ready
+            mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+            # MAV_CMD_REQUEST_MESSAGE(AUTOPILOT_VERSION), repeated until answered, as real clients do
+            request = mav.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(mav)
+
+            def answered() -> bool:
+                kinds = {m.get_type() for _, m in client.messages}
+                return {"HEARTBEAT", "COMMAND_ACK", "AUTOPILOT_VERSION"} <= kinds
+
+            for _ in range(100):
+                client.transport.sendto(request, relay.local_address("b"))
+                await asyncio.sleep(0.1)
+                if answered():
+                    break
+        finally:
+            sim.terminate()
+            await asyncio.wait_for(sim.communicate(), 10)
+        await asyncio.sleep(0.1)  # let the frames in flight land (delay + jitter is at most 30 ms)
+        stats = relay.stats
+    client.close()
+    assert sim.returncode == 0
+    assert answered()
+    heartbeats = [m for _, m in client.messages if m.get_type() == "HEARTBEAT"]
+    assert all(m.get_srcSystem() == 1 and m.autopilot == 12 for m in heartbeats)
+    acks = [m for _, m in client.messages if m.get_type() == "COMMAND_ACK"]
+    assert any(m.command == 512 and m.result == 0 for m in acks)
+    # the faults were really applied on the way, both ways, and the receiver's CRC caught the corrupted copies
+    assert stats.a_to_b.dropped_loss > 0 and stats.b_to_a.received > 0
+    assert stats.a_to_b.sent == len(client.datagrams)
+    assert len(client.bad) == stats.a_to_b.corrupted
