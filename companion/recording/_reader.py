@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -77,13 +78,14 @@ class EntityData:
 
 @dataclass(slots=True)
 class Recording:
-    """A whole recording: its application and recording ids, timelines, entities and whether a blueprint
-    is stored with it."""
+    """A whole recording: its application and recording ids, timelines, entities, whether a blueprint is
+    stored with it and whether the file was finalised (``has_footer``; false when cut short or saved live)."""
 
     path: str
     application_id: str
     recording_id: str
     has_blueprint: bool
+    has_footer: bool = True
     timelines: set[str] = field(default_factory=set)
     entities: dict[str, EntityData] = field(default_factory=dict)
 
@@ -123,7 +125,11 @@ def read_recording(path: str | os.PathLike[str]) -> Recording:
     if not os.path.isfile(path):
         raise ConfigError("recording", f"{path} does not exist or is not a file")
     try:
-        reader = RrdReader(path)
+        with warnings.catch_warnings(record=True) as caught:
+            # a file saved by a live viewer, or cut short by a full disk, has no footer: still readable
+            warnings.simplefilter("always")
+            reader = RrdReader(path)
+        has_footer = not any("no footer" in str(w.message) for w in caught)
         recordings = reader.recordings()
         if not recordings:
             raise ConfigError("recording", f"{path} holds no recording")
@@ -164,6 +170,7 @@ def read_recording(path: str | os.PathLike[str]) -> Recording:
         application_id=str(store.application_id),
         recording_id=str(store.recording_id),
         has_blueprint=has_blueprint,
+        has_footer=has_footer,
         timelines=timelines,
         entities=entities,
     )

@@ -379,7 +379,9 @@ class _Writer:
             if self.file_stream is not None:
                 self.file_stream.disconnect()  # writes the footer
             if self.live_stream is not None:
-                self.live_stream.flush(timeout_sec=0.0)  # never wait for a viewer that is not there
+                # say goodbye to a viewer that is there; never wait the 5 s gRPC timeout for one that is not
+                self.live_stream.flush(timeout_sec=1.0)
+                self.live_stream.disconnect()
         except Exception as exc:
             self.o.last_item_error = f"disconnect: {exc}"
         self.streams.clear()

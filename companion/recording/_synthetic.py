@@ -108,6 +108,7 @@ def fly_synthetic(
     rec.log_circle(t_vehicle_s=0.0, name="initial", centre_ne_m=(0.0, -700.0), radius_m=700.0, direction="cw")
     rec.log_circle(t_vehicle_s=0.0, name="target", centre_ne_m=CENTRE_NE_M, radius_m=RADIUS_M, direction="cw")
     events: list[tuple[float, str, str, str]] = [(0.0, "info", "mode", "OFFBOARD")]
+    rec.log_event(t_vehicle_s=0.0, level="info", kind="mode", text="OFFBOARD")
     plan_starts = (0.0, 30.0, 60.0)
     reasons = ("initial", "drift", "periodic")
     plans = [_plan(i, t, 100.0 + 40.0 * i) for i, t in enumerate(plan_starts)]
