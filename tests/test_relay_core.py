@@ -23,6 +23,9 @@ from sitl_bridge._relay_core import (
     split_datagram,
 )
 
+# no per-example deadline: a busy 2-core machine must not turn into a flaky failure
+relaxed = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
 # -- frame builders --------------------------------------------------------------------------------------
 
 
@@ -77,6 +80,7 @@ def run_core(config: FaultConfig, frames: list[bytes], dt_s: float = 0.001, lane
 # -- framing ---------------------------------------------------------------------------------------------
 
 
+@relaxed
 @given(st.lists(st.one_of(frames_st.map(lambda f: (f, True)), junk_st.map(lambda j: (j, False))), max_size=30))
 def test_split_datagram_recovers_frames_and_junk(units):
     # merge adjacent junk: the splitter cannot know where one run of junk ends and the next begins
@@ -89,6 +93,7 @@ def test_split_datagram_recovers_frames_and_junk(units):
     assert split_datagram(b"".join(d for d, _ in units)) == expected
 
 
+@relaxed
 @given(st.lists(frames_st, max_size=20), st.lists(st.integers(1, 300), max_size=40))
 def test_stream_splitting_does_not_depend_on_read_boundaries(frames, cuts):
     stream = b"".join(frames)
@@ -104,6 +109,7 @@ def test_stream_splitting_does_not_depend_on_read_boundaries(frames, cuts):
     assert splitter.flush() == []
 
 
+@relaxed
 @given(st.binary(max_size=600))
 def test_splitting_never_loses_or_invents_bytes(data):
     assert b"".join(c.data for c in split_datagram(data)) == data
@@ -164,6 +170,7 @@ configs_st = st.builds(
 )
 
 
+@relaxed
 @given(
     st.lists(st.tuples(st.sampled_from(LANES), st.lists(frames_st, min_size=1, max_size=3), st.floats(0, 0.01))),
     st.integers(0, 2**32),
@@ -184,7 +191,7 @@ def test_with_no_faults_the_relay_is_the_identity(pushes, seed):
         assert s.dropped == s.corrupted == s.duplicated == s.reordered == 0
 
 
-@settings(suppress_health_check=[HealthCheck.too_slow])
+@relaxed
 @given(configs_st, st.lists(frames_st, max_size=60), st.floats(0, 0.01))
 def test_every_frame_is_accounted_for(config, frames, dt_s):
     core, out, _ = run_core(config, frames, dt_s)
@@ -200,11 +207,13 @@ def test_every_frame_is_accounted_for(config, frames, dt_s):
     assert [d.deliver_at_s for d in out] == sorted(d.deliver_at_s for d in out)
 
 
+@relaxed
 @given(configs_st, st.lists(frames_st, max_size=40))
 def test_the_same_seed_gives_the_same_deliveries(config, frames):
     assert run_core(config, frames)[1] == run_core(config, frames)[1]
 
 
+@relaxed
 @given(st.floats(0, 1), st.floats(0, 1), st.integers(0, 2**32))
 def test_more_loss_drops_a_superset_of_frames(p1, p2, seed):
     low, high = sorted((p1, p2))
@@ -216,6 +225,7 @@ def test_more_loss_drops_a_superset_of_frames(p1, p2, seed):
     assert delivered(high) <= delivered(low)
 
 
+@relaxed
 @given(st.floats(0, 200), st.floats(0, 200), st.integers(0, 2**32))
 def test_delay_is_between_delay_and_delay_plus_jitter(delay_ms, jitter_ms, seed):
     frames = [heartbeat(i) for i in range(50)]
@@ -299,6 +309,7 @@ def parse_all(data: bytes):
     return receiver.parse_buffer(data) or []
 
 
+@relaxed
 @given(
     st.integers(0, 2**32 - 1),
     st.sampled_from([(1, False), (2, False), (2, True)]),
