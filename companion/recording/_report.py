@@ -98,7 +98,8 @@ def _plot_map(rec: Recording, a: Any, path: Path) -> Path:
     ax.set_ylabel("north (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
     ax.set_title("planned vs flown (local NED, north up)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -139,7 +140,8 @@ def _plot_limits(rec: Recording, path: Path) -> Path:
             ax.plot([], [], color="k", ls="--", label="limit")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("vehicle time (s)")
     fig.suptitle("values against their limits")
     fig.tight_layout()
