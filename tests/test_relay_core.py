@@ -267,6 +267,37 @@ def test_outage_drops_everything_received_in_the_window_or_due_in_it():
     assert len(got) < len(frames) - 60
 
 
+@relaxed
+@given(
+    st.floats(0, 1),
+    st.floats(0, 1),
+    st.floats(0, 50),
+    st.floats(0, 50),
+    st.lists(st.builds(Outage, st.floats(0, 0.3), st.floats(0.001, 0.1)), min_size=1, max_size=3).map(tuple),
+    st.integers(0, 2**32),
+)
+def test_nothing_is_in_flight_during_an_outage(dup_p, reorder_p, delay_ms, jitter_ms, outages, seed):
+    """Duplicates and held (reordered) frames too: no delivery's flight meets an outage window."""
+    config = FaultConfig(
+        dup_p=dup_p, reorder_p=reorder_p, delay_ms=delay_ms, jitter_ms=jitter_ms, outages=outages, seed=seed
+    )
+    frames = [heartbeat(i) for i in range(200)]
+    core, out, times = run_core(config, frames, dt_s=0.002)
+    received_at = dict(zip(frames, times, strict=True))
+    for d in out:
+        assert not config.in_outage(received_at[d.data], d.deliver_at_s)
+    s = core.stats("a_to_b")
+    assert s.delivered + s.dropped == s.received + s.duplicated
+
+
+def test_a_held_frame_released_into_an_outage_is_dropped():
+    core = RelayCore(FaultConfig(reorder_p=1.0, reorder_hold_ms=50, outages=(Outage(0.5, 0.1),)))
+    core.push("a_to_b", Chunk(heartbeat(0), True), 0.46)  # held until 0.51, inside the window
+    assert core.pop_due(1.0) == []
+    s = core.stats("a_to_b")
+    assert s.dropped_outage == 1 and s.delivered == 0 and s.held == 0
+
+
 def test_reorder_swaps_a_frame_with_the_next_one():
     frames = [heartbeat(i) for i in range(6)]
     core, out, _ = run_core(FaultConfig(reorder_p=1.0), frames)
