@@ -198,12 +198,10 @@ def test_cli_between_two_pymavlink_mavutil_endpoints_with_faults():
             gcs.mav.heartbeat_send(6, 8, 0, 1000 + i, 4)
             drain()
             time.sleep(0.0005)
-        t_end = time.monotonic() + 0.3
-        while time.monotonic() < t_end:
-            drain()
-            time.sleep(0.005)
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=10)
+        time.sleep(0.05)
+        drain()  # the relay has exited: all it sent is in our sockets' buffers
     finally:
         if proc.poll() is None:
             proc.kill()
