@@ -21,16 +21,17 @@ How one unit (a MAVLink frame, or a run of bytes that is not one) travels throug
          (a held frame with no follower is released ``reorder_hold_ms`` later, not counted as reordered)
 
 Corruption flips exactly one byte (XOR with a nonzero mask) inside the payload or the checksum of a frame.
-An error confined to one byte always changes the MAVLink CRC-16 (MCRF4XX), and a flipped checksum byte no longer
-matches, so every corrupted frame fails the receiver's CRC check; the header (start byte, length, flags, message id) is never touched, so the
-receiver's parser stays in step and consumes the bad frame whole. Bytes that are not a frame are corrupted
-anywhere.
+An error confined to one byte always changes the MAVLink CRC-16 (MCRF4XX), and a flipped checksum byte no
+longer matches, so every corrupted frame fails the receiver's CRC check; the header (start byte, length, flags,
+message id) is never touched, so the receiver's parser stays in step and consumes the bad frame whole. Bytes
+that are not a frame are corrupted anywhere.
 
 Framing is by the header only (start byte 0xFE for v1, 0xFD for v2, the length byte, the v2 signed flag); the
 relay checks no CRC, so it needs no dialect and forwards messages it does not know. In a datagram, bytes
 before a start byte, and a frame cut short by the datagram's end, travel as one non-frame chunk.
 
-Invariant, per lane: ``delivered + dropped + held == received + duplicated`` (``held`` is 0 or 1).
+Invariant, per lane, at every moment: ``delivered + dropped + held == received + duplicated`` (``held`` counts
+the copies of the one frame a lane may hold back: 0, 1, or 2 with its duplicate).
 """
 
 from __future__ import annotations
@@ -320,7 +321,7 @@ class LaneStats:
     reordered: int = 0
     delivered: int = 0  # scheduled for delivery, duplicates included
     delivered_bytes: int = 0
-    held: int = 0  # waiting to be reordered
+    held: int = 0  # copies held back to be reordered (0, 1, or 2 with a duplicate)
     sent: int = 0  # the shell's: handed to the socket
     undeliverable: int = 0  # the shell's: came due while the other side had no peer (or was not connected)
 
@@ -392,7 +393,7 @@ class RelayCore:
             c["duplicated"] += 1
         if decision.reorder and state.held is None:
             state.held = _Held(now_s, decision.copies, release_at_s=now_s + self.config.reorder_hold_ms / 1000.0)
-            c["held"] = 1
+            c["held"] = len(decision.copies)
             return
         for item in decision.copies:
             self._schedule(lane, item, now_s, item.deliver_at_s)

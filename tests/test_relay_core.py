@@ -208,6 +208,18 @@ def test_every_frame_is_accounted_for(config, frames, dt_s):
 
 
 @relaxed
+@given(configs_st, st.lists(frames_st, max_size=40), st.floats(0, 0.01))
+def test_the_accounting_holds_after_every_step(config, frames, dt_s):
+    core = RelayCore(config)
+    for i, f in enumerate(frames):
+        core.push("a_to_b", Chunk(f, True), i * dt_s)
+        core.pop_due(i * dt_s)
+        s = core.stats("a_to_b")
+        assert s.delivered + s.dropped + s.held == s.received + s.duplicated
+        assert s.held in (0, 1, 2)
+
+
+@relaxed
 @given(configs_st, st.lists(frames_st, max_size=40))
 def test_the_same_seed_gives_the_same_deliveries(config, frames):
     assert run_core(config, frames)[1] == run_core(config, frames)[1]
