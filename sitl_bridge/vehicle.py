@@ -377,6 +377,13 @@ def step(
     (d,), (vd,) = zoh_step(np.array([state.position_ned_m[2]]), np.array([va[2]]), np.array([a_d]), dt)
     pn, pe = float(p_ne[0]) + wind[0] * dt, float(p_ne[1]) + wind[1] * dt
     vn, ve, d, vd = float(v_ne[0]), float(v_ne[1]), float(d), float(vd)
+    # a held lateral acceleration adds (a dt)^2 / 2v of speed per step, which saturate_accel does not see:
+    # project the airspeed back into [v_min, v_max] (a correction of order 1e-5 m/s per step)
+    speed = math.hypot(vn, ve)
+    if speed > cfg.limits.v_max_mps or (cfg.limits.v_min_mps > 0.0 and 0.0 < speed < cfg.limits.v_min_mps
+                                        and state.airspeed_mps >= cfg.limits.v_min_mps):
+        k = min(max(speed, cfg.limits.v_min_mps), cfg.limits.v_max_mps) / speed
+        vn, ve = vn * k, ve * k
 
     landed = state.landed
     landing = isinstance(guidance, Track | Circle) and guidance.landing

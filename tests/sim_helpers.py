@@ -6,12 +6,16 @@
         sim.client_port   # (with client_listens=True) a free port the sim sends to (udpout): the client binds it
 
 The simulator is stopped with SIGTERM on exit (and killed if it does not stop within 5 s).
+
+:class:`Pair` wires a pymavlink client to the pure :class:`~sitl_bridge.autopilot.Autopilot` in memory (no
+sockets, time advanced by hand) for protocol and behaviour tests.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import re
 import signal
@@ -21,13 +25,19 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from companion.dynamics import VehicleLimits
+from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["RunningSim", "free_udp_port", "running_sim"]
+from companion.dynamics import VehicleLimits
+from sitl_bridge.autopilot import Autopilot, AutopilotConfig
+from sitl_bridge.vehicle import VehicleConfig, default_limits
+
+__all__ = ["NAN", "Pair", "RunningSim", "free_udp_port", "running_sim"]
+
+NAN = math.nan
 
 _READY = re.compile(r"^sitl-bridge: ready .*endpoints=(\S+) local_ports=(\S+)")
 
@@ -129,3 +139,99 @@ def running_sim(
                 proc.kill()
                 proc.wait()
         tmpdir.cleanup()
+
+class Pair:
+    """``send`` frames to the autopilot (whole, byte by byte or with junk between), ``run`` time, read replies."""
+
+    def __init__(self, flavor: str = "px4", vehicle: str = "copter", *, limits: VehicleLimits | None = None,
+                 sysid: int = 1, seed: int = 0, **vehicle_kwargs: object) -> None:
+        vcfg = VehicleConfig(kind=vehicle, limits=limits or default_limits(vehicle), **vehicle_kwargs)  # type: ignore[arg-type]
+        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=vcfg, system_id=sysid, seed=seed))  # type: ignore[arg-type]
+        self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.parser = mavlink.MAVLink(None)
+        self.t = 0.0
+        self.received: list = []
+        self.ap.advance(0.0)
+        self.collect()
+
+    def collect(self) -> list:
+        new = []
+        for frame in self.ap.data_to_send():
+            new += self.parser.parse_buffer(frame) or []
+        self.received += new
+        return new
+
+    def feed(self, data: bytes) -> list:
+        self.ap.receive(data, self.t)
+        return self.collect()
+
+    def send(self, msg, *, how: str = "whole") -> list:
+        data = msg.pack(self.mav)
+        if how == "whole":
+            return self.feed(data)
+        if how == "bytes":
+            out = []
+            for b in data:
+                out += self.feed(bytes([b]))
+            return out
+        if how == "junk":
+            return self.feed(b"\x00\x01junk\x55\xaa" + data + b"\x13\x37")
+        raise ValueError(how)
+
+    def run(self, duration_s: float, *, every_s: float = 0.05, each: Callable[[float], None] | None = None) -> None:
+        """Advance time by ``duration_s``, calling ``each(t)`` every ``every_s`` (e.g. to stream setpoints)."""
+        end = self.t + duration_s
+        while self.t < end - 1e-9:
+            self.t = min(end, self.t + every_s)
+            if each is not None:
+                each(self.t)
+            self.ap.advance(self.t)
+            self.collect()
+
+    def since(self, start: int, kind: str) -> list:
+        return [m for m in self.received[start:] if m.get_type() == kind]
+
+    def command(self, command: int, *params: float, how: str = "whole", target: int = 1) -> object | None:
+        p = list(params) + [0.0] * (7 - len(params))
+        new = self.send(mavlink.MAVLink_command_long_message(target, 1, command, 0, *p), how=how)
+        acks = [m for m in new if m.get_type() == "COMMAND_ACK" and m.command == command]
+        return acks[-1] if acks else None
+
+    def result(self, command: int, *params: float, **kw) -> int | None:
+        ack = self.command(command, *params, **kw)
+        return None if ack is None else int(ack.result)  # type: ignore[attr-defined]
+
+    def texts(self, start: int = 0) -> list[str]:
+        return [m.text for m in self.since(start, "STATUSTEXT")]
+
+    def setpoint(self, *, pos=None, vel=None, acc=None, frame: int = mavlink.MAV_FRAME_LOCAL_NED,
+                 yaw: float | None = None, target: int = 1, how: str = "whole") -> list:
+        mask = 0
+        if pos is None:
+            mask |= 0b111
+            pos = (0.0, 0.0, 0.0)
+        if vel is None:
+            mask |= 0b111000
+            vel = (0.0, 0.0, 0.0)
+        if acc is None:
+            mask |= 0b111000000
+            acc = (0.0, 0.0, 0.0)
+        if yaw is None:
+            mask |= 1024
+            yaw = 0.0
+        mask |= 2048
+        msg = mavlink.MAVLink_set_position_target_local_ned_message(
+            int(self.t * 1000), target, 1, frame, mask, *pos, *vel, *acc, yaw, 0.0)
+        return self.send(msg, how=how)
+
+    # common sequences
+    def px4_airborne(self, alt_m: float = 50.0) -> None:
+        assert self.result(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+        home_alt = self.ap.home.alt_m
+        assert self.result(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, home_alt + alt_m) == 0
+        for _ in range(200):
+            self.run(1.0)
+            if self.ap.mode == "AUTO.LOITER":
+                break
+        assert self.ap.mode == "AUTO.LOITER"
+        assert abs(self.ap.state.altitude_m - alt_m) < 1.5
