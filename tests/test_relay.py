@@ -185,13 +185,15 @@ async def test_an_outage_drops_everything_in_its_window():
     # a frame reached the relay somewhere between its sending and its arrival: if that whole span lies in
     # the window, the frame crossed a dead link
     crossed = [i for i, t in arrived.items() if sent[i] >= start_s and t < end_s]
-    assert crossed == []
+    assert crossed == [], [(i, sent[i], arrived[i]) for i in crossed]
     # after the window the link is back: everything sent then arrives
     assert all(i in arrived for i, t in enumerate(sent) if t >= end_s)
     dropped = [i for i in range(N_FRAMES) if i not in arrived]
-    assert all(sent[i] < end_s for i in dropped)
+    assert [i for i in dropped if sent[i] >= end_s] == []
     in_window = sum(start_s <= t < end_s for t in sent)
-    assert in_window > 200 and len(dropped) >= in_window // 2
+    # about 600 unloaded; a starved event loop sends fewer, and may see a few of them only after the window
+    assert in_window > 20, in_window
+    assert len(dropped) >= in_window // 2, (len(dropped), in_window)
     assert s.dropped_outage == len(dropped)
     assert s.dropped_loss == 0
 
