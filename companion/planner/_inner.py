@@ -1,0 +1,290 @@
+"""The inner solve of the split optimiser: optimal controls at a fixed final time (thesis Section 3.4.3).
+
+Decision variables are the N zero-order-hold accelerations ``a_k`` (local NED, m/s^2, scaled by ``a_ref``). The
+states are linear in them (thesis eqs. 3.69-3.72):
+
+    v_k = v_0 + h sum_{j<k} a_j
+    p_N = p_0 + N h v_0 + h^2 sum_j (N - j - 1/2) a_j
+
+so every constraint that depends on the state at step k through ``v_k`` has the exact derivative
+``h * dG/dv_k`` with respect to every earlier control; the Jacobians below are built from that structure, never
+by finite differences.
+
+Constraints (all as ``g >= 0`` or ``g = 0``, scaled to be of order one):
+
+* speed at every sample and at every step's midpoint (speed squared is convex along a step, so its maximum is
+  at the samples; its minimum can lie inside, which the midpoint catches to well within 2 %);
+* the body-frame acceleration box at every sample (x along the velocity, y to its right);
+* curvature ``|v x a| / |v|^3 <= 1 / r_min`` at both ends and the middle of every step (``v x a`` is constant
+  along a zero-order-hold step, so curvature peaks where speed is lowest);
+* arrival: on the circle, tangent to it, in the asked direction, and slow enough to stay on it
+  (``|v_N|^2 <= a_lat_max * R``).
+
+Costs: ``distance`` is the Simpson-rule length of the zero-order-hold path (exact to ~1e-7 relative for these
+steps); ``speed`` is the exact integral of speed squared; ``time`` uses distance at fixed final time, since the
+final time itself is the outer search's business.
+
+The solver is scipy's SLSQP, with all functions evaluated together once per iterate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class SolverLimits:
+    """Limits as the solver sees them: already shrunk by the safety margin."""
+
+    v_min_mps: float
+    v_max_mps: float
+    ax_lo: float
+    ax_hi: float
+    ay_lo: float
+    ay_hi: float
+    r_min_m: float
+    a_lat_max_mps2: float
+
+
+@dataclass(frozen=True, slots=True)
+class InnerResult:
+    t_f_s: float
+    x: FloatArray  # scaled controls, (2N,)
+    accel_ne: FloatArray  # (N, 2)
+    cost: float
+    success: bool
+    n_iter: int
+    message: str
+
+
+class InnerProblem:
+    """The fixed-final-time problem for one (start, circle, limits, N, t_f)."""
+
+    def __init__(
+        self,
+        *,
+        p0_ne: FloatArray,
+        v0_ne: FloatArray,
+        centre_ne: FloatArray,
+        radius_m: float,
+        dir_sign: float,
+        limits: SolverLimits,
+        n_steps: int,
+        t_f_s: float,
+        cost: str,
+        length_ref_m: float,
+    ) -> None:
+        self.p0 = np.asarray(p0_ne, dtype=float)
+        self.v0 = np.asarray(v0_ne, dtype=float)
+        self.c = np.asarray(centre_ne, dtype=float)
+        self.R = float(radius_m)
+        self.dir = float(dir_sign)  # +1 cw, -1 ccw (sign of cross(r, v) in NED)
+        self.lim = limits
+        self.N = int(n_steps)
+        self.T = float(t_f_s)
+        self.h = self.T / self.N
+        self.cost = cost
+        self.a_ref = max(limits.ax_hi, -limits.ax_lo, limits.ay_hi, -limits.ay_lo)
+        self.L_ref = max(length_ref_m, 1.0)
+        self.v_ref = 0.5 * (limits.v_min_mps + limits.v_max_mps)
+        n = self.N
+        self.lower = np.tri(n, n, -1)[:, :, None]  # lower[k, j] = 1 if j < k
+        self.idx = np.arange(n)
+        self.wp = self.h * self.h * (n - self.idx - 0.5)  # d p_N / d a_j
+        self._cache_key: bytes | None = None
+        self._cache: tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+
+    # ---- evaluation -------------------------------------------------------------------------------------------
+    def states(self, accel_ne: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Positions and velocities (N+1, 2) from controls (N, 2)."""
+        h = self.h
+        v = np.empty((self.N + 1, 2))
+        v[0] = self.v0
+        v[1:] = self.v0 + h * np.cumsum(accel_ne, axis=0)
+        p = np.empty_like(v)
+        p[0] = self.p0
+        p[1:] = self.p0 + np.cumsum(h * v[:-1] + 0.5 * h * h * accel_ne, axis=0)
+        return p, v
+
+    def _evaluate(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        key = x.tobytes()
+        if key == self._cache_key and self._cache is not None:
+            return self._cache
+        lim = self.lim
+        N, h, A = self.N, self.h, self.a_ref
+        a = x.reshape(N, 2) * A
+        v_all = np.empty((N + 1, 2))
+        v_all[0] = self.v0
+        v_all[1:] = self.v0 + h * np.cumsum(a, axis=0)
+        v = v_all[:-1]
+        v1 = v_all[1:]
+        m = v + 0.5 * h * a
+
+        G: list[FloatArray] = []
+        dGv: list[FloatArray] = []
+        dGa: list[FloatArray] = []
+
+        def add(g: FloatArray, gv: FloatArray, ga: FloatArray) -> None:
+            G.append(g)
+            dGv.append(gv)
+            dGa.append(ga)
+
+        e = np.einsum("ij,ij->i", v1, v1)
+        q = np.einsum("ij,ij->i", m, m)
+        vmax2, vmin2 = lim.v_max_mps**2, lim.v_min_mps**2
+        add(1.0 - e / vmax2, -2.0 * v1 / vmax2, -2.0 * h * v1 / vmax2)
+        add(e / vmin2 - 1.0, 2.0 * v1 / vmin2, 2.0 * h * v1 / vmin2)
+        add(q / vmin2 - 1.0, 2.0 * m / vmin2, h * m / vmin2)
+
+        s = np.sqrt(np.einsum("ij,ij->i", v, v))
+        t = v / s[:, None]
+        nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)  # right of the velocity, seen from above
+        ax = np.einsum("ij,ij->i", t, a)
+        ay = np.einsum("ij,ij->i", nrm, a)
+        dax_dv = (a - ax[:, None] * t) / s[:, None]
+        day_dv = np.stack([a[:, 1], -a[:, 0]], axis=1) / s[:, None] - (ay / s)[:, None] * t
+        add((lim.ax_hi - ax) / A, -dax_dv / A, -t / A)
+        add((ax - lim.ax_lo) / A, dax_dv / A, t / A)
+        add((lim.ay_hi - ay) / A, -day_dv / A, -nrm / A)
+        add((ay - lim.ay_lo) / A, day_dv / A, nrm / A)
+
+        c = v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]
+        dc_dv = np.stack([a[:, 1], -a[:, 0]], axis=1)
+        dc_da = np.stack([-v[:, 1], v[:, 0]], axis=1)
+        r = lim.r_min_m
+        if r > 0.0:
+            for w, w_da in ((v, 0.0), (m, 0.5 * h), (v1, h)):
+                wn2 = np.einsum("ij,ij->i", w, w)
+                wn3 = wn2 ** 1.5
+                rho = r * c / wn3
+                common = (3.0 * r * c / (wn3 * wn2))[:, None] * w
+                drho_dv = r * dc_dv / wn3[:, None] - common
+                drho_da = r * dc_da / wn3[:, None] - w_da * common
+                add(1.0 - rho, -drho_dv, -drho_da)
+                add(1.0 + rho, drho_dv, drho_da)
+
+        g_steps = np.concatenate(G)
+        F = len(G)
+        gv = np.stack(dGv)  # (F, N, 2)
+        ga = np.stack(dGa)
+        jac = (self.lower[None, :, :, :] * (h * gv)[:, :, None, :])  # (F, N, N, 2)
+        jac[:, self.idx, self.idx, :] += ga
+        jac_steps = jac.reshape(F * N, 2 * N) * A
+
+        # terminal
+        pN = self.p0 + N * h * self.v0 + np.einsum("j,jk->k", self.wp, a)
+        vN = v_all[N]
+        rr = pN - self.c
+        R, vr = self.R, self.v_ref
+        eq = np.array([(rr @ rr - R * R) / (2.0 * R), (rr @ vN) / (R * vr)])
+        jeq = np.empty((2, N, 2))
+        jeq[0] = (rr / R)[None, :] * self.wp[:, None]
+        jeq[1] = (vN[None, :] * self.wp[:, None] + rr[None, :] * h) / (R * vr)
+        cross = rr[0] * vN[1] - rr[1] * vN[0]
+        d_cross_dr = np.array([vN[1], -vN[0]])
+        d_cross_dv = np.array([-rr[1], rr[0]])
+        orbit = lim.a_lat_max_mps2 * R
+        g_term = np.array([self.dir * cross / (R * vr), 1.0 - (vN @ vN) / orbit])
+        jterm = np.empty((2, N, 2))
+        jterm[0] = self.dir * (d_cross_dr[None, :] * self.wp[:, None] + d_cross_dv[None, :] * h) / (R * vr)
+        jterm[1] = np.broadcast_to(-2.0 * vN * h / orbit, (N, 2))
+
+        ineq = np.concatenate([g_steps, g_term])
+        jineq = np.vstack([jac_steps, jterm.reshape(2, 2 * N) * A])
+        jeq2 = jeq.reshape(2, 2 * N) * A
+
+        # objective
+        if self.cost == "speed":
+            f_k = h * np.einsum("ij,ij->i", v, v) + h * h * np.einsum("ij,ij->i", v, a) + h**3 / 3.0 * np.einsum("ij,ij->i", a, a)
+            df_dv = 2.0 * h * v + h * h * a
+            df_da = h * h * v + 2.0 * h**3 / 3.0 * a
+            scale = self.L_ref * self.v_ref
+        else:
+            sv = s
+            sm = np.sqrt(q)
+            s1 = np.sqrt(e)
+            f_k = h / 6.0 * (sv + 4.0 * sm + s1)
+            um, u1 = m / sm[:, None], v1 / s1[:, None]
+            df_dv = h / 6.0 * (t + 4.0 * um + u1)
+            df_da = h / 6.0 * (2.0 * h * um + h * u1)
+            scale = self.L_ref
+        f = float(np.sum(f_k)) / scale
+        # gradient: df/da_j + h * sum_{k>j} df/dv_k
+        rev = np.cumsum(df_dv[::-1], axis=0)[::-1]
+        later = np.zeros_like(rev)
+        later[:-1] = rev[1:]
+        grad = ((df_da + h * later) * A / scale).reshape(-1)
+
+        self._cache_key = key
+        self._cache = (f, grad, eq, jeq2, ineq, jineq)
+        return self._cache
+
+    # ---- scipy callbacks -------------------------------------------------------------------------------------
+    def fun(self, x: FloatArray) -> tuple[float, FloatArray]:
+        f, g, *_ = self._evaluate(x)
+        return f, g
+
+    def eq(self, x: FloatArray) -> FloatArray:
+        return self._evaluate(x)[2]
+
+    def jeq(self, x: FloatArray) -> FloatArray:
+        return self._evaluate(x)[3]
+
+    def max_violation(self, x: FloatArray) -> float:
+        _, _, eq, _, ineq, _ = self._evaluate(x)
+        return float(max(np.max(np.abs(eq)), max(0.0, -float(np.min(ineq)))))
+
+    def solve(self, x0: FloatArray, *, max_iter: int, ftol: float, screen: float = 0.4, feas_tol: float = 1e-6) -> InnerResult:
+        """SLSQP from ``x0``, on a working set of the inequality rows.
+
+        Most of the thirteen per-step inequalities are far from active at any step, and SLSQP's cost grows with
+        the rows times the square of the variables, so it is given only the rows within ``screen`` (scaled) of
+        their bound at the start; rows that end up violated join the set and the solve resumes from where it
+        stopped. The result is then checked against every row by the caller.
+        """
+        ineq0 = self._evaluate(x0)[4]
+        active = ineq0 <= screen
+        active[-2:] = True  # arrival direction and orbit speed
+        x = np.asarray(x0, dtype=float)
+        nit = 0
+        res = None
+        for _ in range(4):
+            rows = np.flatnonzero(active)
+            res = minimize(
+                self.fun,
+                x,
+                jac=True,
+                method="SLSQP",
+                constraints=[
+                    {"type": "eq", "fun": self.eq, "jac": self.jeq},
+                    {"type": "ineq", "fun": lambda z, r=rows: self._evaluate(z)[4][r],
+                     "jac": lambda z, r=rows: self._evaluate(z)[5][r]},
+                ],
+                options={"maxiter": max(1, max_iter - nit), "ftol": ftol},
+            )
+            nit += int(res.nit)
+            x = np.asarray(res.x, dtype=float)
+            g = self._evaluate(x)[4]
+            violated = (g < -feas_tol) & ~active
+            if not np.any(violated) or nit >= max_iter:
+                break
+            active |= g <= screen
+        assert res is not None
+        x = np.asarray(res.x, dtype=float)
+        f, *_ = self._evaluate(x)
+        scale = self.L_ref * self.v_ref if self.cost == "speed" else self.L_ref
+        return InnerResult(
+            t_f_s=self.T,
+            x=x,
+            accel_ne=x.reshape(self.N, 2) * self.a_ref,
+            cost=f * scale,
+            success=bool(res.success),
+            n_iter=nit,
+            message=str(res.message),
+        )

@@ -1,0 +1,482 @@
+"""The shooting planner: the thesis' split optimiser, warm-started and certified by the analytic bound.
+
+Outer search (thesis Section 3.4.3-3.4.4, Appendix D): a search over the final time ``t_f``. Each evaluation is
+an inner solve over the controls at fixed ``t_f`` (:mod:`companion.planner._inner`). What the outer search looks
+for depends on the cost:
+
+* ``distance`` (the default): the least path length, ties broken by time: the *shortest* ``t_f`` whose inner
+  optimum is as short as the best found (path length does not care about speed; the thesis' outer search
+  minimises time among distance-optimal paths). It starts at the duration of the fastest flyable profile along
+  the analytic shortest path, walks down while that stays feasible and up until it is, bisects the boundary,
+  then probes a longer ``t_f`` in case flying slower allows a shorter path (turn radius limited by lateral
+  acceleration at speed).
+* ``time`` (s^0): the shortest feasible ``t_f``, by bisection below the distance plan's ``t_f``, so a time plan
+  is never slower than the distance plan.
+* ``speed`` (s^2): golden-section search on ``t_f`` around the duration of the slowest profile (brake to v_min
+  and hold it), which is where the thesis found this cost lands (Section 3.4.3.3).
+* ``switching`` (Section 5.2): one of the three, picked by :mod:`companion.planner._switching`.
+
+The solver works on limits shrunk by a small margin so that the returned plan satisfies the true limits
+strictly; the plan is then checked independently (:mod:`companion.planner.check`) and is only called
+``optimal`` or ``feasible`` if it passes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from companion.dynamics import VehicleLimits
+from companion.planner._inner import InnerProblem, InnerResult, SolverLimits
+from companion.planner._switching import choose_cost
+from companion.planner._types import CostKind, Direction, OuterPoint, Plan, PlanSamples, Scenario
+from companion.planner._validate import validate_scenario
+from companion.planner._warmstart import fit_controls, sample_profile, speed_profile
+from companion.planner.check import check_samples
+from companion.planner.dubins import DubinsToCircle, shortest_path_to_circle
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["DEFAULT_PLANNER_OPTIONS", "PlannerOptions", "plan_transfer"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PlannerOptions:
+    """Knobs of the shooting planner. The defaults are what the benchmarks and tests use."""
+
+    max_step_s: float = 2.0  #: longest zero-order-hold step (the interface allows at most 2 s)
+    min_steps: int = 12
+    max_steps: int = 240
+    margin: float = 1e-3  #: relative safety margin on every limit inside the solver
+    inner_max_iter: int = 150
+    inner_ftol: float = 1e-7
+    certify_rel: float = 2e-3  #: a distance plan this close to the lower bound ends the outer search
+    tie_step_rel: float = 0.03  #: step down in t_f when breaking ties by time
+    walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls
+    tie_probes: int = 1  #: how many quicker final times to try once a plan is certified
+    tie_max_iter: int = 30  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
+    feas_tol: float = 1e-6  #: scaled constraint violation accepted from the inner solve
+    outer_rel_tol: float = 0.01  #: resolution of the outer search on t_f
+    both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
+
+
+DEFAULT_PLANNER_OPTIONS = PlannerOptions()
+
+
+def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
+    m = margin
+    return SolverLimits(
+        v_min_mps=lim.v_min_mps * (1 + m),
+        v_max_mps=lim.v_max_mps * (1 - m),
+        ax_lo=lim.accel_body_x_mps2[0] * (1 - m),
+        ax_hi=lim.accel_body_x_mps2[1] * (1 - m),
+        ay_lo=lim.accel_body_y_mps2[0] * (1 - m),
+        ay_hi=lim.accel_body_y_mps2[1] * (1 - m),
+        r_min_m=lim.r_min_m * (1 + m),
+        a_lat_max_mps2=lim.accel_lat_max_mps2 * (1 - m),
+    )
+
+
+@dataclass(slots=True)
+class _Candidate:
+    direction: Direction
+    result: InnerResult
+    problem: InnerProblem
+    feasible: bool
+    outer: list[OuterPoint]
+
+
+class _DirectionSearch:
+    """Outer search over t_f for one arrival direction."""
+
+    def __init__(self, scenario: Scenario, db: DubinsToCircle, cost: CostKind, options: PlannerOptions) -> None:
+        self.sc = scenario
+        self.db = db
+        self.cost = cost
+        self.opt = options
+        self.lim = _solver_limits(scenario.limits, options.margin)
+        self.p0 = scenario.start.position_ne
+        self.v0 = scenario.start.velocity_ne
+        self.c = scenario.circle.centre_ne
+        self.R = scenario.circle.radius_m
+        self.dir_sign = 1.0 if db.arrival_direction == "cw" else -1.0
+        v0 = scenario.start.speed_mps
+        self.fast = speed_profile(db.path, v0, self.lim, self.R, "fast")
+        self.cruise = speed_profile(db.path, v0, self.lim, self.R, "cruise")
+        self.slow = speed_profile(db.path, v0, self.lim, self.R, "slow")
+        self.n_steps = 0
+        self.outer: list[OuterPoint] = []
+        self.results: dict[float, tuple[InnerResult, InnerProblem, bool]] = {}
+        self.last_x: FloatArray | None = None
+
+    def _problem(self, t_f: float) -> InnerProblem:
+        need = math.ceil(t_f / self.opt.max_step_s - 1e-9)
+        if need > self.n_steps:
+            self.n_steps = min(self.opt.max_steps, max(self.opt.min_steps, math.ceil(1.05 * need) + 1))
+            self.last_x = None
+        return InnerProblem(
+            p0_ne=self.p0,
+            v0_ne=self.v0,
+            centre_ne=self.c,
+            radius_m=self.R,
+            dir_sign=self.dir_sign,
+            limits=self.lim,
+            n_steps=self.n_steps,
+            t_f_s=t_f,
+            cost=self.cost,
+            length_ref_m=max(self.db.length_m, 1.0),
+        )
+
+    def warm_x(self, prob: InnerProblem, profile: str) -> FloatArray:
+        prof = {"fast": self.fast, "cruise": self.cruise, "slow": self.slow}[profile]
+        pos, vel = sample_profile(self.db.path, prof, prob.T, prob.N)
+        a = fit_controls(self.p0, self.v0, pos, vel, prob.T)
+        return (a / prob.a_ref).reshape(-1)
+
+    def evaluate(self, t_f: float, profile: str = "fast", *, max_iter: int | None = None) -> tuple[InnerResult, bool]:
+        key = round(t_f, 9)
+        if key in self.results:
+            res, _, ok = self.results[key]
+            return res, ok
+        prob = self._problem(t_f)
+        x0 = self.last_x if self.last_x is not None and self.last_x.size == 2 * prob.N else self.warm_x(prob, profile)
+        iters = max_iter or self.opt.inner_max_iter
+        res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol)
+        ok = prob.max_violation(res.x) <= self.opt.feas_tol
+        if not ok and self.last_x is not None and max_iter is None:  # a stale warm start can mislead: retry
+            res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol)
+            ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
+            if ok2 or not ok:
+                res, ok = res2, ok2
+        if ok:
+            self.last_x = res.x
+        self.results[key] = (res, prob, ok)
+        self.outer.append(OuterPoint(t_f, res.cost, ok))
+        return res, ok
+
+    # ---- outer searches ---------------------------------------------------------------------------------------
+    def _shortest_feasible(self, t_start: float, profile: str) -> float | None:
+        """Smallest feasible t_f near ``t_start`` to within ``outer_rel_tol`` (None if none found)."""
+        tol = self.opt.outer_rel_tol
+        _, ok = self.evaluate(t_start, profile)
+        if ok:
+            hi, lo = t_start, None
+            t = t_start
+            for _ in range(3):
+                t = t * (1 - 2 * tol)
+                _, ok = self.evaluate(t, profile)
+                if not ok:
+                    lo = t
+                    break
+                hi = t
+            if lo is None:
+                return hi
+        else:
+            lo, hi = t_start, None
+            for factor in (1.03, 1.1, 1.25, 1.6, 2.2, 3.2):
+                t = t_start * factor
+                _, ok = self.evaluate(t, profile)
+                if ok:
+                    hi = t
+                    break
+                lo = t
+            if hi is None:
+                return None
+        while hi - lo > tol * hi:
+            mid = 0.5 * (lo + hi)
+            _, ok = self.evaluate(mid, profile)
+            if ok:
+                hi = mid
+            else:
+                lo = mid
+        return hi
+
+    def search_distance(self) -> float | None:
+        """Least length, ties broken by time, using the analytic bound to stop early.
+
+        A plan within ``certify_rel`` of the lower bound cannot be improved by more than that by any final time,
+        so the search then only looks for a quicker final time that stays certified (the tie-break). Otherwise
+        the cost curve J*(t_f) is falling with t_f (the zero-order-hold path turns wider while it accelerates),
+        and the search walks up it and fits a parabola through the best three points.
+        """
+        certified = self.db.length_m * (1 + self.opt.certify_rel)
+        t0 = self.cruise.duration_s
+        res, ok = self.evaluate(t0, "cruise")
+        if not ok:
+            t_feas = self._shortest_feasible(t0 * 1.03, "cruise")
+            if t_feas is None:
+                return None
+            t0 = t_feas
+            res = self.results[round(t0, 9)][0]
+        if res.cost <= certified:
+            t = t0
+            for _ in range(self.opt.tie_probes):
+                t_try = t * (1 - self.opt.tie_step_rel)
+                r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter)
+                if not (ok2 and r2.cost <= certified):
+                    break
+                t = t_try
+            return t
+        step = 1.0 + self.opt.walk_step_rel
+        pts = [(t0, res.cost)]
+        t = t0
+        for _ in range(8):
+            t *= step
+            r2, ok2 = self.evaluate(t)
+            if not ok2:
+                break
+            pts.append((t, r2.cost))
+            if r2.cost <= certified or r2.cost >= pts[-2][1] * (1 - 2e-4):
+                break
+        i = min(range(len(pts)), key=lambda k: pts[k][1])
+        if 0 < i < len(pts) - 1:
+            (t1, j1), (t2, j2), (t3, j3) = pts[i - 1], pts[i], pts[i + 1]
+            den = (t2 - t1) * (j2 - j3) - (t2 - t3) * (j2 - j1)
+            if abs(den) > 1e-12:
+                tv = t2 - 0.5 * ((t2 - t1) ** 2 * (j2 - j3) - (t2 - t3) ** 2 * (j2 - j1)) / den
+                if t1 < tv < t3:
+                    self.evaluate(tv)
+        best = min(p.cost for p in self.outer if p.feasible)
+        ties = [p.t_f_s for p in self.outer if p.feasible and p.cost <= best * (1 + 2e-4)]
+        return min(ties)
+
+    def search_time(self, t_upper: float) -> float | None:
+        res, ok = self.evaluate(t_upper)
+        if not ok:
+            return self._shortest_feasible(t_upper, "fast")
+        tol = self.opt.outer_rel_tol / 4
+        lo = t_upper * 0.8
+        _, ok_lo = self.evaluate(lo)
+        if ok_lo:
+            return self._shortest_feasible(lo, "fast")
+        hi = t_upper
+        while hi - lo > tol * hi:
+            mid = 0.5 * (lo + hi)
+            _, ok = self.evaluate(mid)
+            if ok:
+                hi = mid
+            else:
+                lo = mid
+        return hi
+
+    def search_speed(self) -> float | None:
+        t0 = self.slow.duration_s
+        t_feas = self._shortest_feasible(t0, "slow")
+        if t_feas is None:
+            return None
+        lo = max(t_feas, t0 * 0.9)
+        return _golden(lambda t: self._cost_or_inf(t, "slow"), lo, max(t0, lo) * 1.15, rel_tol=self.opt.outer_rel_tol)
+
+    def _cost_or_inf(self, t_f: float, profile: str = "fast") -> float:
+        res, ok = self.evaluate(t_f, profile)
+        return res.cost if ok else math.inf
+
+    def candidate(self, t_f: float | None) -> _Candidate | None:
+        if t_f is None:
+            return None
+        res, prob, ok = self.results[round(t_f, 9)]
+        return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer))
+
+
+def _dominated(best: _Candidate, db: DubinsToCircle, scenario: Scenario, cost: CostKind) -> bool:
+    """True when no plan arriving along ``db``'s direction can beat ``best`` (``db.length_m`` bounds its length)."""
+    lim = scenario.limits
+    if cost == "distance":
+        return best.result.cost <= db.length_m
+    if cost == "time":
+        return best.result.t_f_s <= db.length_m / lim.v_max_mps
+    return best.result.cost <= lim.v_min_mps * db.length_m  # integral of v^2 >= v_min * length
+
+
+def _golden(f: Callable[[float], float], lo: float, hi: float, *, rel_tol: float) -> float:
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    best = min((f(lo), lo), (fc, c), (fd, d))
+    while b - a > rel_tol * b:
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+            best = min(best, (fc, c))
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+            best = min(best, (fd, d))
+    return best[1]
+
+
+def _samples(cand: _Candidate, scenario: Scenario) -> PlanSamples:
+    prob = cand.problem
+    a = cand.result.accel_ne
+    p, v = prob.states(a)
+    t = np.linspace(0.0, prob.T, prob.N + 1)
+    # last entry: the centripetal acceleration that keeps the vehicle on the circle at its arrival speed
+    r = p[-1] - prob.c
+    speed2 = float(v[-1] @ v[-1])
+    a_last = -r / float(np.hypot(*r)) * speed2 / prob.R
+    acc = np.vstack([a, a_last])
+    return PlanSamples(
+        t_s=t,
+        north_m=p[:, 0].copy(),
+        east_m=p[:, 1].copy(),
+        v_north_mps=v[:, 0].copy(),
+        v_east_mps=v[:, 1].copy(),
+        a_north_mps2=acc[:, 0].copy(),
+        a_east_mps2=acc[:, 1].copy(),
+    )
+
+
+def path_length_m(samples: PlanSamples) -> float:
+    """Length of the zero-order-hold path through ``samples`` (Simpson's rule per step; exact to ~1e-7)."""
+    t = samples.t_s
+    h = np.diff(t)[:, None]
+    v = samples.velocity_ne[:-1]
+    a = samples.accel_ne[:-1]
+    s0 = np.hypot(*v.T)
+    sm = np.hypot(*(v + 0.5 * h * a).T)
+    s1 = np.hypot(*(v + h * a).T)
+    return float(np.sum(h[:, 0] / 6.0 * (s0 + 4 * sm + s1)))
+
+
+def speed_squared_integral(samples: PlanSamples) -> float:
+    h = np.diff(samples.t_s)
+    v = samples.velocity_ne[:-1]
+    a = samples.accel_ne[:-1]
+    return float(np.sum(h * np.einsum("ij,ij->i", v, v) + h * h * np.einsum("ij,ij->i", v, a) + h**3 / 3 * np.einsum("ij,ij->i", a, a)))
+
+
+def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANNER_OPTIONS) -> Plan:
+    """Plan the optimal transfer from ``scenario.start`` onto ``scenario.circle``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Start state, target circle, vehicle limits and cost (local NED, m, m/s, m/s^2).
+    options : PlannerOptions, optional
+
+    Returns
+    -------
+    Plan
+        ``status`` ``"optimal"`` (the solver converged and the plan passed the independent check),
+        ``"feasible"`` (passed the check, solver stopped early) or ``"infeasible"`` (with the reason). Distance
+        plans carry ``lower_bound_m`` (the analytic shortest path to the circle) and ``gap`` =
+        ``length_m / lower_bound_m - 1``.
+
+    Raises
+    ------
+    ScenarioError
+        If the scenario is malformed or outside the limits (names the field and the limit).
+    """
+    t0 = time.perf_counter()
+    validate_scenario(scenario)
+    cost, why = choose_cost(scenario)
+    lim = scenario.limits
+    turn_r = lim.turn_radius_m
+    s0 = scenario.start
+    heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
+    circle = scenario.circle
+    bounds: list[DubinsToCircle] = []
+    if circle.direction == "either":
+        both = [
+            shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, d, turn_r)
+            for d in ("cw", "ccw")
+        ]
+        both.sort(key=lambda d: d.length_m)
+        bounds = [both[0]]
+        if both[1].length_m <= both[0].length_m * (1 + options.both_directions_within) + 1.0:
+            bounds.append(both[1])
+    else:
+        bounds = [shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, circle.direction, turn_r)]
+    lower_bound = bounds[0].length_m
+
+    candidates: list[_Candidate] = []
+    distance_t: dict[str, float | None] = {}
+    for db in bounds:
+        if candidates and _dominated(candidates[0], db, scenario, cost):
+            continue
+        search = _DirectionSearch(scenario, db, cost, options)
+        if cost == "distance":
+            t_f = search.search_distance()
+        elif cost == "time":
+            t_up = search.search_distance()
+            distance_t[db.arrival_direction] = t_up
+            t_f = None if t_up is None else search.search_time(t_up)
+        else:
+            t_f = search.search_speed()
+        cand = search.candidate(t_f)
+        if cand is not None and cand.feasible:
+            candidates.append(cand)
+
+    def elapsed_ms() -> float:
+        return (time.perf_counter() - t0) * 1e3
+
+    if not candidates:
+        return Plan(
+            id=scenario.id,
+            status="infeasible",
+            cost_kind=cost,
+            lower_bound_m=lower_bound,
+            solve_time_ms=elapsed_ms(),
+            message="no transfer satisfies the limits: the shooting solve found no feasible final time"
+            + (f" ({why})" if why else ""),
+        )
+
+    built = []
+    for cand in candidates:
+        samples = _samples(cand, scenario)
+        problems = check_samples(samples, scenario)
+        length = path_length_m(samples)
+        duration = float(samples.t_s[-1])
+        built.append((cand, samples, problems, length, duration))
+    sound = [b for b in built if not b[2]]
+    if not sound:
+        return Plan(
+            id=scenario.id,
+            status="infeasible",
+            cost_kind=cost,
+            lower_bound_m=lower_bound,
+            solve_time_ms=elapsed_ms(),
+            message="the solver's best plan failed the independent check: " + "; ".join(built[0][2]),
+        )
+
+    def key(b: tuple[_Candidate, PlanSamples, list[str], float, float]) -> tuple[float, float]:
+        _, smp, _, length, duration = b
+        if cost == "distance":
+            return (round(length, 1), duration)
+        if cost == "time":
+            return (duration, length)
+        return (speed_squared_integral(smp), duration)
+
+    cand, samples, _, length, duration = min(sound, key=key)
+    certified = cost == "distance" and length <= lower_bound * (1 + options.certify_rel)
+    value = {"distance": length, "time": duration, "speed": speed_squared_integral(samples)}[cost]
+    gap = length / lower_bound - 1.0 if lower_bound > 0 else 0.0
+    message = f"{cost} plan, {cand.result.n_iter} SLSQP iterations at the chosen t_f"
+    if certified:
+        message += f", certified within {100 * gap:.2f}% of the shortest possible path"
+    if why:
+        message = f"{message}; {why}"
+    return Plan(
+        id=scenario.id,
+        status="optimal" if (cand.result.success or certified) else "feasible",
+        cost_kind=cost,
+        cost=value,
+        length_m=length,
+        duration_s=duration,
+        lower_bound_m=lower_bound,
+        gap=gap,
+        arrival_direction=cand.direction,
+        solve_time_ms=elapsed_ms(),
+        message=message,
+        samples=samples,
+        planner="shooting",
+        outer_search=tuple(sorted(cand.outer, key=lambda p: p.t_f_s)),
+    )

@@ -1,0 +1,116 @@
+"""Warm starts for the shooting solve, from the analytic shortest path to the circle.
+
+The Dubins path gives the shape; a speed profile along it gives the timing:
+
+* ``fast``: accelerate as hard as the body-x box allows, up to ``v_max`` and to the fastest speed each arc's
+  lateral acceleration allows, braking in time for the next arc and for a speed at which the circle itself can
+  be flown (the ``distance`` and ``time`` costs);
+* ``cruise``: the same, but holding speed on the arcs and accelerating only on the straights: with
+  zero-order-hold controls, accelerating through a turn at the curvature limit widens it (the curvature
+  ``|v x a| / |v|^3`` falls as the speed grows within a step), so this is the profile whose discrete version
+  stays closest to the analytic path (the default warm start of the ``distance`` cost);
+* ``slow``: brake to ``v_min`` as early as possible and hold it (the ``speed`` cost, thesis Section 3.4.3.3).
+
+The profile is sampled at the shooting grid and turned into zero-order-hold controls by a small linear
+least-squares fit of the discrete states to the continuous ones, so the solver starts close to both the path and
+the arrival constraints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from companion.planner._inner import SolverLimits
+from companion.planner.dubins import DubinsPath
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedProfile:
+    s_m: FloatArray  # arclength grid along the path
+    speed_mps: FloatArray
+    t_s: FloatArray  # time at each grid point
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+
+def speed_profile(
+    path: DubinsPath, v0_mps: float, lim: SolverLimits, orbit_radius_m: float, mode: str, *, n: int = 800
+) -> SpeedProfile:
+    length = max(path.length_m, 1e-6)
+    s = np.linspace(0.0, length, n + 1)
+    ds = s[1] - s[0]
+    _, _, kappa = path.sample(s)
+    cap = np.full_like(s, lim.v_max_mps)
+    turning = np.abs(kappa) > 0
+    cap[turning] = np.minimum(lim.v_max_mps, np.sqrt(lim.a_lat_max_mps2 / np.abs(kappa[turning])))
+    cap[-1] = min(cap[-1], math.sqrt(lim.a_lat_max_mps2 * orbit_radius_m))
+    if mode == "slow":
+        cap = np.minimum(cap, lim.v_min_mps)
+    a_up, a_down = lim.ax_hi, -lim.ax_lo
+    v = np.empty_like(s)
+    v[0] = v0_mps
+    up = np.full_like(s, a_up)
+    if mode == "cruise":
+        up[turning] = 0.0
+    for i in range(n):  # forward: accelerate within the caps (braking handled by the backward pass)
+        v[i + 1] = min(cap[i + 1], math.sqrt(v[i] * v[i] + 2.0 * up[i] * ds))
+    for i in range(n - 1, 0, -1):  # backward: brake in time
+        v[i] = min(v[i], math.sqrt(v[i + 1] * v[i + 1] + 2.0 * a_down * ds))
+    if mode == "slow":  # from v0 brake at the limit down to v_min
+        v = np.maximum(np.minimum(v, np.sqrt(np.maximum(v0_mps**2 - 2.0 * a_down * s, 0.0))), lim.v_min_mps)
+        v[0] = v0_mps
+    v = np.maximum(v, lim.v_min_mps if mode == "slow" else min(lim.v_min_mps, v0_mps))
+    inv = 1.0 / v
+    t = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * ds)])
+    return SpeedProfile(s, v, t)
+
+
+def sample_profile(
+    path: DubinsPath, prof: SpeedProfile, t_f_s: float, n_steps: int
+) -> tuple[FloatArray, FloatArray]:
+    """Continuous positions and velocities (N+1, 2) at the shooting grid, the profile stretched to ``t_f_s``."""
+    scale = prof.duration_s / t_f_s
+    tk = np.linspace(0.0, t_f_s, n_steps + 1) * scale
+    sk = np.interp(tk, prof.t_s, prof.s_m)
+    speed = np.interp(sk, prof.s_m, prof.speed_mps) * scale
+    pos, heading, _ = path.sample(sk)
+    vel = speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    return pos, vel
+
+
+def fit_controls(
+    p0: FloatArray, v0: FloatArray, pos_ref: FloatArray, vel_ref: FloatArray, t_f_s: float
+) -> FloatArray:
+    """Zero-order-hold controls (N, 2) whose discrete states best match ``pos_ref``/``vel_ref`` (least squares).
+
+    Velocity errors are weighted by the step so that both terms are in metres; a small smoothness term keeps
+    the fit well posed.
+    """
+    n = len(pos_ref) - 1
+    h = t_f_s / n
+    k = np.arange(1, n + 1)[:, None]
+    j = np.arange(n)[None, :]
+    mv = h * (j < k)  # v_k = v0 + sum_j mv[k, j] a_j
+    mp = h * h * np.clip(k - j - 0.5, 0.0, None) * (j < k)  # p_k = p0 + k h v0 + sum_j mp[k, j] a_j
+    w_v = h
+    smooth = 0.05 * h * h * (np.eye(n) - np.eye(n, k=1))[:-1]
+    A = np.vstack([mp, w_v * mv, smooth])
+    out = np.empty((n, 2))
+    for axis in range(2):
+        b = np.concatenate(
+            [
+                pos_ref[1:, axis] - p0[axis] - k[:, 0] * h * v0[axis],
+                w_v * (vel_ref[1:, axis] - v0[axis]),
+                np.zeros(n - 1),
+            ]
+        )
+        out[:, axis] = np.linalg.lstsq(A, b, rcond=None)[0]
+    return out

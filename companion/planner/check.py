@@ -1,0 +1,128 @@
+"""Independent verification of a planned trajectory against its scenario (pure).
+
+The planner runs this on every plan before it calls it ``optimal`` or ``feasible`` (so it never returns a wrong
+plan), the service runs it before it streams one, and the tests run it on everything. It knows nothing of how
+the plan was made: it re-derives every quantity from the samples.
+
+Checked: the zero-order-hold dynamics between samples; the start state; speed and the body-frame acceleration
+box at every sample; curvature at every sample; speed and curvature *between* samples on the path the vehicle
+actually flies (dense sub-sampling, within ``between_tol``); steps of at most ``max_step_s``; arrival on the
+circle (``arrival_tol_m``), tangent (``tangent_tol_deg``) in the asked direction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.dynamics import VehicleLimits, cross2
+from companion.planner._types import PlanSamples, Scenario
+
+__all__ = ["DEFAULT_CHECK", "CheckOptions", "arrival_errors", "check_samples"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CheckOptions:
+    sample_rel_tol: float = 1e-6  # limits at the samples
+    between_tol: float = 0.02  # speed and curvature between samples
+    arrival_tol_m: float = 0.5
+    tangent_tol_deg: float = 0.5
+    dynamics_tol_m: float = 1e-6
+    max_step_s: float = 2.0
+    sub_samples: int = 16
+
+
+DEFAULT_CHECK = CheckOptions()
+
+
+def arrival_errors(samples: PlanSamples, scenario: Scenario) -> tuple[float, float, str]:
+    """``(radius error m, tangent error deg, direction "cw"/"ccw")`` at the last sample."""
+    c = scenario.circle
+    r = np.array([samples.north_m[-1] - c.north_m, samples.east_m[-1] - c.east_m])
+    v = np.array([samples.v_north_mps[-1], samples.v_east_mps[-1]])
+    radius_err = abs(float(np.hypot(*r)) - c.radius_m)
+    cosang = float(r @ v) / (float(np.hypot(*r)) * float(np.hypot(*v)) + 1e-300)
+    tangent_err = abs(math.degrees(math.asin(max(-1.0, min(1.0, cosang)))))
+    direction = "cw" if float(cross2(r, v)) > 0 else "ccw"
+    return radius_err, tangent_err, direction
+
+
+def check_samples(samples: PlanSamples, scenario: Scenario, options: CheckOptions = DEFAULT_CHECK) -> list[str]:
+    """Every way ``samples`` break ``scenario``'s limits or boundary conditions; empty when the plan is sound."""
+    problems: list[str] = []
+    lim: VehicleLimits = scenario.limits
+    t = np.asarray(samples.t_s, dtype=float)
+    p = samples.position_ne
+    v = samples.velocity_ne
+    a = samples.accel_ne
+    n = len(t) - 1
+    if n < 1:
+        return ["samples: need at least two"]
+    arrays = (t, p, v, a)
+    if not all(np.all(np.isfinite(x)) for x in arrays):
+        return ["samples: non-finite values"]
+    if len(a) != n + 1:
+        problems.append(f"samples: {len(a)} accelerations for {n + 1} states (expected {n + 1})")
+        return problems
+    h = np.diff(t)
+    if np.any(h <= 0):
+        problems.append("samples: time not increasing")
+        return problems
+    if np.max(h) > options.max_step_s + 1e-9:
+        problems.append(f"step {np.max(h):.3f} s exceeds {options.max_step_s} s")
+    s0 = scenario.start
+    start_err = max(
+        abs(p[0, 0] - s0.north_m), abs(p[0, 1] - s0.east_m), abs(v[0, 0] - s0.v_north_mps), abs(v[0, 1] - s0.v_east_mps)
+    )
+    if start_err > 1e-6:
+        problems.append(f"start state differs from the scenario by {start_err:.3g}")
+    hk = h[:, None]
+    p_next = p[:-1] + hk * v[:-1] + 0.5 * hk * hk * a[:-1]
+    v_next = v[:-1] + hk * a[:-1]
+    dyn = max(float(np.max(np.abs(p_next - p[1:]))), float(np.max(np.abs(v_next - v[1:]))))
+    if dyn > options.dynamics_tol_m * max(1.0, float(np.max(np.abs(p)))):
+        problems.append(f"dynamics: zero-order-hold mismatch {dyn:.3g}")
+
+    tol = options.sample_rel_tol
+    speed = np.hypot(v[:, 0], v[:, 1])
+    if np.min(speed) < lim.v_min_mps * (1 - tol):
+        problems.append(f"speed {np.min(speed):.4f} m/s below v_min {lim.v_min_mps} at a sample")
+    if np.max(speed) > lim.v_max_mps * (1 + tol):
+        problems.append(f"speed {np.max(speed):.4f} m/s above v_max {lim.v_max_mps} at a sample")
+    vk, ak = v[:-1], a[:-1]
+    sk = speed[:-1]
+    ax = np.einsum("ij,ij->i", vk, ak) / sk
+    ay = cross2(vk, ak) / sk
+    for name, values, (lo, hi) in (("x", ax, lim.accel_body_x_mps2), ("y", ay, lim.accel_body_y_mps2)):
+        slack = tol * max(abs(lo), abs(hi))
+        if np.min(values) < lo - slack or np.max(values) > hi + slack:
+            problems.append(
+                f"body-{name} acceleration [{np.min(values):.4f}, {np.max(values):.4f}] outside [{lo}, {hi}] m/s^2"
+            )
+    cross = cross2(vk, ak)
+    if lim.r_min_m > 0:
+        kappa = np.abs(cross) / sk**3
+        if np.max(kappa) > (1 + tol) / lim.r_min_m:
+            problems.append(f"turn radius {1 / np.max(kappa):.2f} m below r_min {lim.r_min_m} m at a sample")
+    # between samples, on the zero-order-hold path
+    frac = np.linspace(0.0, 1.0, options.sub_samples + 1)[1:-1]
+    vt = vk[:, None, :] + (h[:, None] * frac[None, :])[:, :, None] * ak[:, None, :]
+    st = np.hypot(vt[..., 0], vt[..., 1])
+    if np.min(st) < lim.v_min_mps * (1 - options.between_tol):
+        problems.append(f"speed {np.min(st):.3f} m/s below v_min {lim.v_min_mps} between samples")
+    if np.max(st) > lim.v_max_mps * (1 + options.between_tol):
+        problems.append(f"speed {np.max(st):.3f} m/s above v_max {lim.v_max_mps} between samples")
+    if lim.r_min_m > 0:
+        kt = np.abs(cross)[:, None] / st**3
+        if np.max(kt) > (1 + options.between_tol) / lim.r_min_m:
+            problems.append(f"turn radius {1 / np.max(kt):.2f} m below r_min {lim.r_min_m} m between samples")
+    radius_err, tangent_err, direction = arrival_errors(samples, scenario)
+    if radius_err > options.arrival_tol_m:
+        problems.append(f"arrival {radius_err:.3f} m off the circle (limit {options.arrival_tol_m} m)")
+    if tangent_err > options.tangent_tol_deg:
+        problems.append(f"arrival {tangent_err:.3f} deg off tangent (limit {options.tangent_tol_deg} deg)")
+    if scenario.circle.direction != "either" and direction != scenario.circle.direction:
+        problems.append(f"arrives {direction}, asked {scenario.circle.direction}")
+    return problems
