@@ -246,7 +246,7 @@ class _DirectionSearch:
         return min(ties)
 
     def search_time(self, t_upper: float) -> float | None:
-        res, ok = self.evaluate(t_upper)
+        _res, ok = self.evaluate(t_upper)
         if not ok:
             return self._shortest_feasible(t_upper, "fast")
         tol = self.opt.outer_rel_tol / 4

@@ -130,7 +130,7 @@ def _word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatAr
     """
     sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
     cab = np.cos(alpha - beta)
-    out = np.full((6, 3) + np.shape(d), np.nan)
+    out = np.full((6, 3, *np.shape(d)), np.nan)
     with np.errstate(invalid="ignore"):
         # LSL
         p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
@@ -307,7 +307,7 @@ def shortest_path_to_circle(
         if best is None or final[k] < best[0]:
             best = (float(final[k]), dirn, float(centres[k]))
     assert best is not None
-    val, dirn, ph = best
+    _val, dirn, ph = best
     goal, th1 = _circle_goals(centre_xy, radius_m, np.array([ph]), dirn)
     path, _ = _best_path((float(s[0]), float(s[1])), heading_rad, start_xy, th0, goal, th1, r)
     bearing = float(np.mod(math.pi / 2.0 - ph, TWO_PI))
