@@ -1,0 +1,64 @@
+"""The true shortest curvature-bounded path to the target circle, as a planner in its own right.
+
+It is :func:`companion.planner.dubins.shortest_path_to_circle` (turn radius ``limits.turn_radius_m``), flown at
+constant ``v_min`` and sampled into a :class:`Plan`. Its length is the continuous lower bound for every
+feasible transfer, so the plan's ``lower_bound_m`` is its own length and its gap is 0.
+
+Frames: local NED (see :mod:`companion.baselines._path`). Pure: no I/O, no clock.
+"""
+
+from __future__ import annotations
+
+from companion.baselines._path import Piece, PiecewisePath, check_baseline_scenario, heading_of, plan_from_path
+from companion.planner._types import Plan, Scenario
+from companion.planner.dubins import DubinsPath, DubinsToCircle, shortest_path_to_circle
+
+PLANNER = "dubins"
+
+_CURVATURE_SIGN = {"L": -1.0, "R": 1.0, "S": 0.0}
+
+
+def pieces_of(path: DubinsPath) -> tuple[Piece, ...]:
+    """A Dubins path's segments as signed-curvature pieces (``R`` = right = +1/turn radius)."""
+    return tuple(Piece(_CURVATURE_SIGN[s.kind] / path.turn_radius_m, s.length_m) for s in path.segments if s.length_m > 0.0)
+
+
+def dubins_to_circle(scenario: Scenario) -> DubinsToCircle:
+    """The shortest path from the scenario's start pose to a tangent pose on its circle (asked direction)."""
+    start = scenario.start
+    return shortest_path_to_circle(
+        start.position_ne,
+        heading_of(start.velocity_ne),
+        scenario.circle.centre_ne,
+        scenario.circle.radius_m,
+        scenario.circle.direction,
+        scenario.limits.turn_radius_m,
+    )
+
+
+def plan_dubins(scenario: Scenario, *, sample_dt_s: float = 1.0) -> Plan:
+    """The shortest curvature-bounded path to the circle, flown at ``v_min``.
+
+    Parameters
+    ----------
+    scenario : the transfer (start pose and target circle in local NED).
+    sample_dt_s : nominal time step of the returned samples, s.
+
+    Returns
+    -------
+    Plan with ``planner="dubins"``, ``status="optimal"``, ``lower_bound_m`` = its length, ``gap`` = 0.
+    """
+    check_baseline_scenario(scenario)
+    best = dubins_to_circle(scenario)
+    p = best.path
+    path = PiecewisePath(p.start_ne, p.start_heading_rad, pieces_of(p))
+    return plan_from_path(
+        scenario,
+        path,
+        planner=PLANNER,
+        arrival_direction=best.arrival_direction,
+        status="optimal",
+        message=f"Dubins word {p.word} to the circle, turn radius {p.turn_radius_m:.1f} m",
+        lower_bound_m=p.length_m,
+        sample_dt_s=sample_dt_s,
+    )
