@@ -51,9 +51,10 @@ def run(args: argparse.Namespace) -> int:
     from companion.recording._summary import arrays_from_recording
 
     rec = read_recording(args.recording)  # a bad FILE raises ConfigError -> exit 2
-    bounds = _bounds(arrays_from_recording(rec))
+    arrays = arrays_from_recording(rec)
+    down_m = float(arrays.vehicle_pos_ned_m[:, 2].mean()) if len(arrays.vehicle_pos_ned_m) else 0.0
     out = args.blueprint_out or os.path.join(tempfile.mkdtemp(prefix="companion-review-"), "companion.rbl")
-    save_blueprint(out, app_id=rec.application_id, bounds_ned_m=bounds)
+    save_blueprint(out, app_id=rec.application_id, bounds_ned_m=_bounds(arrays), down_m=down_m)
     cmd = viewer_command(args.recording, out, web=args.web, web_viewer_port=args.web_viewer_port)
     if args.dry_run:
         print(shlex.join(cmd))

@@ -12,7 +12,7 @@ from typing import Any
 __all__ = ["build_blueprint", "save_blueprint"]
 
 
-def _map_view(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | None) -> Any:
+def _map_view(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | None, down_m: float) -> Any:
     import rerun.blueprint as rrb
 
     eye = None
@@ -22,7 +22,9 @@ def _map_view(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | No
         span = max(n_hi - n_lo, e_hi - e_lo, 50.0)
         # NED: up is -z. Look straight down from above the centre, north (+x) up on the screen.
         eye = rrb.EyeControls3D(
-            position=(centre[0], centre[1], -1.6 * span), look_target=(centre[0], centre[1], 0.0), eye_up=(1, 0, 0)
+            position=(centre[0], centre[1], down_m - 1.6 * span),
+            look_target=(centre[0], centre[1], down_m),
+            eye_up=(1, 0, 0),
         )
     return rrb.Spatial3DView(
         name="map (local NED, top-down)",
@@ -32,10 +34,14 @@ def _map_view(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | No
     )
 
 
-def build_blueprint(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | None = None) -> Any:
+def build_blueprint(
+    bounds_ned_m: tuple[tuple[float, float], tuple[float, float]] | None = None, *, down_m: float = 0.0
+) -> Any:
     """The layout: map on the left; limits-vs-values plots, other metrics and events on the right.
 
-    ``bounds_ned_m`` is ``((north_min, north_max), (east_min, east_max))`` in metres, if known.
+    ``bounds_ned_m`` is ``((north_min, north_max), (east_min, east_max))`` in metres, if known, and ``down_m``
+    the height of the scene (NED down, m). The time panel follows the newest data, so a finished flight opens
+    at its end with the whole path drawn.
     """
     import rerun.blueprint as rrb
 
@@ -44,7 +50,7 @@ def build_blueprint(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]
 
     return rrb.Blueprint(
         rrb.Horizontal(
-            _map_view(bounds_ned_m),
+            _map_view(bounds_ned_m, down_m),
             rrb.Vertical(
                 rrb.Grid(
                     series("metrics/speed", "speed vs v_min/v_max (m/s)"),
@@ -64,11 +70,11 @@ def build_blueprint(bounds_ned_m: tuple[tuple[float, float], tuple[float, float]
             ),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline="vehicle_time"),
+        rrb.TimePanel(timeline="vehicle_time", play_state="following"),
         collapse_panels=False,
     )
 
 
-def save_blueprint(path: str, *, app_id: str, bounds_ned_m: Any = None) -> None:
+def save_blueprint(path: str, *, app_id: str, bounds_ned_m: Any = None, down_m: float = 0.0) -> None:
     """Write the blueprint to ``path`` (``.rbl``) for ``app_id`` (the recording's application id)."""
-    build_blueprint(bounds_ned_m).save(app_id, path)
+    build_blueprint(bounds_ned_m, down_m=down_m).save(app_id, path)

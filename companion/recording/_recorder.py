@@ -218,8 +218,11 @@ class FlightRecorder:
         position_ned_m: Sequence[float],
         velocity_ned_mps: Sequence[float],
         accel_ned_mps2: Sequence[float],
+        session: int | None = None,
     ) -> None:
-        self._put("setpoint", (t_vehicle_s, position_ned_m, velocity_ned_mps, accel_ned_mps2))
+        """``session`` (optional): which continuous stream this setpoint belongs to; the setpoint-interval
+        percentiles are taken within a session only (a pause in streaming is not a late setpoint)."""
+        self._put("setpoint", (t_vehicle_s, position_ned_m, velocity_ned_mps, accel_ned_mps2, session))
 
     def log_plan(
         self,
@@ -304,6 +307,7 @@ class _Writer:
         self.last_setpoint_wall_s: float | None = None
         self.last_setpoint_t_s: float | None = None
         self.last_setpoint_speed: float = math.nan
+        self.session = -1
         self.active_plan: int | None = None
         self.path = d.PathDecimator()
         self.path_logged_t_s = -math.inf
@@ -357,9 +361,9 @@ class _Writer:
             colours = _SERIES_COLOURS[: len(names)] if len(names) > 1 else [(255, 140, 0)]
             self.log_static(entity, rr.SeriesLines(names=list(names), colors=colours))
         # styles are static; the high-rate rows carry only data
-        self.log_static("world/vehicle", rr.Points3D.from_fields(colors=[_COLOURS["vehicle"]], radii=[2.0]))
+        self.log_static("world/vehicle", rr.Points3D.from_fields(colors=[_COLOURS["vehicle"]], radii=[_ui(6.0)]))
         self.log_static("world/vehicle/velocity", rr.Arrows3D.from_fields(colors=[_COLOURS["vehicle"]]))
-        self.log_static("world/setpoints", rr.Points3D.from_fields(colors=[_COLOURS["setpoint"]], radii=[1.2]))
+        self.log_static("world/setpoints", rr.Points3D.from_fields(colors=[_COLOURS["setpoint"]], radii=[_ui(3.0)]))
         self.log_static(
             "recorder", rr.AnyValues(app_id=self.o.app_id, format="companion-recording/1", metrics=json.dumps(METRICS))
         )
@@ -490,6 +494,7 @@ class _Writer:
                         *rr.Points3D.columns(positions=pos),
                         *rr.AnyValues.columns(velocity_ned_mps=vel.ravel()).partition([3] * n),
                         *rr.AnyValues.columns(accel_ned_mps2=acc.ravel()).partition([3] * n),
+                        *rr.AnyValues.columns(session=np.array([v[3] for v in values], dtype=np.int64)),
                     ]
                 }
             else:
@@ -525,7 +530,7 @@ class _Writer:
         pts = d.circle_points_ned_m(centre, radius_m, down_m)
         self.log(
             f"world/circles/{name}",
-            rr.LineStrips3D([pts], colors=[_COLOURS[name]], radii=[0.6], labels=[f"{name} ({direction})"]),
+            rr.LineStrips3D([pts], colors=[_COLOURS[name]], radii=[_ui(1.5)], labels=[f"{name} ({direction})"]),
             rr.AnyValues(
                 centre_north_m=centre[0], centre_east_m=centre[1], radius_m=radius_m, direction=direction
             ),
@@ -591,15 +596,16 @@ class _Writer:
         self.path_logged_t_s = t_s
         pts = self.path.points(pos)
         if len(pts) >= 2:
-            self.log("world/vehicle/path", self.rr.LineStrips3D([pts], colors=[_COLOURS["path"]], radii=[0.5]))
+            self.log("world/vehicle/path", self.rr.LineStrips3D([pts], colors=[_COLOURS["path"]], radii=[_ui(2.0)]))
 
     def on_setpoint(self, t_wall_s: float, p: tuple[Any, ...]) -> None:
-        t_s, pos, vel, acc = p
+        t_s, pos, vel, acc, session = p
         t_s = float(t_s)
         pos = d.vec3(pos, name="position_ned_m")
         vel = d.vec3(vel, name="velocity_ned_mps")
         acc = d.vec3(acc, name="accel_ned_mps2")
-        self.row("world/setpoints", t_s, t_wall_s, (pos, vel, acc))
+        session = -1 if session is None else int(session)
+        self.row("world/setpoints", t_s, t_wall_s, (pos, vel, acc, session))
         self.last_setpoint_speed = d.horizontal_speed_mps(vel)
         lim = self.limits
         along, right = d.body_accel_mps2(vel, acc)
@@ -609,7 +615,7 @@ class _Writer:
         self.scalars("metrics/accel_body_y", t_s, t_wall_s, right, math.nan, *by)
         curv = d.signed_curvature_per_m(vel, acc)
         self.scalars("metrics/curvature", t_s, t_wall_s, curv, math.nan, *self.inv_r_min())
-        if self.last_setpoint_wall_s is not None and self.last_setpoint_t_s is not None:
+        if self.last_setpoint_t_s is not None and self.last_setpoint_wall_s is not None and session == self.session:
             self.scalars(
                 "metrics/setpoint_interval",
                 t_s,
@@ -619,6 +625,7 @@ class _Writer:
             )
         self.last_setpoint_wall_s = t_wall_s
         self.last_setpoint_t_s = t_s
+        self.session = session
         if self.last_vehicle is not None:
             t_v, p_v, v_v = self.last_vehicle
             err = d.horizontal_error_m(pos, d.extrapolate_m(p_v, v_v, t_s - t_v))
@@ -654,16 +661,16 @@ class _Writer:
             samples = {f"samples_{k}": [float(x) for x in v] for k, v in s.to_dict().items()}
             self.log(
                 entity,
-                rr.LineStrips3D([pts], colors=[_COLOURS["plan_active"]], radii=[0.8], labels=[f"plan {index}"]),
+                rr.LineStrips3D([pts], colors=[_COLOURS["plan_active"]], radii=[_ui(2.0)], labels=[f"plan {index}"]),
                 rr.AnyValues(**info, **samples),
             )
             if self.active_plan is not None and self.active_plan != index:
                 old = f"world/plans/{self.active_plan}"
-                self.log(old, rr.LineStrips3D.from_fields(colors=[_COLOURS["plan_old"]], radii=[0.3]))
+                self.log(old, rr.LineStrips3D.from_fields(colors=[_COLOURS["plan_old"]], radii=[_ui(1.0)]))
             self.active_plan = index
             self.log(
                 "world/plans/active",
-                rr.LineStrips3D([pts], colors=[_COLOURS["plan_active"]], radii=[1.5], labels=[f"active: plan {index}"]),
+                rr.LineStrips3D([pts], colors=[_COLOURS["plan_active"]], radii=[_ui(3.5)], labels=[f"active: plan {index}"]),
                 rr.AnyValues(plan_index=index),
             )
         else:
@@ -679,7 +686,7 @@ class _Writer:
         down_m = self.down_m if self.down_m is not None else 0.0
         self.log(
             "world/target",
-            rr.Points3D([[n, e, down_m]], colors=[_COLOURS["target_obj"]], radii=[3.0], labels=["target"]),
+            rr.Points3D([[n, e, down_m]], colors=[_COLOURS["target_obj"]], radii=[_ui(8.0)], labels=["target"]),
             rr.AnyValues(north_m=n, east_m=e, v_north_mps=vn, v_east_mps=ve),
         )
         self.log(
@@ -702,6 +709,11 @@ class _Writer:
     def on_summary(self, t_wall_s: float, summary: dict[str, Any]) -> None:
         text = json.dumps(summary, indent=2, sort_keys=True, default=_json_default)
         self.log_static("summary", self.rr.TextDocument(text, media_type="text/plain"))
+
+
+def _ui(points: float) -> float:
+    """A radius in UI points, so lines stay visible on a map kilometres wide (rerun: negative = UI points)."""
+    return -points
 
 
 def _num(x: float | None) -> float:
