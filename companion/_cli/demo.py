@@ -1,17 +1,90 @@
-"""`companion demo` (not yet implemented)."""
+"""`companion demo`: the thesis transfer flown end to end against the loopback simulator.
+
+Starts ``sitl-bridge sim --flavor px4 --vehicle plane`` with the thesis' limits as a subprocess, runs the
+companion service in this process on its link, and plays the ground station: arm, take off, put the plane on
+the thesis' initial circle (centre (0, 0), 500 m, ccw) with the autopilot's own DO_ORBIT, then ask the
+*companion* (DO_ORBIT to component 191 over MAVLink) for the target circle (thesis x = 1500 m, i.e. 1500 m
+east; 500 m; either direction) timed so that the plan takes effect at the exit angle. It flies the transfer and
+one lap of the orbit, prints a summary and exits 0, or 1 if the transfer failed.
+
+Thesis frame: x = east, y = north; exit angle theta puts the start at north = r sin(theta), east = r cos(theta).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 
-HELP = "demo (not yet implemented)"
+HELP = "fly the thesis transfer against the loopback simulator and print a summary"
+
+DEFAULT_EXIT_ANGLE_DEG = -30.0
+DEFAULT_SPEEDUP = 10.0
+ALTITUDE_M = 100.0
+R_M = 500.0
+TARGET_EAST_M = 1500.0
+SPEED_MPS = 20.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
+                        help=f"simulation (and service clock) speed-up (default {DEFAULT_SPEEDUP:g})")
+    parser.add_argument("--exit-angle", type=float, default=DEFAULT_EXIT_ANGLE_DEG, metavar="DEG",
+                        help=f"thesis exit angle on the initial circle, degrees (default {DEFAULT_EXIT_ANGLE_DEG:g})")
+    parser.add_argument("--summary-json", metavar="FILE", help="also write the summary as JSON")
+    parser.add_argument("--record", metavar="FILE.rrd", default="companion-demo.rrd",
+                        help="Rerun recording of the flight (default companion-demo.rrd; '' for none)")
+    parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4", help=argparse.SUPPRESS)
+    parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane", help=argparse.SUPPRESS)
+    parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    parser.add_argument("--laps", type=float, default=1.0, help=argparse.SUPPRESS)
 
 
 def run(args: argparse.Namespace) -> int:
-    print("companion demo: not implemented yet", file=sys.stderr)
-    return 1
+    import asyncio
+
+    from companion.errors import ConfigError
+
+    if not 0.1 <= args.speedup <= 50.0:
+        raise ConfigError("--speedup", f"must be in [0.1, 50], got {args.speedup:g}")
+    if not math.isfinite(args.exit_angle) or not -180.0 <= args.exit_angle <= 360.0:
+        raise ConfigError("--exit-angle", f"must be a finite angle in [-180, 360] degrees, got {args.exit_angle}")
+    import logging
+
+    from companion.service.demo import fly
+
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.ERROR, stream=sys.stderr,
+                        format="%(relativeCreated)7.0f ms %(name)s: %(message)s")
+
+    import os
+
+    args.record = os.path.abspath(args.record) if args.record else None
+    summary = asyncio.run(fly(args))
+    if args.summary_json:
+        with open(args.summary_json, "w", encoding="utf-8") as f:
+            json.dump(summary, f, indent=2, sort_keys=True)
+            f.write("\n")
+    _print(summary)
+    return 0 if summary.get("ok") else 1
+
+
+def _print(s: dict) -> None:  # type: ignore[type-arg]
+    def f(x: object, fmt: str = ".1f") -> str:
+        return "n/a" if x is None else format(x, fmt)
+
+    iv = s.get("setpoint_interval_ms") or {}
+    print(f"companion demo: {s['flavor']} {s['vehicle']}, thesis transfer from exit angle "
+          f"{f(s['exit_angle_deg'])} deg (flown from {f(s.get('actual_exit_angle_deg'))} deg), speedup {s['speedup']:g}")
+    print(f"  planned length     {f(s.get('planned_length_m'))} m (lower bound {f(s.get('lower_bound_m'))} m, "
+          f"solve {f(s.get('solve_time_ms'), '.0f')} ms, {s.get('plans', 0)} plan(s))")
+    print(f"  flown length       {f(s.get('flown_length_m'))} m ({f(s.get('length_error_pct'), '+.2f')} %)")
+    print(f"  arrival direction  {s.get('arrival_direction') or 'n/a'}")
+    print(f"  radius error       {f(s.get('arrival_radius_error_m'), '.2f')} m after one lap "
+          f"(max {f(s.get('radius_error_max_m'), '.2f')} m over the lap)")
+    print(f"  setpoint interval  p50 {f(iv.get('p50'))} ms, p99 {f(iv.get('p99'))} ms, max {f(iv.get('max'))} ms "
+          f"(vehicle time, n={iv.get('n', 0)})")
+    print(f"  recording          {s.get('recording') or 'none'} ({s.get('recording_status')})")
+    verdict = "OK" if s.get("ok") else f"FAILED: {s.get('failure')}"
+    print(f"companion demo: transfer {verdict}")

@@ -303,6 +303,14 @@ class CompanionCore:
         return []
 
     # ------------------------------------------------------------------ planning
+    def set_expected_solve(self, wall_s: float) -> None:
+        """Tell the core how long a solve takes (wall seconds); the latency budget scales with it."""
+        self._expected_solve_wall_s = float(wall_s)
+
+    def latency_s(self) -> float:
+        """Planning latency budget, service seconds: a plan takes effect this long after it is asked for."""
+        return self._latency_s()
+
     def _latency_s(self) -> float:
         return max(self.cfg.latency_min_s, self.cfg.latency_factor * self._expected_solve_wall_s * self.cfg.speedup)
 
@@ -355,6 +363,8 @@ class CompanionCore:
             return [Log("warn", "plan", f"plan {plan_id} arrived {now_s - p.t_effect_s:.1f} s late: replanning"),
                     *self._begin_planning(now_s, p.reason, self.request.centre_ne_m if self.request else
                                           p.centre_ne_m, retries=p.retries + 1)]
+        if p.pre_arc is not None and self.vehicle.position_age_s(now_s) > self.cfg.position_timeout_s:
+            return self._plan_failed(now_s, "vehicle position stale when the plan arrived")
         if p.pre_arc is not None and self.vehicle.position_ned_m is not None:
             expected = p.pre_arc.at(now_s).position_ned_m
             actual = self.vehicle.position_ned_m
@@ -416,13 +426,17 @@ class CompanionCore:
         out: list[Output] = []
         v = self.vehicle
         if self.state is not ControlState.IDLE:
+            # while only planning (not streaming) a late position is no danger: it is checked again when the
+            # plan arrives; a silent autopilot is
             stale_hb = v.heartbeat_age_s(now_s) > self.cfg.heartbeat_timeout_s
-            stale_pos = v.position_age_s(now_s) > self.cfg.position_timeout_s
+            stale_pos = self.streaming and v.position_age_s(now_s) > self.cfg.position_timeout_s
             if stale_hb or stale_pos:
                 self.stats.link_losses += 1
-                what = "heartbeat" if stale_hb else "position"
+                what, age = ("heartbeat", v.heartbeat_age_s(now_s)) if stale_hb else \
+                    ("position", v.position_age_s(now_s))
                 return self._fire(ControlEvent.LINK_LOST, now_s) + self._say(
-                    SEV_ERROR, "error", "link", f"vehicle {what} stale: stopped streaming")
+                    SEV_ERROR, "error", "link", f"vehicle {what} stale: stopped streaming",
+                    log_text=f"vehicle {what} stale ({age:.2f} s): stopped streaming")
             if not v.armed or not v.airborne(altitude_min_m=self.cfg.altitude_min_m):
                 return self._fire(ControlEvent.NOT_FLYING, now_s) + self._say(
                     SEV_WARNING, "warn", "control", "vehicle not flying: companion idle")

@@ -51,6 +51,7 @@ class CompanionService:
         self.speedup = config.speedup
         self._t0 = time.monotonic()
         self._executor: ProcessPoolExecutor | None = None
+        self._futures: set[Future[Any]] = set()
         self._tasks: list[asyncio.Task[None]] = []
         self._last_status = ""
         #: (stream session, service time) of every setpoint sent; the service clock runs at the vehicle's rate
@@ -127,6 +128,8 @@ class CompanionService:
         assert self._executor is not None
         try:
             fut = self._executor.submit(_worker.solve, self.planner, job.scenario)
+            self._futures.add(fut)
+            fut.add_done_callback(self._futures.discard)
         except RuntimeError as exc:  # BrokenProcessPool and shutdown
             self._apply(self.core.plan_error(job.plan_id, f"planner unavailable: {exc}", self.now_s()), self.now_s())
             return
@@ -189,7 +192,9 @@ class CompanionService:
     async def start(self) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._executor = ProcessPoolExecutor(max_workers=self.cfg.workers, mp_context=ctx)
-        self._executor.submit(_worker.warm, self.planner)
+        warm = self._executor.submit(_worker.warm, self.planner)
+        self._futures.add(warm)
+        warm.add_done_callback(self._futures.discard)
         try:
             await self.transport.start(self._on_bytes)
         except LinkError:
@@ -203,6 +208,17 @@ class CompanionService:
         self.notifier.ready(self.status_line())
         self.ready.set()
         self._log(Log("info", "service", f"link {self.cfg.endpoint} open, speedup {self.speedup:g}"))
+
+    async def calibrate(self, scenario: Any) -> float:
+        """Solve a representative scenario on the worker once and take its time as the expected solve time
+        (the core's planning-latency budget follows it). Returns the wall seconds."""
+        assert self._executor is not None
+        fut = self._executor.submit(_worker.solve, self.planner, scenario)
+        self._futures.add(fut)
+        fut.add_done_callback(self._futures.discard)
+        _, wall_s = await asyncio.wrap_future(fut)
+        self.core.set_expected_solve(wall_s)
+        return float(wall_s)
 
     async def shutdown(self, reason: str = "SIGTERM") -> None:
         """Stop streaming, ask the autopilot to hold if we had control, flush, close. Bounded by ~1.5 s."""
@@ -225,7 +241,13 @@ class CompanionService:
         ex = self._executor
         if ex is None:
             return
-        procs = list(getattr(ex, "_processes", {}).values())  # our own workers: a solve may be running
+        busy = any(not f.done() for f in self._futures)
+        self._futures.clear()
+        if not busy:
+            ex.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+            return
+        procs = list(getattr(ex, "_processes", {}).values())  # our own workers, in the middle of a solve
         ex.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             with contextlib.suppress(Exception):

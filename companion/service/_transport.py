@@ -76,10 +76,12 @@ class _Datagram(asyncio.DatagramProtocol):
         self.owner = owner
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # type: ignore[override]
-        if self.owner.learn_peer:
+        if addr not in self.owner.peers:
             self.owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
-            if len(self.owner.peers) > _MAX_PEERS:
-                del self.owner.peers[next(iter(self.owner.peers))]
+            if len(self.owner.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
+                fixed = self.owner.fixed
+                old = next(a for a in self.owner.peers if a != fixed)
+                del self.owner.peers[old]
         self.owner.on_bytes(data)
 
     def error_received(self, exc: Exception) -> None:
@@ -90,13 +92,13 @@ _MAX_PEERS = 8
 
 
 class UdpTransport:
-    """UDP ``udpin`` (listen; every address that has spoken gets every frame we send, as a MAVLink router does)
-    or ``udpout`` (send to one fixed peer)."""
+    """UDP ``udpin`` (listen) or ``udpout`` (send to HOST:PORT). Either way every address that has spoken to
+    us also gets every frame we send, as a MAVLink router does (a GCS talking to the companion directly)."""
 
     def __init__(self, endpoint: Endpoint) -> None:
         self.endpoint = endpoint
         self.peers: dict[tuple[str, int], None] = {}
-        self.learn_peer = endpoint.kind == "udpin"
+        self.fixed: tuple[str, int] | None = None
         self.send_errors = 0
         self.on_bytes: OnBytes = lambda data: None
         self._tr: asyncio.DatagramTransport | None = None
@@ -118,7 +120,8 @@ class UdpTransport:
             if ep.kind == "udpin":
                 tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=(ep.host, ep.port))
             else:
-                self.peers = {(ep.host, ep.port): None}
+                self.fixed = (ep.host, ep.port)
+                self.peers = {self.fixed: None}
                 tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=("127.0.0.1", 0)
                                                             if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0))
         except OSError as exc:
