@@ -13,10 +13,13 @@ by finite differences.
 Constraints (all as ``g >= 0`` or ``g = 0``, scaled to be of order one):
 
 * speed at every sample and at every step's midpoint (speed squared is convex along a step, so its maximum is
-  at the samples; its minimum can lie inside, which the midpoint catches to well within 2 %);
+  at the samples; its minimum can lie inside, which the midpoint catches to well within 2 %); between samples
+  the limits hold within ``between_slack`` (1 %, half of what the interface allows) so that a zero-order-hold
+  path can follow an arc of exactly the minimum radius (it dips slightly in speed and so tightens between
+  samples);
 * the body-frame acceleration box at every sample (x along the velocity, y to its right);
-* curvature ``|v x a| / |v|^3 <= 1 / r_min`` at both ends and the middle of every step (``v x a`` is constant
-  along a zero-order-hold step, so curvature peaks where speed is lowest);
+* curvature ``|v x a| / |v|^3 <= 1 / r_min`` at the sample, and within the slack at the middle and the end
+  of every step (``v x a`` is constant along a zero-order-hold step, so curvature peaks where speed is lowest);
 * arrival: on the circle, tangent to it, in the asked direction, and slow enough to stay on it
   (``|v_N|^2 <= a_lat_max * R``).
 
@@ -50,6 +53,7 @@ class SolverLimits:
     ay_hi: float
     r_min_m: float
     a_lat_max_mps2: float
+    between_slack: float = 0.01  #: allowed excess of speed/curvature limits between samples (the interface allows 2 %)
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,7 +144,8 @@ class InnerProblem:
         vmax2, vmin2 = lim.v_max_mps**2, lim.v_min_mps**2
         add(1.0 - e / vmax2, -2.0 * v1 / vmax2, -2.0 * h * v1 / vmax2)
         add(e / vmin2 - 1.0, 2.0 * v1 / vmin2, 2.0 * h * v1 / vmin2)
-        add(q / vmin2 - 1.0, 2.0 * m / vmin2, h * m / vmin2)
+        vmid2 = (lim.v_min_mps * (1.0 - lim.between_slack)) ** 2
+        add(q / vmid2 - 1.0, 2.0 * m / vmid2, h * m / vmid2)
 
         s = np.sqrt(np.einsum("ij,ij->i", v, v))
         t = v / s[:, None]
@@ -159,7 +164,8 @@ class InnerProblem:
         dc_da = np.stack([-v[:, 1], v[:, 0]], axis=1)
         r = lim.r_min_m
         if r > 0.0:
-            for w, w_da in ((v, 0.0), (m, 0.5 * h), (v1, h)):
+            r_between = r / (1.0 + lim.between_slack)
+            for w, w_da, r in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between)):
                 wn2 = np.einsum("ij,ij->i", w, w)
                 wn3 = wn2 ** 1.5
                 rho = r * c / wn3

@@ -52,7 +52,7 @@ class PlannerOptions:
     max_step_s: float = 2.0  #: longest zero-order-hold step (the interface allows at most 2 s)
     min_steps: int = 12
     max_steps: int = 240
-    margin: float = 1e-3  #: relative safety margin on every limit inside the solver
+    margin: float = 1e-5  #: relative safety margin on every limit inside the solver (solver tolerance is ~1e-8)
     inner_max_iter: int = 150
     inner_ftol: float = 1e-7
     certify_rel: float = 2e-3  #: a distance plan this close to the lower bound ends the outer search
@@ -62,6 +62,7 @@ class PlannerOptions:
     tie_max_iter: int = 30  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
     feas_tol: float = 1e-6  #: scaled constraint violation accepted from the inner solve
     outer_rel_tol: float = 0.01  #: resolution of the outer search on t_f
+    warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
 
 
@@ -94,8 +95,11 @@ class _Candidate:
 class _DirectionSearch:
     """Outer search over t_f for one arrival direction."""
 
-    def __init__(self, scenario: Scenario, db: DubinsToCircle, cost: CostKind, options: PlannerOptions) -> None:
+    def __init__(
+        self, scenario: Scenario, db: DubinsToCircle, cost: CostKind, options: PlannerOptions, *, lower_bound_m: float
+    ) -> None:
         self.sc = scenario
+        self.lower_bound_m = lower_bound_m
         self.db = db
         self.cost = cost
         self.opt = options
@@ -178,7 +182,7 @@ class _DirectionSearch:
                 return hi
         else:
             lo, hi = t_start, None
-            for factor in (1.03, 1.1, 1.25, 1.6, 2.2, 3.2):
+            for factor in (1.05, 1.2, 1.6):
                 t = t_start * factor
                 _, ok = self.evaluate(t, profile)
                 if ok:
@@ -204,7 +208,7 @@ class _DirectionSearch:
         the cost curve J*(t_f) is falling with t_f (the zero-order-hold path turns wider while it accelerates),
         and the search walks up it and fits a parabola through the best three points.
         """
-        certified = self.db.length_m * (1 + self.opt.certify_rel)
+        certified = self.lower_bound_m * (1 + self.opt.certify_rel)
         t0 = self.cruise.duration_s
         res, ok = self.evaluate(t0, "cruise")
         if not ok:
@@ -383,37 +387,42 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
     s0 = scenario.start
     heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
     circle = scenario.circle
-    bounds: list[DubinsToCircle] = []
-    if circle.direction == "either":
-        both = [
-            shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, d, turn_r)
-            for d in ("cw", "ccw")
-        ]
-        both.sort(key=lambda d: d.length_m)
-        bounds = [both[0]]
+    def warm_paths(radius_m: float) -> list[DubinsToCircle]:
+        if circle.direction != "either":
+            return [shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, circle.direction, radius_m)]
+        both = sorted(
+            (shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, d, radius_m) for d in ("cw", "ccw")),
+            key=lambda d: d.length_m,
+        )
         if both[1].length_m <= both[0].length_m * (1 + options.both_directions_within) + 1.0:
-            bounds.append(both[1])
-    else:
-        bounds = [shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, circle.direction, turn_r)]
+            return both
+        return both[:1]
+
+    bounds = warm_paths(turn_r)
     lower_bound = bounds[0].length_m
 
     candidates: list[_Candidate] = []
-    distance_t: dict[str, float | None] = {}
-    for db in bounds:
-        if candidates and _dominated(candidates[0], db, scenario, cost):
-            continue
-        search = _DirectionSearch(scenario, db, cost, options)
-        if cost == "distance":
-            t_f = search.search_distance()
-        elif cost == "time":
-            t_up = search.search_distance()
-            distance_t[db.arrival_direction] = t_up
-            t_f = None if t_up is None else search.search_time(t_up)
-        else:
-            t_f = search.search_speed()
-        cand = search.candidate(t_f)
-        if cand is not None and cand.feasible:
-            candidates.append(cand)
+    # A zero-order-hold path cannot follow an arc of exactly the minimum radius while keeping speed and curvature
+    # between samples, so where the analytic path only just touches the circle its discrete twin misses it. If
+    # no final time is feasible, warm-start again from the analytic path for a slightly wider turn radius.
+    for inflate in options.warm_radius_inflation:
+        paths = bounds if inflate == 1.0 else warm_paths(turn_r * inflate)
+        for db in paths:
+            if candidates and _dominated(candidates[0], db, scenario, cost):
+                continue
+            search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound)
+            if cost == "distance":
+                t_f = search.search_distance()
+            elif cost == "time":
+                t_up = search.search_distance()
+                t_f = None if t_up is None else search.search_time(t_up)
+            else:
+                t_f = search.search_speed()
+            cand = search.candidate(t_f)
+            if cand is not None and cand.feasible:
+                candidates.append(cand)
+        if candidates:
+            break
 
     def elapsed_ms() -> float:
         return (time.perf_counter() - t0) * 1e3
