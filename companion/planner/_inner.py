@@ -165,13 +165,13 @@ class InnerProblem:
         r = lim.r_min_m
         if r > 0.0:
             r_between = r / (1.0 + lim.between_slack)
-            for w, w_da, r in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between)):
+            for w, w_da, rr_w in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between)):
                 wn2 = np.einsum("ij,ij->i", w, w)
                 wn3 = wn2 ** 1.5
-                rho = r * c / wn3
-                common = (3.0 * r * c / (wn3 * wn2))[:, None] * w
-                drho_dv = r * dc_dv / wn3[:, None] - common
-                drho_da = r * dc_da / wn3[:, None] - w_da * common
+                rho = rr_w * c / wn3
+                common = (3.0 * rr_w * c / (wn3 * wn2))[:, None] * w
+                drho_dv = rr_w * dc_dv / wn3[:, None] - common
+                drho_da = rr_w * dc_da / wn3[:, None] - w_da * common
                 add(1.0 - rho, -drho_dv, -drho_da)
                 add(1.0 + rho, drho_dv, drho_da)
 
