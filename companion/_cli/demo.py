@@ -39,6 +39,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane", help=argparse.SUPPRESS)
     parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    parser.add_argument("--dump", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--laps", type=float, default=1.0, help=argparse.SUPPRESS)
 
 

@@ -15,7 +15,9 @@ Sections and keys (defaults in ``DEFAULT_*`` below and in ``deploy/companion.tom
     [limits]    v_min_mps, v_max_mps, accel_body_x_mps2, accel_body_y_mps2, r_min_m  (VehicleLimits)
     [orbit]     default_speed_mps (0 = v_min), hold_accel_mps2
     [replan]    period_s, centre_moved_m
-    [planning]  latency_min_s, latency_factor, expected_solve_s (wall), workers
+    [planning]  latency_min_s (vehicle s), latency_factor, latency_margin_s (wall s), expected_solve_s (wall s),
+                workers: a plan takes effect max(latency_min_s, (factor * solve + margin) * speedup) after the
+                request; solve is the expected solve time, learnt from every solve
     [recording] path ("" = off; "{time}" is replaced by a UTC time stamp)
 """
 
@@ -77,6 +79,7 @@ class ServiceConfig:
     latency_min_s: float = 2.0
     latency_factor: float = 2.0
     expected_solve_s: float = 1.0
+    latency_margin_s: float = 0.5
     workers: int = 1
     recording_path: str = ""
 
@@ -130,7 +133,7 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "limits": ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2", "r_min_m"),
     "orbit": ("default_speed_mps", "hold_accel_mps2"),
     "replan": ("period_s", "centre_moved_m"),
-    "planning": ("latency_min_s", "latency_factor", "expected_solve_s", "workers"),
+    "planning": ("latency_min_s", "latency_factor", "latency_margin_s", "expected_solve_s", "workers"),
     "recording": ("path",),
 }
 
@@ -227,6 +230,8 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
     if "expected_solve_s" in pl:
         kw["expected_solve_s"] = _num("planning", "expected_solve_s", pl["expected_solve_s"], lo=0.0,
                                       lo_open=True, hi=60.0)
+    if "latency_margin_s" in pl:
+        kw["latency_margin_s"] = _num("planning", "latency_margin_s", pl["latency_margin_s"], lo=0.0, hi=60.0)
     if "workers" in pl:
         kw["workers"] = _int("planning", "workers", pl["workers"], lo=1, hi=8)
     rec = data.get("recording", {})

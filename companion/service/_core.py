@@ -312,7 +312,8 @@ class CompanionCore:
         return self._latency_s()
 
     def _latency_s(self) -> float:
-        return max(self.cfg.latency_min_s, self.cfg.latency_factor * self._expected_solve_wall_s * self.cfg.speedup)
+        wall_s = self.cfg.latency_factor * self._expected_solve_wall_s + self.cfg.latency_margin_s
+        return max(self.cfg.latency_min_s, wall_s * self.cfg.speedup)
 
     def _begin_planning(self, now_s: float, reason: str, centre_ne_m: tuple[float, float],
                         retries: int = 0) -> list[Output]:

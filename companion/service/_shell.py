@@ -58,6 +58,8 @@ class CompanionService:
         self.setpoint_times_s: list[tuple[int, float]] = []
         self.track: collections.deque[tuple[float, float, float, float]] = collections.deque(maxlen=_TRACK_MAX)
         self.plans: list[PlanStarted] = []
+        self.keep_setpoints = False  # the demo's --dump keeps every setpoint sent
+        self.setpoint_log: list[tuple[float, float, float, float, float]] = []
         self.events: list[Log] = []
         self.ready = asyncio.Event()
 
@@ -111,6 +113,9 @@ class CompanionService:
                     continue
                 if isinstance(o, SendSetpoint):
                     self.setpoint_times_s.append((self.core.stream_session, now))
+                    if self.keep_setpoints:
+                        self.setpoint_log.append((self.core.vehicle_time_s(now), *o.position_ned_m[:2],
+                                                  *o.velocity_ned_mps[:2]))
                     self.recorder.log_setpoint(t_vehicle_s=self.core.vehicle_time_s(now),
                                                position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
                                                accel_ned_mps2=o.accel_ned_mps2)

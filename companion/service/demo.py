@@ -122,10 +122,11 @@ async def fly(args: Any) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
         proc, port = await start_sim(flavor=args.flavor, vehicle=args.vehicle, speedup=k, limits=limits, tmpdir=tmp)
         cfg = ServiceConfig(endpoint=f"udpout:127.0.0.1:{port}", speedup=k, limits=limits, allowed_gcs_ids=(255,),
-                            default_speed_mps=SPEED, altitude_min_m=5.0, latency_min_s=3.0, latency_factor=1.3,
-                            position_timeout_s=1.0)
+                            default_speed_mps=SPEED, altitude_min_m=5.0, latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
+                            position_timeout_s=1.5)
         service = CompanionService(cfg, planner=getattr(args, "planner", None) or DEFAULT_PLANNER, recorder=rec,
                                    notifier=SdNotifier(None))
+        service.keep_setpoints = bool(getattr(args, "dump", None))
         gcs = GcsClient(vehicle=args.vehicle)
         try:
             await service.start()
@@ -239,6 +240,11 @@ async def _fly(args: Any, service: CompanionService, gcs: GcsClient, port: int, 
                        circle_centre_ne_m=centre, circle_radius_m=500.0, planned_length_m=plan.length_m,
                        setpoint_t_s=st, setpoint_session=sess, solve_time_ms=plan.solve_time_ms)
     summary.update(m)
+    if getattr(args, "dump", None):
+        import numpy as np
+
+        np.savez(args.dump, track=np.array(track), t_start=t_start, t_arr=t_arr,
+                 setpoints=np.array(service.setpoint_log), offset=core.vehicle_time_s(0.0))
     s0 = plan.samples
     summary["actual_exit_angle_deg"] = math.degrees(math.atan2(float(s0.north_m[0]), float(s0.east_m[0])))
     summary["lower_bound_m"] = plan.lower_bound_m
