@@ -33,8 +33,10 @@ from companion.errors import ConfigError
 from companion.modes import VehicleKind
 
 __all__ = [
+    "COPTER_GAINS",
     "DEFAULT_COPTER_LIMITS",
     "GRAVITY_MPS2",
+    "PLANE_GAINS",
     "Circle",
     "ControllerGains",
     "Guidance",
@@ -81,6 +83,12 @@ class ControllerGains:
     correction_max_mps: float = 8.0
 
 
+#: A plane's lateral authority is small (|a_right| <= v^2 / r_min), so gentle gains that do not saturate.
+PLANE_GAINS = ControllerGains(kp_per_s=0.3, kv_per_s=1.0)
+#: A copter's, near PX4's defaults (MPC_XY_P 0.95, MPC_XY_VEL_P 1.8): damping ratio about 0.7.
+COPTER_GAINS = ControllerGains(kp_per_s=0.9, kv_per_s=1.8, correction_max_mps=5.0)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class WindModel:
     """Constant wind plus seeded gusts (a first-order Gauss-Markov process per horizontal axis), NED m/s."""
@@ -99,7 +107,8 @@ class VehicleConfig:
     climb_rate_mps: float = 3.0
     sink_rate_mps: float = 2.0
     accel_down_max_mps2: float = 3.0
-    gains: ControllerGains = field(default_factory=ControllerGains)
+    #: ``None``: :data:`PLANE_GAINS` or :data:`COPTER_GAINS` by ``kind``.
+    gains: ControllerGains = None  # type: ignore[assignment]
     wind: WindModel = field(default_factory=WindModel)
     position_noise_std_m: float = 0.0
     velocity_noise_std_mps: float = 0.0
@@ -107,6 +116,8 @@ class VehicleConfig:
     def __post_init__(self) -> None:
         if self.kind not in ("plane", "copter"):
             raise ConfigError("vehicle", f"must be 'plane' or 'copter', got {self.kind!r}")
+        if self.gains is None:
+            object.__setattr__(self, "gains", PLANE_GAINS if self.kind == "plane" else COPTER_GAINS)
         if self.kind == "plane":
             self.limits.check(prefix="limits", allow_hover=False)
         for name in ("physics_dt_s", "climb_rate_mps", "sink_rate_mps", "accel_down_max_mps2"):

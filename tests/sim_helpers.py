@@ -107,7 +107,8 @@ def running_sim(
     proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env)
     stderr_lines: list[str] = []
-    threading.Thread(target=_pump, args=(proc.stderr, stderr_lines), daemon=True).start()
+    pumps = [threading.Thread(target=_pump, args=(proc.stderr, stderr_lines), daemon=True)]
+    pumps[0].start()
     try:
         deadline = time.monotonic() + ready_timeout_s
         assert proc.stdout is not None
@@ -125,7 +126,8 @@ def running_sim(
             raise RuntimeError(f"sitl-bridge sim did not get ready: rc={proc.returncode} "
                                f"stdout={line!r} stderr={' | '.join(stderr_lines[-5:])}")
         stdout_lines: list[str] = []
-        threading.Thread(target=_pump, args=(proc.stdout, stdout_lines), daemon=True).start()
+        pumps.append(threading.Thread(target=_pump, args=(proc.stdout, stdout_lines), daemon=True))
+        pumps[-1].start()
         endpoints = m.group(1).split(",")
         port = next((int(e.rsplit(":", 1)[1]) for e in endpoints if e.startswith("udpin:")), None)
         yield RunningSim(proc=proc, ready_line=line.strip(), port=port, client_port=client_port,
@@ -138,6 +140,11 @@ def running_sim(
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        for pump in pumps:
+            pump.join(timeout=2.0)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
         tmpdir.cleanup()
 
 class Pair:
