@@ -411,10 +411,16 @@ class Autopilot:
             timeout = self.params["GUID_TIMEOUT"]
             if sp.has_velocity_or_accel and now_s - self._guided_sp_s > timeout:
                 # ArduCopter: a velocity/acceleration target older than GUID_TIMEOUT is dropped and the vehicle
-                # stops; a position that came with it stays the target
+                # brakes to a stop (its stopping point becomes the target); a position that came with it stays
                 n, e, d = self.state.position_ned_m
+                vn, ve, _ = self.state.velocity_ned_mps
+                speed = math.hypot(vn, ve)
+                lim = self.vcfg.limits
+                a_brake = 0.5 * min(-lim.accel_body_x_mps2[0], lim.accel_lat_max_mps2)
+                ahead_s = speed / (2.0 * a_brake)
                 self._guided_sp = Setpoint(
-                    position_ne_m=sp.position_ne_m if sp.position_ne_m is not None else (n, e),
+                    position_ne_m=sp.position_ne_m if sp.position_ne_m is not None else (
+                        n + vn * ahead_s, e + ve * ahead_s),
                     down_m=sp.down_m if sp.down_m is not None else d,
                     yaw_rad=sp.yaw_rad,
                 )
