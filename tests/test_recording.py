@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import json
 import math
 import os
 import threading
@@ -104,11 +105,13 @@ def test_one_plan_entity_per_plan_and_the_newest_is_active(flown) -> None:
 def test_setpoints_at_the_logged_rate(flown) -> None:
     _, flight, rec = flown
     sp = rec["world/setpoints"].temporal().rows_with("Points3D:positions")
-    assert len(sp) == len(flight.setpoint_t_s) == 2800
+    assert len(sp) == len(flight.setpoint_t_s) == 2800 - 24  # 20 Hz for 140 s, less a 1.2 s pause
     np.testing.assert_allclose(sp.t_vehicle_s, flight.setpoint_t_s, atol=1e-9)
     assert np.median(np.diff(sp.t_vehicle_s)) == pytest.approx(0.05)
-    assert sp.array("velocity_ned_mps").shape == (2800, 3)
-    assert sp.array("accel_ned_mps2").shape == (2800, 3)
+    assert sp.array("velocity_ned_mps").shape == (2776, 3)
+    assert sp.array("accel_ned_mps2").shape == (2776, 3)
+    sessions = np.array([v[0] for v in sp.columns["session"]])
+    assert set(sessions[sp.t_vehicle_s < 100.0]) == {0} and set(sessions[sp.t_vehicle_s > 100.0]) == {1}
     # wall time comes from the caller's thread, in order
     assert np.all(np.diff(sp.t_wall_s) >= 0.0)
     assert abs(sp.t_wall_s[0] - time.time()) < 600.0
@@ -156,7 +159,8 @@ def test_metrics_against_their_limits(flown) -> None:
     track = series("metrics/tracking_error")
     np.testing.assert_allclose(track, 0.5, atol=0.05)  # the synthetic vehicle flies 0.5 m right of its setpoint
     interval = series("metrics/setpoint_interval")
-    np.testing.assert_allclose(interval[:, 1], 50.0, atol=1e-6)  # vehicle clock
+    np.testing.assert_allclose(interval[:, 1], 50.0, atol=1e-6)  # vehicle clock; the pause is between sessions
+    assert len(interval) == 2776 - 2
     dist = series("metrics/target_circle_distance")
     assert dist[0] == pytest.approx(math.hypot(*CENTRE_NE_M) - RADIUS_M, abs=1.0)
     assert abs(dist[-1]) == pytest.approx(0.5, abs=0.01)
@@ -168,7 +172,8 @@ def test_summary_stored(flown) -> None:
     from companion.recording._summary import stored_summary
 
     _, flight, rec = flown
-    assert stored_summary(rec)["setpoints"] == flight.summary["setpoints"] == 2800
+    assert stored_summary(rec) == json.loads(json.dumps(flight.summary))
+    assert flight.summary["setpoints"] == 2776
 
 
 # -- failures: the flight goes on, the status says why ----------------------------------------------------------

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import shlex
 import subprocess
@@ -44,16 +43,19 @@ def test_report_cli_writes_pngs_and_a_summary_matching_the_stored_one(recorded, 
     md = (out / "summary.md").read_text()
     computed = json.loads((out / "summary.json").read_text())
     stored = flight.summary
-    for key in ("planned_length_m", "flown_length_m", "arrival_radius_error_m", "time_on_circle_s"):
+    for key in ("planned_length_m", "flown_length_m", "arrival_radius_error_m", "time_on_circle_s", "lap_s"):
         assert computed[key] == pytest.approx(stored[key], rel=1e-3, abs=1e-3), key
     assert computed["setpoint_interval_ms"] == pytest.approx(stored["setpoint_interval_ms"])
     assert computed["replans"] == 2 and computed["failsafes"] == 1
     # the numbers are right, not just equal to each other: the synthetic flight is known in closed form
-    assert computed["planned_length_m"] == pytest.approx(2000.0)
-    assert computed["flown_length_m"] == pytest.approx(2000.0, abs=1.0)
+    assert computed["first_plan_length_m"] == pytest.approx(2000.0)
+    assert computed["planned_length_m"] == pytest.approx(500.0)  # the active plan: from t = 60 s to 80 s
+    assert computed["flown_length_m"] == pytest.approx(500.0, abs=0.5)
     assert computed["arrival_radius_error_m"] == pytest.approx(0.5, abs=0.01)
-    assert computed["setpoint_interval_ms"]["p99"] == pytest.approx(50.0)
-    assert "| transfer length flown | 2000" in md
+    assert computed["time_on_circle_s"] == pytest.approx(60.0, abs=0.2)
+    # the 1.2 s pause of the stream is between sessions, so not an interval
+    assert computed["setpoint_interval_ms"] == pytest.approx({"p50": 50.0, "p99": 50.0, "max": 50.0, "n": 2774})
+    assert "| transfer length flown | 500" in md
     assert "| plans / replans | 3 / 2 |" in md and "| failsafes | 1 |" in md
     assert "shared numbers match" in md and "Mismatches" not in md
 
@@ -78,7 +80,7 @@ def test_report_on_a_recording_without_summary_or_plans(tmp_path: Path) -> None:
     rec.close(timeout_s=10.0)
     report = write_report(path, tmp_path / "out")
     assert report.stored is None and report.summary["plans"] == 0
-    assert math.isnan(report.summary["flown_length_m"])
+    assert report.summary["flown_length_m"] is None
     assert "holds no stored summary" in (tmp_path / "out" / "summary.md").read_text()
 
 

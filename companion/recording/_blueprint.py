@@ -43,20 +43,28 @@ def build_blueprint(
     the height of the scene (NED down, m). The time panel follows the newest data, so a finished flight opens
     at its end with the whole path drawn.
     """
+    import rerun as rr
     import rerun.blueprint as rrb
 
-    def series(entity: str, name: str) -> Any:
-        return rrb.TimeSeriesView(name=name, origin=entity)
+    whole_flight = rrb.TimeAxis(
+        view_range=rr.TimeRange(start=rr.TimeRangeBoundary.infinite(), end=rr.TimeRangeBoundary.infinite())
+    )
+
+    def series(entity: str, name: str, *, legend: bool = True) -> Any:
+        # the whole flight on the x axis; small plots without a legend (hover shows the series names)
+        return rrb.TimeSeriesView(
+            name=name, origin=entity, axis_x=whole_flight, plot_legend=rrb.PlotLegend(visible=legend)
+        )
 
     return rrb.Blueprint(
         rrb.Horizontal(
             _map_view(bounds_ned_m, down_m),
             rrb.Vertical(
                 rrb.Grid(
-                    series("metrics/speed", "speed vs v_min/v_max (m/s)"),
-                    series("metrics/curvature", "curvature vs ±1/r_min (1/m)"),
-                    series("metrics/accel_body_x", "body x accel vs box (m/s²)"),
-                    series("metrics/accel_body_y", "body y accel vs box (m/s²)"),
+                    series("metrics/speed", "speed vs v_min/v_max (m/s)", legend=False),
+                    series("metrics/curvature", "curvature vs ±1/r_min (1/m)", legend=False),
+                    series("metrics/accel_body_x", "body x accel vs box (m/s²)", legend=False),
+                    series("metrics/accel_body_y", "body y accel vs box (m/s²)", legend=False),
                 ),
                 rrb.Tabs(
                     series("metrics/target_circle_distance", "distance to target circle (m)"),

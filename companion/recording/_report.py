@@ -155,7 +155,7 @@ def _plot_solve_times(a: Any, path: Path) -> Path:
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     idx = [p.index for p in a.plans]
-    ax1.bar(idx, [p.solve_time_ms for p in a.plans], color="tab:blue")
+    ax1.bar(idx, [p.solve_time_ms if math.isfinite(p.solve_time_ms) else 0.0 for p in a.plans], color="tab:blue")
     ax1.set_xlabel("plan")
     ax1.set_ylabel("solve time (ms)")
     ax1.set_xticks(idx)
@@ -173,6 +173,8 @@ def _plot_solve_times(a: Any, path: Path) -> Path:
 
 
 def _fmt(x: Any) -> str:
+    if x is None:
+        return "n/a"
     if isinstance(x, float):
         return "n/a" if math.isnan(x) else f"{x:.3f}".rstrip("0").rstrip(".") if abs(x) < 1e6 else f"{x:.4g}"
     if isinstance(x, list):
@@ -195,17 +197,20 @@ def _markdown(
         "",
         "| quantity | value |",
         "|---|---|",
-        f"| transfer length planned (first plan) | {_fmt(s['planned_length_m'])} m |",
-        f"| transfer length planned (final plan) | {_fmt(s['final_plan_length_m'])} m |",
-        f"| transfer length flown | {_fmt(s['flown_length_m'])} m |",
-        f"| arrival radius error (one lap after arrival, or at the end) | {_fmt(s['arrival_radius_error_m'])} m |",
-        f"| time on circle (within ±10 m) | {_fmt(s['time_on_circle_s'])} s |",
+        f"| transfer length planned (active plan) | {_fmt(s.get('planned_length_m'))} m |",
+        f"| transfer length planned (first plan) | {_fmt(s.get('first_plan_length_m'))} m |",
+        f"| transfer length flown | {_fmt(s.get('flown_length_m'))} m ({_fmt(s.get('length_error_pct'))} %) |",
+        f"| arrival radius error (last quarter of the first lap) | {_fmt(s.get('arrival_radius_error_m'))} m |",
+        f"| largest radius error over that lap | {_fmt(s.get('radius_error_max_m'))} m |",
+        f"| lap completed | {_fmt(s.get('lap_completed'))} |",
+        f"| time on circle (within ±10 m, after arrival) | {_fmt(s.get('time_on_circle_s'))} s |",
         f"| setpoints | {s['setpoints']} |",
-        f"| setpoint interval p50 / p99 / max | {_fmt(iv['p50'])} / {_fmt(iv['p99'])} / {_fmt(iv['max'])} ms |",
+        f"| setpoint interval p50 / p99 / max (vehicle clock, within a stream) | {_fmt(iv.get('p50'))} / "
+        f"{_fmt(iv.get('p99'))} / {_fmt(iv.get('max'))} ms |",
         f"| plans / replans | {s['plans']} / {s['replans']} |",
         f"| failsafes | {s['failsafes']} |",
         f"| error events | {s['errors']} |",
-        f"| solve time per plan | {_fmt(s['solve_time_ms'])} ms |",
+        f"| solve time per plan | {_fmt(s['solve_times_ms'])} ms |",
         "",
         "Plots: `map.png` (planned vs flown), `limits.png` (speed, accelerations, curvature vs limits),",
         "`solve_times.png`.",

@@ -1,9 +1,9 @@
 """The flight's summary numbers, computed from a recording alone (pure once the arrays are read).
 
 ``arrays_from_recording(rec)`` pulls the arrays a summary needs out of a :class:`Recording`;
-``summary_from_recording(rec)`` turns them into the summary dict. (To do: once the service's pure
-``companion.metrics.flight_summary`` exists, call it here for the shared numbers so the report and the demo agree
-by construction; the numbers only the report has, such as time on circle, replans and failsafes, stay here.)
+``summary_from_recording(rec)`` turns them into the summary dict, calling the service's pure
+``companion.metrics.flight_summary`` for the shared numbers so that the report and the demo agree by
+construction; the numbers only the report has (time on circle, replans, failsafes, ...) are added here.
 """
 
 from __future__ import annotations
@@ -55,6 +55,7 @@ class FlightArrays:
     vehicle_vel_ned_mps: np.ndarray  # (n, 3)
     setpoint_t_s: np.ndarray
     setpoint_pos_ned_m: np.ndarray  # (m, 3)
+    setpoint_session: np.ndarray | None  # (m,) streaming session of each setpoint, if the flight said
     plans: tuple[PlanRecord, ...]
     target_centre_ne_m: tuple[float, float] | None
     target_radius_m: float | None
@@ -113,6 +114,7 @@ def arrays_from_recording(rec: Recording) -> FlightArrays:
         vehicle_vel_ned_mps=veh.array("velocity_ned_mps").reshape(-1, 3) if veh is not None else empty3,
         setpoint_t_s=sp.t_vehicle_s if sp is not None else np.empty(0),
         setpoint_pos_ned_m=sp.array("Points3D:positions").reshape(-1, 3) if sp is not None else empty3,
+        setpoint_session=_sessions(sp),
         plans=tuple(plans),
         target_centre_ne_m=centre,
         target_radius_m=radius,
@@ -121,63 +123,82 @@ def arrays_from_recording(rec: Recording) -> FlightArrays:
     )
 
 
-def _path_length_m(pos_ne: np.ndarray) -> float:
-    if len(pos_ne) < 2:
-        return 0.0
-    return float(np.sum(np.hypot(np.diff(pos_ne[:, 0]), np.diff(pos_ne[:, 1]))))
-
-
-def _percentiles_ms(intervals_ms: np.ndarray) -> dict[str, float]:
-    if len(intervals_ms) == 0:
-        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
-    return {
-        "p50": float(np.percentile(intervals_ms, 50)),
-        "p99": float(np.percentile(intervals_ms, 99)),
-        "max": float(np.max(intervals_ms)),
-    }
-
-
 def summary_from_arrays(a: FlightArrays) -> dict[str, Any]:
-    """The report's numbers. Transfer = from the first plan's start to the last plan's arrival
-    (``t_start + duration``); the arrival radius error is the distance to the target circle one lap after
-    arrival (or at the last sample, if the flight ended sooner)."""
-    out: dict[str, Any] = {}
+    """The report's numbers.
+
+    The shared ones (``planned_length_m``, ``flown_length_m``, ``length_error_pct``, ``arrival_radius_error_m``,
+    ``radius_error_max_m``, ``lap_s``, ``lap_completed``, ``solve_time_ms``, ``setpoint_interval_ms``) come from
+    the service's :func:`companion.metrics.flight_summary`, called as the demo calls it: the last plan's start and
+    arrival (``t_start + duration``), its length and solve time, the target circle, the vehicle track, and the
+    setpoint times split into streaming sessions. Added here: ``plans``, ``replans``, ``failsafes`` (events of kind
+    ``failsafe``), ``errors`` (ERROR events), ``setpoints``, ``first_plan_length_m``, ``solve_times_ms`` (every
+    plan), ``time_on_circle_s`` (after arrival, within ``ON_CIRCLE_TOLERANCE_M``), ``transfer_start_s``,
+    ``arrival_s``. Numbers that cannot be computed are None.
+    """
+    from companion.metrics import flight_summary, percentiles_ms
+
     first = a.plans[0] if a.plans else None
     last = a.plans[-1] if a.plans else None
-    out["plans"] = len(a.plans)
-    out["replans"] = max(len(a.plans) - 1, 0)
-    out["failsafes"] = sum(1 for k in a.event_kinds if k == "failsafe")
-    out["errors"] = sum(1 for lv in a.event_levels if lv == "ERROR")
-    out["planned_length_m"] = first.length_m if first else math.nan
-    out["final_plan_length_m"] = last.length_m if last else math.nan
-    out["solve_time_ms"] = [p.solve_time_ms for p in a.plans]
-    intervals = np.diff(a.setpoint_t_s) * 1000.0
-    out["setpoint_interval_ms"] = _percentiles_ms(intervals)
-    out["setpoints"] = len(a.setpoint_t_s)
-    pos, t = a.vehicle_pos_ned_m, a.vehicle_t_s
-    out["flown_length_m"] = math.nan
-    out["arrival_radius_error_m"] = math.nan
-    out["time_on_circle_s"] = math.nan
-    if first is not None and last is not None and len(t) >= 2:
-        t0 = first.t_start_vehicle_s
-        t_arrive = last.t_start_vehicle_s + last.duration_s
-        out["transfer_start_s"] = t0
-        out["arrival_s"] = t_arrive
-        during = (t >= t0) & (t <= t_arrive)
-        out["flown_length_m"] = _path_length_m(pos[during, :2])
-        if a.target_centre_ne_m is not None and a.target_radius_m is not None:
-            c = np.asarray(a.target_centre_ne_m)
-            dist = np.hypot(pos[:, 0] - c[0], pos[:, 1] - c[1]) - a.target_radius_m
-            after = t >= t_arrive
-            if np.any(after):
-                speed = np.hypot(a.vehicle_vel_ned_mps[after, 0], a.vehicle_vel_ned_mps[after, 1])
-                lap_s = 2.0 * math.pi * a.target_radius_m / max(float(np.median(speed)), 1e-6)
-                k = min(int(np.searchsorted(t, t_arrive + lap_s)), len(t) - 1)
-                out["arrival_radius_error_m"] = float(abs(dist[k]))
-                on = after & (np.abs(dist) <= ON_CIRCLE_TOLERANCE_M)
-                dt = np.diff(t, append=t[-1])
-                out["time_on_circle_s"] = float(np.sum(dt[on]))
+    out: dict[str, Any] = {
+        "plans": len(a.plans),
+        "replans": max(len(a.plans) - 1, 0),
+        "failsafes": sum(1 for k in a.event_kinds if k == "failsafe"),
+        "errors": sum(1 for lv in a.event_levels if lv == "ERROR"),
+        "setpoints": len(a.setpoint_t_s),
+        "first_plan_length_m": _none(first.length_m) if first else None,
+        "solve_times_ms": [p.solve_time_ms for p in a.plans],
+        "transfer_start_s": None,
+        "arrival_s": None,
+        "time_on_circle_s": None,
+        "planned_length_m": _none(last.length_m) if last else None,
+        "flown_length_m": None,
+        "arrival_radius_error_m": None,
+        "solve_time_ms": _none(last.solve_time_ms) if last else None,
+    }
+    sessions = None if a.setpoint_session is None else [int(x) for x in a.setpoint_session]
+    if sessions is not None and len(a.setpoint_t_s) >= 2:
+        d = np.diff(a.setpoint_t_s) * 1000.0
+        out["setpoint_interval_ms"] = percentiles_ms(d[np.diff(sessions) == 0])
+    else:
+        out["setpoint_interval_ms"] = percentiles_ms(np.diff(a.setpoint_t_s) * 1000.0)
+    t, pos = a.vehicle_t_s, a.vehicle_pos_ned_m
+    if last is None or a.target_centre_ne_m is None or a.target_radius_m is None or len(t) < 2:
+        return out
+    t_arrive = last.t_start_vehicle_s + last.duration_s
+    out["transfer_start_s"] = first.t_start_vehicle_s if first else None
+    out["arrival_s"] = t_arrive
+    out.update(
+        flight_summary(
+            track_t_s=t,
+            track_north_m=pos[:, 0],
+            track_east_m=pos[:, 1],
+            t_plan_start_s=last.t_start_vehicle_s,
+            t_arrival_s=t_arrive,
+            circle_centre_ne_m=a.target_centre_ne_m,
+            circle_radius_m=a.target_radius_m,
+            planned_length_m=_none(last.length_m),
+            plan_north_m=last.north_m,
+            plan_east_m=last.east_m,
+            setpoint_t_s=a.setpoint_t_s,
+            setpoint_session=sessions,
+            solve_time_ms=_none(last.solve_time_ms),
+        )
+    )
+    dist = np.hypot(pos[:, 0] - a.target_centre_ne_m[0], pos[:, 1] - a.target_centre_ne_m[1]) - a.target_radius_m
+    on = (t >= t_arrive) & (np.abs(dist) <= ON_CIRCLE_TOLERANCE_M)
+    out["time_on_circle_s"] = float(np.sum(np.diff(t, append=t[-1])[on]))
     return out
+
+
+def _none(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _sessions(sp: Any) -> np.ndarray | None:
+    if sp is None or "session" not in sp.columns:
+        return None
+    values = [v[0] if isinstance(v, list) and v else v for v in sp.columns["session"]]
+    return np.array([-1 if v is None else int(v) for v in values], dtype=int)
 
 
 def summary_from_recording(rec: Recording) -> dict[str, Any]:
@@ -215,7 +236,7 @@ def compare_summaries(
         cv, sv = c[key], s[key]
         if isinstance(cv, list) and isinstance(sv, list) and len(cv) == len(sv):
             ok = all(_close(x, y, rel_tol, abs_tol) for x, y in zip(cv, sv, strict=True))
-        elif isinstance(cv, int | float) and isinstance(sv, int | float):
+        elif isinstance(cv, int | float | None) and isinstance(sv, int | float | None):
             ok = _close(cv, sv, rel_tol, abs_tol)
         else:
             continue
@@ -224,6 +245,8 @@ def compare_summaries(
 
 
 def _close(x: Any, y: Any, rel_tol: float, abs_tol: float) -> bool:
+    if x is None or y is None:
+        return x is None and y is None
     try:
         fx, fy = float(x), float(y)
     except (TypeError, ValueError):

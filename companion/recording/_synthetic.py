@@ -3,7 +3,8 @@
 The vehicle flies north along ``east = 0`` at 25 m/s for 2000 m, then joins (tangentially, turning right =
 ``cw``) the target circle centred at (2000, 800) m with radius 800 m, and flies part of a lap. Three plans
 (initial, then two replans re-planned from where the vehicle is), setpoints at ``setpoint_rate_hz``, vehicle
-samples at ``vehicle_rate_hz``, events including one failsafe. Local NED, altitude 100 m.
+samples at ``vehicle_rate_hz``, events including one failsafe, during which the setpoint stream pauses for 1.2 s (a new session after it).
+Local NED, altitude 100 m.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ STRAIGHT_M = 2000.0
 CENTRE_NE_M = (2000.0, 800.0)
 RADIUS_M = 800.0
 ALTITUDE_M = 100.0
+#: setpoints stop over this vehicle-time window (a failsafe), then stream again in a new session
+PAUSE_S = (100.0, 101.2)
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,6 +125,7 @@ def fly_synthetic(
     v_pos[:, 1] += tracking_offset_m * np.cos(heading)
     next_plan = 0
     j = 0
+    sent: list[int] = []
     for i, t in enumerate(sp_t):
         while next_plan < len(plans) and plan_starts[next_plan] <= t:
             rec.log_plan(
@@ -146,13 +150,17 @@ def fly_synthetic(
             if j % int(vehicle_rate_hz) == 0:
                 rec.log_target(t_vehicle_s=float(v_t[j]), north_m=2600.0, east_m=800.0, v_north_mps=0.0, v_east_mps=0.0)
             j += 1
+        if PAUSE_S[0] <= t < PAUSE_S[1]:
+            continue  # the stream paused (failsafe); a new session starts after it
         rec.log_setpoint(
             t_vehicle_s=float(t),
             position_ned_m=tuple(sp_pos[i]),
             velocity_ned_mps=tuple(sp_vel[i]),
             accel_ned_mps2=tuple(sp_acc[i]),
+            session=0 if t < PAUSE_S[0] else 1,
         )
-        if i == int(100.0 * setpoint_rate_hz):
+        sent.append(i)
+        if i == int(PAUSE_S[0] * setpoint_rate_hz) - 1:
             events.append((float(t), "warn", "failsafe", "link loss 1.2 s: stream paused (synthetic)"))
             rec.log_event(t_vehicle_s=float(t), level="warn", kind="failsafe", text=events[-1][3])
     events.append((float(sp_t[-1]), "info", "done", "synthetic flight over"))
@@ -161,8 +169,9 @@ def fly_synthetic(
         vehicle_t_s=v_t,
         vehicle_pos_ned_m=v_pos,
         vehicle_vel_ned_mps=v_vel,
-        setpoint_t_s=sp_t,
-        setpoint_pos_ned_m=sp_pos,
+        setpoint_t_s=sp_t[sent],
+        setpoint_pos_ned_m=sp_pos[sent],
+        setpoint_session=(sp_t[sent] >= PAUSE_S[0]).astype(int),
         plans=tuple(
             PlanRecord(
                 index=i,
@@ -187,7 +196,7 @@ def fly_synthetic(
     summary = summary_from_arrays(arrays)
     rec.log_summary(summary)
     return SyntheticFlight(
-        setpoint_t_s=sp_t,
+        setpoint_t_s=sp_t[sent],
         vehicle_t_s=v_t,
         vehicle_pos_ned_m=v_pos,
         plan_starts_s=plan_starts,
