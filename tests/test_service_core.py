@@ -199,7 +199,7 @@ def test_px4_streams_first_then_asks_offboard_and_trusts_only_the_heartbeat() ->
     cmd = [o for o in later if isinstance(o, SendCommand) and o.command == 176]
     assert len(cmd) == 1 and cmd[0].params[:3] == (129.0, 6.0, 0.0)  # custom | armed, OFFBOARD
     # the ACK alone changes nothing ...
-    r.feed(CommandAckIn(1, 176, 0))
+    r.feed(CommandAckIn(1, 176, 0, 1, 1, 191))  # the autopilot accepts our OFFBOARD request
     assert r.core.state is ControlState.STARTING
     # ... and without the HEARTBEAT showing OFFBOARD we give up and stop streaming
     r.run(4.0)
@@ -241,6 +241,18 @@ def test_pilot_mode_change_stops_at_once_and_never_resumes() -> None:
     r.heartbeat("OFFBOARD")  # even if the vehicle goes back to OFFBOARD on its own
     assert setpoints(r.run(2.0)) == []
     assert r.core.state is ControlState.IDLE
+
+
+def test_someone_elses_accepted_mode_command_stops_us_before_the_heartbeat_does() -> None:
+    r = Rig()
+    r.take_control()
+    assert r.feed(CommandAckIn(1, 176, 0, 1, 1, 191)) == []  # the ack of our own OFFBOARD request
+    assert r.feed(CommandAckIn(1, 176, 4, 1, 255, 190)) == []  # refused: nothing changed
+    assert r.core.state is ControlState.ACTIVE
+    out = r.feed(CommandAckIn(1, 176, 0, 1, 255, 190))  # the GCS's mode change accepted
+    assert r.core.state is ControlState.IDLE
+    assert "companion idle" in texts(out)
+    assert setpoints(r.run(1.0)) == []
 
 
 @pytest.mark.parametrize("what", ["position", "heartbeat"])

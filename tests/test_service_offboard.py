@@ -21,6 +21,7 @@ EXPECTED = {
     (S.STARTING, E.REQUEST): S.PLANNING,
     (S.STARTING, E.MODE_CONFIRMED): S.ACTIVE,
     (S.STARTING, E.MODE_TIMEOUT): S.IDLE,
+    (S.STARTING, E.MODE_LOST): S.IDLE,
     (S.STARTING, E.STOP): S.IDLE,
     (S.STARTING, E.LINK_LOST): S.IDLE,
     (S.STARTING, E.NOT_FLYING): S.IDLE,
@@ -58,7 +59,7 @@ def test_illegal_events_raise(pair: tuple[ControlState, ControlEvent]) -> None:
 
 def test_only_a_request_leaves_idle_and_mode_lost_only_from_active() -> None:
     assert [e for (s, e) in EXPECTED if s is S.IDLE] == [E.REQUEST]
-    assert [s for (s, e) in EXPECTED if e is E.MODE_LOST] == [S.ACTIVE]
+    assert [s for (s, e) in EXPECTED if e is E.MODE_LOST] == [S.STARTING, S.ACTIVE]
     # every way out of control ends in IDLE, never back in control
     for (_s, e), after in EXPECTED.items():
         if e in (E.MODE_LOST, E.LINK_LOST, E.STOP, E.UNSAFE, E.NOT_FLYING):

@@ -116,7 +116,8 @@ class MavlinkCodec:
                                   int(msg.command), tuple(float(x) for x in p),  # type: ignore[arg-type]
                                   frame=int(msg.frame), x=int(msg.x), y=int(msg.y))
         if name == "COMMAND_ACK":
-            return CommandAckIn(src, int(msg.command), int(msg.result))
+            return CommandAckIn(src, int(msg.command), int(msg.result), msg.get_srcComponent(),
+                                int(msg.target_system), int(msg.target_component))
         if name == "FOLLOW_TARGET":
             vel = tuple(float(v) for v in msg.vel)
             if not msg.est_capabilities & 2:  # bit 1: velocity valid

@@ -87,6 +87,9 @@ _PX4_HOLD = (4, 3)  # AUTO.LOITER
 _ARDUCOPTER_GUIDED = 4
 _ARDUCOPTER_LOITER = 5
 _MAX_LATE_RETRIES = 3
+#: Commands whose ACCEPTED ack (to someone else) means the autopilot changed mode: set mode, orbit, reposition,
+#: RTL, land, take-off, loiter, mission start, pause/continue.
+_MODE_CHANGING_COMMANDS = frozenset({176, 34, 192, 20, 21, 22, 17, 300, 193})
 _MAX_TAKEOVER_DEVIATION_M = 30.0
 
 
@@ -232,7 +235,7 @@ class CompanionCore:
         elif isinstance(event, TimesyncIn):
             out += self._on_timesync(event, now_s)
         elif isinstance(event, CommandAckIn):
-            pass  # mode changes are trusted from the HEARTBEAT, never from the ACK
+            out += self._on_ack(event, now_s)
         return out
 
     def _on_timesync(self, ev: TimesyncIn, now_s: float) -> list[Output]:
@@ -245,6 +248,18 @@ class CompanionCore:
             self._clock_offset_s = offset if self._clock_offset_s is None else \
                 0.8 * self._clock_offset_s + 0.2 * offset
         return []
+
+    def _on_ack(self, ack: CommandAckIn, now_s: float) -> list[Output]:
+        """Entering our mode is trusted from the HEARTBEAT only, never from an ACK. But the autopilot accepting
+        someone else's mode-changing command means the pilot or a GCS has taken over: let go at once (stopping
+        is always safe), without waiting up to a heartbeat period for the HEARTBEAT to say so."""
+        ours = ack.target_system == (self.vehicle.system_id or 0) and ack.target_component == self.cfg.component_id
+        if ours or ack.source_component != 1 or ack.result != MAV_RESULT_ACCEPTED or \
+                ack.command not in _MODE_CHANGING_COMMANDS or self.state not in STREAMING_STATES:
+            return []
+        self.stats.mode_losses += 1
+        return self._fire(ControlEvent.MODE_LOST, now_s) + self._say(
+            SEV_WARNING, "warn", "control", f"command {ack.command} from {ack.target_system}: companion idle")
 
     def _check_mode(self, now_s: float) -> list[Output]:
         v = self.vehicle

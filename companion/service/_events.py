@@ -66,6 +66,9 @@ class CommandAckIn:
     system_id: int
     command: int
     result: int
+    source_component: int = 1
+    target_system: int = 0
+    target_component: int = 0
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,12 +13,13 @@ Events and the table (anything not in the table is illegal and raises :class:`Tr
     PLANNING  REQUEST -> PLANNING      PLAN_READY -> STARTING   PLAN_FAILED -> IDLE
               STOP, LINK_LOST, NOT_FLYING -> IDLE
     STARTING  REQUEST -> PLANNING      MODE_CONFIRMED -> ACTIVE MODE_TIMEOUT -> IDLE
-              STOP, LINK_LOST, NOT_FLYING, UNSAFE -> IDLE
+              MODE_LOST, STOP, LINK_LOST, NOT_FLYING, UNSAFE -> IDLE
     ACTIVE    REQUEST -> ACTIVE        PLAN_READY -> ACTIVE     PLAN_FAILED -> ACTIVE (keep holding)
               MODE_LOST, STOP, LINK_LOST, NOT_FLYING, UNSAFE -> IDLE
 
-``MODE_LOST`` is the pilot (or a GCS, or a failsafe) taking the vehicle: we go IDLE and never take it back
-without a new REQUEST. The table is data so that a test can walk every entry and every illegal pair.
+``MODE_LOST`` is the pilot (or a GCS, or a failsafe) taking the vehicle: the HEARTBEAT shows another mode, or
+the autopilot acknowledges someone else's mode-changing command. We go IDLE and never take it back without a
+new REQUEST. The table is data so that a test can walk every entry and every illegal pair.
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ TRANSITIONS: dict[tuple[ControlState, ControlEvent], ControlState] = {
     (S.STARTING, E.REQUEST): S.PLANNING,
     (S.STARTING, E.MODE_CONFIRMED): S.ACTIVE,
     (S.STARTING, E.MODE_TIMEOUT): S.IDLE,
+    (S.STARTING, E.MODE_LOST): S.IDLE,
     (S.STARTING, E.STOP): S.IDLE,
     (S.STARTING, E.LINK_LOST): S.IDLE,
     (S.STARTING, E.NOT_FLYING): S.IDLE,
