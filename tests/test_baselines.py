@@ -16,7 +16,7 @@ from companion.baselines import (
     plan_receding_horizon,
     sweep_receding_horizon,
 )
-from companion.baselines._cost_to_go import dubins_table
+from companion.baselines._cost_to_go import completion_cost_to_go, dubins_table
 from companion.baselines._dubins_thesis import tangent_departure
 from companion.baselines._receding_horizon import _build_tree, run_receding_horizon
 from companion.baselines.thesis import (
@@ -205,6 +205,30 @@ def test_dubins_cost_to_go_table_matches_the_exact_length(circle_radius_m, direc
     assert float(table.lookup(far[None], np.array([0.0]), centre)[0]) == pytest.approx(exact, rel=0.01)
 
 
+def test_completion_cost_to_go_is_a_flyable_completion_never_shorter_than_exact():
+    rng = np.random.default_rng(11)
+    centre = TARGET_CIRCLE.centre_ne
+    for _ in range(60):
+        p = centre + rng.uniform(-3000.0, 3000.0, 2)
+        psi = float(rng.uniform(0.0, 2 * math.pi))
+        h = float(completion_cost_to_go(p[None], np.array([psi]), centre, 500.0, ("cw", "ccw"), 500.0)[0])
+        exact = shortest_path_to_circle(p, psi, centre, 500.0, "either", 500.0).length_m
+        assert h >= exact - 1e-6
+    # the thesis' own -90 deg start: the outer tangent line is straight ahead, 1500 m
+    sc = thesis_scenario(-90)
+    h = completion_cost_to_go(sc.start.position_ne[None], np.array([math.pi / 2]), centre, 500.0, ("ccw",), 500.0)[0]
+    assert h == pytest.approx(1500.0, abs=1e-6)
+
+
+@pytest.mark.parametrize(("cost_to_go", "select", "fly"), [("dubins", "any", "branch"), ("completion", "leaves", "first")])
+def test_receding_horizon_variants_obey_their_primitives(cost_to_go, select, fly):
+    scenario = thesis_scenario(-30)
+    plan = plan_receding_horizon(scenario, horizon_s=8.0, step_s=2.0, cost_to_go=cost_to_go, select=select, fly=fly)
+    assert_flies_its_primitives(plan, scenario)
+    assert plan.length_m >= LOWER_BOUND_M[-30] - 0.05
+    assert f"cost-to-go {cost_to_go}, select {select}, fly {fly}" in plan.message
+
+
 @pytest.mark.parametrize("angle", [-90, -45, 15, 60])
 def test_receding_horizon_obeys_its_primitives_and_ends_on_the_circle(angle):
     scenario = thesis_scenario(angle)
@@ -255,6 +279,7 @@ def test_receding_horizon_gives_up_as_infeasible_when_out_of_time():
         ({"horizon_s": 30.0, "step_s": 1.0}, "horizon_s"),  # 3^30 nodes
         ({"cost_to_go": "magic"}, "cost_to_go"),
         ({"fly": "all"}, "fly"),
+        ({"select": "best"}, "select"),
     ],
 )
 def test_receding_horizon_bad_settings_name_the_field(kwargs, field):

@@ -121,3 +121,39 @@ def dubins_table(turn_radius_m: float, circle_radius_m: float, directions: tuple
         table = np.minimum(table, ccw_m)
     table = np.concatenate([table, table[:, :1]], axis=1)
     return DubinsTable(d_m, table)
+
+
+def completion_cost_to_go(
+    pos_ne: FloatArray, psi_rad: FloatArray, centre_ne: FloatArray, radius_m: float, directions: tuple[str, ...], turn_radius_m: float
+) -> FloatArray:
+    """Length of the shortest turn-then-tangent completion from each pose onto the circle, m (inf if none).
+
+    An arc of radius ``turn_radius_m`` (left or right) from the pose, then the straight common tangent of that
+    turn circle and the target circle that joins it in an allowed direction: a path the primitives can fly (but
+    for a fraction of a step), so never shorter than the exact length. Local NED; vectorised over poses.
+    """
+    r = float(turn_radius_m)
+    t = np.stack([np.cos(psi_rad), np.sin(psi_rad)], axis=-1)
+    right = np.stack([-t[:, 1], t[:, 0]], axis=-1)
+    best = np.full(pos_ne.shape[0], np.inf)
+    for sigma in (1, -1):  # +1: right turn (cw seen from above), -1: left turn (ccw)
+        o = pos_ne + sigma * r * right
+        d_vec = centre_ne - o
+        d = np.hypot(d_vec[:, 0], d_vec[:, 1])
+        u_now = (pos_ne - o) / r
+        for direction in directions:
+            k = radius_m * sigma * (1 if direction == "cw" else -1) - r
+            ok = d > max(abs(k), 1e-9)
+            d_s = np.where(ok, d, 1.0)
+            e = d_vec / d_s[:, None]
+            cos_a = np.clip(-k / d_s, -1.0, 1.0)
+            sin_a = -sigma * np.sqrt(1.0 - cos_a * cos_a)
+            perp_e = np.stack([-e[:, 1], e[:, 0]], axis=-1)
+            u0 = cos_a[:, None] * e + sin_a[:, None] * perp_e
+            cross = u_now[:, 0] * u0[:, 1] - u_now[:, 1] * u0[:, 0]
+            dot = np.sum(u_now * u0, axis=-1)
+            arc = np.mod(sigma * np.arctan2(cross, dot), TWO_PI)
+            arc = np.where(arc > TWO_PI - 1e-9, 0.0, arc)
+            line = np.sqrt(np.maximum(d_s * d_s - k * k, 0.0))
+            best = np.minimum(best, np.where(ok, r * arc + line, np.inf))
+    return best

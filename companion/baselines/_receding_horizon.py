@@ -8,17 +8,29 @@ start of the whole transfer), ``h`` a cost-to-go. The best node's branch is flow
 did: "the node with the lowest cost ... is in turn the start point of the next horizon"; or ``fly="first"``, the
 usual model-predictive choice of one step), and the process repeats.
 
-Cost-to-go (the thesis does not say which it used):
+Cost-to-go (the thesis does not say which it used). Three are implemented; the default was chosen by measurement:
 
-* ``"dubins"`` (default): the exact length of the shortest curvature-bounded path from the node to a tangent pose
-  on the circle in an allowed direction (the continuous lower bound, :mod:`companion.planner.dubins`), looked up
-  in a table over (distance, relative heading) built once per geometry (:mod:`companion.baselines._cost_to_go`;
-  interpolation error typically well under a metre). Admissible, because every path the primitives can fly is a
-  curvature-bounded path and so no shorter than it; and as tight as an admissible cost-to-go can be, so the
-  horizon's choice is limited only by the primitives and the step, which is the point of the comparison.
+* ``"completion"`` (default): the length of the shortest *turn-then-tangent* completion from the node, an arc
+  at maximum curvature (either way) and then the straight tangent line onto the circle in an allowed direction
+  (closed form, vectorised over all nodes; :func:`companion.baselines._cost_to_go.completion_cost_to_go`). It is
+  the cost of a completion the primitives can fly (but for a fraction of a step), which is the textbook terminal
+  cost of a receding-horizon controller: the plan's total can only improve from one horizon to the next. It is
+  *not* admissible: where the shortest path ends with a turn that kisses the circle (most nodes here, since the
+  target radius equals the turn radius) it overestimates, by up to a few hundred metres.
+* ``"dubins"``: the exact length of the shortest curvature-bounded path to a tangent pose on the circle (the
+  continuous lower bound, tabulated over distance and relative heading by
+  :mod:`companion.baselines._cost_to_go`). Admissible and as tight as an admissible cost-to-go can be, and for
+  exactly that reason a poor guide for a three-primitive search: every deeper node only adds the loss of
+  following the continuous optimum with whole steps, so the depth-1 node always wins, the horizon buys nothing,
+  and near the circle the search misses the precise final turn and creeps or loops. Measured on five thesis
+  angles over a 3 x 3 grid of ``(T, dt)``: best runs 53% above the lower bound on average, against 1.7% for
+  ``"completion"``.
 * ``"euclidean"``: ``| |p - c| - R_circle |``, the distance to the circle. Admissible but blind to heading, so
   the search arrives crossing the circle and must loop round; costs then run to many kilometres, the magnitude
-  of the thesis' average costs (Table 4.2).
+  of the thesis' *average* costs (Table 4.2).
+
+Node selection: the best node of the whole horizon (``select="any"``, as the thesis: every node is costed) or
+the best leaf (``select="leaves"``).
 
 Arrival: after every flown step (and at the start) the vehicle has *arrived* when the exact shortest path to a
 tangent pose on the circle (from :mod:`companion.planner.dubins`) is no longer than one step, ``v_min dt``. That
@@ -41,7 +53,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from companion.baselines._cost_to_go import dubins_table
+from companion.baselines._cost_to_go import completion_cost_to_go, dubins_table
 from companion.baselines._dubins import dubins_to_circle, pieces_of
 from companion.baselines._path import (
     Piece,
@@ -58,7 +70,8 @@ from companion.planner._types import Direction, Plan, Scenario
 from companion.planner.dubins import shortest_path_to_circle
 
 PLANNER = "receding-horizon"
-CostToGo = Literal["dubins", "euclidean"]
+CostToGo = Literal["completion", "dubins", "euclidean"]
+Select = Literal["any", "leaves"]
 FlyMode = Literal["branch", "first"]
 FloatArray = NDArray[np.float64]
 
@@ -139,8 +152,9 @@ def run_receding_horizon(
     *,
     horizon_s: float,
     step_s: float,
-    cost_to_go: CostToGo = "dubins",
+    cost_to_go: CostToGo = "completion",
     fly: FlyMode = "branch",
+    select: Select = "any",
     max_flight_s: float | None = None,
     sample_dt_s: float = 1.0,
     max_nodes: int = MAX_NODES,
@@ -151,8 +165,10 @@ def run_receding_horizon(
         raise ScenarioError("step_s", f"must be > 0, got {step_s}")
     if not (math.isfinite(horizon_s) and horizon_s >= step_s):
         raise ScenarioError("horizon_s", f"must be >= step_s ({step_s}), got {horizon_s}")
-    if cost_to_go not in ("dubins", "euclidean"):
-        raise ScenarioError("cost_to_go", f"must be 'dubins' or 'euclidean', got {cost_to_go!r}")
+    if cost_to_go not in ("completion", "dubins", "euclidean"):
+        raise ScenarioError("cost_to_go", f"must be 'completion', 'dubins' or 'euclidean', got {cost_to_go!r}")
+    if select not in ("any", "leaves"):
+        raise ScenarioError("select", f"must be 'any' or 'leaves', got {select!r}")
     if fly not in ("branch", "first"):
         raise ScenarioError("fly", f"must be 'branch' or 'first', got {fly!r}")
     n_steps = math.floor(horizon_s / step_s + 1e-9)
@@ -203,9 +219,15 @@ def run_receding_horizon(
         nodes_psi = psi + tree.rel_psi
         if table is not None:
             h = table.lookup(nodes_p, nodes_psi, centre)
+        elif cost_to_go == "completion":
+            h = completion_cost_to_go(nodes_p, nodes_psi, centre, circle.radius_m, tuple(directions), r_turn)
+            if not np.isfinite(h).any():  # no tangent completion from anywhere in the horizon: distance instead
+                h = np.abs(np.hypot(nodes_p[:, 0] - centre[0], nodes_p[:, 1] - centre[1]) - circle.radius_m)
         else:
             h = np.abs(np.hypot(nodes_p[:, 0] - centre[0], nodes_p[:, 1] - centre[1]) - circle.radius_m)
         cost = tree.depth * step_m + h
+        if select == "leaves":
+            cost = np.where(tree.depth == n_steps, cost, np.inf)
         j_min = float(np.min(cost))
         ties = np.flatnonzero(cost <= j_min + 1e-6)
         best = int(ties[np.argmax(tree.depth[ties])])  # among equal costs, the deepest node
@@ -233,7 +255,7 @@ def run_receding_horizon(
             planner=PLANNER,
             arrival_direction=arrival,
             lower_bound_m=lower.length_m,
-            message=f"T={horizon_s:g} s, dt={step_s:g} s, {n_steps} steps/horizon, cost-to-go {cost_to_go}, fly {fly}: {steps} steps in {horizons} horizons",
+            message=f"T={horizon_s:g} s, dt={step_s:g} s, {n_steps} steps/horizon, cost-to-go {cost_to_go}, select {select}, fly {fly}: {steps} steps in {horizons} horizons",
             sample_dt_s=sample_dt_s,
         )
     return RecedingHorizonRun(horizon_s, step_s, n_steps, plan, horizons, costed, steps)
@@ -256,8 +278,9 @@ def plan_receding_horizon(
     *,
     horizon_s: float = 14.0,
     step_s: float = 2.0,
-    cost_to_go: CostToGo = "dubins",
+    cost_to_go: CostToGo = "completion",
     fly: FlyMode = "branch",
+    select: Select = "any",
     max_flight_s: float | None = None,
     sample_dt_s: float = 1.0,
 ) -> Plan:
@@ -268,8 +291,10 @@ def plan_receding_horizon(
     scenario : the transfer (local NED).
     horizon_s : horizon length ``T``, s (``N = floor(T / dt)`` steps; at most 9).
     step_s : step ``dt``, s; each primitive is flown for ``dt`` at ``v_min``.
-    cost_to_go : ``"dubins"`` (exact shortest length to the circle, tabulated) or ``"euclidean"`` (distance).
+    cost_to_go : ``"completion"`` (turn-then-tangent completion length, the default), ``"dubins"`` (exact
+        shortest length to the circle, tabulated) or ``"euclidean"`` (distance to the circle).
     fly : ``"branch"`` (fly to the best node, as the thesis) or ``"first"`` (fly one step and re-plan).
+    select : ``"any"`` (best node of the horizon, as the thesis) or ``"leaves"`` (best node at full depth).
     max_flight_s : give up (``status="infeasible"``) after this much flight time, s.
     sample_dt_s : nominal time step of the returned samples, s.
 
@@ -278,7 +303,14 @@ def plan_receding_horizon(
     Plan with ``planner="receding-horizon"``; its path ends exactly on the circle (see the module docstring).
     """
     return run_receding_horizon(
-        scenario, horizon_s=horizon_s, step_s=step_s, cost_to_go=cost_to_go, fly=fly, max_flight_s=max_flight_s, sample_dt_s=sample_dt_s
+        scenario,
+        horizon_s=horizon_s,
+        step_s=step_s,
+        cost_to_go=cost_to_go,
+        fly=fly,
+        select=select,
+        max_flight_s=max_flight_s,
+        sample_dt_s=sample_dt_s,
     ).plan
 
 
@@ -286,13 +318,15 @@ def sweep_receding_horizon(
     scenario: Scenario,
     grid: Sequence[tuple[float, float]],
     *,
-    cost_to_go: CostToGo = "dubins",
+    cost_to_go: CostToGo = "completion",
     fly: FlyMode = "branch",
+    select: Select = "any",
     sample_dt_s: float = 1.0,
 ) -> RecedingHorizonSweep:
     """Run :func:`run_receding_horizon` for every ``(horizon_s, step_s)`` in ``grid``; the best is the shortest arrival."""
     runs = tuple(
-        run_receding_horizon(scenario, horizon_s=t, step_s=dt, cost_to_go=cost_to_go, fly=fly, sample_dt_s=sample_dt_s) for t, dt in grid
+        run_receding_horizon(scenario, horizon_s=t, step_s=dt, cost_to_go=cost_to_go, fly=fly, select=select, sample_dt_s=sample_dt_s)
+        for t, dt in grid
     )
     arrived = [r for r in runs if r.plan.ok]
     best = min(arrived, key=lambda r: r.length_m) if arrived else None
