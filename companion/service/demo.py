@@ -33,7 +33,8 @@ from companion.service._shell import CompanionService
 from companion.service._worker import DEFAULT_PLANNER
 from companion.service.client import GcsClient, phase_rad
 
-__all__ = ["fly", "start_sim", "thesis_start"]
+__all__ = ["Flight", "check", "flight", "fly", "fly_transfer", "request_at_exit_angle", "request_orbit", "start_sim",
+           "summarise", "takeoff", "thesis_start", "wait_on_circle"]
 
 _READY = re.compile(r"^sitl-bridge: ready .*local_ports=(\S+)")
 MAV_FRAME_LOCAL_NED = 1
@@ -44,6 +45,9 @@ MAV_CMD_REQUEST_MESSAGE = 512
 MAV_CMD_DO_SET_MODE = 176
 COMPANION = 191
 SPEED = 20.0  # m/s: the thesis' start speed (v_min) and the orbit speed asked for
+R_M = 500.0
+TARGET_EAST_M = 1500.0
+ALTITUDE_M = 100.0
 
 
 log = logging.getLogger("companion.demo")
@@ -111,158 +115,242 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-async def fly(args: Any) -> dict[str, Any]:
-    """Fly the demo; returns the summary dict (``ok`` False with ``failure`` when something went wrong)."""
-    k = float(args.speedup)
-    limits = DEFAULT_THESIS_LIMITS
-    summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": args.vehicle, "exit_angle_deg": args.exit_angle,
-                               "speedup": k, "ok": False, "failure": None}
-    rec_path = args.record or None  # (made absolute by the CLI)
-    rec = open_recorder(rec_path) if rec_path else open_recorder(None)
+class Flight:
+    """A running simulator, the companion service on its link, and a scripted ground station (255/190)."""
+
+    def __init__(self, proc: asyncio.subprocess.Process, port: int, service: CompanionService, gcs: GcsClient,
+                 speedup: float) -> None:
+        self.proc, self.port, self.service, self.gcs, self.k = proc, port, service, gcs, speedup
+        self.sim = [("127.0.0.1", port)]
+        self.comp = [("127.0.0.1", service.transport.local_port)]  # type: ignore[attr-defined]
+
+    @property
+    def tm(self) -> Any:
+        return self.gcs.tm
+
+    @property
+    def core(self) -> Any:
+        return self.service.core
+
+    def wall(self, vehicle_s: float) -> float:
+        return vehicle_s / self.k
+
+
+@contextlib.asynccontextmanager
+async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
+                 planner: str | None = None, recorder: Any = None, **cfg: Any) -> Any:
+    """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first)."""
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
-        proc, port = await start_sim(flavor=args.flavor, vehicle=args.vehicle, speedup=k, limits=limits, tmpdir=tmp)
-        cfg = ServiceConfig(endpoint=f"udpout:127.0.0.1:{port}", speedup=k, limits=limits, allowed_gcs_ids=(255,),
-                            default_speed_mps=SPEED, altitude_min_m=5.0, latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
-                            position_timeout_s=1.5)
-        service = CompanionService(cfg, planner=getattr(args, "planner", None) or DEFAULT_PLANNER, recorder=rec,
+        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp)
+        base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
+                                    allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
+                                    latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
+                                    position_timeout_s=1.5)
+        base.update(cfg)
+        service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
+                                   recorder=recorder if recorder is not None else open_recorder(None),
                                    notifier=SdNotifier(None))
-        service.keep_setpoints = bool(getattr(args, "dump", None))
-        gcs = GcsClient(vehicle=args.vehicle)
+        gcs = GcsClient(vehicle=vehicle)
         try:
             await service.start()
-            rec.log_limits(limits)
-            await _fly(args, service, gcs, port, summary)
-            summary["ok"] = summary["failure"] is None
-        except (CompanionError, OSError) as exc:
-            summary["failure"] = f"{type(exc).__name__}: {exc}"
+            fl = Flight(proc, port, service, gcs, speedup)
+            await gcs.start(fl.sim + fl.comp, heartbeat_period_s=max(1.0 / speedup, 0.05))
+            await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0,
+                         "the vehicle's heartbeat")
+            yield fl
         finally:
-            with contextlib.suppress(Exception):
-                rec.log_summary({k_: v for k_, v in summary.items() if k_ != "recording_status"})
-            await service.shutdown("demo finished")
+            await service.shutdown("flight finished")
             await gcs.close()
             await _stop_sim(proc)
-        summary["recording"] = rec_path
-        summary["recording_status"] = getattr(rec, "status", "off")
-    return summary
 
 
-async def _fly(args: Any, service: CompanionService, gcs: GcsClient, port: int, summary: dict[str, Any]) -> None:
-    k = float(args.speedup)
-    sim = [("127.0.0.1", port)]
-    comp = [("127.0.0.1", service.transport.local_port)]  # type: ignore[attr-defined]
-    await gcs.start(sim + comp, heartbeat_period_s=max(1.0 / k, 0.05))
-    tm = gcs.tm
-    start = thesis_start(args.exit_angle, 500.0, SPEED)
-    circle = TargetCircle(north_m=0.0, east_m=1500.0, radius_m=500.0, direction="either")
-    calib = asyncio.create_task(service.calibrate(Scenario(start=start, circle=circle, limits=service.cfg.limits,
-                                                           id="calibration")))
-    await _until(lambda: tm.flavor is not None and tm.position_ned_m is not None, 15.0, "the vehicle's heartbeat")
-    await gcs.command_ok(1, MAV_CMD_REQUEST_MESSAGE, (242,), peers=sim)
+async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
+    """Arm and climb to ``altitude_m`` above home (PX4: NAV_TAKEOFF, AMSL; ArduCopter: GUIDED + NAV_TAKEOFF)."""
+    tm, gcs = fl.tm, fl.gcs
+    await gcs.command_ok(1, MAV_CMD_REQUEST_MESSAGE, (242,), peers=fl.sim)
     await _until(lambda: tm.home_alt_m is not None, 5.0, "HOME_POSITION")
-    assert tm.home_alt_m is not None
     log.info("vehicle up (%s, mode %s): arming and taking off", tm.flavor, tm.mode)
-    await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=sim)
-    await gcs.command_ok(1, MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, tm.home_alt_m + 100.0),
-                         peers=sim)
-    await _until(lambda: tm.landed_state == 2 and tm.position_ned_m is not None and -tm.position_ned_m[2] > 95.0,
-                 300.0 / k + 10.0, "the take-off")
-    log.info("airborne at %.0f m: orbiting the initial circle", -tm.position_ned_m[2])  # type: ignore[index]
-    # the initial circle: the autopilot's own orbit, ccw (radius < 0), at v_min
-    await gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-500.0, SPEED, 0, 0, 0, 0, -100.0), frame=MAV_FRAME_LOCAL_NED,
-                         x=0, y=0, peers=sim)
-    steady = {"since": None}
+    if tm.flavor == "ardupilot":
+        await gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, 4.0), peers=fl.sim)  # GUIDED
+        await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=fl.sim)
+        alt_param = altitude_m
+    else:
+        await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=fl.sim)
+        alt_param = tm.home_alt_m + altitude_m
+    await gcs.command_ok(1, MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, alt_param), peers=fl.sim)
+    await _until(lambda: tm.landed_state == 2 and -tm.position_ned_m[2] > altitude_m - 5.0,
+                 fl.wall(300.0) + 10.0, "the take-off")
+    log.info("airborne at %.0f m", -tm.position_ned_m[2])
+
+
+async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: float, speed_mps: float,
+                         *, steady_s: float = 3.0, timeout_s: float = 600.0) -> None:
+    """Until the vehicle has been within 5 m of the circle at +-1 m/s of ``speed_mps`` for ``steady_s``."""
+    tm = fl.tm
+    steady: dict[str, float | None] = {"since": None}
 
     def on_circle() -> bool:
         p, v = tm.position_ned_m, tm.velocity_ned_mps
-        if p is None:
-            return False
-        good = abs(math.hypot(p[0], p[1]) - 500.0) < 5.0 and abs(math.hypot(v[0], v[1]) - SPEED) < 1.0
+        good = abs(math.hypot(p[0] - centre_ne[0], p[1] - centre_ne[1]) - radius_m) < 5.0 and \
+            abs(math.hypot(v[0], v[1]) - speed_mps) < 1.0
         t = tm.time_boot_ms * 1e-3
         if not good:
             steady["since"] = None
             return False
         if steady["since"] is None:
             steady["since"] = t
-        return t - steady["since"] > 3.0
+        return t - steady["since"] > steady_s  # type: ignore[operator]
 
-    await _until(on_circle, 600.0 / k + 10.0, "the vehicle to settle on the initial circle")
-    log.info("on the initial circle; waiting for the planner calibration")
-    summary["calibration_solve_s"] = await calib
-    log.info("calibration solve %.2f s wall", summary["calibration_solve_s"])
-    # time the request so that the plan takes effect at the exit angle (ccw: the phase decreases at v / r)
-    latency_s = service.core.latency_s()
-    phi_target = math.atan2(start.east_m, start.north_m)
-    prev = {"d": None}
+    await _until(on_circle, fl.wall(timeout_s) + 10.0, f"the vehicle to settle on the circle r {radius_m:.0f} m")
+
+
+async def request_orbit(fl: Flight, centre_ne: tuple[float, float], radius_m: float, *, direction: str = "either",
+                        speed_mps: float = SPEED) -> int:
+    """DO_ORBIT (COMMAND_INT, MAV_FRAME_LOCAL_NED) to the companion; returns the MAV_RESULT."""
+    signed = -radius_m if direction == "ccw" else radius_m
+    either = -1.0 if direction == "either" else 0.0
+    return await fl.gcs.command(COMPANION, MAV_CMD_DO_ORBIT, (signed, speed_mps, 0, either, 0, 0, -ALTITUDE_M),
+                                frame=MAV_FRAME_LOCAL_NED, x=round(centre_ne[0] * 1e4), y=round(centre_ne[1] * 1e4),
+                                peers=fl.comp)
+
+
+async def request_at_exit_angle(fl: Flight, exit_angle_deg: float, target_centre_ne: tuple[float, float],
+                                *, initial_radius_m: float = R_M, target_radius_m: float = R_M) -> float:
+    """Wait until a request now takes effect at the thesis exit angle on the initial (ccw) circle, then send it.
+
+    Returns the latency budget used (vehicle s). Works whether the autopilot or the companion flies the circle.
+    """
+    tm = fl.tm
+    latency_s = fl.core.latency_s()
+    st = thesis_start(exit_angle_deg, initial_radius_m, SPEED)
+    phi_target = math.atan2(st.east_m, st.north_m)
+    prev: dict[str, float | None] = {"d": None}
 
     def due() -> bool:
         p, v = tm.position_ned_m, tm.velocity_ned_mps
-        assert p is not None
         speed = math.hypot(v[0], v[1])
-        d = _wrap(phase_rad((p[0], p[1]), (0.0, 0.0)) - speed / 500.0 * latency_s - phi_target)
-        fire = prev["d"] is not None and prev["d"] > 0.0 >= d and prev["d"] < 0.5
+        d = _wrap(phase_rad((p[0], p[1]), (0.0, 0.0)) - speed / initial_radius_m * latency_s - phi_target)
+        last = prev["d"]
         prev["d"] = d
-        return fire
+        return last is not None and last > 0.0 >= d and last < 0.5
 
-    await _until(due, (2 * math.pi * 500.0 / SPEED + 30.0) / k + 5.0, "the exit angle", poll_s=0.002)
-    result = await gcs.command(COMPANION, MAV_CMD_DO_ORBIT, (500.0, SPEED, 0, -1.0, 0, 0, -100.0),
-                               frame=MAV_FRAME_LOCAL_NED, x=0, y=round(1500.0 * 1e4), peers=comp)
-    log.info("orbit request sent (latency budget %.1f s vehicle time)", latency_s)
+    await _until(due, fl.wall(2 * math.pi * initial_radius_m / SPEED + 30.0) + 5.0, "the exit angle", poll_s=0.002)
+    result = await request_orbit(fl, target_centre_ne, target_radius_m)
+    log.info("orbit request sent (latency budget %.1f s vehicle time): result %d", latency_s, result)
     if result != 0:
-        raise DemoFailed(f"companion refused the orbit (MAV_RESULT {result}): {gcs.last_text_from(COMPANION)}")
-    core = service.core
-    budget_wall = (latency_s * 4 + 600.0) / k + 60.0
-    await _until(lambda: core.state in (ControlState.ACTIVE, ControlState.IDLE), budget_wall, "the transfer to start")
-    if core.state is not ControlState.ACTIVE:
-        raise DemoFailed(f"companion did not take control: {_last_error(service)}")
+        raise DemoFailed(f"companion refused the orbit (MAV_RESULT {result}): {fl.gcs.last_text_from(COMPANION)}")
+    return latency_s
+
+
+async def fly_transfer(fl: Flight, *, laps: float = 1.0, radius_m: float = R_M) -> dict[str, Any]:
+    """After a request: wait for control, the arrival and ``laps`` laps; returns the flight summary of that plan."""
+    core, service = fl.core, fl.service
+    n_plans = core.plan_index
+    await _until(lambda: core.plan_index > n_plans or core.state is ControlState.IDLE
+                 or (core.stats.plans_failed > 0 and core.pending is None),
+                 fl.wall(core.latency_s() * 4 + 300.0) + 30.0, "the plan")
+    await _until(lambda: core.state in (ControlState.ACTIVE, ControlState.IDLE), fl.wall(60.0) + 10.0, "control")
+    if core.state is not ControlState.ACTIVE or core.plan_index == n_plans:
+        raise DemoFailed(f"companion did not take control: {last_error(service)}")
     plan = core.active_plan
-    assert plan is not None and core.arrival_s is not None and core.active_plan_start_s is not None
+    assert plan is not None and plan.samples is not None
     log.info("companion in control: plan %.0f m, %.0f s", plan.length_m or 0.0, plan.duration_s or 0.0)
     speed_hold = core.request.speed_mps if core.request else SPEED
-    lap_s = args.laps * 2 * math.pi * 500.0 / speed_hold
+    lap_s = laps * 2 * math.pi * radius_m / speed_hold
 
     def done() -> bool:
         if core.state is not ControlState.ACTIVE:
-            raise DemoFailed(f"companion lost control: {_last_error(service)}")
-        assert core.arrival_s is not None
+            raise DemoFailed(f"companion lost control: {last_error(service)}")
         return service.now_s() > core.arrival_s + lap_s + 2.0
 
-    await _until(done, ((plan.duration_s or 0.0) + lap_s + 60.0) / k + 30.0, "one lap after arrival")
+    await _until(done, fl.wall((plan.duration_s or 0.0) + lap_s + 60.0) + 30.0, "one lap after arrival")
+    return summarise(fl)
+
+
+def summarise(fl: Flight) -> dict[str, Any]:
+    """:func:`companion.metrics.flight_summary` of the active plan, from what the service saw."""
+    core, service = fl.core, fl.service
     plan = core.active_plan
-    assert plan is not None and plan.samples is not None and core.active_plan_start_s is not None
+    assert plan is not None and plan.samples is not None
     t_start = core.vehicle_time_s(core.active_plan_start_s)
     t_arr = core.vehicle_time_s(core.arrival_s)
     track = list(service.track)
     sess = [s for s, _ in service.setpoint_times_s]
     st = [t for _, t in service.setpoint_times_s]
-    centre = core.request.centre_ne_m if core.request else (0.0, 1500.0)
+    req = core.request
     m = flight_summary(track_t_s=[p[0] for p in track], track_north_m=[p[1] for p in track],
                        track_east_m=[p[2] for p in track], t_plan_start_s=t_start, t_arrival_s=t_arr,
-                       circle_centre_ne_m=centre, circle_radius_m=500.0, planned_length_m=plan.length_m,
-                       setpoint_t_s=st, setpoint_session=sess, solve_time_ms=plan.solve_time_ms)
-    summary.update(m)
-    if getattr(args, "dump", None):
-        import numpy as np
-
-        np.savez(args.dump, track=np.array(track), t_start=t_start, t_arr=t_arr,
-                 setpoints=np.array(service.setpoint_log), offset=core.vehicle_time_s(0.0))
+                       circle_centre_ne_m=req.centre_ne_m, circle_radius_m=req.radius_m,
+                       planned_length_m=plan.length_m, setpoint_t_s=st, setpoint_session=sess,
+                       solve_time_ms=plan.solve_time_ms)
     s0 = plan.samples
-    summary["actual_exit_angle_deg"] = math.degrees(math.atan2(float(s0.north_m[0]), float(s0.east_m[0])))
-    summary["lower_bound_m"] = plan.lower_bound_m
-    summary["arrival_direction"] = plan.arrival_direction
-    summary["plan_status"] = plan.status
-    summary["plans"] = core.plan_index
-    summary["planning_latency_s"] = latency_s
-    failures = []
-    err = m["arrival_radius_error_m"]
-    if err is None or err >= 10.0:
-        failures.append(f"radius error {err} m not under 10 m")
-    pct = m["length_error_pct"]
-    if pct is None or abs(pct) > 3.0:
-        failures.append(f"flown length off the plan by {pct} %")
-    summary["failure"] = "; ".join(failures) or None
+    m["actual_exit_angle_deg"] = math.degrees(math.atan2(float(s0.north_m[0]), float(s0.east_m[0])))
+    m["lower_bound_m"] = plan.lower_bound_m
+    m["arrival_direction"] = plan.arrival_direction
+    m["plan_status"] = plan.status
+    m["plans"] = core.plan_index
+    return m
 
 
-def _last_error(service: CompanionService) -> str:
+def last_error(service: CompanionService) -> str:
     errs = [e.text for e in service.events if e.level in ("warn", "error")]
     return errs[-1] if errs else "no reason logged"
 
+
+def check(m: dict[str, Any]) -> str | None:
+    """Why a transfer does not pass (radius error >= 10 m after one lap, flown length off by > 3 %), or None."""
+    failures = []
+    err = m.get("arrival_radius_error_m")
+    if err is None or err >= 10.0:
+        failures.append(f"radius error {err} m not under 10 m")
+    pct = m.get("length_error_pct")
+    if pct is None or abs(pct) > 3.0:
+        failures.append(f"flown length off the plan by {pct} %")
+    if not m.get("lap_completed"):
+        failures.append("lap not completed")
+    return "; ".join(failures) or None
+
+
+async def fly(args: Any) -> dict[str, Any]:
+    """Fly the demo; returns the summary dict (``ok`` False with ``failure`` when something went wrong)."""
+    k = float(args.speedup)
+    summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": args.vehicle, "exit_angle_deg": args.exit_angle,
+                               "speedup": k, "ok": False, "failure": None}
+    rec_path = args.record or None  # (made absolute by the CLI)
+    rec = open_recorder(rec_path)
+    try:
+        async with flight(flavor=args.flavor, vehicle=args.vehicle, speedup=k, recorder=rec,
+                          planner=getattr(args, "planner", None)) as fl:
+            fl.service.keep_setpoints = bool(getattr(args, "dump", None))
+            rec.log_limits(fl.service.cfg.limits)
+            start = thesis_start(args.exit_angle, R_M, SPEED)
+            target = TargetCircle(north_m=0.0, east_m=TARGET_EAST_M, radius_m=R_M, direction="either")
+            calib = asyncio.create_task(fl.service.calibrate(
+                Scenario(start=start, circle=target, limits=fl.service.cfg.limits, id="calibration")))
+            rec.log_circle(t_vehicle_s=fl.core.vehicle_time_s(fl.service.now_s()), name="initial",
+                           centre_ne_m=(0.0, 0.0), radius_m=R_M, direction="ccw")
+            await takeoff(fl)
+            # the initial circle: the autopilot's own orbit, ccw (radius < 0), at v_min
+            await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M),
+                                    frame=MAV_FRAME_LOCAL_NED, x=0, y=0, peers=fl.sim)
+            await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
+            summary["calibration_solve_s"] = await calib
+            log.info("on the initial circle; calibration solve %.2f s wall", summary["calibration_solve_s"])
+            summary["planning_latency_s"] = await request_at_exit_angle(fl, args.exit_angle, (0.0, TARGET_EAST_M))
+            m = await fly_transfer(fl, laps=args.laps)
+            summary.update(m)
+            if getattr(args, "dump", None):
+                import numpy as np
+
+                np.savez(args.dump, track=np.array(list(fl.service.track)), setpoints=np.array(fl.service.setpoint_log),
+                         t_start=fl.core.vehicle_time_s(fl.core.active_plan_start_s),
+                         t_arr=fl.core.vehicle_time_s(fl.core.arrival_s))
+            summary["failure"] = check(m)
+            summary["ok"] = summary["failure"] is None
+            summary["recording"] = rec_path
+            rec.log_summary(dict(summary))  # (the service's shutdown flushes and closes the recorder)
+    except (CompanionError, OSError) as exc:
+        summary["failure"] = f"{type(exc).__name__}: {exc}"
+    summary["recording"] = rec_path
+    summary["recording_status"] = getattr(rec, "status", "off")
+    return summary
