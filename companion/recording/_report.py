@@ -220,6 +220,8 @@ def _markdown(
     ]
     if stored is None:
         lines.append("The recording holds no stored summary (the flight did not call `log_summary`).")
+    elif not checks:
+        lines.append("The stored summary has no numbers in common with these (did the flight end early?).")
     else:
         bad = [c for c in checks if not c[3]]
         lines.append(
