@@ -1,0 +1,146 @@
+"""The shooting planner against the thesis, the analytic bound and its own invariants."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from planner_helpers import scenarios
+
+from companion.planner import Plan, Scenario, StartState, TargetCircle, plan_transfer
+from companion.planner.check import arrival_errors, check_samples
+from companion.planner.scenarios import THESIS_EXIT_ANGLES_DEG, random_scenarios, thesis_reference, thesis_scenario
+
+
+def assert_sound(plan: Plan, sc: Scenario) -> None:
+    assert plan.ok, plan.message
+    assert plan.samples is not None
+    assert check_samples(plan.samples, sc) == []
+    smp = plan.samples
+    assert (smp.north_m[0], smp.east_m[0], smp.v_north_mps[0], smp.v_east_mps[0]) == pytest.approx(
+        (sc.start.north_m, sc.start.east_m, sc.start.v_north_mps, sc.start.v_east_mps)
+    )
+    radius_err, tangent_err, direction = arrival_errors(smp, sc)
+    assert radius_err <= 0.5
+    assert tangent_err <= 0.5
+    assert direction == plan.arrival_direction
+    if sc.circle.direction != "either":
+        assert direction == sc.circle.direction
+    assert float(np.max(np.diff(smp.t_s))) <= 2.0 + 1e-9
+
+
+@pytest.fixture(scope="module")
+def thesis_plans() -> dict[int, tuple[Scenario, Plan]]:
+    out = {}
+    for a in THESIS_EXIT_ANGLES_DEG:
+        sc = thesis_scenario(a)
+        out[a] = (sc, plan_transfer(sc))
+    return out
+
+
+@pytest.mark.parametrize("exit_deg", THESIS_EXIT_ANGLES_DEG)
+def test_thesis_distance_plans(thesis_plans: dict[int, tuple[Scenario, Plan]], exit_deg: int) -> None:
+    sc, plan = thesis_plans[exit_deg]
+    assert_sound(plan, sc)
+    assert plan.status == "optimal"
+    ref = thesis_reference()
+    bound = ref["continuous_lower_bound_m"]["values"][str(exit_deg)]
+    thesis_cost = ref["table_4_1_shooting_cost_m"][str(exit_deg)]
+    assert plan.lower_bound_m == pytest.approx(bound, abs=0.06)
+    assert abs(plan.gap) <= 0.005  # type: ignore[arg-type]
+    assert plan.length_m == pytest.approx(thesis_cost, rel=0.02)
+    assert plan.cost == pytest.approx(plan.length_m)
+    # the plan's outer search is reported (the thesis' Figure 3.19)
+    assert any(p.feasible for p in plan.outer_search)
+
+
+def test_random_scenarios_within_one_percent_of_the_bound() -> None:
+    for sc in random_scenarios(6, seed=7):
+        plan = plan_transfer(sc)
+        assert_sound(plan, sc)
+        assert plan.gap is not None and -0.01 <= plan.gap <= 0.01, (sc.id, plan.gap)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenarios())
+def test_every_plan_obeys_dynamics_limits_and_arrival(sc: Scenario) -> None:
+    plan = plan_transfer(sc)
+    assert plan.status in ("optimal", "feasible", "infeasible")
+    if plan.status == "infeasible":
+        assert plan.samples is None and plan.message
+        return
+    assert_sound(plan, sc)
+    assert plan.gap is not None and plan.gap >= -0.01
+
+
+def test_looping_transfer_is_found() -> None:
+    # on the circle, tangent, but the wrong way round: must loop to reverse direction
+    lim = thesis_scenario(0).limits
+    sc = Scenario(
+        start=StartState(north_m=0.0, east_m=1000.0, v_north_mps=20.0, v_east_mps=0.0),  # west point heading north: cw
+        circle=TargetCircle(north_m=0.0, east_m=1500.0, radius_m=500.0, direction="ccw"),
+        limits=lim,
+    )
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.length_m is not None and plan.length_m > math.pi * 500.0
+    assert abs(plan.gap) <= 0.01  # type: ignore[arg-type]
+
+
+def test_touching_circles_reach_the_bound() -> None:
+    # the analytic path is a half circle of exactly r_min that just touches the target circle
+    lim = thesis_scenario(0).limits
+    sc = Scenario(
+        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=20.0, v_east_mps=0.0),
+        circle=TargetCircle(north_m=0.0, east_m=1500.0, radius_m=500.0, direction="ccw"),
+        limits=lim,
+    )
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.lower_bound_m == pytest.approx(math.pi * 500.0)
+    assert abs(plan.gap) <= 0.005  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("exit_deg", [-60, 0, 45])
+def test_time_plan_never_slower_than_distance_plan(thesis_plans: dict[int, tuple[Scenario, Plan]], exit_deg: int) -> None:
+    sc, dist = thesis_plans[exit_deg]
+    fast = plan_transfer(dataclasses.replace(sc, cost="time"))
+    assert_sound(fast, sc)
+    assert fast.cost_kind == "time"
+    assert fast.duration_s is not None and dist.duration_s is not None
+    assert fast.duration_s <= dist.duration_s + 1e-9
+    assert fast.cost == pytest.approx(fast.duration_s)
+
+
+@pytest.mark.parametrize("exit_deg", [-30, 30])
+def test_speed_plan_flies_at_v_min(exit_deg: int) -> None:
+    sc = thesis_scenario(exit_deg, "speed")
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.samples is not None
+    speed = np.hypot(plan.samples.v_north_mps, plan.samples.v_east_mps)
+    v_min = sc.limits.v_min_mps
+    # the thesis' Section 3.4.3.3 finding: the speed-squared cost keeps the vehicle at v_min
+    assert float(np.median(speed)) <= v_min * 1.01
+    assert float(np.mean(speed <= v_min * 1.02)) >= 0.9
+    dist = plan_transfer(thesis_scenario(exit_deg))
+    assert plan.duration_s > dist.duration_s  # type: ignore[operator]
+
+
+def test_check_catches_a_broken_plan(thesis_plans: dict[int, tuple[Scenario, Plan]]) -> None:
+    sc, plan = thesis_plans[-30]
+    smp = plan.samples
+    assert smp is not None
+    a = smp.a_east_mps2.copy()
+    a[3] += 5.0
+    broken = dataclasses.replace(smp, a_east_mps2=a)
+    problems = check_samples(broken, sc)
+    assert any("dynamics" in p for p in problems)
+    assert any("acceleration" in p for p in problems)
+    wrong_way = dataclasses.replace(sc, circle=dataclasses.replace(sc.circle, direction="ccw" if plan.arrival_direction == "cw" else "cw"))
+    assert any("arrives" in p for p in check_samples(smp, wrong_way))
+    moved = dataclasses.replace(sc, circle=dataclasses.replace(sc.circle, radius_m=sc.circle.radius_m + 2.0))
+    assert any("off the circle" in p for p in check_samples(smp, moved))
