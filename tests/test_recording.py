@@ -332,3 +332,28 @@ def test_live_stream_to_a_viewer(tmp_path: Path) -> None:
     finally:
         viewer.terminate()
         viewer.wait(10.0)
+
+
+def test_a_close_that_times_out_still_finishes_the_file_before_the_process_exits(tmp_path: Path) -> None:
+    """The service closes with a 1 s budget; a busy machine may need longer (rerun alone takes ~0.7 s to import)."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "late.rrd"
+    script = (
+        "import sys\n"
+        "from companion.recording import FlightRecorder\n"
+        "from companion.recording._synthetic import fly_synthetic\n"
+        "rec = FlightRecorder(sys.argv[1])\n"
+        "fly_synthetic(rec, duration_s=20.0)\n"
+        "rec.close(timeout_s=0.0)\n"
+        "print(rec.status)\n"
+        "rec.log_event(t_vehicle_s=99.0, level='info', kind='late', text='after close: dropped')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "written in the background" in done.stdout
+    back = read_recording(path)
+    assert back.has_footer
+    assert "summary" in back and len(back["world/setpoints"].rows_with("Points3D:positions")) == 400
+    assert "late" not in [k[0] for k in back["events"].columns["kind"]]

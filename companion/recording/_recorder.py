@@ -28,6 +28,7 @@ the vehicle's clock) and ``wall_time`` (timestamp, taken on the caller's thread 
 
 from __future__ import annotations
 
+import atexit
 import collections
 import json
 import math
@@ -100,6 +101,23 @@ def grpc_url(addr: str) -> str:
     return f"rerun+http://{addr}/proxy"
 
 
+#: recorder threads still finishing after ``close`` timed out; joined (bounded) when the interpreter exits
+_PENDING: set[threading.Thread] = set()
+AT_EXIT_BUDGET_S = 15.0
+
+
+def _finish_at_exit(thread: threading.Thread) -> None:
+    if not _PENDING:
+        atexit.register(_join_pending)
+    _PENDING.add(thread)
+
+
+def _join_pending() -> None:
+    deadline = time.monotonic() + AT_EXIT_BUDGET_S
+    for thread in list(_PENDING):
+        thread.join(max(0.0, deadline - time.monotonic()))
+
+
 class NullRecorder:
     """The recorder that records nothing (same interface as :class:`FlightRecorder`)."""
 
@@ -141,6 +159,10 @@ class FlightRecorder:
     vectors are local NED (north, east, down). ``status`` is ``"off"`` (nothing asked), ``"recording <path>"``
     or ``"stopped: <reason>"``. ``on_status`` is called once, from the recorder's thread, if the recording stops
     because of an error (use ``loop.call_soon_threadsafe`` to get back onto an event loop).
+
+    ``close(timeout_s)`` stops accepting entries, writes what is queued and finalises the file. If that takes
+    longer than ``timeout_s`` (a slow disk, a long backlog, rerun still importing on a busy machine) it returns
+    anyway; the recorder thread keeps going and is given up to ``AT_EXIT_BUDGET_S`` more at interpreter exit.
     """
 
     def __init__(
@@ -166,6 +188,7 @@ class FlightRecorder:
         self._send_blueprint = send_blueprint
         self._queue: collections.deque[tuple[str, float, Any]] = collections.deque()
         self._stopped = False
+        self._failed = False
         self._closing = False
         self.dropped = 0
         self.enqueued = 0
@@ -184,7 +207,7 @@ class FlightRecorder:
 
     # -- the hot path: enqueue only ------------------------------------------------------------------------
     def _put(self, kind: str, payload: Any) -> None:
-        if self._stopped:
+        if self._stopped or self._closing:
             return
         if len(self._queue) >= self._max_queue:
             self.dropped += 1
@@ -258,8 +281,9 @@ class FlightRecorder:
 
     def _fail(self, reason: str) -> None:
         """Called on the recorder thread: stop for good, tell the owner once."""
-        if self._stopped and self._status.startswith("stopped"):
+        if self._failed:
             return
+        self._failed = True
         self._stopped = True
         self._status = f"stopped: {reason}"
         self._queue.clear()
@@ -275,13 +299,13 @@ class FlightRecorder:
             return
         self._closing = True
         self._thread.join(timeout_s)
-        if self._thread.is_alive():
-            if not self._status.startswith("stopped"):
-                self._status = f"stopped: close timed out after {timeout_s:g} s with {len(self._queue)} entries queued"
-            self._stopped = True
-        elif not self._status.startswith("stopped"):
-            self._status = f"stopped: closed ({self.written} entries written)"
-            self._stopped = True
+        if self._thread.is_alive() and not self._failed:
+            # not abandoned: the thread goes on, and an atexit hook gives it a last chance to finalise the file
+            self._status = (
+                f"stopped: closing took longer than {timeout_s:g} s ({len(self._queue)} entries queued); "
+                "the rest is written in the background before the process exits"
+            )
+            _finish_at_exit(self._thread)
 
     def __enter__(self) -> FlightRecorder:
         return self
@@ -338,6 +362,8 @@ class _Writer:
             if not busy:
                 time.sleep(0.02)
         self.finish()
+        if not self.o._failed:
+            self.o._status = f"stopped: closed ({self.o.written} entries written)"
 
     def open(self) -> None:
         import rerun as rr

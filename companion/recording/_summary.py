@@ -167,8 +167,8 @@ def summary_from_arrays(a: FlightArrays) -> dict[str, Any]:
     t_arrive = last.t_start_vehicle_s + last.duration_s
     out["transfer_start_s"] = first.t_start_vehicle_s if first else None
     out["arrival_s"] = t_arrive
-    out.update(
-        flight_summary(
+    try:
+        shared = flight_summary(
             track_t_s=t,
             track_north_m=pos[:, 0],
             track_east_m=pos[:, 1],
@@ -183,7 +183,10 @@ def summary_from_arrays(a: FlightArrays) -> dict[str, Any]:
             setpoint_session=sessions,
             solve_time_ms=_none(last.solve_time_ms),
         )
-    )
+    except (ValueError, ZeroDivisionError, FloatingPointError) as exc:  # a flight too short or odd for it
+        out["shared_summary_error"] = f"companion.metrics.flight_summary failed: {type(exc).__name__}: {exc}"
+    else:
+        out.update(shared)
     dist = np.hypot(pos[:, 0] - a.target_centre_ne_m[0], pos[:, 1] - a.target_centre_ne_m[1]) - a.target_radius_m
     on = (t >= t_arrive) & (np.abs(dist) <= ON_CIRCLE_TOLERANCE_M)
     out["time_on_circle_s"] = float(np.sum(np.diff(t, append=t[-1])[on]))
