@@ -62,9 +62,12 @@ def heartbeat(flavor: Flavor, kind: VehicleKind, mode: str, armed: bool) -> Mess
 
 
 def sys_status() -> Message:
+    # the geofence is reported "healthy" (not breached) though there is no fence: MAVProxy announces
+    # "fence breach" whenever that health bit is clear
+    health = SENSORS | mavlink.MAV_SYS_STATUS_GEOFENCE
     return mavlink.MAVLink_sys_status_message(
         onboard_control_sensors_present=SENSORS, onboard_control_sensors_enabled=SENSORS,
-        onboard_control_sensors_health=SENSORS, load=100, voltage_battery=12600, current_battery=-1,
+        onboard_control_sensors_health=health, load=100, voltage_battery=12600, current_battery=-1,
         battery_remaining=100, drop_rate_comm=0, errors_comm=0, errors_count1=0, errors_count2=0,
         errors_count3=0, errors_count4=0,
     )

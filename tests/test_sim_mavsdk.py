@@ -104,17 +104,17 @@ async def test_mavsdk_telemetry_matches_the_simulator_truth():
         assert sim.mode == "OFFBOARD"
         await off.set_position_velocity_ned(PositionNedYaw(300.0, 100.0, -25.0, 0.0),
                                             VelocityNedYaw(6.0, 2.0, -0.5, 0.0))
-        # Truth history, sampled on the simulator's own event loop. Telemetry is a recent truth state: on a
-        # loaded machine MAVSDK's cache can be a few hundred ms old, so each reading is matched to the truth
-        # sample nearest to it in the last 3 s rather than to "now".
+        # Truth history: every state the simulator reported from (streams go out at the end of each advance).
+        # On a loaded machine MAVSDK's cache can be a few hundred ms old, so each reading must equal one of the
+        # truth states of the last 3 s, to the codec's rounding, rather than "now".
         history: list[tuple[float, object]] = []
+        advance = sim.autopilot.advance
 
-        async def sample():
-            while True:
-                history.append((time.monotonic(), sim.state))
-                await asyncio.sleep(0.002)
+        def recording_advance(now_s: float) -> None:
+            advance(now_s)
+            history.append((time.monotonic(), sim.autopilot.state))
 
-        sampler = asyncio.create_task(sample())
+        sim.autopilot.advance = recording_advance  # type: ignore[method-assign]
         moving = 0
         try:
             for _ in range(10):
@@ -126,16 +126,15 @@ async def test_mavsdk_telemetry_matches_the_simulator_truth():
                 p = (pv.position.north_m, pv.position.east_m, pv.position.down_m)
                 recent = [st for t, st in history if now - t < 3.0]
                 best = min(recent, key=lambda st: math.dist(p, st.position_ned_m))
-                speed = math.hypot(*best.velocity_ned_mps)
-                tol_m = 0.2 + speed * 0.06  # one 2 ms sample at speedup 10, plus cm rounding
-                assert math.dist(p, best.position_ned_m) < tol_m
+                assert math.dist(p, best.position_ned_m) < 0.01  # float32 on the wire
                 v = (pv.velocity.north_m_s, pv.velocity.east_m_s, pv.velocity.down_m_s)
-                assert math.dist(v, best.velocity_ned_mps) < 0.5
-                assert math.dist((vel.north_m_s, vel.east_m_s, vel.down_m_s), best.velocity_ned_mps) < 0.5
-                assert min(abs(gpos.relative_altitude_m - st.altitude_m) for st in recent) < 0.2
-                moving += speed > 2.0
+                assert math.dist(v, best.velocity_ned_mps) < 0.01
+                assert min(math.dist((vel.north_m_s, vel.east_m_s, vel.down_m_s), st.velocity_ned_mps)
+                           for st in recent) < 0.02  # cm/s on the wire
+                assert min(abs(gpos.relative_altitude_m - st.altitude_m) for st in recent) < 0.002  # mm
+                moving += math.hypot(*best.velocity_ned_mps) > 2.0
         finally:
-            sampler.cancel()
+            sim.autopilot.advance = advance  # type: ignore[method-assign]
         assert moving >= 5  # most readings were taken while it flew
         # at rest the match is exact, with no allowance for lag at all
         await off.set_position_velocity_ned(PositionNedYaw(*sim.state.position_ned_m[:2], -25.0, 0.0),
