@@ -302,10 +302,10 @@ class Autopilot:
         elif kind == "PARAM_REQUEST_READ":
             if msg.target_system in (0, sysid):
                 names = list(self.params)
-                name = msg.param_id if msg.param_index < 0 else (
+                wanted: str | None = str(msg.param_id) if msg.param_index < 0 else (
                     names[msg.param_index] if 0 <= msg.param_index < len(names) else None)
-                if name in self.params:
-                    self._send_param(name)
+                if wanted in self.params:
+                    self._send_param(wanted)
         elif kind == "PARAM_SET":
             if msg.target_system in (0, sysid):
                 self._set_param(str(msg.param_id), float(msg.param_value), now_s)

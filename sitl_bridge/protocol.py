@@ -172,6 +172,7 @@ def decode_setpoint(msg: Message, home: Home) -> LocalSetpoint | GlobalSetpoint 
     target = int(msg.target_system)
     frame = int(msg.coordinate_frame)
     mask = int(msg.type_mask)
+    ok_frames: tuple[int, ...]
     if is_global:
         ok_frames = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                      mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)

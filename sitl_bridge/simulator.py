@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -128,10 +129,10 @@ class Simulator:
     async def start(self) -> None:
         loop = asyncio.get_running_loop()
         for ep in self.endpoints:
-            local = (ep.host, ep.port) if ep.kind == "udpin" else ("127.0.0.1" if ep.host != "0.0.0.0" else ep.host,
-                                                                   0)
+            # udpout: an ephemeral local port on loopback, which also takes the client's replies
+            local = (ep.host, ep.port) if ep.kind == "udpin" else ("127.0.0.1", 0)
             transport, proto = await loop.create_datagram_endpoint(
-                lambda ep=ep: _Datagrams(self, ep), local_addr=local
+                functools.partial(_Datagrams, self, ep), local_addr=local
             )
             self._protocols.append(proto)
             self.bound_ports.append(int(transport.get_extra_info("sockname")[1]))

@@ -236,3 +236,25 @@ def test_ardupilot_plane_reposition_loiters_about_the_point():
              each=lambda t: errs.append(abs(math.dist(pair.ap.state.position_ned_m[:2], (2000.0, 0.0)) - 650.0)))
     assert max(errs) < 5.0
     assert pair.ap.state.altitude_m == pytest.approx(70.0, abs=1.0)
+
+
+def test_orbit_by_command_int_in_the_local_frame():
+    pair = Pair("px4", "copter")
+    pair.px4_airborne(20.0)
+    new = pair.send(mavlink.MAVLink_command_int_message(
+        1, 1, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_DO_ORBIT, 0, 0, 30.0, 4.0, 0, 1,
+        round(100.0 * 1e4), round(-50.0 * 1e4), -25.0))  # centre (100, -50) m, 25 m up, radius 30 m cw
+    assert [m.result for m in new if m.get_type() == "COMMAND_ACK"] == [ACCEPTED]
+    assert pair.ap.mode == "POSCTL.ORBIT"
+    pair.run(90.0, every_s=0.5)
+    errs = []
+
+    def watch(t):
+        s = pair.ap.state
+        errs.append(abs(math.dist(s.position_ned_m[:2], (100.0, -50.0)) - 30.0))
+        r = (s.position_ned_m[0] - 100.0, s.position_ned_m[1] + 50.0)
+        assert r[0] * s.velocity_ned_mps[1] - r[1] * s.velocity_ned_mps[0] > 0  # cw
+
+    pair.run(30.0, every_s=0.5, each=watch)
+    assert max(errs) < 1.0
+    assert pair.ap.state.altitude_m == pytest.approx(25.0, abs=0.3)
