@@ -186,6 +186,7 @@ class CompanionCore:
         self._expected_solve_wall_s = config.expected_solve_s
         self._clock_offset_s: float | None = None
         self._intervals_requested_s = -math.inf
+        self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
         self.stream_session = 0  # +1 each time streaming starts (setpoint intervals are per session)
 
@@ -431,6 +432,7 @@ class CompanionCore:
 
     def _plan_failed(self, now_s: float, reason: str) -> list[Output]:
         self.pending = None
+        self._replan_holdoff_until_s = now_s + 0.5 * self.cfg.replan_period_s
         self.stats.plans_failed += 1
         keep = "holding the current circle" if self.state is ControlState.ACTIVE else "not taking control"
         out = self._fire(ControlEvent.PLAN_FAILED, now_s)
@@ -478,6 +480,8 @@ class CompanionCore:
         t = self.target
         if self.pending is not None or t is None or self.request is None or self._planned_centre is None:
             return []
+        if now_s < self._replan_holdoff_until_s:
+            return []  # a replan just failed: do not hammer the planner
         if now_s - t.t_s > self.cfg.replan_period_s:
             return []  # the target went quiet: keep the last circle
         moved = math.hypot(t.north_m - self._planned_centre[0], t.east_m - self._planned_centre[1])

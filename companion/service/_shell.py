@@ -16,6 +16,7 @@ import logging
 import multiprocessing
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from companion.errors import CompanionError, LinkError, LocalProtocolError, RemoteProtocolError
@@ -52,6 +53,7 @@ class CompanionService:
         self._t0 = time.monotonic()
         self._executor: ProcessPoolExecutor | None = None
         self._futures: set[Future[Any]] = set()
+        self._closing = False
         self._tasks: list[asyncio.Task[None]] = []
         self._last_status = ""
         #: (stream session, service time) of every setpoint sent; the service clock runs at the vehicle's rate
@@ -129,23 +131,42 @@ class CompanionService:
         self.recorder.log_event(t_vehicle_s=t, level=entry.level, kind=entry.kind, text=entry.text)
 
     # ------------------------------------------------------------------ planning
-    def _submit(self, job: StartPlanning) -> None:
+    def _new_executor(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=self.cfg.workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def _submit(self, job: StartPlanning, *, resubmitted: bool = False) -> None:
         assert self._executor is not None
         try:
             fut = self._executor.submit(_worker.solve, self.planner, job.scenario)
-            self._futures.add(fut)
-            fut.add_done_callback(self._futures.discard)
-        except RuntimeError as exc:  # BrokenProcessPool and shutdown
+        except RuntimeError as exc:  # BrokenProcessPool (or shut down)
+            if not resubmitted and not self._closing:
+                self._replace_executor(f"planner pool unusable ({exc})")
+                self._submit(job, resubmitted=True)
+                return
             self._apply(self.core.plan_error(job.plan_id, f"planner unavailable: {exc}", self.now_s()), self.now_s())
             return
+        self._futures.add(fut)
+        fut.add_done_callback(self._futures.discard)
         loop = asyncio.get_running_loop()
-        fut.add_done_callback(lambda f: loop.call_soon_threadsafe(self._plan_finished, job, f))
+        fut.add_done_callback(lambda f: loop.call_soon_threadsafe(self._plan_finished, job, f, resubmitted))
 
-    def _plan_finished(self, job: StartPlanning, fut: Future[tuple[Any, float]]) -> None:
+    def _replace_executor(self, why: str) -> None:
+        """A worker died (killed from outside, or the planner crashed the interpreter): start a fresh pool."""
+        self._log(Log("warn", "plan", f"{why}: restarting the planning worker"))
+        old = self._executor
+        self._executor = self._new_executor()
+        if old is not None:
+            old.shutdown(wait=False, cancel_futures=True)
+
+    def _plan_finished(self, job: StartPlanning, fut: Future[tuple[Any, float]], resubmitted: bool = False) -> None:
         now = self.now_s()
-        if fut.cancelled():
+        if fut.cancelled() or self._closing:
             return
         exc = fut.exception()
+        if isinstance(exc, BrokenProcessPool) and not resubmitted:
+            self._replace_executor(f"planning worker died ({exc})")
+            self._submit(job, resubmitted=True)  # the core treats it as late if it is
+            return
         if exc is not None:
             outs = self.core.plan_error(job.plan_id, f"planner raised {type(exc).__name__}: {exc}", now)
         else:
@@ -195,8 +216,7 @@ class CompanionService:
 
     # ------------------------------------------------------------------ lifecycle
     async def start(self) -> None:
-        ctx = multiprocessing.get_context("spawn")
-        self._executor = ProcessPoolExecutor(max_workers=self.cfg.workers, mp_context=ctx)
+        self._executor = self._new_executor()
         warm = self._executor.submit(_worker.warm, self.planner)
         self._futures.add(warm)
         warm.add_done_callback(self._futures.discard)
@@ -228,6 +248,7 @@ class CompanionService:
     async def shutdown(self, reason: str = "SIGTERM") -> None:
         """Stop streaming, ask the autopilot to hold if we had control, flush, close. Bounded by ~1.5 s."""
         self.notifier.stopping()
+        self._closing = True
         now = self.now_s()
         self._apply(self.core.stop(now, reason), now)
         for t in self._tasks:

@@ -34,8 +34,10 @@ class Telemetry:
     velocity_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     time_boot_ms: int = 0
     home_alt_m: float | None = None
+    home_lat_lon_deg: tuple[float, float] | None = None
     statustexts: list[tuple[int, int, str]] = field(default_factory=list)  # (system, component, text)
     companion_heartbeat: bool = False
+    params: dict[str, float] = field(default_factory=dict)
 
 
 class _Proto(asyncio.DatagramProtocol):
@@ -115,8 +117,11 @@ class GcsClient:
                 tm.landed_state = m.landed_state
             elif name == "HOME_POSITION":
                 tm.home_alt_m = m.altitude * 1e-3
+                tm.home_lat_lon_deg = (m.latitude * 1e-7, m.longitude * 1e-7)
             elif name == "STATUSTEXT":
                 tm.statustexts.append((m.get_srcSystem(), m.get_srcComponent(), m.text))
+            elif name == "PARAM_VALUE":
+                tm.params[m.param_id] = float(m.param_value)
             elif name == "COMMAND_ACK":
                 fut = self._acks.get((m.get_srcComponent(), m.command))
                 if fut is not None and not fut.done():
@@ -150,6 +155,34 @@ class GcsClient:
         if result != mavlink.MAV_RESULT_ACCEPTED:
             texts = [t for s, c, t in self.tm.statustexts[-3:] if c == target_component]
             raise CommandRejected(command, result, texts[-1] if texts else "")
+
+    def follow_target(self, north_m: float, east_m: float, v_north_mps: float, v_east_mps: float, *,
+                      timestamp_ms: int, peers: list[tuple[str, int]] | None = None) -> None:
+        """FOLLOW_TARGET at a local NED point (converted with the vehicle's home; flat earth)."""
+        assert self.tm.home_lat_lon_deg is not None and self.tm.home_alt_m is not None
+        lat0, lon0 = self.tm.home_lat_lon_deg
+        lat = lat0 + math.degrees(north_m / 6_378_137.0)
+        lon = lon0 + math.degrees(east_m / (6_378_137.0 * math.cos(math.radians(lat0))))
+        self.send(self.mav.follow_target_encode(timestamp_ms, 1 | 2, round(lat * 1e7), round(lon * 1e7),
+                                                self.tm.home_alt_m, [v_north_mps, v_east_mps, 0.0], [0, 0, 0],
+                                                [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], 0), peers)
+
+    async def set_param(self, name: str, value: float, *, timeout_s: float = 3.0,
+                        peers: list[tuple[str, int]] | None = None) -> None:
+        """PARAM_SET on the autopilot and wait for the PARAM_VALUE echo."""
+        self.tm.params.pop(name, None)
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while loop.time() < deadline:
+            self.send(self.mav.param_set_encode(1, 1, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32),
+                      peers)
+            for _ in range(20):
+                await asyncio.sleep(0.01)
+                if name in self.tm.params:
+                    if abs(self.tm.params[name] - value) > 1e-6:
+                        raise CommandRejected(0, 0, f"{name} stayed {self.tm.params[name]}")
+                    return
+        raise LinkTimeout(f"no PARAM_VALUE for {name}")
 
     def last_text_from(self, component: int) -> str:
         texts = [t for _, c, t in self.tm.statustexts if c == component]

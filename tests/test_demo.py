@@ -1,0 +1,41 @@
+"""`companion demo --speedup 10` as a real subprocess: the README's first command."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+COMPANION = Path(sys.executable).with_name("companion")
+
+
+@pytest.mark.slow
+def test_demo_flies_the_thesis_transfer(tmp_path: Path) -> None:
+    summary = tmp_path / "summary.json"
+    rrd = tmp_path / "demo.rrd"
+    proc = subprocess.run([str(COMPANION), "demo", "--speedup", "10", "--summary-json", str(summary),
+                           "--record", str(rrd)], capture_output=True, text=True, timeout=150, cwd=tmp_path)
+    print(proc.stdout)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "companion demo: transfer OK" in proc.stdout
+    assert "Traceback" not in proc.stderr
+    s = json.loads(summary.read_text())
+    for key in ("planned_length_m", "flown_length_m", "arrival_radius_error_m", "solve_time_ms",
+                "setpoint_interval_ms", "recording"):
+        assert s[key] is not None, key
+    assert set(s["setpoint_interval_ms"]) >= {"p50", "p99", "max"}
+    assert s["arrival_radius_error_m"] < 10.0
+    assert abs(s["flown_length_m"] / s["planned_length_m"] - 1.0) < 0.03
+    assert s["actual_exit_angle_deg"] == pytest.approx(-30.0, abs=5.0)
+    assert s["setpoint_interval_ms"]["p50"] == pytest.approx(50.0, rel=0.1)  # 20 Hz in vehicle time
+    assert s["recording"] == str(rrd) and rrd.exists() and rrd.stat().st_size > 0
+
+
+@pytest.mark.parametrize(("args", "key"), [(["--speedup", "0"], "--speedup"), (["--exit-angle", "nan"], "--exit-angle")])
+def test_demo_refuses_bad_arguments_in_one_line(args: list[str], key: str) -> None:
+    proc = subprocess.run([str(COMPANION), "demo", *args], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and key in proc.stderr
