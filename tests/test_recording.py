@@ -357,3 +357,19 @@ def test_a_close_that_times_out_still_finishes_the_file_before_the_process_exits
     assert back.has_footer
     assert "summary" in back and len(back["world/setpoints"].rows_with("Points3D:positions")) == 400
     assert "late" not in [k[0] for k in back["events"].columns["kind"]]
+
+
+def test_an_unreachable_live_viewer_is_a_warning_and_the_file_is_complete(tmp_path: Path) -> None:
+    import socket
+
+    with socket.socket() as s:  # a free port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    rec = FlightRecorder(tmp_path / "f.rrd", connect_addr=f"127.0.0.1:{port}")
+    flight = fly_synthetic(rec, duration_s=10.0)
+    rec.close(timeout_s=30.0)
+    assert rec.status.startswith("stopped: closed"), rec.status
+    back = read_recording(tmp_path / "f.rrd")
+    assert len(back["world/setpoints"].rows_with("Points3D:positions")) == len(flight.setpoint_t_s)
+    texts = [t[0] for t in back["events"].columns["TextLog:text"]]
+    assert any(f"live viewer 127.0.0.1:{port} unreachable" in t for t in texts), texts

@@ -398,6 +398,7 @@ class _Writer:
         try:
             if not self.o._stopped:
                 self.send_rows()
+                self.check_live()
                 if self.last_vehicle is not None:
                     self.log_path()
             if self.file_stream is not None:
@@ -408,7 +409,7 @@ class _Writer:
         try:
             if self.file_stream is not None:
                 self.file_stream.disconnect()  # writes the footer
-            if self.live_stream is not None:
+            if self.live_stream is not None and not self.live_warned:
                 # say goodbye to a viewer that is there; never wait the 5 s gRPC timeout for one that is not
                 self.live_stream.flush(timeout_sec=1.0)
                 self.live_stream.disconnect()
@@ -425,12 +426,17 @@ class _Writer:
                 self.o._fail(f"writing {self.o.path} failed: {exc}{self.free_space_note()}")
                 return
             self.check_free_space()
+        self.check_live()
+
+    def check_live(self) -> None:
         if self.live_stream is not None and not self.live_warned:
             try:
-                self.live_stream.flush(timeout_sec=0.0)
-            except Exception as exc:
+                self.live_stream.flush(timeout_sec=0.2)
+            except Exception as exc:  # unreachable or too slow: say so once, in the file, and carry on
                 self.live_warned = True
-                self.log_event_now(math.nan, "warn", "recording", f"live viewer {self.o.connect_addr}: {exc}")
+                self.log_event_now(
+                    math.nan, "warn", "recording", f"live viewer {self.o.connect_addr} unreachable or slow: {exc}"
+                )
 
     def free_space_note(self) -> str:
         try:
