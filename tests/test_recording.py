@@ -34,8 +34,16 @@ def flown(tmp_path_factory: pytest.TempPathFactory):
 
 def test_public_names() -> None:
     assert sorted(recording.__all__) == sorted(
-        ["METRICS", "EntityData", "FlightRecorder", "NullRecorder", "Recording", "Report", "read_recording",
-         "write_report"]
+        [
+            "METRICS",
+            "EntityData",
+            "FlightRecorder",
+            "NullRecorder",
+            "Recording",
+            "Report",
+            "read_recording",
+            "write_report",
+        ]
     )
 
 
@@ -284,8 +292,10 @@ def test_enqueue_cost_benchmark(tmp_path: Path) -> None:
     rec.close(timeout_s=30.0)
     drain_s = time.perf_counter() - t0
     p50, p99, p999 = np.percentile(costs_ns, [50, 99, 99.9]) / 1000.0
-    print(f"\nlog_setpoint enqueue: p50 {p50:.2f} us, p99 {p99:.2f} us, p99.9 {p999:.2f} us; "
-          f"close drained the rest in {drain_s:.2f} s")
+    print(
+        f"\nlog_setpoint enqueue: p50 {p50:.2f} us, p99 {p99:.2f} us, p99.9 {p999:.2f} us; "
+        f"close drained the rest in {drain_s:.2f} s"
+    )
     assert rec.status.startswith("stopped: closed") and rec.dropped == 0
     assert len(read_recording(tmp_path / "bench.rrd")["world/setpoints"].rows_with("Points3D:positions")) == 20_000
 

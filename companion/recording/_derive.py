@@ -107,6 +107,8 @@ class PathDecimator:
 
     def points(self, last: Vec3 | None = None) -> list[Vec3]:
         """The kept points, plus ``last`` (the newest sample) so the strip reaches the vehicle."""
-        return [*self._points, last] if last is not None and (not self._points or last != self._points[-1]) else list(
-            self._points
+        return (
+            [*self._points, last]
+            if last is not None and (not self._points or last != self._points[-1])
+            else list(self._points)
         )

@@ -100,8 +100,11 @@ class Recording:
 
     def plan_indices(self) -> list[int]:
         """The indices of ``world/plans/<i>``, in order."""
-        return sorted(int(p.rsplit("/", 1)[1]) for p in self.entities if p.startswith("world/plans/") and
-                      p.rsplit("/", 1)[1].isdigit())
+        return sorted(
+            int(p.rsplit("/", 1)[1])
+            for p in self.entities
+            if p.startswith("world/plans/") and p.rsplit("/", 1)[1].isdigit()
+        )
 
 
 def _seconds(column: Any) -> np.ndarray:

@@ -563,9 +563,7 @@ class _Writer:
         self.log(
             f"world/circles/{name}",
             rr.LineStrips3D([pts], colors=[_COLOURS[name]], radii=[_ui(1.5)], labels=[f"{name} ({direction})"]),
-            rr.AnyValues(
-                centre_north_m=centre[0], centre_east_m=centre[1], radius_m=radius_m, direction=direction
-            ),
+            rr.AnyValues(centre_north_m=centre[0], centre_east_m=centre[1], radius_m=radius_m, direction=direction),
         )
         self.circles_down_m = down_m
 
@@ -702,7 +700,9 @@ class _Writer:
             self.active_plan = index
             self.log(
                 "world/plans/active",
-                rr.LineStrips3D([pts], colors=[_COLOURS["plan_active"]], radii=[_ui(3.5)], labels=[f"active: plan {index}"]),
+                rr.LineStrips3D(
+                    [pts], colors=[_COLOURS["plan_active"]], radii=[_ui(3.5)], labels=[f"active: plan {index}"]
+                ),
                 rr.AnyValues(plan_index=index),
             )
         else:

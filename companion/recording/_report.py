@@ -211,8 +211,11 @@ def _markdown(
         f"| failsafes | {s['failsafes']} |",
         f"| error events | {s['errors']} |",
         f"| solve time per plan | {_fmt(s['solve_times_ms'])} ms |",
-        *([f"| **could not compute the shared numbers** | {s['shared_summary_error']} |"]
-          if s.get("shared_summary_error") else []),
+        *(
+            [f"| **could not compute the shared numbers** | {s['shared_summary_error']} |"]
+            if s.get("shared_summary_error")
+            else []
+        ),
         "",
         "Plots: `map.png` (planned vs flown), `limits.png` (speed, accelerations, curvature vs limits),",
         "`solve_times.png`.",
