@@ -203,3 +203,41 @@ def test_bad_vehicle_config_names_the_field(kwargs, field):
 def test_a_plane_needs_v_min_above_zero():
     with pytest.raises(ConfigError, match="v_min_mps"):
         VehicleConfig(kind="plane", limits=DEFAULT_COPTER_LIMITS)
+
+
+@pytest.mark.parametrize("exit_angle_deg", [-30.0, 30.0])
+def test_plane_tracks_a_planner_transfer_fed_at_20hz(exit_angle_deg):
+    """Issue 3 item 6 with the real planner: the thesis transfer, pos+vel+acc setpoints at 20 Hz, no wind."""
+    from companion.planner import plan_transfer
+    from companion.planner.scenarios import thesis_scenario
+
+    scenario = thesis_scenario(exit_angle_deg)
+    plan = plan_transfer(scenario)
+    assert plan.status in ("optimal", "feasible"), plan.message
+    s = plan.samples
+    cfg = VehicleConfig(kind="plane", limits=scenario.limits)
+
+    def reference(t_s):  # the plan's own ZOH trajectory between samples
+        k = min(int(np.searchsorted(s.t_s, t_s, side="right")) - 1, len(s.t_s) - 1)
+        tau = t_s - s.t_s[k]
+        a = (s.a_north_mps2[k], s.a_east_mps2[k])
+        v = (s.v_north_mps[k] + a[0] * tau, s.v_east_mps[k] + a[1] * tau)
+        p = (s.north_m[k] + s.v_north_mps[k] * tau + 0.5 * a[0] * tau * tau,
+             s.east_m[k] + s.v_east_mps[k] * tau + 0.5 * a[1] * tau * tau)
+        return p, v, a
+
+    st0 = scenario.start
+    state = VehicleState(position_ned_m=(st0.north_m, st0.east_m, -100.0), landed=False,
+                         velocity_air_ned_mps=(st0.v_north_mps, st0.v_east_mps, 0.0))
+    errors, flown, prev = [], 0.0, state.position_ned_m
+    while state.t_s < s.t_s[-1]:
+        p, v, a = reference(math.floor(state.t_s * 20.0 + 1e-9) / 20.0)
+        sp = Setpoint(position_ne_m=p, velocity_ne_mps=v, accel_ne_mps2=a, down_m=-100.0)
+        state = step(state, Track(setpoint=sp), cfg)
+        errors.append(math.dist(state.position_ned_m[:2], reference(state.t_s)[0]))
+        flown += math.dist(state.position_ned_m[:2], prev[:2])
+        prev = state.position_ned_m
+    circle = scenario.circle
+    assert max(errors) < 4.0
+    assert abs(flown - plan.length_m) / plan.length_m < 0.01
+    assert abs(math.dist(state.position_ned_m[:2], (circle.north_m, circle.east_m)) - circle.radius_m) < 4.0
