@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
                 elif not shooting.ok:
                     notes.append(f"{case.id}: the shooting planner returned {shooting.status}: {shooting.message}")
                 _progress(f"{tag}: shooting {'failed' if shooting is None else shooting.status} in {ms / 1e3:.1f} s")
-            row = table_row(case, shooting=shooting, dubins_thesis=d_thesis, dubins_forward=d_forward, dubins=dub, rh_best=rh_best, rh_at_thesis=rh_at_thesis)
+            row = table_row(case, shooting=shooting, dubins_thesis=d_thesis, dubins_forward=d_forward, dubins=dub, rh_best=rh_best, rh_at_thesis=rh_at_thesis, rh_runs=runs)
             rows.append(row)
             if row["rh_not_better_than_ours"] is False:
                 notes.append(f"{case.id}: the receding horizon ({row['rh_m']:.1f} m) beat the shooting planner ({row['ours_m']:.1f} m)")
@@ -232,6 +232,31 @@ def _markdown(rows: list[dict[str, object]], runtime: dict[str, dict[str, float]
             f"| {angle} | {f(r['thesis_shooting_m'], 2)} | {f(r['ours_m'], 2)} | {f(r['lower_bound_m'], 1)} | {gap} | {f(r['thesis_dubins_m'], 2)} | {dub} | {f(r['true_dubins_m'], 1)} | {rh} | {trh} | "
             f"{f(r['thesis_eff_vs_dubins_pct'], 2)} / {f(r['eff_vs_dubins_thesis_pct'], 2)} | {f(r['thesis_eff_vs_rh_pct'], 2)} / {f(r['eff_vs_rh_pct'], 2)} |"
         )
+    lines += [
+        "",
+        "## Shooting: ours against the thesis' and against the continuous lower bound",
+        "",
+        "| exit angle | thesis shooting | ours | ours vs thesis | lower bound | thesis vs bound | ours vs bound |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        angle = f"{r['exit_angle_deg']:+d}°" if r["exit_angle_deg"] is not None else str(r["case"])
+        t_vs_lb = None
+        if r["thesis_shooting_m"] is not None and r["lower_bound_m"] is not None:
+            t_vs_lb = (float(r["thesis_shooting_m"]) - float(r["lower_bound_m"])) / float(r["lower_bound_m"]) * 100.0  # type: ignore[arg-type]
+        pct = [f"{f(x, 2)}%" if x is not None else "–" for x in (r["ours_vs_thesis_pct"], t_vs_lb, r["our_gap_pct"])]
+        lines.append(f"| {angle} | {f(r['thesis_shooting_m'], 2)} | {f(r['ours_m'], 2)} | {pct[0]} | {f(r['lower_bound_m'], 1)} | {pct[1]} | {pct[2]} |")
+    lines += [
+        "",
+        "## Receding horizon: best, at the thesis' (T, dt), and the sweep average (Tables 4.2 and 4.3)",
+        "",
+        "| exit angle | ours best (T, dt) | ours at thesis' (T, dt) | ours sweep average (runs not arrived) | thesis min (T4.3) | thesis average (T4.2) |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        angle = f"{r['exit_angle_deg']:+d}°" if r["exit_angle_deg"] is not None else str(r["case"])
+        rh = f"{f(r['rh_m'])} ({f(r['rh_T_s'])}, {f(r['rh_dt_s'])})" if r["rh_m"] is not None else "–"
+        lines.append(f"| {angle} | {rh} | {f(r['rh_at_thesis_T_dt_m'])} | {f(r['rh_average_m'])} ({r['rh_not_arrived']}) | {f(r['thesis_rh_min_m'], 0)} | {f(r['thesis_rh_average_m'], 2)} |")
     lines += [
         "",
         "\\* the thesis' accounting for this angle flies the arc back to the -90° departure point against the initial",

@@ -7,6 +7,7 @@ Efficiency is computed as the thesis does (Tables 4.1-4.3): ``efficiency vs X = 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,12 +95,14 @@ def table_row(
     dubins: Plan,
     rh_best: RecedingHorizonRun | None,
     rh_at_thesis: RecedingHorizonRun | None,
+    rh_runs: Sequence[RecedingHorizonRun] = (),
 ) -> dict[str, object]:
     """One row of the comparison table (lengths in m, efficiencies and gaps in %; ``None`` = not available)."""
     a = case.exit_angle_deg
     ours = _len(shooting) if shooting is not None and shooting.ok else None
     lower = _len(dubins)
     rh = rh_best.length_m if rh_best is not None and rh_best.plan.ok else None
+    arrived = [r.length_m for r in rh_runs if r.plan.ok]
     t_shoot = thesis.TABLE_4_1_SHOOTING_M.get(a) if a is not None else None
     t_dub = thesis.TABLE_4_1_DUBINS_M.get(a) if a is not None else None
     t_rh = float(thesis.TABLE_4_3_RH_MIN_M[a]) if a is not None else None
@@ -123,6 +126,9 @@ def table_row(
         "rh_dt_s": rh_best.step_s if rh_best is not None else None,
         "rh_at_thesis_T_dt_m": rh_at_thesis.length_m if rh_at_thesis is not None and rh_at_thesis.plan.ok else None,
         "thesis_rh_min_m": t_rh,
+        "rh_average_m": float(np.mean(arrived)) if arrived else None,
+        "rh_not_arrived": len(rh_runs) - len(arrived),
+        "thesis_rh_average_m": thesis.TABLE_4_2_RH_AVERAGE_M.get(a) if a is not None else None,
         "thesis_rh_T_s": t_rh_tdt[0] if t_rh_tdt else None,
         "thesis_rh_dt_s": t_rh_tdt[1] if t_rh_tdt else None,
         "eff_vs_dubins_thesis_pct": efficiency_pct(_len(dubins_thesis), ours),

@@ -118,13 +118,14 @@ def outer_search_figure(case: Case, shooting: Plan, lower_bound_m: float | None)
     ok = [p for p in pts if p.feasible and math.isfinite(p.cost)]
     bad = [p for p in pts if not p.feasible and math.isfinite(p.cost)]
     if ok:
-        ax.plot([p.t_f_s for p in ok], [p.cost for p in ok], "o-", color="tab:blue", label="feasible inner optimum J*(t_f)")
+        ax.plot([p.t_f_s for p in ok], [p.cost for p in ok], "o-", color="tab:blue", ms=9, label="feasible inner optimum J*(t_f)")
     if bad:
         ax.plot([p.t_f_s for p in bad], [p.cost for p in bad], "x", color="tab:red", ms=8, label="infeasible inner solve")
     if shooting.ok and shooting.duration_s is not None and shooting.cost is not None:
         ax.plot([shooting.duration_s], [shooting.cost], "*", color="gold", mec="k", ms=14, label=f"chosen t_f = {shooting.duration_s:.1f} s")
     if lower_bound_m is not None:
         ax.axhline(lower_bound_m, color="tab:green", ls="--", lw=1.0, label=f"continuous lower bound {lower_bound_m:.1f} m")
+    ax.ticklabel_format(useOffset=False)
     ax.set_xlabel("final time t_f (s)")
     ax.set_ylabel(f"cost J* ({shooting.cost_kind or 'distance'}; m for distance)")
     title = case.id if case.exit_angle_deg is None else f"exit angle {case.exit_angle_deg:+d}°"
