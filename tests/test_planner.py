@@ -115,7 +115,7 @@ def test_time_plan_never_slower_than_distance_plan(thesis_plans: dict[int, tuple
     assert fast.cost == pytest.approx(fast.duration_s)
 
 
-@pytest.mark.parametrize("exit_deg", [-30, 30])
+@pytest.mark.parametrize("exit_deg", [-90, 15])
 def test_speed_plan_flies_at_v_min(exit_deg: int) -> None:
     sc = thesis_scenario(exit_deg, "speed")
     plan = plan_transfer(sc)

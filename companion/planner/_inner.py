@@ -14,7 +14,7 @@ Constraints (all as ``g >= 0`` or ``g = 0``, scaled to be of order one):
 
 * speed at every sample and at every step's midpoint (speed squared is convex along a step, so its maximum is
   at the samples; its minimum can lie inside, which the midpoint catches to well within 2 %); between samples
-  the limits hold within ``between_slack`` (1 %, half of what the interface allows) so that a zero-order-hold
+  the limits hold within ``between_slack`` (0.25 %; the interface allows 2 %) so that a zero-order-hold
   path can follow an arc of exactly the minimum radius (it dips slightly in speed and so tightens between
   samples);
 * the body-frame acceleration box at every sample (x along the velocity, y to its right);
@@ -53,7 +53,7 @@ class SolverLimits:
     ay_hi: float
     r_min_m: float
     a_lat_max_mps2: float
-    between_slack: float = 0.01  #: allowed excess of speed/curvature limits between samples (the interface allows 2 %)
+    between_slack: float = 0.0025  #: allowed excess of speed/curvature limits between samples (the interface allows 2 %)
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +162,19 @@ class InnerProblem:
         c = v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]
         dc_dv = np.stack([a[:, 1], -a[:, 0]], axis=1)
         dc_da = np.stack([-v[:, 1], v[:, 0]], axis=1)
+        # lateral acceleration between samples: along a zero-order-hold step v x a stays constant, so the body-y
+        # acceleration there is (v x a) / |v(t)|; holding it (within the slack) keeps the flown path's turn
+        # radius honest where the lateral box, not r_min, limits the turn
+        for w, w_da in ((m, 0.5 * h), (v1, h)):
+            sw = np.sqrt(np.einsum("ij,ij->i", w, w))
+            ayw = c / sw
+            corr = (c / sw**3)[:, None] * w
+            dayw_dv = dc_dv / sw[:, None] - corr
+            dayw_da = dc_da / sw[:, None] - w_da * corr
+            hi_w = lim.ay_hi * (1.0 + lim.between_slack)
+            lo_w = lim.ay_lo * (1.0 + lim.between_slack)
+            add((hi_w - ayw) / A, -dayw_dv / A, -dayw_da / A)
+            add((ayw - lo_w) / A, dayw_dv / A, dayw_da / A)
         r = lim.r_min_m
         if r > 0.0:
             r_between = r / (1.0 + lim.between_slack)

@@ -53,15 +53,15 @@ class PlannerOptions:
     min_steps: int = 12
     max_steps: int = 240
     margin: float = 1e-5  #: relative safety margin on every limit inside the solver (solver tolerance is ~1e-8)
-    inner_max_iter: int = 150
+    inner_max_iter: int = 100
     inner_ftol: float = 1e-7
-    certify_rel: float = 2e-3  #: a distance plan this close to the lower bound ends the outer search
+    certify_rel: float = 5e-3  #: a distance plan this close to the lower bound ends the outer search
     tie_step_rel: float = 0.03  #: step down in t_f when breaking ties by time
     walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls
-    tie_probes: int = 1  #: how many quicker final times to try once a plan is certified
-    tie_max_iter: int = 30  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
+    outer_iter_budget: int = 600  #: SLSQP iterations one outer search may spend before it keeps its best
+    tie_max_iter: int = 25  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
     feas_tol: float = 1e-6  #: scaled constraint violation accepted from the inner solve
-    outer_rel_tol: float = 0.01  #: resolution of the outer search on t_f
+    outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
     warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
 
@@ -117,6 +117,12 @@ class _DirectionSearch:
         self.outer: list[OuterPoint] = []
         self.results: dict[float, tuple[InnerResult, InnerProblem, bool]] = {}
         self.last_x: FloatArray | None = None
+        self.iterations = 0
+
+    @property
+    def exhausted(self) -> bool:
+        """True once the outer search has spent its iteration budget (it then keeps the best it has)."""
+        return self.iterations >= self.opt.outer_iter_budget
 
     def _problem(self, t_f: float) -> InnerProblem:
         need = math.ceil(t_f / self.opt.max_step_s - 1e-9)
@@ -142,18 +148,23 @@ class _DirectionSearch:
         a = fit_controls(self.p0, self.v0, pos, vel, prob.T)
         return (a / prob.a_ref).reshape(-1)
 
-    def evaluate(self, t_f: float, profile: str = "fast", *, max_iter: int | None = None) -> tuple[InnerResult, bool]:
+    def evaluate(
+        self, t_f: float, profile: str = "fast", *, max_iter: int | None = None, fresh: bool = False
+    ) -> tuple[InnerResult, bool]:
         key = round(t_f, 9)
         if key in self.results:
             res, _, ok = self.results[key]
             return res, ok
         prob = self._problem(t_f)
-        x0 = self.last_x if self.last_x is not None and self.last_x.size == 2 * prob.N else self.warm_x(prob, profile)
+        reuse = not fresh and self.last_x is not None and self.last_x.size == 2 * prob.N
+        x0 = self.last_x if reuse else self.warm_x(prob, profile)
         iters = max_iter or self.opt.inner_max_iter
         res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol)
+        self.iterations += res.n_iter
         ok = prob.max_violation(res.x) <= self.opt.feas_tol
         if not ok and self.last_x is not None and max_iter is None:  # a stale warm start can mislead: retry
             res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol)
+            self.iterations += res2.n_iter
             ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
             if ok2 or not ok:
                 res, ok = res2, ok2
@@ -191,7 +202,7 @@ class _DirectionSearch:
                 lo = t
             if hi is None:
                 return None
-        while hi - lo > tol * hi:
+        while hi - lo > tol * hi and not self.exhausted:
             mid = 0.5 * (lo + hi)
             _, ok = self.evaluate(mid, profile)
             if ok:
@@ -218,18 +229,17 @@ class _DirectionSearch:
             t0 = t_feas
             res = self.results[round(t0, 9)][0]
         if res.cost <= certified:
-            t = t0
-            for _ in range(self.opt.tie_probes):
-                t_try = t * (1 - self.opt.tie_step_rel)
-                r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter)
-                if not (ok2 and r2.cost <= certified):
-                    break
-                t = t_try
-            return t
+            # ties broken by time: one quicker final time, kept if it stays certified. (Accelerating through a
+            # turn widens a zero-order-hold path, so quicker plans than the cruise profile are rarely as short.)
+            t_try = t0 * (1 - self.opt.tie_step_rel)
+            r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter)
+            return t_try if ok2 and r2.cost <= certified else t0
         step = 1.0 + self.opt.walk_step_rel
         pts = [(t0, res.cost)]
         t = t0
         for _ in range(8):
+            if self.exhausted:
+                break
             t *= step
             r2, ok2 = self.evaluate(t)
             if not ok2:
