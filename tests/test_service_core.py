@@ -367,3 +367,28 @@ def test_follow_target_replans_and_the_splice_has_no_jump() -> None:
         r.run(5.0)
     assert r.core.stats.replans >= 1
     assert sum(isinstance(o, StartPlanning) and o.reason == "periodic replan" for o in r.out) >= 1
+
+
+def _raise_scenario_error(scenario: object) -> Plan:
+    from companion.errors import ScenarioError
+
+    raise ScenarioError("start", "speed 19.99 m/s is outside the limits")
+
+
+def test_worker_failures_come_back_as_picklable_text() -> None:
+    import pickle
+
+    from companion.service import _worker
+
+    result, _ = _worker.solve(f"{__name__}:_raise_scenario_error", None)
+    back = pickle.loads(pickle.dumps(result))  # a raw ScenarioError would not survive this (two-argument init)
+    assert isinstance(back, _worker.PlanFailure)
+    assert str(back) == "ScenarioError: start: speed 19.99 m/s is outside the limits"
+
+
+def test_a_start_a_hair_below_v_min_is_put_on_the_bound() -> None:
+    r = Rig()
+    r.run(3.0)
+    r.feed(LocalPosition(1, int(r.t * 1000), (500.0, 0.0, -100.0), (0.0, -19.9, 0.0)))
+    job = next(o for o in r.orbit() if isinstance(o, StartPlanning))
+    assert job.scenario.start.speed_mps == pytest.approx(20.0)

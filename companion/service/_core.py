@@ -93,6 +93,26 @@ _MODE_CHANGING_COMMANDS = frozenset({176, 34, 192, 20, 21, 22, 17, 300, 193})
 _MAX_TAKEOVER_DEVIATION_M = 30.0
 
 
+_SPEED_TOLERANCE = 0.02
+
+
+def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
+    """A start a hair outside [v_min, v_max] (rounding, a measured 19.9 m/s of a plane at v_min = 20) is put on
+    the bound so the planner does not refuse it; anything further out is left for the planner to refuse."""
+    vn, ve, vd = sp.velocity_ned_mps
+    speed = math.hypot(vn, ve)
+    lo, hi = limits.v_min_mps, limits.v_max_mps  # type: ignore[attr-defined]
+    target = speed
+    if lo > 0 and lo * (1 - _SPEED_TOLERANCE) <= speed < lo:
+        target = lo
+    elif hi < speed <= hi * (1 + _SPEED_TOLERANCE):
+        target = hi
+    if target == speed or speed == 0.0:
+        return sp
+    f = target / speed
+    return Setpoint(sp.t_s, sp.position_ned_m, (vn * f, ve * f, vd), sp.accel_ned_mps2)
+
+
 @dataclass(frozen=True, slots=True)
 class StartPlanning:
     plan_id: int
@@ -343,6 +363,7 @@ class CompanionCore:
         else:
             pre_arc = predict_arc(self.vehicle)
             start = pre_arc.at(t_eff)
+        start = _speed_into_limits(start, self.cfg.limits)
         target = self.target
         moving = None
         if target is not None:

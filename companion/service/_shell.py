@@ -171,7 +171,10 @@ class CompanionService:
             outs = self.core.plan_error(job.plan_id, f"planner raised {type(exc).__name__}: {exc}", now)
         else:
             plan, wall_s = fut.result()
-            outs = self.core.plan_done(job.plan_id, plan, now, solve_wall_s=wall_s)
+            if isinstance(plan, _worker.PlanFailure):
+                outs = self.core.plan_error(job.plan_id, f"planner refused: {plan}", now)
+            else:
+                outs = self.core.plan_done(job.plan_id, plan, now, solve_wall_s=wall_s)
         self._apply(outs, now)
 
     # ------------------------------------------------------------------ timers
@@ -241,7 +244,9 @@ class CompanionService:
         fut = self._executor.submit(_worker.solve, self.planner, scenario)
         self._futures.add(fut)
         fut.add_done_callback(self._futures.discard)
-        _, wall_s = await asyncio.wrap_future(fut)
+        result, wall_s = await asyncio.wrap_future(fut)
+        if isinstance(result, _worker.PlanFailure):
+            self._log(Log("warn", "plan", f"calibration solve failed: {result}"))
         self.core.set_expected_solve(wall_s)
         return float(wall_s)
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import importlib
+import sys
 import time
 from typing import Any
 
@@ -25,7 +27,26 @@ def warm(path: str) -> float:
 
 
 def solve(path: str, scenario: Any) -> tuple[Any, float]:
-    """Run the planner on ``scenario``; returns ``(plan, wall seconds)``. Exceptions travel back to the shell."""
+    """Run the planner on ``scenario``; returns ``(plan, wall seconds)``. Exceptions travel back to the shell;
+    a hard crash of the interpreter prints its traceback to stderr (faulthandler) and the shell restarts us."""
+    if not faulthandler.is_enabled():
+        faulthandler.enable(sys.stderr)
     t0 = time.perf_counter()
-    plan = load_planner(path)(scenario)
+    try:
+        plan = load_planner(path)(scenario)
+    except Exception as exc:  # mapped at the process boundary, see below
+        # Our errors (ConfigError and its ScenarioError) take two constructor arguments, so they do not survive
+        # pickling back to the parent (unpickling them breaks the whole pool). Send a plain description.
+        return PlanFailure(type(exc).__name__, str(exc)), time.perf_counter() - t0
     return plan, time.perf_counter() - t0
+
+
+class PlanFailure:
+    """What a planner raised, as plain picklable text."""
+
+    def __init__(self, kind: str, text: str) -> None:
+        self.kind = kind
+        self.text = text
+
+    def __str__(self) -> str:
+        return f"{self.kind}: {self.text}"

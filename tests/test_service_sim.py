@@ -1,0 +1,111 @@
+"""Integration over loopback UDP: the service flies ``sitl-bridge sim`` (a real subprocess) with the real planner.
+
+One session per flavour (take-off and joining the first circle are the expensive part), each run at a high
+speed-up: a thesis transfer from an exit angle ends on the circle (radius error < 10 m after one lap, flown
+length within 3 % of the plan); then, on the PX4 plane, a moving target (FOLLOW_TARGET) is followed with
+replans, a GCS mode change stops the stream within 0.2 s (vehicle time), and a link loss stops it for good.
+The demo test flies the thesis' default exit angle (-30 deg) as well.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import signal
+
+import pytest
+
+from companion.planner._types import Scenario, TargetCircle
+from companion.service import ControlState
+from companion.service.demo import (
+    ALTITUDE_M,
+    MAV_CMD_DO_ORBIT,
+    MAV_CMD_DO_SET_MODE,
+    MAV_FRAME_LOCAL_NED,
+    R_M,
+    SPEED,
+    TARGET_EAST_M,
+    _until,
+    check,
+    flight,
+    fly_transfer,
+    request_at_exit_angle,
+    request_orbit,
+    takeoff,
+    thesis_start,
+    wait_on_circle,
+)
+
+pytestmark = pytest.mark.slow
+#: Speed-up of these sessions. At K, one second of vehicle time is 1/K s of wall time on a shared 2-core
+#: machine, so the autopilot's offboard-loss timeout (COM_OF_LOSS_T, 1 s) is raised to 2 s: a scheduling hiccup
+#: of the test machine is not what these tests are about (the demo runs with the default).
+K = 12.0
+
+
+async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type: ignore[no-untyped-def]
+    start = thesis_start(exit_angle_deg, R_M, SPEED)
+    target = TargetCircle(north_m=0.0, east_m=TARGET_EAST_M, radius_m=R_M, direction="either")
+    return asyncio.create_task(fl.service.calibrate(Scenario(start=start, circle=target, limits=fl.service.cfg.limits)))
+
+
+async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> None:
+    async with flight(flavor="px4", vehicle="plane", speedup=K) as fl:
+        calib = await _calibrate(fl, -60.0)
+        await fl.gcs.set_param("COM_OF_LOSS_T", 2.0, peers=fl.sim)
+        await takeoff(fl)
+        await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED,
+                                x=0, y=0, peers=fl.sim)
+        await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
+        await calib
+        await request_at_exit_angle(fl, -60.0, (0.0, TARGET_EAST_M))
+        m = await fly_transfer(fl)
+        assert check(m) is None, m
+        assert m["actual_exit_angle_deg"] == pytest.approx(-60.0, abs=5.0)
+        assert m["setpoint_interval_ms"]["p50"] == pytest.approx(50.0, rel=0.1)
+
+        # --- a moving target: FOLLOW_TARGET drags the circle's centre east at 3 m/s for 240 s (vehicle time)
+        core, svc = fl.core, fl.service
+        plans_before = core.plan_index
+        t0 = svc.now_s()
+        east = TARGET_EAST_M
+        while svc.now_s() - t0 < 240.0:
+            east = TARGET_EAST_M + 3.0 * (svc.now_s() - t0)
+            fl.gcs.follow_target(0.0, east, 0.0, 3.0, timestamp_ms=int(svc.now_s() * 1000), peers=fl.comp)
+            await asyncio.sleep(0.2 / K)
+            assert core.state is ControlState.ACTIVE, svc.events[-5:]
+        # replanned as it moved (every 10 s or 50 m, as fast as the planner allows at this speed-up)
+        assert core.plan_index - plans_before >= 2, [e.text for e in svc.events[-10:]]
+        assert core._planned_centre is not None
+        assert math.hypot(core._planned_centre[0], core._planned_centre[1] - east) < 150.0
+
+        # --- a GCS takes the vehicle (AUTO.LOITER): the stream stops within 0.2 s of vehicle time
+        t_cmd = svc.now_s()
+        result = await fl.gcs.command(1, MAV_CMD_DO_SET_MODE, (129.0, 4.0, 3.0), peers=fl.sim)
+        assert result == 0
+        await _until(lambda: core.state is ControlState.IDLE, 2.0, "idle after the mode change")
+        last_sp = max(t for _, t in svc.setpoint_times_s)
+        stop_latency_s = last_sp - t_cmd
+        print(f"mode change -> last setpoint: {stop_latency_s * 1000:.0f} ms vehicle time")
+        assert stop_latency_s < 0.2
+        n = len(svc.setpoint_times_s)
+        await asyncio.sleep(2.0 / K)
+        assert len(svc.setpoint_times_s) == n  # and it stays stopped
+
+        # --- link loss: control again, then the autopilot goes silent (SIGSTOP) and comes back
+        assert await request_orbit(fl, (0.0, TARGET_EAST_M), R_M, direction="cw") == 0
+        await _until(lambda: core.state is ControlState.ACTIVE, (core.latency_s() * 3 + 30) / K + 10, "control again")
+        os.kill(fl.proc.pid, signal.SIGSTOP)
+        try:
+            await _until(lambda: core.state is ControlState.IDLE, 2.0, "idle after the link loss")
+            t_idle = svc.now_s()
+            n = len(svc.setpoint_times_s)
+            assert "stale" in " ".join(e.text for e in svc.events[-5:])
+        finally:
+            os.kill(fl.proc.pid, signal.SIGCONT)
+        await _until(lambda: fl.tm.position_ned_m is not None and core.vehicle.position_age_s(svc.now_s()) < 0.5,
+                     5.0, "the link back")
+        await asyncio.sleep(3.0 / K)
+        assert core.state is ControlState.IDLE and len(svc.setpoint_times_s) == n  # no resume without a request
+        assert max(t for _, t in svc.setpoint_times_s) <= t_idle
