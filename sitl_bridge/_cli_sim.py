@@ -9,9 +9,13 @@ import math
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from companion.dynamics import VehicleLimits
 from companion.errors import ConfigError
+
+if TYPE_CHECKING:
+    from sitl_bridge.simulator import Simulator
 
 HELP = "run a simulated PX4/ArduPilot point-mass vehicle on MAVLink UDP endpoints"
 
@@ -71,7 +75,7 @@ def load_limits(path: str) -> VehicleLimits:
         raise ConfigError("limits", str(exc)) from None
 
 
-def build(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+def build(args: argparse.Namespace) -> Simulator:
     """The Simulator the arguments describe (ConfigError for bad ones)."""
     from sitl_bridge.autopilot import AutopilotConfig
     from sitl_bridge.clock import ScaledClock
