@@ -325,3 +325,19 @@ def test_every_baseline_obeys_its_primitives_on_random_scenarios(scenario, t_dt)
     if thesis.ok:
         assert_flies_its_primitives(thesis, scenario)
         assert thesis.length_m >= dubins.length_m - 0.05
+
+
+def test_public_names_are_pinned():
+    import companion.baselines as baselines
+
+    assert sorted(baselines.__all__) == [
+        "RecedingHorizonRun",
+        "RecedingHorizonSweep",
+        "initial_circle_of",
+        "plan_dubins",
+        "plan_dubins_thesis",
+        "plan_receding_horizon",
+        "sweep_receding_horizon",
+    ]
+    for name in baselines.__all__:
+        assert getattr(baselines, name) is not None

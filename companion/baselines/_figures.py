@@ -97,10 +97,10 @@ def histories_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     k_max = 1000.0 / lim.turn_radius_m
     for x in (-k_max, k_max):
         ax_k.axhline(x, color="r", lw=0.8, ls="--")
-    ax_k.text(0.0, k_max, f" 1/turn radius ({lim.turn_radius_m:.0f} m)", color="r", va="bottom", fontsize=8)
+    ax_k.text(0.0, k_max, f" 1/turn radius ({lim.turn_radius_m:.0f} m); right turns positive", color="r", va="bottom", fontsize=8)
     ax_v.set_ylabel("speed (m/s)")
     ax_a.set_ylabel("body acceleration (m/s²)")
-    ax_k.set_ylabel("curvature (1/km, right +)")
+    ax_k.set_ylabel("curvature (1/km)")
     ax_k.set_xlabel("time (s)")
     title = case.id if case.exit_angle_deg is None else f"exit angle {case.exit_angle_deg:+d}°"
     ax_v.set_title(f"Speed, control and curvature histories, {title}")
