@@ -39,9 +39,11 @@ from companion.service.demo import (
 
 pytestmark = pytest.mark.slow
 #: Speed-up of these sessions. At K, one second of vehicle time is 1/K s of wall time on a shared 2-core
-#: machine, so the autopilot's offboard-loss timeout (COM_OF_LOSS_T, 1 s) is raised to 2 s: a scheduling hiccup
-#: of the test machine is not what these tests are about (the demo runs with the default).
+#: machine (with the planner busy on one core), so the position timeout (0.5 s by default) and the autopilot's
+#: offboard-loss timeout (COM_OF_LOSS_T, 1 s) are raised to 3 s of vehicle time (0.25 s of wall time): a
+#: scheduling hiccup of the test machine is not what these tests are about.
 K = 12.0
+STALE_S = 3.0
 
 
 async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type: ignore[no-untyped-def]
@@ -51,9 +53,9 @@ async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type:
 
 
 async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> None:
-    async with flight(flavor="px4", vehicle="plane", speedup=K) as fl:
+    async with flight(flavor="px4", vehicle="plane", speedup=K, position_timeout_s=STALE_S) as fl:
         calib = await _calibrate(fl, -60.0)
-        await fl.gcs.set_param("COM_OF_LOSS_T", 2.0, peers=fl.sim)
+        await fl.gcs.set_param("COM_OF_LOSS_T", STALE_S, peers=fl.sim)
         await takeoff(fl)
         await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED,
                                 x=0, y=0, peers=fl.sim)
@@ -98,7 +100,7 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         await _until(lambda: core.state is ControlState.ACTIVE, (core.latency_s() * 3 + 30) / K + 10, "control again")
         os.kill(fl.proc.pid, signal.SIGSTOP)
         try:
-            await _until(lambda: core.state is ControlState.IDLE, 2.0, "idle after the link loss")
+            await _until(lambda: core.state is ControlState.IDLE, STALE_S / K + 2.0, "idle after the link loss")
             t_idle = svc.now_s()
             n = len(svc.setpoint_times_s)
             assert "stale" in " ".join(e.text for e in svc.events[-5:])
@@ -109,3 +111,52 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         await asyncio.sleep(3.0 / K)
         assert core.state is ControlState.IDLE and len(svc.setpoint_times_s) == n  # no resume without a request
         assert max(t for _, t in svc.setpoint_times_s) <= t_idle
+
+
+async def _gcs_streams_circle(fl, stop: asyncio.Event) -> None:  # type: ignore[no-untyped-def]
+    """The GCS flies the copter onto the initial circle itself (GUIDED setpoints), until ``stop``: first to a
+    point on it, then along it (ccw) with the speed ramped up to v_min."""
+    from companion.service._schedule import CircleHold
+
+    gcs, svc = fl.gcs, fl.service
+    mav = gcs.mav
+
+    def send(p: tuple[float, float, float], v: tuple[float, float, float], a: tuple[float, float, float],
+             mask: int) -> None:
+        gcs.send(mav.set_position_target_local_ned_encode(int(svc.now_s() * 1000), 1, 1, 1, mask, *p, *v, *a, 0, 0),
+                 fl.sim)
+
+    start = (R_M, 0.0, -ALTITUDE_M)
+    while math.dist(fl.tm.position_ned_m[:2], start[:2]) > 5.0 and not stop.is_set():
+        send(start, (0, 0, 0), (0, 0, 0), 0x0DF8)  # position only
+        await asyncio.sleep(0.1 / K)
+    hold = CircleHold(svc.now_s(), (0.0, 0.0), R_M, "ccw", 0.0, 0.0, SPEED, 1.0, -ALTITUDE_M)
+    while not stop.is_set():
+        sp = hold.at(svc.now_s())
+        send(sp.position_ned_m, sp.velocity_ned_mps, sp.accel_ned_mps2, 0x0C00)
+        await asyncio.sleep(0.05 / K)
+
+
+async def test_ardupilot_copter_transfer_in_guided() -> None:
+    from companion.dynamics import DEFAULT_THESIS_LIMITS
+
+    async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS,
+                      position_timeout_s=STALE_S) as fl:
+        assert fl.tm.flavor == "ardupilot"
+        calib = await _calibrate(fl, 0.0)
+        await takeoff(fl)
+        stop = asyncio.Event()
+        streamer = asyncio.create_task(_gcs_streams_circle(fl, stop))
+        try:
+            await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED, timeout_s=900.0)
+            await calib
+            await request_at_exit_angle(fl, 0.0, (0.0, TARGET_EAST_M))
+            await _until(lambda: fl.core.state in (ControlState.STARTING, ControlState.ACTIVE, ControlState.IDLE),
+                         (fl.core.latency_s() * 4 + 30) / K + 10, "the companion streaming")
+        finally:
+            stop.set()
+            await streamer
+        m = await fly_transfer(fl)
+        assert fl.tm.mode == "GUIDED"
+        assert check(m) is None, m
+        assert m["actual_exit_angle_deg"] == pytest.approx(0.0, abs=5.0)
