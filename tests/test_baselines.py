@@ -321,10 +321,15 @@ def test_every_baseline_obeys_its_primitives_on_random_scenarios(scenario, t_dt)
     if rh.ok:
         assert_flies_its_primitives(rh, scenario)
         assert rh.length_m >= dubins.length_m - 0.05
-    thesis = plan_dubins_thesis(scenario, accounting="forward")
-    if thesis.ok:
-        assert_flies_its_primitives(thesis, scenario)
-        assert thesis.length_m >= dubins.length_m - 0.05
+    forward = plan_dubins_thesis(scenario, accounting="forward")
+    if forward.ok:
+        assert_flies_its_primitives(forward, scenario)
+        assert forward.length_m >= dubins.length_m - 0.05
+    thesis = plan_dubins_thesis(scenario)
+    if thesis.samples is not None:
+        assert_flies_its_primitives(thesis, scenario, reversed_start=not thesis.ok)
+        arc_deg = float(thesis.message.split(" deg")[0].rsplit(" ", 1)[-1])
+        assert 0.0 <= arc_deg <= 180.0 + 1e-9  # the shorter way round to the chosen departure point
 
 
 def test_public_names_are_pinned():

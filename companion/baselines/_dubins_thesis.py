@@ -12,6 +12,10 @@ cost is ``r |theta - theta_exit| + L`` with the exit chosen by the rule of Secti
 * otherwise: the arc *back* to the outer departure point, then the outer tangent (e.g. -45 deg: 45 deg of arc =
   392.70 m, + 1500 = 1892.70 m; 60 deg: 150 deg of arc, + 1500 = 2809.00 m).
 
+In both cases the arc is the shorter way round to the departure point (``|theta - theta_exit| <= 180 deg``), which
+is how this planner generalises the rule (when only one tangent is allowed it is the exit, and the arc is still
+the shorter way round).
+
 The second case runs the arc against the initial circle's direction of travel, which a fixed-wing vehicle flying
 that circle cannot do: it prices the path the vehicle *would* have flown had it left from the outer point. With
 ``accounting="thesis"`` (the default) this planner reproduces Table 4.1 exactly; in that second case the plan's
@@ -135,12 +139,14 @@ def plan_dubins_thesis(
             ahead = float(forward_angle(options["outer"][1], u_start, s0))
             if 1e-9 < ahead <= window + 1e-9:
                 chosen = options["inner"]
-                arc = float(forward_angle(u_start, chosen[1], s0))
         if chosen is None:
             chosen = options.get("outer", options.get("inner"))
             assert chosen is not None
-            arc = float(forward_angle(chosen[1], u_start, s0))
-            reverse = arc > 1e-12
+        # the shorter way round to the chosen departure point: every entry of Table 4.1 is r |theta - theta_exit|
+        forward = float(forward_angle(u_start, chosen[1], s0))
+        backward = float(forward_angle(chosen[1], u_start, s0))
+        reverse = backward < forward and backward > 1e-12
+        arc = backward if reverse else forward
         arrival, u_exit, line_m = chosen
 
     v_dir = scenario.start.velocity_ne / scenario.start.speed_mps
