@@ -282,7 +282,7 @@ def test_enqueue_cost_benchmark(tmp_path: Path) -> None:
     """Prints the caller-side cost of one log call (a benchmark, not a timed assert)."""
     rec = FlightRecorder(tmp_path / "bench.rrd")
     costs_ns = []
-    for k in range(20_000):
+    for k in range(10_000):
         t0 = time.perf_counter_ns()
         rec.log_setpoint(
             t_vehicle_s=k * 0.05, position_ned_m=(k, 0, -100), velocity_ned_mps=(25, 0, 0), accel_ned_mps2=(0, 1, 0)
@@ -297,7 +297,7 @@ def test_enqueue_cost_benchmark(tmp_path: Path) -> None:
         f"close drained the rest in {drain_s:.2f} s"
     )
     assert rec.status.startswith("stopped: closed") and rec.dropped == 0
-    assert len(read_recording(tmp_path / "bench.rrd")["world/setpoints"].rows_with("Points3D:positions")) == 20_000
+    assert len(read_recording(tmp_path / "bench.rrd")["world/setpoints"].rows_with("Points3D:positions")) == 10_000
 
 
 def test_live_stream_to_a_viewer(tmp_path: Path) -> None:

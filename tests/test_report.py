@@ -63,7 +63,7 @@ def test_report_cli_writes_pngs_and_a_summary_matching_the_stored_one(recorded, 
 def test_report_flags_a_stored_summary_that_disagrees(tmp_path: Path) -> None:
     path = tmp_path / "lying.rrd"
     rec = FlightRecorder(path)
-    flight = fly_synthetic(rec, duration_s=100.0)
+    flight = fly_synthetic(rec, duration_s=90.0)  # arrives at 80 s
     rec.log_summary({**flight.summary, "flown_length_m": flight.summary["flown_length_m"] + 100.0})
     rec.close(timeout_s=20.0)
     report = write_report(path, tmp_path / "out")

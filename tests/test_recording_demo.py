@@ -1,0 +1,97 @@
+"""End to end (issue 5, items 1-2): fly the demo through sitl_bridge, read the .rrd back with Rerun's own reader,
+then `companion report` on it and compare its numbers with the demo's own --summary-json."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from companion.recording import METRICS, read_recording
+
+pytestmark = pytest.mark.slow
+
+
+def _companion(*args: str, timeout_s: float) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "companion", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        env=os.environ.copy(),
+    )
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory):
+    tmp = tmp_path_factory.mktemp("demo")
+    rrd, summary_json = tmp / "demo.rrd", tmp / "summary.json"
+    done = _companion(
+        "demo", "--record", str(rrd), "--speedup", "10", "--summary-json", str(summary_json), timeout_s=400
+    )
+    assert done.returncode == 0, f"the demo failed:\n{done.stdout}\n{done.stderr[-3000:]}"
+    summary = json.loads(summary_json.read_text())
+    assert summary["recording"] == str(rrd) and summary["recording_status"].startswith("stopped: closed")
+    return tmp, rrd, summary, read_recording(rrd)
+
+
+def test_demo_recording_has_the_entities_and_timelines(demo) -> None:
+    _, _, summary, rec = demo
+    assert rec.has_footer and rec.has_blueprint
+    assert rec.timelines == {"vehicle_time", "wall_time"}
+    expected = {
+        "world",
+        "world/vehicle",
+        "world/vehicle/path",
+        "world/plans/active",
+        "world/setpoints",
+        "world/circles/target",
+        "events",
+        "limits",
+        "summary",
+        *METRICS,
+    }
+    assert expected <= set(rec.entities), expected - set(rec.entities)
+    assert len(rec.plan_indices()) == summary["plans"]  # one plan entity per plan
+
+
+def test_demo_setpoints_are_recorded_at_the_streamed_rate(demo) -> None:
+    _, _, summary, rec = demo
+    sp = rec["world/setpoints"].temporal().rows_with("Points3D:positions")
+    iv = summary["setpoint_interval_ms"]
+    assert len(sp) >= iv["n"] + 1  # every setpoint sent is in the file
+    median_ms = float(np.median(np.diff(sp.t_vehicle_s))) * 1000.0
+    assert median_ms == pytest.approx(iv["p50"], rel=0.05)
+
+
+def test_demo_events_tell_the_story(demo) -> None:
+    _, _, _, rec = demo
+    ev = rec["events"]
+    kinds = {k[0] for k in ev.columns["kind"]}
+    levels = {lv[0] for lv in ev.columns["TextLog:level"]}
+    assert {"mode", "request", "plan"} <= kinds, kinds
+    assert "INFO" in levels
+
+
+def test_report_on_the_demo_recording_matches_the_demo_summary(demo) -> None:
+    tmp, rrd, summary, _ = demo
+    out = tmp / "report"
+    done = _companion("report", str(rrd), "--out", str(out), timeout_s=120)
+    assert done.returncode == 0, done.stderr
+    for name in ("map.png", "limits.png", "solve_times.png", "summary.md"):
+        assert (out / name).stat().st_size > 0
+    got = json.loads((out / "summary.json").read_text())
+    assert got["planned_length_m"] == pytest.approx(summary["planned_length_m"], rel=1e-9)
+    assert got["solve_time_ms"] == pytest.approx(summary["solve_time_ms"], rel=1e-9)
+    assert got["plans"] == summary["plans"]
+    # the same positions and the same function; the plan's start time is taken a little differently (at plan time
+    # in the recording, at the end in the demo) and the recording holds a few samples more at the end
+    assert got["flown_length_m"] == pytest.approx(summary["flown_length_m"], rel=0.01)
+    assert got["arrival_radius_error_m"] == pytest.approx(summary["arrival_radius_error_m"], abs=0.1)
+    assert got["radius_error_max_m"] == pytest.approx(summary["radius_error_max_m"], abs=0.5)
+    for key in ("p50", "p99", "max"):
+        assert got["setpoint_interval_ms"][key] == pytest.approx(summary["setpoint_interval_ms"][key], rel=0.01), key
