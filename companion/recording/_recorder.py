@@ -326,7 +326,6 @@ class _Writer:
         self.limits: VehicleLimits | None = None
         self.circles: dict[str, tuple[tuple[float, float], float, str]] = {}
         self.down_m: float | None = None
-        self.circles_down_m: float | None = None
         self.last_vehicle: tuple[float, d.Vec3, d.Vec3] | None = None
         self.last_setpoint_wall_s: float | None = None
         self.last_setpoint_t_s: float | None = None
@@ -565,7 +564,6 @@ class _Writer:
             rr.LineStrips3D([pts], colors=[_COLOURS[name]], radii=[_ui(1.5)], labels=[f"{name} ({direction})"]),
             rr.AnyValues(centre_north_m=centre[0], centre_east_m=centre[1], radius_m=radius_m, direction=direction),
         )
-        self.circles_down_m = down_m
 
     def set_down(self, down_m: float) -> None:
         """The altitude the circles are drawn at follows the plans (or the first vehicle sample)."""
