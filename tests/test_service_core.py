@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.dynamics import DEFAULT_THESIS_LIMITS
 from companion.modes import custom_mode
@@ -392,3 +394,34 @@ def test_a_start_a_hair_below_v_min_is_put_on_the_bound() -> None:
     r.feed(LocalPosition(1, int(r.t * 1000), (500.0, 0.0, -100.0), (0.0, -19.9, 0.0)))
     job = next(o for o in r.orbit() if isinstance(o, StartPlanning))
     assert job.scenario.start.speed_mps == pytest.approx(20.0)
+
+
+_floats = st.floats(allow_nan=True, allow_infinity=True, width=32)
+
+
+@settings(max_examples=150, deadline=None)
+@given(params=st.tuples(*([_floats] * 7)), frame=st.one_of(st.none(), st.integers(0, 20)),
+       x=st.integers(-(2**31), 2**31 - 1), y=st.integers(-(2**31), 2**31 - 1), source=st.integers(0, 255),
+       command=st.sampled_from([34, 193, 176, 400, 0, 65535]))
+def test_no_request_crashes_the_core_and_every_one_is_answered(params, frame, x, y, source, command) -> None:  # type: ignore[no-untyped-def]
+    r = Rig()
+    out = r.feed(CommandRequest(source, 190, 1, 191, command, params, frame=frame, x=x, y=y))
+    assert len(acks(out)) == 1
+    if acks(out)[0].result != 0:
+        assert r.core.state is ControlState.IDLE and texts(out)
+    # and whatever was accepted streams only checked, finite setpoints
+    for s in setpoints(r.run(0.5)):
+        assert all(math.isfinite(v) for v in s.position_ned_m + s.velocity_ned_mps + s.accel_ned_mps2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(pos=st.tuples(*([_floats] * 3)), vel=st.tuples(*([_floats] * 3)), mode=st.integers(0, 2**32 - 1),
+       base=st.integers(0, 255), landed=st.integers(0, 255))
+def test_no_vehicle_message_crashes_the_core(pos, vel, mode, base, landed) -> None:  # type: ignore[no-untyped-def]
+    r = Rig()
+    r.take_control()
+    r.feed(LocalPosition(1, 0, pos, vel))
+    r.feed(Heartbeat(1, 1, 1, 12, base, mode, 4))
+    r.feed(ExtendedSysState(1, landed))
+    for s in setpoints(r.run(0.3)):
+        assert all(math.isfinite(v) for v in s.position_ned_m + s.velocity_ned_mps + s.accel_ned_mps2)
