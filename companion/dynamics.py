@@ -197,12 +197,12 @@ def saturate_accel(
         a_max = min(-limits.accel_body_x_mps2[0], limits.accel_body_x_mps2[1], limits.accel_lat_max_mps2)
         norm = float(math.hypot(a[0], a[1]))
         return a if norm <= a_max else a * (a_max / norm)
-    along, right = body_from_ned(v, a)
-    along = float(np.clip(along, *limits.accel_body_x_mps2))
+    along_arr, right_arr = body_from_ned(v, a)
+    along = float(np.clip(along_arr, *limits.accel_body_x_mps2))
     if dt_s > 0.0:
         along = min(along, (limits.v_max_mps - speed) / dt_s) if speed <= limits.v_max_mps else min(along, 0.0)
         along = max(along, (limits.v_min_mps - speed) / dt_s) if speed >= limits.v_min_mps else max(along, 0.0)
-    right = float(np.clip(right, *limits.accel_body_y_mps2))
+    right = float(np.clip(right_arr, *limits.accel_body_y_mps2))
     if limits.r_min_m > 0.0:
         lat_max = speed * speed / limits.r_min_m
         right = float(np.clip(right, -lat_max, lat_max))

@@ -54,11 +54,11 @@ class PlannerOptions:
     max_steps: int = 240
     margin: float = 1e-5  #: relative safety margin on every limit inside the solver (solver tolerance is ~1e-8)
     inner_max_iter: int = 100
-    inner_ftol: float = 1e-7
+    inner_ftol: float = 1e-6
     certify_rel: float = 5e-3  #: a distance plan this close to the lower bound ends the outer search
     tie_step_rel: float = 0.03  #: step down in t_f when breaking ties by time
     walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls
-    outer_iter_budget: int = 600  #: SLSQP iterations one outer search may spend before it keeps its best
+    outer_iter_budget: int = 800  #: SLSQP iterations one plan may spend before it keeps the best it found
     tie_max_iter: int = 25  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
     feas_tol: float = 1e-6  #: scaled constraint violation accepted from the inner solve
     outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
@@ -96,7 +96,14 @@ class _DirectionSearch:
     """Outer search over t_f for one arrival direction."""
 
     def __init__(
-        self, scenario: Scenario, db: DubinsToCircle, cost: CostKind, options: PlannerOptions, *, lower_bound_m: float
+        self,
+        scenario: Scenario,
+        db: DubinsToCircle,
+        cost: CostKind,
+        options: PlannerOptions,
+        *,
+        lower_bound_m: float,
+        budget: list[int] | None = None,
     ) -> None:
         self.sc = scenario
         self.lower_bound_m = lower_bound_m
@@ -117,12 +124,12 @@ class _DirectionSearch:
         self.outer: list[OuterPoint] = []
         self.results: dict[float, tuple[InnerResult, InnerProblem, bool]] = {}
         self.last_x: FloatArray | None = None
-        self.iterations = 0
+        self.budget = budget if budget is not None else [options.outer_iter_budget]
 
     @property
     def exhausted(self) -> bool:
         """True once the outer search has spent its iteration budget (it then keeps the best it has)."""
-        return self.iterations >= self.opt.outer_iter_budget
+        return self.budget[0] <= 0
 
     def _problem(self, t_f: float) -> InnerProblem:
         need = math.ceil(t_f / self.opt.max_step_s - 1e-9)
@@ -157,14 +164,14 @@ class _DirectionSearch:
             return res, ok
         prob = self._problem(t_f)
         reuse = not fresh and self.last_x is not None and self.last_x.size == 2 * prob.N
-        x0 = self.last_x if reuse else self.warm_x(prob, profile)
+        x0 = self.last_x if reuse and self.last_x is not None else self.warm_x(prob, profile)
         iters = max_iter or self.opt.inner_max_iter
         res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol)
-        self.iterations += res.n_iter
+        self.budget[0] -= res.n_iter
         ok = prob.max_violation(res.x) <= self.opt.feas_tol
         if not ok and self.last_x is not None and max_iter is None:  # a stale warm start can mislead: retry
             res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol)
-            self.iterations += res2.n_iter
+            self.budget[0] -= res2.n_iter
             ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
             if ok2 or not ok:
                 res, ok = res2, ok2
@@ -178,6 +185,8 @@ class _DirectionSearch:
     def _shortest_feasible(self, t_start: float, profile: str) -> float | None:
         """Smallest feasible t_f near ``t_start`` to within ``outer_rel_tol`` (None if none found)."""
         tol = self.opt.outer_rel_tol
+        lo: float | None
+        hi: float | None
         _, ok = self.evaluate(t_start, profile)
         if ok:
             hi, lo = t_start, None
@@ -202,6 +211,7 @@ class _DirectionSearch:
                 lo = t
             if hi is None:
                 return None
+        assert lo is not None and hi is not None
         while hi - lo > tol * hi and not self.exhausted:
             mid = 0.5 * (lo + hi)
             _, ok = self.evaluate(mid, profile)
@@ -232,6 +242,8 @@ class _DirectionSearch:
             # ties broken by time: one quicker final time, kept if it stays certified. (Accelerating through a
             # turn widens a zero-order-hold path, so quicker plans than the cruise profile are rarely as short.)
             t_try = t0 * (1 - self.opt.tie_step_rel)
+            if self.fast.duration_s > t_try:  # not even the fastest profile along the path is that much quicker
+                return t0
             r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter)
             return t_try if ok2 and r2.cost <= certified else t0
         step = 1.0 + self.opt.walk_step_rel
@@ -412,6 +424,7 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
     lower_bound = bounds[0].length_m
 
     candidates: list[_Candidate] = []
+    budget = [options.outer_iter_budget]  # SLSQP iterations this plan may spend, shared by every search
     # A zero-order-hold path cannot follow an arc of exactly the minimum radius while keeping speed and curvature
     # between samples, so where the analytic path only just touches the circle its discrete twin misses it. If
     # no final time is feasible, warm-start again from the analytic path for a slightly wider turn radius.
@@ -420,7 +433,9 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
         for db in paths:
             if candidates and _dominated(candidates[0], db, scenario, cost):
                 continue
-            search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound)
+            if budget[0] <= 0:
+                break
+            search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound, budget=budget)
             if cost == "distance":
                 t_f = search.search_distance()
             elif cost == "time":
@@ -444,7 +459,11 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
             cost_kind=cost,
             lower_bound_m=lower_bound,
             solve_time_ms=elapsed_ms(),
-            message="no transfer satisfies the limits: the shooting solve found no feasible final time"
+            message=(
+                "no feasible transfer found within the solver's iteration budget"
+                if budget[0] <= 0
+                else "no transfer satisfies the limits: the shooting solve found no feasible final time"
+            )
             + (f" ({why})" if why else ""),
         )
 
