@@ -6,6 +6,7 @@ Simulator names are imported lazily so that ``import sitl_bridge`` stays cheap:
 - :class:`Autopilot`, :class:`AutopilotConfig` (pure MAVLink autopilot core, :mod:`sitl_bridge.autopilot`)
 - :class:`VehicleConfig`, :class:`VehicleState`, :class:`WindModel` (pure vehicle core, :mod:`sitl_bridge.vehicle`)
 - :class:`Home` (:mod:`sitl_bridge.protocol`), :class:`ScaledClock`, :class:`ManualClock` (:mod:`sitl_bridge.clock`)
+- :class:`Relay` (asyncio, :mod:`sitl_bridge.relay`), :class:`FaultConfig`, :class:`Outage` (pure fault model)
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ _LAZY = {
     "Home": "sitl_bridge.protocol",
     "ScaledClock": "sitl_bridge.clock",
     "ManualClock": "sitl_bridge.clock",
+    "Relay": "sitl_bridge.relay",
+    "FaultConfig": "sitl_bridge._relay_core",
+    "Outage": "sitl_bridge._relay_core",
 }
 
 __all__ = sorted(_LAZY)

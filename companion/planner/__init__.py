@@ -5,6 +5,8 @@ over the controls at fixed final time, outer search over the final time), warm-s
 the analytic shortest curvature-bounded path to the circle (:mod:`companion.planner.dubins`).
 """
 
+from companion.planner._io import error_plan, plan_json_line
+from companion.planner._shooting import DEFAULT_PLANNER_OPTIONS, PlannerOptions, path_length_m
 from companion.planner._types import (
     MovingTarget,
     OuterPoint,
@@ -14,21 +16,28 @@ from companion.planner._types import (
     StartState,
     TargetCircle,
 )
+from companion.planner._validate import scenario_from_dict, validate_scenario
+from companion.planner.check import CheckOptions, check_samples
 
 __all__ = [
+    "DEFAULT_PLANNER_OPTIONS",
+    "CheckOptions",
     "MovingTarget",
     "OuterPoint",
     "Plan",
     "PlanSamples",
+    "PlannerOptions",
     "Scenario",
     "StartState",
     "TargetCircle",
+    "check_samples",
+    "error_plan",
+    "path_length_m",
+    "plan_json_line",
     "plan_transfer",
+    "scenario_from_dict",
+    "validate_scenario",
 ]
 
 
-def plan_transfer(scenario: Scenario, **kwargs: object) -> Plan:
-    """Plan the transfer of ``scenario``. See :func:`companion.planner._shooting.plan_transfer`."""
-    from companion.planner._shooting import plan_transfer as _plan
-
-    return _plan(scenario, **kwargs)  # type: ignore[arg-type]
+from companion.planner._shooting import plan_transfer

@@ -9,7 +9,11 @@ from companion.dynamics import VehicleLimits
 from companion.errors import ConfigError, ScenarioError
 from companion.planner._types import COST_REQUESTS, DIRECTION_REQUESTS, MovingTarget, Scenario, StartState, TargetCircle
 
-__all__ = ["scenario_from_dict", "validate_scenario"]
+__all__ = ["START_SPEED_REL_TOL", "scenario_from_dict", "validate_scenario"]
+
+#: A start speed this close (relative) outside [v_min, v_max] is accepted: it is rounding or sensor noise of a
+#: vehicle flying at its limit, and the plan brings the speed inside from the first step on.
+START_SPEED_REL_TOL = 1e-3
 
 
 def _finite(field: str, value: object) -> float:
@@ -39,9 +43,11 @@ def validate_scenario(sc: Scenario) -> None:
         raise ScenarioError("circle.direction", f"must be cw, ccw or either, got {sc.circle.direction!r}")
     lim = sc.limits
     speed = sc.start.speed_mps
-    if not lim.v_min_mps <= speed <= lim.v_max_mps:
+    tol = START_SPEED_REL_TOL
+    if not lim.v_min_mps * (1 - tol) <= speed <= lim.v_max_mps * (1 + tol):
         raise ScenarioError(
-            "start", f"speed {speed:g} m/s is outside the limits [v_min_mps={lim.v_min_mps:g}, v_max_mps={lim.v_max_mps:g}]"
+            "start",
+            f"speed {speed:.6g} m/s is outside the limits [v_min_mps={lim.v_min_mps:g}, v_max_mps={lim.v_max_mps:g}]",
         )
     turn = lim.turn_radius_m
     if not sc.circle.radius_m >= turn:

@@ -87,10 +87,11 @@ def check_samples(samples: PlanSamples, scenario: Scenario, options: CheckOption
 
     tol = options.sample_rel_tol
     speed = np.hypot(v[:, 0], v[:, 1])
-    if np.min(speed) < lim.v_min_mps * (1 - tol):
-        problems.append(f"speed {np.min(speed):.4f} m/s below v_min {lim.v_min_mps} at a sample")
-    if np.max(speed) > lim.v_max_mps * (1 + tol):
-        problems.append(f"speed {np.max(speed):.4f} m/s above v_max {lim.v_max_mps} at a sample")
+    planned = speed[1:]  # sample 0 is the given start state, validated on its own
+    if np.min(planned) < lim.v_min_mps * (1 - tol):
+        problems.append(f"speed {np.min(planned):.4f} m/s below v_min {lim.v_min_mps} at a sample")
+    if np.max(planned) > lim.v_max_mps * (1 + tol):
+        problems.append(f"speed {np.max(planned):.4f} m/s above v_max {lim.v_max_mps} at a sample")
     vk, ak = v[:-1], a[:-1]
     sk = speed[:-1]
     ax = np.einsum("ij,ij->i", vk, ak) / sk
