@@ -41,7 +41,7 @@ def paths_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     ax = fig.add_subplot()
     _circle(ax, case.initial_circle, color="0.6", ls="--", lw=1.0, label=f"initial circle ({case.initial_circle.direction})")
     _circle(ax, case.scenario.circle, color="k", lw=1.0, label=f"target circle ({case.scenario.circle.direction})")
-    for name in ("dubins-thesis", "dubins", "receding-horizon", "shooting"):
+    for name in ("dubins-thesis", "receding-horizon", "shooting", "dubins"):  # dashed bound drawn over the shooting path
         plan = plans.get(name)
         if plan is None or plan.samples is None:
             continue
