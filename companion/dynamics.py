@@ -92,6 +92,20 @@ class VehicleLimits:
         """Tightest turn radius the vehicle can fly in both directions, m: ``max(r_min, v_min^2 / a_lat_max)``."""
         return max(self.r_min_m, self.v_min_mps**2 / self.accel_lat_max_mps2)
 
+    @property
+    def bound_turn_radius_m(self) -> float:
+        """Tightest turn radius in the easier direction, m: ``max(r_min, v_min^2 / max|a_y|)``.
+
+        No feasible path turns tighter than this either way, so it is the radius of the analytic lower bound.
+        """
+        a = max(-self.accel_body_y_mps2[0], self.accel_body_y_mps2[1])
+        return max(self.r_min_m, self.v_min_mps**2 / a)
+
+    def turn_radius_for_m(self, direction: str) -> float:
+        """Tightest turn radius clockwise (right turns, body +y) or counter-clockwise (body -y), m."""
+        a = self.accel_body_y_mps2[1] if direction == "cw" else -self.accel_body_y_mps2[0]
+        return max(self.r_min_m, self.v_min_mps**2 / a)
+
     def max_turn_speed_mps(self, radius_m: float) -> float:
         """Fastest speed at which a turn of ``radius_m`` respects the lateral box, m/s (capped at v_max)."""
         return min(self.v_max_mps, math.sqrt(self.accel_lat_max_mps2 * radius_m))

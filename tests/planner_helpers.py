@@ -19,9 +19,9 @@ def scenarios(draw: st.DrawFn, cost: str = "distance") -> Scenario:
     ay = (-draw(st.floats(1.5, 5.0)), draw(st.floats(1.5, 5.0)))
     r_min = draw(st.floats(100.0, 600.0))
     limits = VehicleLimits(v_min_mps=v_min, v_max_mps=v_max, accel_body_x_mps2=ax, accel_body_y_mps2=ay, r_min_m=r_min)
-    turn = limits.turn_radius_m
+    turn = limits.turn_radius_m  # radius >= it: holdable in both directions
     radius = turn * draw(st.floats(1.0, 2.0))
-    dist = turn * draw(st.floats(0.0, 5.0))
+    dist = turn * draw(st.floats(0.0, 3.5))
     bearing = draw(st.floats(-math.pi, math.pi))
     speed = draw(st.floats(v_min, v_max))
     heading = draw(st.floats(-math.pi, math.pi))

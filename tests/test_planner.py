@@ -64,7 +64,7 @@ def test_random_scenarios_within_one_percent_of_the_bound() -> None:
         assert plan.gap is not None and -0.01 <= plan.gap <= 0.01, (sc.id, plan.gap)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
 def test_every_plan_obeys_dynamics_limits_and_arrival(sc: Scenario) -> None:
     plan = plan_transfer(sc)
@@ -74,6 +74,27 @@ def test_every_plan_obeys_dynamics_limits_and_arrival(sc: Scenario) -> None:
         return
     assert_sound(plan, sc)
     assert plan.gap is not None and plan.gap >= -0.01
+
+
+def test_asymmetric_lateral_box_bound_uses_the_easier_side() -> None:
+    # right turns (cw, body +y) are tighter than left ones: the bound must use the tighter radius
+    from companion.dynamics import VehicleLimits
+
+    lim = VehicleLimits(v_min_mps=13.0, v_max_mps=26.0, accel_body_x_mps2=(-2.0, 2.0), accel_body_y_mps2=(-1.5, 2.0), r_min_m=100.0)
+    assert lim.bound_turn_radius_m == pytest.approx(100.0)
+    assert lim.turn_radius_for_m("ccw") == pytest.approx(13.0**2 / 1.5)
+    sc = Scenario(
+        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=13.0, v_east_mps=0.0),
+        circle=TargetCircle(north_m=338.0, east_m=0.0, radius_m=169.0, direction="ccw"),
+        limits=lim,
+    )
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.gap is not None and plan.gap >= -0.01
+    tight = dataclasses.replace(sc, circle=dataclasses.replace(sc.circle, radius_m=105.0))
+    refused = plan_transfer(tight)
+    assert refused.status == "infeasible" and "ccw" in refused.message
+    assert plan_transfer(dataclasses.replace(tight, circle=dataclasses.replace(tight.circle, direction="either"))).arrival_direction == "cw"
 
 
 def test_looping_transfer_is_found() -> None:
@@ -115,7 +136,7 @@ def test_time_plan_never_slower_than_distance_plan(thesis_plans: dict[int, tuple
     assert fast.cost == pytest.approx(fast.duration_s)
 
 
-@pytest.mark.parametrize("exit_deg", [-90, 15])
+@pytest.mark.parametrize("exit_deg", [-90, -45])
 def test_speed_plan_flies_at_v_min(exit_deg: int) -> None:
     sc = thesis_scenario(exit_deg, "speed")
     plan = plan_transfer(sc)

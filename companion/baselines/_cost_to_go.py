@@ -25,7 +25,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from companion.planner.dubins import _word_lengths
+from companion.planner.dubins import word_lengths
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
@@ -70,7 +70,7 @@ def _lengths(d_r: FloatArray, beta: FloatArray, phi: FloatArray, rc_r: float, cc
     line = np.arctan2(dy, dx)
     alpha = np.mod(beta - line, TWO_PI)
     b = np.mod(th1 - line, TWO_PI)
-    segs = _word_lengths(alpha, b, dist)
+    segs = word_lengths(alpha, b, dist)
     total = segs.sum(axis=1)
     return np.nanmin(np.where(np.isnan(total), np.inf, total), axis=0)
 

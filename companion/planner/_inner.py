@@ -21,7 +21,7 @@ Constraints (all as ``g >= 0`` or ``g = 0``, scaled to be of order one):
 * curvature ``|v x a| / |v|^3 <= 1 / r_min`` at the sample, and within the slack at the middle and the end
   of every step (``v x a`` is constant along a zero-order-hold step, so curvature peaks where speed is lowest);
 * arrival: on the circle, tangent to it, in the asked direction, and slow enough to stay on it
-  (``|v_N|^2 <= a_lat_max * R``).
+  (``|v_N|^2 <= a_lat * R``, with the lateral limit on the side the orbit turns).
 
 Costs: ``distance`` is the Simpson-rule length of the zero-order-hold path (exact to ~1e-7 relative for these
 steps); ``speed`` is the exact integral of speed squared; ``time`` uses distance at fixed final time, since the
@@ -208,7 +208,7 @@ class InnerProblem:
         cross = rr[0] * vN[1] - rr[1] * vN[0]
         d_cross_dr = np.array([vN[1], -vN[0]])
         d_cross_dv = np.array([-rr[1], rr[0]])
-        orbit = lim.a_lat_max_mps2 * R
+        orbit = (lim.ay_hi if self.dir > 0 else -lim.ay_lo) * R  # cw orbits turn right (body +y)
         g_term = np.array([self.dir * cross / (R * vr), 1.0 - (vN @ vN) / orbit])
         jterm = np.empty((2, N, 2))
         jterm[0] = self.dir * (d_cross_dr[None, :] * self.wp[:, None] + d_cross_dv[None, :] * h) / (R * vr)

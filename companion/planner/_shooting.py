@@ -405,13 +405,29 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
     validate_scenario(scenario)
     cost, why = choose_cost(scenario)
     lim = scenario.limits
-    turn_r = lim.turn_radius_m
+    turn_r = lim.bound_turn_radius_m
     s0 = scenario.start
     heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
     circle = scenario.circle
+    # an orbit can only be held in a direction whose own turn radius fits the circle (asymmetric lateral box)
+    holdable = [d for d in ("cw", "ccw") if circle.radius_m >= lim.turn_radius_for_m(d) * (1 - 1e-9)]
+    asked = ["cw", "ccw"] if circle.direction == "either" else [circle.direction]
+    directions = [d for d in asked if d in holdable]
+    if not directions:
+        return Plan(
+            id=scenario.id,
+            status="infeasible",
+            cost_kind=cost,
+            solve_time_ms=(time.perf_counter() - t0) * 1e3,
+            message=(
+                f"circle.radius_m {circle.radius_m:g} m is tighter than the vehicle can turn {circle.direction} "
+                f"({lim.turn_radius_for_m(asked[0]):g} m with its lateral box): it could not hold the orbit"
+            ),
+        )
+
     def warm_paths(radius_m: float) -> list[DubinsToCircle]:
-        if circle.direction != "either":
-            return [shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, circle.direction, radius_m)]
+        if len(directions) == 1:
+            return [shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, directions[0], radius_m)]  # type: ignore[arg-type]
         both = sorted(
             (shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, d, radius_m) for d in ("cw", "ccw")),
             key=lambda d: d.length_m,

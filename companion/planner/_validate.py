@@ -49,7 +49,7 @@ def validate_scenario(sc: Scenario) -> None:
             "start",
             f"speed {speed:.6g} m/s is outside the limits [v_min_mps={lim.v_min_mps:g}, v_max_mps={lim.v_max_mps:g}]",
         )
-    turn = lim.turn_radius_m
+    turn = lim.bound_turn_radius_m
     if not sc.circle.radius_m >= turn:
         raise ScenarioError(
             "circle.radius_m",

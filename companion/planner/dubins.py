@@ -28,7 +28,7 @@ FloatArray = NDArray[np.float64]
 SegmentKind = Literal["L", "R", "S"]
 TWO_PI = 2.0 * math.pi
 
-__all__ = ["DubinsPath", "DubinsSegment", "DubinsToCircle", "dubins_path", "shortest_path_to_circle"]
+__all__ = ["WORDS", "DubinsPath", "DubinsSegment", "DubinsToCircle", "dubins_path", "shortest_path_to_circle", "word_lengths"]
 
 # The six words, as segment kinds.
 WORDS: tuple[str, ...] = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
@@ -179,6 +179,10 @@ def _word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatAr
         out[5, 1] = np.where(ok, p, np.nan)
         out[5, 2] = np.where(ok, _mod2pi(beta - alpha - t + p), np.nan)
     return out
+
+
+#: Public name of the six-word length kernel (vectorised; used by the receding-horizon cost-to-go table).
+word_lengths = _word_lengths
 
 
 def _normalise(
