@@ -64,6 +64,8 @@ DEFAULT_MAX_QUEUE = 200_000
 DEFAULT_HEALTH_PERIOD_S = 0.5
 #: How often the flown path (``world/vehicle/path``) is re-logged, on the vehicle clock.
 PATH_PERIOD_S = 1.0
+#: The vehicle's acceleration (body-frame metrics, curvature) is its velocity change over about this long.
+ACCEL_WINDOW_S = 0.2
 
 EVENT_LEVELS: dict[str, str] = {"debug": "DEBUG", "info": "INFO", "warn": "WARN", "error": "ERROR"}
 
@@ -330,6 +332,7 @@ class _Writer:
         self.last_setpoint_wall_s: float | None = None
         self.last_setpoint_t_s: float | None = None
         self.last_setpoint_speed: float = math.nan
+        self.velocity_history: collections.deque[tuple[float, d.Vec3]] = collections.deque()
         self.session = -1
         self.active_plan: int | None = None
         self.path = d.PathDecimator()
@@ -582,9 +585,15 @@ class _Writer:
             self.set_time(t_s, t_wall_s)
             self.set_down(pos[2])
         self.row("world/vehicle", t_s, t_wall_s, (pos, vel, str(mode), bool(armed)))
+        # the vehicle's acceleration from its velocity ACCEL_WINDOW_S ago: position messages can arrive in bursts
+        # (stamps 1 ms apart), where a sample-to-sample difference is mostly noise
+        hist = self.velocity_history
+        hist.append((t_s, vel))
+        while len(hist) > 2 and t_s - hist[1][0] >= ACCEL_WINDOW_S:
+            hist.popleft()
         accel: d.Vec3 | None = None
-        if self.last_vehicle is not None:
-            accel = d.finite_difference_accel_mps2(self.last_vehicle[2], vel, t_s - self.last_vehicle[0])
+        if t_s - hist[0][0] >= 0.5 * ACCEL_WINDOW_S:
+            accel = d.finite_difference_accel_mps2(hist[0][1], vel, t_s - hist[0][0])
         self.last_vehicle = (t_s, pos, vel)
         lim = self.limits
         self.scalars(
