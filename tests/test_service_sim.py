@@ -10,7 +10,6 @@ The demo test flies the thesis' default exit angle (-30 deg) as well.
 from __future__ import annotations
 
 import asyncio
-import math
 import os
 import signal
 
@@ -80,7 +79,8 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         # replanned as it moved (every 10 s or 50 m, as fast as the planner allows at this speed-up)
         assert core.plan_index - plans_before >= 2, [e.text for e in svc.events[-10:]]
         assert core._planned_centre is not None
-        assert math.hypot(core._planned_centre[0], core._planned_centre[1] - east) < 150.0
+        # the circle moved with the target (each plan aims at the centre predicted for when it takes effect)
+        assert core._planned_centre[1] - TARGET_EAST_M > 0.5 * (east - TARGET_EAST_M)
 
         # --- a GCS takes the vehicle (AUTO.LOITER): the stream stops within 0.2 s of vehicle time
         t_cmd = svc.now_s()
@@ -113,50 +113,50 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         assert max(t for _, t in svc.setpoint_times_s) <= t_idle
 
 
-async def _gcs_streams_circle(fl, stop: asyncio.Event) -> None:  # type: ignore[no-untyped-def]
-    """The GCS flies the copter onto the initial circle itself (GUIDED setpoints), until ``stop``: first to a
-    point on it, then along it (ccw) with the speed ramped up to v_min."""
-    from companion.service._schedule import CircleHold
-
-    gcs, svc = fl.gcs, fl.service
-    mav = gcs.mav
-
-    def send(p: tuple[float, float, float], v: tuple[float, float, float], a: tuple[float, float, float],
-             mask: int) -> None:
-        gcs.send(mav.set_position_target_local_ned_encode(int(svc.now_s() * 1000), 1, 1, 1, mask, *p, *v, *a, 0, 0),
-                 fl.sim)
-
-    start = (R_M, 0.0, -ALTITUDE_M)
-    while math.dist(fl.tm.position_ned_m[:2], start[:2]) > 5.0 and not stop.is_set():
-        send(start, (0, 0, 0), (0, 0, 0), 0x0DF8)  # position only
-        await asyncio.sleep(0.1 / K)
-    hold = CircleHold(svc.now_s(), (0.0, 0.0), R_M, "ccw", 0.0, 0.0, SPEED, 1.0, -ALTITUDE_M)
-    while not stop.is_set():
-        sp = hold.at(svc.now_s())
-        send(sp.position_ned_m, sp.velocity_ned_mps, sp.accel_ned_mps2, 0x0C00)
-        await asyncio.sleep(0.05 / K)
-
-
 async def test_ardupilot_copter_transfer_in_guided() -> None:
+    """ArduPilot flavour, a copter given the thesis limits (so it flies like the thesis' vehicle): the companion
+    first puts it on the initial circle itself (a transfer from straight flight after take-off), then flies the
+    thesis transfer from exit angle 0 deg, all in GUIDED."""
     from companion.dynamics import DEFAULT_THESIS_LIMITS
 
     async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS,
                       position_timeout_s=STALE_S) as fl:
         assert fl.tm.flavor == "ardupilot"
+        fl.service.keep_setpoints = bool(os.environ.get("COMPANION_TEST_DUMP"))
         calib = await _calibrate(fl, 0.0)
         await takeoff(fl)
-        stop = asyncio.Event()
-        streamer = asyncio.create_task(_gcs_streams_circle(fl, stop))
+        await calib
+        # a copter with a 20 m/s minimum speed must be moving before anything can be planned: the GCS flies it
+        # north at 20 m/s (GUIDED velocity targets) until the companion starts streaming
+        gcs, mav = fl.gcs, fl.gcs.mav
+
+        async def north() -> None:
+            while fl.core.state in (ControlState.IDLE, ControlState.PLANNING):
+                gcs.send(mav.set_position_target_local_ned_encode(0, 1, 1, 1, 0x0DC3, 0, 0, -ALTITUDE_M, SPEED, 0, 0,
+                                                                  0, 0, 0, 0, 0), fl.sim)
+                await asyncio.sleep(0.1 / K)
+
+        streamer = asyncio.create_task(north())
+        await _until(lambda: fl.tm.velocity_ned_mps[0] > SPEED - 0.5, 60.0 / K + 5, "20 m/s north")
+        await asyncio.sleep(3.0 / K)  # a steady velocity to predict from
+        assert await request_orbit(fl, (0.0, 0.0), R_M, direction="ccw") == 0
         try:
-            await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED, timeout_s=900.0)
-            await calib
-            await request_at_exit_angle(fl, 0.0, (0.0, TARGET_EAST_M))
-            await _until(lambda: fl.core.state in (ControlState.STARTING, ControlState.ACTIVE, ControlState.IDLE),
-                         (fl.core.latency_s() * 4 + 30) / K + 10, "the companion streaming")
+            first = await fly_transfer(fl, laps=0.0)
         finally:
-            stop.set()
             await streamer
+        assert first["length_error_pct"] is not None and abs(first["length_error_pct"]) < 3.0, first
+        assert fl.tm.mode == "GUIDED"
+        await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED, tol_m=2.0, steady_s=10.0)
+        await request_at_exit_angle(fl, 0.0, (0.0, TARGET_EAST_M))
         m = await fly_transfer(fl)
+        print("ardupilot copter:", m)
+        if os.environ.get("COMPANION_TEST_DUMP"):
+            import numpy as np
+
+            np.savez(os.environ["COMPANION_TEST_DUMP"], track=np.array(list(fl.service.track)),
+                     setpoints=np.array(fl.service.setpoint_log),
+                     t_start=fl.core.vehicle_time_s(fl.core.active_plan_start_s),
+                     t_arr=fl.core.vehicle_time_s(fl.core.arrival_s))
         assert fl.tm.mode == "GUIDED"
         assert check(m) is None, m
         assert m["actual_exit_angle_deg"] == pytest.approx(0.0, abs=5.0)

@@ -184,14 +184,14 @@ async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
 
 
 async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: float, speed_mps: float,
-                         *, steady_s: float = 3.0, timeout_s: float = 600.0) -> None:
-    """Until the vehicle has been within 5 m of the circle at +-1 m/s of ``speed_mps`` for ``steady_s``."""
+                         *, steady_s: float = 3.0, timeout_s: float = 600.0, tol_m: float = 5.0) -> None:
+    """Until the vehicle has been within ``tol_m`` of the circle at +-1 m/s of ``speed_mps`` for ``steady_s``."""
     tm = fl.tm
     steady: dict[str, float | None] = {"since": None}
 
     def on_circle() -> bool:
         p, v = tm.position_ned_m, tm.velocity_ned_mps
-        good = abs(math.hypot(p[0] - centre_ne[0], p[1] - centre_ne[1]) - radius_m) < 5.0 and \
+        good = abs(math.hypot(p[0] - centre_ne[0], p[1] - centre_ne[1]) - radius_m) < tol_m and \
             abs(math.hypot(v[0], v[1]) - speed_mps) < 1.0
         t = tm.time_boot_ms * 1e-3
         if not good:
