@@ -20,7 +20,8 @@ def test_jacobians_match_finite_differences(cost: str) -> None:
     )
     x = 0.3 * rng.standard_normal(24)
     f, g = prob.fun(x)
-    _, _, _, jeq, _, jin = prob._evaluate(x)
+    _, _, _, jeq, _, _ = prob._evaluate(x)
+    jin = prob.jineq(x)
     eps = 1e-6
     for i in range(24):
         xp, xm = x.copy(), x.copy()

@@ -33,6 +33,7 @@ The solver is scipy's SLSQP, with all functions evaluated together once per iter
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -98,11 +99,10 @@ class InnerProblem:
         self.L_ref = max(length_ref_m, 1.0)
         self.v_ref = 0.5 * (limits.v_min_mps + limits.v_max_mps)
         n = self.N
-        self.lower = np.tri(n, n, -1)[:, :, None]  # lower[k, j] = 1 if j < k
         self.idx = np.arange(n)
         self.wp = self.h * self.h * (n - self.idx - 0.5)  # d p_N / d a_j
         self._cache_key: bytes | None = None
-        self._cache: tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self._cache: tuple[Any, ...] | None = None
 
     # ---- evaluation -------------------------------------------------------------------------------------------
     def states(self, accel_ne: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -116,10 +116,18 @@ class InnerProblem:
         p[1:] = self.p0 + np.cumsum(h * v[:-1] + 0.5 * h * h * accel_ne, axis=0)
         return p, v
 
-    def _evaluate(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    def _evaluate(self, x: FloatArray) -> tuple[Any, ...]:
         key = x.tobytes()
         if key == self._cache_key and self._cache is not None:
             return self._cache
+        # a trial iterate may pass through zero speed; the values are then huge, not NaN, and SLSQP backs off
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            out = self._compute(x)
+        self._cache_key = key
+        self._cache = out
+        return out
+
+    def _compute(self, x: FloatArray) -> tuple[Any, ...]:
         lim = self.lim
         N, h, A = self.N, self.h, self.a_ref
         a = x.reshape(N, 2) * A
@@ -147,7 +155,7 @@ class InnerProblem:
         vmid2 = (lim.v_min_mps * (1.0 - lim.between_slack)) ** 2
         add(q / vmid2 - 1.0, 2.0 * m / vmid2, h * m / vmid2)
 
-        s = np.sqrt(np.einsum("ij,ij->i", v, v))
+        s = np.maximum(np.sqrt(np.einsum("ij,ij->i", v, v)), 1e-9)
         t = v / s[:, None]
         nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)  # right of the velocity, seen from above
         ax = np.einsum("ij,ij->i", t, a)
@@ -166,7 +174,7 @@ class InnerProblem:
         # acceleration there is (v x a) / |v(t)|; holding it (within the slack) keeps the flown path's turn
         # radius honest where the lateral box, not r_min, limits the turn
         for w, w_da in ((m, 0.5 * h), (v1, h)):
-            sw = np.sqrt(np.einsum("ij,ij->i", w, w))
+            sw = np.maximum(np.sqrt(np.einsum("ij,ij->i", w, w)), 1e-9)
             ayw = c / sw
             corr = (c / sw**3)[:, None] * w
             dayw_dv = dc_dv / sw[:, None] - corr
@@ -179,7 +187,7 @@ class InnerProblem:
         if r > 0.0:
             r_between = r / (1.0 + lim.between_slack)
             for w, w_da, rr_w in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between)):
-                wn2 = np.einsum("ij,ij->i", w, w)
+                wn2 = np.maximum(np.einsum("ij,ij->i", w, w), 1e-18)
                 wn3 = wn2 ** 1.5
                 rho = rr_w * c / wn3
                 common = (3.0 * rr_w * c / (wn3 * wn2))[:, None] * w
@@ -192,9 +200,8 @@ class InnerProblem:
         F = len(G)
         gv = np.stack(dGv)  # (F, N, 2)
         ga = np.stack(dGa)
-        jac = (self.lower[None, :, :, :] * (h * gv)[:, :, None, :])  # (F, N, N, 2)
-        jac[:, self.idx, self.idx, :] += ga
-        jac_steps = jac.reshape(F * N, 2 * N) * A
+        # the step rows' Jacobian is built on demand, for the working set only (see jineq_rows)
+        jac_pieces = (gv.reshape(F * N, 2), ga.reshape(F * N, 2))
 
         # terminal
         pN = self.p0 + N * h * self.v0 + np.einsum("j,jk->k", self.wp, a)
@@ -215,7 +222,7 @@ class InnerProblem:
         jterm[1] = np.broadcast_to(-2.0 * vN * h / orbit, (N, 2))
 
         ineq = np.concatenate([g_steps, g_term])
-        jineq = np.vstack([jac_steps, jterm.reshape(2, 2 * N) * A])
+        jineq = (jac_pieces, jterm.reshape(2, 2 * N) * A)
         jeq2 = jeq.reshape(2, 2 * N) * A
 
         # objective
@@ -226,8 +233,8 @@ class InnerProblem:
             scale = self.L_ref * self.v_ref
         else:
             sv = s
-            sm = np.sqrt(q)
-            s1 = np.sqrt(e)
+            sm = np.maximum(np.sqrt(q), 1e-9)
+            s1 = np.maximum(np.sqrt(e), 1e-9)
             f_k = h / 6.0 * (sv + 4.0 * sm + s1)
             um, u1 = m / sm[:, None], v1 / s1[:, None]
             df_dv = h / 6.0 * (t + 4.0 * um + u1)
@@ -240,9 +247,7 @@ class InnerProblem:
         later[:-1] = rev[1:]
         grad = ((df_da + h * later) * A / scale).reshape(-1)
 
-        self._cache_key = key
-        self._cache = (f, grad, eq, jeq2, ineq, jineq)
-        return self._cache
+        return f, grad, eq, jeq2, ineq, jineq
 
     # ---- scipy callbacks -------------------------------------------------------------------------------------
     def fun(self, x: FloatArray) -> tuple[float, FloatArray]:
@@ -254,6 +259,30 @@ class InnerProblem:
 
     def jeq(self, x: FloatArray) -> FloatArray:
         return self._evaluate(x)[3]
+
+    def jineq_rows(self, x: FloatArray, rows: NDArray[np.intp]) -> FloatArray:
+        """Rows ``rows`` of the inequality Jacobian (w.r.t. the scaled controls).
+
+        Row ``f * N + k`` of a per-step family depends on control k directly (``dG/da_k``) and on every earlier
+        control through ``v_k`` (``h dG/dv_k``); the last two rows are the arrival's.
+        """
+        (gv, ga), jterm = self._evaluate(x)[5]
+        N, h, A = self.N, self.h, self.a_ref
+        n_steps = gv.shape[0]
+        step_rows = rows[rows < n_steps]
+        k = step_rows % N
+        out = np.empty((len(rows), 2 * N))
+        blk = (self.idx[None, :] < k[:, None])[:, :, None] * (h * gv[step_rows])[:, None, :]  # (R, N, 2)
+        blk[np.arange(len(step_rows)), k, :] += ga[step_rows]
+        out[: len(step_rows)] = blk.reshape(len(step_rows), 2 * N) * A
+        term = rows[rows >= n_steps] - n_steps
+        out[len(step_rows):] = jterm[term]
+        return out
+
+    def jineq(self, x: FloatArray) -> FloatArray:
+        """The whole inequality Jacobian."""
+        n_rows = self._evaluate(x)[4].size
+        return self.jineq_rows(x, np.arange(n_rows))
 
     def max_violation(self, x: FloatArray) -> float:
         _, _, eq, _, ineq, _ = self._evaluate(x)
@@ -283,7 +312,7 @@ class InnerProblem:
                 constraints=[
                     {"type": "eq", "fun": self.eq, "jac": self.jeq},
                     {"type": "ineq", "fun": lambda z, r=rows: self._evaluate(z)[4][r],
-                     "jac": lambda z, r=rows: self._evaluate(z)[5][r]},
+                     "jac": lambda z, r=rows: self.jineq_rows(z, r)},
                 ],
                 options={"maxiter": max(1, max_iter - nit), "ftol": ftol},
             )

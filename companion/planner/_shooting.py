@@ -134,7 +134,7 @@ class _DirectionSearch:
     def _problem(self, t_f: float) -> InnerProblem:
         need = math.ceil(t_f / self.opt.max_step_s - 1e-9)
         if need > self.n_steps:
-            self.n_steps = min(self.opt.max_steps, max(self.opt.min_steps, math.ceil(1.05 * need) + 1))
+            self.n_steps = min(self.opt.max_steps, max(self.opt.min_steps, need))
             self.last_x = None
         return InnerProblem(
             p0_ne=self.p0,
