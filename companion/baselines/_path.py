@@ -170,15 +170,7 @@ def plan_from_path(
     acc[:-1] = (vel[1:] - vel[:-1]) / dt
     radial = scenario.circle.centre_ne - pos[-1]
     acc[-1] = (v * v / scenario.circle.radius_m) * radial / max(float(np.linalg.norm(radial)), 1e-12)
-    samples = PlanSamples(
-        t_s=t,
-        north_m=pos[:, 0].copy(),
-        east_m=pos[:, 1].copy(),
-        v_north_mps=vel[:, 0].copy(),
-        v_east_mps=vel[:, 1].copy(),
-        a_north_mps2=acc[:, 0].copy(),
-        a_east_mps2=acc[:, 1].copy(),
-    )
+    samples = PlanSamples.from_arrays(t, pos, vel, acc)
     gap = None if lower_bound_m is None or lower_bound_m <= 0.0 else (length - lower_bound_m) / lower_bound_m
     return Plan(
         id=scenario.id,

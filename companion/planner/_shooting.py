@@ -348,16 +348,7 @@ def _samples(cand: _Candidate, scenario: Scenario) -> PlanSamples:
     r = p[-1] - prob.c
     speed2 = float(v[-1] @ v[-1])
     a_last = -r / float(np.hypot(*r)) * speed2 / prob.R
-    acc = np.vstack([a, a_last])
-    return PlanSamples(
-        t_s=t,
-        north_m=p[:, 0].copy(),
-        east_m=p[:, 1].copy(),
-        v_north_mps=v[:, 0].copy(),
-        v_east_mps=v[:, 1].copy(),
-        a_north_mps2=acc[:, 0].copy(),
-        a_east_mps2=acc[:, 1].copy(),
-    )
+    return PlanSamples.from_arrays(t, p, v, np.vstack([a, a_last]))
 
 
 def path_length_m(samples: PlanSamples) -> float:

@@ -99,6 +99,21 @@ class PlanSamples:
     a_north_mps2: NDArray[np.float64]
     a_east_mps2: NDArray[np.float64]
 
+    @classmethod
+    def from_arrays(
+        cls, t_s: NDArray[np.float64], pos_ne: NDArray[np.float64], vel_ne: NDArray[np.float64], acc_ne: NDArray[np.float64]
+    ) -> PlanSamples:
+        """From (N+1,) times and (N+1, 2) NED positions, velocities and accelerations."""
+        return cls(
+            t_s=np.asarray(t_s, dtype=float).copy(),
+            north_m=pos_ne[:, 0].copy(),
+            east_m=pos_ne[:, 1].copy(),
+            v_north_mps=vel_ne[:, 0].copy(),
+            v_east_mps=vel_ne[:, 1].copy(),
+            a_north_mps2=acc_ne[:, 0].copy(),
+            a_east_mps2=acc_ne[:, 1].copy(),
+        )
+
     @property
     def n_steps(self) -> int:
         return len(self.t_s) - 1
