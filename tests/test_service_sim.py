@@ -31,6 +31,7 @@ from companion.service.demo import (
     fly_transfer,
     request_at_exit_angle,
     request_orbit,
+    stale_timeout_s,
     takeoff,
     thesis_start,
     wait_on_circle,
@@ -38,11 +39,12 @@ from companion.service.demo import (
 
 pytestmark = pytest.mark.slow
 #: Speed-up of these sessions. At K, one second of vehicle time is 1/K s of wall time on a shared 2-core
-#: machine (with the planner busy on one core), so the position timeout (0.5 s by default) and the autopilot's
-#: offboard-loss timeout (COM_OF_LOSS_T, 1 s) are raised to 3 s of vehicle time (0.25 s of wall time): a
-#: scheduling hiccup of the test machine is not what these tests are about.
+#: machine (with the planner busy on one core), so :func:`companion.service.demo.flight` raises the position
+#: timeout and the simulated PX4's offboard-loss timeout (COM_OF_LOSS_T) to a quarter of a wall second (3 s
+#: of vehicle time here) and the heartbeat timeout to twice that: a scheduling hiccup of the test machine is
+#: not what these tests are about (test_service_core.py tests the timeouts themselves).
 K = 12.0
-STALE_S = 3.0
+STALE_S = stale_timeout_s(K)
 
 
 async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type: ignore[no-untyped-def]
@@ -52,9 +54,8 @@ async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type:
 
 
 async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> None:
-    async with flight(flavor="px4", vehicle="plane", speedup=K, position_timeout_s=STALE_S) as fl:
+    async with flight(flavor="px4", vehicle="plane", speedup=K) as fl:
         calib = await _calibrate(fl, -60.0)
-        await fl.gcs.set_param("COM_OF_LOSS_T", STALE_S, peers=fl.sim)
         await takeoff(fl)
         await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED,
                                 x=0, y=0, peers=fl.sim)
@@ -100,7 +101,7 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         await _until(lambda: core.state is ControlState.ACTIVE, (core.latency_s() * 3 + 30) / K + 10, "control again")
         os.kill(fl.proc.pid, signal.SIGSTOP)
         try:
-            await _until(lambda: core.state is ControlState.IDLE, STALE_S / K + 2.0, "idle after the link loss")
+            await _until(lambda: core.state is ControlState.IDLE, 2 * STALE_S / K + 2.0, "idle after the link loss")
             t_idle = svc.now_s()
             n = len(svc.setpoint_times_s)
             assert "stale" in " ".join(e.text for e in svc.events[-5:])
@@ -119,8 +120,7 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
     thesis transfer from exit angle 0 deg, all in GUIDED."""
     from companion.dynamics import DEFAULT_THESIS_LIMITS
 
-    async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS,
-                      position_timeout_s=STALE_S) as fl:
+    async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS) as fl:
         assert fl.tm.flavor == "ardupilot"
         fl.service.keep_setpoints = bool(os.environ.get("COMPANION_TEST_DUMP"))
         calib = await _calibrate(fl, 0.0)

@@ -115,6 +115,17 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def stale_timeout_s(speedup: float) -> float:
+    """Staleness timeouts for a simulation run ``speedup`` times faster than real time, s of vehicle time.
+
+    A scheduling hiccup of the host (a busy shared machine) of h seconds of wall time is h * speedup seconds of
+    vehicle time, so the service's position timeout and the simulated PX4's offboard-loss timeout
+    (COM_OF_LOSS_T) are raised to a quarter of a wall second (never below the real defaults of 0.5 s / 1 s);
+    the heartbeat timeout to twice that. At speed-up 1 the defaults stand.
+    """
+    return max(1.0, 0.25 * speedup) if speedup > 1.0 else 1.0
+
+
 class Flight:
     """A running simulator, the companion service on its link, and a scripted ground station (255/190)."""
 
@@ -142,10 +153,11 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
     """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first)."""
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
         proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp)
+        stale_s = stale_timeout_s(speedup)
         base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
                                     latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
-                                    position_timeout_s=1.5)
+                                    position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s))
         base.update(cfg)
         service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
                                    recorder=recorder if recorder is not None else open_recorder(None),
@@ -157,6 +169,8 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
             await gcs.start(fl.sim + fl.comp, heartbeat_period_s=max(1.0 / speedup, 0.05))
             await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0,
                          "the vehicle's heartbeat")
+            if gcs.tm.flavor == "px4" and stale_s > 1.0:
+                await gcs.set_param("COM_OF_LOSS_T", stale_s, peers=fl.sim)
             yield fl
         finally:
             await service.shutdown("flight finished")
