@@ -40,7 +40,7 @@ from companion.service.demo import (
 pytestmark = pytest.mark.slow
 #: Speed-up of these sessions. At K, one second of vehicle time is 1/K s of wall time on a shared 2-core
 #: machine (with the planner busy on one core), so :func:`companion.service.demo.flight` raises the position
-#: timeout and the simulated PX4's offboard-loss timeout (COM_OF_LOSS_T) to a quarter of a wall second (3 s
+#: timeout and the simulated PX4's offboard-loss timeout (COM_OF_LOSS_T) to half a wall second (6 s
 #: of vehicle time here) and the heartbeat timeout to twice that: a scheduling hiccup of the test machine is
 #: not what these tests are about (test_service_core.py tests the timeouts themselves).
 K = 12.0

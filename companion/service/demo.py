@@ -120,10 +120,10 @@ def stale_timeout_s(speedup: float) -> float:
 
     A scheduling hiccup of the host (a busy shared machine) of h seconds of wall time is h * speedup seconds of
     vehicle time, so the service's position timeout and the simulated PX4's offboard-loss timeout
-    (COM_OF_LOSS_T) are raised to a quarter of a wall second (never below the real defaults of 0.5 s / 1 s);
-    the heartbeat timeout to twice that. At speed-up 1 the defaults stand.
+    (COM_OF_LOSS_T) are raised to half a wall second (never below the real defaults of 0.5 s / 1 s); the
+    heartbeat timeout to twice that. At speed-up 1 the defaults stand.
     """
-    return max(1.0, 0.25 * speedup) if speedup > 1.0 else 1.0
+    return max(1.0, 0.5 * speedup) if speedup > 1.0 else 1.0
 
 
 class Flight:
