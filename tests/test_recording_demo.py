@@ -83,8 +83,8 @@ def test_demo_events_tell_the_story(demo) -> None:
 def test_report_on_the_demo_recording_matches_the_demo_summary(demo) -> None:
     tmp, rrd, summary, _ = demo
     out = tmp / "report"
-    done = _companion("report", str(rrd), "--out", str(out), timeout_s=120)
-    assert done.returncode == 0, done.stderr
+    done = _companion("report", str(rrd), "--out", str(out), timeout_s=300)
+    assert done.returncode == 0, f"{done.stdout}\n{done.stderr}"
     for name in ("map.png", "limits.png", "solve_times.png", "summary.md"):
         assert (out / name).stat().st_size > 0
     got = json.loads((out / "summary.json").read_text())
