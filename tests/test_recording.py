@@ -6,6 +6,7 @@ import inspect
 import json
 import math
 import os
+import signal
 import threading
 import time
 from pathlib import Path
@@ -311,10 +312,12 @@ def test_live_stream_to_a_viewer(tmp_path: Path) -> None:
         port = s.getsockname()[1]
     out = tmp_path / "received.rrd"
     rerun_bin = os.path.join(sysconfig.get_path("scripts"), "rerun")
+    # the venv's `rerun` is a Python wrapper around the real binary: own session, so the whole group can be ended
     viewer = subprocess.Popen(
         [rerun_bin, "--bind", "127.0.0.1", "--port", str(port), "--save", str(out)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        start_new_session=True,
     )
     try:
         deadline = time.monotonic() + 20.0
@@ -340,7 +343,7 @@ def test_live_stream_to_a_viewer(tmp_path: Path) -> None:
             time.sleep(0.2)
         assert got == len(flight.setpoint_t_s) == 200
     finally:
-        viewer.terminate()
+        os.killpg(viewer.pid, signal.SIGTERM)
         viewer.wait(10.0)
 
 
