@@ -31,7 +31,8 @@ export XDG_CONFIG_HOME=$work/config XDG_CACHE_HOME=$work/cache  # keep rerun's a
 "$rerun_bin" analytics disable >/dev/null 2>&1 || true
 rerun_pid=
 cleanup() {
-  if [ -n "$rerun_pid" ]; then kill "$rerun_pid" 2>/dev/null || true; wait "$rerun_pid" 2>/dev/null || true; fi
+  # rerun runs in its own session (setsid): end the whole group, the venv wrapper and the real binary
+  if [ -n "$rerun_pid" ]; then kill -- "-$rerun_pid" 2>/dev/null || true; wait "$rerun_pid" 2>/dev/null || true; fi
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -55,7 +56,7 @@ web_port=$(free_port)
 grpc_port=$(free_port)
 "$here/.venv/bin/companion" review "$rrd" --dry-run --blueprint-out "$work/companion.rbl" >/dev/null
 
-"$rerun_bin" --serve-web --bind 127.0.0.1 --web-viewer-port "$web_port" --port "$grpc_port" \
+setsid "$rerun_bin" --serve-web --bind 127.0.0.1 --web-viewer-port "$web_port" --port "$grpc_port" \
   "$rrd" "$work/companion.rbl" >"$work/rerun.log" 2>&1 &
 rerun_pid=$!
 
