@@ -117,7 +117,8 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
 async def test_ardupilot_copter_transfer_in_guided() -> None:
     """ArduPilot flavour, a copter given the thesis limits (so it flies like the thesis' vehicle): the companion
     first puts it on the initial circle itself (a transfer from straight flight after take-off), then flies the
-    thesis transfer from exit angle 0 deg, all in GUIDED."""
+    thesis transfer from exit angle 0 deg, all in GUIDED. (With these limits the 500 m circle is the minimum
+    turn radius: an outward error on it cannot be corrected, only outflown.)"""
     from companion.dynamics import DEFAULT_THESIS_LIMITS
 
     async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS) as fl:
