@@ -111,9 +111,12 @@ async def bench(*, seconds: float, planner: str, replan_every_s: float) -> dict[
         t_end = time.monotonic() + seconds
         next_req = time.monotonic()
         busy_since: float | None = None
+        first = True
         while time.monotonic() < t_end:
             now = time.monotonic()
-            if now >= next_req and service.core.pending is None:
+            ready = first or service.core.state is ControlState.ACTIVE  # replans only once in control
+            if now >= next_req and service.core.pending is None and ready:
+                first = False
                 c = centres[i % 2]
                 i += 1
                 await gcs.command(191, 34, (500.0, 20.0, 0, -1.0, 0, 0, -100.0), frame=1, x=0,
