@@ -117,8 +117,9 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
 async def test_ardupilot_copter_transfer_in_guided() -> None:
     """ArduPilot flavour, a copter given the thesis limits (so it flies like the thesis' vehicle): the companion
     first puts it on the initial circle itself (a transfer from straight flight after take-off), then flies the
-    thesis transfer from exit angle 0 deg, all in GUIDED. (With these limits the 500 m circle is the minimum
-    turn radius: an outward error on it cannot be corrected, only outflown.)"""
+    thesis geometry's transfer from exit angle 0 deg, all in GUIDED. The target circle is 600 m here, not the
+    thesis' 500 m: with the thesis limits 500 m is the minimum turn radius, so an outward error on it cannot be
+    corrected, and the simulated copter (unlike the plane) does not hold such a circle within 10 m."""
     from companion.dynamics import DEFAULT_THESIS_LIMITS
 
     async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS) as fl:
@@ -148,8 +149,8 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
         assert first["length_error_pct"] is not None and abs(first["length_error_pct"]) < 3.0, first
         assert fl.tm.mode == "GUIDED"
         await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED, tol_m=2.0, steady_s=10.0)
-        await request_at_exit_angle(fl, 0.0, (0.0, TARGET_EAST_M))
-        m = await fly_transfer(fl)
+        await request_at_exit_angle(fl, 0.0, (0.0, TARGET_EAST_M), target_radius_m=600.0)
+        m = await fly_transfer(fl, radius_m=600.0)
         print("ardupilot copter:", m)
         if os.environ.get("COMPANION_TEST_DUMP"):
             import numpy as np
