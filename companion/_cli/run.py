@@ -7,6 +7,7 @@ import asyncio
 import logging
 import signal
 import sys
+from typing import Any
 
 HELP = "run the companion service: watch the vehicle, take orbit requests, stream optimal transfers"
 
@@ -28,7 +29,7 @@ def build_config(args: argparse.Namespace):  # -> ServiceConfig
     from companion.service._transport import parse_endpoint
 
     cfg = load_config(args.config) if args.config else ServiceConfig()
-    changes: dict[str, object] = {}
+    changes: dict[str, Any] = {}
     if args.endpoint is not None:
         parse_endpoint(args.endpoint, field="--endpoint")
         changes["endpoint"] = args.endpoint

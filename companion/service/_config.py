@@ -205,7 +205,8 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
                 raise ConfigError(f"limits.{key}", f"must be a list [lo, hi], got {box!r}")
             for x in box:
                 _num("limits", key, x)
-        kw["limits"] = VehicleLimits(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in merged.items()})
+        kw["limits"] = VehicleLimits(**{k: (tuple(v) if isinstance(v, list) else v)  # type: ignore[arg-type]
+                                        for k, v in merged.items()})
     limits: VehicleLimits = kw.get("limits", d.limits)
     orbit = data.get("orbit", {})
     if "default_speed_mps" in orbit:

@@ -63,8 +63,10 @@ def parse_endpoint(text: str, *, field: str = "endpoint") -> Endpoint:
 
 
 class Transport(Protocol):
-    peer: str
     send_errors: int
+
+    @property
+    def peer(self) -> str: ...
 
     async def start(self, on_bytes: OnBytes) -> None: ...
     def send(self, data: bytes) -> None: ...

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from companion.planner._types import Plan, PlanSamples, Scenario
+from companion.planner._types import Direction, Plan, PlanSamples, Scenario
 from companion.planner.dubins import shortest_path_to_circle
 
 __all__ = ["plan_dubins", "plan_slow_dubins"]
@@ -28,7 +28,7 @@ def plan_dubins(scenario: Scenario, *, dt_s: float = DEFAULT_DT_S) -> Plan:
     speed = min(max(s0.speed_mps, lim.v_min_mps, 1.0), lim.v_max_mps)
     heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
     c = scenario.circle
-    dirs = ("cw", "ccw") if c.direction == "either" else (c.direction,)
+    dirs: tuple[Direction, ...] = ("cw", "ccw") if c.direction == "either" else (c.direction,)
     best = min((shortest_path_to_circle(s0.position_ne, heading, c.centre_ne, c.radius_m, d, lim.turn_radius_m)
                 for d in dirs), key=lambda d: d.length_m)
     length = best.length_m
