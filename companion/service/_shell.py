@@ -264,7 +264,7 @@ class CompanionService:
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
         self._kill_workers()
-        await asyncio.to_thread(self.recorder.close, 1.0)
+        await asyncio.to_thread(self.recorder.close, 0.8)
         await self.transport.close()
         self.notifier.close()
 
@@ -285,7 +285,7 @@ class CompanionService:
                 p.terminate()
         for p in procs:
             with contextlib.suppress(Exception):
-                p.join(0.5)
+                p.join(0.3)
         self._executor = None
 
     async def run(self, stop: asyncio.Event) -> int:
