@@ -31,6 +31,9 @@ class ConfigError(CompanionError, ValueError):
         self.problem = problem
         super().__init__(f"{field}: {problem}")
 
+    def __reduce__(self) -> tuple[object, ...]:  # survive pickling (planner workers run in other processes)
+        return (type(self), (self.field, self.problem))
+
 
 class ScenarioError(ConfigError):
     """A planning scenario that is malformed or outside the vehicle's limits."""
@@ -74,4 +77,8 @@ class CommandRejected(CompanionError):
     def __init__(self, command: int, result: int, text: str = "") -> None:
         self.command = command
         self.result = result
+        self.text = text
         super().__init__(f"command {command} rejected with MAV_RESULT {result}" + (f": {text}" if text else ""))
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.command, self.result, self.text))

@@ -98,15 +98,16 @@ def flight_summary(
     if np.count_nonzero(after) >= 2:
         ta, na, ea = t[after], n[after], e[after]
         dt = np.diff(ta)
-        speeds = np.hypot(np.diff(na), np.diff(ea)) / np.where(dt > 0, dt, np.inf)
-        mean_speed = float(np.mean(speeds[np.isfinite(speeds)])) if speeds.size else 0.0
+        span = float(ta[-1] - ta[0])
+        # the lap's mean speed: distance over time (a mean of per-sample speeds over-weights bursty samples)
+        mean_speed = path_length_m(na, ea) / span if span > 0 and dt.size else 0.0
         if mean_speed > 0.1:
             lap_s = 2.0 * math.pi * circle_radius_m / mean_speed
             lap_done = bool(ta[-1] >= t_arrival_s + lap_s)
             t_end = min(t_arrival_s + lap_s, float(ta[-1]))
             lap = (ta <= t_end)
             err = np.abs(np.hypot(na - cn, ea - ce) - circle_radius_m)
-            err_max = float(np.max(err[lap]))
+            err_max = float(np.max(err[lap])) if np.any(lap) else None
             last = lap & (ta >= t_arrival_s + 0.75 * (t_end - t_arrival_s))
             err_mean = float(np.mean(err[last])) if np.any(last) else None
     st = np.asarray(setpoint_t_s, float)

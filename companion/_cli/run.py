@@ -16,7 +16,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="TOML configuration (see deploy/companion.toml)")
     parser.add_argument("--endpoint", help="override link.endpoint (udpin:HOST:PORT, udpout:, tcp:, /dev/X:BAUD)")
     parser.add_argument("--speedup", type=float, help="override rates.speedup (for simulators only)")
-    parser.add_argument("--recording", metavar="FILE.rrd", help="override recording.path")
+    parser.add_argument("--record", "--recording", dest="recording", metavar="FILE.rrd", help="override recording.path")
+    parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
     parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
 
@@ -56,7 +57,8 @@ async def _main(args: argparse.Namespace, cfg) -> int:
     from companion.service._worker import DEFAULT_PLANNER
 
     log = logging.getLogger("companion.service")
-    rec = open_recorder(recording_path(cfg.recording_path), on_status=lambda s: log.warning("recorder: %s", s))
+    rec = open_recorder(recording_path(cfg.recording_path), connect_addr=args.rerun_connect,
+                        on_status=lambda s: log.warning("recorder: %s", s))
     service = CompanionService(cfg, planner=args.planner or DEFAULT_PLANNER, recorder=rec)
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()

@@ -25,13 +25,19 @@ class NoOpRecorder:
         return None
 
 
-def open_recorder(path: str | os.PathLike[str] | None, *, on_status: Callable[[str], None] | None = None) -> Any:
-    """A FlightRecorder writing ``path`` (None: off), or a NoOpRecorder saying why there is none."""
+def open_recorder(
+    path: str | os.PathLike[str] | None,
+    *,
+    connect_addr: str | None = None,
+    on_status: Callable[[str], None] | None = None,
+) -> Any:
+    """A FlightRecorder writing ``path`` (None: off) and, with ``connect_addr`` (HOST:PORT), streaming live to a
+    Rerun viewer; or a NoOpRecorder saying why there is none."""
     try:
         from companion.recording import FlightRecorder
     except ImportError:
         return NoOpRecorder("off: companion.recording not available")
     try:
-        return FlightRecorder(path, on_status=on_status)
+        return FlightRecorder(path, connect_addr=connect_addr, on_status=on_status)
     except Exception as exc:
         return NoOpRecorder(f"stopped: {type(exc).__name__}: {exc}")

@@ -120,7 +120,7 @@ class CompanionService:
                                                   *o.velocity_ned_mps[:2]))
                     self.recorder.log_setpoint(t_vehicle_s=self.core.vehicle_time_s(now),
                                                position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
-                                               accel_ned_mps2=o.accel_ned_mps2)
+                                               accel_ned_mps2=o.accel_ned_mps2, session=self.core.stream_session)
 
     def _log(self, entry: Log, now: float | None = None) -> None:
         self.events.append(entry)

@@ -331,7 +331,7 @@ async def fly(args: Any) -> dict[str, Any]:
     summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": args.vehicle, "exit_angle_deg": args.exit_angle,
                                "speedup": k, "ok": False, "failure": None}
     rec_path = args.record or None  # (made absolute by the CLI)
-    rec = open_recorder(rec_path)
+    rec = open_recorder(rec_path, connect_addr=getattr(args, "rerun_connect", None))
     try:
         async with flight(flavor=args.flavor, vehicle=args.vehicle, speedup=k, recorder=rec,
                           planner=getattr(args, "planner", None)) as fl:
