@@ -165,3 +165,18 @@ def test_check_catches_a_broken_plan(thesis_plans: dict[int, tuple[Scenario, Pla
     assert any("arrives" in p for p in check_samples(smp, wrong_way))
     moved = dataclasses.replace(sc, circle=dataclasses.replace(sc.circle, radius_m=sc.circle.radius_m + 2.0))
     assert any("off the circle" in p for p in check_samples(smp, moved))
+
+
+def test_time_budget_bounds_the_solve() -> None:
+    import time
+
+    from companion.planner import PlannerOptions
+
+    sc = random_scenarios(80, seed=1)[72]  # a long transfer (N ~ 150) that takes seconds
+    t0 = time.perf_counter()
+    plan = plan_transfer(sc, options=PlannerOptions(time_budget_s=0.5))
+    assert time.perf_counter() - t0 < 0.5 + 2.0  # one SLSQP iteration past the deadline at most
+    if not plan.ok:
+        assert plan.status == "infeasible" and "budget" in plan.message
+    else:
+        assert_sound(plan, sc)

@@ -11,7 +11,8 @@ def test_planner_public_names() -> None:
         [
             "DEFAULT_PLANNER_OPTIONS", "CheckOptions", "MovingTarget", "OuterPoint", "Plan", "PlanSamples",
             "PlannerOptions", "Scenario", "StartState", "TargetCircle", "check_samples", "error_plan",
-            "path_length_m", "plan_json_line", "plan_transfer", "scenario_from_dict", "validate_scenario",
+            "path_length_m", "plan_json_line", "plan_transfer", "plan_transfer_in_flight", "scenario_from_dict",
+            "validate_scenario",
         ]
     )
     for name in companion.planner.__all__:

@@ -35,9 +35,10 @@ __all__ = [
     "path_length_m",
     "plan_json_line",
     "plan_transfer",
+    "plan_transfer_in_flight",
     "scenario_from_dict",
     "validate_scenario",
 ]
 
 
-from companion.planner._shooting import plan_transfer
+from companion.planner._shooting import plan_transfer, plan_transfer_in_flight

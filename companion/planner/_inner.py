@@ -32,6 +32,8 @@ The solver is scipy's SLSQP, with all functions evaluated together once per iter
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -288,7 +290,16 @@ class InnerProblem:
         _, _, eq, _, ineq, _ = self._evaluate(x)
         return float(max(np.max(np.abs(eq)), max(0.0, -float(np.min(ineq)))))
 
-    def solve(self, x0: FloatArray, *, max_iter: int, ftol: float, screen: float = 0.4, feas_tol: float = 1e-6) -> InnerResult:
+    def solve(
+        self,
+        x0: FloatArray,
+        *,
+        max_iter: int,
+        ftol: float,
+        screen: float = 0.4,
+        feas_tol: float = 1e-6,
+        deadline: float = math.inf,
+    ) -> InnerResult:
         """SLSQP from ``x0``, on a working set of the inequality rows.
 
         Most of the thirteen per-step inequalities are far from active at any step, and SLSQP's cost grows with
@@ -302,6 +313,12 @@ class InnerProblem:
         x = np.asarray(x0, dtype=float)
         nit = 0
         res = None
+
+        def stop_at_deadline(_xk: FloatArray) -> None:
+            if time.perf_counter() > deadline:
+                raise StopIteration
+
+
         for _ in range(4):
             rows = np.flatnonzero(active)
             res = minimize(
@@ -315,12 +332,13 @@ class InnerProblem:
                      "jac": lambda z, r=rows: self.jineq_rows(z, r)},
                 ],
                 options={"maxiter": max(1, max_iter - nit), "ftol": ftol},
+                callback=stop_at_deadline,
             )
             nit += int(res.nit)
             x = np.asarray(res.x, dtype=float)
             g = self._evaluate(x)[4]
             violated = (g < -feas_tol) & ~active
-            if not np.any(violated) or nit >= max_iter:
+            if not np.any(violated) or nit >= max_iter or time.perf_counter() > deadline:
                 break
             active |= g <= screen
         assert res is not None

@@ -42,7 +42,7 @@ from companion.planner.dubins import DubinsToCircle, shortest_path_to_circle
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["DEFAULT_PLANNER_OPTIONS", "PlannerOptions", "plan_transfer"]
+__all__ = ["DEFAULT_PLANNER_OPTIONS", "IN_FLIGHT_PLANNER_OPTIONS", "PlannerOptions", "plan_transfer", "plan_transfer_in_flight"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -59,6 +59,7 @@ class PlannerOptions:
     tie_step_rel: float = 0.03  #: step down in t_f when breaking ties by time
     walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls
     outer_iter_budget: int = 800  #: SLSQP iterations one plan may spend before it keeps the best it found
+    time_budget_s: float | None = None  #: wall-clock time after which the outer search keeps its best (None: no limit)
     tie_max_iter: int = 25  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
     feas_tol: float = 1e-6  #: scaled constraint violation accepted from the inner solve
     outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
@@ -67,6 +68,9 @@ class PlannerOptions:
 
 
 DEFAULT_PLANNER_OPTIONS = PlannerOptions()
+#: What the service plans with: the same search, but it keeps its best plan after 8 s of wall time, so a replan
+#: in flight cannot stall for long (the service predicts the start state for the plan's expected latency).
+IN_FLIGHT_PLANNER_OPTIONS = PlannerOptions(time_budget_s=8.0)
 
 
 def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
@@ -104,6 +108,7 @@ class _DirectionSearch:
         *,
         lower_bound_m: float,
         budget: list[int] | None = None,
+        deadline: float = math.inf,
     ) -> None:
         self.sc = scenario
         self.lower_bound_m = lower_bound_m
@@ -125,11 +130,12 @@ class _DirectionSearch:
         self.results: dict[float, tuple[InnerResult, InnerProblem, bool]] = {}
         self.last_x: FloatArray | None = None
         self.budget = budget if budget is not None else [options.outer_iter_budget]
+        self.deadline = deadline
 
     @property
     def exhausted(self) -> bool:
         """True once the outer search has spent its iteration budget (it then keeps the best it has)."""
-        return self.budget[0] <= 0
+        return self.budget[0] <= 0 or time.perf_counter() > self.deadline
 
     def _problem(self, t_f: float) -> InnerProblem:
         need = math.ceil(t_f / self.opt.max_step_s - 1e-9)
@@ -166,11 +172,11 @@ class _DirectionSearch:
         reuse = not fresh and self.last_x is not None and self.last_x.size == 2 * prob.N
         x0 = self.last_x if reuse and self.last_x is not None else self.warm_x(prob, profile)
         iters = max_iter or self.opt.inner_max_iter
-        res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol)
+        res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol, deadline=self.deadline)
         self.budget[0] -= res.n_iter
         ok = prob.max_violation(res.x) <= self.opt.feas_tol
         if not ok and self.last_x is not None and max_iter is None:  # a stale warm start can mislead: retry
-            res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol)
+            res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol, deadline=self.deadline)
             self.budget[0] -= res2.n_iter
             ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
             if ok2 or not ok:
@@ -432,6 +438,7 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
 
     candidates: list[_Candidate] = []
     budget = [options.outer_iter_budget]  # SLSQP iterations this plan may spend, shared by every search
+    deadline = t0 + options.time_budget_s if options.time_budget_s is not None else math.inf
     # A zero-order-hold path cannot follow an arc of exactly the minimum radius while keeping speed and curvature
     # between samples, so where the analytic path only just touches the circle its discrete twin misses it. If
     # no final time is feasible, warm-start again from the analytic path for a slightly wider turn radius.
@@ -440,9 +447,9 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
         for db in paths:
             if candidates and _dominated(candidates[0], db, scenario, cost):
                 continue
-            if budget[0] <= 0:
+            if budget[0] <= 0 or time.perf_counter() > deadline:
                 break
-            search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound, budget=budget)
+            search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound, budget=budget, deadline=deadline)
             if cost == "distance":
                 t_f = search.search_distance()
             elif cost == "time":
@@ -467,8 +474,8 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
             lower_bound_m=lower_bound,
             solve_time_ms=elapsed_ms(),
             message=(
-                "no feasible transfer found within the solver's iteration budget"
-                if budget[0] <= 0
+                "no feasible transfer found within the solver's iteration or time budget"
+                if budget[0] <= 0 or time.perf_counter() > deadline
                 else "no transfer satisfies the limits: the shooting solve found no feasible final time"
             )
             + (f" ({why})" if why else ""),
@@ -525,3 +532,8 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
         planner="shooting",
         outer_search=tuple(sorted(cand.outer, key=lambda p: p.t_f_s)),
     )
+
+
+def plan_transfer_in_flight(scenario: Scenario) -> Plan:
+    """:func:`plan_transfer` with :data:`IN_FLIGHT_PLANNER_OPTIONS` (an 8 s wall-clock budget)."""
+    return plan_transfer(scenario, options=IN_FLIGHT_PLANNER_OPTIONS)

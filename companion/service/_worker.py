@@ -9,7 +9,7 @@ import sys
 import time
 from typing import Any
 
-DEFAULT_PLANNER = "companion.planner:plan_transfer"
+DEFAULT_PLANNER = "companion.planner:plan_transfer_in_flight"  # keeps its best plan after 8 s
 
 
 def load_planner(path: str) -> Any:
