@@ -60,7 +60,7 @@ class PlannerOptions:
     walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls
     outer_iter_budget: int = 800  #: SLSQP iterations one plan may spend before it keeps the best it found
     time_budget_s: float | None = None  #: wall-clock time after which the outer search keeps its best (None: no limit)
-    tie_max_iter: int = 25  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
+    tie_max_iter: int = 15  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
     feas_tol: float = 1e-6  #: scaled constraint violation accepted from the inner solve
     outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
     warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
