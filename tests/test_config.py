@@ -59,9 +59,11 @@ def test_bad_values_name_their_key(doc: dict, key: str) -> None:  # type: ignore
     assert err.value.field == key
 
 
-def test_serial_endpoint_says_what_is_missing() -> None:
-    with pytest.raises(ConfigError, match="pyserial"):
-        config_from_dict({"link": {"endpoint": "/dev/ttyAMA0:921600"}})
+def test_serial_endpoint_needs_a_standard_baud() -> None:
+    config_from_dict({"link": {"endpoint": "/dev/ttyAMA0:921600"}})
+    with pytest.raises(ConfigError, match="standard rate") as err:
+        config_from_dict({"link": {"endpoint": "/dev/ttyAMA0:12345"}})
+    assert err.value.field == "link.endpoint"
 
 
 def test_unreadable_and_unparsable_files(tmp_path: Path) -> None:

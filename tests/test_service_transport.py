@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 
 import pytest
 
@@ -110,3 +111,50 @@ async def test_memory_pair() -> None:
     a.send(b"x")
     await asyncio.sleep(0)
     assert got == [b"x"] and a.sent == [b"x"]
+
+
+async def test_serial_over_a_pty_carries_mavlink_both_ways() -> None:
+    """A pseudo-terminal stands in for the flight controller's serial port: frames written at the far end
+    arrive through the transport, and what the transport sends arrives there, whole."""
+    import os
+
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from companion.service._transport import SerialTransport
+
+    master, slave = os.openpty()
+    os.set_blocking(master, False)
+    try:
+        t = make_transport(f"{os.ttyname(slave)}:921600")
+        assert isinstance(t, SerialTransport)
+        got = bytearray()
+        await t.start(got.extend)
+        mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+        hb = mav.heartbeat_encode(2, 12, 0, 0, 0).pack(mav)
+        os.write(master, hb * 3)
+        for _ in range(100):
+            if len(got) >= 3 * len(hb):
+                break
+            await asyncio.sleep(0.01)
+        assert bytes(got) == hb * 3
+        parser = mavlink2.MAVLink(None)
+        t.send(hb)
+        back = b""
+        for _ in range(100):
+            with contextlib.suppress(BlockingIOError):
+                back += os.read(master, 4096)
+            if len(back) >= len(hb):
+                break
+            await asyncio.sleep(0.01)
+        msgs = parser.parse_buffer(back) or []
+        assert [m.get_type() for m in msgs] == ["HEARTBEAT"]
+        assert t.send_errors == 0
+        await t.close()
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+async def test_serial_device_that_does_not_exist_is_a_link_error() -> None:
+    with pytest.raises(LinkError, match="cannot open"):
+        await make_transport("/dev/companion-no-such-tty:57600").start(lambda b: None)

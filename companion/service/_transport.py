@@ -6,7 +6,7 @@ counted in ``send_errors``), ``await close()``, and ``peer`` for logging. Endpoi
 - ``udpin:HOST:PORT``  listen; the peer is learnt from the first datagram (as mavutil does)
 - ``udpout:HOST:PORT`` send to HOST:PORT (bound to an ephemeral local port the peer replies to)
 - ``tcp:HOST:PORT``    connect to a TCP server (e.g. ArduPilot SITL's 5760)
-- ``/dev/ttyXXX:BAUD`` serial, only if pyserial is installed (it is not a dependency; refused with a reason)
+- ``/dev/ttyXXX:BAUD`` serial (a POSIX tty set raw at BAUD with the standard library's termios; no pyserial)
 - ``memory:``          an in-process pair for tests (:func:`memory_pair`)
 
 OS errors are mapped to :class:`companion.errors.LinkError` here, at the boundary.
@@ -16,15 +16,15 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import importlib.util
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 from companion.errors import ConfigError, LinkError
 
-__all__ = ["Endpoint", "MemoryTransport", "TcpTransport", "Transport", "UdpTransport", "make_transport",
-           "memory_pair", "parse_endpoint"]
+__all__ = ["Endpoint", "MemoryTransport", "SerialTransport", "TcpTransport", "Transport", "UdpTransport",
+           "make_transport", "memory_pair", "parse_endpoint"]
 
 OnBytes = Callable[[bytes], None]
 
@@ -46,8 +46,8 @@ def parse_endpoint(text: str, *, field: str = "endpoint") -> Endpoint:
         dev, _, baud = text.rpartition(":")
         if not dev or not baud.isdigit() or int(baud) <= 0:
             raise ConfigError(field, f"serial endpoint must be /dev/NAME:BAUD, got {text!r}")
-        if importlib.util.find_spec("serial") is None:
-            raise ConfigError(field, "serial endpoints need pyserial, which is not installed (pip install pyserial)")
+        if _baud_constant(int(baud)) is None:
+            raise ConfigError(field, f"baud {baud} is not a standard rate (e.g. 57600, 115200, 921600), got {text!r}")
         return Endpoint("serial", device=dev, baud=int(baud))
     kind, sep, rest = text.partition(":")
     if not sep or kind not in ("udpin", "udpout", "tcp", "udp"):
@@ -215,6 +215,103 @@ class MemoryTransport:
         self.on_bytes = None
 
 
+def _baud_constant(baud: int) -> int | None:
+    import termios
+
+    value = getattr(termios, f"B{baud}", None)
+    return value if isinstance(value, int) else None
+
+
+class SerialTransport:
+    """A serial port (e.g. ``/dev/ttyAMA0:921600`` to a flight controller's TELEM port), 8N1, raw, no flow control.
+
+    Opened non-blocking and read from the event loop (``add_reader``); writes that the tty cannot take at once
+    are queued and flushed by ``add_writer``, so ``send`` never blocks the loop.
+    """
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.send_errors = 0
+        self._fd: int | None = None
+        self._pending = bytearray()
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    @property
+    def peer(self) -> str:
+        return f"{self.endpoint.device}:{self.endpoint.baud}"
+
+    async def start(self, on_bytes: OnBytes) -> None:
+        import termios
+        import tty
+
+        try:
+            fd = os.open(self.endpoint.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        except OSError as exc:
+            raise LinkError(f"cannot open {self.peer}: {exc.strerror or exc}") from None
+        try:
+            tty.setraw(fd)
+            attrs = termios.tcgetattr(fd)
+            speed = _baud_constant(self.endpoint.baud)
+            assert speed is not None  # parse_endpoint checked it
+            attrs[4] = attrs[5] = speed
+            attrs[2] = (attrs[2] | termios.CLOCAL | termios.CREAD) & ~termios.CRTSCTS
+            termios.tcsetattr(fd, termios.TCSANOW, attrs)
+        except (OSError, termios.error) as exc:
+            os.close(fd)
+            raise LinkError(f"cannot configure {self.peer}: {exc}") from None
+        self._fd = fd
+        self._loop = asyncio.get_running_loop()
+
+        def readable() -> None:
+            try:
+                data = os.read(fd, 65536)
+            except BlockingIOError:
+                return
+            except OSError:
+                self.send_errors += 1
+                return
+            if data:
+                on_bytes(data)
+
+        self._loop.add_reader(fd, readable)
+
+    def _flush(self) -> None:
+        if self._fd is None:
+            return
+        try:
+            n = os.write(self._fd, self._pending)
+            del self._pending[:n]
+        except BlockingIOError:
+            pass
+        except OSError:
+            self.send_errors += 1
+            self._pending.clear()
+        if not self._pending and self._loop is not None:
+            self._loop.remove_writer(self._fd)
+
+    def send(self, data: bytes) -> None:
+        if self._fd is None or self._loop is None:
+            self.send_errors += 1
+            return
+        if len(self._pending) > 1 << 20:  # a dead port: drop rather than grow without bound
+            self.send_errors += 1
+            return
+        was_empty = not self._pending
+        self._pending += data
+        if was_empty:
+            self._flush()
+            if self._pending:
+                self._loop.add_writer(self._fd, self._flush)
+
+    async def close(self) -> None:
+        if self._fd is not None and self._loop is not None:
+            self._loop.remove_reader(self._fd)
+            self._loop.remove_writer(self._fd)
+            with contextlib.suppress(OSError):
+                os.close(self._fd)
+        self._fd = None
+
+
 def memory_pair() -> tuple[MemoryTransport, MemoryTransport]:
     a, b = MemoryTransport(), MemoryTransport()
     a.other, b.other = b, a
@@ -229,4 +326,4 @@ def make_transport(text: str) -> Transport:
         return TcpTransport(ep)
     if ep.kind == "memory":
         return MemoryTransport()
-    raise ConfigError("link.endpoint", "serial transport is not implemented in this build (pyserial not bundled)")
+    return SerialTransport(ep)
