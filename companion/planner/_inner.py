@@ -41,6 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
+from companion.dynamics import zoh_propagate
+
 FloatArray = NDArray[np.float64]
 
 
@@ -108,15 +110,8 @@ class InnerProblem:
 
     # ---- evaluation -------------------------------------------------------------------------------------------
     def states(self, accel_ne: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Positions and velocities (N+1, 2) from controls (N, 2)."""
-        h = self.h
-        v = np.empty((self.N + 1, 2))
-        v[0] = self.v0
-        v[1:] = self.v0 + h * np.cumsum(accel_ne, axis=0)
-        p = np.empty_like(v)
-        p[0] = self.p0
-        p[1:] = self.p0 + np.cumsum(h * v[:-1] + 0.5 * h * h * accel_ne, axis=0)
-        return p, v
+        """Positions and velocities (N+1, 2, local NED) from controls (N, 2): the shared dynamics function."""
+        return zoh_propagate(self.p0, self.v0, accel_ne, self.h)
 
     def _evaluate(self, x: FloatArray) -> tuple[Any, ...]:
         key = x.tobytes()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from typing import Any
 
 from companion.errors import ScenarioError
@@ -45,6 +44,3 @@ def plan_from_json_text(text: str, *, where: str = "") -> tuple[Plan, str | None
         msg = f"{prefix}{exc}"
         return error_plan(ident, msg), msg
 
-
-def is_finite_number(x: object) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)

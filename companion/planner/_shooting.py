@@ -110,7 +110,6 @@ class _DirectionSearch:
         budget: list[int] | None = None,
         deadline: float = math.inf,
     ) -> None:
-        self.sc = scenario
         self.lower_bound_m = lower_bound_m
         self.db = db
         self.cost = cost
