@@ -5,8 +5,11 @@ over the controls at fixed final time, outer search over the final time), warm-s
 the analytic shortest curvature-bounded path to the circle (:mod:`companion.planner.dubins`).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from companion.planner._io import error_plan, plan_json_line
-from companion.planner._shooting import DEFAULT_PLANNER_OPTIONS, PlannerOptions, path_length_m
 from companion.planner._types import (
     MovingTarget,
     OuterPoint,
@@ -18,6 +21,15 @@ from companion.planner._types import (
 )
 from companion.planner._validate import scenario_from_dict, validate_scenario
 from companion.planner.check import CheckOptions, check_samples
+
+if TYPE_CHECKING:
+    from companion.planner._shooting import (
+        DEFAULT_PLANNER_OPTIONS,
+        PlannerOptions,
+        path_length_m,
+        plan_transfer,
+        plan_transfer_in_flight,
+    )
 
 __all__ = [
     "DEFAULT_PLANNER_OPTIONS",
@@ -41,4 +53,15 @@ __all__ = [
 ]
 
 
-from companion.planner._shooting import plan_transfer, plan_transfer_in_flight
+
+# The solver's names import scipy (~0.4 s); load them on first use so that code needing only the types (the
+# service's core, the small CLIs) starts fast.
+_SOLVER_NAMES = ("DEFAULT_PLANNER_OPTIONS", "PlannerOptions", "path_length_m", "plan_transfer", "plan_transfer_in_flight")
+
+
+def __getattr__(name: str) -> object:
+    if name in _SOLVER_NAMES:
+        from companion.planner import _shooting
+
+        return getattr(_shooting, name)
+    raise AttributeError(f"module 'companion.planner' has no attribute {name!r}")
