@@ -52,16 +52,18 @@ class PlannerOptions:
     max_step_s: float = 2.0  #: longest zero-order-hold step (the interface allows at most 2 s)
     min_steps: int = 12
     max_steps: int = 240
-    margin: float = 1e-5  #: relative safety margin on every limit inside the solver (solver tolerance is ~1e-8)
+    margin: float = 3e-4  #: safety margin on every limit inside the solver: three times ``feas_tol``
     inner_max_iter: int = 100
-    inner_ftol: float = 1e-6
+    #: SLSQP's accuracy: it stops when the scaled cost changes by less than this (1e-4 of the path length, a
+    #: fiftieth of the 0.5 % certificate) and the constraints are violated by less than this in sum
+    inner_ftol: float = 1e-4
     certify_rel: float = 5e-3  #: a distance plan this close to the lower bound ends the outer search
     tie_step_rel: float = 0.03  #: step down in t_f when breaking ties by time
     walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls
     outer_iter_budget: int = 800  #: SLSQP iterations one plan may spend before it keeps the best it found
     time_budget_s: float | None = None  #: wall-clock time after which the outer search keeps its best (None: no limit)
     tie_max_iter: int = 15  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
-    feas_tol: float = 1e-6  #: scaled constraint violation accepted from the inner solve
+    feas_tol: float = 1e-4  #: scaled constraint violation accepted from the inner solve (``margin`` covers it)
     outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
     warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
@@ -74,14 +76,18 @@ IN_FLIGHT_PLANNER_OPTIONS = PlannerOptions(time_budget_s=8.0)
 
 
 def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
+    """The limits shrunk by ``margin``: relative for speed and turn radius, and for the acceleration box a
+    fraction of its largest bound (the solver's acceleration rows are scaled by it, so a row's tolerance is an
+    absolute amount of acceleration, and a small bound of the box needs the same absolute margin as a large one)."""
     m = margin
+    box = m * max(abs(lim.accel_body_x_mps2[0]), lim.accel_body_x_mps2[1], abs(lim.accel_body_y_mps2[0]), lim.accel_body_y_mps2[1])
     return SolverLimits(
         v_min_mps=lim.v_min_mps * (1 + m),
         v_max_mps=lim.v_max_mps * (1 - m),
-        ax_lo=lim.accel_body_x_mps2[0] * (1 - m),
-        ax_hi=lim.accel_body_x_mps2[1] * (1 - m),
-        ay_lo=lim.accel_body_y_mps2[0] * (1 - m),
-        ay_hi=lim.accel_body_y_mps2[1] * (1 - m),
+        ax_lo=lim.accel_body_x_mps2[0] + box,
+        ax_hi=lim.accel_body_x_mps2[1] - box,
+        ay_lo=lim.accel_body_y_mps2[0] + box,
+        ay_hi=lim.accel_body_y_mps2[1] - box,
         r_min_m=lim.r_min_m * (1 + m),
         a_lat_max_mps2=lim.accel_lat_max_mps2 * (1 - m),
     )
@@ -158,7 +164,7 @@ class _DirectionSearch:
         prof = {"fast": self.fast, "cruise": self.cruise, "slow": self.slow}[profile]
         pos, vel = sample_profile(self.db.path, prof, prob.T, prob.N)
         a = fit_controls(self.p0, self.v0, pos, vel, prob.T)
-        return (a / prob.a_ref).reshape(-1)
+        return prob.variables(a)
 
     def evaluate(
         self, t_f: float, profile: str = "fast", *, max_iter: int | None = None, fresh: bool = False
@@ -171,11 +177,11 @@ class _DirectionSearch:
         reuse = not fresh and self.last_x is not None and self.last_x.size == 2 * prob.N
         x0 = self.last_x if reuse and self.last_x is not None else self.warm_x(prob, profile)
         iters = max_iter or self.opt.inner_max_iter
-        res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol, deadline=self.deadline)
+        res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
         self.budget[0] -= res.n_iter
         ok = prob.max_violation(res.x) <= self.opt.feas_tol
         if not ok and self.last_x is not None and max_iter is None:  # a stale warm start can mislead: retry
-            res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol, deadline=self.deadline)
+            res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
             self.budget[0] -= res2.n_iter
             ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
             if ok2 or not ok:
