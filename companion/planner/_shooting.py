@@ -193,13 +193,19 @@ class _DirectionSearch:
         return res, ok
 
     # ---- outer searches ---------------------------------------------------------------------------------------
-    def _shortest_feasible(self, t_start: float, profile: str) -> float | None:
-        """Smallest feasible t_f near ``t_start`` to within ``outer_rel_tol`` (None if none found)."""
+    def _shortest_feasible(self, t_start: float, profile: str, *, infeasible_at: float | None = None) -> float | None:
+        """Smallest feasible t_f near ``t_start`` to within ``outer_rel_tol`` (None if none found).
+
+        ``infeasible_at``: a shorter final time already found infeasible, so the search need not look below it
+        (an infeasible inner solve is the expensive kind: it runs to its iteration limit).
+        """
         tol = self.opt.outer_rel_tol
         lo: float | None
         hi: float | None
         _, ok = self.evaluate(t_start, profile)
-        if ok:
+        if ok and infeasible_at is not None and infeasible_at < t_start:
+            hi, lo = t_start, infeasible_at
+        elif ok:
             hi, lo = t_start, None
             t = t_start
             for _ in range(3):
@@ -244,7 +250,7 @@ class _DirectionSearch:
         t0 = self.cruise.duration_s
         res, ok = self.evaluate(t0, "cruise")
         if not ok:
-            t_feas = self._shortest_feasible(t0 * 1.03, "cruise")
+            t_feas = self._shortest_feasible(t0 * 1.03, "cruise", infeasible_at=t0)
             if t_feas is None:
                 return None
             t0 = t_feas
