@@ -64,6 +64,21 @@ def test_random_scenarios_within_one_percent_of_the_bound() -> None:
         assert plan.gap is not None and -0.01 <= plan.gap <= 0.01, (sc.id, plan.gap)
 
 
+def test_short_uncertified_transfer_is_solved_again_on_a_finer_grid() -> None:
+    from companion.planner import PlannerOptions
+
+    sc = random_scenarios(121, seed=1)[120]  # a 30 s transfer: 2 s steps are too coarse to follow the bound
+    coarse = plan_transfer(sc, options=PlannerOptions(refine_below_steps=0))
+    assert coarse.ok and coarse.gap is not None and coarse.gap > 0.01
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.samples is not None and coarse.samples is not None
+    assert plan.samples.n_steps == 2 * coarse.samples.n_steps
+    assert plan.length_m is not None and coarse.length_m is not None and plan.length_m < coarse.length_m
+    assert plan.gap is not None and plan.gap <= 0.01
+    assert f"grid of {plan.samples.n_steps} steps" in plan.message
+
+
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
 def test_every_plan_obeys_dynamics_limits_and_arrival(sc: Scenario) -> None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,6 +67,7 @@ class PlannerOptions:
     outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
     warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
+    refine_below_steps: int = 24  #: an uncertified distance plan of fewer steps is solved again on a grid twice as fine
 
 
 DEFAULT_PLANNER_OPTIONS = PlannerOptions()
@@ -411,6 +412,29 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
     """
     t0 = time.perf_counter()
     validate_scenario(scenario)
+    plan = _plan(scenario, options, t0)
+    # A short transfer has few steps of up to 2 s, and a zero-order hold that coarse cannot follow the shortest
+    # path closely (an arc flown as a few chords that must each keep the curvature limit between samples). If
+    # such a distance plan is not certified, solve again on a grid twice as fine and keep the shorter plan.
+    n = plan.samples.n_steps if plan.samples is not None else 0
+    if (
+        plan.cost_kind == "distance"
+        and plan.status in ("optimal", "feasible")
+        and plan.gap is not None
+        and plan.gap > options.certify_rel
+        and 0 < n < options.refine_below_steps
+        and (options.time_budget_s is None or time.perf_counter() - t0 < 0.5 * options.time_budget_s)
+    ):
+        fine = _plan(scenario, replace(options, min_steps=2 * n), t0)
+        if fine.status in ("optimal", "feasible") and fine.length_m is not None and fine.length_m < plan.length_m - 1e-6:
+            plan = replace(fine, message=f"{fine.message}; on a grid of {2 * n} steps (the {n}-step plan was {100 * (plan.gap or 0.0):.2f}% above the bound)")
+        else:
+            plan = replace(plan, solve_time_ms=fine.solve_time_ms)
+    return plan
+
+
+def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
+    """:func:`plan_transfer` after validation; ``t0`` is when the plan was asked for (its solve time counts from it)."""
     cost, why = choose_cost(scenario)
     lim = scenario.limits
     turn_r = lim.bound_turn_radius_m
