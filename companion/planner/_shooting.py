@@ -53,7 +53,7 @@ class PlannerOptions:
     min_steps: int = 12
     max_steps: int = 240
     margin: float = 3e-4  #: safety margin on every limit inside the solver: three times ``feas_tol``
-    inner_max_iter: int = 100
+    inner_max_iter: int = 40  #: a feasible inner solve converges in 2-30 iterations; an infeasible one runs to this
     #: SLSQP's accuracy: it stops when the scaled cost changes by less than this (1e-4 of the path length, a
     #: fiftieth of the 0.5 % certificate) and the constraints are violated by less than this in sum
     inner_ftol: float = 1e-4
@@ -181,8 +181,8 @@ class _DirectionSearch:
         res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
         self.budget[0] -= res.n_iter
         ok = prob.max_violation(res.x) <= self.opt.feas_tol
-        if not ok and self.last_x is not None and max_iter is None:  # a stale warm start can mislead: retry
-            res2 = prob.solve(self.warm_x(prob, profile), max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
+        if not ok and reuse and max_iter is None:  # the last optimum can mislead: retry from the profile, briefly
+            res2 = prob.solve(self.warm_x(prob, profile), max_iter=max(10, iters // 2), ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
             self.budget[0] -= res2.n_iter
             ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
             if ok2 or not ok:
