@@ -79,6 +79,17 @@ def test_short_uncertified_transfer_is_solved_again_on_a_finer_grid() -> None:
     assert f"grid of {plan.samples.n_steps} steps" in plan.message
 
 
+def test_an_uncertified_plan_says_why_when_the_start_speed_makes_the_bound_loose() -> None:
+    sc = random_scenarios(152, seed=1)[151]  # starts at 1.7x v_min, 0.6 turn radii from a circle it must join
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.gap is not None and plan.gap > 0.005
+    assert "above the lower bound" in plan.message and "not tight here" in plan.message
+    assert f"{sc.start.speed_mps:.1f} m/s" in plan.message
+    certified = plan_transfer(thesis_scenario(-45))  # starts at v_min: nothing to explain
+    assert "certified within" in certified.message and "not tight" not in certified.message
+
+
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
 def test_every_plan_obeys_dynamics_limits_and_arrival(sc: Scenario) -> None:

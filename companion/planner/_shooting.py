@@ -549,6 +549,17 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     message = f"{cost} plan, {cand.result.n_iter} SLSQP iterations at the chosen t_f"
     if certified:
         message += f", certified within {100 * gap:.2f}% of the shortest possible path"
+    elif cost == "distance":
+        message += f", {100 * gap:.2f}% above the lower bound"
+        ay_lo, ay_hi = lim.accel_body_y_mps2
+        right_m = max(lim.r_min_m, s0.speed_mps**2 / ay_hi)  # cw turns, body +y
+        left_m = max(lim.r_min_m, s0.speed_mps**2 / -ay_lo)
+        if max(right_m, left_m) > turn_r * (1 + 1e-3):
+            message += (
+                f" (at its start speed, {s0.speed_mps:.1f} m/s, the vehicle turns no tighter than {right_m:.0f} m to"
+                f" the right and {left_m:.0f} m to the left until it has braked; the bound turns at {turn_r:.0f} m"
+                " either way from the start, so it is not tight here)"
+            )
     if why:
         message = f"{message}; {why}"
     return Plan(
