@@ -80,7 +80,7 @@ def test_short_uncertified_transfer_is_solved_again_on_a_finer_grid() -> None:
 
 
 def test_an_uncertified_plan_says_why_when_the_start_speed_makes_the_bound_loose() -> None:
-    sc = random_scenarios(152, seed=1)[151]  # starts at 1.7x v_min, 0.6 turn radii from a circle it must join
+    sc = random_scenarios(152, seed=1)[151]  # starts at 1.7x v_min, on a short transfer
     plan = plan_transfer(sc)
     assert_sound(plan, sc)
     assert plan.gap is not None and plan.gap > 0.005
