@@ -230,6 +230,11 @@ class _DirectionSearch:
             if hi is None:
                 return None
         assert lo is not None and hi is not None
+        return self._bisect(lo, hi, tol, profile)
+
+    def _bisect(self, lo: float, hi: float, tol: float, profile: str = "fast") -> float:
+        """The feasibility boundary between an infeasible ``lo`` and a feasible ``hi``, to within ``tol * hi``
+        (or as far as the budget allows); returns the feasible end."""
         while hi - lo > tol * hi and not self.exhausted:
             mid = 0.5 * (lo + hi)
             _, ok = self.evaluate(mid, profile)
@@ -298,15 +303,7 @@ class _DirectionSearch:
         _, ok_lo = self.evaluate(lo)
         if ok_lo:
             return self._shortest_feasible(lo, "fast")
-        hi = t_upper
-        while hi - lo > tol * hi:
-            mid = 0.5 * (lo + hi)
-            _, ok = self.evaluate(mid)
-            if ok:
-                hi = mid
-            else:
-                lo = mid
-        return hi
+        return self._bisect(lo, t_upper, tol)
 
     def search_speed(self) -> float | None:
         t0 = self.slow.duration_s
