@@ -38,11 +38,10 @@ The solver is scipy's SLSQP, with all functions evaluated together once per iter
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from typing import Any
-
-import os
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,7 +50,7 @@ from numpy.typing import NDArray
 # same plan: 0.66 s with two threads, 0.47 s with one), and on a companion computer the planner shares its cores
 # with the service. scipy's OpenBLAS reads this when it loads, which is here; an explicit setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-from scipy.optimize import minimize  # noqa: E402
+from scipy.optimize import minimize
 
 from companion.dynamics import zoh_propagate
 
@@ -137,6 +136,16 @@ class InnerProblem:
     def variables(self, accel_ne: FloatArray) -> FloatArray:
         """The inverse of :meth:`controls`: scaled velocity increments (2N,) from accelerations (N, 2)."""
         return (self.h * np.cumsum(np.asarray(accel_ne, dtype=float), axis=0) / self.v_ref).reshape(-1)
+
+    def retimed(self, x: FloatArray, t_f_from_s: float) -> FloatArray:
+        """A warm start from ``x``, the optimum of the same problem (same N) at final time ``t_f_from_s``: the
+        same path flown in this problem's final time, every velocity scaled by ``t_f_from_s / T`` and kept
+        within the speed limits (the start velocity is given, so the first step absorbs the difference)."""
+        v = self.v0 + x.reshape(self.N, 2) * self.v_ref
+        v *= t_f_from_s / self.T
+        speed = np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-9)
+        v *= (np.clip(speed, self.lim.v_min_mps, self.lim.v_max_mps) / speed)[:, None]
+        return ((v - self.v0) / self.v_ref).reshape(-1)
 
     def _pull_back(self, d_da: FloatArray) -> FloatArray:
         """Derivatives with respect to the accelerations (..., N, 2) -> with respect to ``x`` (..., 2N).

@@ -68,6 +68,7 @@ class PlannerOptions:
     warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
     refine_below_steps: int = 24  #: an uncertified distance plan of fewer steps is solved again on a grid twice as fine
+    refine_max_gap: float = 0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
 
 
 DEFAULT_PLANNER_OPTIONS = PlannerOptions()
@@ -101,6 +102,7 @@ class _Candidate:
     problem: InnerProblem
     feasible: bool
     outer: list[OuterPoint]
+    refined_from_steps: int = 0  #: the step count of the plan this one refines (0: not a refinement)
 
 
 class _DirectionSearch:
@@ -168,15 +170,16 @@ class _DirectionSearch:
         return prob.variables(a)
 
     def evaluate(
-        self, t_f: float, profile: str = "fast", *, max_iter: int | None = None, fresh: bool = False
+        self, t_f: float, profile: str = "fast", *, max_iter: int | None = None, fresh: bool = False, x0: FloatArray | None = None
     ) -> tuple[InnerResult, bool]:
         key = round(t_f, 9)
         if key in self.results:
             res, _, ok = self.results[key]
             return res, ok
         prob = self._problem(t_f)
-        reuse = not fresh and self.last_x is not None and self.last_x.size == 2 * prob.N
-        x0 = self.last_x if reuse and self.last_x is not None else self.warm_x(prob, profile)
+        reuse = x0 is None and not fresh and self.last_x is not None and self.last_x.size == 2 * prob.N
+        if x0 is None:
+            x0 = self.last_x if reuse and self.last_x is not None else self.warm_x(prob, profile)
         iters = max_iter or self.opt.inner_max_iter
         res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
         self.budget[0] -= res.n_iter
@@ -267,7 +270,9 @@ class _DirectionSearch:
             t_try = t0 * (1 - self.opt.tie_step_rel)
             if self.fast.duration_s > t_try:  # not even the fastest profile along the path is that much quicker
                 return t0
-            r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter)
+            prob = self._problem(t_try)
+            quicker = prob.retimed(res.x, t0) if res.x.size == 2 * prob.N else None  # the same path, flown faster
+            r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter, x0=quicker)
             return t_try if ok2 and r2.cost <= certified else t0
         step = 1.0 + self.opt.walk_step_rel
         pts = [(t0, res.cost)]
@@ -322,6 +327,49 @@ class _DirectionSearch:
             return None
         res, prob, ok = self.results[round(t_f, 9)]
         return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer))
+
+
+def _refined(
+    candidates: list[_Candidate],
+    scenario: Scenario,
+    options: PlannerOptions,
+    lower_bound_m: float,
+    budget: list[int],
+    deadline: float,
+) -> _Candidate | None:
+    """The best distance candidate solved again on a grid twice as fine, if it is short, uncertified and close.
+
+    A short transfer has few steps of up to 2 s, and a zero-order hold that coarse cannot follow the shortest
+    path closely (an arc flown as a few chords, each keeping the curvature limit between samples). If such a
+    plan is not certified but within ``refine_max_gap`` of the bound (more is not the grid's doing), one inner
+    solve at the same final time with each step split in two improves it: the split controls fly exactly the
+    same path, so the solve starts from a plan that is feasible but for the new samples' limits (held within
+    the 0.25 % between-sample allowance before) and only has to shorten it.
+    """
+    best = min(candidates, key=lambda c: c.result.cost)
+    n = best.problem.N
+    gap = best.result.cost / lower_bound_m - 1.0 if lower_bound_m > 0 else 0.0
+    if not (options.certify_rel < gap <= options.refine_max_gap and n < options.refine_below_steps):
+        return None
+    lim = scenario.limits
+    s0 = scenario.start
+    heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
+    db = shortest_path_to_circle(s0.position_ne, heading, scenario.circle.centre_ne, scenario.circle.radius_m, best.direction, lim.bound_turn_radius_m)
+    fine_opts = replace(options, min_steps=2 * n, max_steps=max(options.max_steps, 2 * n))
+    search = _DirectionSearch(scenario, db, "distance", fine_opts, lower_bound_m=lower_bound_m, budget=budget, deadline=deadline)
+    t_f = best.problem.T
+    prob = search._problem(t_f)
+    if 2 * n != prob.N:
+        return None
+    x0 = prob.variables(np.repeat(best.result.accel_ne, 2, axis=0))
+    res, ok = search.evaluate(t_f, x0=x0)
+    if not ok or res.cost >= best.result.cost:
+        return None
+    cand = search.candidate(t_f)
+    assert cand is not None
+    cand.outer = list(best.outer) + cand.outer
+    cand.refined_from_steps = n
+    return cand
 
 
 def _dominated(best: _Candidate, db: DubinsToCircle, scenario: Scenario, cost: CostKind) -> bool:
@@ -409,25 +457,7 @@ def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANN
     """
     t0 = time.perf_counter()
     validate_scenario(scenario)
-    plan = _plan(scenario, options, t0)
-    # A short transfer has few steps of up to 2 s, and a zero-order hold that coarse cannot follow the shortest
-    # path closely (an arc flown as a few chords that must each keep the curvature limit between samples). If
-    # such a distance plan is not certified, solve again on a grid twice as fine and keep the shorter plan.
-    n = plan.samples.n_steps if plan.samples is not None else 0
-    if (
-        plan.cost_kind == "distance"
-        and plan.status in ("optimal", "feasible")
-        and plan.gap is not None
-        and plan.gap > options.certify_rel
-        and 0 < n < options.refine_below_steps
-        and (options.time_budget_s is None or time.perf_counter() - t0 < 0.5 * options.time_budget_s)
-    ):
-        fine = _plan(scenario, replace(options, min_steps=2 * n), t0)
-        if fine.status in ("optimal", "feasible") and fine.length_m is not None and fine.length_m < plan.length_m - 1e-6:
-            plan = replace(fine, message=f"{fine.message}; on a grid of {2 * n} steps (the {n}-step plan was {100 * (plan.gap or 0.0):.2f}% above the bound)")
-        else:
-            plan = replace(plan, solve_time_ms=fine.solve_time_ms)
-    return plan
+    return _plan(scenario, options, t0)
 
 
 def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
@@ -494,6 +524,10 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
                 candidates.append(cand)
         if candidates:
             break
+    if cost == "distance" and candidates and not (budget[0] <= 0 or time.perf_counter() > deadline):
+        fine = _refined(candidates, scenario, options, lower_bound, budget, deadline)
+        if fine is not None:
+            candidates.append(fine)
 
     def elapsed_ms() -> float:
         return (time.perf_counter() - t0) * 1e3
@@ -548,15 +582,9 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         message += f", certified within {100 * gap:.2f}% of the shortest possible path"
     elif cost == "distance":
         message += f", {100 * gap:.2f}% above the lower bound"
-        ay_lo, ay_hi = lim.accel_body_y_mps2
-        right_m = max(lim.r_min_m, s0.speed_mps**2 / ay_hi)  # cw turns, body +y
-        left_m = max(lim.r_min_m, s0.speed_mps**2 / -ay_lo)
-        if max(right_m, left_m) > turn_r * (1 + 1e-3):
-            message += (
-                f" (at its start speed, {s0.speed_mps:.1f} m/s, the vehicle turns no tighter than {right_m:.0f} m to"
-                f" the right and {left_m:.0f} m to the left until it has braked; the bound turns at {turn_r:.0f} m"
-                " either way from the start, so it is not tight here)"
-            )
+        message += _why_not_tight(scenario, turn_r)
+    if cand.refined_from_steps:
+        message += f"; on a grid of {cand.problem.N} steps (refined from {cand.refined_from_steps})"
     if why:
         message = f"{message}; {why}"
     return Plan(
@@ -575,6 +603,36 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         planner="shooting",
         outer_search=tuple(sorted(cand.outer, key=lambda p: p.t_f_s)),
     )
+
+
+def _why_not_tight(scenario: Scenario, bound_turn_r_m: float) -> str:
+    """Why the lower bound may be loose for this scenario ('' if no reason is known).
+
+    The bound turns at ``bound_turn_r_m`` both ways from the first metre. A lateral box tighter on one side
+    keeps the vehicle from turning that tightly that way even at v_min, and a start faster than v_min keeps it
+    from turning that tightly until it has braked.
+    """
+    lim, v0 = scenario.limits, scenario.start.speed_mps
+    ay_lo, ay_hi = lim.accel_body_y_mps2
+
+    def radii(speed_mps: float) -> tuple[float, float]:  # (right = cw = body +y, left)
+        return max(lim.r_min_m, speed_mps**2 / ay_hi), max(lim.r_min_m, speed_mps**2 / -ay_lo)
+
+    loose = bound_turn_r_m * (1 + 1e-3)
+    right_m, left_m = radii(lim.v_min_mps)
+    if max(right_m, left_m) > loose:
+        return (
+            f" (the lateral box lets the vehicle turn no tighter than {right_m:.0f} m to the right and {left_m:.0f} m"
+            f" to the left even at v_min; the bound turns at {bound_turn_r_m:.0f} m both ways, so it is not tight here)"
+        )
+    right_m, left_m = radii(v0)
+    if max(right_m, left_m) > loose:
+        return (
+            f" (at its start speed, {v0:.1f} m/s, the vehicle turns no tighter than {right_m:.0f} m to the right and"
+            f" {left_m:.0f} m to the left until it has braked; the bound turns at {bound_turn_r_m:.0f} m both ways"
+            " from the start, so it is not tight here)"
+        )
+    return ""
 
 
 def plan_transfer_in_flight(scenario: Scenario) -> Plan:
