@@ -206,3 +206,30 @@ def test_time_budget_bounds_the_solve() -> None:
         assert plan.status == "infeasible" and "budget" in plan.message
     else:
         assert_sound(plan, sc)
+
+
+@pytest.mark.parametrize(
+    ("ay_box", "start_speed_mps", "expected"),
+    [
+        ((-3.0, 3.0), 20.0, ""),  # v_min start, symmetric box: the bound turns as tightly as the vehicle can
+        ((-4.27, 2.16), 24.2, "lateral box"),  # v_min^2 / 2.16 = 271 m to the right, against r_min 161 m
+        ((-3.0, 3.0), 40.0, "start speed"),  # 40^2 / 3 = 533 m until it has braked, against 500 m
+    ],
+)
+def test_the_reason_a_bound_is_loose(ay_box: tuple[float, float], start_speed_mps: float, expected: str) -> None:
+    from companion.dynamics import VehicleLimits
+    from companion.planner._shooting import _why_not_tight
+
+    r_min = 161.0 if ay_box[1] == 2.16 else 500.0
+    v_min = 24.2 if ay_box[1] == 2.16 else 20.0
+    lim = VehicleLimits(v_min_mps=v_min, v_max_mps=2 * v_min, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=ay_box, r_min_m=r_min)
+    sc = Scenario(
+        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=start_speed_mps, v_east_mps=0.0),
+        circle=TargetCircle(north_m=3000.0, east_m=0.0, radius_m=600.0),
+        limits=lim,
+    )
+    why = _why_not_tight(sc, lim.bound_turn_radius_m)
+    if not expected:
+        assert why == ""
+    else:
+        assert expected in why and "not tight here" in why
