@@ -137,16 +137,6 @@ class InnerProblem:
         """The inverse of :meth:`controls`: scaled velocity increments (2N,) from accelerations (N, 2)."""
         return (self.h * np.cumsum(np.asarray(accel_ne, dtype=float), axis=0) / self.v_ref).reshape(-1)
 
-    def retimed(self, x: FloatArray, t_f_from_s: float) -> FloatArray:
-        """A warm start from ``x``, the optimum of the same problem (same N) at final time ``t_f_from_s``: the
-        same path flown in this problem's final time, every velocity scaled by ``t_f_from_s / T`` and kept
-        within the speed limits (the start velocity is given, so the first step absorbs the difference)."""
-        v = self.v0 + x.reshape(self.N, 2) * self.v_ref
-        v *= t_f_from_s / self.T
-        speed = np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-9)
-        v *= (np.clip(speed, self.lim.v_min_mps, self.lim.v_max_mps) / speed)[:, None]
-        return ((v - self.v0) / self.v_ref).reshape(-1)
-
     def _pull_back(self, d_da: FloatArray) -> FloatArray:
         """Derivatives with respect to the accelerations (..., N, 2) -> with respect to ``x`` (..., 2N).
 

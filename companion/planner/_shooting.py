@@ -270,9 +270,7 @@ class _DirectionSearch:
             t_try = t0 * (1 - self.opt.tie_step_rel)
             if self.fast.duration_s > t_try:  # not even the fastest profile along the path is that much quicker
                 return t0
-            prob = self._problem(t_try)
-            quicker = prob.retimed(res.x, t0) if res.x.size == 2 * prob.N else None  # the same path, flown faster
-            r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter, x0=quicker)
+            r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter)
             return t_try if ok2 and r2.cost <= certified else t0
         step = 1.0 + self.opt.walk_step_rel
         pts = [(t0, res.cost)]
