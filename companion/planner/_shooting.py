@@ -340,34 +340,49 @@ def _refined(
     A short transfer has few steps of up to 2 s, and a zero-order hold that coarse cannot follow the shortest
     path closely (an arc flown as a few chords, each keeping the curvature limit between samples). If such a
     plan is not certified but within ``refine_max_gap`` of the bound (more is not the grid's doing), one inner
-    solve at the same final time with each step split in two improves it: the split controls fly exactly the
-    same path, so the solve starts from a plan that is feasible but for the new samples' limits (held within
-    the 0.25 % between-sample allowance before) and only has to shorten it.
+    solve on the finer grid improves it (:func:`_split_and_polish`).
     """
     best = min(candidates, key=lambda c: c.result.cost)
     n = best.problem.N
     gap = best.result.cost / lower_bound_m - 1.0 if lower_bound_m > 0 else 0.0
     if not (options.certify_rel < gap <= options.refine_max_gap and n < options.refine_below_steps):
         return None
+    fine = _split_and_polish(best, scenario, options, lower_bound_m, budget, deadline)
+    return fine if fine is not None and fine.result.cost < best.result.cost else None
+
+
+def _split_and_polish(
+    cand: _Candidate,
+    scenario: Scenario,
+    options: PlannerOptions,
+    lower_bound_m: float,
+    budget: list[int],
+    deadline: float,
+) -> _Candidate | None:
+    """``cand`` on a grid twice as fine at the same final time: one inner solve from its controls, each step split
+    in two. The split controls fly exactly the same path, so the solve starts from a plan that is feasible but
+    for the new samples (whose limits were held within the 0.25 % between-sample allowance) and only has to
+    polish it. None if that solve is not feasible."""
+    n = cand.problem.N
     lim = scenario.limits
     s0 = scenario.start
     heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
-    db = shortest_path_to_circle(s0.position_ne, heading, scenario.circle.centre_ne, scenario.circle.radius_m, best.direction, lim.bound_turn_radius_m)
+    db = shortest_path_to_circle(s0.position_ne, heading, scenario.circle.centre_ne, scenario.circle.radius_m, cand.direction, lim.bound_turn_radius_m)
     fine_opts = replace(options, min_steps=2 * n, max_steps=max(options.max_steps, 2 * n))
-    search = _DirectionSearch(scenario, db, "distance", fine_opts, lower_bound_m=lower_bound_m, budget=budget, deadline=deadline)
-    t_f = best.problem.T
+    search = _DirectionSearch(scenario, db, cand.problem.cost, fine_opts, lower_bound_m=lower_bound_m, budget=budget, deadline=deadline)  # type: ignore[arg-type]
+    t_f = cand.problem.T
     prob = search._problem(t_f)
-    if 2 * n != prob.N:
+    if prob.N != 2 * n:
         return None
-    x0 = prob.variables(np.repeat(best.result.accel_ne, 2, axis=0))
-    res, ok = search.evaluate(t_f, x0=x0)
-    if not ok or res.cost >= best.result.cost:
+    x0 = prob.variables(np.repeat(cand.result.accel_ne, 2, axis=0))
+    _res, ok = search.evaluate(t_f, x0=x0)
+    if not ok:
         return None
-    cand = search.candidate(t_f)
-    assert cand is not None
-    cand.outer = list(best.outer) + cand.outer
-    cand.refined_from_steps = n
-    return cand
+    fine = search.candidate(t_f)
+    assert fine is not None
+    fine.outer = list(cand.outer) + fine.outer
+    fine.refined_from_steps = n
+    return fine
 
 
 def _dominated(best: _Candidate, db: DubinsToCircle, scenario: Scenario, cost: CostKind) -> bool:
