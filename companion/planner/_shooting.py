@@ -372,7 +372,7 @@ def _split_and_polish(
     search = _DirectionSearch(scenario, db, cand.problem.cost, fine_opts, lower_bound_m=lower_bound_m, budget=budget, deadline=deadline)  # type: ignore[arg-type]
     t_f = cand.problem.T
     prob = search._problem(t_f)
-    if prob.N != 2 * n:
+    if 2 * n != prob.N:
         return None
     x0 = prob.variables(np.repeat(cand.result.accel_ne, 2, axis=0))
     _res, ok = search.evaluate(t_f, x0=x0)
