@@ -79,6 +79,31 @@ def test_short_uncertified_transfer_is_solved_again_on_a_finer_grid() -> None:
     assert f"grid of {plan.samples.n_steps} steps" in plan.message
 
 
+# Lengths an independent solver found for these scenarios: IPOPT (CasADi 3.8) on the same zero-order-hold grid
+# with free t_f, from our plan and from four random starts, the limits held at each step's start, middle and
+# end (no wider between samples than ours).
+IPOPT_LENGTH_M = {151: 230.99, 56: 931.17}
+
+
+@pytest.mark.parametrize("index", sorted(IPOPT_LENGTH_M))
+def test_the_outer_search_finds_what_an_independent_solver_finds(index: int) -> None:
+    # 151 starts at 1.7x v_min: the shortest plan brakes less and turns sooner than the warm start, at a final
+    # time whose solves from the warm start come out infeasible (found by walking down from a feasible one).
+    # 56 turns for 36 s at v_min: the walk's 10 % steps in t_f straddle the minimum (found by a golden probe).
+    sc = random_scenarios(index + 1, seed=1)[index]
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.length_m is not None and plan.length_m <= IPOPT_LENGTH_M[index] * 1.001, plan.length_m
+
+
+def test_refinement_tries_the_coarse_grids_best_final_time_too() -> None:
+    # on 17 steps the outer search's best t_f is 35.2 s (748 m); on 34 steps the one before it, 33.9 s, is best
+    sc = random_scenarios(23, seed=1)[22]
+    plan = plan_transfer(sc)
+    assert_sound(plan, sc)
+    assert plan.gap is not None and plan.gap <= 0.005 and "certified" in plan.message
+
+
 def test_an_uncertified_plan_says_why_when_the_start_speed_makes_the_bound_loose() -> None:
     sc = random_scenarios(152, seed=1)[151]  # starts at 1.7x v_min, on a short transfer
     plan = plan_transfer(sc)
@@ -214,6 +239,7 @@ def test_time_budget_bounds_the_solve() -> None:
         ((-3.0, 3.0), 20.0, ""),  # v_min start, symmetric box: the bound turns as tightly as the vehicle can
         ((-4.27, 2.16), 24.2, "lateral box"),  # v_min^2 / 2.16 = 271 m to the right, against r_min 161 m
         ((-3.0, 3.0), 40.0, "start speed"),  # 40^2 / 3 = 533 m until it has braked, against 500 m
+        ((-4.27, 2.16), 40.0, "lateral box+start speed"),  # both: 271 m at v_min, 741 m at the start
     ],
 )
 def test_the_reason_a_bound_is_loose(ay_box: tuple[float, float], start_speed_mps: float, expected: str) -> None:
@@ -232,4 +258,5 @@ def test_the_reason_a_bound_is_loose(ay_box: tuple[float, float], start_speed_mp
     if not expected:
         assert why == ""
     else:
-        assert expected in why and "not tight here" in why
+        assert all(reason in why for reason in expected.split("+")) and "not tight here" in why
+        assert ("lateral box" in why) == ("lateral box" in expected) and ("start speed" in why) == ("start speed" in expected)

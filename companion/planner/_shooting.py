@@ -59,7 +59,8 @@ class PlannerOptions:
     inner_ftol: float = 1e-4
     certify_rel: float = 5e-3  #: a distance plan this close to the lower bound ends the outer search
     tie_step_rel: float = 0.03  #: step down in t_f when breaking ties by time
-    walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls
+    walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls (and half that down, see walk_down_steps)
+    walk_down_steps: int = 6  #: steps down in t_f from the quickest feasible plan while the cost falls
     outer_iter_budget: int = 800  #: SLSQP iterations one plan may spend before it keeps the best it found
     time_budget_s: float | None = None  #: wall-clock time after which the outer search keeps its best (None: no limit)
     tie_max_iter: int = 15  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
@@ -135,6 +136,9 @@ class _DirectionSearch:
         self.slow = speed_profile(db.path, v0, self.lim, self.R, "slow")
         self.n_steps = 0
         self.outer: list[OuterPoint] = []
+        #: the distance search's best final time before :meth:`_walk_down` and :meth:`_polish_minimum` moved it
+        #: (a coarse grid's best need not be the fine grid's, so refinement tries both)
+        self.unpolished_t_f: float | None = None
         self.results: dict[float, tuple[InnerResult, InnerProblem, bool]] = {}
         self.last_x: FloatArray | None = None
         self.budget = budget if budget is not None else [options.outer_iter_budget]
@@ -285,17 +289,66 @@ class _DirectionSearch:
             pts.append((t, r2.cost))
             if r2.cost <= certified or r2.cost >= pts[-2][1] * (1 - 2e-4):
                 break
-        i = min(range(len(pts)), key=lambda k: pts[k][1])
-        if 0 < i < len(pts) - 1:
-            (t1, j1), (t2, j2), (t3, j3) = pts[i - 1], pts[i], pts[i + 1]
-            den = (t2 - t1) * (j2 - j3) - (t2 - t3) * (j2 - j1)
-            if abs(den) > 1e-12:
-                tv = t2 - 0.5 * ((t2 - t1) ** 2 * (j2 - j3) - (t2 - t3) ** 2 * (j2 - j1)) / den
-                if t1 < tv < t3:
-                    self.evaluate(tv)
+        if min(c for _, c in pts) > certified:
+            self.unpolished_t_f = min(pts, key=lambda p: p[1])[0]
+            self._walk_down(certified)
+            self._polish_minimum(certified)
         best = min(p.cost for p in self.outer if p.feasible)
         ties = [p.t_f_s for p in self.outer if p.feasible and p.cost <= best * (1 + 2e-4)]
         return min(ties)
+
+    def _walk_down(self, certified: float) -> None:
+        """Walk down in t_f from the quickest feasible final time while the cost falls.
+
+        A start faster than v_min must brake into its first turn, and there a quicker plan (braking less and
+        turning sooner) can be the shorter one, while the analytic warm start (turning at the v_min radius from
+        the first metre) is too tight to fly and its solves at those final times come out infeasible. Each step
+        starts from the previous step's optimum instead, which is feasible and close.
+        """
+        feasible = [p for p in self.outer if p.feasible]
+        quickest = min(feasible, key=lambda p: p.t_f_s)
+        best = min(feasible, key=lambda p: p.cost)
+        if best is not quickest or best.cost <= certified:
+            return
+        t, cost = quickest.t_f_s, quickest.cost
+        x = self.results[round(t, 9)][0].x
+        for _ in range(self.opt.walk_down_steps):
+            t_next = t * (1 - self.opt.walk_step_rel / 2)
+            if self.exhausted or x.size != 2 * self._problem(t_next).N:
+                return
+            res, ok = self.evaluate(t_next, x0=x)
+            if not ok or res.cost >= cost * (1 - 2e-4):
+                return
+            t, cost, x = t_next, res.cost, res.x
+
+    def _polish_minimum(self, certified: float) -> None:
+        """Locate the minimum of J*(t_f) between the final times sampled so far.
+
+        A parabola through the best point and its neighbours; or, where the best is the quickest feasible plan,
+        first a golden-section probe towards the next one: J* need not fall steadily on either side of it (in a
+        long turn a slightly slower plan can hold v_min all the way where a quicker one must speed up midway).
+        """
+        for _ in range(3):
+            if self.exhausted:
+                return
+            pts = sorted({p.t_f_s: p.cost for p in self.outer if p.feasible}.items())
+            i = min(range(len(pts)), key=lambda k: pts[k][1])
+            if pts[i][1] <= certified:
+                return
+            if 0 < i < len(pts) - 1:
+                (t1, j1), (t2, j2), (t3, j3) = pts[i - 1], pts[i], pts[i + 1]
+                den = (t2 - t1) * (j2 - j3) - (t2 - t3) * (j2 - j1)
+                if abs(den) > 1e-12:
+                    tv = t2 - 0.5 * ((t2 - t1) ** 2 * (j2 - j3) - (t2 - t3) ** 2 * (j2 - j1)) / den
+                    if t1 < tv < t3 and abs(tv - t2) > 1e-3 * t2:
+                        self.evaluate(tv)
+                return
+            if i != 0 or len(pts) < 2:
+                return
+            (t1, j1), (t2, _) = pts[0], pts[1]
+            res, ok = self.evaluate(t1 + 0.382 * (t2 - t1))
+            if not ok or res.cost >= j1:
+                return
 
     def search_time(self, t_upper: float) -> float | None:
         _res, ok = self.evaluate(t_upper)
@@ -335,20 +388,26 @@ def _refined(
     budget: list[int],
     deadline: float,
 ) -> _Candidate | None:
-    """The best distance candidate solved again on a grid twice as fine, if it is short, uncertified and close.
+    """The best distance candidates solved again on a grid twice as fine, if short, uncertified and close.
 
     A short transfer has few steps of up to 2 s, and a zero-order hold that coarse cannot follow the shortest
     path closely (an arc flown as a few chords, each keeping the curvature limit between samples). If such a
     plan is not certified but within ``refine_max_gap`` of the bound (more is not the grid's doing), one inner
-    solve on the finer grid improves it (:func:`_split_and_polish`).
+    solve on the finer grid improves it (:func:`_split_and_polish`). The two best candidates are refined: the
+    coarse grid's best final time need not be the fine grid's.
     """
-    best = min(candidates, key=lambda c: c.result.cost)
-    n = best.problem.N
-    gap = best.result.cost / lower_bound_m - 1.0 if lower_bound_m > 0 else 0.0
-    if not (options.certify_rel < gap <= options.refine_max_gap and n < options.refine_below_steps):
-        return None
-    fine = _split_and_polish(best, scenario, options, lower_bound_m, budget, deadline)
-    return fine if fine is not None and fine.result.cost < best.result.cost else None
+    best_fine: _Candidate | None = None
+    for cand in sorted(candidates, key=lambda c: c.result.cost)[:2]:
+        n = cand.problem.N
+        gap = cand.result.cost / lower_bound_m - 1.0 if lower_bound_m > 0 else 0.0
+        if not (options.certify_rel < gap <= options.refine_max_gap and n < options.refine_below_steps):
+            continue
+        if budget[0] <= 0 or time.perf_counter() > deadline:
+            break
+        fine = _split_and_polish(cand, scenario, options, lower_bound_m, budget, deadline)
+        if fine is not None and fine.result.cost < cand.result.cost and (best_fine is None or fine.result.cost < best_fine.result.cost):
+            best_fine = fine
+    return best_fine
 
 
 def _split_and_polish(
@@ -535,6 +594,8 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
             cand = search.candidate(t_f)
             if cand is not None and cand.feasible:
                 candidates.append(cand)
+                if search.unpolished_t_f is not None and search.unpolished_t_f != t_f:
+                    candidates.append(search.candidate(search.unpolished_t_f))  # type: ignore[arg-type]
         if candidates:
             break
     if cost == "distance" and candidates and not (budget[0] <= 0 or time.perf_counter() > deadline):
@@ -632,20 +693,22 @@ def _why_not_tight(scenario: Scenario, bound_turn_r_m: float) -> str:
         return max(lim.r_min_m, speed_mps**2 / ay_hi), max(lim.r_min_m, speed_mps**2 / -ay_lo)
 
     loose = bound_turn_r_m * (1 + 1e-3)
+    reasons = []
     right_m, left_m = radii(lim.v_min_mps)
     if max(right_m, left_m) > loose:
-        return (
-            f" (the lateral box lets the vehicle turn no tighter than {right_m:.0f} m to the right and {left_m:.0f} m"
-            f" to the left even at v_min; the bound turns at {bound_turn_r_m:.0f} m both ways, so it is not tight here)"
+        reasons.append(
+            f"the lateral box lets the vehicle turn no tighter than {right_m:.0f} m to the right and {left_m:.0f} m"
+            " to the left even at v_min"
         )
     right_m, left_m = radii(v0)
-    if max(right_m, left_m) > loose:
-        return (
-            f" (at its start speed, {v0:.1f} m/s, the vehicle turns no tighter than {right_m:.0f} m to the right and"
-            f" {left_m:.0f} m to the left until it has braked; the bound turns at {bound_turn_r_m:.0f} m both ways"
-            " from the start, so it is not tight here)"
+    if max(right_m, left_m) > loose and v0 > lim.v_min_mps * (1 + 1e-3):
+        reasons.append(
+            f"at its start speed, {v0:.1f} m/s, it turns no tighter than {right_m:.0f} m to the right and"
+            f" {left_m:.0f} m to the left until it has braked"
         )
-    return ""
+    if not reasons:
+        return ""
+    return f" ({'; and '.join(reasons)}; the bound turns at {bound_turn_r_m:.0f} m both ways from the start, so it is not tight here)"
 
 
 def plan_transfer_in_flight(scenario: Scenario) -> Plan:
