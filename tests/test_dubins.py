@@ -71,3 +71,24 @@ def test_shortest_path_to_circle_is_no_longer_than_any_arrival(
         # tangent heading for the direction: cw = velocity at bearing phi + 90 deg (NED, seen from above)
         gh = phi + (math.pi / 2 if direction == "cw" else -math.pi / 2)
         assert res.length_m <= dubins_path((n0, e0), h0, goal, gh, r).length_m + 1e-6
+
+
+def test_per_word_paths_start_with_the_shortest_and_each_reach_the_circle_tangent() -> None:
+    import math
+
+    from companion.planner.dubins import shortest_path_to_circle, shortest_path_to_circle_per_word
+
+    start, heading, centre, radius, turn = (0.0, 0.0), 2.7586, (-27.0, 320.0), 361.5, 212.8
+    words = shortest_path_to_circle_per_word(start, heading, centre, radius, "either", turn)
+    best = shortest_path_to_circle(start, heading, centre, radius, "either", turn)
+    assert words[0].length_m == pytest.approx(best.length_m, rel=1e-6)
+    assert [w.length_m for w in words] == sorted(w.length_m for w in words)
+    assert len({(w.arrival_direction, w.path.word) for w in words}) == len(words) >= 6
+    for w in words:
+        end, end_heading = w.path.end_pose()
+        offset = (end[0] - centre[0], end[1] - centre[1])
+        assert math.hypot(*offset) == pytest.approx(radius, abs=1e-6)
+        velocity = (math.cos(end_heading), math.sin(end_heading))
+        assert offset[0] * velocity[0] + offset[1] * velocity[1] == pytest.approx(0.0, abs=1e-6)  # tangent
+        cw = offset[0] * velocity[1] - offset[1] * velocity[0] > 0  # NED: +z down, so > 0 is cw from above
+        assert cw == (w.arrival_direction == "cw")

@@ -38,7 +38,7 @@ from companion.planner._types import CostKind, Direction, OuterPoint, Plan, Plan
 from companion.planner._validate import validate_scenario
 from companion.planner._warmstart import fit_controls, sample_profile, speed_profile
 from companion.planner.check import check_samples
-from companion.planner.dubins import DubinsToCircle, shortest_path_to_circle
+from companion.planner.dubins import DubinsToCircle, shortest_path_to_circle, shortest_path_to_circle_per_word
 
 FloatArray = NDArray[np.float64]
 
@@ -68,6 +68,9 @@ class PlannerOptions:
     outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
     warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
+    other_words_above: float = 0.02  #: a distance plan this far above the bound (and above a word) is also searched from that word
+    other_words_max: int = 1  #: ... at most this many, shortest first (see ``_other_words``)
+    other_words_iter_budget: int = 100  #: SLSQP iterations each such search may spend (a good word needs ~50)
     refine_below_steps: int = 24  #: an uncertified distance plan of fewer steps is solved again on a grid twice as fine
     refine_max_gap: float = 0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
 
@@ -380,6 +383,64 @@ class _DirectionSearch:
         return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer))
 
 
+def _other_words(
+    scenario: Scenario,
+    directions: list[str],
+    options: PlannerOptions,
+    lower_bound_m: float,
+    candidates: list[_Candidate],
+    searched: list[DubinsToCircle],
+    budget: list[int],
+    deadline: float,
+) -> list[_Candidate]:
+    """Distance searches warm-started from other Dubins words, when the best plan is far above the bound.
+
+    The shortest word can be one the vehicle cannot fly: it starts too fast to turn at the v_min radius, and its
+    plan ends up far longer than the bound. Another word, a little longer on paper, may then be the shortest
+    flyable shape (random-3-106: the LRL bound is 1198 m, its plan 1393 m; the RSL word is 1204 m and its plan
+    1219 m). Words are tried shortest first, only those that first turn the other way from the words already
+    searched (the first turn is what a fast start cannot fly) and are ``other_words_above`` shorter than the
+    best plan so far, at most ``other_words_max`` of them.
+    """
+    best = min(c.result.cost for c in candidates)
+    if best <= lower_bound_m * (1 + options.other_words_above):
+        return []
+    s0, circle = scenario.start, scenario.circle
+    heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
+    asked = "either" if len(directions) == 2 else directions[0]
+    words = shortest_path_to_circle_per_word(
+        s0.position_ne, heading, circle.centre_ne, circle.radius_m, asked, scenario.limits.bound_turn_radius_m  # type: ignore[arg-type]
+    )
+    first_turns = {_first_turn(db) for db in searched}
+    out: list[_Candidate] = []
+    tried = 0
+    for db in words:
+        if tried >= options.other_words_max or budget[0] <= 0 or time.perf_counter() > deadline:
+            break
+        if db.length_m >= best * (1 - options.other_words_above) or _first_turn(db) in first_turns:
+            continue
+        tried += 1
+        own = [min(budget[0], options.other_words_iter_budget)]  # a speculative search: it may not spend much
+        search = _DirectionSearch(scenario, db, "distance", options, lower_bound_m=lower_bound_m, budget=own, deadline=deadline)
+        t_f = search.search_distance()
+        budget[0] -= min(budget[0], options.other_words_iter_budget) - own[0]
+        cand = search.candidate(t_f)
+        if cand is None or not cand.feasible:
+            continue
+        out.append(cand)
+        if search.unpolished_t_f is not None and search.unpolished_t_f != t_f:
+            out.append(search.candidate(search.unpolished_t_f))  # type: ignore[arg-type]
+        best = min(best, cand.result.cost)
+        if best <= lower_bound_m * (1 + options.other_words_above):
+            break
+    return out
+
+
+def _first_turn(db: DubinsToCircle) -> str:
+    """``L`` or ``R``: the way the path first turns, ignoring segments shorter than a metre ('' if it never turns)."""
+    return next((seg.kind for seg in db.path.segments if seg.kind != "S" and seg.length_m > 1.0), "")
+
+
 def _refined(
     candidates: list[_Candidate],
     scenario: Scenario,
@@ -598,6 +659,8 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
                     candidates.append(search.candidate(search.unpolished_t_f))  # type: ignore[arg-type]
         if candidates:
             break
+    if cost == "distance" and candidates:
+        candidates += _other_words(scenario, directions, options, lower_bound, candidates, bounds, budget, deadline)
     if cost == "distance" and candidates and not (budget[0] <= 0 or time.perf_counter() > deadline):
         fine = _refined(candidates, scenario, options, lower_bound, budget, deadline)
         if fine is not None:

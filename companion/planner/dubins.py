@@ -28,7 +28,16 @@ FloatArray = NDArray[np.float64]
 SegmentKind = Literal["L", "R", "S"]
 TWO_PI = 2.0 * math.pi
 
-__all__ = ["WORDS", "DubinsPath", "DubinsSegment", "DubinsToCircle", "dubins_path", "shortest_path_to_circle", "word_lengths"]
+__all__ = [
+    "WORDS",
+    "DubinsPath",
+    "DubinsSegment",
+    "DubinsToCircle",
+    "dubins_path",
+    "shortest_path_to_circle",
+    "shortest_path_to_circle_per_word",
+    "word_lengths",
+]
 
 # The six words, as segment kinds.
 WORDS: tuple[str, ...] = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
@@ -316,3 +325,63 @@ def shortest_path_to_circle(
     path, _ = _best_path((float(s[0]), float(s[1])), heading_rad, start_xy, th0, goal, th1, r)
     bearing = float(np.mod(math.pi / 2.0 - ph, TWO_PI))
     return DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=bearing)  # type: ignore[arg-type]
+
+
+def shortest_path_to_circle_per_word(
+    start_ne: ArrayLike,
+    heading_rad: float,
+    centre_ne: ArrayLike,
+    radius_m: float,
+    direction: Literal["cw", "ccw", "either"],
+    turn_radius_m: float,
+    *,
+    n_sweep: int = 720,
+) -> list[DubinsToCircle]:
+    """For every Dubins word and arrival direction, that word's shortest path to the circle; shortest first.
+
+    The overall shortest (:func:`shortest_path_to_circle`) is the first. The others are the warm starts of other
+    shapes of transfer: when the vehicle cannot fly the shortest word's first turn (it starts too fast to turn
+    at the v_min radius), a word that is a little longer on paper can be the shortest flyable one.
+    """
+    s = np.asarray(start_ne, dtype=float)
+    c = np.asarray(centre_ne, dtype=float)
+    start_xy = np.array([s[1], s[0]])
+    centre_xy = np.array([c[1], c[0]])
+    th0 = math.pi / 2.0 - heading_rad
+    r = float(turn_radius_m)
+    directions = ("cw", "ccw") if direction == "either" else (direction,)
+    phi = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
+    out: list[DubinsToCircle] = []
+    for dirn in directions:
+
+        def lengths(ph: FloatArray, dirn: str = dirn) -> FloatArray:  # (6, k), inf where a word does not exist
+            goal, th1 = _circle_goals(centre_xy, radius_m, ph, dirn)
+            return np.nan_to_num(_lengths_to_goals(start_xy, th0, goal, th1, r), nan=np.inf)
+
+        values = lengths(phi)
+        exists = np.isfinite(values).any(axis=1)
+        centres = phi[np.argmin(values, axis=1)]
+        half = TWO_PI / n_sweep
+        offsets = np.linspace(-1.0, 1.0, 21)
+        rows = np.arange(6)
+        for _ in range(9):
+            grid = centres[:, None] + half * offsets[None, :]  # (6, 21): each word zooms on its own minimum
+            vals = lengths(grid.ravel()).reshape(6, 6, -1)[rows, rows]
+            centres = grid[rows, np.argmin(vals, axis=1)]
+            half *= 0.2
+        for w in np.flatnonzero(exists):
+            goal, th1 = _circle_goals(centre_xy, radius_m, centres[w : w + 1], dirn)
+            alpha, beta, d = _normalise(start_xy, th0, goal, th1, r)
+            segs = _word_lengths(alpha, beta, d)[w, :, 0]
+            if not np.all(np.isfinite(segs)):
+                continue
+            word = WORDS[w]
+            path = DubinsPath(
+                (float(s[0]), float(s[1])),
+                float(heading_rad),
+                r,
+                tuple(DubinsSegment(word[i], float(r * segs[i])) for i in range(3)),  # type: ignore[arg-type]
+            )
+            bearing = float(np.mod(math.pi / 2.0 - centres[w], TWO_PI))
+            out.append(DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=bearing))  # type: ignore[arg-type]
+    return sorted(out, key=lambda p: p.length_m)
