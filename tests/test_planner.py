@@ -199,6 +199,17 @@ def test_time_plan_never_slower_than_distance_plan(thesis_plans: dict[int, tuple
     assert fast.cost == pytest.approx(fast.duration_s)
 
 
+@pytest.mark.parametrize(("seed", "index"), [(3, 106), (1, 151)])
+def test_time_plan_never_slower_than_distance_plan_when_the_searches_differ(seed: int, index: int) -> None:
+    # 106: the shortest plan comes from a second word's search; 151: from a walk down in t_f
+    sc = random_scenarios(index + 1, seed=seed)[index]
+    dist = plan_transfer(sc)
+    fast = plan_transfer(dataclasses.replace(sc, cost="time"))
+    assert_sound(fast, sc)
+    assert fast.duration_s is not None and dist.duration_s is not None
+    assert fast.duration_s <= dist.duration_s + 1e-9
+
+
 @pytest.mark.parametrize("exit_deg", [-90, -45])
 def test_speed_plan_flies_at_v_min(exit_deg: int) -> None:
     sc = thesis_scenario(exit_deg, "speed")

@@ -383,28 +383,49 @@ class _DirectionSearch:
         return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer))
 
 
+def _run_search(search: _DirectionSearch, cost: CostKind) -> tuple[list[_Candidate], list[_Candidate]]:
+    """One direction's outer search: (the distance search's plans, the plans for ``cost``).
+
+    ``distance`` and ``time`` both start with the distance search (a time plan is searched below its t_f). Its
+    plans are its best final time and, if the walk moved it, the best before (refinement tries both).
+    """
+    if cost == "speed":
+        cand = search.candidate(search.search_speed())
+        return [], [cand] if cand is not None and cand.feasible else []
+    t_up = search.search_distance()
+    found = (search.candidate(t) for t in dict.fromkeys([t_up, search.unpolished_t_f]))
+    shortest = [c for c in found if c is not None and c.feasible]
+    if cost == "distance" or t_up is None:
+        return shortest, list(shortest) if cost == "distance" else []
+    cand = search.candidate(search.search_time(t_up))
+    return shortest, [cand] if cand is not None and cand.feasible else []
+
+
 def _other_words(
     scenario: Scenario,
     directions: list[str],
     options: PlannerOptions,
+    cost: CostKind,
     lower_bound_m: float,
-    candidates: list[_Candidate],
+    shortest: list[_Candidate],
     searched: list[DubinsToCircle],
     budget: list[int],
     deadline: float,
-) -> list[_Candidate]:
-    """Distance searches warm-started from other Dubins words, when the best plan is far above the bound.
+) -> tuple[list[_Candidate], list[_Candidate]]:
+    """Searches warm-started from other Dubins words, when the shortest plan is far above the bound.
 
     The shortest word can be one the vehicle cannot fly: it starts too fast to turn at the v_min radius, and its
     plan ends up far longer than the bound. Another word, a little longer on paper, may then be the shortest
     flyable shape (random-3-106: the LRL bound is 1198 m, its plan 1393 m; the RSL word is 1204 m and its plan
     1219 m). Words are tried shortest first, only those that first turn the other way from the words already
     searched (the first turn is what a fast start cannot fly) and are ``other_words_above`` shorter than the
-    best plan so far, at most ``other_words_max`` of them.
+    shortest plan so far, at most ``other_words_max`` of them. The decision rests on the distance searches'
+    plans (``shortest``) for the ``time`` cost too, so both costs search the same words. Returns, like
+    :func:`_run_search`, (the distance searches' plans, the plans for ``cost``).
     """
-    best = min(c.result.cost for c in candidates)
+    best = min(c.result.cost for c in shortest)  # path length, m (the inner cost of distance and time)
     if best <= lower_bound_m * (1 + options.other_words_above):
-        return []
+        return [], []
     s0, circle = scenario.start, scenario.circle
     heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
     asked = "either" if len(directions) == 2 else directions[0]
@@ -412,7 +433,8 @@ def _other_words(
         s0.position_ne, heading, circle.centre_ne, circle.radius_m, asked, scenario.limits.bound_turn_radius_m  # type: ignore[arg-type]
     )
     first_turns = {_first_turn(db) for db in searched}
-    out: list[_Candidate] = []
+    out_shortest: list[_Candidate] = []
+    out_own: list[_Candidate] = []
     tried = 0
     for db in words:
         if tried >= options.other_words_max or budget[0] <= 0 or time.perf_counter() > deadline:
@@ -421,19 +443,17 @@ def _other_words(
             continue
         tried += 1
         own = [min(budget[0], options.other_words_iter_budget)]  # a speculative search: it may not spend much
-        search = _DirectionSearch(scenario, db, "distance", options, lower_bound_m=lower_bound_m, budget=own, deadline=deadline)
-        t_f = search.search_distance()
-        budget[0] -= min(budget[0], options.other_words_iter_budget) - own[0]
-        cand = search.candidate(t_f)
-        if cand is None or not cand.feasible:
-            continue
-        out.append(cand)
-        if search.unpolished_t_f is not None and search.unpolished_t_f != t_f:
-            out.append(search.candidate(search.unpolished_t_f))  # type: ignore[arg-type]
-        best = min(best, cand.result.cost)
+        search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound_m, budget=own, deadline=deadline)
+        spent_before = own[0]
+        found, mine = _run_search(search, cost)
+        budget[0] -= spent_before - own[0]
+        out_shortest += found
+        out_own += mine
+        if found:
+            best = min(best, min(c.result.cost for c in found))
         if best <= lower_bound_m * (1 + options.other_words_above):
             break
-    return out
+    return out_shortest, out_own
 
 
 def _first_turn(db: DubinsToCircle) -> str:
@@ -631,7 +651,8 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     bounds = warm_paths(turn_r)
     lower_bound = bounds[0].length_m
 
-    candidates: list[_Candidate] = []
+    candidates: list[_Candidate] = []  # plans for ``cost``
+    distance_candidates: list[_Candidate] = []  # the distance searches' plans (for ``distance`` and ``time``)
     budget = [options.outer_iter_budget]  # SLSQP iterations this plan may spend, shared by every search
     deadline = t0 + options.time_budget_s if options.time_budget_s is not None else math.inf
     # A zero-order-hold path cannot follow an arc of exactly the minimum radius while keeping speed and curvature
@@ -645,26 +666,22 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
             if budget[0] <= 0 or time.perf_counter() > deadline:
                 break
             search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound, budget=budget, deadline=deadline)
-            if cost == "distance":
-                t_f = search.search_distance()
-            elif cost == "time":
-                t_up = search.search_distance()
-                t_f = None if t_up is None else search.search_time(t_up)
-            else:
-                t_f = search.search_speed()
-            cand = search.candidate(t_f)
-            if cand is not None and cand.feasible:
-                candidates.append(cand)
-                if search.unpolished_t_f is not None and search.unpolished_t_f != t_f:
-                    candidates.append(search.candidate(search.unpolished_t_f))  # type: ignore[arg-type]
+            shortest, own = _run_search(search, cost)
+            candidates += own
+            distance_candidates += shortest
         if candidates:
             break
-    if cost == "distance" and candidates:
-        candidates += _other_words(scenario, directions, options, lower_bound, candidates, bounds, budget, deadline)
+    if cost in ("distance", "time") and distance_candidates:
+        shortest, own = _other_words(scenario, directions, options, cost, lower_bound, distance_candidates, bounds, budget, deadline)
+        candidates += own
+        distance_candidates += shortest
     if cost == "distance" and candidates and not (budget[0] <= 0 or time.perf_counter() > deadline):
         fine = _refined(candidates, scenario, options, lower_bound, budget, deadline)
         if fine is not None:
             candidates.append(fine)
+    if cost == "time":
+        # the shortest plans are candidates too, so the quickest plan is never slower than the shortest one
+        candidates += [c for c in distance_candidates if c not in candidates]
 
     def elapsed_ms() -> float:
         return (time.perf_counter() - t0) * 1e3
