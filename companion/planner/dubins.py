@@ -264,6 +264,13 @@ def _circle_goals(centre_xy: FloatArray, radius_m: float, phi: FloatArray, direc
     return goal, th1
 
 
+def _to_xy(start_ne: ArrayLike, heading_rad: float, centre_ne: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+    """The start (NED), and the start, circle centre and heading in the internal x = east, y = north frame."""
+    s = np.asarray(start_ne, dtype=float)
+    c = np.asarray(centre_ne, dtype=float)
+    return s, np.array([s[1], s[0]]), np.array([c[1], c[0]]), math.pi / 2.0 - heading_rad
+
+
 def shortest_path_to_circle(
     start_ne: ArrayLike,
     heading_rad: float,
@@ -285,11 +292,7 @@ def shortest_path_to_circle(
     direction : ``"cw"``, ``"ccw"`` (as seen from above) or ``"either"``
     turn_radius_m : minimum turn radius of the path, m
     """
-    s = np.asarray(start_ne, dtype=float)
-    c = np.asarray(centre_ne, dtype=float)
-    start_xy = np.array([s[1], s[0]])
-    centre_xy = np.array([c[1], c[0]])
-    th0 = math.pi / 2.0 - heading_rad
+    s, start_xy, centre_xy, th0 = _to_xy(start_ne, heading_rad, centre_ne)
     r = float(turn_radius_m)
     directions = ("cw", "ccw") if direction == "either" else (direction,)
     phi = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
@@ -343,11 +346,7 @@ def shortest_path_to_circle_per_word(
     shapes of transfer: when the vehicle cannot fly the shortest word's first turn (it starts too fast to turn
     at the v_min radius), a word that is a little longer on paper can be the shortest flyable one.
     """
-    s = np.asarray(start_ne, dtype=float)
-    c = np.asarray(centre_ne, dtype=float)
-    start_xy = np.array([s[1], s[0]])
-    centre_xy = np.array([c[1], c[0]])
-    th0 = math.pi / 2.0 - heading_rad
+    s, start_xy, centre_xy, th0 = _to_xy(start_ne, heading_rad, centre_ne)
     r = float(turn_radius_m)
     directions = ("cw", "ccw") if direction == "either" else (direction,)
     phi = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
