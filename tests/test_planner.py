@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -69,14 +70,15 @@ def test_short_uncertified_transfer_is_solved_again_on_a_finer_grid() -> None:
 
     sc = random_scenarios(121, seed=1)[120]  # a 30 s transfer: 2 s steps are too coarse to follow the bound
     coarse = plan_transfer(sc, options=PlannerOptions(refine_below_steps=0))
-    assert coarse.ok and coarse.gap is not None and coarse.gap > 0.01
+    assert coarse.ok and coarse.gap is not None and coarse.gap > 0.005  # not certified
     plan = plan_transfer(sc)
     assert_sound(plan, sc)
     assert plan.samples is not None and coarse.samples is not None
-    assert plan.samples.n_steps == 2 * coarse.samples.n_steps
+    refined = re.search(r"grid of (\d+) steps \(refined from (\d+)\)", plan.message)
+    assert refined is not None, plan.message
+    assert int(refined[1]) == plan.samples.n_steps == 2 * int(refined[2])
     assert plan.length_m is not None and coarse.length_m is not None and plan.length_m < coarse.length_m
-    assert plan.gap is not None and plan.gap <= 0.01
-    assert f"grid of {plan.samples.n_steps} steps" in plan.message
+    assert plan.gap is not None and plan.gap <= 0.005 and "certified" in plan.message
 
 
 # Lengths an independent solver found for these scenarios: IPOPT (CasADi 3.8) on the same zero-order-hold grid
@@ -199,12 +201,16 @@ def test_time_plan_never_slower_than_distance_plan(thesis_plans: dict[int, tuple
     assert fast.cost == pytest.approx(fast.duration_s)
 
 
-@pytest.mark.parametrize(("seed", "index"), [(3, 106), (1, 151)])
-def test_time_plan_never_slower_than_distance_plan_when_the_searches_differ(seed: int, index: int) -> None:
-    # 106: the shortest plan comes from a second word's search; 151: from a walk down in t_f
+@pytest.mark.parametrize(("seed", "index", "budget"), [(3, 106, 800), (3, 106, 350), (1, 151, 800)])
+def test_time_plan_never_slower_than_distance_plan_when_the_searches_differ(seed: int, index: int, budget: int) -> None:
+    # 106: the shortest plan comes from a second word's search, which a tight budget must not starve in the
+    # time run (whose time searches spend more); 151: from a walk down in t_f
+    from companion.planner import PlannerOptions
+
     sc = random_scenarios(index + 1, seed=seed)[index]
-    dist = plan_transfer(sc)
-    fast = plan_transfer(dataclasses.replace(sc, cost="time"))
+    options = PlannerOptions(outer_iter_budget=budget)
+    dist = plan_transfer(sc, options=options)
+    fast = plan_transfer(dataclasses.replace(sc, cost="time"), options=options)
     assert_sound(fast, sc)
     assert fast.duration_s is not None and dist.duration_s is not None
     assert fast.duration_s <= dist.duration_s + 1e-9

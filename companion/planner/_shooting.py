@@ -70,7 +70,7 @@ class PlannerOptions:
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
     other_words_above: float = 0.02  #: a distance plan this far above the bound (and above a word) is also searched from that word
     other_words_max: int = 1  #: ... at most this many, shortest first (see ``_other_words``)
-    other_words_iter_budget: int = 100  #: SLSQP iterations each such search may spend (a good word needs ~50)
+    other_words_iter_budget: int = 100  #: SLSQP iterations of its own each such search may spend (a good word needs ~50)
     refine_below_steps: int = 24  #: an uncertified distance plan of fewer steps is solved again on a grid twice as fine
     refine_max_gap: float = 0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
 
@@ -314,15 +314,29 @@ class _DirectionSearch:
         if best is not quickest or best.cost <= certified:
             return
         t, cost = quickest.t_f_s, quickest.cost
-        x = self.results[round(t, 9)][0].x
+        accel = self.results[round(t, 9)][0].accel_ne
         for _ in range(self.opt.walk_down_steps):
             t_next = t * (1 - self.opt.walk_step_rel / 2)
-            if self.exhausted or x.size != 2 * self._problem(t_next).N:
+            if self.exhausted:
                 return
-            res, ok = self.evaluate(t_next, x0=x)
+            prob = self._problem(t_next)
+            if len(accel) != prob.N and prob.N >= self.opt.refine_below_steps:
+                return  # retimed onto a finer grid, a long plan's walk costs more than it finds
+            res, ok = self.evaluate(t_next, x0=prob.variables(self._retimed(accel, t, prob)))
             if not ok or res.cost >= cost * (1 - 2e-4):
                 return
-            t, cost, x = t_next, res.cost, res.x
+            t, cost, accel = t_next, res.cost, res.accel_ne
+
+    def _retimed(self, accel_ne: FloatArray, t_f_s: float, prob: InnerProblem) -> FloatArray:
+        """Controls (N', 2) for ``prob``'s grid that fly ``accel_ne``'s velocity profile (on ``t_f_s``) at the
+        same fractions of the final time. The quickest point may have been solved on a coarser grid than the
+        one the walk up left behind, so the step counts can differ."""
+        n_old = len(accel_ne)
+        v_old = self.v0 + np.vstack([np.zeros(2), np.cumsum(accel_ne * (t_f_s / n_old), axis=0)])
+        tau_old = np.linspace(0.0, 1.0, n_old + 1)
+        tau_new = np.linspace(0.0, 1.0, prob.N + 1)
+        v_new = np.stack([np.interp(tau_new, tau_old, v_old[:, i]) for i in range(2)], axis=1)
+        return np.diff(v_new, axis=0) / (prob.T / prob.N)
 
     def _polish_minimum(self, certified: float) -> None:
         """Locate the minimum of J*(t_f) between the final times sampled so far.
@@ -383,22 +397,12 @@ class _DirectionSearch:
         return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer))
 
 
-def _run_search(search: _DirectionSearch, cost: CostKind) -> tuple[list[_Candidate], list[_Candidate]]:
-    """One direction's outer search: (the distance search's plans, the plans for ``cost``).
-
-    ``distance`` and ``time`` both start with the distance search (a time plan is searched below its t_f). Its
-    plans are its best final time and, if the walk moved it, the best before (refinement tries both).
-    """
-    if cost == "speed":
-        cand = search.candidate(search.search_speed())
-        return [], [cand] if cand is not None and cand.feasible else []
-    t_up = search.search_distance()
-    found = (search.candidate(t) for t in dict.fromkeys([t_up, search.unpolished_t_f]))
-    shortest = [c for c in found if c is not None and c.feasible]
-    if cost == "distance" or t_up is None:
-        return shortest, list(shortest) if cost == "distance" else []
-    cand = search.candidate(search.search_time(t_up))
-    return shortest, [cand] if cand is not None and cand.feasible else []
+def _distance_search(search: _DirectionSearch) -> tuple[float | None, list[_Candidate]]:
+    """One direction's distance search: its best t_f and its plans (that one and, if the walk moved it, the best
+    before: refinement tries both). The ``time`` cost runs it too, and then searches below its t_f."""
+    t_f = search.search_distance()
+    found = (search.candidate(t) for t in dict.fromkeys([t_f, search.unpolished_t_f]))
+    return t_f, [c for c in found if c is not None and c.feasible]
 
 
 def _other_words(
@@ -411,7 +415,7 @@ def _other_words(
     searched: list[DubinsToCircle],
     budget: list[int],
     deadline: float,
-) -> tuple[list[_Candidate], list[_Candidate]]:
+) -> tuple[list[_Candidate], list[tuple[_DirectionSearch, float]]]:
     """Searches warm-started from other Dubins words, when the shortest plan is far above the bound.
 
     The shortest word can be one the vehicle cannot fly: it starts too fast to turn at the v_min radius, and its
@@ -419,9 +423,10 @@ def _other_words(
     flyable shape (random-3-106: the LRL bound is 1198 m, its plan 1393 m; the RSL word is 1204 m and its plan
     1219 m). Words are tried shortest first, only those that first turn the other way from the words already
     searched (the first turn is what a fast start cannot fly) and are ``other_words_above`` shorter than the
-    shortest plan so far, at most ``other_words_max`` of them. The decision rests on the distance searches'
-    plans (``shortest``) for the ``time`` cost too, so both costs search the same words. Returns, like
-    :func:`_run_search`, (the distance searches' plans, the plans for ``cost``).
+    shortest plan so far, at most ``other_words_max`` of them, each with ``other_words_iter_budget`` SLSQP
+    iterations of its own (on top of the shared budget, so that the ``time`` cost, whose searches spend more,
+    searches the same words as ``distance``). Returns the distance searches' plans, and each search with its
+    best t_f (the ``time`` cost searches below it).
     """
     best = min(c.result.cost for c in shortest)  # path length, m (the inner cost of distance and time)
     if best <= lower_bound_m * (1 + options.other_words_above):
@@ -434,26 +439,26 @@ def _other_words(
     )
     first_turns = {_first_turn(db) for db in searched}
     out_shortest: list[_Candidate] = []
-    out_own: list[_Candidate] = []
+    out_searches: list[tuple[_DirectionSearch, float]] = []
     tried = 0
     for db in words:
-        if tried >= options.other_words_max or budget[0] <= 0 or time.perf_counter() > deadline:
+        if tried >= options.other_words_max or time.perf_counter() > deadline:
             break
         if db.length_m >= best * (1 - options.other_words_above) or _first_turn(db) in first_turns:
             continue
         tried += 1
-        own = [min(budget[0], options.other_words_iter_budget)]  # a speculative search: it may not spend much
+        first_turns.add(_first_turn(db))
+        own = [options.other_words_iter_budget]  # a speculative search: it may not spend much
         search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound_m, budget=own, deadline=deadline)
-        spent_before = own[0]
-        found, mine = _run_search(search, cost)
-        budget[0] -= spent_before - own[0]
+        t_f, found = _distance_search(search)
+        budget[0] -= options.other_words_iter_budget - own[0]
         out_shortest += found
-        out_own += mine
-        if found:
+        if t_f is not None and found:
+            out_searches.append((search, t_f))
             best = min(best, min(c.result.cost for c in found))
         if best <= lower_bound_m * (1 + options.other_words_above):
             break
-    return out_shortest, out_own
+    return out_shortest, out_searches
 
 
 def _first_turn(db: DubinsToCircle) -> str:
@@ -652,36 +657,53 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     lower_bound = bounds[0].length_m
 
     candidates: list[_Candidate] = []  # plans for ``cost``
-    distance_candidates: list[_Candidate] = []  # the distance searches' plans (for ``distance`` and ``time``)
+    distance_candidates: list[_Candidate] = []  # the distance searches' plans (``distance`` and ``time`` costs)
     budget = [options.outer_iter_budget]  # SLSQP iterations this plan may spend, shared by every search
     deadline = t0 + options.time_budget_s if options.time_budget_s is not None else math.inf
     # A zero-order-hold path cannot follow an arc of exactly the minimum radius while keeping speed and curvature
     # between samples, so where the analytic path only just touches the circle its discrete twin misses it. If
     # no final time is feasible, warm-start again from the analytic path for a slightly wider turn radius.
+    searches: list[tuple[_DirectionSearch, float]] = []  # the distance searches and their t_f, for ``time``
     for inflate in options.warm_radius_inflation:
         paths = bounds if inflate == 1.0 else warm_paths(turn_r * inflate)
         for db in paths:
-            if candidates and _dominated(candidates[0], db, scenario, cost):
+            found_so_far = candidates or distance_candidates
+            if found_so_far and _dominated(found_so_far[0], db, scenario, cost):
                 continue
             if budget[0] <= 0 or time.perf_counter() > deadline:
                 break
             search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound, budget=budget, deadline=deadline)
-            shortest, own = _run_search(search, cost)
-            candidates += own
+            if cost == "speed":
+                cand = search.candidate(search.search_speed())
+                if cand is not None and cand.feasible:
+                    candidates.append(cand)
+                continue
+            t_f, shortest = _distance_search(search)
             distance_candidates += shortest
-        if candidates:
+            if t_f is not None and shortest:
+                searches.append((search, t_f))
+        if candidates or distance_candidates:
             break
-    if cost in ("distance", "time") and distance_candidates:
-        shortest, own = _other_words(scenario, directions, options, cost, lower_bound, distance_candidates, bounds, budget, deadline)
-        candidates += own
+    if distance_candidates:
+        shortest, more = _other_words(scenario, directions, options, cost, lower_bound, distance_candidates, bounds, budget, deadline)
         distance_candidates += shortest
-    if cost == "distance" and candidates and not (budget[0] <= 0 or time.perf_counter() > deadline):
-        fine = _refined(candidates, scenario, options, lower_bound, budget, deadline)
-        if fine is not None:
-            candidates.append(fine)
-    if cost == "time":
-        # the shortest plans are candidates too, so the quickest plan is never slower than the shortest one
-        candidates += [c for c in distance_candidates if c not in candidates]
+        searches += more
+    if cost == "distance":
+        candidates = list(distance_candidates)
+        if candidates and not (budget[0] <= 0 or time.perf_counter() > deadline):
+            fine = _refined(candidates, scenario, options, lower_bound, budget, deadline)
+            if fine is not None:
+                candidates.append(fine)
+    elif cost == "time":
+        # every distance search ran before any time search, so both costs search the same shapes; the shortest
+        # plans are candidates too, so the quickest plan is never slower than the shortest one
+        for search, t_up in searches:
+            if budget[0] <= 0 or time.perf_counter() > deadline:
+                break
+            cand = search.candidate(search.search_time(t_up))
+            if cand is not None and cand.feasible:
+                candidates.append(cand)
+        candidates += distance_candidates
 
     def elapsed_ms() -> float:
         return (time.perf_counter() - t0) * 1e3
