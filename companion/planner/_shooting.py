@@ -70,8 +70,9 @@ class PlannerOptions:
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
     other_words_above: float = 0.02  #: a distance plan this far above the bound (and above a word) is also searched from that word
     other_words_max: int = 1  #: ... at most this many, shortest first (see ``_other_words``)
-    other_words_iter_budget: int = 100  #: SLSQP iterations of its own each such search may spend (a good word needs ~50)
+    other_words_iter_budget: int = 60  #: SLSQP iterations of its own each such search may spend (a good word needs ~50)
     refine_below_steps: int = 24  #: an uncertified distance plan of fewer steps is solved again on a grid twice as fine
+    refine_max_iter: int = 30  #: ... in one solve of at most this many iterations (those that help take 2-26)
     refine_max_gap: float = 0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
 
 
@@ -320,7 +321,7 @@ class _DirectionSearch:
             if self.exhausted:
                 return
             prob = self._problem(t_next)
-            if len(accel) != prob.N and prob.N >= self.opt.refine_below_steps:
+            if len(accel) != prob.N and self.opt.refine_below_steps <= prob.N:
                 return  # retimed onto a finer grid, a long plan's walk costs more than it finds
             res, ok = self.evaluate(t_next, x0=prob.variables(self._retimed(accel, t, prob)))
             if not ok or res.cost >= cost * (1 - 2e-4):
@@ -520,7 +521,7 @@ def _split_and_polish(
     if 2 * n != prob.N:
         return None
     x0 = prob.variables(np.repeat(cand.result.accel_ne, 2, axis=0))
-    _res, ok = search.evaluate(t_f, x0=x0)
+    _res, ok = search.evaluate(t_f, x0=x0, max_iter=options.refine_max_iter)
     if not ok:
         return None
     fine = search.candidate(t_f)
