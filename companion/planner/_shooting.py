@@ -433,10 +433,9 @@ def _other_words(
     if best <= lower_bound_m * (1 + options.other_words_above):
         return [], []
     s0, circle = scenario.start, scenario.circle
-    heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
     asked = "either" if len(directions) == 2 else directions[0]
     words = shortest_path_to_circle_per_word(
-        s0.position_ne, heading, circle.centre_ne, circle.radius_m, asked, scenario.limits.bound_turn_radius_m  # type: ignore[arg-type]
+        s0.position_ne, s0.heading_rad, circle.centre_ne, circle.radius_m, asked, scenario.limits.bound_turn_radius_m  # type: ignore[arg-type]
     )
     first_turns = {_first_turn(db) for db in searched}
     out_shortest: list[_Candidate] = []
@@ -512,8 +511,7 @@ def _split_and_polish(
     n = cand.problem.N
     lim = scenario.limits
     s0 = scenario.start
-    heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
-    db = shortest_path_to_circle(s0.position_ne, heading, scenario.circle.centre_ne, scenario.circle.radius_m, cand.direction, lim.bound_turn_radius_m)
+    db = shortest_path_to_circle(s0.position_ne, s0.heading_rad, scenario.circle.centre_ne, scenario.circle.radius_m, cand.direction, lim.bound_turn_radius_m)
     fine_opts = replace(options, min_steps=2 * n, max_steps=max(options.max_steps, 2 * n))
     search = _DirectionSearch(scenario, db, cand.problem.cost, fine_opts, lower_bound_m=lower_bound_m, budget=budget, deadline=deadline)  # type: ignore[arg-type]
     t_f = cand.problem.T
@@ -625,7 +623,7 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     lim = scenario.limits
     turn_r = lim.bound_turn_radius_m
     s0 = scenario.start
-    heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
+    heading = s0.heading_rad
     circle = scenario.circle
     # an orbit can only be held in a direction whose own turn radius fits the circle (asymmetric lateral box)
     holdable = [d for d in ("cw", "ccw") if circle.radius_m >= lim.turn_radius_for_m(d) * (1 - 1e-9)]

@@ -46,6 +46,11 @@ class StartState:
     def speed_mps(self) -> float:
         return math.hypot(self.v_north_mps, self.v_east_mps)
 
+    @property
+    def heading_rad(self) -> float:
+        """Direction of the velocity, rad from north towards east (NED)."""
+        return math.atan2(self.v_east_mps, self.v_north_mps)
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TargetCircle:

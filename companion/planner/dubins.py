@@ -238,10 +238,20 @@ def _best_path(
     total = segs.sum(axis=1)
     total = np.where(np.isnan(total), np.inf, total)
     w = int(np.argmin(total))
-    word = WORDS[w]
-    segments = tuple(DubinsSegment(word[i], float(r * segs[w, i])) for i in range(3))  # type: ignore[arg-type]
+    return _word_path(start_ne, start_heading_rad, r, w, segs[w]), float(r * total[w])
+
+
+def _word_path(start_ne: ArrayLike, start_heading_rad: float, r: float, word: int, segs: FloatArray) -> DubinsPath:
+    """The path of ``WORDS[word]`` with normalised segment lengths ``segs`` (3,) (in turn radii)."""
     s = np.asarray(start_ne, dtype=float)
-    return DubinsPath((float(s[0]), float(s[1])), float(start_heading_rad), float(r), segments), float(r * total[w])
+    kinds = WORDS[word]
+    segments = tuple(DubinsSegment(kinds[i], float(r * segs[i])) for i in range(3))  # type: ignore[arg-type]
+    return DubinsPath((float(s[0]), float(s[1])), float(start_heading_rad), float(r), segments)
+
+
+def _bearing_ned(phi: float) -> float:
+    """An arrival angle in the internal x = east, y = north frame as a bearing from north towards east, rad."""
+    return float(np.mod(math.pi / 2.0 - phi, TWO_PI))
 
 
 @dataclass(frozen=True, slots=True)
@@ -271,6 +281,10 @@ def _to_xy(start_ne: ArrayLike, heading_rad: float, centre_ne: ArrayLike) -> tup
     return s, np.array([s[1], s[0]]), np.array([c[1], c[0]]), math.pi / 2.0 - heading_rad
 
 
+def _directions(direction: str) -> tuple[str, ...]:
+    return ("cw", "ccw") if direction == "either" else (direction,)
+
+
 def shortest_path_to_circle(
     start_ne: ArrayLike,
     heading_rad: float,
@@ -293,9 +307,7 @@ def shortest_path_to_circle(
     turn_radius_m : minimum turn radius of the path, m
     """
     s, start_xy, centre_xy, th0 = _to_xy(start_ne, heading_rad, centre_ne)
-    r = float(turn_radius_m)
-    directions = ("cw", "ccw") if direction == "either" else (direction,)
-    phi = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
+    r, directions, phi = float(turn_radius_m), _directions(direction), np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
     best: tuple[float, str, float] | None = None
     for dirn in directions:
 
@@ -326,8 +338,7 @@ def shortest_path_to_circle(
     _val, dirn, ph = best
     goal, th1 = _circle_goals(centre_xy, radius_m, np.array([ph]), dirn)
     path, _ = _best_path((float(s[0]), float(s[1])), heading_rad, start_xy, th0, goal, th1, r)
-    bearing = float(np.mod(math.pi / 2.0 - ph, TWO_PI))
-    return DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=bearing)  # type: ignore[arg-type]
+    return DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=_bearing_ned(ph))  # type: ignore[arg-type]
 
 
 def shortest_path_to_circle_per_word(
@@ -347,9 +358,7 @@ def shortest_path_to_circle_per_word(
     at the v_min radius), a word that is a little longer on paper can be the shortest flyable one.
     """
     s, start_xy, centre_xy, th0 = _to_xy(start_ne, heading_rad, centre_ne)
-    r = float(turn_radius_m)
-    directions = ("cw", "ccw") if direction == "either" else (direction,)
-    phi = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
+    r, directions, phi = float(turn_radius_m), _directions(direction), np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
     out: list[DubinsToCircle] = []
     for dirn in directions:
 
@@ -374,13 +383,6 @@ def shortest_path_to_circle_per_word(
             segs = _word_lengths(alpha, beta, d)[w, :, 0]
             if not np.all(np.isfinite(segs)):
                 continue
-            word = WORDS[w]
-            path = DubinsPath(
-                (float(s[0]), float(s[1])),
-                float(heading_rad),
-                r,
-                tuple(DubinsSegment(word[i], float(r * segs[i])) for i in range(3)),  # type: ignore[arg-type]
-            )
-            bearing = float(np.mod(math.pi / 2.0 - centres[w], TWO_PI))
-            out.append(DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=bearing))  # type: ignore[arg-type]
+            path = _word_path(s, heading_rad, r, int(w), segs)
+            out.append(DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=_bearing_ned(float(centres[w]))))  # type: ignore[arg-type]
     return sorted(out, key=lambda p: p.length_m)

@@ -26,7 +26,7 @@ def plan_dubins(scenario: Scenario, *, dt_s: float = DEFAULT_DT_S) -> Plan:
     lim = scenario.limits
     s0 = scenario.start
     speed = min(max(s0.speed_mps, lim.v_min_mps, 1.0), lim.v_max_mps)
-    heading = math.atan2(s0.v_east_mps, s0.v_north_mps)
+    heading = s0.heading_rad
     c = scenario.circle
     dirs: tuple[Direction, ...] = ("cw", "ccw") if c.direction == "either" else (c.direction,)
     best = min((shortest_path_to_circle(s0.position_ne, heading, c.centre_ne, c.radius_m, d, lim.turn_radius_m)
