@@ -34,6 +34,7 @@ EXPECTED = {
     (S.ACTIVE, E.LINK_LOST): S.IDLE,
     (S.ACTIVE, E.NOT_FLYING): S.IDLE,
     (S.ACTIVE, E.UNSAFE): S.IDLE,
+    (S.ACTIVE, E.DIVERGED): S.IDLE,
 }
 
 
@@ -62,5 +63,11 @@ def test_only_a_request_leaves_idle_and_mode_lost_only_from_active() -> None:
     assert [s for (s, e) in EXPECTED if e is E.MODE_LOST] == [S.STARTING, S.ACTIVE]
     # every way out of control ends in IDLE, never back in control
     for (_s, e), after in EXPECTED.items():
-        if e in (E.MODE_LOST, E.LINK_LOST, E.STOP, E.UNSAFE, E.NOT_FLYING):
+        if e in (E.MODE_LOST, E.LINK_LOST, E.STOP, E.UNSAFE, E.NOT_FLYING, E.DIVERGED):
             assert after is S.IDLE
+
+
+def test_divergence_only_while_in_control() -> None:
+    # before the autopilot shows our mode it flies itself: its distance to our path is no divergence
+    assert [s for (s, e) in EXPECTED if e is E.DIVERGED] == [S.ACTIVE]
+    assert next_state(S.ACTIVE, E.DIVERGED) is S.IDLE

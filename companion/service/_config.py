@@ -11,7 +11,10 @@ Sections and keys (defaults in ``DEFAULT_*`` below and in ``deploy/companion.tom
     [gcs]       allowed_system_ids (list; who may command the companion)
     [rates]     setpoint_hz, heartbeat_hz, position_hz, speedup (clock multiplier, for simulators only)
     [failsafe]  heartbeat_timeout_s, position_timeout_s, mode_switch_timeout_s, stream_warmup_s,
-                geofence_radius_m, altitude_min_m, altitude_max_m
+                geofence_radius_m, altitude_min_m, altitude_max_m,
+                cross_track_max_m, altitude_error_max_m, divergence_time_s (divergence failsafe: further than
+                this from the streamed path or its altitude for this long -> hold and go idle),
+                arrival_tolerance_m ("arrived on the circle" only this close to it)
     [limits]    v_min_mps, v_max_mps, accel_body_x_mps2, accel_body_y_mps2, r_min_m  (VehicleLimits)
     [orbit]     default_speed_mps (0 = v_min), hold_accel_mps2
     [replan]    period_s, centre_moved_m
@@ -47,6 +50,10 @@ DEFAULT_GEOFENCE_RADIUS_M = 10_000.0
 DEFAULT_REPLAN_PERIOD_S = 10.0
 DEFAULT_CENTRE_MOVED_M = 50.0
 DEFAULT_GCS_IDS = (255,)
+DEFAULT_CROSS_TRACK_MAX_M = 50.0
+DEFAULT_ALTITUDE_ERROR_MAX_M = 20.0
+DEFAULT_DIVERGENCE_TIME_S = 3.0
+DEFAULT_ARRIVAL_TOLERANCE_M = 10.0
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -71,6 +78,10 @@ class ServiceConfig:
     geofence_radius_m: float = DEFAULT_GEOFENCE_RADIUS_M
     altitude_min_m: float = 5.0
     altitude_max_m: float = 1000.0
+    cross_track_max_m: float = DEFAULT_CROSS_TRACK_MAX_M
+    altitude_error_max_m: float = DEFAULT_ALTITUDE_ERROR_MAX_M
+    divergence_time_s: float = DEFAULT_DIVERGENCE_TIME_S
+    arrival_tolerance_m: float = DEFAULT_ARRIVAL_TOLERANCE_M
     limits: VehicleLimits = field(default_factory=lambda: DEFAULT_THESIS_LIMITS)
     default_speed_mps: float = 0.0
     hold_accel_mps2: float = 0.5
@@ -129,7 +140,8 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "gcs": ("allowed_system_ids",),
     "rates": ("setpoint_hz", "heartbeat_hz", "position_hz", "speedup"),
     "failsafe": ("heartbeat_timeout_s", "position_timeout_s", "mode_switch_timeout_s", "stream_warmup_s",
-                 "geofence_radius_m", "altitude_min_m", "altitude_max_m"),
+                 "geofence_radius_m", "altitude_min_m", "altitude_max_m", "cross_track_max_m",
+                 "altitude_error_max_m", "divergence_time_s", "arrival_tolerance_m"),
     "limits": ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2", "r_min_m"),
     "orbit": ("default_speed_mps", "hold_accel_mps2"),
     "replan": ("period_s", "centre_moved_m"),
@@ -192,6 +204,13 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
     for key in ("altitude_min_m", "altitude_max_m"):
         if key in fs:
             kw[key] = _num("failsafe", key, fs[key], lo=0.0)
+    for key in ("cross_track_max_m", "altitude_error_max_m", "arrival_tolerance_m"):
+        if key in fs:
+            kw[key] = _num("failsafe", key, fs[key], lo=0.0, lo_open=True)
+    if "divergence_time_s" in fs:
+        kw["divergence_time_s"] = _num("failsafe", "divergence_time_s", fs["divergence_time_s"], lo=0.0, hi=600.0)
+    if kw.get("arrival_tolerance_m", d.arrival_tolerance_m) > kw.get("cross_track_max_m", d.cross_track_max_m):
+        raise ConfigError("failsafe.arrival_tolerance_m", "must be <= failsafe.cross_track_max_m")
     if kw.get("altitude_max_m", d.altitude_max_m) <= kw.get("altitude_min_m", d.altitude_min_m):
         raise ConfigError("failsafe.altitude_max_m", "must be > failsafe.altitude_min_m")
     lim = data.get("limits")

@@ -11,13 +11,16 @@ rate; at ``--speedup K`` it runs K times wall time) and carries out what comes b
 Control state lives in :mod:`companion.service._offboard`; every change goes through :meth:`_fire`.
 Safety rules enforced here: control is taken only on request and only of an armed, airborne vehicle; a mode
 change away from ours, a stale heartbeat or position, or a setpoint that fails its check stops the stream at
-once and never resumes without a new request.
+once and never resumes without a new request; so does a vehicle that stays off the streamed path or its
+altitude beyond the ``[failsafe]`` limits (the divergence failsafe), after asking the autopilot to hold.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
 from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
@@ -54,7 +57,9 @@ from companion.service._schedule import (
     Schedule,
     Setpoint,
     check_setpoint,
+    distance_to_path_m,
     hold_after_plan,
+    sample_path,
 )
 from companion.service._vehicle import (
     VehicleState,
@@ -91,6 +96,13 @@ _MAX_LATE_RETRIES = 3
 #: RTL, land, take-off, loiter, mission start, pause/continue.
 _MODE_CHANGING_COMMANDS = frozenset({176, 34, 192, 20, 21, 22, 17, 300, 193})
 _MAX_TAKEOVER_DEVIATION_M = 30.0
+#: The divergence failsafe measures the vehicle against the streamed path over this window of schedule time
+#: around now (a vehicle lags its timed setpoints by seconds, so it sits on the path where the setpoint was
+#: earlier): far enough back for any sane lag, short enough that a circle's other side is not "the path".
+_PATH_WINDOW_BEHIND_S = 30.0
+_PATH_WINDOW_AHEAD_S = 5.0
+_PATH_STEP_S = 0.25
+_PATH_CACHE_S = 60.0
 
 
 _SPEED_TOLERANCE = 0.02
@@ -178,6 +190,7 @@ class _Stats:
     replans: int = 0
     mode_losses: int = 0
     link_losses: int = 0
+    divergences: int = 0
     solve_wall_s: list[float] = field(default_factory=list)
 
 
@@ -198,6 +211,14 @@ class CompanionCore:
         self.active_plan_start_s: float | None = None
         self.arrival_s: float | None = None
         self._arrived_logged = False
+        #: when the vehicle was first seen on the target circle (within arrival_tolerance_m) after the plan's end
+        self.arrived_s: float | None = None
+        self._arrival_miss_logged = False
+        #: the divergence failsafe's last measurements (m) and since when they are beyond the limits
+        self.cross_track_m: float | None = None
+        self.altitude_error_m: float | None = None
+        self._diverged_since_s: float | None = None
+        self._path_cache: tuple[Schedule, np.ndarray, np.ndarray] | None = None
         self._plan_ids = 0
         self._stream_start_s: float | None = None
         self._mode_requested_s: float | None = None
@@ -425,6 +446,8 @@ class CompanionCore:
         self.active_plan_start_s = p.t_effect_s
         self.arrival_s = seg.t_end_s
         self._arrived_logged = False
+        self.arrived_s = None
+        self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
@@ -489,13 +512,80 @@ class CompanionCore:
                 out.append(self._mode_command(offboard=True))
                 out.append(Log("info", "control", f"requesting {OFFBOARD_MODE[v.flavor or 'px4']}"))
         if self.state is ControlState.ACTIVE:
+            diverged = self._divergence(now_s)
+            if diverged:
+                return diverged
             out += self._replan_policy(now_s)
-            if self.arrival_s is not None and now_s >= self.arrival_s and not self._arrived_logged:
-                self._arrived_logged = True
-                out += self._say(SEV_INFO, "info", "plan", "arrived on the circle: holding it")
+            out += self._arrival(now_s)
         if self.streaming:
             out += self._emit_setpoint(now_s)
         return out
+
+    def _arrival(self, now_s: float) -> list[Output]:
+        """"Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
+        the circle; a plan whose clock ran out with the vehicle elsewhere is said so, once."""
+        if self.arrival_s is None or now_s < self.arrival_s or self._arrived_logged or self.request is None:
+            return []
+        p, centre = self.vehicle.position_ned_m, self._planned_centre
+        if p is None or centre is None:
+            return []
+        off = abs(math.hypot(p[0] - centre[0], p[1] - centre[1]) - self.request.radius_m)
+        if off <= self.cfg.arrival_tolerance_m:
+            self._arrived_logged = True
+            self.arrived_s = now_s
+            late = now_s - self.arrival_s
+            return self._say(SEV_INFO, "info", "plan", "arrived on the circle: holding it",
+                             log_text=f"arrived on the circle ({off:.1f} m off it, {late:.1f} s after the plan's end)"
+                                      ": holding it")
+        if not self._arrival_miss_logged:
+            self._arrival_miss_logged = True
+            return self._say(SEV_WARNING, "warn", "plan", f"plan ended {off:.0f} m off the circle",
+                             log_text=f"plan ended with the vehicle {off:.1f} m off the circle "
+                                      f"(tolerance {self.cfg.arrival_tolerance_m:g} m): not arrived yet")
+        return []
+
+    def _path_near(self, now_s: float) -> np.ndarray:
+        """The streamed path (n, 3) over [now - behind, now + ahead], from a cache rebuilt when the schedule
+        changes or runs out."""
+        c = self._path_cache
+        t0, t1 = now_s - _PATH_WINDOW_BEHIND_S, now_s + _PATH_WINDOW_AHEAD_S
+        if c is None or c[0] is not self.schedule or c[1][0] > t0 + _PATH_STEP_S or c[1][-1] < t1:
+            t, pts = sample_path(self.schedule, t0, t1 + _PATH_CACHE_S, _PATH_STEP_S)
+            c = self._path_cache = (self.schedule, t, pts)
+        t, pts = c[1], c[2]
+        i0, i1 = np.searchsorted(t, t0, side="left"), np.searchsorted(t, t1, side="right")
+        return pts[max(i0 - 1, 0):i1 + 1]
+
+    def _divergence(self, now_s: float) -> list[Output]:
+        """The divergence failsafe: cross-track (distance to the streamed path) or altitude error beyond the
+        ``[failsafe]`` limits for ``divergence_time_s`` -> ask the autopilot to hold and go idle, saying why."""
+        p = self.vehicle.position_ned_m
+        if p is None or self.schedule.empty:
+            return []
+        path = self._path_near(now_s)
+        xt = distance_to_path_m(path[:, :2], (p[0], p[1]))
+        d_alt = abs(p[2] - self.schedule.setpoint_at(now_s).position_ned_m[2])
+        self.cross_track_m, self.altitude_error_m = xt, d_alt
+        cfg = self.cfg
+        if xt <= cfg.cross_track_max_m and d_alt <= cfg.altitude_error_max_m:
+            self._diverged_since_s = None
+            return []
+        if self._diverged_since_s is None:
+            self._diverged_since_s = now_s
+        held = now_s - self._diverged_since_s
+        if held < cfg.divergence_time_s:
+            return []
+        self._diverged_since_s = None
+        self.stats.divergences += 1
+        if xt > cfg.cross_track_max_m:
+            short = f"{xt:.0f} m off the path"
+            long = f"vehicle {xt:.1f} m off the path (limit {cfg.cross_track_max_m:g} m)"
+        else:
+            short = f"altitude {d_alt:.0f} m off"
+            long = f"vehicle altitude {d_alt:.1f} m off the setpoint's (limit {cfg.altitude_error_max_m:g} m)"
+        return self._fire(ControlEvent.DIVERGED, now_s) + self._say(
+            SEV_ERROR, "error", "failsafe", f"{short}: hold", log_text=f"{long} for {held:.1f} s: hold requested, "
+                                                                       "companion idle")
 
     def _replan_policy(self, now_s: float) -> list[Output]:
         t = self.target
@@ -567,7 +657,8 @@ class CompanionCore:
             self.schedule = Schedule()
             self._stream_start_s = None
             self._mode_requested_s = None
-            if event in (ControlEvent.UNSAFE,):
+            self._diverged_since_s = None
+            if event in (ControlEvent.UNSAFE, ControlEvent.DIVERGED):
                 out.append(self._mode_command(offboard=False))
         if self.state is ControlState.STARTING and old is not ControlState.STARTING:
             self.stream_session += 1

@@ -15,11 +15,14 @@ Events and the table (anything not in the table is illegal and raises :class:`Tr
     STARTING  REQUEST -> PLANNING      MODE_CONFIRMED -> ACTIVE MODE_TIMEOUT -> IDLE
               MODE_LOST, STOP, LINK_LOST, NOT_FLYING, UNSAFE -> IDLE
     ACTIVE    REQUEST -> ACTIVE        PLAN_READY -> ACTIVE     PLAN_FAILED -> ACTIVE (keep holding)
-              MODE_LOST, STOP, LINK_LOST, NOT_FLYING, UNSAFE -> IDLE
+              MODE_LOST, STOP, LINK_LOST, NOT_FLYING, UNSAFE, DIVERGED -> IDLE
 
 ``MODE_LOST`` is the pilot (or a GCS, or a failsafe) taking the vehicle: the HEARTBEAT shows another mode, or
 the autopilot acknowledges someone else's mode-changing command. We go IDLE and never take it back without a
-new REQUEST. The table is data so that a test can walk every entry and every illegal pair.
+new REQUEST. ``DIVERGED`` is the divergence failsafe: the vehicle stayed further from the streamed path
+(cross-track) or altitude than ``[failsafe]`` allows for ``divergence_time_s`` while we were in control; we ask
+the autopilot to hold and go IDLE (only from ACTIVE: before the autopilot shows our mode it flies itself, and
+its distance to our path means nothing). The table is data so that a test can walk every entry and every illegal pair.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ class ControlEvent(Enum):
     LINK_LOST = "link_lost"
     NOT_FLYING = "not_flying"
     UNSAFE = "unsafe"
+    DIVERGED = "diverged"
 
 
 class TransitionError(CompanionError):
@@ -85,6 +89,7 @@ TRANSITIONS: dict[tuple[ControlState, ControlEvent], ControlState] = {
     (S.ACTIVE, E.LINK_LOST): S.IDLE,
     (S.ACTIVE, E.NOT_FLYING): S.IDLE,
     (S.ACTIVE, E.UNSAFE): S.IDLE,
+    (S.ACTIVE, E.DIVERGED): S.IDLE,
 }
 del S, E
 

@@ -29,7 +29,7 @@ import numpy as np
 from companion.dynamics import VehicleLimits
 
 __all__ = ["ArcSegment", "CircleHold", "PlanSegment", "Schedule", "Segment", "Setpoint", "check_setpoint",
-           "hold_after_plan"]
+           "distance_to_path_m", "hold_after_plan", "sample_path"]
 
 Vec3 = tuple[float, float, float]
 
@@ -193,6 +193,28 @@ def hold_after_plan(seg: PlanSegment, *, centre_ne_m: tuple[float, float], radiu
     phase = math.atan2(end.position_ned_m[1] - centre_ne_m[1], end.position_ned_m[0] - centre_ne_m[0])
     return CircleHold(seg.t_end_s, centre_ne_m, radius_m, direction, phase, end.speed_mps, speed_mps, accel_mps2,
                       seg.down_m)
+
+
+def sample_path(schedule: Schedule, t0_s: float, t1_s: float, step_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The schedule's setpoint positions every ``step_s`` over ``[t0_s, t1_s]``: times (n,) and local NED (n, 3)."""
+    n = max(math.ceil((t1_s - t0_s) / step_s), 1) + 1
+    t = np.linspace(t0_s, t0_s + (n - 1) * step_s, n)
+    p = np.array([schedule.setpoint_at(float(x)).position_ned_m for x in t], float)
+    return t, p
+
+
+def distance_to_path_m(path_ne_m: np.ndarray, point_ne_m: tuple[float, float]) -> float:
+    """Horizontal distance from ``point_ne_m`` to the polyline ``path_ne_m`` (n, 2), m (local NED)."""
+    pts = np.asarray(path_ne_m, float)
+    q = np.asarray(point_ne_m, float)
+    if pts.shape[0] == 1:
+        return float(np.hypot(*(q - pts[0])))
+    a, b = pts[:-1], pts[1:]
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    u = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    d = a + u[:, None] * ab - q
+    return float(np.sqrt(np.min(np.einsum("ij,ij->i", d, d))))
 
 
 def check_setpoint(sp: Setpoint, limits: VehicleLimits, *, fence_radius_m: float, altitude_min_m: float,
