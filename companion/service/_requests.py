@@ -140,6 +140,10 @@ def _check_vehicle(v: VehicleState, *, altitude_min_m: float, now_s: float, posi
     if not v.armed:
         raise RequestRefused(MAV_RESULT_DENIED, "vehicle disarmed")
     if not v.airborne(altitude_min_m=altitude_min_m):
+        if v.landed_state in (3, 4):  # MAV_LANDED_STATE_TAKEOFF, _LANDING: in the air, but near the ground
+            what = "taking off" if v.landed_state == 3 else "landing"
+            raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED,
+                                 f"vehicle {what} at {v.altitude_m:.0f} m, below {altitude_min_m:g} m")
         raise RequestRefused(MAV_RESULT_DENIED, "vehicle landed (not airborne)")
     if v.position_age_s(now_s) > position_timeout_s:
         raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED, "no fresh position")

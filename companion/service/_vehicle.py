@@ -20,6 +20,8 @@ __all__ = ["MAV_LANDED_STATE_IN_AIR", "VehicleState", "local_from_global", "on_e
 MAV_LANDED_STATE_UNDEFINED = 0
 MAV_LANDED_STATE_ON_GROUND = 1
 MAV_LANDED_STATE_IN_AIR = 2
+MAV_LANDED_STATE_TAKEOFF = 3
+MAV_LANDED_STATE_LANDING = 4
 _FIXED_WING_TYPES = frozenset({1, 19, 20, 21, 22, 23, 24, 25})  # fixed wing and VTOL types fly like planes
 _EARTH_RADIUS_M = 6_378_137.0
 _TURN_RATE_MIN_DT_S = 0.2
@@ -51,8 +53,19 @@ class VehicleState:
         return -self.position_ned_m[2] if self.position_ned_m else 0.0
 
     def airborne(self, *, altitude_min_m: float) -> bool:
+        """Flying, as far as the service is concerned (see ``companion.service._requests.flying_reason``).
+
+        MAVLink common.xml, enum MAV_LANDED_STATE: 2 IN_AIR "MAV is in air", 3 TAKEOFF "MAV currently taking
+        off", 4 LANDING "MAV currently landing". PX4 sends TAKEOFF/LANDING only when its land detector says *not
+        landed* (src/modules/mavlink/streams/EXTENDED_SYS_STATE.hpp, send(), lines 98-115: ON_GROUND if
+        landed, else IN_AIR, refined to TAKEOFF/LANDING from the current position setpoint's type). So both are
+        in the air; near the ground at their ends the vehicle is below the altitude band every setpoint must be
+        inside, so there the altitude decides, as when the autopilot does not say.
+        """
         if self.landed_state == MAV_LANDED_STATE_IN_AIR:
             return True
+        if self.landed_state in (MAV_LANDED_STATE_TAKEOFF, MAV_LANDED_STATE_LANDING):
+            return self.altitude_m >= altitude_min_m
         if self.landed_state == MAV_LANDED_STATE_UNDEFINED:
             return self.altitude_m >= altitude_min_m
         return False
