@@ -163,7 +163,9 @@ def test_no_tangent_line_is_infeasible_not_an_error():
 
 
 @pytest.mark.parametrize("angle", EXIT_ANGLES_DEG)
-def test_true_dubins_equals_the_published_lower_bound(angle):
+def test_true_dubins_equals_the_project_reference_lower_bound(angle):
+    # LOWER_BOUND_M is the project's reference computation (companion/data/thesis_scenario.json), not a number
+    # the thesis published: the thesis gives no lower bound.
     scenario = thesis_scenario(angle)
     plan = plan_dubins(scenario)
     assert plan.planner == "dubins" and plan.status == "optimal"

@@ -17,7 +17,10 @@ coords = st.floats(-3000.0, 3000.0)
 
 
 @pytest.mark.parametrize("exit_deg", THESIS_EXIT_ANGLES_DEG)
-def test_thesis_lower_bounds_match_reference(exit_deg: int) -> None:
+def test_thesis_lower_bounds_match_the_project_reference_values(exit_deg: int) -> None:
+    # Not the thesis' numbers: the thesis never published a lower bound. These values (0.1 m resolution) were
+    # computed for this project's reference data (companion/data/thesis_scenario.json, continuous_lower_bound_m)
+    # before this implementation; the test checks that the analytic sweep reproduces that earlier computation.
     sc = thesis_scenario(exit_deg)
     s = sc.start
     res = shortest_path_to_circle(

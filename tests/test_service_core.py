@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from companion.baselines import plan_dubins as _plan_dubins
 from companion.dynamics import DEFAULT_THESIS_LIMITS
 from companion.modes import custom_mode
 from companion.planner._types import Plan
@@ -28,11 +29,18 @@ from companion.service._events import (
     SendSetpoint,
     SendStatusText,
 )
-from companion.service.dubins_plan import plan_dubins
 
 HOME = (47.0, 8.0, 400.0)
 R = 500.0
 V = 20.0
+
+
+def plan_dubins(scenario):  # type: ignore[no-untyped-def]
+    """The shortest path to the circle flown at the start speed (put into [v_min, v_max]): a millisecond stand-in
+    for the optimiser, continuous in velocity with the vehicle at the splice."""
+    lim = scenario.limits
+    speed = min(max(scenario.start.speed_mps, lim.v_min_mps), lim.v_max_mps)
+    return _plan_dubins(scenario, sample_dt_s=0.5, speed_mps=speed)
 
 
 class Rig:

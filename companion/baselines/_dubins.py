@@ -1,8 +1,10 @@
 """The true shortest curvature-bounded path to the target circle, as a planner in its own right.
 
 It is :func:`companion.planner.dubins.shortest_path_to_circle` (turn radius ``limits.turn_radius_m``), flown at
-constant ``v_min`` and sampled into a :class:`Plan`. Its length is the continuous lower bound for every
-feasible transfer, so the plan's ``lower_bound_m`` is its own length and its gap is 0.
+constant speed (``v_min`` unless asked otherwise) and sampled into a :class:`Plan`. Its length is the continuous
+lower bound for every feasible transfer, so the plan's ``lower_bound_m`` is its own length and its gap is 0.
+It is also the fast stand-in planner of the service's tests (milliseconds, feasible by construction when flown
+at the start speed put into ``[v_min, v_max]``: curvature ``<= 1 / turn_radius``); flights use the real planner.
 
 Frames: local NED (see :mod:`companion.baselines._path`). Pure: no I/O, no clock.
 """
@@ -10,6 +12,7 @@ Frames: local NED (see :mod:`companion.baselines._path`). Pure: no I/O, no clock
 from __future__ import annotations
 
 from companion.baselines._path import Piece, PiecewisePath, check_baseline_scenario, heading_of, plan_from_path
+from companion.errors import ScenarioError
 from companion.planner._types import Plan, Scenario
 from companion.planner.dubins import DubinsPath, DubinsToCircle, shortest_path_to_circle
 
@@ -36,19 +39,23 @@ def dubins_to_circle(scenario: Scenario) -> DubinsToCircle:
     )
 
 
-def plan_dubins(scenario: Scenario, *, sample_dt_s: float = 1.0) -> Plan:
-    """The shortest curvature-bounded path to the circle, flown at ``v_min``.
+def plan_dubins(scenario: Scenario, *, sample_dt_s: float = 1.0, speed_mps: float | None = None) -> Plan:
+    """The shortest curvature-bounded path to the circle, flown at constant speed.
 
     Parameters
     ----------
     scenario : the transfer (start pose and target circle in local NED).
     sample_dt_s : nominal time step of the returned samples, s.
+    speed_mps : the constant speed flown, m/s, within ``[v_min, v_max]``; default ``v_min``.
 
     Returns
     -------
     Plan with ``planner="dubins"``, ``status="optimal"``, ``lower_bound_m`` = its length, ``gap`` = 0.
     """
     check_baseline_scenario(scenario)
+    lim = scenario.limits
+    if speed_mps is not None and not lim.v_min_mps <= speed_mps <= lim.v_max_mps:
+        raise ScenarioError("speed_mps", f"must be within [v_min, v_max] = [{lim.v_min_mps}, {lim.v_max_mps}], got {speed_mps}")
     best = dubins_to_circle(scenario)
     p = best.path
     path = PiecewisePath(p.start_ne, p.start_heading_rad, pieces_of(p))
@@ -61,4 +68,5 @@ def plan_dubins(scenario: Scenario, *, sample_dt_s: float = 1.0) -> Plan:
         message=f"Dubins word {p.word} to the circle, turn radius {p.turn_radius_m:.1f} m",
         lower_bound_m=p.length_m,
         sample_dt_s=sample_dt_s,
+        speed_mps=speed_mps,
     )

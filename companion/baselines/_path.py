@@ -139,8 +139,9 @@ def plan_from_path(
     message: str = "",
     lower_bound_m: float | None = None,
     sample_dt_s: float = 1.0,
+    speed_mps: float | None = None,
 ) -> Plan:
-    """Sample ``path`` flown at ``v_min`` into a :class:`Plan` (local NED).
+    """Sample ``path`` flown at ``speed_mps`` (default ``v_min``) into a :class:`Plan` (local NED).
 
     The samples lie exactly on the geometric path, evenly spaced in time (the step is ``duration / ceil(duration
     / sample_dt_s)``); ``a_k = (v_{k+1} - v_k) / dt`` (the mean acceleration over the step, so the velocities are
@@ -151,7 +152,7 @@ def plan_from_path(
     change of heading between legs is a cusp, which only the thesis' own Dubins accounting has.
     """
     legs = path if isinstance(path, tuple) else (path,)
-    v = scenario.limits.v_min_mps
+    v = scenario.limits.v_min_mps if speed_mps is None else speed_mps
     length = float(sum(leg.length_m for leg in legs))
     duration = length / v
     n = max(1, math.ceil(duration / sample_dt_s - 1e-9))

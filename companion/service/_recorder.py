@@ -11,7 +11,7 @@ __all__ = ["NoOpRecorder", "open_recorder"]
 
 
 class NoOpRecorder:
-    """Same methods as FlightRecorder (INTERFACES.md); every call is accepted and dropped."""
+    """Same methods as :class:`companion.recording.FlightRecorder`; every call is accepted and dropped."""
 
     def __init__(self, reason: str = "off") -> None:
         self.status = reason

@@ -35,8 +35,8 @@ def solve(path: str, scenario: Any) -> tuple[Any, float]:
     try:
         plan = load_planner(path)(scenario)
     except Exception as exc:  # mapped at the process boundary, see below
-        # Our errors (ConfigError and its ScenarioError) take two constructor arguments, so they do not survive
-        # pickling back to the parent (unpickling them breaks the whole pool). Send a plain description.
+        # Sent back as plain text: the shell only logs and reports the failure, and a planner's own exception
+        # types (or a third-party one that does not pickle) must never be able to break the pool on the way back.
         return PlanFailure(type(exc).__name__, str(exc)), time.perf_counter() - t0
     return plan, time.perf_counter() - t0
 
