@@ -35,7 +35,7 @@ from typing import Any
 from companion.dynamics import DEFAULT_THESIS_LIMITS, VehicleLimits
 from companion.errors import ConfigError
 
-__all__ = ["ServiceConfig", "config_from_dict", "load_config"]
+__all__ = ["ServiceConfig", "check_plannable", "config_from_dict", "load_config"]
 
 DEFAULT_ENDPOINT = "udpin:127.0.0.1:14540"
 DEFAULT_COMPONENT_ID = 191
@@ -150,6 +150,27 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
 }
 
 
+def check_plannable(limits: VehicleLimits) -> None:
+    """Raise ConfigError if the planner refuses these limits themselves (e.g. ``v_min_mps = 0`` with a planner
+    that cannot plan from a hover). The check is the planner's own validation of a probe problem, so the
+    configuration check and every request's check agree by construction (issue 10 row 2: ``v_min_mps = 0``
+    passed here and then failed every request)."""
+    from companion.errors import ScenarioError
+    from companion.planner._types import Scenario, StartState, TargetCircle
+    from companion.planner._validate import validate_scenario
+
+    r = max(limits.turn_radius_m, limits.bound_turn_radius_m, 1.0)
+    speed = limits.v_min_mps if limits.v_min_mps > 0 else 0.0
+    probe = Scenario(start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed, v_east_mps=0.0),
+                     circle=TargetCircle(north_m=0.0, east_m=10.0 * r, radius_m=r, direction="cw"),
+                     limits=limits, id="config-check")
+    try:
+        validate_scenario(probe)
+    except ScenarioError as exc:
+        if exc.field.startswith("limits"):
+            raise ConfigError(exc.field, exc.problem) from None
+
+
 def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
     """Validate a parsed TOML document into a :class:`ServiceConfig`; raise ConfigError naming the key."""
     if not isinstance(data, dict):
@@ -226,6 +247,7 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
                 _num("limits", key, x)
         kw["limits"] = VehicleLimits(**{k: (tuple(v) if isinstance(v, list) else v)  # type: ignore[arg-type]
                                         for k, v in merged.items()})
+        check_plannable(kw["limits"])
     limits: VehicleLimits = kw.get("limits", d.limits)
     orbit = data.get("orbit", {})
     if "default_speed_mps" in orbit:

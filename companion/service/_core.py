@@ -22,8 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.errors import ScenarioError
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
 from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
+from companion.planner._validate import validate_scenario
 from companion.service._config import ServiceConfig
 from companion.service._events import (
     CommandAckIn,
@@ -46,6 +48,7 @@ from companion.service._events import (
 from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlState, next_state
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
     OrbitRequest,
     RequestRefused,
     StopRequest,
@@ -335,6 +338,20 @@ class CompanionCore:
             self.last_refusal = exc.reason
             return [SendCommandAck(cmd.command, exc.result, cmd.source_system, cmd.source_component),
                     *self._say(SEV_WARNING, "warn", "request", f"refused: {exc.reason}")]
+        if isinstance(req, OrbitRequest):
+            # the planner's own check of the very problem it will get, before ACCEPTED: a request is never
+            # accepted and then refused by the planner for its input (a solve that finds no plan still can)
+            target, self.target = self.target, None
+            try:
+                validate_scenario(self._scenario(now_s, req, req.centre_ne_m, 0)[0])
+            except ScenarioError as exc:
+                self.stats.requests_denied += 1
+                self.last_refusal = f"not plannable: {exc}"
+                return [SendCommandAck(cmd.command, MAV_RESULT_DENIED, cmd.source_system, cmd.source_component),
+                        *self._say(SEV_WARNING, "warn", "request", f"refused: {exc}"[:200],
+                                   log_text=f"refused: not plannable: {exc}")]
+            finally:
+                self.target = target
         ack = SendCommandAck(cmd.command, MAV_RESULT_ACCEPTED, cmd.source_system, cmd.source_component)
         if isinstance(req, StopRequest):
             return [ack, *self.stop(now_s, "stop requested")]
@@ -372,11 +389,11 @@ class CompanionCore:
         wall_s = self.cfg.latency_factor * self._expected_solve_wall_s + self.cfg.latency_margin_s
         return max(self.cfg.latency_min_s, wall_s * self.cfg.speedup)
 
-    def _begin_planning(self, now_s: float, reason: str, centre_ne_m: tuple[float, float],
-                        retries: int = 0) -> list[Output]:
-        req = self.request
-        assert req is not None
-        out: list[Output] = self._fire(ControlEvent.REQUEST, now_s)
+    def _scenario(self, now_s: float, req: OrbitRequest, centre_ne_m: tuple[float, float],
+                  retries: int) -> tuple[Scenario, float, ArcSegment | None, tuple[float, float]]:
+        """The planning problem for ``req`` asked at ``now_s``: the start predicted at the moment the plan takes
+        effect (the vehicle's own arc, or our schedule when we fly it), the circle (moved with the target).
+        Returns (scenario, t_effect_s, pre_arc, centre_ne_m). Pure: changes nothing."""
         t_eff = now_s + self._latency_s() * (1.5 ** retries)
         if self.state is ControlState.ACTIVE:
             start = self.schedule.setpoint_at(t_eff)
@@ -392,14 +409,22 @@ class CompanionCore:
                            target.east_m + target.v_east_mps * (t_eff - target.t_s))
             moving = MovingTarget(north_m=centre_ne_m[0], east_m=centre_ne_m[1], v_north_mps=target.v_north_mps,
                                   v_east_mps=target.v_east_mps)
-        self._plan_ids += 1
         direction = "either" if req.either_direction else req.direction
         scenario = Scenario(
             start=StartState(north_m=start.position_ned_m[0], east_m=start.position_ned_m[1],
                              v_north_mps=start.velocity_ned_mps[0], v_east_mps=start.velocity_ned_mps[1]),
             circle=TargetCircle(north_m=centre_ne_m[0], east_m=centre_ne_m[1], radius_m=req.radius_m,
                                 direction=direction),  # type: ignore[arg-type]
-            limits=self.cfg.limits, target=moving, id=f"plan-{self._plan_ids}")
+            limits=self.cfg.limits, target=moving, id=f"plan-{self._plan_ids + 1}")
+        return scenario, t_eff, pre_arc, centre_ne_m
+
+    def _begin_planning(self, now_s: float, reason: str, centre_ne_m: tuple[float, float],
+                        retries: int = 0) -> list[Output]:
+        req = self.request
+        assert req is not None
+        scenario, t_eff, pre_arc, centre_ne_m = self._scenario(now_s, req, centre_ne_m, retries)
+        out: list[Output] = self._fire(ControlEvent.REQUEST, now_s)
+        self._plan_ids += 1
         self.pending = _Pending(self._plan_ids, t_eff, reason, centre_ne_m, now_s, pre_arc, retries)
         self._last_plan_request_s = now_s
         out.append(StartPlanning(self._plan_ids, scenario, t_eff, reason))
