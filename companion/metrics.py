@@ -12,7 +12,13 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["flight_summary", "path_length_m", "percentiles_ms"]
+__all__ = ["flight_summary", "path_length_m", "percentiles_ms", "tracking_errors"]
+
+#: Window of reference (setpoint) time searched for the vehicle's nearest path point, s: a vehicle sits on
+#: the path where the setpoint was earlier (real multicopters lag timed setpoints by about 1 s, a bad case by
+#: several), and a window keeps the far side of a circle from being "the path".
+TRACK_WINDOW_BEHIND_S = 30.0
+TRACK_WINDOW_AHEAD_S = 5.0
 
 
 def path_length_m(north_m: ArrayLike, east_m: ArrayLike) -> float:
@@ -30,6 +36,66 @@ def percentiles_ms(intervals_ms: ArrayLike) -> dict[str, float | int | None]:
     if x.size == 0:
         return {"p50": None, "p99": None, "max": None, "n": 0}
     return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(np.max(x)),
+            "n": int(x.size)}
+
+
+def tracking_errors(
+    track_t_s: ArrayLike, track_north_m: ArrayLike, track_east_m: ArrayLike,
+    ref_t_s: ArrayLike, ref_north_m: ArrayLike, ref_east_m: ArrayLike,
+    *, behind_s: float = TRACK_WINDOW_BEHIND_S, ahead_s: float = TRACK_WINDOW_AHEAD_S,
+) -> dict[str, np.ndarray]:
+    """Cross-track error and along-track lag of a flown track against a timed reference path.
+
+    The reference is the timed setpoint path (times s, local NED north/east m, sorted by time). For every track
+    sample at time ``t`` the nearest point of the reference polyline among the points timed in
+    ``[t - behind_s, t + ahead_s]`` is found; its distance is the **cross-track error** (m), the reference time
+    ``tau`` at that point gives the **along-track lag** ``t - tau`` (s, > 0 behind the timed setpoint), and
+    the reference's arc length between ``tau`` and ``t`` the lag in metres. Samples outside the reference's
+    time span are NaN.
+
+    Returns
+    -------
+    dict of arrays, one entry per track sample: ``cross_track_m``, ``lag_s``, ``lag_m``, ``tau_s``.
+    """
+    t = np.asarray(track_t_s, float)
+    qn, qe = np.asarray(track_north_m, float), np.asarray(track_east_m, float)
+    rt = np.asarray(ref_t_s, float)
+    rp = np.column_stack([np.asarray(ref_north_m, float), np.asarray(ref_east_m, float)])
+    nan = np.full(t.shape, np.nan)
+    out = {"cross_track_m": nan.copy(), "lag_s": nan.copy(), "lag_m": nan.copy(), "tau_s": nan.copy()}
+    if rt.size < 2 or t.size == 0:
+        return out
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(rp, axis=0).T))])
+    lo = np.searchsorted(rt, t - behind_s, side="left")
+    hi = np.searchsorted(rt, t + ahead_s, side="right")
+    for i in np.flatnonzero((t >= rt[0]) & (t <= rt[-1])):
+        a_i, b_i = max(lo[i] - 1, 0), min(hi[i] + 1, rt.size)
+        if b_i - a_i < 2:
+            continue
+        a, b = rp[a_i:b_i - 1], rp[a_i + 1:b_i]
+        ab = b - a
+        q = np.array([qn[i], qe[i]])
+        den = np.einsum("ij,ij->i", ab, ab)
+        u = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+        d = a + u[:, None] * ab - q
+        dist2 = np.einsum("ij,ij->i", d, d)
+        k = int(np.argmin(dist2))
+        j = a_i + k
+        tau = rt[j] + u[k] * (rt[j + 1] - rt[j])
+        s_tau = arc[j] + u[k] * (arc[j + 1] - arc[j])
+        out["cross_track_m"][i] = math.sqrt(dist2[k])
+        out["tau_s"][i] = tau
+        out["lag_s"][i] = t[i] - tau
+        out["lag_m"][i] = float(np.interp(t[i], rt, arc)) - s_tau
+    return out
+
+
+def _stats(x: np.ndarray) -> dict[str, float | int | None]:
+    """``{mean, p95, max, n}`` of the finite entries (None when there are none)."""
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"mean": None, "p95": None, "max": None, "n": 0}
+    return {"mean": float(np.mean(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x)),
             "n": int(x.size)}
 
 
@@ -55,6 +121,9 @@ def flight_summary(
     setpoint_t_s: ArrayLike = (),
     setpoint_session: Sequence[int] | None = None,
     solve_time_ms: float | None = None,
+    ref_t_s: ArrayLike | None = None,
+    ref_north_m: ArrayLike | None = None,
+    ref_east_m: ArrayLike | None = None,
 ) -> dict[str, object]:
     """The demo's summary of one transfer.
 
@@ -73,6 +142,9 @@ def flight_summary(
         (a session is one continuous stream; default: all one session).
     solve_time_ms
         The planner's solve time (passed through).
+    ref_t_s, ref_north_m, ref_east_m
+        The timed reference path (the setpoints sent, sorted by time). With it the summary judges tracking the
+        way vehicles fly (:func:`tracking_errors`), over the transfer ``[t_plan_start_s, t_arrival_s]``.
 
     Returns
     -------
@@ -80,7 +152,12 @@ def flight_summary(
     ``arrival_radius_error_m`` (mean |distance to centre - radius| over the last quarter of the first lap after
     arrival), ``radius_error_max_m`` (the largest over that lap), ``lap_s`` (2 pi r / mean speed on the circle),
     ``lap_completed`` (the track covers a whole lap), ``solve_time_ms`` and ``setpoint_interval_ms``
-    (``{p50, p99, max, n}``). Numbers that cannot be computed are None.
+    (``{p50, p99, max, n}``). With a reference path also ``cross_track_m`` and ``along_track_lag_s``
+    (``{mean, p95, max, n}`` over the transfer), ``along_track_lag_m`` (the same in metres) and
+    ``timed_error_m`` (distance to the *timed* setpoint: what a lagging vehicle inflates), and
+    ``flown_length_path_m`` / ``length_error_path_pct``: the length flown from the moment the vehicle passes
+    the plan's start point to the moment it reaches the plan's end (lag-compensated: a vehicle 1 s behind its
+    setpoints flies the whole plan, just later). Numbers that cannot be computed are None.
     """
     t = np.asarray(track_t_s, float)
     n = np.asarray(track_north_m, float)
@@ -126,7 +203,12 @@ def flight_summary(
     length_err = None
     if flown is not None and planned_length_m:
         length_err = 100.0 * (flown - planned_length_m) / planned_length_m
+    tracking: dict[str, object] = {}
+    if ref_t_s is not None and ref_north_m is not None and ref_east_m is not None:
+        tracking = _tracking_summary(t, n, e, np.asarray(ref_t_s, float), np.asarray(ref_north_m, float),
+                                     np.asarray(ref_east_m, float), t_plan_start_s, t_arrival_s, planned_length_m)
     return {
+        **tracking,
         "planned_length_m": num(planned_length_m),
         "flown_length_m": num(flown),
         "length_error_pct": num(length_err),
@@ -137,3 +219,37 @@ def flight_summary(
         "solve_time_ms": num(solve_time_ms),
         "setpoint_interval_ms": intervals,
     }
+
+
+def _tracking_summary(t: np.ndarray, n: np.ndarray, e: np.ndarray, rt: np.ndarray, rn: np.ndarray, re: np.ndarray,
+                      t0: float, t1: float, planned_length_m: float | None) -> dict[str, object]:
+    order = np.argsort(rt, kind="stable")
+    rt, rn, re = rt[order], rn[order], re[order]
+    # the transfer plus the lag window after it: the vehicle reaches the plan's end later than its clock
+    sel = (t >= t0) & (t <= t1 + TRACK_WINDOW_BEHIND_S)
+    tr = tracking_errors(t[sel], n[sel], e[sel], rt, rn, re)
+    ts, tau = t[sel], tr["tau_s"]
+    during = np.isfinite(tau) & (tau >= t0) & (tau <= t1)  # samples whose nearest path point is in the plan
+    timed = np.hypot(n[sel] - np.interp(ts, rt, rn), e[sel] - np.interp(ts, rt, re))
+    out: dict[str, object] = {
+        "cross_track_m": _stats(tr["cross_track_m"][during]),
+        "along_track_lag_s": _stats(tr["lag_s"][during]),
+        "along_track_lag_m": _stats(tr["lag_m"][during]),
+        "timed_error_m": _stats(timed[(ts >= t0) & (ts <= t1)]),
+        "flown_length_path_m": None,
+        "length_error_path_pct": None,
+    }
+    fin = np.isfinite(tau)
+    if np.count_nonzero(fin) >= 2:
+        tau_mono = np.maximum.accumulate(tau[fin])
+        t_fin = ts[fin]
+        if tau_mono[0] <= t0 + 0.5 and tau_mono[-1] >= t1 - 0.5:  # the vehicle passed both ends of the plan
+            ta = float(np.interp(t0, tau_mono, t_fin))
+            tb = float(np.interp(t1, tau_mono, t_fin, right=t_fin[-1]))
+            if tb > ta:
+                wn, we = _window(t, n, e, ta, tb)
+                flown = path_length_m(wn, we)
+                out["flown_length_path_m"] = flown
+                if planned_length_m:
+                    out["length_error_path_pct"] = 100.0 * (flown - planned_length_m) / planned_length_m
+    return out

@@ -76,3 +76,58 @@ def test_percentiles_are_ordered(x: list[float]) -> None:
 
 def test_path_length_of_a_square() -> None:
     assert path_length_m([0, 0, 1, 1, 0], [0, 1, 1, 0, 0]) == pytest.approx(4.0)
+
+
+# ------------------------------------------------------------------------------------- tracking (issue 10 row 5)
+
+
+def _lagged(tr: dict, lag_s: float) -> dict:  # type: ignore[type-arg]
+    """The same track flown ``lag_s`` later (the vehicle where the reference was ``lag_s`` ago)."""
+    t = tr["t"]
+    return {"t": t, "n": np.interp(t - lag_s, t, tr["n"]), "e": np.interp(t - lag_s, t, tr["e"])}
+
+
+def _summary(track: dict, ref: dict) -> dict:  # type: ignore[type-arg]
+    return flight_summary(track_t_s=track["t"], track_north_m=track["n"], track_east_m=track["e"],
+                          t_plan_start_s=0.0, t_arrival_s=50.0, circle_centre_ne_m=(0.0, 0.0), circle_radius_m=500.0,
+                          planned_length_m=1000.0, ref_t_s=ref["t"], ref_north_m=ref["n"], ref_east_m=ref["e"])
+
+
+def test_a_vehicle_one_second_behind_is_on_the_path_and_passes() -> None:
+    from companion.service.demo import check
+
+    ref = _track(dt=0.05)
+    s = _summary(_lagged(ref, 1.0), ref)
+    # hand computation: 1 s at 20 m/s is 20 m behind the timed setpoint, and 0 m off the path
+    assert s["along_track_lag_s"]["mean"] == pytest.approx(1.0, abs=0.02)
+    assert s["along_track_lag_m"]["mean"] == pytest.approx(20.0, abs=0.5)
+    assert s["cross_track_m"]["max"] < 0.5
+    assert s["timed_error_m"]["mean"] == pytest.approx(20.0, abs=1.0)
+    # the time-window length misses the last 20 m (what real PX4 showed as -11 to -15 %); along the path not
+    assert s["length_error_pct"] == pytest.approx(-2.0, abs=0.2)
+    assert s["length_error_path_pct"] == pytest.approx(0.0, abs=0.2)
+    assert check(s) is None
+
+
+def test_a_vehicle_off_the_path_fails() -> None:
+    from companion.service.demo import check
+
+    ref = _track(dt=0.05)
+    off = dict(ref)
+    off["n"] = np.where(ref["t"] < 50.0, ref["n"] + 20.0, ref["n"])  # 20 m north of the straight transfer
+    s = _summary(off, ref)
+    assert s["cross_track_m"]["p95"] == pytest.approx(20.0, abs=0.5)
+    assert s["along_track_lag_s"]["mean"] == pytest.approx(0.0, abs=0.05)
+    reason = check(s)
+    assert reason is not None and "cross-track" in reason
+
+
+def test_cross_track_is_the_distance_to_the_path_not_to_a_sample() -> None:
+    from companion.metrics import tracking_errors
+
+    # reference: east along north = 0 at 10 m/s, sampled every 1 s; a vehicle 3 m north, halfway between samples
+    rt = np.arange(0.0, 11.0)
+    out = tracking_errors([5.5], [3.0], [50.0], rt, np.zeros_like(rt), 10.0 * rt)
+    assert out["cross_track_m"][0] == pytest.approx(3.0)
+    assert out["lag_s"][0] == pytest.approx(0.5)  # it is where the setpoint was at 5.0 s
+    assert out["lag_m"][0] == pytest.approx(5.0)

@@ -386,3 +386,16 @@ def test_an_unreachable_live_viewer_is_a_warning_and_the_file_is_complete(tmp_pa
     assert len(back["world/setpoints"].rows_with("Points3D:positions")) == len(flight.setpoint_t_s)
     texts = [t[0] for t in back["events"].columns["TextLog:text"]]
     assert any(f"live viewer 127.0.0.1:{port} unreachable" in t for t in texts), texts
+
+
+def test_cross_track_and_lag_series(flown) -> None:  # type: ignore[no-untyped-def]
+    # the synthetic vehicle flies 0.5 m to the right of the setpoint path, on time
+    _, _flight, rec = flown
+    xt = rec["metrics/cross_track_error"].temporal().array("Scalars:scalars").ravel()
+    lag = rec["metrics/along_track_lag"].temporal().array("Scalars:scalars").ravel()
+    lag_m = rec["metrics/along_track_lag_distance"].temporal().array("Scalars:scalars").ravel()
+    assert xt.size > 1000 and lag.size == xt.size == lag_m.size
+    assert np.median(xt) == pytest.approx(0.5, abs=0.05)
+    assert np.median(np.abs(lag)) < 0.06 and np.median(np.abs(lag_m)) < 1.5  # 25 m/s, setpoints 50 ms apart
+    assert METRICS["metrics/cross_track_error"] == ("cross_track_m",)
+    assert METRICS["metrics/along_track_lag"] == ("lag_s",)

@@ -81,8 +81,16 @@ def _print(s: dict) -> None:  # type: ignore[type-arg]
           f"{f(s['exit_angle_deg'])} deg (flown from {f(s.get('actual_exit_angle_deg'))} deg), speedup {s['speedup']:g}")
     print(f"  planned length     {f(s.get('planned_length_m'))} m (lower bound {f(s.get('lower_bound_m'))} m, "
           f"solve {f(s.get('solve_time_ms'), '.0f')} ms, {s.get('plans', 0)} plan(s))")
-    print(f"  flown length       {f(s.get('flown_length_m'))} m ({f(s.get('length_error_pct'), '+.2f')} %)")
+    print(f"  flown length       {f(s.get('flown_length_m'))} m ({f(s.get('length_error_pct'), '+.2f')} %, "
+          "over the plan's time window)")
     print(f"  arrival direction  {s.get('arrival_direction') or 'n/a'}")
+    xt, lag = s.get("cross_track_m") or {}, s.get("along_track_lag_s") or {}
+    print(f"  along the path     {f(s.get('flown_length_path_m'))} m ({f(s.get('length_error_path_pct'), '+.2f')} %, "
+          "from passing the plan's start to reaching its end)")
+    print(f"  cross-track error  mean {f(xt.get('mean'), '.2f')} m, p95 {f(xt.get('p95'), '.2f')} m, "
+          f"max {f(xt.get('max'), '.2f')} m (distance to the streamed path)")
+    print(f"  along-track lag    mean {f(lag.get('mean'), '.2f')} s, max {f(lag.get('max'), '.2f')} s "
+          f"({f((s.get('along_track_lag_m') or {}).get('mean'))} m mean) behind the timed setpoints")
     print(f"  radius error       {f(s.get('arrival_radius_error_m'), '.2f')} m after one lap "
           f"(max {f(s.get('radius_error_max_m'), '.2f')} m over the lap)")
     print(f"  setpoint interval  p50 {f(iv.get('p50'))} ms, p99 {f(iv.get('p99'))} ms, max {f(iv.get('max'))} ms "

@@ -68,7 +68,10 @@ def build_blueprint(
                 ),
                 rrb.Tabs(
                     series("metrics/target_circle_distance", "distance to target circle (m)"),
-                    series("metrics/tracking_error", "tracking error (m)"),
+                    series("metrics/cross_track_error", "cross-track error: distance to the path (m)"),
+                    series("metrics/along_track_lag", "along-track lag behind the timed setpoint (s)"),
+                    series("metrics/along_track_lag_distance", "along-track lag (m)"),
+                    series("metrics/tracking_error", "distance to the timed setpoint (m)"),
                     series("metrics/setpoint_interval", "setpoint interval (ms)"),
                     series("metrics/solve_time", "solve time (ms)"),
                     series("metrics/gap", "optimality gap"),

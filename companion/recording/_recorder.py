@@ -41,6 +41,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from companion.metrics import TRACK_WINDOW_BEHIND_S, tracking_errors
 from companion.recording import _derive as d
 
 if TYPE_CHECKING:
@@ -77,6 +80,9 @@ METRICS: dict[str, tuple[str, ...]] = {
     "metrics/curvature": ("setpoint_per_m", "vehicle_per_m", "minus_inv_r_min_per_m", "inv_r_min_per_m"),
     "metrics/target_circle_distance": ("distance_m",),
     "metrics/tracking_error": ("horizontal_m",),
+    "metrics/cross_track_error": ("cross_track_m",),
+    "metrics/along_track_lag": ("lag_s",),
+    "metrics/along_track_lag_distance": ("lag_m",),
     "metrics/setpoint_interval": ("wall_ms", "vehicle_ms"),
     "metrics/solve_time": ("solve_time_ms",),
     "metrics/gap": ("gap",),
@@ -333,6 +339,9 @@ class _Writer:
         self.last_setpoint_t_s: float | None = None
         self.last_setpoint_speed: float = math.nan
         self.velocity_history: collections.deque[tuple[float, d.Vec3]] = collections.deque()
+        #: the setpoints of the last TRACK_WINDOW_BEHIND_S (t, north, east, v_north, v_east): the path the
+        #: cross-track error is measured to
+        self.recent_setpoints: collections.deque[tuple[float, float, float, float, float]] = collections.deque()
         self.session = -1
         self.active_plan: int | None = None
         self.path = d.PathDecimator()
@@ -616,10 +625,28 @@ class _Writer:
         if "target" in self.circles:
             centre, radius_m, _ = self.circles["target"]
             self.scalars("metrics/target_circle_distance", t_s, t_wall_s, d.circle_distance_m(pos, centre, radius_m))
+        self.log_tracking(t_s, t_wall_s, pos)
         self.path.add(pos)
         if t_s - self.path_logged_t_s >= PATH_PERIOD_S:
             self.set_time(t_s, t_wall_s)
             self.log_path()
+
+    def log_tracking(self, t_s: float, t_wall_s: float, pos: d.Vec3) -> None:
+        """Cross-track error (to the path the setpoints drew) and along-track lag (behind the timed setpoint),
+        while setpoints flow. Live, so only the setpoints already sent count: a vehicle ahead reads lag 0."""
+        sp = self.recent_setpoints
+        if len(sp) < 2 or not sp[0][0] <= t_s <= sp[-1][0] + 0.5:
+            return
+        ref = np.asarray(sp)
+        # the newest setpoint carried on at its velocity for 1 s: a vehicle sample can be newer than it
+        t1, n1, e1, vn1, ve1 = sp[-1]
+        ref = np.vstack([ref, [t1 + 1.0, n1 + vn1, e1 + ve1, vn1, ve1]])
+        tr = tracking_errors([t_s], [pos[0]], [pos[1]], ref[:, 0], ref[:, 1], ref[:, 2], ahead_s=1.0)
+        xt, lag_s, lag_m = float(tr["cross_track_m"][0]), float(tr["lag_s"][0]), float(tr["lag_m"][0])
+        if math.isfinite(xt):
+            self.scalars("metrics/cross_track_error", t_s, t_wall_s, xt)
+            self.scalars("metrics/along_track_lag", t_s, t_wall_s, lag_s)
+            self.scalars("metrics/along_track_lag_distance", t_s, t_wall_s, lag_m)
 
     def inv_r_min(self) -> tuple[float, float]:
         if self.limits is None or self.limits.r_min_m <= 0.0:
@@ -643,6 +670,12 @@ class _Writer:
         acc = d.vec3(acc, name="accel_ned_mps2")
         session = -1 if session is None else int(session)
         self.row("world/setpoints", t_s, t_wall_s, (pos, vel, acc, session))
+        rs = self.recent_setpoints
+        if rs and (session != self.session or t_s < rs[-1][0]):
+            rs.clear()  # a new stream: the old path is not this one's
+        rs.append((t_s, pos[0], pos[1], vel[0], vel[1]))
+        while rs and rs[0][0] < t_s - TRACK_WINDOW_BEHIND_S:
+            rs.popleft()
         self.last_setpoint_speed = d.horizontal_speed_mps(vel)
         lim = self.limits
         along, right = d.body_accel_mps2(vel, acc)

@@ -182,6 +182,33 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
+def _stats(d: Any) -> str:
+    if not isinstance(d, dict):
+        return "n/a"
+    return " / ".join(_fmt(d.get(k)) for k in ("mean", "p95", "max"))
+
+
+def _requests_table(reqs: list[dict[str, Any]]) -> list[str]:
+    """One row per request (each with its own plans and circle); nothing for a single-request flight."""
+    if len(reqs) < 2:
+        return []
+    lines = ["", f"### {len(reqs)} requests, each on its own", "",
+             "| request | plans (replans) | circle centre / radius | planned / flown along path | "
+             "cross-track mean / p95 | lag mean | arrival radius error | lap completed |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in reqs:
+        c = r.get("circle_centre_ne_m")
+        circle = f"({_fmt(c[0])}, {_fmt(c[1])}) / {_fmt(r.get('circle_radius_m'))} m" if c else "n/a"
+        xt = r.get("cross_track_m") or {}
+        lag = r.get("along_track_lag_s") or {}
+        lines.append(
+            f"| {r['request']} | {r['plans']} ({r['replans']}) | {circle} | {_fmt(r.get('planned_length_m'))} / "
+            f"{_fmt(r.get('flown_length_path_m'))} m | {_fmt(xt.get('mean'))} / {_fmt(xt.get('p95'))} m | "
+            f"{_fmt(lag.get('mean'))} s | {_fmt(r.get('arrival_radius_error_m'))} m | "
+            f"{_fmt(r.get('lap_completed'))} |")
+    return lines
+
+
 def _markdown(
     rec: Recording,
     s: dict[str, Any],
@@ -202,6 +229,12 @@ def _markdown(
         f"| transfer length flown | {_fmt(s.get('flown_length_m'))} m ({_fmt(s.get('length_error_pct'))} %) |",
         f"| arrival radius error (last quarter of the first lap) | {_fmt(s.get('arrival_radius_error_m'))} m |",
         f"| largest radius error over that lap | {_fmt(s.get('radius_error_max_m'))} m |",
+        f"| transfer length flown along the path (lag-compensated) | {_fmt(s.get('flown_length_path_m'))} m "
+        f"({_fmt(s.get('length_error_path_pct'))} %) |",
+        f"| cross-track error (distance to the path) mean / p95 / max | {_stats(s.get('cross_track_m'))} m |",
+        f"| along-track lag behind the timed setpoint mean / p95 / max | {_stats(s.get('along_track_lag_s'))} s "
+        f"({_stats(s.get('along_track_lag_m'))} m) |",
+        f"| distance to the timed setpoint mean / p95 / max | {_stats(s.get('timed_error_m'))} m |",
         f"| lap completed | {_fmt(s.get('lap_completed'))} |",
         f"| time on circle (within ±10 m, after arrival) | {_fmt(s.get('time_on_circle_s'))} s |",
         f"| setpoints | {s['setpoints']} |",
@@ -216,6 +249,7 @@ def _markdown(
             if s.get("shared_summary_error")
             else []
         ),
+        *_requests_table(s.get("requests") or []),
         "",
         "Plots: `map.png` (planned vs flown), `limits.png` (speed, accelerations, curvature vs limits),",
         "`solve_times.png`.",

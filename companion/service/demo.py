@@ -126,6 +126,19 @@ def stale_timeout_s(speedup: float) -> float:
     return max(1.0, 0.5 * speedup) if speedup > 1.0 else 1.0
 
 
+def divergence_limit_m(speedup: float) -> float:
+    """The divergence failsafe's cross-track limit for a simulation run ``speedup`` times faster, m.
+
+    A host hiccup of h wall seconds starves the simulated autopilot of setpoints for h * speedup vehicle
+    seconds; on the shared 2-core machine (setpoint intervals p99 ~0.5 s of vehicle time at speed-up 10) the
+    simulated plane then drifts off the 500 m circle by tens of metres and comes back. The limit grows with
+    the speed-up beyond 5 (100 m at 10); at speed-up 1 it is the configured default (50 m).
+    """
+    from companion.service._config import DEFAULT_CROSS_TRACK_MAX_M
+
+    return DEFAULT_CROSS_TRACK_MAX_M * max(1.0, speedup / 5.0)
+
+
 class Flight:
     """A running simulator, the companion service on its link, and a scripted ground station (255/190)."""
 
@@ -157,7 +170,8 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
         base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
                                     latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
-                                    position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s))
+                                    position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s),
+                                    cross_track_max_m=divergence_limit_m(speedup))
         base.update(cfg)
         service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
                                    recorder=recorder if recorder is not None else open_recorder(None),
@@ -292,11 +306,14 @@ def summarise(fl: Flight) -> dict[str, Any]:
     sess = [s for s, _ in service.setpoint_times_s]
     st = [t for _, t in service.setpoint_times_s]
     req = core.request
+    ref = service.setpoint_log  # (t_vehicle, north, east, v_north, v_east) of every setpoint sent
     m = flight_summary(track_t_s=[p[0] for p in track], track_north_m=[p[1] for p in track],
                        track_east_m=[p[2] for p in track], t_plan_start_s=t_start, t_arrival_s=t_arr,
                        circle_centre_ne_m=req.centre_ne_m, circle_radius_m=req.radius_m,
                        planned_length_m=plan.length_m, setpoint_t_s=st, setpoint_session=sess,
-                       solve_time_ms=plan.solve_time_ms)
+                       solve_time_ms=plan.solve_time_ms,
+                       ref_t_s=[r[0] for r in ref] if ref else None, ref_north_m=[r[1] for r in ref] if ref else None,
+                       ref_east_m=[r[2] for r in ref] if ref else None)
     s0 = plan.samples
     m["actual_exit_angle_deg"] = math.degrees(math.atan2(float(s0.north_m[0]), float(s0.east_m[0])))
     m["lower_bound_m"] = plan.lower_bound_m
@@ -311,14 +328,31 @@ def last_error(service: CompanionService) -> str:
     return errs[-1] if errs else "no reason logged"
 
 
+#: The demo's pass criteria, judged the way vehicles fly (issue 10 row 5): a multicopter runs about 1 s behind
+#: timed setpoints, so lag is reported, not failed; what fails is leaving the path or the circle.
+CROSS_TRACK_P95_MAX_M = 10.0
+RADIUS_ERROR_MAX_M = 10.0
+LENGTH_ERROR_MAX_PCT = 3.0
+
+
 def check(m: dict[str, Any]) -> str | None:
-    """Why a transfer does not pass (radius error >= 10 m after one lap, flown length off by > 3 %), or None."""
+    """Why a transfer does not pass, or None.
+
+    Fails when the cross-track error (distance to the streamed path) has a 95th percentile of 10 m or more
+    over the transfer, the radius error after one lap is 10 m or more, the lap is not completed, or the length
+    flown from passing the plan's start to reaching its end (lag-compensated) is more than 3 % off the plan.
+    Without a reference path (older summaries) the time-window length is judged instead.
+    """
     failures = []
+    xt = (m.get("cross_track_m") or {}).get("p95")
+    if "cross_track_m" in m and (xt is None or xt >= CROSS_TRACK_P95_MAX_M):
+        failures.append(f"cross-track error p95 {xt} m not under {CROSS_TRACK_P95_MAX_M:g} m")
     err = m.get("arrival_radius_error_m")
-    if err is None or err >= 10.0:
-        failures.append(f"radius error {err} m not under 10 m")
-    pct = m.get("length_error_pct")
-    if pct is None or abs(pct) > 3.0:
+    if err is None or err >= RADIUS_ERROR_MAX_M:
+        failures.append(f"radius error {err} m not under {RADIUS_ERROR_MAX_M:g} m")
+    key = "length_error_path_pct" if "length_error_path_pct" in m else "length_error_pct"
+    pct = m.get(key)
+    if pct is None or abs(pct) > LENGTH_ERROR_MAX_PCT:
         failures.append(f"flown length off the plan by {pct} %")
     if not m.get("lap_completed"):
         failures.append("lap not completed")
@@ -335,7 +369,7 @@ async def fly(args: Any) -> dict[str, Any]:
     try:
         async with flight(flavor=args.flavor, vehicle=args.vehicle, speedup=k, recorder=rec,
                           planner=getattr(args, "planner", None)) as fl:
-            fl.service.keep_setpoints = bool(getattr(args, "dump", None))
+            fl.service.keep_setpoints = True  # the tracking numbers judge the vehicle against them
             rec.log_limits(fl.service.cfg.limits)
             start = thesis_start(args.exit_angle, R_M, SPEED)
             target = TargetCircle(north_m=0.0, east_m=TARGET_EAST_M, radius_m=R_M, direction="either")
