@@ -46,7 +46,7 @@ def _reference() -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[float, 
     centres = []
     for start, kappa in PIECES:
         if kappa:
-            i = int(round(start / DT))
+            i = round(start / DT)
             right = np.array([-math.sin(psi[i]), math.cos(psi[i])])
             c = p[i] + R * right
             centres.append((float(c[0]), float(c[1])))
@@ -69,8 +69,8 @@ def two_requests(tmp_path_factory: pytest.TempPathFactory) -> dict:  # type: ign
     path: Path = tmp_path_factory.mktemp("req") / "two.rrd"
     rec = FlightRecorder(path)
     for i, (t0, centre) in enumerate(zip((0.0, 100.0), centres, strict=True)):
-        j0 = int(round(t0 / DT))
-        for j in range(j0, t.size if i == 1 else int(round(100.0 / DT))):
+        j0 = round(t0 / DT)
+        for j in range(j0, t.size if i == 1 else round(100.0 / DT)):
             if j == j0:
                 rec.log_circle(t_vehicle_s=t0, name="target", centre_ne_m=centre, radius_m=R, direction="cw")
                 rec.log_plan(t_vehicle_s=t0, plan=_plan(i, t, p, v, t0), plan_index=i + 1, t_start_vehicle_s=t0,
