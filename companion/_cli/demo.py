@@ -15,9 +15,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 
 HELP = "fly the thesis transfer against the loopback simulator and print a summary"
+DEFAULT_LOG_LEVEL = "error"  # the summary is the output; -v logs progress
+LOG_FORMAT = "%(relativeCreated)7.0f ms %(name)s: %(message)s"
 
 DEFAULT_EXIT_ANGLE_DEG = -30.0
 DEFAULT_SPEEDUP = 10.0
@@ -39,7 +40,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4", help=argparse.SUPPRESS)
     parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane", help=argparse.SUPPRESS)
     parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
     parser.add_argument("--dump", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--laps", type=float, default=1.0, help=argparse.SUPPRESS)
 
@@ -53,14 +53,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--speedup", f"must be in [0.1, 50], got {args.speedup:g}")
     if not math.isfinite(args.exit_angle) or not -180.0 <= args.exit_angle <= 360.0:
         raise ConfigError("--exit-angle", f"must be a finite angle in [-180, 360] degrees, got {args.exit_angle}")
-    import logging
+    import os
 
     from companion.service.demo import fly
-
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.ERROR, stream=sys.stderr,
-                        format="%(relativeCreated)7.0f ms %(name)s: %(message)s")
-
-    import os
 
     args.record = os.path.abspath(args.record) if args.record else None
     summary = asyncio.run(fly(args))

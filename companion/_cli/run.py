@@ -10,6 +10,7 @@ import sys
 from typing import Any
 
 HELP = "run the companion service: watch the vehicle, take orbit requests, stream optimal transfers"
+DEFAULT_LOG_LEVEL = "info"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -19,7 +20,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", "--recording", dest="recording", metavar="FILE.rrd", help="override recording.path")
     parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
     parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
-    parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
 
 
 def build_config(args: argparse.Namespace):  # -> ServiceConfig
@@ -71,8 +71,6 @@ def run(args: argparse.Namespace) -> int:
     from companion.errors import LinkError
 
     cfg = build_config(args)
-    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         return asyncio.run(_main(args, cfg))
     except LinkError as exc:
