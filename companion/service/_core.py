@@ -109,6 +109,10 @@ _PATH_CACHE_S = 60.0
 
 
 _SPEED_TOLERANCE = 0.02
+#: A TIMESYNC answer this far (s, or its round trip if longer) from the vehicle-clock estimate is an outlier;
+#: this many in a row that agree are a real jump of the vehicle's clock.
+_TIMESYNC_TOLERANCE_S = 0.25
+_TIMESYNC_JUMP_COUNT = 5
 
 
 def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
@@ -229,6 +233,7 @@ class CompanionCore:
         self._last_plan_request_s = -math.inf
         self._expected_solve_wall_s = config.expected_solve_s
         self._clock_offset_s: float | None = None
+        self._timesync_outliers: list[float] = []
         self._intervals_requested_s = -math.inf
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
@@ -288,11 +293,33 @@ class CompanionCore:
         if ev.tc1 == 0:  # a request from the vehicle: answer with our clock
             return [SendTimesync(now_ns, ev.ts1)]
         rtt_ns = now_ns - ev.ts1
-        if 0 <= rtt_ns < 1e9:  # an answer to one of ours (ts1 is our stamp)
-            offset = ev.tc1 * 1e-9 - (ev.ts1 + now_ns) * 0.5e-9
-            self._clock_offset_s = offset if self._clock_offset_s is None else \
-                0.8 * self._clock_offset_s + 0.2 * offset
-        return []
+        if not 0 <= rtt_ns < 1e9:  # not an answer to one of ours (ts1 is our stamp)
+            return []
+        offset = ev.tc1 * 1e-9 - (ev.ts1 + now_ns) * 0.5e-9
+        if self._clock_offset_s is None:
+            self._clock_offset_s = offset
+            return []
+        # issue 10 row 12: vehicle samples around a takeover were stamped 6-116 s early, decaying like this
+        # filter recovering from one wrong measurement mixed in at 20 %. A measurement further from the estimate
+        # than its own round trip (the most a true answer can be off) is not mixed in; several that agree
+        # with each other are a clock that really jumped (an autopilot reboot) and replace the estimate.
+        tol_s = max(_TIMESYNC_TOLERANCE_S, rtt_ns * 1e-9)
+        if abs(offset - self._clock_offset_s) <= tol_s:
+            self._clock_offset_s = 0.8 * self._clock_offset_s + 0.2 * offset
+            self._timesync_outliers.clear()
+            return []
+        self._timesync_outliers.append(offset)
+        out: list[Output] = [Log("debug", "link", f"TIMESYNC answer {offset - self._clock_offset_s:+.3f} s off the "
+                                                 "vehicle clock estimate: ignored")]
+        recent = self._timesync_outliers[-_TIMESYNC_JUMP_COUNT:]
+        if len(recent) == _TIMESYNC_JUMP_COUNT and max(recent) - min(recent) <= 2 * _TIMESYNC_TOLERANCE_S:
+            new = sorted(recent)[len(recent) // 2]
+            out = [Log("warn", "link", f"vehicle clock jumped by {new - self._clock_offset_s:+.3f} s "
+                                       f"({_TIMESYNC_JUMP_COUNT} TIMESYNC answers agree): re-synchronised")]
+            self._clock_offset_s = new
+            self._timesync_outliers.clear()
+        del self._timesync_outliers[:-_TIMESYNC_JUMP_COUNT]
+        return out
 
     def _on_ack(self, ack: CommandAckIn, now_s: float) -> list[Output]:
         """Entering our mode is trusted from the HEARTBEAT only, never from an ACK. But the autopilot accepting
