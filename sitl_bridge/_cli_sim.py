@@ -121,6 +121,10 @@ async def _serve(args: argparse.Namespace) -> int:
         await stop.wait()
     finally:
         await sim.stop()
+        for (host, port), rx in sim.link_stats().items():  # as PX4's `mavlink status` shows them
+            for (sysid, compid), c in rx.components.items():
+                print(f"sitl-bridge: link {host}:{port} from {sysid}/{compid}: received {c.received}, lost {c.lost}",
+                      file=sys.stderr, flush=True)
     return 0
 
 

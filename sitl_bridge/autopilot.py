@@ -195,10 +195,10 @@ class Autopilot:
         due += [t for name, t in self._next_due.items() if self._intervals[name] > 0.0]
         return min(due)
 
-    def receive(self, data: bytes, now_s: float) -> None:
-        """Handle one datagram (any number of frames, or junk). Never raises."""
+    def receive(self, data: bytes, now_s: float, link: object = None) -> None:
+        """Handle one datagram (any number of frames, or junk) from ``link`` (a remote address). Never raises."""
         self.advance(now_s)
-        for msg in self.codec.receive(data):
+        for msg in self.codec.receive(data, link):
             self.handle(msg, now_s)
 
     def handle(self, msg: Message, now_s: float) -> None:

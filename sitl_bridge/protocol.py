@@ -7,6 +7,21 @@ flat-earth (equirectangular) projection about home for latitude/longitude.
 
 :meth:`MavlinkCodec.receive` never raises: junk, truncated frames, CRC failures, unknown message ids and
 messages pymavlink cannot unpack are counted in :class:`CodecStats` and dropped.
+
+Every frame :meth:`MavlinkCodec.pack` makes carries the next sequence number (pymavlink's ``msg.pack()`` does not
+advance ``MAVLink.seq``; only ``MAVLink.send()`` does, so it is advanced here, as the MAVLink C library's
+``mavlink_finalize_message_chan`` does with ``status->current_tx_seq++``).
+
+Each link (a remote address) has its own parser, so one sender's partial frame never swallows another's, and
+its own receive statistics, :class:`RxStats`, counted the way PX4 counts them: PX4-Autopilot
+``src/modules/mavlink/mavlink_receiver.cpp``, ``MavlinkReceiver::update_rx_stats()`` (commit d96ba2d), keeps per
+(system, component) ``last_sequence`` and adds ``seq - (last + 1)`` lost messages, or ``seq + 255 - (last + 1)``
+when the sequence went backwards ("Account for overflow during packet loss"); the first frame of a component
+only records its sequence. That is why a sender stuck at sequence 0 shows 254 "lost" per frame: PX4's
+``mavlink status`` reported 977 received and 247,904 lost from the companion (issue 10 row 1; 977 * 254 =
+248,158). ArduPilot (``libraries/GCS_MAVLink/GCS_Common.cpp``, ``GCS_MAVLINK::update_receive()``) counts per
+channel with the MAVLink C parser's ``mavlink_status_t`` (``packet_rx_success_count``, and as
+``packet_rx_drop_count`` the parse errors), which :class:`RxStats` keeps as ``received`` and ``parse_errors``.
 """
 
 from __future__ import annotations
@@ -69,6 +84,46 @@ class CodecStats:
     messages_out: int = 0
 
 
+@dataclass(slots=True)
+class ComponentRx:
+    """One remote (system, component) on one link: PX4's ``_component_states[i]``."""
+
+    last_sequence: int
+    received: int = 1
+    lost: int = 0
+
+
+@dataclass(slots=True)
+class RxStats:
+    """Receive statistics of one link, as PX4's ``MavlinkReceiver::update_rx_stats`` keeps them."""
+
+    components: dict[tuple[int, int], ComponentRx] = field(default_factory=dict)
+    received: int = 0
+    lost: int = 0
+    parse_errors: int = 0
+
+    def update(self, system_id: int, component_id: int, seq: int) -> None:
+        key = (system_id, component_id)
+        comp = self.components.get(key)
+        self.received += 1
+        if comp is None:
+            if len(self.components) < MAX_REMOTE_COMPONENTS:  # PX4: "Max remote components ... used up"
+                self.components[key] = ComponentRx(last_sequence=seq)
+            return
+        expected = (comp.last_sequence + 1) & 0xFF
+        lost = seq + 255 - expected if seq < expected else seq - expected
+        comp.lost += lost
+        comp.received += 1
+        comp.last_sequence = seq
+        self.lost += lost
+
+
+#: PX4's MAX_REMOTE_COMPONENTS (mavlink_receiver.h).
+MAX_REMOTE_COMPONENTS = 16
+#: Links whose parser state and statistics are kept (the oldest is forgotten first).
+MAX_LINKS = 16
+
+
 class MavlinkCodec:
     """Frames <-> pymavlink messages, as system ``system_id`` component ``component_id``."""
 
@@ -76,8 +131,10 @@ class MavlinkCodec:
         self.system_id = system_id
         self.component_id = component_id
         self._packer = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-        self._parser = self._new_parser()
+        self._parsers: dict[object, Any] = {}
+        self.links: dict[object, RxStats] = {}
         self.stats = CodecStats()
+        self.signing: Any = None  # a sitl_bridge._signing.SimSigning once a key is configured
 
     @staticmethod
     def _new_parser() -> Any:
@@ -85,26 +142,54 @@ class MavlinkCodec:
         parser.robust_parsing = True
         return parser
 
-    def receive(self, data: bytes) -> list[Message]:
-        """Decode whatever complete frames ``data`` (with what was buffered before) holds. Never raises."""
+    def _link(self, link: object) -> tuple[Any, RxStats]:
+        parser = self._parsers.get(link)
+        if parser is None:
+            while len(self._parsers) >= MAX_LINKS:
+                oldest = next(iter(self._parsers))
+                del self._parsers[oldest]
+                self.links.pop(oldest, None)
+            parser = self._parsers[link] = self._new_parser()
+            if self.signing is not None:
+                self.signing.attach(parser)
+            self.links[link] = RxStats()
+        return parser, self.links[link]
+
+    def receive(self, data: bytes, link: object = None) -> list[Message]:
+        """Decode whatever complete frames ``data`` (with what ``link`` sent before) holds. Never raises."""
+        parser, rx = self._link(link)
         try:
-            msgs = self._parser.parse_buffer(data) or []
+            msgs = parser.parse_buffer(data) or []
         except Exception:  # pymavlink raises assorted errors on crafted frames: map them all to "bad frame"
             self.stats.bad_frames += 1
-            self._parser = self._new_parser()
+            rx.parse_errors += 1
+            self._parsers[link] = self._new_parser()
+            if self.signing is not None:
+                self.signing.attach(self._parsers[link])
             return []
         good = []
         for msg in msgs:
             if msg.get_type() in ("BAD_DATA", "UNKNOWN") or msg.get_msgId() < 0:
                 self.stats.bad_frames += 1
-            else:
-                good.append(msg)
+                rx.parse_errors += 1
+                continue
+            rx.update(int(msg.get_srcSystem()), int(msg.get_srcComponent()), int(msg.get_seq()))
+            if self.signing is not None and not self.signing.accept(msg):
+                continue
+            good.append(msg)
         self.stats.messages_in += len(good)
         return good
 
     def pack(self, msg: Message) -> bytes:
+        """The frame for ``msg`` with the next sequence number (signed when a key is set)."""
         self.stats.messages_out += 1
-        return bytes(msg.pack(self._packer))
+        frame = bytes(msg.pack(self._packer))
+        self._packer.seq = (self._packer.seq + 1) % 256
+        return frame
+
+    @property
+    def packer(self) -> Any:
+        return self._packer
 
 
 # ---------------------------------------------------------------------------------------------- inbound events

@@ -5,6 +5,20 @@ Endpoints use pymavlink's spelling: ``udpout:HOST:PORT`` sends to a client that 
 listens (port 0 picks a free one) and learns each client from its first datagram. Every frame the autopilot
 sends goes to every known client on every endpoint, as through a real autopilot's MAVLink router.
 
+Two things are routed rather than broadcast, as the real autopilots do:
+
+- **COMMAND_ACK goes only to the command's sender** with the PX4 flavour, as real PX4 was seen to do (issue 10
+  row 10: a companion beside MAVSDK and MAVProxy never saw their DO_SET_MODE acks). In PX4-Autopilot the ack is
+  addressed to the sender (``MavlinkReceiver::acknowledge()`` in ``src/modules/mavlink/mavlink_receiver.cpp``
+  fills ``target_system``/``target_component`` with the command's source; commander and navigator do the same in
+  ``publish_vehicle_command_ack``) and each MAVLink instance's "send command ACK" block in ``mavlink_main.cpp``
+  writes it to its own channel, whose UDP remote is the address that instance last heard from: the sender.
+  ArduPilot answers on the channel the command came in on (``mavlink_msg_command_ack_send(chan, ...)`` in
+  ``GCS_MAVLINK::handle_command_long_packet``, ``libraries/GCS_MAVLink/GCS_Common.cpp``) and every peer of that
+  channel (a MAVProxy or mavlink-router output) may see it; the ArduPilot flavour keeps broadcasting.
+- Each remote address is its own **link**: its own parser and receive statistics (:class:`RxStats` in
+  :mod:`sitl_bridge.protocol`, PX4's loss counting); :meth:`Simulator.link_stats` reads them.
+
 Nothing here decides anything: time comes from one :class:`~sitl_bridge.clock.Clock` (scaled real time, or a
 :class:`~sitl_bridge.clock.ManualClock` in tests), and all behaviour lives in the pure core.
 """
@@ -22,12 +36,23 @@ from typing import Literal
 from companion.errors import ConfigError
 from sitl_bridge.autopilot import Autopilot, AutopilotConfig
 from sitl_bridge.clock import Clock, ScaledClock
+from sitl_bridge.protocol import RxStats
 from sitl_bridge.vehicle import VehicleState
 
-__all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator"]
+__all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator", "frame_msgid"]
 
 #: A udpin endpoint remembers at most this many clients (the oldest is forgotten first).
 MAX_PEERS_PER_ENDPOINT = 16
+MSG_ID_COMMAND_ACK = 77
+
+
+def frame_msgid(frame: bytes) -> int:
+    """The message id in a MAVLink 2 (0xFD) or 1 (0xFE) frame's header, -1 if it is neither."""
+    if len(frame) >= 10 and frame[0] == 0xFD:
+        return frame[7] | frame[8] << 8 | frame[9] << 16
+    if len(frame) >= 6 and frame[0] == 0xFE:
+        return frame[5]
+    return -1
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,16 +101,16 @@ class _Datagrams(asyncio.DatagramProtocol):
             self.peers[addr] = None
             while len(self.peers) > MAX_PEERS_PER_ENDPOINT:
                 del self.peers[next(iter(self.peers))]
-        self.sim._on_datagram(data)
+        self.sim._on_datagram(data, self, addr)
 
     def error_received(self, exc: Exception) -> None:
         # ICMP "port unreachable" while a udpout client is not listening yet: keep sending, as PX4 does
         self.sim.send_errors += 1
 
-    def send(self, frame: bytes) -> None:
+    def send(self, frame: bytes, only: tuple[str, int] | None = None) -> None:
         if self.transport is None or self.transport.is_closing():
             return
-        for peer in self.peers:
+        for peer in self.peers if only is None else (only,):
             try:
                 self.transport.sendto(frame, peer)
             except OSError:
@@ -165,19 +190,37 @@ class Simulator:
                 self._internal_error(exc)
             self._flush()
 
-    def _on_datagram(self, data: bytes) -> None:
+    def link_stats(self) -> dict[tuple[str, int], RxStats]:
+        """Receive statistics per remote address (PX4's ``mavlink status`` counters)."""
+        return {link[1]: rx for link, rx in self.autopilot.codec.links.items()
+                if isinstance(link, tuple) and len(link) == 2}
+
+    def _on_datagram(self, data: bytes, proto: _Datagrams | None = None,
+                     addr: tuple[str, int] | None = None) -> None:
+        now = self.clock.now_s()
         try:
-            self.autopilot.receive(data, self.clock.now_s())
+            self.autopilot.advance(now)
+        except Exception as exc:
+            self._internal_error(exc)
+        self._flush()  # what was due anyway goes to everyone
+        try:
+            self.autopilot.receive(data, now, (id(proto), addr) if addr is not None else None)
         except Exception as exc:  # malformed input must never kill the simulator (issue 3, item 5)
             self._internal_error(exc)
-        self._flush()
+        if proto is not None and addr is not None and self.autopilot.flavor == "px4":
+            self._flush(reply_to=(proto, addr))
+        else:
+            self._flush()
 
     def _internal_error(self, exc: Exception) -> None:
         self.internal_errors += 1
         if self.internal_errors <= 10:
             print(f"sitl-bridge: internal error ({type(exc).__name__}: {exc})", file=sys.stderr, flush=True)
 
-    def _flush(self) -> None:
+    def _flush(self, reply_to: tuple[_Datagrams, tuple[str, int]] | None = None) -> None:
         for frame in self.autopilot.data_to_send():
+            if reply_to is not None and frame_msgid(frame) == MSG_ID_COMMAND_ACK:
+                reply_to[0].send(frame, only=reply_to[1])
+                continue
             for proto in self._protocols:
                 proto.send(frame)

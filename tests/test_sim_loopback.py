@@ -67,14 +67,16 @@ async def test_every_client_gets_every_message_and_the_manual_clock_drives_all_t
         await asyncio.sleep(0.05)
         counts = [len(c.of("HEARTBEAT")) for c in (a, b, listener)]
         assert counts == [10, 10, 10]  # 1 Hz in simulation time, however long the wall clock took
-        # a command from one client: its ACK (and the STATUSTEXT) reach all of them, as through a router
+        # a command from one client: the STATUSTEXT reaches all of them, as through a router, but PX4 sends the
+        # COMMAND_ACK only to the command's sender (issue 10 row 10; see sitl_bridge/simulator.py)
         cmd = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         a.transport.sendto(cmd.pack(a.mav), ("127.0.0.1", sim.bound_ports[0]))
         await asyncio.sleep(0.1)
+        assert [m.result for m in a.of("COMMAND_ACK")] == [0]
+        assert b.of("COMMAND_ACK") == [] and listener.of("COMMAND_ACK") == []
         for c in (a, b, listener):
-            assert [m.result for m in c.of("COMMAND_ACK")] == [0]
             assert "Armed" in [m.text for m in c.of("STATUSTEXT")]
-        seqs = [[m.get_seq() for m in c.msgs] for c in (a, b, listener)]
+        seqs = [[m.get_seq() for m in c.msgs if m.get_type() != "COMMAND_ACK"] for c in (a, b, listener)]
         assert seqs[0] == seqs[1] == seqs[2]  # the very same frames
         for c in (a, b, listener):
             c.transport.close()
@@ -210,3 +212,21 @@ def test_limits_file_is_used_and_exposed_as_parameters(tmp_path):
                     values[m.param_id] = m.param_value
         sock.close()
         assert values["SIM_V_MIN"] == 18.0 and values["SIM_R_MIN"] == 300.0 and values["SIM_AX_LO"] == -2.0
+
+
+async def test_ardupilot_flavour_acks_reach_every_client_of_the_channel():
+    clock = ManualClock()
+    sim = Simulator(_config(flavor="ardupilot"), ["udpin:127.0.0.1:0"], clock=clock)
+    async with sim:
+        a, b = await _client(), await _client()
+        for c in (a, b):
+            c.transport.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(c.mav),
+                               ("127.0.0.1", sim.bound_ports[0]))
+        await asyncio.sleep(0.05)
+        cmd = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
+        a.transport.sendto(cmd.pack(a.mav), ("127.0.0.1", sim.bound_ports[0]))
+        await asyncio.sleep(0.1)
+        assert [m.result for m in a.of("COMMAND_ACK")] == [0]
+        assert [m.result for m in b.of("COMMAND_ACK")] == [0]
+        for c in (a, b):
+            c.transport.close()

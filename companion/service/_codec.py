@@ -132,9 +132,13 @@ class MavlinkCodec:
     def encode(self, cmd: OutCommand) -> bytes:
         """Pack one command; LocalProtocolError if it cannot be represented (out-of-range ids, wrong types)."""
         try:
-            return bytes(self._message(cmd).pack(self._mav))
+            frame = bytes(self._message(cmd).pack(self._mav))
         except FOREIGN_ENCODE_ERRORS as exc:
             raise LocalProtocolError(f"cannot encode {type(cmd).__name__}: {type(exc).__name__}: {exc}") from None
+        # pymavlink's msg.pack() does not advance the sequence (only MAVLink.send() does): every frame went out
+        # with sequence 0 and PX4 counted 254 lost per frame received (issue 10 row 1)
+        self._mav.seq = (self._mav.seq + 1) % 256
+        return frame
 
     def _message(self, cmd: OutCommand) -> mavlink.MAVLink_message:
         m = self._mav

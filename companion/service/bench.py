@@ -55,6 +55,7 @@ class StandInAutopilot(asyncio.DatagramProtocol):
 
     def send(self, msg: Any) -> None:
         data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
         for p in self.peers:
             assert self.tr is not None
             self.tr.sendto(data, p)

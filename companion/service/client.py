@@ -85,6 +85,7 @@ class GcsClient:
 
     def send(self, msg: mavlink.MAVLink_message, peers: list[tuple[str, int]] | None = None) -> None:
         data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256  # msg.pack() does not advance it (issue 10 row 1)
         if self._tr is None:
             return
         for p in peers or self.peers:
