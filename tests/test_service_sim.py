@@ -3,7 +3,7 @@
 One session per flavour (take-off and joining the first circle are the expensive part), each run at a high
 speed-up: a thesis transfer from an exit angle ends on the circle (radius error < 10 m after one lap, flown
 length within 3 % of the plan); then, on the PX4 plane, a moving target (FOLLOW_TARGET) is followed with
-replans, a GCS mode change stops the stream within 0.2 s (vehicle time), and a link loss stops it for good.
+replans, a GCS mode change stops the stream within a heartbeat period (vehicle time), and a link loss stops it for good.
 The demo test flies the thesis' default exit angle (-30 deg) as well.
 """
 
@@ -83,7 +83,8 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         # the circle moved with the target (each plan aims at the centre predicted for when it takes effect)
         assert core._planned_centre[1] - TARGET_EAST_M > 0.5 * (east - TARGET_EAST_M)
 
-        # --- a GCS takes the vehicle (AUTO.LOITER): the stream stops within 0.2 s of vehicle time
+        # --- a GCS takes the vehicle (AUTO.LOITER): PX4 acks only the GCS (issue 10 row 10), so the companion
+        # learns it from the next HEARTBEAT (1 Hz): the stream stops within one heartbeat period (+ 0.2 s)
         t_cmd = svc.now_s()
         result = await fl.gcs.command(1, MAV_CMD_DO_SET_MODE, (129.0, 4.0, 3.0), peers=fl.sim)
         assert result == 0
@@ -91,7 +92,7 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         last_sp = max(t for _, t in svc.setpoint_times_s)
         stop_latency_s = last_sp - t_cmd
         print(f"mode change -> last setpoint: {stop_latency_s * 1000:.0f} ms vehicle time")
-        assert stop_latency_s < 0.2
+        assert stop_latency_s < 1.2
         n = len(svc.setpoint_times_s)
         await asyncio.sleep(2.0 / K)
         assert len(svc.setpoint_times_s) == n  # and it stays stopped

@@ -40,6 +40,8 @@ from companion.service._events import (
     SendTimesync,
     TimesyncIn,
 )
+from companion.service._peers import Meta
+from companion.service._signing import Signing
 
 __all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
 
@@ -56,11 +58,45 @@ MAV_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
 class MavlinkCodec:
     """Stateful only in what pymavlink needs (parser buffer, sequence numbers, our ids)."""
 
-    def __init__(self, *, system_id: int, component_id: int) -> None:
+    def __init__(self, *, system_id: int, component_id: int, signing: Signing | None = None) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._mav.robust_parsing = True
         self.bad_frames = 0
         self.frames_in = 0
+        self.signing = signing
+        if signing is not None:
+            signing.attach(self._mav)
+
+    def new_parser(self) -> mavlink.MAVLink:
+        """A parser of its own for one peer (signature checks shared with every other peer's)."""
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        if self.signing is not None:
+            self.signing.attach(parser)
+        return parser
+
+    def decode_from(self, parser: mavlink.MAVLink, data: bytes) -> list[tuple[InEvent, Meta]]:
+        """Like :meth:`decode`, with ``parser`` (one peer's), and each event with its header's :class:`Meta`."""
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except FOREIGN_DECODE_ERRORS as exc:
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            self.bad_frames += 1
+            raise RemoteProtocolError(f"unparsable MAVLink from peer: {type(exc).__name__}: {exc}") from None
+        out: list[tuple[InEvent, Meta]] = []
+        for msg in msgs:
+            try:
+                ev = self._event(msg)
+            except FOREIGN_DECODE_ERRORS as exc:
+                self.bad_frames += 1
+                ev = BadFrame(f"{type(exc).__name__}: {exc}")
+            if isinstance(ev, BadFrame):
+                out.append((ev, Meta(0, 0)))
+                continue
+            out.append((ev, Meta(int(msg.get_srcSystem()), int(msg.get_srcComponent()),
+                                 bool(getattr(msg, "_signed", False)))))
+        return out
 
     @property
     def system_id(self) -> int:

@@ -19,6 +19,9 @@ Sections and keys (defaults in ``DEFAULT_*`` below and in ``deploy/companion.tom
                 workers: a plan takes effect max(latency_min_s, (factor * solve + margin) * speedup) after the
                 request; solve is the expected solve time, learnt from every solve
     [recording] path ("" = off; "{time}" is replaced by a UTC time stamp)
+    [security]  signing_key_file ("" = no MAVLink 2 signing; 64 hex characters, mode 0600 or stricter),
+                require_signed (the autopilot's own messages must be signed too), timestamp_file (the last
+                signing timestamp reserved, so a restart never reuses one); see docs/security.md
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ DEFAULT_GEOFENCE_RADIUS_M = 10_000.0
 DEFAULT_REPLAN_PERIOD_S = 10.0
 DEFAULT_CENTRE_MOVED_M = 50.0
 DEFAULT_GCS_IDS = (255,)
+DEFAULT_TIMESTAMP_FILE = "/var/lib/companion/signing-timestamp"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -82,6 +86,9 @@ class ServiceConfig:
     latency_margin_s: float = 0.5
     workers: int = 1
     recording_path: str = ""
+    signing_key_file: str = ""
+    require_signed: bool = False
+    timestamp_file: str = DEFAULT_TIMESTAMP_FILE
 
     @property
     def setpoint_period_s(self) -> float:
@@ -135,6 +142,7 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "replan": ("period_s", "centre_moved_m"),
     "planning": ("latency_min_s", "latency_factor", "latency_margin_s", "expected_solve_s", "workers"),
     "recording": ("path",),
+    "security": ("signing_key_file", "require_signed", "timestamp_file"),
 }
 
 
@@ -238,6 +246,16 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
     rec = data.get("recording", {})
     if "path" in rec:
         kw["recording_path"] = _str("recording", "path", rec["path"])
+    sec = data.get("security", {})
+    for key in ("signing_key_file", "timestamp_file"):
+        if key in sec:
+            kw[key] = _str("security", key, sec[key])
+    if "require_signed" in sec:
+        if not isinstance(sec["require_signed"], bool):
+            raise ConfigError("security.require_signed", f"must be true or false, got {sec['require_signed']!r}")
+        kw["require_signed"] = sec["require_signed"]
+    if kw.get("require_signed") and not kw.get("signing_key_file"):
+        raise ConfigError("security.require_signed", "needs security.signing_key_file")
     return ServiceConfig(**kw)
 
 

@@ -24,13 +24,32 @@ from companion.service import _worker
 from companion.service._codec import MavlinkCodec
 from companion.service._config import ServiceConfig
 from companion.service._core import CircleSet, CompanionCore, Log, Output, PlanStarted, StartPlanning
-from companion.service._events import LocalPosition, SendSetpoint
+from companion.service._events import (
+    CommandRequest,
+    Heartbeat,
+    LocalPosition,
+    SendCommand,
+    SendCommandAck,
+    SendSetpoint,
+    SendStatusText,
+)
 from companion.service._offboard import ControlState
+from companion.service._peers import Counters, LinkGuard, PeerTable
+from companion.service._ratelimit import PerSender
 from companion.service._recorder import NoOpRecorder
 from companion.service._sdnotify import SdNotifier
+from companion.service._signing import Signing
 from companion.service._transport import Transport, make_transport
 
 __all__ = ["CompanionService"]
+
+
+def _addr(peer: Any) -> str:
+    return f"{peer[0]}:{peer[1]}" if isinstance(peer, tuple) and len(peer) == 2 else str(peer)
+
+
+def _is_refusal(outs: list[Output]) -> bool:
+    return any(isinstance(o, SendCommandAck) and o.result != 0 for o in outs)
 
 log = logging.getLogger("companion.service")
 _TRACK_MAX = 200_000
@@ -41,10 +60,19 @@ class CompanionService:
 
     def __init__(self, config: ServiceConfig, *, transport: Transport | None = None,
                  planner: str = _worker.DEFAULT_PLANNER, recorder: Any = None,
-                 notifier: SdNotifier | None = None) -> None:
+                 notifier: SdNotifier | None = None, signing: Signing | None = None) -> None:
         self.cfg = config
         self.core = CompanionCore(config)
-        self.codec = MavlinkCodec(system_id=config.system_id or 1, component_id=config.component_id)
+        if signing is None and config.signing_key_file:
+            signing = Signing.from_files(config.signing_key_file, config.timestamp_file)
+        self.signing = signing
+        self.codec = MavlinkCodec(system_id=config.system_id or 1, component_id=config.component_id, signing=signing)
+        self.link_stats = Counters()
+        self.peer_table = PeerTable(self.codec.new_parser, counters=self.link_stats, on_forget=self._forget_peer)
+        self.guard = LinkGuard(system_id=config.system_id, signing=signing is not None,
+                               require_signed=signing is not None and config.require_signed, counters=self.link_stats)
+        self.refusals: PerSender[Any] = PerSender()
+        self.log_limit: PerSender[Any] = PerSender()
         self.transport = transport or make_transport(config.endpoint)
         self.planner = planner
         self.recorder = recorder if recorder is not None else NoOpRecorder()
@@ -70,20 +98,39 @@ class CompanionService:
         return (time.monotonic() - self._t0) * self.speedup
 
     # ------------------------------------------------------------------ I/O
-    def _on_bytes(self, data: bytes) -> None:
+    def _on_bytes(self, data: bytes, peer: Any = "link") -> None:
+        """One datagram (or chunk of a stream) from ``peer``: its own parser, then the guard, then the core."""
         now = self.now_s()
+        p = self.peer_table.admit(peer, now)
+        if p is None:
+            return  # table full of active unauthenticated peers, or over its input budget: counted, not parsed
         try:
-            events = self.codec.decode(data)
+            decoded = self.codec.decode_from(p.parser, data)
         except RemoteProtocolError as exc:
-            self._log(Log("warn", "link", str(exc)))
+            self._log_from(peer, Log("warn", "link", str(exc)), now)
             return
-        for ev in events:
+        if not decoded and isinstance(peer, tuple):  # a UDP datagram carries whole frames: this one held none
+            self.link_stats.junk_datagrams += 1
+        for ev, meta in decoded:
+            why = self.guard.check(ev, meta, peer)
+            if why is not None:
+                self._log_from(peer, Log("warn", "link", f"dropped from {_addr(peer)}: {why}"), now)
+                continue
+            if meta.signed or (isinstance(ev, Heartbeat) and self.codec.signing is None):
+                self._authenticate(p)
+            if self.guard.pin is not None and self.peer_table.pinned is None:
+                self.peer_table.pin(self.guard.pin.address)
+                self._authenticate(p)
+                self._log(Log("info", "link", f"autopilot {self.guard.pin.system_id}/{self.guard.pin.component_id} "
+                                              f"pinned at {_addr(peer)}"), now)
             try:
                 outs = self.core.handle(ev, now)
             except CompanionError as exc:  # a bug in the core must not take the link down
                 log.exception("core failed on %r", ev)
                 outs = [Log("error", "core", f"{type(exc).__name__}: {exc}")]
-            self._apply(outs, now)
+            if isinstance(ev, CommandRequest) and _is_refusal(outs) and not self.refusals.allow(peer, now):
+                outs = [o for o in outs if not isinstance(o, SendCommandAck | SendStatusText | Log)]
+            self._apply(outs, now, reply_to=peer)
             if isinstance(ev, LocalPosition) and ev.system_id == self.core.vehicle.system_id:
                 t_v = self.core.vehicle_time_s(now)
                 self.track.append((t_v, *ev.position_ned_m[:2], ev.position_ned_m[2]))
@@ -93,7 +140,36 @@ class CompanionService:
         if self.core.vehicle.system_id is not None and self.codec.system_id != self.core.vehicle.system_id:
             self.codec.system_id = self.core.vehicle.system_id
 
-    def _apply(self, outs: list[Output], now: float) -> None:
+    def _authenticate(self, p: Any) -> None:
+        if not p.authenticated:
+            p.authenticated = True
+            add = getattr(self.transport, "add_peer", None)
+            if add is not None and isinstance(p.address, tuple):
+                add(p.address)
+
+    def _forget_peer(self, addr: Any) -> None:
+        forget = getattr(self.transport, "forget_peer", None)
+        if forget is not None and isinstance(addr, tuple):
+            forget(addr)
+
+    def _log_from(self, peer: Any, entry: Log, now: float) -> None:
+        """A log line caused by ``peer``: at most 5/s (burst 10) per sender; the rest are counted."""
+        if self.log_limit.allow(peer, now):
+            self._log(entry, now)
+
+    def link_counters(self) -> dict[str, int]:
+        """What the link refused since start (peer table, guard, rate limits, signatures)."""
+        c = self.link_stats
+        out = {"peers_refused": c.peers_refused, "peers_evicted": c.peers_evicted, "input_dropped": c.input_dropped,
+               "spoofed_state": c.spoofed_state, "unpinned_state": c.unpinned_state,
+               "unsigned_dropped": c.unsigned_dropped, "junk_datagrams": c.junk_datagrams, "refusals_dropped": self.refusals.dropped,
+               "log_lines_dropped": self.log_limit.dropped, "bad_frames": self.codec.bad_frames}
+        if self.codec.signing is not None:
+            sc = self.codec.signing.counters()
+            out.update(signed_good=sc.good, signed_bad=sc.bad)
+        return out
+
+    def _apply(self, outs: list[Output], now: float, *, reply_to: Any = None) -> None:
         for o in outs:
             if isinstance(o, StartPlanning):
                 self._submit(o)
@@ -109,10 +185,11 @@ class CompanionService:
                                          centre_ne_m=o.centre_ne_m, radius_m=o.radius_m, direction=o.direction)
             else:
                 try:
-                    self.transport.send(self.codec.encode(o))
+                    data = self.codec.encode(o)
                 except LocalProtocolError as exc:
                     self._log(Log("error", "codec", str(exc)), now)
                     continue
+                self._route(o, data, reply_to)
                 if isinstance(o, SendSetpoint):
                     self.setpoint_times_s.append((self.core.stream_session, now))
                     if self.keep_setpoints:
@@ -121,6 +198,25 @@ class CompanionService:
                     self.recorder.log_setpoint(t_vehicle_s=self.core.vehicle_time_s(now),
                                                position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
                                                accel_ned_mps2=o.accel_ned_mps2, session=self.core.stream_session)
+
+    def _route(self, o: Output, data: bytes, reply_to: Any) -> None:
+        """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
+        autopilot and the authenticated peers."""
+        pinned = self.peer_table.pinned
+        if isinstance(o, SendSetpoint | SendCommand):
+            if pinned is not None:
+                self.transport.send_to(data, pinned)
+            elif not isinstance(getattr(self.transport, "peers", None), dict):
+                self.transport.send(data)  # serial / TCP / memory: the one peer
+            return
+        if isinstance(o, SendCommandAck) and reply_to is not None:
+            self.transport.send_to(data, reply_to)
+            return
+        self.transport.send(data)
+        peers = getattr(self.transport, "peers", None)
+        if isinstance(o, SendStatusText) and reply_to is not None and isinstance(peers, dict) and \
+                reply_to not in peers:
+            self.transport.send_to(data, reply_to)
 
     def _log(self, entry: Log, now: float | None = None) -> None:
         self.events.append(entry)
@@ -212,6 +308,9 @@ class CompanionService:
     def status_line(self) -> str:
         v = self.core.vehicle
         s = f"{self.core.state.value}; vehicle {v.system_id or '-'} {v.flavor or '?'} {v.mode}"
+        refused = self.link_stats.total() + self.refusals.dropped
+        if refused:
+            s += f"; link refused {refused}"
         if self.core.state is ControlState.ACTIVE and self.core.request is not None:
             r = self.core.request
             s += f"; orbit r {r.radius_m:.0f} m {r.direction}"
@@ -224,7 +323,7 @@ class CompanionService:
         self._futures.add(warm)
         warm.add_done_callback(self._futures.discard)
         try:
-            await self.transport.start(self._on_bytes)
+            await self.transport.start(self._on_bytes, peer_aware=True)
         except LinkError:
             self._kill_workers()
             raise

@@ -1,7 +1,11 @@
 """Byte transports behind one small interface (the shell owns them; the core never sees a socket).
 
 ``Transport`` is: ``await start(on_bytes)``, ``send(data)`` (never blocks, never raises: a send that fails is
-counted in ``send_errors``), ``await close()``, and ``peer`` for logging. Endpoints use pymavlink's spelling:
+counted in ``send_errors``), ``send_to(data, peer)``, ``await close()``, and ``peer`` for logging. With
+``start(on_bytes, peer_aware=True)`` the callback is ``on_bytes(data, peer)`` (``peer`` the remote address, or
+the endpoint's name for serial/TCP/memory) and a UDP transport no longer learns peers on its own: the shell's
+peer table (:mod:`companion.service._peers`) decides who is a peer (``add_peer`` / ``forget_peer``), so junk
+from many source ports can never push the autopilot out. Endpoints use pymavlink's spelling:
 
 - ``udpin:HOST:PORT``  listen; the peer is learnt from the first datagram (as mavutil does)
 - ``udpout:HOST:PORT`` send to HOST:PORT (bound to an ephemeral local port the peer replies to)
@@ -26,7 +30,10 @@ from companion.errors import ConfigError, LinkError
 __all__ = ["Endpoint", "MemoryTransport", "SerialTransport", "TcpTransport", "Transport", "UdpTransport",
            "make_transport", "memory_pair", "parse_endpoint"]
 
-OnBytes = Callable[[bytes], None]
+OnBytes = Callable[..., None]
+#: Receive buffer asked for on UDP sockets, bytes (the kernel caps it at net.core.rmem_max): a burst of junk
+#: queued in front of the autopilot's frames must not make the kernel drop the autopilot's.
+UDP_RCVBUF_BYTES = 4 << 20
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,8 +75,9 @@ class Transport(Protocol):
     @property
     def peer(self) -> str: ...
 
-    async def start(self, on_bytes: OnBytes) -> None: ...
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None: ...
     def send(self, data: bytes) -> None: ...
+    def send_to(self, data: bytes, peer: object) -> None: ...
     async def close(self) -> None: ...
 
 
@@ -78,13 +86,17 @@ class _Datagram(asyncio.DatagramProtocol):
         self.owner = owner
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # type: ignore[override]
-        if addr not in self.owner.peers:
-            self.owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
-            if len(self.owner.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
-                fixed = self.owner.fixed
-                old = next(a for a in self.owner.peers if a != fixed)
-                del self.owner.peers[old]
-        self.owner.on_bytes(data)
+        owner = self.owner
+        if owner.peer_aware:
+            owner.on_bytes(data, addr[:2])
+            return
+        if addr not in owner.peers:
+            owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
+            if len(owner.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
+                fixed = owner.fixed
+                old = next(a for a in owner.peers if a != fixed)
+                del owner.peers[old]
+        owner.on_bytes(data)
 
     def error_received(self, exc: Exception) -> None:
         self.owner.send_errors += 1
@@ -102,7 +114,8 @@ class UdpTransport:
         self.peers: dict[tuple[str, int], None] = {}
         self.fixed: tuple[str, int] | None = None
         self.send_errors = 0
-        self.on_bytes: OnBytes = lambda data: None
+        self.on_bytes: OnBytes = lambda data, *peer: None
+        self.peer_aware = False
         self._tr: asyncio.DatagramTransport | None = None
 
     @property
@@ -114,8 +127,9 @@ class UdpTransport:
         assert self._tr is not None
         return int(self._tr.get_extra_info("sockname")[1])
 
-    async def start(self, on_bytes: OnBytes) -> None:
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
         self.on_bytes = on_bytes
+        self.peer_aware = peer_aware
         loop = asyncio.get_running_loop()
         ep = self.endpoint
         try:
@@ -128,7 +142,20 @@ class UdpTransport:
                                                             if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0))
         except OSError as exc:
             raise LinkError(f"cannot open {ep.kind}:{ep.host}:{ep.port}: {exc.strerror or exc}") from None
+        sock = tr.get_extra_info("socket")
+        if sock is not None:
+            import socket
+
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self._tr = tr
+
+    def add_peer(self, addr: tuple[str, int]) -> None:
+        self.peers[addr] = None
+
+    def forget_peer(self, addr: tuple[str, int]) -> None:
+        if addr != self.fixed:
+            self.peers.pop(addr, None)
 
     def send(self, data: bytes) -> None:
         if self._tr is None:
@@ -138,6 +165,14 @@ class UdpTransport:
                 self._tr.sendto(data, addr)
             except OSError:
                 self.send_errors += 1
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        if self._tr is None or not isinstance(peer, tuple):
+            return
+        try:
+            self._tr.sendto(data, peer)
+        except OSError:
+            self.send_errors += 1
 
     async def close(self) -> None:
         if self._tr is not None:
@@ -158,7 +193,9 @@ class TcpTransport:
     def peer(self) -> str:
         return f"tcp:{self.endpoint.host}:{self.endpoint.port}"
 
-    async def start(self, on_bytes: OnBytes) -> None:
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
+        if peer_aware:
+            on_bytes = _with_peer(on_bytes, self.peer)
         try:
             reader, writer = await asyncio.open_connection(self.endpoint.host, self.endpoint.port)
         except OSError as exc:
@@ -181,6 +218,9 @@ class TcpTransport:
         except OSError:
             self.send_errors += 1
 
+    def send_to(self, data: bytes, peer: object) -> None:
+        self.send(data)  # one peer
+
     async def close(self) -> None:
         if self._task is not None:
             self._task.cancel()
@@ -202,8 +242,11 @@ class MemoryTransport:
         self.on_bytes: OnBytes | None = None
         self.sent: list[bytes] = []
 
-    async def start(self, on_bytes: OnBytes) -> None:
-        self.on_bytes = on_bytes
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
+        self.on_bytes = _with_peer(on_bytes, self.peer) if peer_aware else on_bytes
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        self.send(data)
 
     def send(self, data: bytes) -> None:
         self.sent.append(data)
@@ -213,6 +256,13 @@ class MemoryTransport:
 
     async def close(self) -> None:
         self.on_bytes = None
+
+
+def _with_peer(on_bytes: OnBytes, peer: str) -> Callable[[bytes], None]:
+    def deliver(data: bytes) -> None:
+        on_bytes(data, peer)
+
+    return deliver
 
 
 def _baud_constant(baud: int) -> int | None:
@@ -240,10 +290,12 @@ class SerialTransport:
     def peer(self) -> str:
         return f"{self.endpoint.device}:{self.endpoint.baud}"
 
-    async def start(self, on_bytes: OnBytes) -> None:
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
         import termios
         import tty
 
+        if peer_aware:
+            on_bytes = _with_peer(on_bytes, self.peer)
         try:
             fd = os.open(self.endpoint.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         except OSError as exc:
@@ -302,6 +354,9 @@ class SerialTransport:
             self._flush()
             if self._pending:
                 self._loop.add_writer(self._fd, self._flush)
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        self.send(data)  # a serial link has one peer
 
     async def close(self) -> None:
         if self._fd is not None and self._loop is not None:
