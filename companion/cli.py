@@ -25,6 +25,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "run",
     "orbit",
     "stop",
+    "keygen",
     "review",
     "report",
     "compare",

@@ -36,6 +36,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", type=float, default=1.0, metavar="K", help="run K times faster than real time")
     parser.add_argument("--seed", type=int, default=0, help="seed for wind gusts and sensor noise")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    parser.add_argument("--signing-key-file", default=None, metavar="FILE",
+                        help="MAVLink 2 signing key (64 hex characters, mode 0600): sign everything sent")
+    parser.add_argument("--require-signing", action="store_true",
+                        help="with --signing-key-file: refuse unsigned input, as an autopilot set up for signing")
 
 
 def _floats(text: str, n: int, field: str, what: str) -> tuple[float, ...]:
@@ -97,7 +101,16 @@ def build(args: argparse.Namespace) -> Simulator:
         position_noise_std_m=args.position_noise,
     )
     config = AutopilotConfig(flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed)
-    return Simulator(config, endpoints, clock=ScaledClock(args.speedup))
+    signing = None
+    if args.signing_key_file is not None:
+        from companion.service._signing import load_key
+        from sitl_bridge.protocol import SimSigning
+
+        signing = SimSigning(load_key(args.signing_key_file, field="--signing-key-file"), flavor=args.flavor,
+                             require=args.require_signing)
+    elif args.require_signing:
+        raise ConfigError("--require-signing", "needs --signing-key-file")
+    return Simulator(config, endpoints, clock=ScaledClock(args.speedup), signing=signing)
 
 
 async def _serve(args: argparse.Namespace) -> int:
@@ -116,7 +129,8 @@ async def _serve(args: argparse.Namespace) -> int:
     )
     local = ",".join(str(p) for p in sim.bound_ports)
     print(f"sitl-bridge: ready flavor={args.flavor} vehicle={args.vehicle} endpoints={shown} local_ports={local} "
-          f"speedup={args.speedup:g} sysid={args.sysid}", flush=True)
+          f"speedup={args.speedup:g} sysid={args.sysid}"
+          + (f" signing={'required' if args.require_signing else 'on'}" if args.signing_key_file else ""), flush=True)
     try:
         await stop.wait()
     finally:
@@ -125,6 +139,9 @@ async def _serve(args: argparse.Namespace) -> int:
             for (sysid, compid), c in rx.components.items():
                 print(f"sitl-bridge: link {host}:{port} from {sysid}/{compid}: received {c.received}, lost {c.lost}",
                       file=sys.stderr, flush=True)
+        if sim.autopilot.codec.signing is not None:
+            print(f"sitl-bridge: unsigned frames refused: {sim.autopilot.codec.signing.rejected}", file=sys.stderr,
+                  flush=True)
     return 0
 
 

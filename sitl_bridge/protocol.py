@@ -44,6 +44,8 @@ __all__ = [
     "LocalSetpoint",
     "MavlinkCodec",
     "Message",
+    "RxStats",
+    "SimSigning",
     "decode_setpoint",
     "global_from_local",
     "local_from_global",
@@ -118,6 +120,39 @@ class RxStats:
         self.lost += lost
 
 
+#: Messages an autopilot configured for signing still takes unsigned. PX4-Autopilot
+#: ``src/modules/mavlink/mavlink_sign_control.cpp`` (commit 01819ec), ``unsigned_messages[]``: RADIO_STATUS,
+#: ADSB_VEHICLE, COLLISION; ArduPilot ``libraries/GCS_MAVLink/GCS_Signing.cpp``, ``accept_list[]`` of
+#: ``accept_unsigned_callback()``: RADIO_STATUS, RADIO (ArduPilot also takes everything on channel 0, USB, which
+#: the simulator does not have).
+UNSIGNED_ALLOWED: dict[str, frozenset[int]] = {"px4": frozenset({109, 246, 247}), "ardupilot": frozenset({109, 166})}
+
+
+class SimSigning:
+    """MAVLink 2 signing as an autopilot given a key does it: everything sent is signed; with ``require`` an
+    unsigned or badly signed frame is dropped unless its message is in :data:`UNSIGNED_ALLOWED` (PX4's
+    ``MavlinkSignControl::accept_unsigned()`` with ``PROTO_SIGN_ALWAYS``; ArduPilot's callback on a
+    non-USB channel). Without ``require`` everything is taken (PX4's ``PROTO_SIGN_OPTIONAL``). The signature
+    and replay checks are the companion's (:mod:`companion.service._signing`, the MAVLink spec's rules)."""
+
+    def __init__(self, key: bytes, *, flavor: str, require: bool) -> None:
+        from companion.service._signing import Signing
+
+        self._signing = Signing(key)
+        self.allowed = UNSIGNED_ALLOWED[flavor]
+        self.require = require
+        self.rejected = 0
+
+    def attach(self, mav: Any) -> None:
+        self._signing.attach(mav)
+
+    def accept(self, msg: Message) -> bool:
+        if not self.require or getattr(msg, "_signed", False) or msg.get_msgId() in self.allowed:
+            return True
+        self.rejected += 1
+        return False
+
+
 #: PX4's MAX_REMOTE_COMPONENTS (mavlink_receiver.h).
 MAX_REMOTE_COMPONENTS = 16
 #: Links whose parser state and statistics are kept (the oldest is forgotten first).
@@ -134,7 +169,7 @@ class MavlinkCodec:
         self._parsers: dict[object, Any] = {}
         self.links: dict[object, RxStats] = {}
         self.stats = CodecStats()
-        self.signing: Any = None  # a sitl_bridge._signing.SimSigning once a key is configured
+        self.signing: SimSigning | None = None  # set by the shell when a key is configured
 
     @staticmethod
     def _new_parser() -> Any:

@@ -36,7 +36,7 @@ from typing import Literal
 from companion.errors import ConfigError
 from sitl_bridge.autopilot import Autopilot, AutopilotConfig
 from sitl_bridge.clock import Clock, ScaledClock
-from sitl_bridge.protocol import RxStats
+from sitl_bridge.protocol import RxStats, SimSigning
 from sitl_bridge.vehicle import VehicleState
 
 __all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator", "frame_msgid"]
@@ -125,12 +125,16 @@ class Simulator:
     """
 
     def __init__(
-        self, config: AutopilotConfig, endpoints: Sequence[Endpoint | str], *, clock: Clock | None = None
+        self, config: AutopilotConfig, endpoints: Sequence[Endpoint | str], *, clock: Clock | None = None,
+        signing: SimSigning | None = None,
     ) -> None:
         if not endpoints:
             raise ConfigError("endpoint", "at least one endpoint is needed")
         self.endpoints = [e if isinstance(e, Endpoint) else Endpoint.parse(e) for e in endpoints]
         self.autopilot = Autopilot(config)
+        if signing is not None:  # sign everything we send; with require, refuse unsigned input
+            self.autopilot.codec.signing = signing
+            signing.attach(self.autopilot.codec.packer)
         self.clock: Clock = clock or ScaledClock(1.0)
         self.bound_ports: list[int] = []
         self.send_errors = 0

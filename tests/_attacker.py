@@ -57,7 +57,7 @@ def main() -> int:
     sent = received = 0
     t0 = time.monotonic()
     next_t = t0
-    while (now := time.monotonic()) - t0 < seconds:
+    while time.monotonic() - t0 < seconds:
         if kind == "ff":
             data = b"\xfd\xff"
         elif kind == "junk":

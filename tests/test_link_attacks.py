@@ -42,7 +42,7 @@ async def _attack(fl, kind: str) -> tuple[dict[str, int], dict[str, int], float,
 
 
 async def test_attacks_of_issue_11_do_not_take_control_away() -> None:
-    async with flight(flavor="px4", vehicle="plane", speedup=1.0, planner="companion.service.dubins_plan:plan_dubins",
+    async with flight(flavor="px4", vehicle="plane", speedup=1.0, planner="companion.baselines:plan_dubins",
                       latency_min_s=2.0, latency_factor=1.0, latency_margin_s=0.5) as fl:
         core, svc = fl.core, fl.service
         await takeoff(fl, altitude_m=40.0)

@@ -86,7 +86,7 @@ async def test_companion_sequence_seen_by_the_simulator_over_loopback() -> None:
     async with Simulator(cfg, ["udpin:127.0.0.1:0"], clock=ScaledClock(20.0)) as sim:
         port = sim.bound_ports[0]
         svc = CompanionService(ServiceConfig(endpoint=f"udpout:127.0.0.1:{port}", speedup=20.0),
-                               planner="companion.service.dubins_plan:plan_dubins", notifier=SdNotifier(None))
+                               planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
         gcs = GcsClient()
         await svc.start()
         await gcs.start([("127.0.0.1", port)], heartbeat_period_s=0.02)

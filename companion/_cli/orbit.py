@@ -21,6 +21,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=float, default=math.nan, help="speed on the circle, m/s (default: v_min)")
     parser.add_argument("--sysid", type=int, default=1, help="the vehicle's system id")
     parser.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the COMMAND_ACK")
+    add_signing_argument(parser)
+
+
+def add_signing_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--signing-key-file", default=None, metavar="FILE",
+                        help="sign the command with this MAVLink 2 key (64 hex characters, mode 0600; see "
+                             "`companion keygen`), as a companion with [security] signing_key_file requires")
 
 
 def _pair(text: str, field: str) -> tuple[float, float]:
@@ -68,24 +75,34 @@ def run(args: argparse.Namespace) -> int:
         frame, x, y = 6, round(lat * 1e7), round(lon * 1e7)  # MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
     params = (radius, args.speed, 0.0, either, 0.0, 0.0, math.nan)
     return asyncio.run(send_to_companion(addr, 34, params, frame=frame, x=x, y=y, sysid=args.sysid,
-                                         timeout_s=args.timeout, what="orbit"))
+                                         timeout_s=args.timeout, what="orbit",
+                                         signing_key_file=args.signing_key_file))
 
 
 async def send_to_companion(addr: tuple[str, int], command: int, params: tuple[float, ...], *, frame: int | None,
-                            x: int, y: int, sysid: int, timeout_s: float, what: str) -> int:
+                            x: int, y: int, sysid: int, timeout_s: float, what: str,
+                            signing_key_file: str | None = None) -> int:
     import asyncio
 
     from companion.errors import LinkTimeout
+    from companion.service._signing import Signing, load_key
     from companion.service.client import GcsClient
 
-    gcs = GcsClient()
+    signing = Signing(load_key(signing_key_file, field="--signing-key-file")) if signing_key_file else None
+    gcs = GcsClient(signing=signing)
     await gcs.start([addr])
     try:
         result = await gcs.command(191, command, params, frame=frame, x=x, y=y, target_system=sysid,
                                    timeout_s=timeout_s)
         await asyncio.sleep(0.05)  # the STATUSTEXT that explains a refusal follows the ACK
     except LinkTimeout:
-        print(f"companion {what}: error: no answer from the companion at {addr[0]}:{addr[1]}", file=sys.stderr)
+        err = gcs.last_send_error
+        if err is not None:  # never hidden: a socket that cannot reach the host says why (issue 10 row 8)
+            why = getattr(err, "strerror", None) or str(err)
+            print(f"companion {what}: error: cannot send to {addr[0]}:{addr[1]}: {why}", file=sys.stderr)
+        else:
+            print(f"companion {what}: error: no answer from the companion at {addr[0]}:{addr[1]}"
+                  + (" (is it set up for signing with the same key?)" if signing is None else ""), file=sys.stderr)
         return 1
     finally:
         await gcs.close()

@@ -12,6 +12,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="where the companion (or the router in front of it) listens: udpout:HOST:PORT")
     parser.add_argument("--sysid", type=int, default=1, help="the vehicle's system id")
     parser.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the COMMAND_ACK")
+    from companion._cli.orbit import add_signing_argument
+
+    add_signing_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -21,4 +24,5 @@ def run(args: argparse.Namespace) -> int:
 
     addr = udpout_address(args.endpoint)
     return asyncio.run(send_to_companion(addr, 193, (0.0,), frame=None, x=0, y=0, sysid=args.sysid,
-                                         timeout_s=args.timeout, what="stop"))
+                                         timeout_s=args.timeout, what="stop",
+                                         signing_key_file=args.signing_key_file))

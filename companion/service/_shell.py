@@ -299,6 +299,11 @@ class CompanionService:
         while True:
             if wd:
                 self.notifier.watchdog()
+            if self.signing is not None:
+                try:
+                    self.signing.tick()  # follow the wall clock; keep the reserved timestamp on disk ahead
+                except CompanionError as exc:
+                    self._log(Log("error", "signing", str(exc)))
             status = self.status_line()
             if status != self._last_status:
                 self._last_status = status

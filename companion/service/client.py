@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.errors import CommandRejected, LinkError, LinkTimeout
 from companion.modes import MAV_MODE_FLAG_SAFETY_ARMED, flavor_from_autopilot, mode_name
+from companion.service._signing import Signing
 
 __all__ = ["GcsClient", "Telemetry"]
 
@@ -47,12 +48,28 @@ class _Proto(asyncio.DatagramProtocol):
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # type: ignore[override]
         self.owner._on_bytes(data)
 
+    def error_received(self, exc: Exception) -> None:  # a failed sendto (EINVAL, ENETUNREACH): say it, never hide it
+        self.owner.send_errors += 1
+        self.owner.last_send_error = exc
+
+
+def local_bind_address(peers: list[tuple[str, int]]) -> tuple[str, int]:
+    """Where the client's socket binds: loopback only if every peer is on loopback, else every interface (a
+    socket bound to 127.0.0.1 cannot send to another host: sendto fails with EINVAL, issue 10 row 8)."""
+    loopback = all(h == "localhost" or h.startswith("127.") for h, _ in peers)
+    return ("127.0.0.1", 0) if peers and loopback else ("0.0.0.0", 0)
+
 
 class GcsClient:
     def __init__(self, *, system_id: int = GCS_SYSTEM_ID, component_id: int = GCS_COMPONENT_ID,
-                 vehicle: str = "plane") -> None:
+                 vehicle: str = "plane", signing: Signing | None = None) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
+        if signing is not None:
+            signing.attach(self.mav)  # everything we send is signed
+        self.signing = signing
+        self.send_errors = 0
+        self.last_send_error: Exception | None = None
         self.vehicle = vehicle
         self.tm = Telemetry()
         self.peers: list[tuple[str, int]] = []
@@ -65,7 +82,8 @@ class GcsClient:
         self.peers = list(peers)
         loop = asyncio.get_running_loop()
         try:
-            self._tr, _ = await loop.create_datagram_endpoint(lambda: _Proto(self), local_addr=("127.0.0.1", 0))
+            self._tr, _ = await loop.create_datagram_endpoint(lambda: _Proto(self),
+                                                              local_addr=local_bind_address(self.peers))
         except OSError as exc:
             raise LinkError(f"cannot open a UDP socket: {exc.strerror or exc}") from None
         self._hb_task = asyncio.create_task(self._heartbeats(heartbeat_period_s))
@@ -89,8 +107,11 @@ class GcsClient:
         if self._tr is None:
             return
         for p in peers or self.peers:
-            with contextlib.suppress(OSError):
+            try:
                 self._tr.sendto(data, p)
+            except OSError as exc:
+                self.send_errors += 1
+                self.last_send_error = exc
 
     def _on_bytes(self, data: bytes) -> None:
         try:
@@ -136,9 +157,9 @@ class GcsClient:
         fut: asyncio.Future[int] = asyncio.get_running_loop().create_future()
         self._acks[(target_component, command)] = fut
         try:
-            for _ in range(retries + 1):
-                if frame is None:
-                    msg = self.mav.command_long_encode(target_system, target_component, command, 0, *p)
+            for attempt in range(retries + 1):
+                if frame is None:  # a resend says so: confirmation counts up (MAVLink command protocol)
+                    msg = self.mav.command_long_encode(target_system, target_component, command, attempt, *p)
                 else:
                     msg = self.mav.command_int_encode(target_system, target_component, frame, command, 0, 0,
                                                       p[0], p[1], p[2], p[3], x, y, p[6])
