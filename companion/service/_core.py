@@ -48,6 +48,7 @@ from companion.service._requests import (
     StopRequest,
     parse_request,
 )
+from companion.service._resend import RecentRequests, Resend
 from companion.service._schedule import (
     ArcSegment,
     PlanSegment,
@@ -209,6 +210,10 @@ class CompanionCore:
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
         self.stream_session = 0  # +1 each time streaming starts (setpoint intervals are per session)
+        # commands that survive loss (see _resend.py): the mode command being repeated, and recent requests
+        self.resend: Resend | None = None
+        self._resend_kind = ""  # "offboard" | "hold"
+        self.recent = RecentRequests()
 
     # ------------------------------------------------------------------ clock
     def vehicle_time_s(self, now_s: float) -> float:
@@ -303,6 +308,11 @@ class CompanionCore:
             return []  # not ours (the autopilot answers its own commands)
         if self.vehicle.system_id is not None and cmd.target_system not in (0, self.vehicle.system_id):
             return []
+        again = self.recent.answered(cmd, now_s)
+        if again is not None:  # a resend whose ACK was lost: the same answer, not a second start
+            return [SendCommandAck(cmd.command, again, cmd.source_system, cmd.source_component),
+                    Log("info", "request", f"command {cmd.command} resent by {cmd.source_system}: answered {again} "
+                                           "again")]
         try:
             req = parse_request(cmd, vehicle=self.vehicle, limits=self.cfg.limits,
                                 allowed_gcs=self.cfg.allowed_gcs_ids, fence_radius_m=self.cfg.geofence_radius_m,
@@ -315,6 +325,7 @@ class CompanionCore:
             return [SendCommandAck(cmd.command, exc.result, cmd.source_system, cmd.source_component),
                     *self._say(SEV_WARNING, "warn", "request", f"refused: {exc.reason}")]
         ack = SendCommandAck(cmd.command, MAV_RESULT_ACCEPTED, cmd.source_system, cmd.source_component)
+        self.recent.remember(cmd, MAV_RESULT_ACCEPTED, now_s)
         if isinstance(req, StopRequest):
             return [ack, *self.stop(now_s, "stop requested")]
         self.request = req
@@ -462,7 +473,7 @@ class CompanionCore:
     # ------------------------------------------------------------------ timers
     def on_setpoint_timer(self, now_s: float) -> list[Output]:
         """Every setpoint period: link and flight checks, mode request, replan policy, one setpoint."""
-        out: list[Output] = []
+        out: list[Output] = self.resend_due(now_s)
         v = self.vehicle
         if self.state is not ControlState.IDLE:
             # while only planning (not streaming) a late position is no danger: it is checked again when the
@@ -486,8 +497,12 @@ class CompanionCore:
                     SEV_ERROR, "error", "control", f"autopilot did not enter {OFFBOARD_MODE[v.flavor or 'px4']}")
             if self._mode_requested_s is None and now_s - self._stream_start_s >= self.cfg.stream_warmup_s:
                 self._mode_requested_s = now_s
-                out.append(self._mode_command(offboard=True))
+                self._start_resend("offboard", self._mode_command(offboard=True), now_s)
                 out.append(Log("info", "control", f"requesting {OFFBOARD_MODE[v.flavor or 'px4']}"))
+            if self._resend_kind == "offboard" and self.resend is not None:
+                again = self.resend.due(now_s)  # every 0.5 s until the HEARTBEAT shows it (or the timeout above)
+                if again is not None:
+                    out.append(again)
         if self.state is ControlState.ACTIVE:
             out += self._replan_policy(now_s)
             if self.arrival_s is not None and now_s >= self.arrival_s and not self._arrived_logged:
@@ -554,7 +569,7 @@ class CompanionCore:
         had_control = self.state in STREAMING_STATES
         out = self._fire(ControlEvent.STOP, now_s)
         if had_control:
-            out.append(self._mode_command(offboard=False))
+            out += self._start_hold(now_s)
         return out + self._say(SEV_INFO, "info", "control", f"{reason}: hold requested" if had_control else reason)
 
     # ------------------------------------------------------------------ helpers
@@ -563,17 +578,49 @@ class CompanionCore:
         self.state = next_state(old, event)
         out: list[Output] = []
         if self.state is ControlState.IDLE:
+            self.recent.forget()  # what was accepted is over: the same request again is a new one
             self.pending = None
             self.schedule = Schedule()
             self._stream_start_s = None
             self._mode_requested_s = None
             if event in (ControlEvent.UNSAFE,):
-                out.append(self._mode_command(offboard=False))
+                out += self._start_hold(now_s)
         if self.state is ControlState.STARTING and old is not ControlState.STARTING:
             self.stream_session += 1
+        if (self._resend_kind == "offboard" and self.state is not ControlState.STARTING) or \
+                (self._resend_kind == "hold" and self.state is not ControlState.IDLE):
+            self.resend, self._resend_kind = None, ""  # confirmed, given up, or a new request: stop repeating
         if old is not self.state:
             out.append(Log("info", "state", f"{old.name} -> {self.state.name} on {event.name}"))
         return out
+
+    def _start_resend(self, kind: str, cmd: SendCommand, now_s: float) -> None:
+        self.resend, self._resend_kind = Resend(cmd, now_s, self.cfg.mode_switch_timeout_s), kind
+
+    def _start_hold(self, now_s: float) -> list[Output]:
+        self._start_resend("hold", self._mode_command(offboard=False), now_s)
+        return self.resend_due(now_s)
+
+    @property
+    def hold_pending(self) -> bool:
+        """A hold command is being repeated until the HEARTBEAT shows the vehicle left our mode."""
+        return self._resend_kind == "hold" and self.resend is not None
+
+    def resend_due(self, now_s: float) -> list[Output]:
+        """The hold command again (every 0.5 s) while the HEARTBEAT still shows our mode, up to the timeout."""
+        r = self.resend
+        if r is None or self._resend_kind != "hold":
+            return []
+        v = self.vehicle
+        if r.sent and (v.flavor is None or v.mode != OFFBOARD_MODE[v.flavor] or not v.armed):
+            self.resend, self._resend_kind = None, ""
+            return [Log("info", "control", f"hold confirmed by HEARTBEAT ({v.mode}) after {r.sent} command(s)")]
+        if r.expired(now_s):
+            self.resend, self._resend_kind = None, ""
+            return [Log("warn", "control", f"vehicle still {v.mode} after {r.sent} hold command(s): the autopilot's "
+                                           "offboard-loss failsafe takes over")]
+        again = r.due(now_s)
+        return [again] if again is not None else []
 
     def _mode_command(self, *, offboard: bool) -> SendCommand:
         v = self.vehicle

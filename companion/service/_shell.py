@@ -367,6 +367,12 @@ class CompanionService:
                 await t
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + 1.0
+        while self.core.hold_pending and loop.time() < deadline:  # resent every 0.5 s until the HEARTBEAT shows it
+            await asyncio.sleep(0.05)
+            now = self.now_s()
+            self._apply(self.core.resend_due(now), now)
         self._kill_workers()
         await asyncio.to_thread(self.recorder.close, 0.8)
         await self.transport.close()
