@@ -62,8 +62,9 @@ async def _main(args: argparse.Namespace, cfg) -> int:
     service = CompanionService(cfg, planner=args.planner or DEFAULT_PLANNER, recorder=rec)
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        loop.add_signal_handler(sig, stop.set)
+    # SIGHUP (the terminal went away) and SIGINT (Ctrl-C) take SIGTERM's graceful path: hold if in control, flush
+    for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+        loop.add_signal_handler(sig, service.request_stop, sig, stop)
     return await service.run(stop)
 
 

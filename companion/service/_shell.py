@@ -92,6 +92,7 @@ class CompanionService:
         self.setpoint_log: list[tuple[float, float, float, float, float]] = []
         self.events: list[Log] = []
         self.ready = asyncio.Event()
+        self.stop_reason = "SIGTERM"
 
     # ------------------------------------------------------------------ clock
     def now_s(self) -> float:
@@ -131,8 +132,10 @@ class CompanionService:
             if isinstance(ev, CommandRequest) and _is_refusal(outs) and not self.refusals.allow(peer, now):
                 outs = [o for o in outs if not isinstance(o, SendCommandAck | SendStatusText | Log)]
             self._apply(outs, now, reply_to=peer)
-            if isinstance(ev, LocalPosition) and ev.system_id == self.core.vehicle.system_id:
-                t_v = self.core.vehicle_time_s(now)
+            v = self.core.vehicle
+            if isinstance(ev, LocalPosition) and ev.system_id == v.system_id and v.position_s == now and \
+                    v.time_boot_ms == ev.time_boot_ms:  # taken (older and repeated reports are dropped)
+                t_v = ev.time_boot_ms * 1e-3  # the autopilot's own clock: the order it measured in
                 self.track.append((t_v, *ev.position_ned_m[:2], ev.position_ned_m[2]))
                 v = self.core.vehicle
                 self.recorder.log_vehicle(t_vehicle_s=t_v, position_ned_m=ev.position_ned_m,
@@ -398,12 +401,21 @@ class CompanionService:
                 p.join(0.3)
         self._executor = None
 
+    def request_stop(self, sig: int, stop: asyncio.Event) -> None:
+        """A signal handler: SIGTERM, SIGINT (Ctrl-C) and SIGHUP all stop gracefully (hold, flush, exit 0)."""
+        import signal
+
+        name = signal.Signals(sig).name
+        self.stop_reason = "SIGINT (Ctrl-C)" if sig == signal.SIGINT else name
+        self._log(Log("info", "service", f"{self.stop_reason}: stopping"))
+        stop.set()
+
     async def run(self, stop: asyncio.Event) -> int:
         await self.start()
         try:
             await stop.wait()
         finally:
-            await self.shutdown()
+            await self.shutdown(self.stop_reason)
         return 0
 
     # ------------------------------------------------------------------ numbers

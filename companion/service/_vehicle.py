@@ -23,6 +23,8 @@ MAV_LANDED_STATE_IN_AIR = 2
 _FIXED_WING_TYPES = frozenset({1, 19, 20, 21, 22, 23, 24, 25})  # fixed wing and VTOL types fly like planes
 _EARTH_RADIUS_M = 6_378_137.0
 _TURN_RATE_MIN_DT_S = 0.2
+#: A position report this much older than the last one means the autopilot rebooted (its clock restarted), ms.
+REBOOT_JUMP_MS = 10_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,6 +47,7 @@ class VehicleState:
     _ref_velocity: tuple[float, float] | None = None
     _ref_s: float = 0.0
     home: tuple[float, float, float] | None = None  # lat_deg, lon_deg, alt_m (MSL)
+    reports_dropped: int = 0  # position reports older than (or the same as) the last one taken
 
     @property
     def altitude_m(self) -> float:
@@ -77,6 +80,12 @@ def on_heartbeat(state: VehicleState, hb: Heartbeat, now_s: float, *, flavor: st
 
 
 def on_position(state: VehicleState, msg: LocalPosition, now_s: float) -> VehicleState:
+    """A LOCAL_POSITION_NED, in the autopilot's time order: a report not newer (``time_boot_ms``) than the last
+    one taken is a duplicate or was reordered by the link, and is dropped (counted in ``reports_dropped``);
+    a jump back of more than :data:`REBOOT_JUMP_MS` is the autopilot rebooting and is taken."""
+    if state.position_s is not None and msg.time_boot_ms <= state.time_boot_ms and \
+            state.time_boot_ms - msg.time_boot_ms < REBOOT_JUMP_MS:
+        return replace(state, reports_dropped=state.reports_dropped + 1)
     vn, ve, _ = msg.velocity_ned_mps
     values = msg.position_ned_m + msg.velocity_ned_mps
     if not all(math.isfinite(x) for x in values):
