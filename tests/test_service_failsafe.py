@@ -82,7 +82,7 @@ def test_vehicle_off_the_path_for_the_configured_time_is_handed_to_the_autopilot
     assert not _holds(out)
     out = _collect(rig, 1.0)
     assert rig.core.state is ControlState.IDLE
-    assert len(_holds(out)) == 1
+    assert len(_holds(out)) >= 1  # repeated every 0.5 s until the HEARTBEAT shows the hold (link branch)
     assert "off the path: hold" in texts(out)
     assert rig.core.stats.divergences == 1
     # idle means idle: no setpoint after the failsafe, and none later
@@ -96,7 +96,7 @@ def test_a_sinking_vehicle_trips_the_altitude_limit() -> None:
     rig.offset_ned_m = (0.0, 0.0, 30.0)  # 30 m below the setpoints (NED: down is +)
     out = _collect(rig, 2.5)
     assert rig.core.state is ControlState.IDLE
-    assert len(_holds(out)) == 1 and "altitude 30 m off: hold" in texts(out)
+    assert len(_holds(out)) >= 1 and "altitude 30 m off: hold" in texts(out)
 
 
 def test_a_short_excursion_resets_the_timer() -> None:
