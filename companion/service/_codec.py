@@ -32,9 +32,11 @@ from companion.service._events import (
     InEvent,
     LocalPosition,
     OutCommand,
+    ParamValue,
     SendCommand,
     SendCommandAck,
     SendHeartbeat,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
     SendTimesync,
@@ -162,6 +164,10 @@ class MavlinkCodec:
                                 vel)  # type: ignore[arg-type]
         if name == "TIMESYNC":
             return TimesyncIn(src, int(msg.tc1), int(msg.ts1))
+        if name == "PARAM_VALUE":  # (flight branch: limits read from the autopilot)
+            pid = msg.param_id
+            pid = pid.decode("ascii", "replace") if isinstance(pid, bytes | bytearray) else str(pid)
+            return ParamValue(src, pid.rstrip("\x00"), float(msg.param_value), int(msg.param_type))
         return Ignored(name)
 
     # ------------------------------------------------------------------ encode
@@ -194,4 +200,7 @@ class MavlinkCodec:
             return m.statustext_encode(cmd.severity, text)
         if isinstance(cmd, SendTimesync):
             return m.timesync_encode(cmd.tc1, cmd.ts1)
+        if isinstance(cmd, SendParamRequestRead):
+            return m.param_request_read_encode(cmd.target_system, cmd.target_component,
+                                               cmd.param_id.encode("ascii")[:16], -1)
         raise TypeError(f"not an outgoing command: {cmd!r}")

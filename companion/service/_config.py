@@ -15,7 +15,9 @@ Sections and keys (defaults in ``DEFAULT_*`` below and in ``deploy/companion.tom
                 cross_track_max_m, altitude_error_max_m, divergence_time_s (divergence failsafe: further than
                 this from the streamed path or its altitude for this long -> hold and go idle),
                 arrival_tolerance_m ("arrived on the circle" only this close to it)
-    [limits]    v_min_mps, v_max_mps, accel_body_x_mps2, accel_body_y_mps2, r_min_m  (VehicleLimits)
+    [limits]    v_min_mps, v_max_mps, accel_body_x_mps2, accel_body_y_mps2, r_min_m  (VehicleLimits);
+                source ("config": these, checked against the autopilot's caps; "autopilot": read from its
+                parameters at start, these as the fallback for any that do not answer)
     [orbit]     default_speed_mps (0 = v_min), hold_accel_mps2
     [replan]    period_s, centre_moved_m
     [planning]  latency_min_s (vehicle s), latency_factor, latency_margin_s (wall s), expected_solve_s (wall s),
@@ -87,6 +89,7 @@ class ServiceConfig:
     divergence_time_s: float = DEFAULT_DIVERGENCE_TIME_S
     arrival_tolerance_m: float = DEFAULT_ARRIVAL_TOLERANCE_M
     limits: VehicleLimits = field(default_factory=lambda: DEFAULT_THESIS_LIMITS)
+    limits_source: str = "config"
     default_speed_mps: float = 0.0
     hold_accel_mps2: float = 0.5
     replan_period_s: float = DEFAULT_REPLAN_PERIOD_S
@@ -149,7 +152,7 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "failsafe": ("heartbeat_timeout_s", "position_timeout_s", "mode_switch_timeout_s", "stream_warmup_s",
                  "geofence_radius_m", "altitude_min_m", "altitude_max_m", "cross_track_max_m",
                  "altitude_error_max_m", "divergence_time_s", "arrival_tolerance_m"),
-    "limits": ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2", "r_min_m"),
+    "limits": ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2", "r_min_m", "source"),
     "orbit": ("default_speed_mps", "hold_accel_mps2"),
     "replan": ("period_s", "centre_moved_m"),
     "planning": ("latency_min_s", "latency_factor", "latency_margin_s", "expected_solve_s", "workers"),
@@ -243,7 +246,10 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
     if kw.get("altitude_max_m", d.altitude_max_m) <= kw.get("altitude_min_m", d.altitude_min_m):
         raise ConfigError("failsafe.altitude_max_m", "must be > failsafe.altitude_min_m")
     lim = data.get("limits")
-    if lim is not None:
+    if lim is not None and "source" in lim:
+        kw["limits_source"] = _choice("limits", "source", lim["source"], ("config", "autopilot"))
+        lim = {k: v for k, v in lim.items() if k != "source"}
+    if lim:
         merged = {**DEFAULT_THESIS_LIMITS.to_dict(), **lim}
         for key in ("v_min_mps", "v_max_mps", "r_min_m"):
             _num("limits", key, merged[key])

@@ -18,7 +18,7 @@ altitude beyond the ``[failsafe]`` limits (the divergence failsafe), after askin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -26,7 +26,13 @@ from companion.errors import ScenarioError
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
 from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
 from companion.planner._validate import validate_scenario
-from companion.service._config import ServiceConfig
+from companion.service._autopilot_limits import (
+    cap_violations,
+    decode_param_value,
+    limits_from_params,
+    parameter_names,
+)
+from companion.service._config import ServiceConfig, check_plannable
 from companion.service._events import (
     CommandAckIn,
     CommandRequest,
@@ -37,9 +43,11 @@ from companion.service._events import (
     InEvent,
     LocalPosition,
     OutCommand,
+    ParamValue,
     SendCommand,
     SendCommandAck,
     SendHeartbeat,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
     SendTimesync,
@@ -49,6 +57,7 @@ from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlS
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
+    MAV_RESULT_TEMPORARILY_REJECTED,
     OrbitRequest,
     RequestRefused,
     StopRequest,
@@ -114,6 +123,9 @@ _SPEED_TOLERANCE = 0.02
 #: this many in a row that agree are a real jump of the vehicle's clock.
 _TIMESYNC_TOLERANCE_S = 0.25
 _TIMESYNC_JUMP_COUNT = 5
+#: PARAM_REQUEST_READ rounds (one a second) before an unanswered limit parameter counts as missing
+_PARAM_ATTEMPTS = 3
+_PARAM_PERIOD_S = 1.0
 
 
 def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
@@ -235,6 +247,14 @@ class CompanionCore:
         self._expected_solve_wall_s = config.expected_solve_s
         self._clock_offset_s: float | None = None
         self._timesync_outliers: list[float] = []
+        #: the autopilot's limit parameters (see _autopilot_limits): asked once its flavour and kind are known
+        self.params: dict[str, float] = {}
+        self._param_names: tuple[str, ...] = ()
+        self._param_rounds = 0
+        self._param_next_s = -math.inf
+        self.limits_ready = config.limits_source == "config"  # requests wait for autopilot-sourced limits
+        self.limits_read = False
+        self.limit_problems: list[str] = []
         self._intervals_requested_s = -math.inf
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
@@ -289,6 +309,10 @@ class CompanionCore:
             self.vehicle = on_home(v, event)
         elif isinstance(event, TimesyncIn):
             out += self._on_timesync(event, now_s)
+        elif isinstance(event, ParamValue):
+            if not self.limits_read and v.flavor is not None and v.kind is not None and \
+                    event.param_id in parameter_names(v.flavor, v.kind):
+                self.params[event.param_id] = decode_param_value(v.flavor or "", event.value, event.param_type)
         elif isinstance(event, CommandAckIn):
             out += self._on_ack(event, now_s)
         return out
@@ -375,6 +399,13 @@ class CompanionCore:
             self.last_refusal = exc.reason
             return [SendCommandAck(cmd.command, exc.result, cmd.source_system, cmd.source_component),
                     *self._say(SEV_WARNING, "warn", "request", f"refused: {exc.reason}")]
+        if isinstance(req, OrbitRequest) and (self.limit_problems or not self.limits_ready):
+            why = self.limit_problems[0] if self.limit_problems else "reading the autopilot's limits"
+            result = MAV_RESULT_DENIED if self.limit_problems else MAV_RESULT_TEMPORARILY_REJECTED
+            self.stats.requests_denied += 1
+            self.last_refusal = why
+            return [SendCommandAck(cmd.command, result, cmd.source_system, cmd.source_component),
+                    *self._say(SEV_WARNING, "warn", "request", f"refused: {why}")]
         if isinstance(req, OrbitRequest):
             # the planner's own check of the very problem it will get, before ACCEPTED: a request is never
             # accepted and then refused by the planner for its input (a solve that finds no plan still can)
@@ -548,7 +579,7 @@ class CompanionCore:
     # ------------------------------------------------------------------ timers
     def on_setpoint_timer(self, now_s: float) -> list[Output]:
         """Every setpoint period: link and flight checks, mode request, replan policy, one setpoint."""
-        out: list[Output] = self.resend_due(now_s)
+        out: list[Output] = self.resend_due(now_s) + self._param_tick(now_s)
         v = self.vehicle
         if self.state is not ControlState.IDLE:
             # while only planning (not streaming) a late position is no danger: it is checked again when the
@@ -586,6 +617,62 @@ class CompanionCore:
             out += self._arrival(now_s)
         if self.streaming:
             out += self._emit_setpoint(now_s)
+        return out
+
+    # ------------------------------------------------------------------ limits from the autopilot
+    def _param_tick(self, now_s: float) -> list[Output]:
+        """Ask for the autopilot's limit parameters (once its flavour and kind are known), a round a second,
+        three rounds at most; then settle the limits (``limits.source``) and check them against the caps."""
+        v = self.vehicle
+        if self.limits_read or v.flavor is None or v.kind is None or v.system_id is None or now_s < self._param_next_s:
+            return []
+        if not self._param_names:
+            self._param_names = parameter_names(v.flavor, v.kind)
+        missing = [n for n in self._param_names if n not in self.params]
+        if self._param_rounds >= _PARAM_ATTEMPTS or not missing or not self._param_names:
+            return self._settle_limits(now_s)
+        self._param_rounds += 1
+        self._param_next_s = now_s + _PARAM_PERIOD_S
+        out: list[Output] = [SendParamRequestRead(v.system_id, self.cfg.target_component, n) for n in missing]
+        if self._param_rounds == 1:
+            out.append(Log("info", "limits", f"reading {', '.join(missing)} from the autopilot"))
+        return out
+
+    def _settle_limits(self, now_s: float) -> list[Output]:
+        from companion.errors import ConfigError
+
+        v = self.vehicle
+        assert v.flavor is not None and v.kind is not None
+        self.limits_read = True
+        out: list[Output] = []
+        got = ", ".join(f"{k} = {x:g}" for k, x in sorted(self.params.items())) or "none"
+        out.append(Log("info", "limits", f"autopilot parameters: {got}"))
+        if self.cfg.limits_source == "autopilot":
+            try:
+                limits, sources, warnings = limits_from_params(v.flavor, v.kind, self.params, self.cfg.limits)
+                check_plannable(limits)
+            except ConfigError as exc:
+                self.limit_problems = [f"limits from the autopilot refused: {exc}"]
+                return out + self._say(SEV_ERROR, "error", "limits", "autopilot limits unusable",
+                                       log_text=self.limit_problems[0])
+            for w in warnings:
+                out.append(Log("warn", "limits", w))
+            for src in sources:
+                value = getattr(limits, src.field)
+                out.append(Log("info", "limits", f"limits.{src.field} = {value} from {src.source}"))
+            self.cfg = replace(self.cfg, limits=limits)
+            self.limits_ready = True
+            return out
+        problems = cap_violations(self.cfg.limits, v.flavor, v.kind, self.params)
+        if not self.params and self._param_names:
+            out.append(Log("warn", "limits", "the autopilot answered none of "
+                                             f"{', '.join(self._param_names)}: configured limits not checked"))
+        if problems:
+            self.limit_problems = problems
+            for pr in problems:
+                out += self._say(SEV_ERROR, "error", "limits", "limit above the autopilot's cap",
+                                 log_text=f"{pr}: requests refused until [limits] is fixed (or source = "
+                                          "\"autopilot\")")
         return out
 
     def _arrival(self, now_s: float) -> list[Output]:

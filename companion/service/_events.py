@@ -98,6 +98,17 @@ class Ignored:
 
 
 @dataclass(frozen=True, slots=True)
+class ParamValue:
+    """PARAM_VALUE: ``value`` as the float the frame carries; ``param_type`` is MAV_PARAM_TYPE (PX4 packs
+    integer parameters bytewise into that float, ArduPilot casts them: the core decodes per flavour)."""
+
+    system_id: int
+    param_id: str
+    value: float
+    param_type: int
+
+
+@dataclass(frozen=True, slots=True)
 class BadFrame:
     """Bytes that did not parse (bad CRC, junk); the codec counts them and the core ignores them."""
 
@@ -105,7 +116,7 @@ class BadFrame:
 
 
 InEvent = (Heartbeat | LocalPosition | HomePosition | ExtendedSysState | CommandRequest | CommandAckIn
-           | FollowTarget | TimesyncIn | Ignored | BadFrame)
+           | FollowTarget | TimesyncIn | ParamValue | Ignored | BadFrame)
 
 # ---------------------------------------------------------------- out (to the link)
 
@@ -158,4 +169,14 @@ class SendTimesync:
     ts1: int
 
 
-OutCommand = SendHeartbeat | SendSetpoint | SendCommand | SendCommandAck | SendStatusText | SendTimesync
+@dataclass(frozen=True, slots=True)
+class SendParamRequestRead:
+    """PARAM_REQUEST_READ of one parameter by name (param_index -1)."""
+
+    target_system: int
+    target_component: int
+    param_id: str
+
+
+OutCommand = (SendHeartbeat | SendSetpoint | SendCommand | SendCommandAck | SendStatusText | SendTimesync
+              | SendParamRequestRead)

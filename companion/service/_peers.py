@@ -36,6 +36,7 @@ from companion.service._events import (
     HomePosition,
     InEvent,
     LocalPosition,
+    ParamValue,
     TimesyncIn,
 )
 from companion.service._ratelimit import TokenBucket
@@ -51,7 +52,7 @@ DEFAULT_INPUT_RATE_PER_S = 500.0
 DEFAULT_INPUT_BURST = 1000.0
 _NOT_AUTOPILOT_TYPES = frozenset({6, 18, 26, 27, 30})  # GCS, onboard controller, gimbal, ADS-B, camera
 MAV_AUTOPILOT_INVALID = 8
-VEHICLE_STATE = (Heartbeat, LocalPosition, ExtendedSysState, HomePosition, CommandAckIn, TimesyncIn)
+VEHICLE_STATE = (Heartbeat, LocalPosition, ExtendedSysState, HomePosition, CommandAckIn, TimesyncIn, ParamValue)
 COMMANDS = (CommandRequest, FollowTarget)
 
 

@@ -30,6 +30,7 @@ from companion.service._events import (
     LocalPosition,
     SendCommand,
     SendCommandAck,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
 )
@@ -206,7 +207,7 @@ class CompanionService:
         """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
         autopilot and the authenticated peers."""
         pinned = self.peer_table.pinned
-        if isinstance(o, SendSetpoint | SendCommand):
+        if isinstance(o, SendSetpoint | SendCommand | SendParamRequestRead):
             if pinned is not None:
                 self.transport.send_to(data, pinned)
             elif not isinstance(getattr(self.transport, "peers", None), dict):
