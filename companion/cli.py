@@ -1,4 +1,5 @@
-"""``companion`` command line: one subcommand per module in :mod:`companion._cli`.
+"""``companion`` command line: one subcommand per module in :mod:`companion._cli` (``install-service``
+is ``install_service.py``).
 
 Each subcommand module defines ``HELP`` (one line), ``configure(parser)`` and ``run(args) -> int``, and
 imports anything heavy (scipy, rerun, pymavlink) inside ``run`` so that ``companion --help`` stays fast. A module
@@ -28,6 +29,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "review",
     "report",
     "compare",
+    "install-service",
 )
 
 #: ``--help`` examples of the subcommands that do not carry their own ``EXAMPLES``.
@@ -74,7 +76,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     parsers: dict[str, argparse.ArgumentParser] = {}
     for name in SUBCOMMANDS:
-        module = importlib.import_module(f"companion._cli.{name}")
+        module = importlib.import_module(f"companion._cli.{name.replace('-', '_')}")
         epilog = getattr(module, "EXAMPLES", None) or EXAMPLES.get(name)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP, epilog=epilog)
         module.configure(p)

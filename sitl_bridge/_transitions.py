@@ -23,7 +23,15 @@ ArduPilot's GUIDED timeout does not change the mode (the vehicle stops instead),
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
+
+try:
+    from enum import StrEnum
+except ImportError:  # Python 3.10
+    from enum import Enum
+
+    class StrEnum(str, Enum):  # type: ignore[no-redef]
+        def __str__(self) -> str:
+            return str(self.value)
 
 from companion.errors import CompanionError
 from companion.modes import Flavor, VehicleKind

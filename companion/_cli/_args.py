@@ -25,6 +25,7 @@ __all__ = [
     "configure_logging",
     "log_level",
     "reject_extras",
+    "require_module",
 ]
 
 LOG_LEVELS = ("debug", "info", "warning", "error")
@@ -99,3 +100,17 @@ def reject_extras(parsers: dict[str, argparse.ArgumentParser], command: str | No
         if parser is None:
             return
         parser.error(f"unrecognized arguments: {' '.join(extras)}")
+
+
+def require_module(module: str, *, extra: str, command: str) -> None:
+    """A clear one-line error (exit 2) when an optional dependency of ``command`` is not installed."""
+    import importlib.util
+
+    from companion.errors import ConfigError
+
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a broken install counts as missing
+        found = False
+    if not found:
+        raise ConfigError(command, f"needs {module}, which this installation lacks: pip install 'companion-guidance[{extra}]'")

@@ -91,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
     angles = _parse_angles(args.angles)
     use_thesis = args.thesis or args.random == 0 or args.angles is not None
 
+    from companion._cli._args import require_module
+
+    require_module("matplotlib", extra="report", command="compare")
     import matplotlib
 
     matplotlib.use("Agg")

@@ -19,6 +19,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from companion._cli._args import require_module
+
+    require_module("matplotlib", extra="report", command="report")
     from companion.recording._report import write_report
 
     report = write_report(args.recording, args.out)  # a bad FILE raises ConfigError -> exit 2

@@ -48,7 +48,7 @@ def recording_path(template: str) -> str | None:
         return None
     import datetime
 
-    return template.replace("{time}", datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%SZ"))
+    return template.replace("{time}", datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
 
 
 async def _main(args: argparse.Namespace, cfg) -> int:

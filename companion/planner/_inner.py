@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 # same plan: 0.66 s with two threads, 0.47 s with one), and on a companion computer the planner shares its cores
 # with the service. scipy's OpenBLAS reads this when it loads, which is here; an explicit setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-from scipy.optimize import minimize
+from scipy.optimize import OptimizeResult, minimize
 
 from companion.dynamics import zoh_propagate
 
@@ -348,14 +348,19 @@ class InnerProblem:
         nit = 0
         res = None
 
-        def stop_at_deadline(_xk: FloatArray) -> None:
+        last: dict[str, Any] = {"x": x, "nit": 0}
+
+        def stop_at_deadline(xk: FloatArray) -> None:
+            last["x"], last["nit"] = np.array(xk, dtype=float), last["nit"] + 1
             if time.perf_counter() > deadline:
                 raise StopIteration
 
 
         for _ in range(4):
             rows = np.flatnonzero(active)
-            res = minimize(
+            last["x"], last["nit"] = x, 0
+            res = _minimize_or_stopped(
+                last,
                 self.fun,
                 x,
                 jac=True,
@@ -388,3 +393,15 @@ class InnerProblem:
             n_iter=nit,
             message=str(res.message),
         )
+
+
+def _minimize_or_stopped(last: dict[str, Any], *args: Any, **kwargs: Any) -> Any:
+    """``scipy.optimize.minimize``, where a callback's StopIteration ends the solve with the last iterate.
+
+    SciPy >= 1.16 does this itself for SLSQP; older releases (the newest for Python 3.10 is 1.15) let the
+    exception escape, so it is turned into the same kind of result here.
+    """
+    try:
+        return minimize(*args, **kwargs)
+    except StopIteration:
+        return OptimizeResult(x=last["x"], nit=last["nit"], success=False, message="stopped at the deadline")

@@ -24,7 +24,11 @@ Sections and keys (defaults in ``DEFAULT_*`` below and in ``deploy/companion.tom
 from __future__ import annotations
 
 import math
-import tomllib
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10 (Ubuntu 22.04, JetPack 6): the same parser as the tomli package
+    import tomli as tomllib  # type: ignore[no-redef]
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
