@@ -103,7 +103,7 @@ def test_review_dry_run_prints_rerun_with_the_file_and_a_blueprint(recorded, tmp
     assert done.returncode == 0, done.stderr
     cmd = shlex.split(done.stdout.strip())
     assert os.path.basename(cmd[0]) == "rerun" and os.access(cmd[0], os.X_OK)
-    assert cmd[1:] == [str(path), str(rbl)]
+    assert cmd[1:] == ["--bind", "127.0.0.1", str(path), str(rbl)]
     blueprints = RrdReader(rbl).blueprints()
     assert [b.application_id for b in blueprints] == [read_recording(path).application_id]
 
@@ -112,4 +112,20 @@ def test_review_web_dry_run_binds_loopback(recorded) -> None:
     path, _ = recorded
     done = _companion("review", str(path), "--dry-run", "--web", "--web-viewer-port", "9191")
     cmd = shlex.split(done.stdout.strip())
-    assert cmd[1:6] == ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", "9191"]
+    assert cmd[1:6] == ["--bind", "127.0.0.1", "--serve-web", "--web-viewer-port", "9191"]
+
+
+def test_review_keeps_rerun_servers_on_loopback_unless_asked(recorded) -> None:
+    path, _ = recorded
+    done = _companion("review", str(path), "--dry-run", "--bind", "0.0.0.0")
+    assert shlex.split(done.stdout.strip())[1:3] == ["--bind", "0.0.0.0"]
+
+
+def test_review_on_a_headless_machine_says_to_use_web(recorded) -> None:
+    path, _ = recorded
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")}
+    done = subprocess.run([sys.executable, "-m", "companion", "review", str(path)], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert done.returncode == 2
+    assert "no display" in done.stderr and "--web" in done.stderr
+    assert "winit" not in done.stderr and "Traceback" not in done.stderr

@@ -1,8 +1,13 @@
 """`companion review FILE.rrd`: open the Rerun viewer on a recording, with the companion blueprint.
 
-Runs ``rerun FILE.rrd BLUEPRINT.rbl`` (the blueprint goes to a temporary directory unless --blueprint-out is given; it frames the map top-down
-on this flight). ``--dry-run`` prints the command instead of running it; ``--web`` serves the web viewer on
-127.0.0.1 instead of opening the native one.
+Runs ``rerun --bind 127.0.0.1 FILE.rrd BLUEPRINT.rbl`` (the blueprint frames the map top-down on this flight; it
+goes to a temporary directory, removed when the viewer exits, unless ``--blueprint-out`` is given).
+``--web`` serves the web viewer on 127.0.0.1 instead of opening the native one; ``--dry-run`` prints the command.
+
+Rerun's viewer also starts a gRPC server for logging SDKs, which by default listens on every interface (0.0.0.0):
+``--bind`` keeps it on 127.0.0.1 unless asked otherwise. On a machine with no display (no ``DISPLAY``,
+``WAYLAND_DISPLAY`` or ``WAYLAND_SOCKET``) the native viewer cannot start (rerun fails with a winit error): this
+says so and suggests ``--web`` instead.
 """
 
 from __future__ import annotations
@@ -23,8 +28,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recording", metavar="FILE.rrd")
     parser.add_argument("--dry-run", action="store_true", help="print the viewer command and exit")
     parser.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead")
-    parser.add_argument("--web-viewer-port", type=int, default=9090, metavar="PORT")
-    parser.add_argument("--blueprint-out", metavar="FILE.rbl", help="where to write the blueprint (default: temp)")
+    parser.add_argument("--web-viewer-port", type=int, default=9090, metavar="PORT", help="port of the web viewer")
+    parser.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                        help="address the viewer's servers listen on (0.0.0.0: every interface)")
+    parser.add_argument("--blueprint-out", metavar="FILE.rbl",
+                        help="keep the blueprint here (default: a temporary file, removed afterwards)")
 
 
 def rerun_executable() -> str:
@@ -38,11 +46,20 @@ def rerun_executable() -> str:
     return found
 
 
-def viewer_command(recording: str, blueprint: str, *, web: bool = False, web_viewer_port: int = 9090) -> list[str]:
-    cmd = [rerun_executable()]
+def viewer_command(recording: str, blueprint: str, *, web: bool = False, web_viewer_port: int = 9090,
+                   bind: str = "127.0.0.1") -> list[str]:
+    cmd = [rerun_executable(), "--bind", bind]
     if web:
-        cmd += ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_viewer_port)]
+        cmd += ["--serve-web", "--web-viewer-port", str(web_viewer_port)]
     return [*cmd, recording, blueprint]
+
+
+def has_display(env: dict[str, str] | None = None) -> bool:
+    """Whether a native window can open here (on Linux: an X11 or Wayland display is set)."""
+    env = dict(os.environ) if env is None else env
+    if not sys.platform.startswith("linux"):
+        return True
+    return any(env.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,19 +68,30 @@ def run(args: argparse.Namespace) -> int:
     from companion.recording._summary import arrays_from_recording
 
     rec = read_recording(args.recording)  # a bad FILE raises ConfigError -> exit 2
+    if not args.web and not args.dry_run and not has_display():
+        print("companion review: no display here (DISPLAY/WAYLAND_DISPLAY unset), so the native viewer cannot open; "
+              f"use `companion review {shlex.quote(args.recording)} --web` and open http://127.0.0.1:"
+              f"{args.web_viewer_port} in a browser (over ssh: ssh -L {args.web_viewer_port}:127.0.0.1:"
+              f"{args.web_viewer_port} ...)", file=sys.stderr)
+        return 2
     arrays = arrays_from_recording(rec)
     down_m = float(arrays.vehicle_pos_ned_m[:, 2].mean()) if len(arrays.vehicle_pos_ned_m) else 0.0
-    out = args.blueprint_out or os.path.join(tempfile.mkdtemp(prefix="companion-review-"), "companion.rbl")
-    save_blueprint(out, app_id=rec.application_id, bounds_ned_m=_bounds(arrays), down_m=down_m)
-    cmd = viewer_command(args.recording, out, web=args.web, web_viewer_port=args.web_viewer_port)
-    if args.dry_run:
-        print(shlex.join(cmd))
-        return 0
-    try:
+    with tempfile.TemporaryDirectory(prefix="companion-review-") as tmp:
+        # a dry run prints a command for later: its blueprint must outlive this process
+        keep = args.blueprint_out or (os.path.join(tempfile.mkdtemp(prefix="companion-review-"), "companion.rbl")
+                                      if args.dry_run else None)
+        out = keep or os.path.join(tmp, "companion.rbl")
+        save_blueprint(out, app_id=rec.application_id, bounds_ned_m=_bounds(arrays), down_m=down_m)
+        try:
+            cmd = viewer_command(args.recording, out, web=args.web, web_viewer_port=args.web_viewer_port,
+                                 bind=args.bind)
+        except FileNotFoundError as exc:
+            print(f"companion review: {exc}", file=sys.stderr)
+            return 1
+        if args.dry_run:
+            print(shlex.join(cmd))
+            return 0
         return subprocess.call(cmd)
-    except FileNotFoundError as exc:
-        print(f"companion review: {exc}", file=sys.stderr)
-        return 1
 
 
 def _bounds(a: object) -> tuple[tuple[float, float], tuple[float, float]] | None:
