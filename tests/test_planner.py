@@ -93,7 +93,8 @@ def test_a_fast_start_that_cannot_fly_the_shortest_word_is_searched_from_another
     from companion.planner import PlannerOptions
 
     sc = random_scenarios(107, seed=3)[106]
-    assert plan_transfer(sc, options=PlannerOptions(other_words_max=0)).length_m > 1380.0
+    # from the LRL word alone the plan stays well above that (1393 m before the slowest-point rows, 1348 m after)
+    assert plan_transfer(sc, options=PlannerOptions(other_words_max=0)).length_m > 1219.0 * 1.05
     plan = plan_transfer(sc)
     assert_sound(plan, sc)
     assert plan.length_m is not None and plan.length_m < 1219.0 * 1.02, plan.length_m

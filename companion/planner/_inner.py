@@ -18,13 +18,21 @@ are worked out in closed form and carried through the change of variables, never
 Constraints (all as ``g >= 0`` or ``g = 0``, scaled to be of order one):
 
 * speed at every sample and at every step's midpoint (speed squared is convex along a step, so its maximum is
-  at the samples; its minimum can lie inside, which the midpoint catches to well within 2 %); between samples
-  the limits hold within ``between_slack`` (0.25 %; the interface allows 2 %) so that a zero-order-hold
-  path can follow an arc of exactly the minimum radius (it dips slightly in speed and so tightens between
-  samples);
+  at the samples); between samples the limits hold within ``between_slack`` (0.25 %; the interface allows 2 %)
+  so that a zero-order-hold path can follow an arc of exactly the minimum radius (it dips slightly in speed and
+  so tightens between samples);
 * the body-frame acceleration box at every sample (x along the velocity, y to its right);
 * curvature ``|v x a| / |v|^3 <= 1 / r_min`` at the sample, and within the slack at the middle and the end
   of every step (``v x a`` is constant along a zero-order-hold step, so curvature peaks where speed is lowest);
+* speed and curvature at each step's *slowest point* ``v + tau* a``, ``tau* = clip(-(v . a) / |a|^2, 0, h)``,
+  within ``slowest_slack`` (1 %). Middle and end are not enough: braking through a turn puts the slowest point
+  anywhere in the step (issue 10 row 14: at 3/4 of a 1.93 s step, a 49.01 m turn for r_min 50 m, beyond the
+  2 % the check allows). Holding the true worst point makes the 2 % a guarantee, not a hope; the middle and end
+  rows stay because SLSQP converges much better with them (the same plans, measured on the random benchmark);
+* a vehicle that can hover (``v_min = 0``, ``hover_accel_mps2 > 0``) is held above the hover speed at every
+  sample after the start (the solver's ``v_min``); a start below it has no heading, so its first step is free
+  of the body box, speed floor and curvature rows and limited in norm instead, ``|a_0| <= hover_accel_mps2``
+  (:func:`companion.dynamics.saturate_accel`'s hover rule);
 * arrival: on the circle, tangent to it, in the asked direction, and slow enough to stay on it
   (``|v_N|^2 <= a_lat * R``, with the lateral limit on the side the orbit turns).
 
@@ -70,6 +78,10 @@ class SolverLimits:
     r_min_m: float
     a_lat_max_mps2: float
     between_slack: float = 0.0025  #: allowed excess of speed/curvature limits between samples (the interface allows 2 %)
+    #: ... at the slowest point of each step, where both are worst (held exactly there, so well inside the 2 %)
+    slowest_slack: float = 0.01
+    #: > 0 for a vehicle that can hover (v_min 0): the norm bound on a hover start's first control, m/s^2
+    hover_accel_mps2: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,13 +190,38 @@ class InnerProblem:
             dGv.append(gv)
             dGa.append(ga)
 
+        # a hover start (a vehicle that can hover, starting below the hover speed): its first step has no
+        # heading, so the body box, the speed floor and the curvature do not apply there; its acceleration is
+        # limited in norm instead (the dynamics' hover rule, :func:`companion.dynamics.saturate_accel`)
+        hover0 = lim.hover_accel_mps2 > 0.0 and float(self.v0 @ self.v0) < lim.v_min_mps**2
+        free = np.zeros(N, dtype=bool)
+        free[0] = hover0
+
+        def add_held(g: FloatArray, gv: FloatArray, ga: FloatArray) -> None:
+            """A row that does not apply to a hover start's first step."""
+            if hover0:
+                g, gv, ga = np.where(free, 1.0, g), np.where(free[:, None], 0.0, gv), np.where(free[:, None], 0.0, ga)
+            add(g, gv, ga)
+
         e = np.einsum("ij,ij->i", v1, v1)
         q = np.einsum("ij,ij->i", m, m)
         vmax2, vmin2 = lim.v_max_mps**2, lim.v_min_mps**2
         add(1.0 - e / vmax2, -2.0 * v1 / vmax2, -2.0 * h * v1 / vmax2)
         add(e / vmin2 - 1.0, 2.0 * v1 / vmin2, 2.0 * h * v1 / vmin2)
         vmid2 = (lim.v_min_mps * (1.0 - lim.between_slack)) ** 2
-        add(q / vmid2 - 1.0, 2.0 * m / vmid2, h * m / vmid2)
+        add_held(q / vmid2 - 1.0, 2.0 * m / vmid2, h * m / vmid2)
+        # the slowest point of each step: |v + tau a|^2 is a convex quadratic in tau, least at
+        # tau* = clip(-(v . a) / |a|^2, 0, h); speed is lowest and curvature |v x a| / |v(tau)|^3 highest there, so
+        # rows at w* = v + tau* a hold both everywhere on the step (within ``slowest_slack``). Their derivatives
+        # treat tau* as a constant: inside the step d|w|^2/dtau = 0 there (envelope theorem), and where it is
+        # clipped it is locally constant.
+        aa = np.einsum("ij,ij->i", a, a)
+        va = np.einsum("ij,ij->i", v, a)
+        tau = np.clip(-va / np.maximum(aa, 1e-18), 0.0, h)[:, None]
+        wl = v + tau * a
+        ql = np.einsum("ij,ij->i", wl, wl)
+        vlow2 = (lim.v_min_mps * (1.0 - lim.slowest_slack)) ** 2
+        add_held(ql / vlow2 - 1.0, 2.0 * wl / vlow2, 2.0 * tau * wl / vlow2)
 
         s = np.maximum(np.sqrt(np.einsum("ij,ij->i", v, v)), 1e-9)
         t = v / s[:, None]
@@ -193,10 +230,13 @@ class InnerProblem:
         ay = np.einsum("ij,ij->i", nrm, a)
         dax_dv = (a - ax[:, None] * t) / s[:, None]
         day_dv = np.stack([a[:, 1], -a[:, 0]], axis=1) / s[:, None] - (ay / s)[:, None] * t
-        add((lim.ax_hi - ax) / A, -dax_dv / A, -t / A)
-        add((ax - lim.ax_lo) / A, dax_dv / A, t / A)
-        add((lim.ay_hi - ay) / A, -day_dv / A, -nrm / A)
-        add((ay - lim.ay_lo) / A, day_dv / A, nrm / A)
+        add_held((lim.ax_hi - ax) / A, -dax_dv / A, -t / A)
+        add_held((ax - lim.ax_lo) / A, dax_dv / A, t / A)
+        add_held((lim.ay_hi - ay) / A, -day_dv / A, -nrm / A)
+        add_held((ay - lim.ay_lo) / A, day_dv / A, nrm / A)
+        if hover0:
+            ah2 = lim.hover_accel_mps2**2
+            add(np.where(free, 1.0 - aa / ah2, 1.0), np.zeros((N, 2)), np.where(free[:, None], -2.0 * a / ah2, 0.0))
 
         c = v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]
         dc_dv = np.stack([a[:, 1], -a[:, 0]], axis=1)
@@ -212,20 +252,21 @@ class InnerProblem:
             dayw_da = dc_da / sw[:, None] - w_da * corr
             hi_w = lim.ay_hi * (1.0 + lim.between_slack)
             lo_w = lim.ay_lo * (1.0 + lim.between_slack)
-            add((hi_w - ayw) / A, -dayw_dv / A, -dayw_da / A)
-            add((ayw - lo_w) / A, dayw_dv / A, dayw_da / A)
+            add_held((hi_w - ayw) / A, -dayw_dv / A, -dayw_da / A)
+            add_held((ayw - lo_w) / A, dayw_dv / A, dayw_da / A)
         r = lim.r_min_m
         if r > 0.0:
             r_between = r / (1.0 + lim.between_slack)
-            for w, w_da, rr_w in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between)):
+            r_slowest = r / (1.0 + lim.slowest_slack)
+            for w, w_da, rr_w in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between), (wl, tau, r_slowest)):
                 wn2 = np.maximum(np.einsum("ij,ij->i", w, w), 1e-18)
                 wn3 = wn2 ** 1.5
                 rho = rr_w * c / wn3
                 common = (3.0 * rr_w * c / (wn3 * wn2))[:, None] * w
                 drho_dv = rr_w * dc_dv / wn3[:, None] - common
                 drho_da = rr_w * dc_da / wn3[:, None] - w_da * common
-                add(1.0 - rho, -drho_dv, -drho_da)
-                add(1.0 + rho, drho_dv, drho_da)
+                add_held(1.0 - rho, -drho_dv, -drho_da)
+                add_held(1.0 + rho, drho_dv, drho_da)
 
         g_steps = np.concatenate(G)
         F = len(G)
