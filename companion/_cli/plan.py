@@ -2,13 +2,21 @@
 
 Exit codes: 0 when every scenario was planned (``optimal``, ``feasible`` or ``infeasible`` are all answers), 2
 when any input was bad (its line gets an ``"error"`` plan and one line on stderr naming the field and the
-limit; in batch mode the other lines go on).
+limit; in batch mode the other lines go on), 1 when the planner itself failed on a valid scenario (a bug; also
+one line, and the batch goes on).
+
+Input is read as bytes and treated as hostile (size, UTF-8, nesting depth, unknown keys, magnitudes: see
+:mod:`companion.planner._io` and :mod:`companion.planner._validate`). ``--batch`` streams the file: one line in
+memory per plan in flight, plans written in input order. With ``--workers N`` or ``--scheduler`` the lines are
+planned through the same :class:`~concurrent.futures.Executor` as ``companion study``.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
+from typing import BinaryIO
 
 HELP = "plan optimal transfers onto a circle from scenario JSON (one plan per line on stdout)"
 
@@ -22,37 +30,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="cost for --thesis (default distance)")
     parser.add_argument("--no-samples", action="store_true", help="leave the trajectory samples out of the output")
     parser.add_argument("--progress", action="store_true", help="print a line per plan on stderr (default: when stderr is a terminal)")
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help="--batch: plan in a local pool of N processes (default: in this process; 0 also means that)")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                        help="--batch: plan on this Dask distributed scheduler (needs companion[study])")
 
 
-def _read(path: str) -> str:
-    if path == "-":
-        return sys.stdin.read()
-    with open(path, encoding="utf-8") as f:
-        return f.read()
+def _open(path: str) -> BinaryIO:
+    return sys.stdin.buffer if path == "-" else open(path, "rb")
 
 
 def run(args: argparse.Namespace) -> int:
-    from companion.errors import ScenarioError
-    from companion.planner._io import error_plan, plan_from_json_text, plan_json_line
+    from companion.planner._io import MAX_SCENARIO_BYTES, plan_json_line, plan_line
 
     progress = args.progress or sys.stderr.isatty()
-    bad = 0
-
-    def emit(plan, err: str | None, label: str, i: int, n: int) -> None:  # type: ignore[no-untyped-def]
-        nonlocal bad
-        if args.no_samples:
-            from dataclasses import replace
-
-            plan = replace(plan, samples=None)
-        sys.stdout.write(plan_json_line(plan) + "\n")
-        sys.stdout.flush()
-        if err is not None:
-            bad += 1
-            print(f"companion plan: error: {err}", file=sys.stderr)
-        elif progress:
-            gap = "" if plan.gap is None else f" gap {100 * plan.gap:.2f}%"
-            length = "" if plan.length_m is None else f" {plan.length_m:.1f} m"
-            print(f"[{i}/{n}] {label} {plan.status}{length}{gap} {plan.solve_time_ms:.0f} ms", file=sys.stderr)
 
     if args.thesis:
         from companion.planner import plan_transfer
@@ -60,22 +51,66 @@ def run(args: argparse.Namespace) -> int:
 
         scenarios = thesis_scenarios(args.cost)
         for i, sc in enumerate(scenarios, 1):
-            emit(plan_transfer(sc), None, sc.id, i, len(scenarios))
+            plan = plan_transfer(sc)
+            if args.no_samples:
+                plan = replace(plan, samples=None)
+            sys.stdout.write(plan_json_line(plan) + "\n")
+            if progress:
+                print(f"[{i}/{len(scenarios)}] {sc.id} {plan.status} {plan.solve_time_ms:.0f} ms", file=sys.stderr)
         return 0
+    path = args.scenario if args.scenario else args.batch
     try:
-        text = _read(args.scenario if args.scenario else args.batch)
+        f = _open(path)
     except OSError as exc:
         print(f"companion plan: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
         return 2
-    if args.scenario:
-        plan, err = plan_from_json_text(text)
-        emit(plan, err, plan.id, 1, 1)
-        return 2 if err else 0
-    lines = [(n, line) for n, line in enumerate(text.splitlines(), 1) if line.strip()]
-    for i, (lineno, line) in enumerate(lines, 1):
-        try:
-            plan, err = plan_from_json_text(line, where=f"line {lineno}")
-        except ScenarioError as exc:  # pragma: no cover - plan_from_json_text maps these already
-            plan, err = error_plan("", str(exc)), str(exc)
-        emit(plan, err, plan.id or f"line {lineno}", i, len(lines))
-    return 2 if bad else 0
+    with f:
+        if args.scenario:
+            if args.workers is not None or args.scheduler is not None:
+                print("companion plan: error: --workers/--scheduler: only with --batch", file=sys.stderr)
+                return 2
+            r = plan_line(f.read(MAX_SCENARIO_BYTES + 1))
+            plan = replace(r.plan, samples=None) if args.no_samples else r.plan
+            sys.stdout.write(plan_json_line(plan) + "\n")
+            if r.error is not None:
+                print(f"companion plan: error: {r.error}", file=sys.stderr)
+                return 2 if r.bad_input else 1
+            return 0
+        return _batch(args, f, progress)
+
+
+def _batch(args: argparse.Namespace, f: BinaryIO, progress: bool) -> int:
+    """Plan every line through one executor (local pool, in-process for ``--workers 0``, or Dask), in order."""
+    from companion.planner._io import iter_lines, plan_line_job
+
+    bad = failed = 0
+
+    def emit(result: tuple[int, str, str | None, bool, str, str], i: int) -> None:
+        nonlocal bad, failed
+        _lineno, line, err, bad_input, _status, note = result
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
+        if err is not None:
+            if bad_input:
+                bad += 1
+            else:
+                failed += 1
+            print(f"companion plan: error: {err}", file=sys.stderr)
+        elif progress:
+            print(f"[{i}] {note}", file=sys.stderr)
+
+    jobs = ((lineno, data, args.no_samples) for lineno, data in iter_lines(f))
+    try:
+        if args.workers == 0 and args.scheduler is None:  # in this process (the default: no pool start-up)
+            for i, job in enumerate(jobs, 1):
+                emit(plan_line_job(*job), i)
+        else:
+            from companion.study._pool import open_executor, ordered_results
+
+            with open_executor(args.workers, args.scheduler) as (executor, n):
+                for i, result in enumerate(ordered_results(executor, plan_line_job, jobs, window=4 * n), 1):
+                    emit(result, i)
+    except KeyboardInterrupt:
+        print("companion plan: interrupted; the plans above were written", file=sys.stderr)
+        return 130
+    return 1 if failed else 2 if bad else 0

@@ -1,0 +1,1 @@
+"""The thesis' Chapter 5 tracking mission as a reusable simulation (pure; the I/O lives in the CLI shells)."""
