@@ -24,6 +24,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "review",
     "report",
     "compare",
+    "study",
 )
 
 

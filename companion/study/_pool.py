@@ -12,6 +12,7 @@ This is the I/O shell around the pure study and planner; nothing here knows what
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Iterable, Iterator
@@ -59,8 +60,12 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
         pool = ProcessPoolExecutor(max_workers=n, initializer=_init_worker)
         try:
             yield pool, n
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+        except BaseException:  # Ctrl-C or a failure: drop the jobs in flight now rather than wait for them
+            pool.shutdown(wait=False, cancel_futures=True)
+            for child in multiprocessing.active_children():
+                child.terminate()
+            raise
+        pool.shutdown(wait=True)
         return
     if workers is not None:
         raise ConfigError("--workers", "not with --scheduler (the Dask cluster has its own workers)")

@@ -1,0 +1,219 @@
+"""``companion study tracking``: the thesis' Chapter 5 question, answered over many paired runs.
+
+The shell around the pure mission model (:mod:`companion.study`): it submits one job per run to an
+:class:`~concurrent.futures.Executor` (a local process pool, or a Dask cluster with ``--scheduler``; the same
+code path, :mod:`companion.study._pool`), appends each run's row to ``DIR/runs.csv`` in run order as results
+come back (at most a few rows per worker are ever held), and then writes the summary and figures.
+
+An interrupted study keeps every row written: Ctrl-C stops at once (the runs in flight are dropped), a lost
+worker or cluster stops with exit code 1, a SIGKILL may leave half a line, which ``--resume`` cuts off before it
+continues from the first missing run. ``--resume`` refuses a directory started with another seed or other
+parameters (``DIR/study.json``). Exit codes: 0 done, 1 the study stopped (resumable), 2 bad arguments, 130 Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+HELP = "mission studies: the thesis' Chapter 5 tracking study (switching vs distance-only transfers)"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="study", required=True, metavar="STUDY")
+    p = sub.add_parser("tracking", help="paired runs of the target-tracking mission, distance vs switching cost",
+                       description="paired runs of the target-tracking mission (thesis Section 5.3), distance vs switching cost")
+    p.add_argument("--runs", type=int, default=1000, help="paired runs (default 1000)")
+    p.add_argument("--seed", type=int, default=1, help="study seed; run i is drawn from (seed, i) (default 1)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (runs.csv, summary, figures)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per CPU)")
+    g.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed scheduler (needs companion[study])")
+    p.add_argument("--resume", action="store_true", help="continue the study already in DIR")
+    p.add_argument("--geojson", metavar="FILE", help="buildings from a GeoJSON FeatureCollection (height_m) instead of the generated city")
+    p.add_argument("--units", choices=("local_m", "wgs84"), default="local_m", help="--geojson coordinates (default local_m)")
+    p.add_argument("--duration-s", type=float, default=100.0, help="length of a run (default 100)")
+    p.add_argument("--update-s", type=float, default=10.0, help="new circle and replan every (default 10)")
+    p.add_argument("--uav-alt-m", type=float, default=200.0, help="UAV height above the ground (default 200)")
+    p.add_argument("--camera-half-angle-deg", type=float, default=75.0, help="camera cone half-angle (default 75)")
+    p.add_argument("--detection-range-m", type=float, default=600.0, help="range at which the target sees the UAV (default 600)")
+    p.add_argument("--target-speed-mps", type=float, nargs=2, default=(2.0, 5.0), metavar=("LO", "HI"), help="target speed range (default 2 5)")
+    p.add_argument("--example-run", type=int, default=0, metavar="I", help="run drawn in example_run.png (default 0)")
+
+
+def _config(args: argparse.Namespace) -> Any:
+    from dataclasses import replace
+
+    from companion.errors import ConfigError
+    from companion.study._mission import MissionConfig
+    from companion.study._target import TargetWalk
+
+    if args.runs < 1:
+        raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
+    deg = args.camera_half_angle_deg
+    if not (math.isfinite(deg) and 0 < deg < 90):
+        raise ConfigError("--camera-half-angle-deg", f"must be in (0, 90), got {deg}")
+    base = MissionConfig()
+    cfg = replace(base, duration_s=args.duration_s, update_period_s=args.update_s, uav_alt_m=args.uav_alt_m,
+                  camera_half_angle_rad=math.radians(deg), target_detection_range_m=args.detection_range_m,
+                  walk=replace(TargetWalk(), speed_range_mps=tuple(args.target_speed_mps)))
+    cfg.check()
+    return cfg
+
+
+def _field(args: argparse.Namespace) -> tuple[Any, str | None]:
+    from companion.errors import ConfigError
+    from companion.study._field import field_from_geojson
+
+    if not args.geojson:
+        return None, None
+    try:
+        raw = Path(args.geojson).read_bytes()
+        data = json.loads(raw.decode("utf-8"))
+    except OSError as exc:
+        raise ConfigError("--geojson", f"{args.geojson}: {exc.strerror}") from None
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise ConfigError("--geojson", f"{args.geojson}: not JSON ({type(exc).__name__})") from None
+    return field_from_geojson(data, units=args.units), hashlib.sha256(raw).hexdigest()
+
+
+def _recover(runs_path: Path, times_path: Path) -> int:
+    """Cut a half-written last line, check the rows are runs 0..n-1, drop solve times of later runs."""
+    from companion.errors import ConfigError
+
+    data = runs_path.read_bytes()
+    if not data.endswith(b"\n"):
+        data = data[: data.rfind(b"\n") + 1]
+        runs_path.write_bytes(data)
+    lines = data.decode().splitlines()[1:]
+    for i, line in enumerate(lines):
+        if not line.startswith(f"{i},"):
+            raise ConfigError("--resume", f"{runs_path} row {i + 2} is not run {i}: not a study this command wrote")
+    n = len(lines)
+    if times_path.exists():
+        tmp = times_path.with_suffix(".tmp")
+        with times_path.open() as src, tmp.open("w") as dst:
+            for k, line in enumerate(src):
+                if not line.endswith("\n"):
+                    break
+                if k == 0 or int(line.split(",", 1)[0]) < n:
+                    dst.write(line)
+        tmp.replace(times_path)
+    return n
+
+
+class _Progress:
+    """A bar on a terminal (runs done, runs/s, ETA), plain lines (every 5 %) otherwise."""
+
+    def __init__(self, total: int, done: int, stream: TextIO) -> None:
+        self.total, self.start_done, self.done = total, done, done
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.t0 = time.monotonic()
+        self.every = max(1, (total - done) // 20)
+
+    def tick(self) -> None:
+        self.done += 1
+        fresh = self.done - self.start_done
+        if not self.tty and fresh % self.every and self.done != self.total:
+            return
+        dt = max(time.monotonic() - self.t0, 1e-9)
+        rate = fresh / dt
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        eta_s = "?" if not math.isfinite(eta) else f"{int(eta // 60)}m{int(eta % 60):02d}s"
+        text = f"{self.done}/{self.total} runs  {rate:.2f} runs/s  ETA {eta_s}"
+        if self.tty:
+            width = 30
+            full = int(width * self.done / self.total)
+            end = "\n" if self.done == self.total else ""
+            self.stream.write(f"\r[{'#' * full}{'.' * (width - full)}] {text}   {end}")
+        else:
+            self.stream.write(f"companion study: {text}\n")
+        self.stream.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    from concurrent.futures.process import BrokenProcessPool
+
+    from companion.errors import ConfigError
+    from companion.study._pool import open_executor, ordered_results
+    from companion.study._runs import RUN_COLUMNS, TIMING_COLUMNS, config_fingerprint, run_job
+
+    cfg = _config(args)
+    fld, geo_sha = _field(args)
+    out = Path(args.out)
+    runs_path, times_path, manifest = out / "runs.csv", out / "solve_times.csv", out / "study.json"
+    fp = config_fingerprint(cfg, args.seed, geo_sha)
+    if runs_path.exists():
+        if not args.resume:
+            raise ConfigError("--out", f"{out} already holds a study (runs.csv): add --resume to continue it, or choose another DIR")
+        try:
+            stored = json.loads(manifest.read_text())
+        except (OSError, ValueError):
+            raise ConfigError("--resume", f"{manifest} is missing or unreadable") from None
+        for key in ("seed", "config_sha256", "geojson_sha256"):
+            if stored.get(key) != fp[key]:
+                raise ConfigError("--resume", f"{out} was started with another {key.replace('_sha256', ' (parameters)')}: {stored.get(key)!r}")
+        done = _recover(runs_path, times_path)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        manifest.write_text(json.dumps(fp, indent=2) + "\n")
+        runs_path.write_text(",".join(RUN_COLUMNS) + "\n")
+        times_path.write_text(",".join(TIMING_COLUMNS) + "\n")
+        done = 0
+    where = args.scheduler or f"{args.workers or os.cpu_count() or 1} local worker(s)"
+    print(f"companion study: tracking, runs {done}..{args.runs - 1} of {args.runs}, seed {args.seed}, on {where}, to {out}", file=sys.stderr)
+    t0 = time.monotonic()
+    written = 0
+    try:
+        if done < args.runs:
+            jobs = ((cfg, args.seed, i, fld) for i in range(done, args.runs))
+            progress = _Progress(args.runs, done, sys.stderr)
+            with open_executor(args.workers, args.scheduler) as (executor, n), runs_path.open("a") as fr, times_path.open("a") as ft:
+                for _idx, row, timing in ordered_results(executor, run_job, jobs, window=4 * n, on_done=progress.tick):
+                    ft.write(timing)
+                    ft.flush()
+                    fr.write(row)
+                    fr.flush()
+                    written += 1
+    except KeyboardInterrupt:
+        print(f"\ncompanion study: interrupted; {done + written} runs are in {runs_path}: continue with --resume", file=sys.stderr)
+        return 130
+    except ConfigError:
+        raise
+    except (BrokenProcessPool, OSError, Exception) as exc:  # a lost worker or cluster: keep what was written
+        print(f"companion study: stopped ({type(exc).__name__}: {str(exc)[:200]}); {done + written} runs are in {runs_path}: "
+              "continue with --resume", file=sys.stderr)
+        return 1
+    wall_s = time.monotonic() - t0
+    return _finish(args, cfg, fld, out, done, written, wall_s, where)
+
+
+def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, written: int, wall_s: float, where: str) -> int:
+    from companion.study._mission import run_pair
+    from companion.study._report import write_outputs
+
+    plans = written * 2 * math.ceil(cfg.duration_s / cfg.update_period_s - 1e-9)
+    load = os.getloadavg()
+    meta = {
+        "seed": args.seed, "runs": args.runs, "executed_now": written, "resumed_from": done, "executor": where,
+        "wall_s": round(wall_s, 1), "runs_per_s": round(written / wall_s, 3) if wall_s > 0 and written else None,
+        "plans_per_s": round(plans / wall_s, 2) if wall_s > 0 and written else None, "load_average": [round(x, 2) for x in load],
+        "cpus": os.cpu_count(),
+        "note": (f"this invocation ran {written} runs in {wall_s:.0f} s on {where} ({plans / wall_s:.1f} plans/s, "
+                 f"load average {load[0]:.1f})" if written and wall_s > 0 else "summary of runs already written"),
+    }
+    example = run_pair(cfg, args.seed, min(args.example_run, args.runs - 1), fld=fld, trace=True)
+    s = write_outputs(out, meta, example)
+    d = s["paired"]["rho_uav"]
+    print(f"companion study: {s['runs']} runs; rho_vis^UAV distance {100 * s['methods']['distance']['rho_uav']['mean']:.1f} %, "
+          f"switching {100 * s['methods']['switching']['rho_uav']['mean']:.1f} % (difference {100 * d['difference']['mean']:+.2f} pp, "
+          f"Wilcoxon p {d['wilcoxon_p']:.3g}, t-test p {d['t_p']:.3g}); {meta['note']}; summary in {out / 'summary.md'}", file=sys.stderr)
+    return 0
