@@ -45,6 +45,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--camera-half-angle-deg", type=float, default=75.0, help="camera cone half-angle (default 75)")
     p.add_argument("--detection-range-m", type=float, default=600.0, help="range at which the target sees the UAV (default 600)")
     p.add_argument("--target-speed-mps", type=float, nargs=2, default=(2.0, 5.0), metavar=("LO", "HI"), help="target speed range (default 2 5)")
+    p.add_argument("--start-distance-m", type=float, nargs=2, default=(800.0, 1500.0), metavar=("LO", "HI"),
+                   help="the UAV starts this far from the target (default 800 1500)")
     p.add_argument("--example-run", type=int, default=0, metavar="I", help="run drawn in example_run.png (default 0)")
 
 
@@ -63,7 +65,8 @@ def _config(args: argparse.Namespace) -> Any:
     base = MissionConfig()
     cfg = replace(base, duration_s=args.duration_s, update_period_s=args.update_s, uav_alt_m=args.uav_alt_m,
                   camera_half_angle_rad=math.radians(deg), target_detection_range_m=args.detection_range_m,
-                  walk=replace(TargetWalk(), speed_range_mps=tuple(args.target_speed_mps)))
+                  walk=replace(TargetWalk(), speed_range_mps=tuple(args.target_speed_mps)),
+                  start_distance_m=tuple(args.start_distance_m))
     cfg.check()
     return cfg
 

@@ -74,6 +74,9 @@ class MissionConfig:
             raise ConfigError("camera_half_angle_rad", f"must be in (0, pi/2), got {self.camera_half_angle_rad}")
         if not self.uav_alt_m > self.target_alt_m:
             raise ConfigError("uav_alt_m", f"must be above target_alt_m {self.target_alt_m}, got {self.uav_alt_m}")
+        d_lo, d_hi = self.start_distance_m
+        if not 0 <= d_lo <= d_hi:
+            raise ConfigError("start_distance_m", f"must be 0 <= lo <= hi, got {self.start_distance_m}")
         lo, hi = self.walk.speed_range_mps
         if not 0 < lo <= hi:
             raise ConfigError("walk.speed_range_mps", f"must be 0 < lo <= hi, got {self.walk.speed_range_mps}")
