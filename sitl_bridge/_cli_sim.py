@@ -36,6 +36,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", type=float, default=1.0, metavar="K", help="run K times faster than real time")
     parser.add_argument("--seed", type=int, default=0, help="seed for wind gusts and sensor noise")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    parser.add_argument("--response", choices=("autopilot", "ideal"), default="autopilot",
+                        help="autopilot: the flavour's own position control (default); ideal: a perfect tracker")
 
 
 def _floats(text: str, n: int, field: str, what: str) -> tuple[float, ...]:
@@ -96,7 +98,8 @@ def build(args: argparse.Namespace) -> Simulator:
         kind=args.vehicle, limits=limits, wind=WindModel(north_mps=wind_n, east_mps=wind_e, gust_std_mps=args.gust_std),
         position_noise_std_m=args.position_noise,
     )
-    config = AutopilotConfig(flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed)
+    config = AutopilotConfig(flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed,
+                             response=args.response)
     return Simulator(config, endpoints, clock=ScaledClock(args.speedup))
 
 

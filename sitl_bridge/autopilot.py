@@ -28,6 +28,7 @@ from companion.dynamics import VehicleLimits
 from companion.errors import ConfigError
 from companion.modes import Flavor, mode_name, px4_mode_name
 from sitl_bridge import _outbound as out
+from sitl_bridge._response import ResponseInput, ResponseKind, response_for
 from sitl_bridge._transitions import Conditions, Event, FlightState, TransitionDenied, initial_state, transition
 from sitl_bridge.protocol import (
     BadSetpoint,
@@ -101,10 +102,15 @@ class AutopilotConfig:
     home: Home = field(default_factory=Home)
     system_id: int = 1
     seed: int | None = 0
+    #: ``"autopilot"``: the flavour's own position control (:mod:`sitl_bridge._response`); ``"ideal"``: the
+    #: perfect point-mass tracker, for tests of the planner that must not see an autopilot's lag.
+    response: ResponseKind = "autopilot"
 
     def __post_init__(self) -> None:
         if self.flavor not in ("px4", "ardupilot"):
             raise ConfigError("flavor", f"must be 'px4' or 'ardupilot', got {self.flavor!r}")
+        if self.response not in ("autopilot", "ideal"):
+            raise ConfigError("response", f"must be 'autopilot' or 'ideal', got {self.response!r}")
         if not 1 <= self.system_id <= 255:
             raise ConfigError("system_id", f"must be in 1..255, got {self.system_id}")
 
@@ -139,6 +145,8 @@ class Autopilot:
         self.kind = config.vehicle.kind
         self.home = config.home
         self.codec = MavlinkCodec(system_id=config.system_id, component_id=1)
+        self.response = response_for(config.flavor, config.vehicle.kind, config.response)
+        self._ctrl: Any = None
         self.flight: FlightState = initial_state(self.flavor, self.kind)
         self.state = VehicleState()
         seq = np.random.SeedSequence(config.seed)
@@ -146,6 +154,7 @@ class Autopilot:
         self._rng_wind = np.random.default_rng(wind_seed)
         self._rng_noise = np.random.default_rng(noise_seed)
         self.params: dict[str, float] = self._default_params()
+        self._param_ranges = dict(_PARAM_RANGES) | {p.name: (p.lo, p.hi) for p in self.response.PARAMS}
         self.statustexts: list[StatusText] = []
         self.ignored_setpoints = 0
         self.guided_timeouts = 0
@@ -221,7 +230,14 @@ class Autopilot:
         while self.state.t_s + dt <= now_s + 1e-9:
             guidance = self._current_guidance(self.state.t_s)
             was_landed = self.state.landed
-            self.state = step(self.state, guidance, self.vcfg, self._rng_wind)
+            accel = None
+            if not isinstance(guidance, Idle):
+                res = self.response.respond(ResponseInput(guidance=guidance, state=self.state, cfg=self.vcfg,
+                                                          params=self.params, dt_s=dt), self._ctrl)
+                accel, self._ctrl = res.accel_ned_mps2, res.ctrl
+            else:
+                self._ctrl = None
+            self.state = step(self.state, guidance, self.vcfg, self._rng_wind, accel_cmd_ned_mps2=accel)
             self._after_step(was_landed)
         self._emit_streams(max(now_s, self.state.t_s))
 
@@ -236,6 +252,8 @@ class Autopilot:
             params["GUID_TIMEOUT"] = 3.0
             if self.kind == "plane":
                 params["TKOFF_ALT"] = 50.0
+        for p in self.response.PARAMS:
+            params[p.name] = float(p.default)
         lim = self.vcfg.limits
         for name, (attr, idx) in _LIMIT_PARAMS.items():
             value = getattr(lim, attr)
@@ -266,7 +284,7 @@ class Autopilot:
                 self.vcfg = new_cfg
                 self.params[name] = float(value)
         else:
-            lo, hi = _PARAM_RANGES[name]
+            lo, hi = self._param_ranges[name]
             if lo <= value <= hi:
                 self.params[name] = float(value)
             else:
@@ -352,6 +370,7 @@ class Autopilot:
         return Track(setpoint=Setpoint(position_ne_m=s.position_ned_m[:2], down_m=s.position_ned_m[2]))
 
     def _enter_mode(self, mode: str, now_s: float) -> None:
+        self._ctrl = None  # the response starts afresh from the vehicle's state, as on a real mode switch
         s = self.state
         n, e, d = s.position_ned_m
         if mode in ("AUTO.TAKEOFF", "TAKEOFF"):

@@ -364,9 +364,19 @@ def _wind_step(state: VehicleState, cfg: VehicleConfig, rng: np.random.Generator
 
 
 def step(
-    state: VehicleState, guidance: Guidance, cfg: VehicleConfig, rng: np.random.Generator | None = None
+    state: VehicleState,
+    guidance: Guidance,
+    cfg: VehicleConfig,
+    rng: np.random.Generator | None = None,
+    *,
+    accel_cmd_ned_mps2: Vec3 | None = None,
 ) -> VehicleState:
-    """Advance the truth state by ``cfg.physics_dt_s`` following ``guidance`` (``rng`` drives the gusts)."""
+    """Advance the truth state by ``cfg.physics_dt_s`` following ``guidance`` (``rng`` drives the gusts).
+
+    ``accel_cmd_ned_mps2`` is the acceleration an autopilot's response commands (local NED, m/s^2; see
+    :mod:`sitl_bridge._response`); ``None`` asks :func:`command_accel`, the ideal tracker. Either way the airframe's
+    limits (:func:`~companion.dynamics.saturate_accel`, vertical bounds) apply to it.
+    """
     dt = cfg.physics_dt_s
     t_s = state.t_s + dt
     wind, gust = _wind_step(state, cfg, rng)
@@ -380,7 +390,7 @@ def step(
         state = replace(state, velocity_air_ned_mps=(v0 * math.cos(heading), v0 * math.sin(heading), 0.0))
     state = replace(state, wind_ned_mps=wind)
 
-    a_cmd = command_accel(state, guidance, cfg)
+    a_cmd = command_accel(state, guidance, cfg) if accel_cmd_ned_mps2 is None else accel_cmd_ned_mps2
     va = state.velocity_air_ned_mps
     a_ne = saturate_accel(np.array(va[:2]), np.array(a_cmd[:2]), cfg.limits, dt)
     a_d = min(max(a_cmd[2], -cfg.accel_down_max_mps2), cfg.accel_down_max_mps2)

@@ -151,9 +151,10 @@ class Pair:
     """``send`` frames to the autopilot (whole, byte by byte or with junk between), ``run`` time, read replies."""
 
     def __init__(self, flavor: str = "px4", vehicle: str = "copter", *, limits: VehicleLimits | None = None,
-                 sysid: int = 1, seed: int = 0, **vehicle_kwargs: object) -> None:
+                 sysid: int = 1, seed: int = 0, response: str = "autopilot", **vehicle_kwargs: object) -> None:
         vcfg = VehicleConfig(kind=vehicle, limits=limits or default_limits(vehicle), **vehicle_kwargs)  # type: ignore[arg-type]
-        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=vcfg, system_id=sysid, seed=seed))  # type: ignore[arg-type]
+        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=vcfg, system_id=sysid, seed=seed,  # type: ignore[arg-type]
+                                            response=response))  # type: ignore[arg-type]
         self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         self.parser = mavlink.MAVLink(None)
         self.t = 0.0
