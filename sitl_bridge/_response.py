@@ -25,6 +25,7 @@ The interface, all pure (no I/O, no clock; time is ``dt_s``)::
 - ``inp.params``: the autopilot's parameter table as a client reads it (PARAM_VALUE), in the autopilot's own units
   (PX4 ``MPC_XY_VEL_MAX`` m/s; ArduCopter ``WPNAV_SPEED`` cm/s): a PARAM_SET changes the response at once;
 - ``inp.dt_s``: the physics step, s (the response is called once per step, before the step);
+- ``inp.mode``: the autopilot's mode name, for paths that differ by mode;
 - ``ctrl``: the module's own controller state (a frozen dataclass it defines: shaped targets, integrators ...)
   returned by the previous call, or ``None`` at boot and after every mode change (the module then starts from the
   vehicle's current position/velocity, as the real controllers' ``init``/``reset`` functions do).
@@ -74,6 +75,9 @@ class ResponseInput:
     cfg: VehicleConfig
     params: Mapping[str, float]
     dt_s: float
+    #: The autopilot's current mode name (``"OFFBOARD"``, ``"GUIDED"``, ``"AUTO.LOITER"`` ...): the same guidance
+    #: can go through a different path in the real autopilot (PX4 offboard skips the auto-mode smoothing).
+    mode: str = ""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -233,7 +233,8 @@ class Autopilot:
             accel = None
             if not isinstance(guidance, Idle):
                 res = self.response.respond(ResponseInput(guidance=guidance, state=self.state, cfg=self.vcfg,
-                                                          params=self.params, dt_s=dt), self._ctrl)
+                                                          params=self.params, dt_s=dt, mode=self.flight.mode),
+                                            self._ctrl)
                 accel, self._ctrl = res.accel_ned_mps2, res.ctrl
             else:
                 self._ctrl = None
@@ -428,18 +429,28 @@ class Autopilot:
         if self.flavor == "ardupilot" and self.kind == "copter" and mode == "GUIDED" and self._guided_sp:
             sp = self._guided_sp
             timeout = self.params["GUID_TIMEOUT"]
-            if sp.has_velocity_or_accel and now_s - self._guided_sp_s > timeout:
-                # ArduCopter: a velocity/acceleration target older than GUID_TIMEOUT is dropped and the vehicle
-                # brakes to a stop (its stopping point becomes the target); a position that came with it stays
+            stopped = sp.velocity_ne_mps == (0.0, 0.0) and sp.accel_ne_mps2 is None and sp.v_down_mps is None
+            if sp.has_velocity_or_accel and not stopped and now_s - self._guided_sp_s > timeout:
+                # ArduCopter (mode_guided.cpp, posvelaccel_control_run / velaccel_control_run): a target older
+                # than GUID_TIMEOUT has its velocity and acceleration zeroed; the position it came with stays,
+                # moved on by what AC_PosControl extrapolated until then; the response brakes to a stop
                 n, e, d = self.state.position_ned_m
-                vn, ve, _ = self.state.velocity_ned_mps
-                speed = math.hypot(vn, ve)
-                lim = self.vcfg.limits
-                a_brake = 0.5 * min(-lim.accel_body_x_mps2[0], lim.accel_lat_max_mps2)
-                ahead_s = speed / (2.0 * a_brake)
+                pos = sp.position_ne_m
+                if pos is not None and sp.velocity_ne_mps is not None:
+                    age = now_s - self._guided_sp_s
+                    an, ae = sp.accel_ne_mps2 or (0.0, 0.0)
+                    pos = (pos[0] + sp.velocity_ne_mps[0] * age + 0.5 * an * age * age,
+                           pos[1] + sp.velocity_ne_mps[1] * age + 0.5 * ae * age * age)
+                if self.config.response == "ideal" and pos is None:
+                    # the ideal tracker has no braking of its own: aim at its stopping point
+                    vn, ve, _ = self.state.velocity_ned_mps
+                    lim = self.vcfg.limits
+                    a_brake = 0.5 * min(-lim.accel_body_x_mps2[0], lim.accel_lat_max_mps2)
+                    ahead_s = math.hypot(vn, ve) / (2.0 * a_brake)
+                    pos = (n + vn * ahead_s, e + ve * ahead_s)
                 self._guided_sp = Setpoint(
-                    position_ne_m=sp.position_ne_m if sp.position_ne_m is not None else (
-                        n + vn * ahead_s, e + ve * ahead_s),
+                    position_ne_m=pos,
+                    velocity_ne_mps=None if pos is not None else (0.0, 0.0),
                     down_m=sp.down_m if sp.down_m is not None else d,
                     yaw_rad=sp.yaw_rad,
                 )

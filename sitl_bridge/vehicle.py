@@ -60,9 +60,11 @@ GRAVITY_MPS2 = 9.80665
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
 
-#: A multicopter that can hover: 0..15 m/s, ±4 m/s^2, no turn-radius limit.
+#: A multicopter airframe that can hover: 0..20 m/s, ±10 m/s^2 (about g tan 45 deg), no turn-radius limit. These
+#: are the airframe's physical bounds; the autopilot's own caps (PX4 ``MPC_XY_VEL_MAX`` 12 m/s and
+#: ``MPC_TILTMAX_AIR`` 45 deg, ArduCopter ``WPNAV_SPEED`` 10 m/s, ``ANGLE_MAX`` 30 deg) lie inside them.
 DEFAULT_COPTER_LIMITS = VehicleLimits(
-    v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-4.0, 4.0), accel_body_y_mps2=(-4.0, 4.0), r_min_m=0.0
+    v_min_mps=0.0, v_max_mps=20.0, accel_body_x_mps2=(-10.0, 10.0), accel_body_y_mps2=(-10.0, 10.0), r_min_m=0.0
 )
 
 
