@@ -73,16 +73,32 @@ def sys_status() -> Message:
     )
 
 
-def extended_sys_state(state: VehicleState, *, taking_off: bool, landing: bool) -> Message:
-    if state.landed and not taking_off:
-        landed = mavlink.MAV_LANDED_STATE_ON_GROUND
-    elif taking_off:
-        landed = mavlink.MAV_LANDED_STATE_TAKEOFF
-    elif landing:
-        landed = mavlink.MAV_LANDED_STATE_LANDING
-    else:
-        landed = mavlink.MAV_LANDED_STATE_IN_AIR
-    return mavlink.MAVLink_extended_sys_state_message(vtol_state=0, landed_state=landed)
+def landed_state(state: VehicleState, flavor: Flavor, kind: VehicleKind, *, taking_off: bool, landing: bool) -> int:
+    """EXTENDED_SYS_STATE.landed_state as each autopilot reports it.
+
+    - PX4 (``src/modules/mavlink/streams/EXTENDED_SYS_STATE.hpp`` @1a778af, ``send()``): the land detector's
+      ``landed`` gives ON_GROUND; in the air, an auto mode whose current setpoint is a take-off gives TAKEOFF
+      (so a plane or copter climbing out in AUTO.TAKEOFF, at any height), a landing one LANDING, else IN_AIR.
+    - ArduCopter (``ArduCopter/GCS_Mavlink.cpp`` ``GCS_MAVLINK_Copter::landed_state``): ``land_complete`` gives
+      ON_GROUND, else LANDING / TAKEOFF while the flight mode is landing / taking off, else IN_AIR;
+      ``land_complete`` clears as the take-off starts, so TAKEOFF is reported from the moment it is commanded.
+    - ArduPlane (``ArduPlane/GCS_Mavlink.cpp`` ``GCS_MAVLINK_Plane::landed_state``): not ``is_flying()`` gives
+      ON_GROUND; flying, ``is_taking_off()`` (the TAKEOFF mode's climb) gives TAKEOFF, ``is_landing()`` LANDING.
+    """
+    on_ground = state.landed and not (flavor == "ardupilot" and kind == "copter" and taking_off)
+    if on_ground:
+        return int(mavlink.MAV_LANDED_STATE_ON_GROUND)
+    if landing:
+        return int(mavlink.MAV_LANDED_STATE_LANDING)
+    if taking_off:
+        return int(mavlink.MAV_LANDED_STATE_TAKEOFF)
+    return int(mavlink.MAV_LANDED_STATE_IN_AIR)
+
+
+def extended_sys_state(state: VehicleState, flavor: Flavor, kind: VehicleKind, *, taking_off: bool,
+                       landing: bool) -> Message:
+    return mavlink.MAVLink_extended_sys_state_message(
+        vtol_state=0, landed_state=landed_state(state, flavor, kind, taking_off=taking_off, landing=landing))
 
 
 def attitude(t_s: float, meas: Measurement) -> Message:

@@ -160,7 +160,7 @@ _REQUIREMENT_TEXT = {
     "disarmed": "vehicle is already armed",
     "landed": "vehicle is in the air",
     "in_air": "vehicle is on the ground",
-    "setpoints_ready": "no setpoints streaming (stream them for about 1 s first)",
+    "setpoints_ready": "no offboard setpoint within COM_OF_LOSS_T (stream setpoints first)",
     "prearm_ok": "pre-arm checks failed",
 }
 

@@ -8,8 +8,9 @@ the message streams. It has no sockets and never reads a clock: a shell calls
 - ``advance(now_s)`` whenever time passes (physics steps of ``physics_dt_s``, timeouts, streams);
 - ``data_to_send()`` to collect the frames to send to *every* client.
 
-Flavour behaviour (see ENVIRONMENT.md): PX4 enters OFFBOARD only after setpoints have streamed for
-``OFFBOARD_STREAM_MIN_S`` and falls back to AUTO.LOITER with a STATUSTEXT when none came for ``COM_OF_LOSS_T``;
+Flavour behaviour (see ENVIRONMENT.md): PX4 enters OFFBOARD as soon as one offboard setpoint is fresh (younger than
+``COM_OF_LOSS_T``; commander's ``offboardCheck.cpp`` below) and falls back to AUTO.LOITER with a STATUSTEXT when none
+came for ``COM_OF_LOSS_T``;
 ArduPilot's GUIDED keeps a position target forever but drops a velocity/acceleration target after
 ``GUID_TIMEOUT`` (the vehicle stops and holds where it is); an ArduPilot ``plane`` ignores
 SET_POSITION_TARGET_LOCAL_NED (a STATUSTEXT says so once) and takes altitude only from _GLOBAL_INT.
@@ -58,8 +59,13 @@ from sitl_bridge.vehicle import (
 
 __all__ = ["DEFAULT_STREAM_INTERVALS_S", "OFFBOARD_STREAM_MIN_S", "Autopilot", "AutopilotConfig", "StatusText"]
 
-#: PX4 accepts OFFBOARD only once setpoints have streamed this long, s.
-OFFBOARD_STREAM_MIN_S = 1.0
+#: How long setpoints must have streamed before PX4 accepts OFFBOARD, s: none. PX4's commander makes OFFBOARD
+#: available when the last ``offboard_control_mode`` (published by the mavlink receiver with every
+#: SET_POSITION_TARGET_*) is younger than ``COM_OF_LOSS_T`` and names a controlled quantity
+#: (``src/modules/commander/HealthAndArmingChecks/checks/offboardCheck.cpp`` @0254017, lines 46-66); there is no
+#: minimum stream duration. MAVSDK's ``set_position_velocity_ned(...)`` then ``offboard.start()`` at once therefore
+#: works on real PX4 (issue 10 row 13), and so it does here.
+OFFBOARD_STREAM_MIN_S = 0.0
 HEARTBEAT_INTERVAL_S = 1.0
 #: Default stream intervals (simulation time), s; changed with MAV_CMD_SET_MESSAGE_INTERVAL.
 DEFAULT_STREAM_INTERVALS_S: dict[str, float] = {
@@ -689,7 +695,8 @@ class Autopilot:
             elif name == "EXTENDED_SYS_STATE":
                 mode = self.flight.mode
                 msgs.append(out.extended_sys_state(
-                    s, taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
+                    s, self.flavor, self.kind,
+                    taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
                     landing=mode in ("AUTO.LAND", "LAND") and not s.landed))
             elif name == "HOME_POSITION":
                 msgs.append(out.home_position(t, self.home))

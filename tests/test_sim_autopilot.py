@@ -17,15 +17,19 @@ TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
 
 
-def test_px4_offboard_needs_about_a_second_of_setpoints_then_falls_back_when_they_stop():
+def test_px4_offboard_needs_a_fresh_setpoint_then_falls_back_when_they_stop():
+    # PX4 commander (offboardCheck.cpp): OFFBOARD is available while the last setpoint is younger than
+    # COM_OF_LOSS_T (1 s); no minimum stream length
     pair = Pair("px4", "copter")
     pair.px4_airborne(20.0)
     hold = (0.0, 0.0, -20.0)
     assert pair.result(SET_MODE, 129, 6) == DENIED  # no setpoints yet
-    pair.run(0.5, each=lambda t: pair.setpoint(pos=hold))
-    assert pair.result(SET_MODE, 129, 6) == DENIED  # only 0.5 s of them
-    pair.run(0.6, each=lambda t: pair.setpoint(pos=hold))
-    assert pair.result(SET_MODE, 129, 6) == ACCEPTED
+    pair.setpoint(pos=hold)
+    pair.run(1.2)
+    assert pair.result(SET_MODE, 129, 6) == DENIED  # the only one is older than COM_OF_LOSS_T
+    assert pair.ap.mode == "AUTO.LOITER"
+    pair.setpoint(pos=hold)
+    assert pair.result(SET_MODE, 129, 6) == ACCEPTED  # one fresh setpoint is enough
     assert pair.ap.mode == "OFFBOARD"
     start = len(pair.received)
     pair.run(1.0, each=lambda t: pair.setpoint(pos=(10.0, 0.0, -20.0)))
@@ -258,3 +262,32 @@ def test_orbit_by_command_int_in_the_local_frame():
     pair.run(30.0, every_s=0.5, each=watch)
     assert max(errs) < 1.0
     assert pair.ap.state.altitude_m == pytest.approx(25.0, abs=0.3)
+
+
+@pytest.mark.parametrize(("flavor", "start_takeoff"), [
+    ("px4", lambda p: p.result(TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, p.ap.home.alt_m + 60.0)),
+    ("ardupilot", lambda p: p.result(SET_MODE, 1, 13)),  # ArduPlane TAKEOFF mode (number 13)
+])
+def test_plane_climbing_out_after_take_off_reports_landed_state_takeoff(flavor, start_takeoff):
+    # issue 10 row 7: PX4 (EXTENDED_SYS_STATE.hpp) and ArduPlane (GCS_MAVLINK_Plane::landed_state) report TAKEOFF
+    # while airborne in the take-off; ON_GROUND before it, IN_AIR once it is done
+    pair = Pair(flavor, "plane")
+    if flavor == "ardupilot":
+        pair.send(mavlink.MAVLink_param_set_message(1, 1, b"TKOFF_ALT", 60.0, 9))
+    assert pair.result(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ACCEPTED
+    start = len(pair.received)
+    pair.run(1.5)
+    assert {m.landed_state for m in pair.since(start, "EXTENDED_SYS_STATE")} == {mavlink.MAV_LANDED_STATE_ON_GROUND}
+    assert start_takeoff(pair) == ACCEPTED
+    seen = []
+    for _ in range(60):
+        start = len(pair.received)
+        pair.run(1.0)
+        seen += [(pair.ap.state.altitude_m, m.landed_state) for m in pair.since(start, "EXTENDED_SYS_STATE")]
+        if pair.ap.mode in ("AUTO.LOITER", "LOITER"):
+            break
+    climbing = [state for alt, state in seen if 20.0 < alt < 55.0]
+    assert climbing and set(climbing) == {mavlink.MAV_LANDED_STATE_TAKEOFF}
+    start = len(pair.received)
+    pair.run(2.5)
+    assert {m.landed_state for m in pair.since(start, "EXTENDED_SYS_STATE")} == {mavlink.MAV_LANDED_STATE_IN_AIR}

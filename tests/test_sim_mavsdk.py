@@ -25,7 +25,7 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
-from mavsdk.plugins.telemetry import FlightMode
+from mavsdk.plugins.telemetry import FlightMode, LandedState
 from pymavlink import mavutil
 from sim_helpers import free_udp_port, running_sim
 
@@ -153,6 +153,45 @@ async def test_mavsdk_telemetry_matches_the_simulator_truth():
             return (await tel.flight_mode()) == FlightMode.HOLD
         await _wait_for(held, 3.0, "HOLD")
         assert sim.mode == "AUTO.LOITER"
+
+
+async def test_mavsdk_usual_flow_set_setpoint_then_start_at_once_enters_offboard():
+    """Issue 10 rows 13 and 7: ``set_position_velocity_ned(...)`` then ``offboard.start()`` with no pause.
+
+    Real PX4 accepts it (OFFBOARD about 0.8 s later: the next HEARTBEAT), since commander needs only one fresh
+    setpoint (offboardCheck.cpp); our simulator used to answer COMMAND_DENIED. On the way up, the climb-out after
+    NAV_TAKEOFF is reported as landed state TAKEOFF (PX4's EXTENDED_SYS_STATE stream), not ON_GROUND.
+    """
+    port = free_udp_port()
+    vcfg = VehicleConfig(kind="copter", limits=default_limits("copter"))
+    sim = Simulator(AutopilotConfig(flavor="px4", vehicle=vcfg), [f"udpout:127.0.0.1:{port}"],
+                    clock=ScaledClock(SPEEDUP))
+    async with sim, mavsdk_client(port) as system:
+        tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+        await _healthy(tel)
+        assert (await tel.landed_state()) == LandedState.ON_GROUND
+        await act.set_takeoff_altitude(10.0)
+        await act.arm()
+        await act.takeoff()
+        climbing: list[float] = []
+
+        async def climbing_out():
+            # (MAVSDK's cached flight mode still says HOLD from before the take-off: watch the altitude)
+            if (await tel.landed_state()) == LandedState.TAKING_OFF and sim.state.altitude_m > 2.0:
+                climbing.append(sim.state.altitude_m)
+            return (await tel.position()).relative_altitude_m > 9.0 and (await tel.flight_mode()) == FlightMode.HOLD
+        await _wait_for(climbing_out, 20.0, "take-off to hold", every_s=0.02)
+        assert climbing, "no TAKEOFF landed state during the climb"
+        await _wait_for(lambda: _is(tel.landed_state(), LandedState.IN_AIR), 5.0, "IN_AIR after the take-off")
+        # the usual MAVSDK flow: no pause between the first setpoint and start()
+        await off.set_position_velocity_ned(PositionNedYaw(5.0, 0.0, -10.0, 0.0), VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+        await off.start()  # raises OffboardError(COMMAND_DENIED) if refused
+        await _wait_for(lambda: _is(tel.flight_mode(), FlightMode.OFFBOARD), 3.0, "OFFBOARD in telemetry")
+        assert sim.mode == "OFFBOARD"
+
+
+async def _is(awaitable, value) -> bool:
+    return (await awaitable) == value
 
 
 def _square_legs(side_m: float):
