@@ -29,6 +29,7 @@ from companion.dynamics import VehicleLimits
 from companion.errors import ConfigError
 from companion.modes import Flavor, mode_name, px4_mode_name
 from sitl_bridge import _outbound as out
+from sitl_bridge._limit_params import limit_params_for
 from sitl_bridge._response import ResponseInput, ResponseKind, response_for
 from sitl_bridge._transitions import Conditions, Event, FlightState, TransitionDenied, initial_state, transition
 from sitl_bridge.protocol import (
@@ -152,6 +153,8 @@ class Autopilot:
         self.home = config.home
         self.codec = MavlinkCodec(system_id=config.system_id, component_id=1)
         self.response = response_for(config.flavor, config.vehicle.kind, config.response)
+        self._limit_params = limit_params_for(config.flavor, config.vehicle.kind,
+                                              owned_elsewhere=frozenset(p.name for p in self.response.PARAMS))
         self._ctrl: Any = None
         self.flight: FlightState = initial_state(self.flavor, self.kind)
         self.state = VehicleState()
@@ -261,6 +264,8 @@ class Autopilot:
                 params["TKOFF_ALT"] = 50.0
         for p in self.response.PARAMS:
             params[p.name] = float(p.default)
+        for lp in self._limit_params.values():
+            params[lp.name] = float(lp.get(self.vcfg))
         lim = self.vcfg.limits
         for name, (attr, idx) in _LIMIT_PARAMS.items():
             value = getattr(lim, attr)
@@ -273,23 +278,14 @@ class Autopilot:
             return
         if not _finite(value):
             self._say(_SEV_WARNING, f"param {name}: must be finite", now_s=now_s)
-        elif name in _LIMIT_PARAMS:
-            lim = self.vcfg.limits.to_dict()
-            attr, idx = _LIMIT_PARAMS[name]
-            if idx is None:
-                lim[attr] = float(value)
-            else:
-                box = list(lim[attr])  # type: ignore[call-overload]
-                box[idx] = float(value)
-                lim[attr] = box
+        elif name in _LIMIT_PARAMS or name in self._limit_params:
             try:
-                new_limits = VehicleLimits(**lim)  # type: ignore[arg-type]
-                new_cfg = replace(self.vcfg, limits=new_limits)
+                new_cfg = self._with_limit_param(name, float(value))
             except ConfigError as exc:
                 self._say(_SEV_WARNING, f"param {name} rejected: {exc}", now_s=now_s)
             else:
                 self.vcfg = new_cfg
-                self.params[name] = float(value)
+                self._refresh_airframe_params()
         else:
             lo, hi = self._param_ranges[name]
             if lo <= value <= hi:
@@ -297,6 +293,30 @@ class Autopilot:
             else:
                 self._say(_SEV_WARNING, f"param {name}: must be in [{lo}, {hi}]", now_s=now_s)
         self._send_param(name)
+
+    def _with_limit_param(self, name: str, value: float) -> VehicleConfig:
+        """The airframe with one limit parameter set (raises ConfigError when that makes it invalid)."""
+        if name in self._limit_params:
+            return self._limit_params[name].set(self.vcfg, value)
+        lim = self.vcfg.limits.to_dict()
+        attr, idx = _LIMIT_PARAMS[name]
+        if idx is None:
+            lim[attr] = value
+        else:
+            box = list(lim[attr])  # type: ignore[call-overload]
+            box[idx] = value
+            lim[attr] = box
+        # replace() re-runs VehicleConfig's checks: a set cruise speed or loiter radius must still fit the limits
+        return replace(self.vcfg, limits=VehicleLimits(**lim))  # type: ignore[arg-type]
+
+    def _refresh_airframe_params(self) -> None:
+        """Every parameter that reflects the airframe, after one of them changed it."""
+        lim = self.vcfg.limits
+        for name, (attr, idx) in _LIMIT_PARAMS.items():
+            value = getattr(lim, attr)
+            self.params[name] = float(value if idx is None else value[idx])
+        for lp in self._limit_params.values():
+            self.params[lp.name] = float(lp.get(self.vcfg))
 
     def _send_param(self, name: str) -> None:
         names = list(self.params)

@@ -114,6 +114,10 @@ class VehicleConfig:
     wind: WindModel = field(default_factory=WindModel)
     position_noise_std_m: float = 0.0
     velocity_noise_std_mps: float = 0.0
+    #: A plane's cruise (trim) airspeed, m/s, as the autopilot's parameter sets it (``None``: mid-range).
+    cruise_speed_set_mps: float | None = None
+    #: A plane's hold/loiter radius, m, as the autopilot's parameter sets it (``None``: 1.2 x the tightest turn).
+    loiter_radius_set_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("plane", "copter"):
@@ -130,6 +134,15 @@ class VehicleConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(name, f"must be a finite number >= 0, got {value!r}")
+        cruise = self.cruise_speed_set_mps
+        if cruise is not None and not (math.isfinite(cruise) and self.limits.v_min_mps <= cruise
+                                       <= self.limits.v_max_mps):
+            raise ConfigError("cruise_speed_set_mps", f"must be within [{self.limits.v_min_mps:g}, "
+                              f"{self.limits.v_max_mps:g}] m/s, got {cruise!r}")
+        radius = self.loiter_radius_set_m
+        if radius is not None and not (math.isfinite(radius) and radius >= self.limits.turn_radius_m):
+            raise ConfigError("loiter_radius_set_m", f"must be >= the tightest turn "
+                              f"{self.limits.turn_radius_m:.0f} m, got {radius!r}")
         for name in ("north_mps", "east_mps", "gust_std_mps", "gust_tau_s"):
             value = getattr(self.wind, name)
             if not math.isfinite(value) or (name.startswith("gust") and value < 0.0):
@@ -141,11 +154,15 @@ class VehicleConfig:
         lim = self.limits
         if self.kind == "copter":
             return min(5.0, lim.v_max_mps)
+        if self.cruise_speed_set_mps is not None:
+            return self.cruise_speed_set_mps
         return 0.5 * (lim.v_min_mps + lim.v_max_mps)
 
     @property
     def loiter_radius_m(self) -> float:
-        """Radius of a plane's hold circle: 20 % wider than its tightest turn so the controller has margin."""
+        """Radius of a plane's hold circle: as set, else 20 % wider than its tightest turn (margin to control)."""
+        if self.loiter_radius_set_m is not None:
+            return self.loiter_radius_set_m
         return max(1.2 * self.limits.turn_radius_m, 50.0)
 
     def circle_speed_mps(self, radius_m: float, speed_mps: float | None = None) -> float:
