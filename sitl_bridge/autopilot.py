@@ -8,8 +8,9 @@ the message streams. It has no sockets and never reads a clock: a shell calls
 - ``advance(now_s)`` whenever time passes (physics steps of ``physics_dt_s``, timeouts, streams);
 - ``data_to_send()`` to collect the frames to send to *every* client.
 
-Flavour behaviour (see ENVIRONMENT.md): PX4 enters OFFBOARD only after setpoints have streamed for
-``OFFBOARD_STREAM_MIN_S`` and falls back to AUTO.LOITER with a STATUSTEXT when none came for ``COM_OF_LOSS_T``;
+Flavour behaviour (see ENVIRONMENT.md): PX4 enters OFFBOARD as soon as one offboard setpoint is fresh (younger than
+``COM_OF_LOSS_T``; commander's ``offboardCheck.cpp`` below) and falls back to AUTO.LOITER with a STATUSTEXT when none
+came for ``COM_OF_LOSS_T``;
 ArduPilot's GUIDED keeps a position target forever but drops a velocity/acceleration target after
 ``GUID_TIMEOUT`` (the vehicle stops and holds where it is); an ArduPilot ``plane`` ignores
 SET_POSITION_TARGET_LOCAL_NED (a STATUSTEXT says so once) and takes altitude only from _GLOBAL_INT.
@@ -28,6 +29,8 @@ from companion.dynamics import VehicleLimits
 from companion.errors import ConfigError
 from companion.modes import Flavor, mode_name, px4_mode_name
 from sitl_bridge import _outbound as out
+from sitl_bridge._limit_params import limit_params_for
+from sitl_bridge._response import ResponseInput, ResponseKind, response_for
 from sitl_bridge._transitions import Conditions, Event, FlightState, TransitionDenied, initial_state, transition
 from sitl_bridge.protocol import (
     BadSetpoint,
@@ -57,8 +60,13 @@ from sitl_bridge.vehicle import (
 
 __all__ = ["DEFAULT_STREAM_INTERVALS_S", "OFFBOARD_STREAM_MIN_S", "Autopilot", "AutopilotConfig", "StatusText"]
 
-#: PX4 accepts OFFBOARD only once setpoints have streamed this long, s.
-OFFBOARD_STREAM_MIN_S = 1.0
+#: How long setpoints must have streamed before PX4 accepts OFFBOARD, s: none. PX4's commander makes OFFBOARD
+#: available when the last ``offboard_control_mode`` (published by the mavlink receiver with every
+#: SET_POSITION_TARGET_*) is younger than ``COM_OF_LOSS_T`` and names a controlled quantity
+#: (``src/modules/commander/HealthAndArmingChecks/checks/offboardCheck.cpp`` @0254017, lines 46-66); there is no
+#: minimum stream duration. MAVSDK's ``set_position_velocity_ned(...)`` then ``offboard.start()`` at once therefore
+#: works on real PX4 (issue 10 row 13), and so it does here.
+OFFBOARD_STREAM_MIN_S = 0.0
 HEARTBEAT_INTERVAL_S = 1.0
 #: Default stream intervals (simulation time), s; changed with MAV_CMD_SET_MESSAGE_INTERVAL.
 DEFAULT_STREAM_INTERVALS_S: dict[str, float] = {
@@ -101,10 +109,15 @@ class AutopilotConfig:
     home: Home = field(default_factory=Home)
     system_id: int = 1
     seed: int | None = 0
+    #: ``"autopilot"``: the flavour's own position control (:mod:`sitl_bridge._response`); ``"ideal"``: the
+    #: perfect point-mass tracker, for tests of the planner that must not see an autopilot's lag.
+    response: ResponseKind = "autopilot"
 
     def __post_init__(self) -> None:
         if self.flavor not in ("px4", "ardupilot"):
             raise ConfigError("flavor", f"must be 'px4' or 'ardupilot', got {self.flavor!r}")
+        if self.response not in ("autopilot", "ideal"):
+            raise ConfigError("response", f"must be 'autopilot' or 'ideal', got {self.response!r}")
         if not 1 <= self.system_id <= 255:
             raise ConfigError("system_id", f"must be in 1..255, got {self.system_id}")
 
@@ -139,6 +152,10 @@ class Autopilot:
         self.kind = config.vehicle.kind
         self.home = config.home
         self.codec = MavlinkCodec(system_id=config.system_id, component_id=1)
+        self.response = response_for(config.flavor, config.vehicle.kind, config.response)
+        self._limit_params = limit_params_for(config.flavor, config.vehicle.kind,
+                                              owned_elsewhere=frozenset(p.name for p in self.response.PARAMS))
+        self._ctrl: Any = None
         self.flight: FlightState = initial_state(self.flavor, self.kind)
         self.state = VehicleState()
         seq = np.random.SeedSequence(config.seed)
@@ -146,6 +163,7 @@ class Autopilot:
         self._rng_wind = np.random.default_rng(wind_seed)
         self._rng_noise = np.random.default_rng(noise_seed)
         self.params: dict[str, float] = self._default_params()
+        self._param_ranges = dict(_PARAM_RANGES) | {p.name: (p.lo, p.hi) for p in self.response.PARAMS}
         self.statustexts: list[StatusText] = []
         self.ignored_setpoints = 0
         self.guided_timeouts = 0
@@ -221,7 +239,15 @@ class Autopilot:
         while self.state.t_s + dt <= now_s + 1e-9:
             guidance = self._current_guidance(self.state.t_s)
             was_landed = self.state.landed
-            self.state = step(self.state, guidance, self.vcfg, self._rng_wind)
+            accel = None
+            if not isinstance(guidance, Idle):
+                res = self.response.respond(ResponseInput(guidance=guidance, state=self.state, cfg=self.vcfg,
+                                                          params=self.params, dt_s=dt, mode=self.flight.mode),
+                                            self._ctrl)
+                accel, self._ctrl = res.accel_ned_mps2, res.ctrl
+            else:
+                self._ctrl = None
+            self.state = step(self.state, guidance, self.vcfg, self._rng_wind, accel_cmd_ned_mps2=accel)
             self._after_step(was_landed)
         self._emit_streams(max(now_s, self.state.t_s))
 
@@ -236,6 +262,10 @@ class Autopilot:
             params["GUID_TIMEOUT"] = 3.0
             if self.kind == "plane":
                 params["TKOFF_ALT"] = 50.0
+        for p in self.response.PARAMS:
+            params[p.name] = float(p.default)
+        for lp in self._limit_params.values():
+            params[lp.name] = float(lp.get(self.vcfg))
         lim = self.vcfg.limits
         for name, (attr, idx) in _LIMIT_PARAMS.items():
             value = getattr(lim, attr)
@@ -248,30 +278,45 @@ class Autopilot:
             return
         if not _finite(value):
             self._say(_SEV_WARNING, f"param {name}: must be finite", now_s=now_s)
-        elif name in _LIMIT_PARAMS:
-            lim = self.vcfg.limits.to_dict()
-            attr, idx = _LIMIT_PARAMS[name]
-            if idx is None:
-                lim[attr] = float(value)
-            else:
-                box = list(lim[attr])  # type: ignore[call-overload]
-                box[idx] = float(value)
-                lim[attr] = box
+        elif name in _LIMIT_PARAMS or name in self._limit_params:
             try:
-                new_limits = VehicleLimits(**lim)  # type: ignore[arg-type]
-                new_cfg = replace(self.vcfg, limits=new_limits)
+                new_cfg = self._with_limit_param(name, float(value))
             except ConfigError as exc:
                 self._say(_SEV_WARNING, f"param {name} rejected: {exc}", now_s=now_s)
             else:
                 self.vcfg = new_cfg
-                self.params[name] = float(value)
+                self._refresh_airframe_params()
         else:
-            lo, hi = _PARAM_RANGES[name]
+            lo, hi = self._param_ranges[name]
             if lo <= value <= hi:
                 self.params[name] = float(value)
             else:
                 self._say(_SEV_WARNING, f"param {name}: must be in [{lo}, {hi}]", now_s=now_s)
         self._send_param(name)
+
+    def _with_limit_param(self, name: str, value: float) -> VehicleConfig:
+        """The airframe with one limit parameter set (raises ConfigError when that makes it invalid)."""
+        if name in self._limit_params:
+            return self._limit_params[name].set(self.vcfg, value)
+        lim = self.vcfg.limits.to_dict()
+        attr, idx = _LIMIT_PARAMS[name]
+        if idx is None:
+            lim[attr] = value
+        else:
+            box = list(lim[attr])  # type: ignore[call-overload]
+            box[idx] = value
+            lim[attr] = box
+        # replace() re-runs VehicleConfig's checks: a set cruise speed or loiter radius must still fit the limits
+        return replace(self.vcfg, limits=VehicleLimits(**lim))  # type: ignore[arg-type]
+
+    def _refresh_airframe_params(self) -> None:
+        """Every parameter that reflects the airframe, after one of them changed it."""
+        lim = self.vcfg.limits
+        for name, (attr, idx) in _LIMIT_PARAMS.items():
+            value = getattr(lim, attr)
+            self.params[name] = float(value if idx is None else value[idx])
+        for lp in self._limit_params.values():
+            self.params[lp.name] = float(lp.get(self.vcfg))
 
     def _send_param(self, name: str) -> None:
         names = list(self.params)
@@ -352,6 +397,7 @@ class Autopilot:
         return Track(setpoint=Setpoint(position_ne_m=s.position_ned_m[:2], down_m=s.position_ned_m[2]))
 
     def _enter_mode(self, mode: str, now_s: float) -> None:
+        self._ctrl = None  # the response starts afresh from the vehicle's state, as on a real mode switch
         s = self.state
         n, e, d = s.position_ned_m
         if mode in ("AUTO.TAKEOFF", "TAKEOFF"):
@@ -409,18 +455,28 @@ class Autopilot:
         if self.flavor == "ardupilot" and self.kind == "copter" and mode == "GUIDED" and self._guided_sp:
             sp = self._guided_sp
             timeout = self.params["GUID_TIMEOUT"]
-            if sp.has_velocity_or_accel and now_s - self._guided_sp_s > timeout:
-                # ArduCopter: a velocity/acceleration target older than GUID_TIMEOUT is dropped and the vehicle
-                # brakes to a stop (its stopping point becomes the target); a position that came with it stays
+            stopped = sp.velocity_ne_mps == (0.0, 0.0) and sp.accel_ne_mps2 is None and sp.v_down_mps is None
+            if sp.has_velocity_or_accel and not stopped and now_s - self._guided_sp_s > timeout:
+                # ArduCopter (mode_guided.cpp, posvelaccel_control_run / velaccel_control_run): a target older
+                # than GUID_TIMEOUT has its velocity and acceleration zeroed; the position it came with stays,
+                # moved on by what AC_PosControl extrapolated until then; the response brakes to a stop
                 n, e, d = self.state.position_ned_m
-                vn, ve, _ = self.state.velocity_ned_mps
-                speed = math.hypot(vn, ve)
-                lim = self.vcfg.limits
-                a_brake = 0.5 * min(-lim.accel_body_x_mps2[0], lim.accel_lat_max_mps2)
-                ahead_s = speed / (2.0 * a_brake)
+                pos = sp.position_ne_m
+                if pos is not None and sp.velocity_ne_mps is not None:
+                    age = now_s - self._guided_sp_s
+                    an, ae = sp.accel_ne_mps2 or (0.0, 0.0)
+                    pos = (pos[0] + sp.velocity_ne_mps[0] * age + 0.5 * an * age * age,
+                           pos[1] + sp.velocity_ne_mps[1] * age + 0.5 * ae * age * age)
+                if self.config.response == "ideal" and pos is None:
+                    # the ideal tracker has no braking of its own: aim at its stopping point
+                    vn, ve, _ = self.state.velocity_ned_mps
+                    lim = self.vcfg.limits
+                    a_brake = 0.5 * min(-lim.accel_body_x_mps2[0], lim.accel_lat_max_mps2)
+                    ahead_s = math.hypot(vn, ve) / (2.0 * a_brake)
+                    pos = (n + vn * ahead_s, e + ve * ahead_s)
                 self._guided_sp = Setpoint(
-                    position_ne_m=sp.position_ne_m if sp.position_ne_m is not None else (
-                        n + vn * ahead_s, e + ve * ahead_s),
+                    position_ne_m=pos,
+                    velocity_ne_mps=None if pos is not None else (0.0, 0.0),
                     down_m=sp.down_m if sp.down_m is not None else d,
                     yaw_rad=sp.yaw_rad,
                 )
@@ -659,7 +715,8 @@ class Autopilot:
             elif name == "EXTENDED_SYS_STATE":
                 mode = self.flight.mode
                 msgs.append(out.extended_sys_state(
-                    s, taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
+                    s, self.flavor, self.kind,
+                    taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
                     landing=mode in ("AUTO.LAND", "LAND") and not s.landed))
             elif name == "HOME_POSITION":
                 msgs.append(out.home_position(t, self.home))
