@@ -254,6 +254,8 @@ class Autopilot:
                 params["TKOFF_ALT"] = 50.0
         for p in self.response.PARAMS:
             params[p.name] = float(p.default)
+        # simfw hook: defaults that depend on the airframe (e.g. a trim airspeed inside the speed range)
+        params.update(getattr(self.response, "vehicle_param_defaults", lambda _cfg: {})(self.vcfg))
         lim = self.vcfg.limits
         for name, (attr, idx) in _LIMIT_PARAMS.items():
             value = getattr(lim, attr)
