@@ -27,6 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.dynamics import VehicleLimits
 from companion.errors import ConfigError
 from companion.modes import Flavor, mode_name, px4_mode_name
+from sitl_bridge import _fw_arduplane as apl
 from sitl_bridge import _outbound as out
 from sitl_bridge._response import ResponseInput, ResponseKind, response_for
 from sitl_bridge._transitions import Conditions, Event, FlightState, TransitionDenied, initial_state, transition
@@ -171,6 +172,8 @@ class Autopilot:
         self._guided_sp: Setpoint | None = None
         self._guided_sp_s = 0.0
         self._guided_takeoff = False
+        # ArduPlane GUIDED: what the companion commanded (CHANGE_SPEED/ALTITUDE/HEADING, SET_ATTITUDE_TARGET)
+        self._apl = apl.GuidedCommands()
         # what the current (non-setpoint) mode flies
         self._mode_guidance: Guidance = Idle()
         self._takeoff_down_m: float | None = None
@@ -329,6 +332,11 @@ class Autopilot:
         elif kind == "PARAM_SET":
             if msg.target_system in (0, sysid):
                 self._set_param(str(msg.param_id), float(msg.param_value), now_s)
+        elif kind == "SET_ATTITUDE_TARGET" and self.flavor == "ardupilot" and self.kind == "plane":
+            if msg.target_system in (0, sysid):
+                self._apl = apl.on_attitude_target(
+                    self._apl, in_guided=self.flight.mode == "GUIDED", type_mask=int(msg.type_mask),
+                    q=tuple(float(x) for x in msg.q), thrust=float(msg.thrust), now_s=now_s)
         elif kind == "SET_MODE":
             if msg.target_system == sysid:
                 name = mode_name(self.flavor, self.kind, int(msg.custom_mode))
@@ -357,6 +365,8 @@ class Autopilot:
         old = self.flight
         new = transition(self.flavor, self.kind, old, event, self._conditions(now_s), target=target)
         self.flight = new
+        if new.mode != old.mode:
+            self._apl = apl.GuidedCommands()  # ArduPlane Mode::enter clears guided_state
         if new.armed != old.armed:
             self._say(_SEV_INFO, "Armed" if new.armed else "Disarmed", now_s=now_s)
         if new.mode != old.mode or event in (Event.SET_MODE, Event.ORBIT, Event.REPOSITION, Event.TAKEOFF):
@@ -395,7 +405,7 @@ class Autopilot:
             self._mode_guidance = self._orbit
         elif mode == "GUIDED" and self.flavor == "ardupilot":
             if self.kind == "plane":
-                self._mode_guidance = self._orbit if self._orbit is not None else hold_circle(s, self.vcfg)
+                self._mode_guidance = self._orbit if self._orbit is not None else self._plane_guided_entry()
             elif self._guided_sp is None or not self._guided_takeoff:
                 self._guided_sp = Setpoint(position_ne_m=(n, e), down_m=d)
                 self._guided_sp_s = now_s
@@ -410,6 +420,16 @@ class Autopilot:
         if mode != "GUIDED":
             self._guided_sp = None
             self._guided_takeoff = False
+
+    def _plane_guided_entry(self) -> Circle:
+        """ArduPlane ModeGuided::_enter: loiter (WP_LOITER_RAD, clockwise) round where the plane is (simfw hook)."""
+        s = self.state
+        if self.config.response == "ideal" or "WP_LOITER_RAD" not in self.params:
+            return hold_circle(s, self.vcfg)
+        n, e, d = s.position_ned_m
+        radius = self.params["WP_LOITER_RAD"]
+        return Circle(centre_ne_m=(n, e), radius_m=radius, direction="cw",
+                      speed_mps=self.vcfg.circle_speed_mps(radius, self.params.get("AIRSPEED_CRUISE")), down_m=d)
 
     def _may_fly_from_ground(self) -> bool:
         if not self.flight.armed:
@@ -427,6 +447,9 @@ class Autopilot:
         mode = self.flight.mode
         if self.flavor == "px4" and mode == "OFFBOARD" and self._sp is not None:
             return Track(setpoint=self._sp)
+        if (self.flavor == "ardupilot" and self.kind == "plane" and mode == "GUIDED"
+                and isinstance(self._mode_guidance, Circle) and self.config.response != "ideal"):
+            return apl.ArduPlaneGuided(loiter=self._mode_guidance, commands=self._apl)  # type: ignore[return-value]
         if self.flavor == "ardupilot" and self.kind == "copter" and mode == "GUIDED" and self._guided_sp:
             sp = self._guided_sp
             timeout = self.params["GUID_TIMEOUT"]
@@ -624,16 +647,41 @@ class Autopilot:
             raise TransitionDenied("DO_REPOSITION not supported by this simulator")
         target = self._command_position(cmd)
         if self.kind == "plane":
-            circle = self._circle_from(target, cmd.params[2], cmd.params[0], now_s)
+            radius = cmd.params[2]
+            if _finite(cmd.params[3]) and cmd.params[3] != 0.0 and _finite(radius):
+                radius = -abs(radius)  # ArduPlane: param4 != 0 loiters counter-clockwise (loiter_ccw)
+            circle = self._circle_from(target, radius, cmd.params[0], now_s)
             if circle is None:
                 return mavlink.MAV_RESULT_DENIED
             self._orbit = circle
             self._apply(Event.REPOSITION, now_s)
+            self._apl = replace(self._apl, heading_type="none")  # GCS_MAVLink_Plane: GUIDED_HEADING_NONE
             return mavlink.MAV_RESULT_ACCEPTED
         self._apply(Event.REPOSITION, now_s)
         self._guided_sp = Setpoint(position_ne_m=target[:2], down_m=target[2])
         self._guided_sp_s = now_s
         return mavlink.MAV_RESULT_ACCEPTED
+
+    def _cmd_guided_slew(self, cmd: Command, now_s: float) -> int:
+        """ArduPlane MAV_CMD_GUIDED_CHANGE_SPEED/ALTITUDE/HEADING (43000-43002), in :mod:`_fw_arduplane` (simfw)."""
+        if not (self.flavor == "ardupilot" and self.kind == "plane"):
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        p1, p2, p3 = cmd.params[0], cmd.params[1], cmd.params[2]
+        in_guided = self.flight.mode == "GUIDED"
+        if cmd.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED:
+            result, self._apl = apl.change_speed(self._apl, in_guided=in_guided, params=self.params,
+                                                 speed_type=p1, airspeed_mps=p2, accel_mps2=p3)
+        elif cmd.command == mavlink.MAV_CMD_GUIDED_CHANGE_ALTITUDE:
+            z = cmd.params[6]
+            frame = cmd.frame if cmd.is_int else mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+            relative = frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            down = -z if relative else self.home.alt_m - z
+            result, self._apl = apl.change_altitude(self._apl, in_guided=in_guided, z_m=z, down_m=down,
+                                                    rate_mps=p3)
+        else:
+            result, self._apl = apl.change_heading(self._apl, in_guided=in_guided, heading_type=p1,
+                                                   heading_deg=p2, accel_limit_mps2=p3, now_s=now_s)
+        return result
 
     def _cmd_message_interval(self, cmd: Command, now_s: float) -> int:
         msg_id, interval_us = cmd.params[0], cmd.params[1]
@@ -718,4 +766,7 @@ _COMMANDS = {
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: Autopilot._cmd_message_interval,
     mavlink.MAV_CMD_REQUEST_MESSAGE: Autopilot._cmd_request_message,
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Autopilot._cmd_request_message,
+    mavlink.MAV_CMD_GUIDED_CHANGE_SPEED: Autopilot._cmd_guided_slew,
+    mavlink.MAV_CMD_GUIDED_CHANGE_ALTITUDE: Autopilot._cmd_guided_slew,
+    mavlink.MAV_CMD_GUIDED_CHANGE_HEADING: Autopilot._cmd_guided_slew,
 }

@@ -200,7 +200,7 @@ def test_limits_file_is_used_and_exposed_as_parameters(tmp_path):
         sock.sendto(mavlink.MAVLink_param_request_list_message(1, 1).pack(mav), ("127.0.0.1", sim.port))
         values = {}
         end = time.monotonic() + 3.0
-        while time.monotonic() < end and len(values) < 9:
+        while time.monotonic() < end and not {"SIM_V_MIN", "SIM_R_MIN", "SIM_AX_LO"} <= values.keys():
             try:
                 data = sock.recv(65536)
             except TimeoutError:
