@@ -138,7 +138,6 @@ def setpoints(out: list) -> list[SendSetpoint]:  # type: ignore[type-arg]
         ({}, {"frame": 7}, 3, "frame"),
         ({}, {"x": 0x7FFFFFFF}, 2, "centre"),
         ({}, {"y": 200_000_000}, 2, "fence"),
-        ({"flavor": "ardupilot", "kind": "plane"}, {}, 3, "ArduPlane ignores LOCAL_NED"),
     ],
 )
 def test_bad_requests_are_refused_with_a_reason(rig: dict, orbit: dict, result: int, reason: str) -> None:  # type: ignore[type-arg]
@@ -347,7 +346,9 @@ def test_late_plan_is_replanned_not_spliced_in_the_past() -> None:
 
 
 def test_follow_target_replans_and_the_splice_has_no_jump() -> None:
-    r = Rig(replan_period_s=10.0, centre_moved_m=50.0)
+    # the time-indexed stream (a multicopter's executor) is continuous across a splice; a fixed-wing's
+    # path-indexed stream follows the aircraft instead (tests/test_exec_*.py)
+    r = Rig(kind="copter", replan_period_s=10.0, centre_moved_m=50.0)
     r.take_control()
     r.run(30.0)
     lat = HOME[0] + 100.0 / 6_378_137.0 * 180 / math.pi  # the target is 100 m north of the circle's centre

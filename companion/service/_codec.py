@@ -34,6 +34,7 @@ from companion.service._events import (
     OutCommand,
     SendCommand,
     SendCommandAck,
+    SendCommandInt,
     SendHeartbeat,
     SendSetpoint,
     SendStatusText,
@@ -147,6 +148,9 @@ class MavlinkCodec:
                 x, y, z, vx, vy, vz, ax, ay, az, 0.0, 0.0)
         if isinstance(cmd, SendCommand):
             return m.command_long_encode(cmd.target_system, cmd.target_component, cmd.command, 0, *cmd.params)
+        if isinstance(cmd, SendCommandInt):
+            return m.command_int_encode(cmd.target_system, cmd.target_component, cmd.frame, cmd.command, 0, 0,
+                                        *cmd.params, cmd.x, cmd.y, cmd.z)
         if isinstance(cmd, SendCommandAck):
             return m.command_ack_encode(cmd.command, cmd.result, 0, 0, cmd.target_system, cmd.target_component)
         if isinstance(cmd, SendStatusText):

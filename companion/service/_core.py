@@ -40,6 +40,7 @@ from companion.service._events import (
     SendTimesync,
     TimesyncIn,
 )
+from companion.service._executors import ExecInput, Executor, LinkTarget, Progress, executor_for, planning_limits
 from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlState, next_state
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
@@ -94,6 +95,15 @@ _MAX_TAKEOVER_DEVIATION_M = 30.0
 
 
 _SPEED_TOLERANCE = 0.02
+
+
+def _at_speed(sp: Setpoint, speed_mps: float) -> Setpoint:
+    """The start of a fixed-wing plan at the speed it will fly (its direction kept; geometry is what it follows)."""
+    vn, ve, vd = sp.velocity_ned_mps
+    speed = math.hypot(vn, ve)
+    if speed < 1e-6:
+        return sp
+    return Setpoint(sp.t_s, sp.position_ned_m, (vn * speed_mps / speed, ve * speed_mps / speed, vd), sp.accel_ned_mps2)
 
 
 def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
@@ -208,6 +218,12 @@ class CompanionCore:
         self._intervals_requested_s = -math.inf
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
+        self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
+        self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
+        self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
+        self._executor: Executor | None = None
+        self._executor_key: tuple[str | None, str | None] = (None, None)
+        self._exec_state: object = None
         self.stream_session = 0  # +1 each time streaming starts (setpoint intervals are per session)
 
     # ------------------------------------------------------------------ clock
@@ -363,7 +379,10 @@ class CompanionCore:
         else:
             pre_arc = predict_arc(self.vehicle)
             start = pre_arc.at(t_eff)
-        start = _speed_into_limits(start, self.cfg.limits)
+        limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
+                                         cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
+        start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
+        self.plan_speed_mps = v_plan
         target = self.target
         moving = None
         if target is not None:
@@ -378,7 +397,7 @@ class CompanionCore:
                              v_north_mps=start.velocity_ned_mps[0], v_east_mps=start.velocity_ned_mps[1]),
             circle=TargetCircle(north_m=centre_ne_m[0], east_m=centre_ne_m[1], radius_m=req.radius_m,
                                 direction=direction),  # type: ignore[arg-type]
-            limits=self.cfg.limits, target=moving, id=f"plan-{self._plan_ids}")
+            limits=limits, target=moving, id=f"plan-{self._plan_ids}")
         self.pending = _Pending(self._plan_ids, t_eff, reason, centre_ne_m, now_s, pre_arc, retries)
         self._last_plan_request_s = now_s
         out.append(StartPlanning(self._plan_ids, scenario, t_eff, reason))
@@ -426,6 +445,7 @@ class CompanionCore:
         self.arrival_s = seg.t_end_s
         self._arrived_logged = False
         self._planned_centre = p.centre_ne_m
+        self._exec_state = None
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None
@@ -441,7 +461,7 @@ class CompanionCore:
         out.append(PlanStarted(plan, self.plan_index, p.t_effect_s, p.reason, -down))
         out.append(CircleSet("target", p.centre_ne_m, req.radius_m, direction))
         text = (f"plan {self.plan_index}: {plan.length_m or 0:.0f} m, {plan.duration_s or 0:.0f} s, "
-                f"arrive {direction}")
+                f"arrive {direction}" + ("" if self.plan_speed_mps is None else f", at {self.plan_speed_mps:.1f} m/s"))
         return out + self._say(SEV_INFO, "info", "plan", text)
 
     def plan_error(self, plan_id: int, reason: str, now_s: float) -> list[Output]:
@@ -486,11 +506,13 @@ class CompanionCore:
                     SEV_ERROR, "error", "control", f"autopilot did not enter {OFFBOARD_MODE[v.flavor or 'px4']}")
             if self._mode_requested_s is None and now_s - self._stream_start_s >= self.cfg.stream_warmup_s:
                 self._mode_requested_s = now_s
-                out.append(self._mode_command(offboard=True))
+                out.append(self._mode_command(offboard=True, now_s=now_s))
                 out.append(Log("info", "control", f"requesting {OFFBOARD_MODE[v.flavor or 'px4']}"))
         if self.state is ControlState.ACTIVE:
             out += self._replan_policy(now_s)
-            if self.arrival_s is not None and now_s >= self.arrival_s and not self._arrived_logged:
+            arrived = self.progress.arrived if self.progress is not None else \
+                self.arrival_s is not None and now_s >= self.arrival_s
+            if arrived and not self._arrived_logged:
                 self._arrived_logged = True
                 out += self._say(SEV_INFO, "info", "plan", "arrived on the circle: holding it")
         if self.streaming:
@@ -512,8 +534,27 @@ class CompanionCore:
             return self._begin_planning(now_s, "periodic replan", (t.north_m, t.east_m))
         return []
 
+    @property
+    def executor(self) -> Executor:
+        """The executor for this vehicle (:mod:`companion.service._executors`), chosen by flavour and kind."""
+        key = (self.vehicle.flavor, self.vehicle.kind)
+        if self._executor is None or key != self._executor_key:
+            self._executor = executor_for(*key, limits=self.cfg.limits)
+            self._executor_key = key
+            self._exec_state = None
+        return self._executor
+
+    def _exec_input(self, now_s: float) -> ExecInput:
+        ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
+        return ExecInput(now_s, self.schedule, self.vehicle,
+                         LinkTarget(self.vehicle.system_id or 1, self.cfg.target_component, ms),
+                         active=self.state is ControlState.ACTIVE,
+                         arrival_tolerance_m=getattr(self.cfg, "arrival_tolerance_m", 10.0))
+
     def _emit_setpoint(self, now_s: float) -> list[Output]:
-        sp = self.schedule.setpoint_at(now_s)
+        step = self.executor.step(self._exec_input(now_s), self._exec_state)
+        self._exec_state, self.progress = step.state, step.progress
+        sp = step.reference
         why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
                              altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,
                              can_hover=self.vehicle.kind == "copter")
@@ -521,8 +562,8 @@ class CompanionCore:
             self.stats.setpoints_refused += 1
             return self._fire(ControlEvent.UNSAFE, now_s) + self._say(SEV_ERROR, "error", "setpoint",
                                                                       f"{why}: holding")
-        self.stats.setpoints_sent += 1
-        return [self.setpoint_command(sp, now_s)]
+        self.stats.setpoints_sent += 1 if step.commands else 0
+        return list(step.commands)
 
     def setpoint_command(self, sp: Setpoint, now_s: float) -> SendSetpoint:
         ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
@@ -554,7 +595,7 @@ class CompanionCore:
         had_control = self.state in STREAMING_STATES
         out = self._fire(ControlEvent.STOP, now_s)
         if had_control:
-            out.append(self._mode_command(offboard=False))
+            out.append(self._mode_command(offboard=False, now_s=now_s))
         return out + self._say(SEV_INFO, "info", "control", f"{reason}: hold requested" if had_control else reason)
 
     # ------------------------------------------------------------------ helpers
@@ -562,20 +603,27 @@ class CompanionCore:
         old = self.state
         self.state = next_state(old, event)
         out: list[Output] = []
+        if old in STREAMING_STATES and self.state is ControlState.IDLE and not self.schedule.empty:
+            out += self.executor.release(self._exec_input(now_s))  # (ArduPlane: clear its heading mode)
         if self.state is ControlState.IDLE:
             self.pending = None
             self.schedule = Schedule()
             self._stream_start_s = None
             self._mode_requested_s = None
+            self._exec_state = None
+            self.progress = None
             if event in (ControlEvent.UNSAFE,):
-                out.append(self._mode_command(offboard=False))
+                out.append(self._mode_command(offboard=False, now_s=now_s))
         if self.state is ControlState.STARTING and old is not ControlState.STARTING:
             self.stream_session += 1
         if old is not self.state:
             out.append(Log("info", "state", f"{old.name} -> {self.state.name} on {event.name}"))
         return out
 
-    def _mode_command(self, *, offboard: bool) -> SendCommand:
+    def _mode_command(self, *, offboard: bool, now_s: float = 0.0) -> OutCommand:
+        own = self.executor.mode_command(self._exec_input(now_s), offboard=offboard)
+        if own is not None:  # (ArduPlane: DO_REPOSITION to the safe loiter point; LOITER is 12, not 5)
+            return own
         v = self.vehicle
         base = float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if v.armed else 0))
         if v.flavor == "ardupilot":

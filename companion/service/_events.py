@@ -139,6 +139,21 @@ class SendCommand:
 
 
 @dataclass(frozen=True, slots=True)
+class SendCommandInt:
+    """COMMAND_INT to the autopilot: ``x``/``y`` already scaled by the caller's frame (degE7 for global frames),
+    ``z`` in metres. ArduPlane reads DO_REPOSITION and the GUIDED_CHANGE_* commands only as COMMAND_INT."""
+
+    target_system: int
+    target_component: int
+    command: int
+    frame: int
+    params: tuple[float, float, float, float]
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class SendCommandAck:
     command: int
     result: int  # MAV_RESULT
@@ -158,4 +173,5 @@ class SendTimesync:
     ts1: int
 
 
-OutCommand = SendHeartbeat | SendSetpoint | SendCommand | SendCommandAck | SendStatusText | SendTimesync
+OutCommand = (SendHeartbeat | SendSetpoint | SendCommand | SendCommandInt | SendCommandAck | SendStatusText
+              | SendTimesync)

@@ -134,9 +134,6 @@ def _centre(cmd: CommandRequest, vehicle: VehicleState) -> tuple[float, float]:
 def _check_vehicle(v: VehicleState, *, altitude_min_m: float, now_s: float, position_timeout_s: float) -> None:
     if v.flavor is None:
         raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED, "no autopilot heartbeat yet")
-    if v.flavor == "ardupilot" and v.kind == "plane":
-        raise RequestRefused(MAV_RESULT_UNSUPPORTED,
-                             "ArduPlane ignores LOCAL_NED setpoints: use its own orbit")
     if not v.armed:
         raise RequestRefused(MAV_RESULT_DENIED, "vehicle disarmed")
     if not v.airborne(altitude_min_m=altitude_min_m):

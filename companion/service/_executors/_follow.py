@@ -1,0 +1,82 @@
+"""Path-indexed progress (pure), shared by the fixed-wing executors: where along the plan the aircraft is.
+
+The aircraft is followed by its own position, never by the clock: each tick its position is projected onto the
+transfer (:func:`companion.service._executors._path.project`, in a window around the last progress so the
+progress never jumps to a part of the path that passes close by), and once the projection reaches the
+transfer's end it is projected onto the target circle from then on (sticky: a plane that overshoots the end
+stays on the circle). "Arrived" is on the circle and within the arrival tolerance of it. A new plan (a replan
+splices a new segment in) starts the progress again from its own start.
+
+Before the first plan takes effect there is no transfer yet: the reference is the predicted arc the vehicle is
+flying by itself (time-indexed, as for every executor).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+from companion.service._executors._base import ExecInput, Progress, arc_reference, plan_parts
+from companion.service._executors._path import PathPoint, SampledPath, project, project_circle, sample_segment
+from companion.service._schedule import CircleHold, PlanSegment, Setpoint
+
+__all__ = ["FollowState", "Following", "follow", "reference_setpoint"]
+
+#: the projection is "at the end" this close to it (m)
+_END_MARGIN_M = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class FollowState:
+    seg: PlanSegment
+    path: SampledPath
+    s_m: float = 0.0
+    on_circle: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Following:
+    """What :func:`follow` found: the path point, its altitude, the state, the progress; ``point`` is None
+    while the vehicle still flies itself (``fallback`` is then the time-indexed predicted arc)."""
+
+    point: PathPoint | None
+    down_m: float
+    circle: CircleHold | None
+    state: FollowState | None
+    progress: Progress
+    fallback: Setpoint | None
+
+
+def follow(inp: ExecInput, state: Any) -> Following:
+    seg, hold = plan_parts(inp.schedule, inp.now_s)
+    pos = inp.vehicle.position_ned_m
+    if seg is None or pos is None:
+        sp, _ = arc_reference(inp.schedule, inp.now_s)
+        return Following(None, sp.position_ned_m[2], hold, None, Progress(0.0, math.nan, math.nan, False, False), sp)
+    st = state if isinstance(state, FollowState) and state.seg is seg else FollowState(seg, sample_segment(seg))
+    q = (pos[0], pos[1])
+    length = st.path.length_m
+    down = seg.down_m
+    if not st.on_circle:
+        pt = project(st.path, q, s_hint_m=st.s_m)
+        at_end = pt.s_m >= length - _END_MARGIN_M
+        st = replace(st, s_m=max(st.s_m, pt.s_m) if not at_end else length, on_circle=at_end and hold is not None)
+        if not st.on_circle:
+            prog = Progress(pt.s_m, length, pt.cross_track_m, False, False)
+            return Following(pt, down, hold, st, prog, None)
+    assert hold is not None
+    pt = project_circle(hold.centre_ne_m, hold.radius_m, hold.direction, q, speed_mps=hold.speed_mps)
+    arrived = abs(pt.cross_track_m) <= inp.arrival_tolerance_m
+    return Following(pt, hold.down_m, hold, st, Progress(length, length, pt.cross_track_m, True, arrived), None)
+
+
+def reference_setpoint(pt: PathPoint, down_m: float, t_s: float, *, speed_mps: float | None = None) -> Setpoint:
+    """The path point as a full setpoint: tangent velocity at ``speed_mps`` (default: the plan's speed there)
+    and the acceleration normal to it that turns on the path's curvature (``kappa v^2``, to the right for
+    ``kappa`` > 0), local NED."""
+    v = pt.speed_mps if speed_mps is None else speed_mps
+    tn, te = pt.tangent_ne
+    a_n = pt.kappa_inv_m * v * v
+    return Setpoint(t_s, (pt.position_ne_m[0], pt.position_ne_m[1], down_m), (v * tn, v * te, 0.0),
+                    (-a_n * te, a_n * tn, 0.0))

@@ -1,0 +1,89 @@
+"""The path-indexed executor for PX4 fixed-wing offboard: the setpoint is chosen from where the aircraft is.
+
+What PX4 does with an offboard ``SET_POSITION_TARGET_LOCAL_NED`` on a fixed-wing (PX4-Autopilot main,
+``src/modules/fw_mode_manager/FixedWingModeManager.cpp``, the offboard branch that fills
+``_pos_sp_triplet.current`` from ``trajectory_setpoint``, and ``control_auto_path``):
+
+- with a finite velocity the setpoint is flown in *path mode*: ``navigatePathTangent(curr_pos, curr_wp,
+  velocity_2d.normalized(), ...)`` takes the position as the closest point of a path and the velocity's
+  *direction* as its tangent; the acceleration component normal to the velocity becomes a turn radius
+  (``loiter_radius = direction * |v|^2 / |a_normal|``), i.e. the path's curvature, fed forward to NPFG. Where the
+  point is along the path is ignored, and so is the commanded speed (``cruising_speed`` is NAN: TECS flies the
+  trim airspeed, FW_AIRSPD_TRIM) and the along-track acceleration;
+- with position only it flies straight at the point (*waypoint mode*, ``navigateWaypoints``).
+
+So a setpoint that moves with the clock drifts along the path whenever the aircraft's real speed differs from the
+plan's, and NPFG sees the along-track error as nothing at all while the tangent it is given belongs to another
+part of the path. This executor gives PX4 what path mode rewards: the projection of the aircraft's own position
+onto the plan (then onto the circle), the tangent there, and ``kappa v^2`` normal to it so that PX4 recovers the
+path's own radius of curvature (strategy ``"project"``, the default). Strategy ``"lookahead"`` sends a point
+``lookahead_m`` further along, position only (waypoint mode): the simple carrot, kept to measure against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from companion.service._events import OutCommand
+from companion.service._executors._base import ExecInput, ExecStep
+from companion.service._executors._follow import follow, reference_setpoint
+from companion.service._executors._path import PathPoint, project_circle
+from companion.service._executors._time import TYPE_MASK_POS_VEL_ACC, TYPE_MASK_POSITION, setpoint_message
+
+__all__ = ["STRATEGIES", "Px4FixedWingExecutor"]
+
+STRATEGIES = ("project", "lookahead")
+
+
+@dataclass(frozen=True, slots=True)
+class Px4FixedWingExecutor:
+    strategy: str = "project"
+    lookahead_m: float = 60.0
+    name: str = "px4-fw-path"
+
+    def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
+        if not self.lookahead_m > 0:
+            raise ValueError(f"lookahead_m must be > 0, got {self.lookahead_m}")
+
+    def step(self, inp: ExecInput, state: Any) -> ExecStep:
+        f = follow(inp, state)
+        if f.point is None:
+            assert f.fallback is not None
+            return ExecStep((setpoint_message(f.fallback, inp.link),), f.fallback, f.progress, f.state)
+        pt = f.point
+        mask = TYPE_MASK_POS_VEL_ACC
+        if self.strategy == "lookahead":
+            pt = self._ahead(pt, f)
+            mask = TYPE_MASK_POSITION
+        ref = reference_setpoint(pt, f.down_m, inp.now_s)
+        cmds: tuple[OutCommand, ...] = (setpoint_message(ref, inp.link, mask),)
+        return ExecStep(cmds, ref, f.progress, f.state)
+
+    def _ahead(self, pt: PathPoint, f: Any) -> PathPoint:
+        if not f.progress.on_circle:
+            s = f.state.path.s_m[-1]
+            if pt.s_m + self.lookahead_m <= s or f.circle is None:
+                return f.state.path.point_at(pt.s_m + self.lookahead_m)
+            rest = pt.s_m + self.lookahead_m - s  # beyond the transfer's end: continue on the circle
+            return _along_circle(f.circle, f.state.path.point_at(s).position_ne_m, rest)
+        return _along_circle(f.circle, pt.position_ne_m, self.lookahead_m)
+
+    def mode_command(self, inp: ExecInput, *, offboard: bool) -> OutCommand | None:
+        return None  # PX4: the core's OFFBOARD / AUTO.LOITER
+
+    def release(self, inp: ExecInput) -> tuple[OutCommand, ...]:
+        return ()
+
+
+def _along_circle(hold: Any, from_ne_m: tuple[float, float], dist_m: float) -> PathPoint:
+    import math
+
+    c = hold.centre_ne_m
+    phi = math.atan2(from_ne_m[1] - c[1], from_ne_m[0] - c[0])
+    sign = 1.0 if hold.direction == "cw" else -1.0
+    phi += sign * dist_m / hold.radius_m
+    p = (c[0] + hold.radius_m * math.cos(phi), c[1] + hold.radius_m * math.sin(phi))
+    return project_circle(c, hold.radius_m, hold.direction, p, speed_mps=hold.speed_mps)
