@@ -25,6 +25,7 @@ from companion.service._codec import MavlinkCodec
 from companion.service._config import ServiceConfig
 from companion.service._core import CircleSet, CompanionCore, Log, Output, PlanStarted, StartPlanning
 from companion.service._events import LocalPosition, SendSetpoint
+from companion.service._executors._deadman import Deadman
 from companion.service._offboard import ControlState
 from companion.service._recorder import NoOpRecorder
 from companion.service._sdnotify import SdNotifier
@@ -64,6 +65,7 @@ class CompanionService:
         self.setpoint_log: list[tuple[float, float, float, float, float]] = []
         self.events: list[Log] = []
         self.ready = asyncio.Event()
+        self.deadman = Deadman()  # ArduPlane's heading mode outlives us: a separate process releases it
 
     # ------------------------------------------------------------------ clock
     def now_s(self) -> float:
@@ -197,6 +199,15 @@ class CompanionService:
                 delay = 0.0
             await asyncio.sleep(max(delay, 0.0))
 
+    def _setpoint_tick(self, now: float) -> list[Output]:
+        outs = self.core.on_setpoint_timer(now)
+        ex = self.core.executor
+        wanted = self.core.streaming and getattr(ex, "needs_deadman", False)
+        frames = b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now))) if wanted and \
+            not self.deadman.armed else b""
+        self.deadman.update(wanted=wanted, frames=frames, peers=tuple(getattr(self.transport, "peers", {})))
+        return outs
+
     async def _housekeeping(self) -> None:
         wd = self.notifier.watchdog_s
         period_wall = min(wd / 2 if wd else 1.0, 1.0)
@@ -229,7 +240,7 @@ class CompanionService:
             self._kill_workers()
             raise
         self._tasks = [
-            asyncio.create_task(self._every(self.cfg.setpoint_period_s, self.core.on_setpoint_timer)),
+            asyncio.create_task(self._every(self.cfg.setpoint_period_s, self._setpoint_tick)),
             asyncio.create_task(self._every(1.0 / self.cfg.heartbeat_hz, self.core.on_heartbeat_timer)),
             asyncio.create_task(self._housekeeping()),
         ]
@@ -263,6 +274,7 @@ class CompanionService:
                 await t
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
+        self.deadman.close()
         self._kill_workers()
         await asyncio.to_thread(self.recorder.close, 0.8)
         await self.transport.close()

@@ -138,6 +138,8 @@ class ArduPlaneHeadingExecutor:
     heading_period_s: float = 0.2
     guided_p_rad_per_rad: float = GUIDED_P_RAD_PER_RAD
     name: str = "arduplane-heading"
+    #: the heading mode has no timeout: the service runs :mod:`._deadman` while this executor streams
+    needs_deadman: bool = True
 
     def lookahead_m(self, speed_mps: float) -> float:
         return max(self.lookahead_min_m, self.lookahead_s * speed_mps)

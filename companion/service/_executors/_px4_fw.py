@@ -22,7 +22,8 @@ path's own radius of curvature (strategy ``"project"``, the default). Strategy `
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import Any
 
 from companion.service._events import OutCommand
@@ -40,6 +41,9 @@ STRATEGIES = ("project", "lookahead")
 class Px4FixedWingExecutor:
     strategy: str = "project"
     lookahead_m: float = 60.0
+    #: the curvature fed forward is the path's this far ahead, s of flight: PX4's roll follows its setpoint with
+    #: a first-order lag of FW_R_TC (0.4 s, fw_att_control_params.c), so a curvature change is asked that early
+    curvature_lead_s: float = 0.4
     name: str = "px4-fw-path"
 
     def __post_init__(self) -> None:
@@ -55,21 +59,26 @@ class Px4FixedWingExecutor:
             return ExecStep((setpoint_message(f.fallback, inp.link),), f.fallback, f.progress, f.state)
         pt = f.point
         mask = TYPE_MASK_POS_VEL_ACC
+        if self.curvature_lead_s > 0 and self.strategy == "project":
+            vn, ve, _ = inp.vehicle.velocity_ned_mps
+            ahead = self._ahead(pt, f, self.curvature_lead_s * math.hypot(vn, ve))
+            pt = replace(pt, kappa_inv_m=ahead.kappa_inv_m)
         if self.strategy == "lookahead":
-            pt = self._ahead(pt, f)
+            pt = self._ahead(pt, f, self.lookahead_m)
             mask = TYPE_MASK_POSITION
         ref = reference_setpoint(pt, f.down_m, inp.now_s)
         cmds: tuple[OutCommand, ...] = (setpoint_message(ref, inp.link, mask),)
         return ExecStep(cmds, ref, f.progress, f.state)
 
-    def _ahead(self, pt: PathPoint, f: Any) -> PathPoint:
+    def _ahead(self, pt: PathPoint, f: Any, dist_m: float) -> PathPoint:
+        """The plan's point ``dist_m`` further along (past the transfer's end: on the circle)."""
         if not f.progress.on_circle:
             s = f.state.path.s_m[-1]
-            if pt.s_m + self.lookahead_m <= s or f.circle is None:
-                return f.state.path.point_at(pt.s_m + self.lookahead_m)
-            rest = pt.s_m + self.lookahead_m - s  # beyond the transfer's end: continue on the circle
+            if pt.s_m + dist_m <= s or f.circle is None:
+                return f.state.path.point_at(pt.s_m + dist_m)
+            rest = pt.s_m + dist_m - s  # beyond the transfer's end: continue on the circle
             return _along_circle(f.circle, f.state.path.point_at(s).position_ne_m, rest)
-        return _along_circle(f.circle, pt.position_ne_m, self.lookahead_m)
+        return _along_circle(f.circle, pt.position_ne_m, dist_m)
 
     def mode_command(self, inp: ExecInput, *, offboard: bool) -> OutCommand | None:
         return None  # PX4: the core's OFFBOARD / AUTO.LOITER
@@ -79,8 +88,6 @@ class Px4FixedWingExecutor:
 
 
 def _along_circle(hold: Any, from_ne_m: tuple[float, float], dist_m: float) -> PathPoint:
-    import math
-
     c = hold.centre_ne_m
     phi = math.atan2(from_ne_m[1] - c[1], from_ne_m[0] - c[0])
     sign = 1.0 if hold.direction == "cw" else -1.0
