@@ -44,7 +44,10 @@ class Px4FixedWingExecutor:
     #: the curvature fed forward is the path's this far ahead, s of flight: PX4's roll follows its setpoint with
     #: a first-order lag of FW_R_TC (0.4 s, fw_att_control_params.c), so a curvature change is asked that early
     curvature_lead_s: float = 0.4
-    name: str = "px4-fw-path"
+
+    @property
+    def name(self) -> str:
+        return f"px4-fw-{self.strategy}"
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
