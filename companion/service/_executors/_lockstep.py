@@ -191,9 +191,7 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     """Fly one transfer; ``trim_mps`` is what the aircraft flies, ``planned_mps`` what the companion plans at
     (its configured cruise speed; default: the trim, i.e. FW_AIRSPD_TRIM read right)."""
     if planner is None:
-        from companion.service.dubins_plan import plan_dubins
-
-        planner = plan_dubins
+        planner = _dubins_at_start_speed
     planned = trim_mps if planned_mps is None else planned_mps
     lp = _Loop(flavor, limits, planner, executor, default_speed_mps=planned)
     if flavor == "px4":
@@ -254,6 +252,15 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     if keep_track:
         res.track = track
     return res
+
+
+def _dubins_at_start_speed(scenario: Scenario) -> Plan:
+    """The analytic shortest path (companion.baselines), flown at the start's speed (the speed planned at)."""
+    from companion.baselines import plan_dubins
+
+    lim = scenario.limits
+    speed = min(max(scenario.start.speed_mps, lim.v_min_mps), lim.v_max_mps)
+    return plan_dubins(scenario, sample_dt_s=0.5, speed_mps=speed)
 
 
 def _executor_named(name: str, limits: VehicleLimits) -> Executor | None:
