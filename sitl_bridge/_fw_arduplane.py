@@ -355,9 +355,8 @@ def _slew(current: float, target: float, rate: float, dt: float) -> float:
 
 def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput:
     """One control step of ArduPlane's navigation, TECS stand-in and roll loop (see the module header)."""
-    g, s, p, cfg, dt = inp.guidance, inp.state, inp.params, inp.cfg, inp.dt_s
-    if isinstance(g, Circle):
-        g = ArduPlaneGuided(loiter=g)
+    s, p, cfg, dt = inp.state, inp.params, inp.cfg, inp.dt_s
+    g: object = ArduPlaneGuided(loiter=inp.guidance) if isinstance(inp.guidance, Circle) else inp.guidance
     if not isinstance(g, ArduPlaneGuided | Launch):
         return _ideal.respond(inp, None)  # nothing else reaches a plane in this simulator
     if ctrl is None:

@@ -45,6 +45,7 @@ from companion.service._events import (
     SendTimesync,
     TimesyncIn,
 )
+from companion.service._executors import ExecInput, Executor, LinkTarget, Progress, executor_for, planning_limits
 from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlState, next_state
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
@@ -114,6 +115,15 @@ _SPEED_TOLERANCE = 0.02
 #: this many in a row that agree are a real jump of the vehicle's clock.
 _TIMESYNC_TOLERANCE_S = 0.25
 _TIMESYNC_JUMP_COUNT = 5
+
+
+def _at_speed(sp: Setpoint, speed_mps: float) -> Setpoint:
+    """The start of a fixed-wing plan at the speed it will fly (its direction kept; geometry is what it follows)."""
+    vn, ve, vd = sp.velocity_ned_mps
+    speed = math.hypot(vn, ve)
+    if speed < 1e-6:
+        return sp
+    return Setpoint(sp.t_s, sp.position_ned_m, (vn * speed_mps / speed, ve * speed_mps / speed, vd), sp.accel_ned_mps2)
 
 
 def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
@@ -238,6 +248,12 @@ class CompanionCore:
         self._intervals_requested_s = -math.inf
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
+        self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
+        self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
+        self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
+        self._executor: Executor | None = None
+        self._executor_key: tuple[str | None, str | None] = (None, None)
+        self._exec_state: object = None
         self.stream_session = 0  # +1 each time streaming starts (setpoint intervals are per session)
         # commands that survive loss (see _resend.py): the mode command being repeated, and recent requests
         self.resend: Resend | None = None
@@ -439,7 +455,10 @@ class CompanionCore:
         else:
             pre_arc = predict_arc(self.vehicle)
             start = pre_arc.at(t_eff)
-        start = _speed_into_limits(start, self.cfg.limits)
+        limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
+                                         cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
+        start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
+        self.plan_speed_mps = v_plan
         target = self.target
         moving = None
         if target is not None:
@@ -453,7 +472,7 @@ class CompanionCore:
                              v_north_mps=start.velocity_ned_mps[0], v_east_mps=start.velocity_ned_mps[1]),
             circle=TargetCircle(north_m=centre_ne_m[0], east_m=centre_ne_m[1], radius_m=req.radius_m,
                                 direction=direction),  # type: ignore[arg-type]
-            limits=self.cfg.limits, target=moving, id=f"plan-{self._plan_ids + 1}")
+            limits=limits, target=moving, id=f"plan-{self._plan_ids + 1}")
         return scenario, t_eff, pre_arc, centre_ne_m
 
     def _begin_planning(self, now_s: float, reason: str, centre_ne_m: tuple[float, float],
@@ -512,6 +531,7 @@ class CompanionCore:
         self.arrived_s = None
         self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
+        self._exec_state = None
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None
@@ -527,7 +547,7 @@ class CompanionCore:
         out.append(PlanStarted(plan, self.plan_index, p.t_effect_s, p.reason, -down))
         out.append(CircleSet("target", p.centre_ne_m, req.radius_m, direction))
         text = (f"plan {self.plan_index}: {plan.length_m or 0:.0f} m, {plan.duration_s or 0:.0f} s, "
-                f"arrive {direction}")
+                f"arrive {direction}" + ("" if self.plan_speed_mps is None else f", at {self.plan_speed_mps:.1f} m/s"))
         return out + self._say(SEV_INFO, "info", "plan", text)
 
     def plan_error(self, plan_id: int, reason: str, now_s: float) -> list[Output]:
@@ -572,7 +592,7 @@ class CompanionCore:
                     SEV_ERROR, "error", "control", f"autopilot did not enter {OFFBOARD_MODE[v.flavor or 'px4']}")
             if self._mode_requested_s is None and now_s - self._stream_start_s >= self.cfg.stream_warmup_s:
                 self._mode_requested_s = now_s
-                self._start_resend("offboard", self._mode_command(offboard=True), now_s)
+                self._start_resend("offboard", self._mode_command(offboard=True, now_s=now_s), now_s)
                 out.append(Log("info", "control", f"requesting {OFFBOARD_MODE[v.flavor or 'px4']}"))
             if self._resend_kind == "offboard" and self.resend is not None:
                 again = self.resend.due(now_s)  # every 0.5 s until the HEARTBEAT shows it (or the timeout above)
@@ -591,7 +611,11 @@ class CompanionCore:
     def _arrival(self, now_s: float) -> list[Output]:
         """"Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
         the circle; a plan whose clock ran out with the vehicle elsewhere is said so, once."""
-        if self.arrival_s is None or now_s < self.arrival_s or self._arrived_logged or self.request is None:
+        if self.arrival_s is None or self._arrived_logged or self.request is None:
+            return []
+        # a path-indexed executor (fixed-wing) knows where along the plan the vehicle is; otherwise the plan's clock
+        ended = now_s >= self.arrival_s or (self.progress is not None and self.progress.on_circle)
+        if not ended:
             return []
         p, centre = self.vehicle.position_ned_m, self._planned_centre
         if p is None or centre is None:
@@ -669,8 +693,27 @@ class CompanionCore:
             return self._begin_planning(now_s, "periodic replan", (t.north_m, t.east_m))
         return []
 
+    @property
+    def executor(self) -> Executor:
+        """The executor for this vehicle (:mod:`companion.service._executors`), chosen by flavour and kind."""
+        key = (self.vehicle.flavor, self.vehicle.kind)
+        if self._executor is None or key != self._executor_key:
+            self._executor = executor_for(*key, limits=self.cfg.limits)
+            self._executor_key = key
+            self._exec_state = None
+        return self._executor
+
+    def _exec_input(self, now_s: float) -> ExecInput:
+        ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
+        return ExecInput(now_s, self.schedule, self.vehicle,
+                         LinkTarget(self.vehicle.system_id or 1, self.cfg.target_component, ms),
+                         active=self.state is ControlState.ACTIVE,
+                         arrival_tolerance_m=getattr(self.cfg, "arrival_tolerance_m", 10.0))
+
     def _emit_setpoint(self, now_s: float) -> list[Output]:
-        sp = self.schedule.setpoint_at(now_s)
+        step = self.executor.step(self._exec_input(now_s), self._exec_state)
+        self._exec_state, self.progress = step.state, step.progress
+        sp = step.reference
         why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
                              altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,
                              can_hover=self.vehicle.kind == "copter")
@@ -678,8 +721,8 @@ class CompanionCore:
             self.stats.setpoints_refused += 1
             return self._fire(ControlEvent.UNSAFE, now_s) + self._say(SEV_ERROR, "error", "setpoint",
                                                                       f"{why}: holding")
-        self.stats.setpoints_sent += 1
-        return [self.setpoint_command(sp, now_s)]
+        self.stats.setpoints_sent += 1 if step.commands else 0
+        return list(step.commands)
 
     def setpoint_command(self, sp: Setpoint, now_s: float) -> SendSetpoint:
         ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
@@ -719,6 +762,8 @@ class CompanionCore:
         old = self.state
         self.state = next_state(old, event)
         out: list[Output] = []
+        if old in STREAMING_STATES and self.state is ControlState.IDLE and not self.schedule.empty:
+            out += self.executor.release(self._exec_input(now_s))  # (ArduPlane: clear its heading mode)
         if self.state is ControlState.IDLE:
             self.recent.forget()  # what was accepted is over: the same request again is a new one
             self.pending = None
@@ -726,6 +771,8 @@ class CompanionCore:
             self._stream_start_s = None
             self._mode_requested_s = None
             self._diverged_since_s = None
+            self._exec_state = None
+            self.progress = None
             if event in (ControlEvent.UNSAFE, ControlEvent.DIVERGED):
                 out += self._start_hold(now_s)
         if self.state is ControlState.STARTING and old is not ControlState.STARTING:
@@ -737,11 +784,11 @@ class CompanionCore:
             out.append(Log("info", "state", f"{old.name} -> {self.state.name} on {event.name}"))
         return out
 
-    def _start_resend(self, kind: str, cmd: SendCommand, now_s: float) -> None:
+    def _start_resend(self, kind: str, cmd: OutCommand, now_s: float) -> None:
         self.resend, self._resend_kind = Resend(cmd, now_s, self.cfg.mode_switch_timeout_s), kind
 
     def _start_hold(self, now_s: float) -> list[Output]:
-        self._start_resend("hold", self._mode_command(offboard=False), now_s)
+        self._start_resend("hold", self._mode_command(offboard=False, now_s=now_s), now_s)
         return self.resend_due(now_s)
 
     @property
@@ -765,7 +812,10 @@ class CompanionCore:
         again = r.due(now_s)
         return [again] if again is not None else []
 
-    def _mode_command(self, *, offboard: bool) -> SendCommand:
+    def _mode_command(self, *, offboard: bool, now_s: float = 0.0) -> OutCommand:
+        own = self.executor.mode_command(self._exec_input(now_s), offboard=offboard)
+        if own is not None:  # (ArduPlane: DO_REPOSITION to the safe loiter point; LOITER is 12, not 5)
+            return own
         v = self.vehicle
         base = float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if v.armed else 0))
         if v.flavor == "ardupilot":
