@@ -38,7 +38,7 @@ from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from companion.errors import ConfigError, LinkError
+from companion.errors import LinkError
 from sitl_bridge._relay_core import (
     Chunk,
     FaultConfig,
@@ -93,21 +93,12 @@ class Endpoint:
 
 
 def parse_endpoint(text: str, field: str = "endpoint") -> Endpoint:
-    """Parse ``KIND:HOST:PORT``; raise :class:`ConfigError` naming ``field`` when it is malformed."""
-    kind_text, _, rest = text.partition(":")
-    host, _, port_text = rest.rpartition(":")
-    kind = _KIND_ALIASES.get(kind_text.lower())
-    expected = "expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT"
-    if kind is None or not host or not port_text:
-        raise ConfigError(field, f"{expected}, got {text!r}")
-    try:
-        port = int(port_text)
-    except ValueError:
-        raise ConfigError(field, f"port must be an integer, got {port_text!r}") from None
-    low = 0 if kind in ("udpin", "tcpin") else 1
-    if not low <= port <= 65535:
-        raise ConfigError(field, f"port must be in [{low}, 65535], got {port}")
-    return Endpoint(kind, host, port)
+    """Any spelling :mod:`companion.endpoints` accepts, of the kinds a relay opens (udpin, udpout, tcp, tcpin);
+    raises :class:`ConfigError` naming ``field`` when it is malformed."""
+    from companion.endpoints import parse_endpoint as parse_any
+
+    ep = parse_any(text, field=field, allow=("udpin", "udpout", "tcp", "tcpin"))
+    return Endpoint(ep.kind, ep.host, ep.port)  # type: ignore[arg-type]
 
 
 def _is_loopback(host: str) -> bool:

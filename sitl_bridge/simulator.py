@@ -63,21 +63,12 @@ class Endpoint:
 
     @classmethod
     def parse(cls, text: str, *, field: str = "endpoint") -> Endpoint:
-        """``udpout:HOST:PORT`` or ``udpin:HOST:PORT``; raises ConfigError naming ``field``."""
-        parts = text.split(":")
-        if len(parts) != 3 or parts[0] not in ("udpout", "udpin"):
-            raise ConfigError(field, f"must be udpout:HOST:PORT or udpin:HOST:PORT, got {text!r}")
-        kind, host, port_text = parts
-        try:
-            port = int(port_text)
-        except ValueError:
-            raise ConfigError(field, f"port must be an integer, got {port_text!r}") from None
-        lo = 0 if kind == "udpin" else 1
-        if not lo <= port <= 65535:
-            raise ConfigError(field, f"port must be in {lo}..65535, got {port}")
-        if not host:
-            raise ConfigError(field, f"host missing in {text!r}")
-        return cls(kind, host, port)  # type: ignore[arg-type]
+        """Any UDP spelling :mod:`companion.endpoints` accepts (``udpout:HOST:PORT``, ``udpin://HOST:PORT``,
+        ``udp://:PORT``, ...); raises ConfigError naming ``field``."""
+        from companion.endpoints import parse_endpoint
+
+        ep = parse_endpoint(text, field=field, allow=("udpin", "udpout"))
+        return cls(ep.kind, ep.host, ep.port)  # type: ignore[arg-type]
 
     def __str__(self) -> str:
         return f"{self.kind}:{self.host}:{self.port}"

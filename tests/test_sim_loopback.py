@@ -96,7 +96,11 @@ async def test_scaled_clock_runs_k_times_faster():
 def test_endpoint_spelling():
     assert Endpoint.parse("udpout:127.0.0.1:14540") == Endpoint("udpout", "127.0.0.1", 14540)
     assert str(Endpoint.parse("udpin:127.0.0.1:0")) == "udpin:127.0.0.1:0"
-    for bad in ("udp:127.0.0.1:1", "udpin:127.0.0.1", "udpout:127.0.0.1:0", "udpin:127.0.0.1:x", "udpin::5"):
+    # pymavlink's udp: and MAVSDK's udp://:PORT listen (an empty host is every interface)
+    assert Endpoint.parse("udp:127.0.0.1:1") == Endpoint("udpin", "127.0.0.1", 1)
+    assert Endpoint.parse("udp://:14540") == Endpoint("udpin", "0.0.0.0", 14540)
+    assert Endpoint.parse("udpout://127.0.0.1:14540") == Endpoint("udpout", "127.0.0.1", 14540)
+    for bad in ("udpin:127.0.0.1", "udpout:127.0.0.1:0", "udpin:127.0.0.1:x", "udpout::5", "tcp:127.0.0.1:5760"):
         with pytest.raises(ConfigError) as info:
             Endpoint.parse(bad)
         assert info.value.field == "endpoint"

@@ -5,13 +5,15 @@ counted in ``send_errors``), ``send_to(data, peer)``, ``await close()``, and ``p
 ``start(on_bytes, peer_aware=True)`` the callback is ``on_bytes(data, peer)`` (``peer`` the remote address, or
 the endpoint's name for serial/TCP/memory) and a UDP transport no longer learns peers on its own: the shell's
 peer table (:mod:`companion.service._peers`) decides who is a peer (``add_peer`` / ``forget_peer``), so junk
-from many source ports can never push the autopilot out. Endpoints use pymavlink's spelling:
+from many source ports can never push the autopilot out. Endpoints are parsed by :mod:`companion.endpoints`
+(pymavlink's, MAVProxy's and MAVSDK's spellings); the kinds:
 
-- ``udpin:HOST:PORT``  listen; the peer is learnt from the first datagram (as mavutil does)
-- ``udpout:HOST:PORT`` send to HOST:PORT (bound to an ephemeral local port the peer replies to)
-- ``tcp:HOST:PORT``    connect to a TCP server (e.g. ArduPilot SITL's 5760)
-- ``/dev/ttyXXX:BAUD`` serial (a POSIX tty set raw at BAUD with the standard library's termios; no pyserial)
-- ``memory:``          an in-process pair for tests (:func:`memory_pair`)
+- ``udpin``   listen on HOST:PORT; peers are learnt from what they send
+- ``udpout``  send to HOST:PORT (bound to an ephemeral local port the peer replies to)
+- ``tcp``     connect to a TCP server (e.g. ArduPilot SITL's 5760)
+- ``tcpin``   listen for TCP clients (each client a peer of its own, e.g. mavlink-router's TCP client)
+- ``serial``  a POSIX tty set raw at BAUD with the standard library's termios (no pyserial)
+- ``memory``  an in-process pair for tests (:func:`memory_pair`)
 
 OS errors are mapped to :class:`companion.errors.LinkError` here, at the boundary.
 """
@@ -22,13 +24,14 @@ import asyncio
 import contextlib
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Protocol
 
-from companion.errors import ConfigError, LinkError
+from companion.endpoints import Endpoint, EndpointKind
+from companion.endpoints import parse_endpoint as _parse_endpoint
+from companion.errors import LinkError
 
-__all__ = ["Endpoint", "MemoryTransport", "SerialTransport", "TcpTransport", "Transport", "UdpTransport",
-           "make_transport", "memory_pair", "parse_endpoint"]
+__all__ = ["SERVICE_KINDS", "Endpoint", "MemoryTransport", "SerialTransport", "TcpServerTransport", "TcpTransport",
+           "Transport", "UdpTransport", "make_transport", "memory_pair", "parse_endpoint"]
 
 OnBytes = Callable[..., None]
 #: Receive buffer asked for on UDP sockets, bytes (the kernel caps it at net.core.rmem_max): a burst of junk
@@ -36,37 +39,13 @@ OnBytes = Callable[..., None]
 UDP_RCVBUF_BYTES = 4 << 20
 
 
-@dataclass(frozen=True, slots=True)
-class Endpoint:
-    kind: str  # "udpin" | "udpout" | "tcp" | "serial" | "memory"
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 0
+#: The endpoint kinds the service can open (``companion.endpoints`` parses every spelling of them).
+SERVICE_KINDS: tuple[EndpointKind, ...] = ("udpin", "udpout", "tcp", "tcpin", "serial", "memory")
 
 
 def parse_endpoint(text: str, *, field: str = "endpoint") -> Endpoint:
-    """Parse an endpoint string; ConfigError naming ``field`` if it is malformed."""
-    if text == "memory:":
-        return Endpoint("memory")
-    if text.startswith("/dev/"):
-        dev, _, baud = text.rpartition(":")
-        if not dev or not baud.isdigit() or int(baud) <= 0:
-            raise ConfigError(field, f"serial endpoint must be /dev/NAME:BAUD, got {text!r}")
-        if _baud_constant(int(baud)) is None:
-            raise ConfigError(field, f"baud {baud} is not a standard rate (e.g. 57600, 115200, 921600), got {text!r}")
-        return Endpoint("serial", device=dev, baud=int(baud))
-    kind, sep, rest = text.partition(":")
-    if not sep or kind not in ("udpin", "udpout", "tcp", "udp"):
-        raise ConfigError(field, f"must be udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or /dev/X:BAUD, got {text!r}")
-    host, sep, port = rest.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ConfigError(field, f"needs HOST:PORT with a port in [0, 65535], got {text!r}")
-    if kind == "udp":
-        kind = "udpin"
-    if kind != "udpin" and int(port) == 0:
-        raise ConfigError(field, f"port 0 is only valid for udpin, got {text!r}")
-    return Endpoint(kind, host=host, port=int(port))
+    """Parse an endpoint in any spelling :mod:`companion.endpoints` accepts; ConfigError naming ``field``."""
+    return _parse_endpoint(text, field=field, allow=SERVICE_KINDS)
 
 
 class Transport(Protocol):
@@ -232,6 +211,102 @@ class TcpTransport:
                 await self._writer.wait_closed()
 
 
+class TcpServerTransport:
+    """TCP listener (``tcpin:HOST:PORT``): every client that connects is a peer of its own, as every UDP address is
+    for ``udpin`` (mavlink-router, MAVProxy or a GCS connect here). ``send`` goes to every client; a client whose
+    socket cannot take more (``MAX_CLIENT_BUFFER_BYTES`` queued) is dropped rather than let it hold up the rest."""
+
+    MAX_CLIENT_BUFFER_BYTES = 1 << 20
+    MAX_CLIENTS = 8
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.send_errors = 0
+        self._server: asyncio.Server | None = None
+        self._clients: dict[str, asyncio.StreamWriter] = {}
+        self._tasks: set[asyncio.Task[None]] = set()
+
+    @property
+    def peer(self) -> str:
+        return f"tcpin:{self.endpoint.host}:{self.local_port}"
+
+    @property
+    def local_port(self) -> int:
+        if self._server is not None and self._server.sockets:
+            return int(self._server.sockets[0].getsockname()[1])
+        return self.endpoint.port
+
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
+        async def client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            addr = writer.get_extra_info("peername")
+            name = f"tcp:{addr[0]}:{addr[1]}" if isinstance(addr, tuple) else f"tcp:{id(writer)}"
+            if len(self._clients) >= self.MAX_CLIENTS:
+                writer.close()
+                return
+            self._clients[name] = writer
+            try:
+                with contextlib.suppress(OSError, asyncio.IncompleteReadError):
+                    while data := await reader.read(65536):
+                        if peer_aware:
+                            on_bytes(data, name)  # type: ignore[call-arg]
+                        else:
+                            on_bytes(data)
+            finally:
+                self._clients.pop(name, None)
+                writer.close()
+
+        def spawn(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            task = asyncio.ensure_future(client(reader, writer))
+            self._tasks.add(task)
+            task.add_done_callback(self._tasks.discard)
+
+        try:
+            self._server = await asyncio.start_server(spawn, self.endpoint.host, self.endpoint.port)
+        except OSError as exc:
+            raise LinkError(f"cannot listen on tcpin:{self.endpoint.host}:{self.endpoint.port}: "
+                            f"{exc.strerror or exc}") from None
+
+    def _write(self, name: str, writer: asyncio.StreamWriter, data: bytes) -> None:
+        transport = writer.transport
+        if writer.is_closing() or transport.get_write_buffer_size() > self.MAX_CLIENT_BUFFER_BYTES:
+            self.send_errors += 1
+            writer.close()
+            self._clients.pop(name, None)
+            return
+        try:
+            writer.write(data)
+        except OSError:
+            self.send_errors += 1
+
+    def send(self, data: bytes) -> None:
+        if not self._clients:
+            self.send_errors += 1
+            return
+        for name, writer in list(self._clients.items()):
+            self._write(name, writer, data)
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        writer = self._clients.get(str(peer))
+        if writer is None:
+            self.send_errors += 1
+            return
+        self._write(str(peer), writer, data)
+
+    async def close(self) -> None:
+        if self._server is not None:
+            self._server.close()
+        for writer in list(self._clients.values()):
+            writer.close()
+        for task in list(self._tasks):
+            task.cancel()
+        for task in list(self._tasks):
+            with contextlib.suppress(asyncio.CancelledError, OSError):
+                await task
+        if self._server is not None:
+            with contextlib.suppress(OSError):
+                await self._server.wait_closed()
+
+
 class MemoryTransport:
     """One end of an in-process pair: ``send`` delivers to the other end's callback on the next loop turn."""
 
@@ -379,6 +454,8 @@ def make_transport(text: str) -> Transport:
         return UdpTransport(ep)
     if ep.kind == "tcp":
         return TcpTransport(ep)
+    if ep.kind == "tcpin":
+        return TcpServerTransport(ep)
     if ep.kind == "memory":
         return MemoryTransport()
     return SerialTransport(ep)
