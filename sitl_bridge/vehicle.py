@@ -60,9 +60,11 @@ GRAVITY_MPS2 = 9.80665
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
 
-#: A multicopter that can hover: 0..15 m/s, ±4 m/s^2, no turn-radius limit.
+#: A multicopter airframe that can hover: 0..20 m/s, ±10 m/s^2 (about g tan 45 deg), no turn-radius limit. These
+#: are the airframe's physical bounds; the autopilot's own caps (PX4 ``MPC_XY_VEL_MAX`` 12 m/s and
+#: ``MPC_TILTMAX_AIR`` 45 deg, ArduCopter ``WPNAV_SPEED`` 10 m/s, ``ANGLE_MAX`` 30 deg) lie inside them.
 DEFAULT_COPTER_LIMITS = VehicleLimits(
-    v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-4.0, 4.0), accel_body_y_mps2=(-4.0, 4.0), r_min_m=0.0
+    v_min_mps=0.0, v_max_mps=20.0, accel_body_x_mps2=(-10.0, 10.0), accel_body_y_mps2=(-10.0, 10.0), r_min_m=0.0
 )
 
 
@@ -112,6 +114,10 @@ class VehicleConfig:
     wind: WindModel = field(default_factory=WindModel)
     position_noise_std_m: float = 0.0
     velocity_noise_std_mps: float = 0.0
+    #: A plane's cruise (trim) airspeed, m/s, as the autopilot's parameter sets it (``None``: mid-range).
+    cruise_speed_set_mps: float | None = None
+    #: A plane's hold/loiter radius, m, as the autopilot's parameter sets it (``None``: 1.2 x the tightest turn).
+    loiter_radius_set_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("plane", "copter"):
@@ -128,6 +134,15 @@ class VehicleConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(name, f"must be a finite number >= 0, got {value!r}")
+        cruise = self.cruise_speed_set_mps
+        if cruise is not None and not (math.isfinite(cruise) and self.limits.v_min_mps <= cruise
+                                       <= self.limits.v_max_mps):
+            raise ConfigError("cruise_speed_set_mps", f"must be within [{self.limits.v_min_mps:g}, "
+                              f"{self.limits.v_max_mps:g}] m/s, got {cruise!r}")
+        radius = self.loiter_radius_set_m
+        if radius is not None and not (math.isfinite(radius) and radius >= self.limits.turn_radius_m):
+            raise ConfigError("loiter_radius_set_m", f"must be >= the tightest turn "
+                              f"{self.limits.turn_radius_m:.0f} m, got {radius!r}")
         for name in ("north_mps", "east_mps", "gust_std_mps", "gust_tau_s"):
             value = getattr(self.wind, name)
             if not math.isfinite(value) or (name.startswith("gust") and value < 0.0):
@@ -139,11 +154,15 @@ class VehicleConfig:
         lim = self.limits
         if self.kind == "copter":
             return min(5.0, lim.v_max_mps)
+        if self.cruise_speed_set_mps is not None:
+            return self.cruise_speed_set_mps
         return 0.5 * (lim.v_min_mps + lim.v_max_mps)
 
     @property
     def loiter_radius_m(self) -> float:
-        """Radius of a plane's hold circle: 20 % wider than its tightest turn so the controller has margin."""
+        """Radius of a plane's hold circle: as set, else 20 % wider than its tightest turn (margin to control)."""
+        if self.loiter_radius_set_m is not None:
+            return self.loiter_radius_set_m
         return max(1.2 * self.limits.turn_radius_m, 50.0)
 
     def circle_speed_mps(self, radius_m: float, speed_mps: float | None = None) -> float:
@@ -364,9 +383,19 @@ def _wind_step(state: VehicleState, cfg: VehicleConfig, rng: np.random.Generator
 
 
 def step(
-    state: VehicleState, guidance: Guidance, cfg: VehicleConfig, rng: np.random.Generator | None = None
+    state: VehicleState,
+    guidance: Guidance,
+    cfg: VehicleConfig,
+    rng: np.random.Generator | None = None,
+    *,
+    accel_cmd_ned_mps2: Vec3 | None = None,
 ) -> VehicleState:
-    """Advance the truth state by ``cfg.physics_dt_s`` following ``guidance`` (``rng`` drives the gusts)."""
+    """Advance the truth state by ``cfg.physics_dt_s`` following ``guidance`` (``rng`` drives the gusts).
+
+    ``accel_cmd_ned_mps2`` is the acceleration an autopilot's response commands (local NED, m/s^2; see
+    :mod:`sitl_bridge._response`); ``None`` asks :func:`command_accel`, the ideal tracker. Either way the airframe's
+    limits (:func:`~companion.dynamics.saturate_accel`, vertical bounds) apply to it.
+    """
     dt = cfg.physics_dt_s
     t_s = state.t_s + dt
     wind, gust = _wind_step(state, cfg, rng)
@@ -380,7 +409,7 @@ def step(
         state = replace(state, velocity_air_ned_mps=(v0 * math.cos(heading), v0 * math.sin(heading), 0.0))
     state = replace(state, wind_ned_mps=wind)
 
-    a_cmd = command_accel(state, guidance, cfg)
+    a_cmd = command_accel(state, guidance, cfg) if accel_cmd_ned_mps2 is None else accel_cmd_ned_mps2
     va = state.velocity_air_ned_mps
     a_ne = saturate_accel(np.array(va[:2]), np.array(a_cmd[:2]), cfg.limits, dt)
     a_d = min(max(a_cmd[2], -cfg.accel_down_max_mps2), cfg.accel_down_max_mps2)

@@ -150,6 +150,21 @@ class SendCommand:
 
 
 @dataclass(frozen=True, slots=True)
+class SendCommandInt:
+    """COMMAND_INT to the autopilot: ``x``/``y`` already scaled by the caller's frame (degE7 for global frames),
+    ``z`` in metres. ArduPlane reads DO_REPOSITION and the GUIDED_CHANGE_* commands only as COMMAND_INT."""
+
+    target_system: int
+    target_component: int
+    command: int
+    frame: int
+    params: tuple[float, float, float, float]
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class SendCommandAck:
     command: int
     result: int  # MAV_RESULT
@@ -178,5 +193,5 @@ class SendParamRequestRead:
     param_id: str
 
 
-OutCommand = (SendHeartbeat | SendSetpoint | SendCommand | SendCommandAck | SendStatusText | SendTimesync
-              | SendParamRequestRead)
+OutCommand = (SendHeartbeat | SendSetpoint | SendCommand | SendCommandInt | SendCommandAck | SendStatusText
+              | SendTimesync | SendParamRequestRead)
