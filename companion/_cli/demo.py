@@ -37,8 +37,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", metavar="FILE.rrd", default="companion-demo.rrd",
                         help="Rerun recording of the flight (default companion-demo.rrd; '' for none)")
     parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
-    parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4", help=argparse.SUPPRESS)
-    parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane", help=argparse.SUPPRESS)
+    parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
+                        help="the simulated autopilot (default px4)")
+    parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane",
+                        help="plane: the thesis transfer from the initial circle; copter: a transfer from a hover "
+                             "at 30 m onto a 50 m circle 150 m east at 5 m/s, limits read from the autopilot "
+                             "(default plane)")
+    parser.add_argument("--copter-start", choices=("hover", "orbit"), default="hover", help=argparse.SUPPRESS)
     parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
     parser.add_argument("--dump", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--laps", type=float, default=1.0, help=argparse.SUPPRESS)
@@ -72,8 +77,20 @@ def _print(s: dict) -> None:  # type: ignore[type-arg]
         return "n/a" if x is None else format(x, fmt)
 
     iv = s.get("setpoint_interval_ms") or {}
-    print(f"companion demo: {s['flavor']} {s['vehicle']}, thesis transfer from exit angle "
-          f"{f(s['exit_angle_deg'])} deg (flown from {f(s.get('actual_exit_angle_deg'))} deg), speedup {s['speedup']:g}")
+    if s.get("vehicle") == "copter":
+        c, st, lim = s.get("circle") or {}, s.get("start_ne_m"), s.get("limits") or {}
+        start = f"({f(st[0])}, {f(st[1])})" if st else "n/a"
+        how = "a hover" if s.get("start") == "hover" else "the autopilot's orbit"
+        print(f"companion demo: {s['flavor']} copter, transfer from {how} at {start} onto r "
+              f"{f(c.get('radius_m'), '.0f')} m about {tuple(c.get('centre_ne_m') or ())} at "
+              f"{f(c.get('speed_mps'), 'g')} m/s, speedup {s['speedup']:g}")
+        if lim:
+            print(f"  limits             v_max {f(lim.get('v_max_mps'))} m/s, accel "
+                  f"{f((lim.get('accel_body_x_mps2') or [None, None])[1])} m/s^2 (from the autopilot's parameters)")
+    else:
+        print(f"companion demo: {s['flavor']} {s['vehicle']}, thesis transfer from exit angle "
+              f"{f(s['exit_angle_deg'])} deg (flown from {f(s.get('actual_exit_angle_deg'))} deg), "
+              f"speedup {s['speedup']:g}")
     print(f"  planned length     {f(s.get('planned_length_m'))} m (lower bound {f(s.get('lower_bound_m'))} m, "
           f"solve {f(s.get('solve_time_ms'), '.0f')} ms, {s.get('plans', 0)} plan(s))")
     print(f"  flown length       {f(s.get('flown_length_m'))} m ({f(s.get('length_error_pct'), '+.2f')} %, "

@@ -18,6 +18,7 @@ import re
 import signal
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -162,12 +163,16 @@ class Flight:
 
 @contextlib.asynccontextmanager
 async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
-                 planner: str | None = None, recorder: Any = None, **cfg: Any) -> Any:
-    """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first)."""
+                 planner: str | None = None, recorder: Any = None, service_limits: VehicleLimits | None = None,
+                 **cfg: Any) -> Any:
+    """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first).
+
+    ``limits`` are the simulated airframe's and, unless ``service_limits`` is given, the service's too."""
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
         proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp)
         stale_s = stale_timeout_s(speedup)
-        base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
+        base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup,
+                                    limits=service_limits or limits,
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
                                     latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
                                     position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s),
@@ -270,10 +275,12 @@ async def request_at_exit_angle(fl: Flight, exit_angle_deg: float, target_centre
     return latency_s
 
 
-async def fly_transfer(fl: Flight, *, laps: float = 1.0, radius_m: float = R_M) -> dict[str, Any]:
-    """After a request: wait for control, the arrival and ``laps`` laps; returns the flight summary of that plan."""
+async def fly_transfer(fl: Flight, *, laps: float = 1.0, radius_m: float = R_M,
+                       plans_before: int | None = None) -> dict[str, Any]:
+    """After a request: wait for control, the arrival and ``laps`` laps; returns the flight summary of that plan.
+    ``plans_before``: the plan count when the request was sent (default: now)."""
     core, service = fl.core, fl.service
-    n_plans = core.plan_index
+    n_plans = core.plan_index if plans_before is None else plans_before
     await _until(lambda: core.plan_index > n_plans or core.state is ControlState.IDLE
                  or (core.stats.plans_failed > 0 and core.pending is None),
                  fl.wall(core.latency_s() * 4 + 300.0) + 30.0, "the plan")
@@ -284,7 +291,11 @@ async def fly_transfer(fl: Flight, *, laps: float = 1.0, radius_m: float = R_M) 
     assert plan is not None and plan.samples is not None
     log.info("companion in control: plan %.0f m, %.0f s", plan.length_m or 0.0, plan.duration_s or 0.0)
     speed_hold = core.request.speed_mps if core.request else SPEED
-    lap_s = laps * 2 * math.pi * radius_m / speed_hold
+    # the hold ramps from the plan's arrival speed to the asked one (orbit.hold_accel_mps2): a lap takes longer
+    # when it arrives slower
+    v_end = math.hypot(float(plan.samples.v_north_mps[-1]), float(plan.samples.v_east_mps[-1]))
+    ramp_s = abs(speed_hold - v_end) / max(core.cfg.hold_accel_mps2, 1e-3)
+    lap_s = laps * 2 * math.pi * radius_m / speed_hold + ramp_s
 
     def done() -> bool:
         if core.state is not ControlState.ACTIVE:
@@ -359,8 +370,124 @@ def check(m: dict[str, Any]) -> str | None:
     return "; ".join(failures) or None
 
 
+#: The copter demo (issue 10 row 2): take off to 30 m, hover, and ask the companion for a circle of 50 m
+#: 150 m east at 5 m/s, planned from the hover. The limits come from the autopilot's own parameters
+#: (limits.source = "autopilot": PX4 MPC_XY_VEL_MAX / MPC_ACC_HOR, ArduCopter WPNAV_SPEED / WPNAV_ACCEL); these
+#: are the fallback for any that do not answer (no minimum speed, no minimum turn radius).
+COPTER_LIMITS = VehicleLimits(v_min_mps=0.0, v_max_mps=8.0, accel_body_x_mps2=(-2.0, 2.0),
+                              accel_body_y_mps2=(-2.0, 2.0), r_min_m=0.0)
+#: The simulated airframe: what the vehicle could do beyond its autopilot's caps.
+COPTER_AIRFRAME = VehicleLimits(v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-5.0, 5.0),
+                                accel_body_y_mps2=(-5.0, 5.0), r_min_m=0.0)
+COPTER_ALTITUDE_M = 30.0
+COPTER_CENTRE_NE_M = (0.0, 150.0)
+COPTER_RADIUS_M = 50.0
+COPTER_SPEED_MPS = 5.0
+#: ``--copter-start orbit`` (the autopilot's own orbit about home first) plans from a moving start, which needs
+#: no planning from rest: v_min 1 m/s then.
+COPTER_MOVING_V_MIN_MPS = 1.0
+
+
+async def wait_hover(fl: Flight, *, steady_s: float = 2.0, max_speed_mps: float = 0.3,
+                     timeout_s: float = 120.0) -> None:
+    """Until the vehicle has been slower than ``max_speed_mps`` for ``steady_s`` (vehicle time)."""
+    tm = fl.tm
+    steady: dict[str, float | None] = {"since": None}
+
+    def still() -> bool:
+        v = tm.velocity_ned_mps
+        t = tm.time_boot_ms * 1e-3
+        if math.hypot(v[0], v[1]) > max_speed_mps:
+            steady["since"] = None
+            return False
+        if steady["since"] is None:
+            steady["since"] = t
+        return t - steady["since"] > steady_s  # type: ignore[operator]
+
+    await _until(still, fl.wall(timeout_s) + 10.0, "the vehicle to hover")
+
+
+async def _guided_cruise(fl: Flight, speed_mps: float) -> None:
+    """The ground station's own velocity stream (10 Hz, north at ``speed_mps``, MAV_FRAME_LOCAL_NED, velocity
+    only: type_mask 0xDC7) to an ArduCopter in GUIDED, until cancelled."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    while True:
+        msg = mavlink.MAVLink_set_position_target_local_ned_message(
+            fl.tm.time_boot_ms, 1, 1, MAV_FRAME_LOCAL_NED, 0xDC7, 0.0, 0.0, 0.0, speed_mps, 0.0, 0.0, 0.0, 0.0, 0.0,
+            0.0, 0.0)
+        fl.gcs.send(msg, peers=fl.sim)
+        await asyncio.sleep(fl.wall(0.1))
+
+
+async def fly_copter(args: Any) -> dict[str, Any]:
+    """The copter demo: a transfer from a hover (or, with ``copter_start = "orbit"``, from the autopilot's own
+    orbit about home) onto a circle, judged by tracking and radius error."""
+    k = float(args.speedup)
+    start = getattr(args, "copter_start", "hover")
+    fallback = COPTER_LIMITS if start == "hover" else replace(COPTER_LIMITS, v_min_mps=COPTER_MOVING_V_MIN_MPS)
+    summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": "copter", "exit_angle_deg": None, "speedup": k,
+                               "ok": False, "failure": None, "start": start,
+                               "circle": {"centre_ne_m": list(COPTER_CENTRE_NE_M), "radius_m": COPTER_RADIUS_M,
+                                          "speed_mps": COPTER_SPEED_MPS}}
+    rec_path = args.record or None
+    rec = open_recorder(rec_path, connect_addr=getattr(args, "rerun_connect", None))
+    try:
+        async with flight(flavor=args.flavor, vehicle="copter", speedup=k, recorder=rec, limits=COPTER_AIRFRAME,
+                          service_limits=fallback, planner=getattr(args, "planner", None),
+                          limits_source="autopilot", default_speed_mps=COPTER_SPEED_MPS) as fl:
+            fl.service.keep_setpoints = True
+            await takeoff(fl, COPTER_ALTITUDE_M)
+            if fl.tm.flavor == "ardupilot" and start == "hover":  # a pilot's hover: LOITER, taken from there
+                await fl.gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, 5.0), peers=fl.sim)
+            cruise: asyncio.Task[None] | None = None
+            if start == "orbit" and fl.tm.flavor == "px4":  # PX4's own orbit about home: a moving start
+                await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-COPTER_RADIUS_M, COPTER_SPEED_MPS, 0, 0, 0, 0,
+                                                              -COPTER_ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED, x=0, y=0,
+                                        peers=fl.sim)
+                await wait_on_circle(fl, (0.0, 0.0), COPTER_RADIUS_M, COPTER_SPEED_MPS, tol_m=3.0)
+            elif start == "orbit":  # ArduCopter has no DO_ORBIT: the ground station flies it north in GUIDED
+                cruise = asyncio.create_task(_guided_cruise(fl, COPTER_SPEED_MPS))
+                await _until(lambda: abs(fl.tm.velocity_ned_mps[0] - COPTER_SPEED_MPS) < 0.2,
+                             fl.wall(60.0) + 10.0, "the vehicle to cruise")
+                await asyncio.sleep(fl.wall(3.0))
+            else:
+                await wait_hover(fl)
+            await _until(lambda: fl.core.limits_read, fl.wall(10.0) + 5.0, "the autopilot's limits")
+            if fl.core.limit_problems:
+                raise DemoFailed(fl.core.limit_problems[0])
+            lim = fl.core.cfg.limits
+            summary["limits"] = lim.to_dict()
+            rec.log_limits(lim)
+            p = fl.tm.position_ned_m
+            summary["start_ne_m"] = [p[0], p[1]]
+            log.info("hovering at (%.1f, %.1f) %.0f m; limits v_max %.1f m/s, accel %.1f m/s^2 (from the autopilot)",
+                     p[0], p[1], -p[2], lim.v_max_mps, lim.accel_body_x_mps2[1])
+            plans_before = fl.core.plan_index
+            result = await request_orbit(fl, COPTER_CENTRE_NE_M, COPTER_RADIUS_M, speed_mps=COPTER_SPEED_MPS)
+            if result != 0:
+                raise DemoFailed(f"companion refused the orbit (MAV_RESULT {result}): {fl.core.last_refusal}")
+            if cruise is not None:  # the companion's stream takes over from the ground station's
+                await _until(lambda: fl.core.streaming or fl.core.state is ControlState.IDLE, fl.wall(60.0) + 10.0,
+                             "the companion's stream")
+                cruise.cancel()
+            m = await fly_transfer(fl, laps=args.laps, radius_m=COPTER_RADIUS_M, plans_before=plans_before)
+            summary.update(m)
+            summary["failure"] = check(m)
+            summary["ok"] = summary["failure"] is None
+            summary["recording"] = rec_path
+            rec.log_summary(dict(summary))
+    except (CompanionError, OSError) as exc:
+        summary["failure"] = f"{type(exc).__name__}: {exc}"
+    summary["recording"] = rec_path
+    summary["recording_status"] = getattr(rec, "status", "off")
+    return summary
+
+
 async def fly(args: Any) -> dict[str, Any]:
     """Fly the demo; returns the summary dict (``ok`` False with ``failure`` when something went wrong)."""
+    if getattr(args, "vehicle", "plane") == "copter":
+        return await fly_copter(args)
     k = float(args.speedup)
     summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": args.vehicle, "exit_angle_deg": args.exit_angle,
                                "speedup": k, "ok": False, "failure": None}
