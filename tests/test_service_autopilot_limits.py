@@ -117,9 +117,9 @@ def test_autopilot_sourced_limits_are_read_then_requests_are_taken() -> None:
     rig.run(1.1)
     rig.feed(ParamValue(1, "WPNAV_SPEED", 9999.0, 4))  # an answer after the limits settled changes nothing
     assert rig.core.limits_ready and rig.core.limit_problems == []
-    assert rig.core.cfg.limits.v_max_mps == pytest.approx(10.0)
+    assert rig.core.cfg.limits.v_max_mps == pytest.approx(9.0)  # 10 m/s less the 10 % margin
     assert rig.core.cfg.limits.accel_body_y_mps2 == pytest.approx((-2.5, 2.5))
-    assert "limits.v_max_mps = 10.0 from WPNAV_SPEED = 1000" in _logs(rig)
+    assert "limits.v_max_mps = 9.0 from WPNAV_SPEED = 1000" in _logs(rig)
     (ack,) = acks(rig.orbit(radius=100.0, speed=5.0))
     assert ack.result != 1  # no longer waiting (the rig's 20 m/s loiter is beyond 10 m/s: DENIED by the planner)
 
@@ -130,7 +130,7 @@ def test_unanswered_parameters_are_asked_three_times_then_the_toml_is_used() -> 
     rig.run(4.0)
     assert _asked(rig).count("WPNAV_ACCEL") == 3
     assert rig.core.limits_ready
-    assert rig.core.cfg.limits.v_max_mps == pytest.approx(12.0)
+    assert rig.core.cfg.limits.v_max_mps == pytest.approx(12.0 * 0.9)
     assert rig.core.cfg.limits.accel_body_x_mps2 == (-2.0, 2.0)
     assert "WPNAV_ACCEL not read: the configured -2, 2 is used" in _logs(rig)
 
@@ -162,3 +162,37 @@ def test_codec_round_trip_of_the_parameter_messages() -> None:
     ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     (ev,) = codec.decode(ap.param_value_encode(b"WPNAV_SPEED", 1000.0, 4, 500, 17).pack(ap))
     assert ev == ParamValue(1, "WPNAV_SPEED", 1000.0, 4)
+
+
+# ------------------------------------------------------------- a margin below the multicopter's velocity cap
+
+
+def test_autopilot_sourced_multicopter_speed_keeps_a_margin_below_the_cap() -> None:
+    lim, src, _ = limits_from_params("px4", "copter", {"MPC_XY_VEL_MAX": 12.0, "MPC_ACC_HOR": 3.0}, COPTER_TOML,
+                                     speed_margin=0.1)
+    assert lim.v_max_mps == pytest.approx(10.8)  # 12 * 0.9
+    assert any("MPC_XY_VEL_MAX = 12" in s.source and "10 %" in s.source for s in src)
+    plane, _, _ = limits_from_params("px4", "plane", {"FW_AIRSPD_MAX": 20.0}, PLANE_TOML, speed_margin=0.1)
+    assert plane.v_max_mps == 20.0  # airspeed is TECS's business, not a position loop's
+
+
+def test_why_the_margin_px4_constrain_xy_keeps_a_vehicle_at_the_cap_behind() -> None:
+    """PX4's ControlMath::constrainXY (as the simulator models it, PositionControl.cpp _positionControl): the
+    velocity setpoint is the feed-forward plus MPC_XY_P (0.95 /s) times the position error, limited to
+    MPC_XY_VEL_MAX by shortening the feed-forward. A vehicle 10 m behind a plan at the cap flies the cap: it never
+    catches up; with the plan at 90 % of it, it closes the gap at the remaining 1.2 m/s."""
+    from sitl_bridge._mc_px4 import constrain_xy
+
+    correction = (0.95 * 10.0, 0.0)  # 10 m behind, straight north
+    assert constrain_xy(correction, (12.0, 0.0), 12.0)[0] == pytest.approx(12.0)  # = the plan's: lag stays
+    assert constrain_xy(correction, (10.8, 0.0), 12.0)[0] - 10.8 == pytest.approx(1.2)  # closes at 1.2 m/s
+
+
+def test_a_configured_speed_inside_the_margin_is_warned_about() -> None:
+    from companion.service._autopilot_limits import cap_warnings
+
+    at_cap = VehicleLimits(v_min_mps=1.0, v_max_mps=10.0, accel_body_x_mps2=(-2.5, 2.5),
+                           accel_body_y_mps2=(-2.5, 2.5), r_min_m=0.0)
+    (w,) = cap_warnings(at_cap, "ardupilot", "copter", {"WPNAV_SPEED": 1000.0}, speed_margin=0.1)
+    assert "WPNAV_SPEED = 1000" in w and "catch up" in w
+    assert cap_warnings(COPTER_TOML, "ardupilot", "copter", {"WPNAV_SPEED": 1000.0}, speed_margin=0.1) == []

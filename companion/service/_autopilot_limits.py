@@ -31,6 +31,15 @@ A multicopter's horizontal acceleration cap is a limit on the norm; the planner'
 body frame, so the cap becomes the box ``(-a, a)`` on each axis (a corner of the box is ``a sqrt 2``: the
 autopilot then simply takes a little longer on a diagonal demand; the tracking metrics show it).
 
+A multicopter plan that flies *at* the velocity cap leaves the position loop nothing to catch up with: PX4's
+``ControlMath::constrainXY`` (PositionControl.cpp ``_positionControl``) keeps the position correction first
+and shortens the velocity feed-forward until the sum fits ``MPC_XY_VEL_MAX``, so at a feed-forward of the cap
+the vehicle flies the cap whatever its error, and a lag picked up once (the take-over, the first acceleration,
+a gust) stays until the plan slows down (the ~1 s, 13.5 m lag real PX4 showed, issue 10 row 5); ArduCopter's
+guided target is shaped to ``WPNAV_SPEED`` the same way. So with ``limits.source = "autopilot"`` a multicopter
+plans to ``(1 - limits.autopilot_speed_margin)`` of the cap (default 10 %: 10.8 of 12 m/s, which closes a 10 m
+lag in about 8 s), and a configured ``v_max_mps`` inside that margin is warned about.
+
 Configured limits are checked against the caps: a configured speed or acceleration beyond the autopilot's
 cap is **refused** (the request is DENIED naming the parameter), never clamped: the operator asked for a
 vehicle the autopilot will not fly, and a plan for it would run late by design (row 4). ``v_min_mps`` below
@@ -46,7 +55,7 @@ from dataclasses import dataclass
 
 from companion.dynamics import VehicleLimits
 
-__all__ = ["G_MPS2", "PARAMETERS", "LimitSource", "cap_violations", "decode_param_value", "limits_from_params",
+__all__ = ["G_MPS2", "PARAMETERS", "LimitSource", "cap_violations", "cap_warnings", "decode_param_value", "limits_from_params",
            "parameter_names"]
 
 G_MPS2 = 9.80665
@@ -138,9 +147,11 @@ def _caps(flavor: str, kind: str, values: dict[str, float]) -> dict[str, tuple[f
     return caps
 
 
-def limits_from_params(flavor: str, kind: str, values: dict[str, float],
-                       fallback: VehicleLimits) -> tuple[VehicleLimits, list[LimitSource], list[str]]:
+def limits_from_params(flavor: str, kind: str, values: dict[str, float], fallback: VehicleLimits,
+                       *, speed_margin: float = 0.0) -> tuple[VehicleLimits, list[LimitSource], list[str]]:
     """``limits.source = "autopilot"``: the limits the parameters give, the rest from ``fallback`` (the TOML).
+
+    ``speed_margin`` (fraction): a multicopter's ``v_max_mps`` is the cap times ``1 - speed_margin``.
 
     Returns the limits, where each came from, and warnings (a missing parameter: the TOML value is used).
     Raises :class:`companion.errors.ConfigError` (from VehicleLimits) if the result is not a valid vehicle.
@@ -150,11 +161,11 @@ def limits_from_params(flavor: str, kind: str, values: dict[str, float],
     src: list[LimitSource] = []
     warnings: list[str] = []
 
-    def take(field: str, cap: str, value_of: object = None) -> None:
+    def take(field: str, cap: str, value_of: object = None, note: str = "") -> None:
         if cap in caps:
             value, how = caps[cap]
             kw[field] = value_of(value) if callable(value_of) else value
-            src.append(LimitSource(field, value, how))
+            src.append(LimitSource(field, value, how + note))
         else:
             names = [n for p in PARAMETERS.get((flavor, kind), ()) for n, _ in p.names if _cap_of(p.field) == cap]
             warnings.append(f"limits.{field}: autopilot parameter {'/'.join(names) or '?'} not read: "
@@ -166,7 +177,8 @@ def limits_from_params(flavor: str, kind: str, values: dict[str, float],
         take("v_max_mps", "v_max_mps")
         take("accel_body_y_mps2", "accel_lat_mps2", lambda a: [-a, a])
     else:
-        take("v_max_mps", "v_max_mps")
+        take("v_max_mps", "v_max_mps", lambda v: v * (1.0 - speed_margin),
+             f" less {100 * speed_margin:g} % for the position loop to catch up" if speed_margin > 0 else "")
         take("accel_body_x_mps2", "accel_mps2", lambda a: [-a, a])
         take("accel_body_y_mps2", "accel_mps2", lambda a: [-a, a])
     limits = VehicleLimits(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in kw.items()})  # type: ignore[arg-type]
@@ -174,6 +186,19 @@ def limits_from_params(flavor: str, kind: str, values: dict[str, float],
         if not any(s.field == f for s in src):
             src.append(LimitSource(f, float("nan"), "config"))
     return limits, src, warnings
+
+
+def cap_warnings(limits: VehicleLimits, flavor: str, kind: str, values: dict[str, float],
+                 *, speed_margin: float) -> list[str]:
+    """A multicopter ``v_max_mps`` within ``speed_margin`` of the velocity cap (allowed, but said)."""
+    caps = _caps(flavor, kind, values)
+    if kind == "plane" or "v_max_mps" not in caps or speed_margin <= 0.0:
+        return []
+    cap, how = caps["v_max_mps"]
+    if cap * (1.0 - speed_margin) < limits.v_max_mps <= cap * (1 + 1e-6):
+        return [f"limits.v_max_mps {limits.v_max_mps:g} m/s leaves the autopilot's {how} ({cap:g} m/s) less than "
+                f"{100 * speed_margin:g} % to catch up with: a vehicle that falls behind stays behind"]
+    return []
 
 
 def _cap_of(param_field: str) -> str:

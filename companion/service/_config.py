@@ -17,7 +17,8 @@ Sections and keys (defaults in ``DEFAULT_*`` below and in ``deploy/companion.tom
                 arrival_tolerance_m ("arrived on the circle" only this close to it)
     [limits]    v_min_mps, v_max_mps, accel_body_x_mps2, accel_body_y_mps2, r_min_m  (VehicleLimits);
                 source ("config": these, checked against the autopilot's caps; "autopilot": read from its
-                parameters at start, these as the fallback for any that do not answer)
+                parameters at start, these as the fallback for any that do not answer),
+                autopilot_speed_margin (fraction of a multicopter's velocity cap left to its position loop)
     [orbit]     default_speed_mps (0 = v_min), hold_accel_mps2
     [replan]    period_s, centre_moved_m
     [planning]  latency_min_s (vehicle s), latency_factor, latency_margin_s (wall s), expected_solve_s (wall s),
@@ -94,6 +95,7 @@ class ServiceConfig:
     arrival_tolerance_m: float = DEFAULT_ARRIVAL_TOLERANCE_M
     limits: VehicleLimits = field(default_factory=lambda: DEFAULT_THESIS_LIMITS)
     limits_source: str = "config"
+    autopilot_speed_margin: float = 0.1
     default_speed_mps: float = 0.0
     hold_accel_mps2: float = 0.5
     replan_period_s: float = DEFAULT_REPLAN_PERIOD_S
@@ -156,7 +158,8 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "failsafe": ("heartbeat_timeout_s", "position_timeout_s", "mode_switch_timeout_s", "stream_warmup_s",
                  "geofence_radius_m", "altitude_min_m", "altitude_max_m", "cross_track_max_m",
                  "altitude_error_max_m", "divergence_time_s", "arrival_tolerance_m"),
-    "limits": ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2", "r_min_m", "source"),
+    "limits": ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2", "r_min_m", "source",
+               "autopilot_speed_margin"),
     "orbit": ("default_speed_mps", "hold_accel_mps2"),
     "replan": ("period_s", "centre_moved_m"),
     "planning": ("latency_min_s", "latency_factor", "latency_margin_s", "expected_solve_s", "workers"),
@@ -252,7 +255,11 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
     lim = data.get("limits")
     if lim is not None and "source" in lim:
         kw["limits_source"] = _choice("limits", "source", lim["source"], ("config", "autopilot"))
-        lim = {k: v for k, v in lim.items() if k != "source"}
+    if lim is not None and "autopilot_speed_margin" in lim:
+        kw["autopilot_speed_margin"] = _num("limits", "autopilot_speed_margin", lim["autopilot_speed_margin"],
+                                            lo=0.0, hi=0.5)
+    if lim is not None:
+        lim = {k: v for k, v in lim.items() if k not in ("source", "autopilot_speed_margin")}
     if lim:
         merged = {**DEFAULT_THESIS_LIMITS.to_dict(), **lim}
         for key in ("v_min_mps", "v_max_mps", "r_min_m"):

@@ -28,6 +28,7 @@ from companion.planner._types import MovingTarget, Plan, Scenario, StartState, T
 from companion.planner._validate import validate_scenario
 from companion.service._autopilot_limits import (
     cap_violations,
+    cap_warnings,
     decode_param_value,
     limits_from_params,
     parameter_names,
@@ -669,7 +670,8 @@ class CompanionCore:
         out.append(Log("info", "limits", f"autopilot parameters: {got}"))
         if self.cfg.limits_source == "autopilot":
             try:
-                limits, sources, warnings = limits_from_params(v.flavor, v.kind, self.params, self.cfg.limits)
+                limits, sources, warnings = limits_from_params(v.flavor, v.kind, self.params, self.cfg.limits,
+                                                               speed_margin=self.cfg.autopilot_speed_margin)
                 check_plannable(limits)
             except ConfigError as exc:
                 self.limit_problems = [f"limits from the autopilot refused: {exc}"]
@@ -685,6 +687,9 @@ class CompanionCore:
             self.limits_ready = True
             return out
         problems = cap_violations(self.cfg.limits, v.flavor, v.kind, self.params)
+        for w in cap_warnings(self.cfg.limits, v.flavor, v.kind, self.params,
+                              speed_margin=self.cfg.autopilot_speed_margin):
+            out.append(Log("warn", "limits", w))
         if not self.params and self._param_names:
             out.append(Log("warn", "limits", "the autopilot answered none of "
                                              f"{', '.join(self._param_names)}: configured limits not checked"))
