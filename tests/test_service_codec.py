@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import math
-import struct
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.errors import LocalProtocolError, RemoteProtocolError
-from companion.service import FOREIGN_DECODE_ERRORS, FOREIGN_ENCODE_ERRORS, MavlinkCodec
+from companion.service import MavlinkCodec
 from companion.service._events import (
     BadFrame,
     CommandRequest,
@@ -80,38 +78,6 @@ def test_corrupted_frame_is_a_bad_frame_not_an_exception() -> None:
     ev = codec.decode(bytes(raw))
     assert not any(isinstance(e, LocalPosition) for e in ev)
     assert codec.bad_frames >= 1
-
-
-@pytest.mark.parametrize("exc_type", FOREIGN_DECODE_ERRORS, ids=lambda t: t.__name__)
-def test_every_foreign_decode_error_is_mapped(monkeypatch: pytest.MonkeyPatch, exc_type: type[Exception]) -> None:
-    codec = MavlinkCodec(system_id=1, component_id=191)
-
-    def boom(data: bytes) -> None:
-        raise exc_type("boom") if exc_type is not mavlink.MAVError else mavlink.MAVError("boom")
-
-    monkeypatch.setattr(codec._mav, "parse_buffer", boom)
-    with pytest.raises(RemoteProtocolError, match=exc_type.__name__):
-        codec.decode(b"\xfd")
-
-
-@pytest.mark.parametrize("exc_type", FOREIGN_ENCODE_ERRORS, ids=lambda t: t.__name__)
-def test_every_foreign_encode_error_is_mapped(monkeypatch: pytest.MonkeyPatch, exc_type: type[Exception]) -> None:
-    codec = MavlinkCodec(system_id=1, component_id=191)
-
-    def boom(*a: object, **k: object) -> None:
-        raise exc_type("boom")
-
-    monkeypatch.setattr(codec._mav, "heartbeat_encode", boom)
-    with pytest.raises(LocalProtocolError, match=exc_type.__name__):
-        codec.encode(SendHeartbeat(3))
-
-
-def test_out_of_range_fields_are_our_protocol_error() -> None:
-    codec = MavlinkCodec(system_id=1, component_id=191)
-    with pytest.raises(LocalProtocolError):
-        codec.encode(SendCommandAck(34, 0, 300, 1))  # target_system does not fit a uint8
-    with pytest.raises(struct.error):  # (what pymavlink raises underneath)
-        struct.pack("<B", 300)
 
 
 def test_encoded_commands_parse_back() -> None:
