@@ -9,6 +9,7 @@ fields (NaN, infinities, ids and enums out of range, huge integers, odd strings)
 
 from __future__ import annotations
 
+import contextlib
 import struct
 
 import pytest
@@ -58,14 +59,10 @@ def test_decoding_any_bytes_raises_only_our_remote_error(parts: list[bytes]) -> 
     codec = MavlinkCodec(system_id=1, component_id=191)
     parser = codec.new_parser()
     for data in parts:
-        try:
+        with contextlib.suppress(RemoteProtocolError):
             codec.decode(data)
-        except RemoteProtocolError:
-            pass
-        try:
+        with contextlib.suppress(RemoteProtocolError):
             codec.decode_from(parser, data)
-        except RemoteProtocolError:
-            pass
 
 
 commands = st.one_of(

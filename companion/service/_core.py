@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.dynamics import VehicleLimits
 from companion.errors import ScenarioError
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
 from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
@@ -126,12 +127,12 @@ def _at_speed(sp: Setpoint, speed_mps: float) -> Setpoint:
     return Setpoint(sp.t_s, sp.position_ned_m, (vn * speed_mps / speed, ve * speed_mps / speed, vd), sp.accel_ned_mps2)
 
 
-def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
+def _speed_into_limits(sp: Setpoint, limits: VehicleLimits) -> Setpoint:
     """A start a hair outside [v_min, v_max] (rounding, a measured 19.9 m/s of a plane at v_min = 20) is put on
     the bound so the planner does not refuse it; anything further out is left for the planner to refuse."""
     vn, ve, vd = sp.velocity_ned_mps
     speed = math.hypot(vn, ve)
-    lo, hi = limits.v_min_mps, limits.v_max_mps  # type: ignore[attr-defined]
+    lo, hi = limits.v_min_mps, limits.v_max_mps
     target = speed
     if lo > 0 and lo * (1 - _SPEED_TOLERANCE) <= speed < lo:
         target = lo
