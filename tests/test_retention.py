@@ -78,3 +78,35 @@ def test_prune_reports_an_unreadable_directory(tmp_path: Path) -> None:
 def test_negative_limits_are_refused() -> None:
     with pytest.raises(ValueError):
         select_expired([], keep_count=-1, keep_days=0, now_s=0.0)
+
+
+def test_companion_run_prunes_old_recordings_and_says_where_it_records(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    for i in range(4):
+        p = tmp_path / f"flight-2026010{i}T000000Z.rrd"
+        p.write_bytes(b"x")
+        os.utime(p, (1000.0 + i, 1000.0 + i))
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[link]\nendpoint = "udpin:127.0.0.1:0"\n[recording]\npath = "{tmp_path}/flight-{{time}}.rrd"\n'
+                   "keep_count = 2\n")
+    proc = subprocess.Popen([sys.executable, "-m", "companion", "run", "--config", str(cfg)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(list(tmp_path.glob("flight-2026010*.rrd"))) > 1:
+            time.sleep(0.1)
+        time.sleep(0.5)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    old = sorted(p.name for p in tmp_path.glob("flight-2026010*.rrd"))
+    assert old == ["flight-20260103T000000Z.rrd"]  # the newest old one, plus the new recording = keep_count 2
+    assert f"recording to {tmp_path}/flight-" in err
+    assert "deleted 3 old recording(s)" in err
+    assert "waiting for the autopilot's HEARTBEAT on udpin:127.0.0.1:0" in err
+    assert "Ctrl-C" in err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+import os
 import signal
 import sys
 from typing import Any
@@ -51,13 +52,28 @@ def recording_path(template: str) -> str | None:
     return template.replace("{time}", datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
 
 
-async def _main(args: argparse.Namespace, cfg) -> int:
+def _prune_recordings(cfg: Any, path: str, log: logging.Logger) -> None:
+    """[recording] keep_count / keep_days: old recordings of this path's pattern go before a new one starts."""
+    import time
+
+    from companion.service._retention import prune
+
+    res = prune(cfg.recording_path, keep_count=cfg.recording_keep_count, keep_days=cfg.recording_keep_days,
+                now_s=time.time(), exclude=path)
+    if res.deleted:
+        log.info("recording retention: deleted %d old recording(s), %.1f MB (keep_count %d, keep_days %g)",
+                 len(res.deleted), res.freed_bytes / 1e6, cfg.recording_keep_count, cfg.recording_keep_days)
+    for err in res.errors:
+        log.warning("recording retention: %s", err)
+
+
+async def _main(args: argparse.Namespace, cfg, path: str | None) -> int:
     from companion.service._recorder import open_recorder
     from companion.service._shell import CompanionService
     from companion.service._worker import DEFAULT_PLANNER
 
     log = logging.getLogger("companion.service")
-    rec = open_recorder(recording_path(cfg.recording_path), connect_addr=args.rerun_connect,
+    rec = open_recorder(path, connect_addr=args.rerun_connect,
                         on_status=lambda s: log.warning("recorder: %s", s))
     service = CompanionService(cfg, planner=args.planner or DEFAULT_PLANNER, recorder=rec)
     stop = asyncio.Event()
@@ -72,8 +88,16 @@ def run(args: argparse.Namespace) -> int:
     from companion.errors import LinkError
 
     cfg = build_config(args)
+    log = logging.getLogger("companion.service")
+    path = recording_path(cfg.recording_path)
+    if path:
+        log.info("recording to %s", os.path.abspath(path))
+        _prune_recordings(cfg, path, log)
+    else:
+        log.info("recording off (recording.path is empty)")
+    log.info("waiting for the autopilot's HEARTBEAT on %s", cfg.endpoint)
     try:
-        return asyncio.run(_main(args, cfg))
+        return asyncio.run(_main(args, cfg, path))
     except LinkError as exc:
         print(f"companion run: error: {exc}", file=sys.stderr)
         return 1
