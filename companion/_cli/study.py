@@ -24,6 +24,11 @@ from pathlib import Path
 from typing import Any, TextIO
 
 HELP = "mission studies: the thesis' Chapter 5 tracking study (switching vs distance-only transfers)"
+EXAMPLES = """examples:
+  companion study tracking --runs 1000 --seed 1 --out study/            # local pool, one worker per CPU
+  companion study tracking --runs 1000 --seed 1 --out study/ --resume   # continue after Ctrl-C or a crash
+  companion study tracking --runs 100000 --seed 1 --out big/ --scheduler tcp://10.0.0.5:8786   # a Dask cluster
+  companion study tracking --runs 200 --out city/ --geojson buildings.geojson --units wgs84"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +40,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (runs.csv, summary, figures)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per CPU)")
-    g.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed scheduler (needs companion[study])")
+    g.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed scheduler (needs companion-guidance[study])")
     p.add_argument("--resume", action="store_true", help="continue the study already in DIR")
     p.add_argument("--geojson", metavar="FILE", help="buildings from a GeoJSON FeatureCollection (height_m) instead of the generated city")
     p.add_argument("--units", choices=("local_m", "wgs84"), default="local_m", help="--geojson coordinates (default local_m)")
@@ -145,10 +150,14 @@ class _Progress:
 def run(args: argparse.Namespace) -> int:
     from concurrent.futures.process import BrokenProcessPool
 
+    from companion._cli._args import require_module
     from companion.errors import ConfigError
     from companion.study._pool import open_executor, ordered_results
     from companion.study._runs import RUN_COLUMNS, TIMING_COLUMNS, config_fingerprint, run_job
 
+    require_module("matplotlib", extra="report", command="study")
+    if args.scheduler:
+        require_module("distributed", extra="study", command="study")
     cfg = _config(args)
     fld, geo_sha = _field(args)
     out = Path(args.out)
