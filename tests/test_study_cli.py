@@ -12,6 +12,7 @@ import csv
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -166,3 +167,25 @@ def test_resume_refuses_another_seed(reference: Path, tmp_path: Path) -> None:
                            "--start-distance-m", "700", "900", "--seed", "6", "--resume"], capture_output=True, text=True, timeout=600, env=ENV)
     assert proc.returncode == 2 and "another seed" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_unreachable_scheduler_is_one_line_and_leaves_no_study(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "never"
+    proc = study(out, 2, "--scheduler", f"tcp://127.0.0.1:{port}", timeout=120)
+    assert proc.returncode == 2
+    errors = [line for line in proc.stderr.splitlines() if "error" in line]
+    assert len(errors) == 1 and "--scheduler: cannot connect" in errors[0]
+    assert not (out / "runs.csv").exists()
+
+
+@pytest.mark.parametrize(("args", "field"), [(["--workers", "0"], "--workers"), (["--runs", "0"], "--runs"),
+                                             (["--camera-half-angle-deg", "90"], "--camera-half-angle-deg")])
+def test_bad_arguments_are_one_line(tmp_path: Path, args: list[str], field: str) -> None:
+    cmd = [*COMPANION, "study", "tracking", "--out", str(tmp_path / "x"), "--runs", "2", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=ENV)
+    assert proc.returncode == 2 and field in proc.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in proc.stderr

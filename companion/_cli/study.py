@@ -175,10 +175,6 @@ def run(args: argparse.Namespace) -> int:
                 raise ConfigError("--resume", f"{out} was started with another {key.replace('_sha256', ' (parameters)')}: {stored.get(key)!r}")
         done = _recover(runs_path, times_path)
     else:
-        out.mkdir(parents=True, exist_ok=True)
-        manifest.write_text(json.dumps(fp, indent=2) + "\n")
-        runs_path.write_text(",".join(RUN_COLUMNS) + "\n")
-        times_path.write_text(",".join(TIMING_COLUMNS) + "\n")
         done = 0
     where = args.scheduler or f"{args.workers or os.cpu_count() or 1} local worker(s)"
     print(f"companion study: tracking, runs {done}..{args.runs - 1} of {args.runs}, seed {args.seed}, on {where}, to {out}", file=sys.stderr)
@@ -188,13 +184,19 @@ def run(args: argparse.Namespace) -> int:
         if done < args.runs:
             jobs = ((cfg, args.seed, i, fld) for i in range(done, args.runs))
             progress = _Progress(args.runs, done, sys.stderr)
-            with open_executor(args.workers, args.scheduler) as (executor, n), runs_path.open("a") as fr, times_path.open("a") as ft:
-                for _idx, row, timing in ordered_results(executor, run_job, jobs, window=4 * n, on_done=progress.tick):
-                    ft.write(timing)
-                    ft.flush()
-                    fr.write(row)
-                    fr.flush()
-                    written += 1
+            with open_executor(args.workers, args.scheduler) as (executor, n):
+                if not runs_path.exists():  # a fresh study: its files once the executor is there (a bad --scheduler leaves none)
+                    out.mkdir(parents=True, exist_ok=True)
+                    manifest.write_text(json.dumps(fp, indent=2) + "\n")
+                    times_path.write_text(",".join(TIMING_COLUMNS) + "\n")
+                    runs_path.write_text(",".join(RUN_COLUMNS) + "\n")
+                with runs_path.open("a") as fr, times_path.open("a") as ft:
+                    for _idx, row, timing in ordered_results(executor, run_job, jobs, window=4 * n, on_done=progress.tick):
+                        ft.write(timing)
+                        ft.flush()
+                        fr.write(row)
+                        fr.flush()
+                        written += 1
     except KeyboardInterrupt:
         print(f"\ncompanion study: interrupted; {done + written} runs are in {runs_path}: continue with --resume", file=sys.stderr)
         return 130
