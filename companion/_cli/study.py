@@ -52,7 +52,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--target-speed-mps", type=float, nargs=2, default=(2.0, 5.0), metavar=("LO", "HI"), help="target speed range (default 2 5)")
     p.add_argument("--start-distance-m", type=float, nargs=2, default=(800.0, 1500.0), metavar=("LO", "HI"),
                    help="the UAV starts this far from the target (default 800 1500)")
-    p.add_argument("--example-run", type=int, default=0, metavar="I", help="run drawn in example_run.png (default 0)")
+    p.add_argument("--example-run", type=int, default=-1, metavar="I",
+                   help="run drawn in example_run.png (default: the run where the methods' rho_vis^UAV differ most)")
 
 
 def _config(args: argparse.Namespace) -> Any:
@@ -211,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, written: int, wall_s: float, where: str) -> int:
+    import numpy as np
+
     from companion.study._mission import run_pair
     from companion.study._report import write_outputs
 
@@ -224,7 +227,13 @@ def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, 
         "note": (f"this invocation ran {written} runs in {wall_s:.0f} s on {where} ({plans / wall_s:.1f} plans/s, "
                  f"load average {load[0]:.1f})" if written and wall_s > 0 else "summary of runs already written"),
     }
-    example = run_pair(cfg, args.seed, min(args.example_run, args.runs - 1), fld=fld, trace=True)
+    example_index = args.example_run
+    if example_index < 0:
+        from companion.study._report import read_runs
+
+        cols = read_runs(out / "runs.csv")
+        example_index = int(cols["run"][int(np.argmax(np.abs(cols["switching_rho_uav"] - cols["distance_rho_uav"])))])
+    example = run_pair(cfg, args.seed, min(example_index, args.runs - 1), fld=fld, trace=True)
     s = write_outputs(out, meta, example)
     d = s["paired"]["rho_uav"]
     print(f"companion study: {s['runs']} runs; rho_vis^UAV distance {100 * s['methods']['distance']['rho_uav']['mean']:.1f} %, "

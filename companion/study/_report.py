@@ -173,13 +173,14 @@ def _example_figure(path: Path, ex: PairResult, plt: Any) -> None:
                 for k, seen in enumerate(r.uav_sees):
                     u, t = r.path_ne[(k + 1) * steps], tp[min(k + 1, len(tp) - 1)]
                     ax.plot([u[1], t[1]], [u[0], t[0]], color="g" if seen else "m", lw=0.4, alpha=0.5)
-        ax.set_title(f"{m}: rho_UAV {100 * r.rho_uav:.0f} %, rho_target {100 * r.rho_target:.0f} %, costs {','.join(r.cost_kinds)}", fontsize=8)
+        costs = ", ".join(f"{r.cost_kinds.count(k)} {k}" for k in ("distance", "time", "speed") if k in r.cost_kinds)
+        ax.set_title(f"{m}: rho_UAV {100 * r.rho_uav:.0f} %, rho_target {100 * r.rho_target:.0f} %\nplans: {costs}", fontsize=9)
         ax.set_aspect("equal")
         ax.set_xlabel("east (m)")
         ax.legend(loc="lower left", fontsize=7)
     axes[0].set_ylabel("north (m)")
     fig.suptitle(f"Run {ex.run_index}: buildings (darker = taller), circles (dotted), lines of sight each second (green seen, magenta not)", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
