@@ -170,6 +170,9 @@ class MavlinkCodec:
         self.links: dict[object, RxStats] = {}
         self.stats = CodecStats()
         self.signing: SimSigning | None = None  # set by the shell when a key is configured
+        self._texts: dict[tuple[object, int, int], Any] = {}
+        #: STATUSTEXT received, reassembled from chunks as PX4 logs them: (system, component, severity, text)
+        self.statustexts_in: list[tuple[int, int, int, str]] = []
 
     @staticmethod
     def _new_parser() -> Any:
@@ -211,9 +214,22 @@ class MavlinkCodec:
             rx.update(int(msg.get_srcSystem()), int(msg.get_srcComponent()), int(msg.get_seq()))
             if self.signing is not None and not self.signing.accept(msg):
                 continue
+            if msg.get_type() == "STATUSTEXT":
+                self._statustext(link, msg)
             good.append(msg)
         self.stats.messages_in += len(good)
         return good
+
+    def _statustext(self, link: object, msg: Message) -> None:
+        """Reassemble chunked STATUSTEXT per link and sender as PX4 does (see companion.service._statustext)."""
+        from companion.service._statustext import Reassembler
+
+        src = (link, int(msg.get_srcSystem()), int(msg.get_srcComponent()))
+        asm = self._texts.setdefault(src, Reassembler())
+        for severity, text in asm.feed(int(msg.severity), str(msg.text), int(getattr(msg, "id", 0)),
+                                       int(getattr(msg, "chunk_seq", 0))):
+            self.statustexts_in.append((src[1], src[2], severity, text))
+        del self.statustexts_in[:-200]
 
     def pack(self, msg: Message) -> bytes:
         """The frame for ``msg`` with the next sequence number (signed when a key is set)."""

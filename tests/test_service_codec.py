@@ -123,8 +123,10 @@ def test_encoded_commands_parse_back() -> None:
         SendStatusText(4, "companion: " + "x" * 80), SendTimesync(0, 123)))
     msgs = rx.parse_buffer(data)
     assert [m.get_type() for m in msgs] == ["HEARTBEAT", "SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG",
-                                            "COMMAND_ACK", "STATUSTEXT", "TIMESYNC"]
-    hb, spm, cmd, ack, text, ts = msgs
+                                            "COMMAND_ACK", "STATUSTEXT", "STATUSTEXT", "TIMESYNC"]
+    hb, spm, cmd, ack, text, text2, ts = msgs  # 91 characters: two MAVLink 2 chunks (issue 10 row 3)
+    assert (text.id, text.chunk_seq, text2.id, text2.chunk_seq) == (1, 0, 1, 1)
+    assert text.text + text2.text == "companion: " + "x" * 80
     assert hb.type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER and hb.get_srcComponent() == 191 and hb.get_srcSystem() == 7
     assert spm.coordinate_frame == mavlink.MAV_FRAME_LOCAL_NED and spm.type_mask == 0x0C00
     assert (spm.x, spm.vx, spm.afy) == (1.0, 20.0, pytest.approx(0.8))

@@ -42,6 +42,7 @@ from companion.service._events import (
 )
 from companion.service._peers import Meta
 from companion.service._signing import Signing
+from companion.service._statustext import CHUNK_CHARS, chunks
 
 __all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
 
@@ -64,6 +65,7 @@ class MavlinkCodec:
         self.bad_frames = 0
         self.frames_in = 0
         self.signing = signing
+        self._text_id = 0
         if signing is not None:
             signing.attach(self._mav)
 
@@ -166,13 +168,27 @@ class MavlinkCodec:
 
     # ------------------------------------------------------------------ encode
     def encode(self, cmd: OutCommand) -> bytes:
-        """Pack one command; LocalProtocolError if it cannot be represented (out-of-range ids, wrong types)."""
+        """Pack one command; LocalProtocolError if it cannot be represented (out-of-range ids, wrong types).
+
+        A STATUSTEXT longer than 49 characters becomes several frames (MAVLink 2 chunks, one ``id``, ``chunk_seq``
+        from 0; see :mod:`companion.service._statustext`), returned together."""
+        if isinstance(cmd, SendStatusText):
+            parts = chunks(cmd.text.encode("ascii", "replace").decode("ascii"))
+            if len(parts) > 1:
+                self._text_id = self._text_id % 0xFFFF + 1  # 1..65535: 0 means "a single chunk"
+                return b"".join(self._chunk(cmd.severity, part, i) for i, part in enumerate(parts))
         try:
             frame = bytes(self._message(cmd).pack(self._mav))
         except FOREIGN_ENCODE_ERRORS as exc:
             raise LocalProtocolError(f"cannot encode {type(cmd).__name__}: {type(exc).__name__}: {exc}") from None
         # pymavlink's msg.pack() does not advance the sequence (only MAVLink.send() does): every frame went out
         # with sequence 0 and PX4 counted 254 lost per frame received (issue 10 row 1)
+        self._mav.seq = (self._mav.seq + 1) % 256
+        return frame
+
+    def _chunk(self, severity: int, text: str, chunk_seq: int) -> bytes:
+        frame = bytes(self._mav.statustext_encode(severity, text.encode("ascii"), self._text_id, chunk_seq)
+                      .pack(self._mav))
         self._mav.seq = (self._mav.seq + 1) % 256
         return frame
 
@@ -189,9 +205,8 @@ class MavlinkCodec:
             return m.command_long_encode(cmd.target_system, cmd.target_component, cmd.command, 0, *cmd.params)
         if isinstance(cmd, SendCommandAck):
             return m.command_ack_encode(cmd.command, cmd.result, 0, 0, cmd.target_system, cmd.target_component)
-        if isinstance(cmd, SendStatusText):
-            text = cmd.text.encode("ascii", "replace")[:50]
-            return m.statustext_encode(cmd.severity, text)
+        if isinstance(cmd, SendStatusText):  # one chunk here; encode() sends long texts in several
+            return m.statustext_encode(cmd.severity, cmd.text.encode("ascii", "replace")[:CHUNK_CHARS])
         if isinstance(cmd, SendTimesync):
             return m.timesync_encode(cmd.tc1, cmd.ts1)
         raise TypeError(f"not an outgoing command: {cmd!r}")

@@ -468,7 +468,7 @@ class CompanionCore:
         self.stats.plans_failed += 1
         keep = "holding the current circle" if self.state is ControlState.ACTIVE else "not taking control"
         out = self._fire(ControlEvent.PLAN_FAILED, now_s)
-        return out + self._say(SEV_ERROR, "error", "plan", f"{reason[:40]}; {keep}", log_text=f"{reason}; {keep}")
+        return out + self._say(SEV_ERROR, "error", "plan", f"{reason[:80]}; {keep}", log_text=f"{reason}; {keep}")
 
     # ------------------------------------------------------------------ timers
     def on_setpoint_timer(self, now_s: float) -> list[Output]:
@@ -634,4 +634,5 @@ class CompanionCore:
         return SendCommand(v.system_id or 1, self.cfg.target_component, MAV_CMD_DO_SET_MODE, params)
 
     def _say(self, severity: int, level: str, kind: str, text: str, *, log_text: str | None = None) -> list[Output]:
-        return [SendStatusText(severity, f"companion: {text}"[:50]), Log(level, kind, log_text or text)]
+        # up to 126 characters, sent in MAVLink 2 chunks (companion.service._statustext), not cut at 50
+        return [SendStatusText(severity, f"companion: {text}"), Log(level, kind, log_text or text)]

@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.errors import CommandRejected, LinkError, LinkTimeout
 from companion.modes import MAV_MODE_FLAG_SAFETY_ARMED, flavor_from_autopilot, mode_name
 from companion.service._signing import Signing
+from companion.service._statustext import Reassembler
 
 __all__ = ["GcsClient", "Telemetry"]
 
@@ -68,6 +69,7 @@ class GcsClient:
         if signing is not None:
             signing.attach(self.mav)  # everything we send is signed
         self.signing = signing
+        self._texts: dict[tuple[int, int], Reassembler] = {}
         self.send_errors = 0
         self.last_send_error: Exception | None = None
         self.vehicle = vehicle
@@ -140,8 +142,11 @@ class GcsClient:
             elif name == "HOME_POSITION":
                 tm.home_alt_m = m.altitude * 1e-3
                 tm.home_lat_lon_deg = (m.latitude * 1e-7, m.longitude * 1e-7)
-            elif name == "STATUSTEXT":
-                tm.statustexts.append((m.get_srcSystem(), m.get_srcComponent(), m.text))
+            elif name == "STATUSTEXT":  # long texts come in MAVLink 2 chunks: reassembled as PX4 does
+                src = (m.get_srcSystem(), m.get_srcComponent())
+                asm = self._texts.setdefault(src, Reassembler())
+                for _, text in asm.feed(m.severity, m.text, int(getattr(m, "id", 0)), int(getattr(m, "chunk_seq", 0))):
+                    tm.statustexts.append((*src, text))
             elif name == "PARAM_VALUE":
                 tm.params[m.param_id] = float(m.param_value)
             elif name == "COMMAND_ACK":
