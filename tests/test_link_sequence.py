@@ -89,8 +89,11 @@ async def test_companion_sequence_seen_by_the_simulator_over_loopback() -> None:
                                planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
         gcs = GcsClient()
         await svc.start()
+        comp = ("127.0.0.1", svc.transport.local_port)  # type: ignore[attr-defined]
         await gcs.start([("127.0.0.1", port)], heartbeat_period_s=0.02)
         try:
+            for _ in range(3):  # ACKs that go to the GCS only must not leave gaps in what the autopilot sees
+                assert await gcs.command(191, 193, (0.0,), peers=[comp], timeout_s=2.0) == 0
             deadline = asyncio.get_running_loop().time() + 10.0
             while asyncio.get_running_loop().time() < deadline:
                 comps = {k: v for rx in sim.link_stats().values() for k, v in rx.components.items()}

@@ -64,10 +64,12 @@ class MavlinkCodec:
         self._mav.robust_parsing = True
         self.bad_frames = 0
         self.frames_in = 0
+        self._side = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.signing = signing
         self._text_id = 0
         if signing is not None:
             signing.attach(self._mav)
+            signing.attach(self._side)
 
     def new_parser(self) -> mavlink.MAVLink:
         """A parser of its own for one peer (signature checks shared with every other peer's)."""
@@ -107,6 +109,7 @@ class MavlinkCodec:
     @system_id.setter
     def system_id(self, value: int) -> None:
         self._mav.srcSystem = value
+        self._side.srcSystem = value
 
     # ------------------------------------------------------------------ decode
     def decode(self, data: bytes) -> list[InEvent]:
@@ -167,29 +170,31 @@ class MavlinkCodec:
         return Ignored(name)
 
     # ------------------------------------------------------------------ encode
-    def encode(self, cmd: OutCommand) -> bytes:
+    def encode(self, cmd: OutCommand, *, side: bool = False) -> bytes:
         """Pack one command; LocalProtocolError if it cannot be represented (out-of-range ids, wrong types).
 
         A STATUSTEXT longer than 49 characters becomes several frames (MAVLink 2 chunks, one ``id``, ``chunk_seq``
-        from 0; see :mod:`companion.service._statustext`), returned together."""
+        from 0; see :mod:`companion.service._statustext`), returned together. ``side=True`` numbers the frame
+        from a second sequence: for frames that go to a ground station only (an ACK), so that the autopilot,
+        which gets everything else, sees no gap (PX4 counts a gap as lost frames)."""
+        mav = self._side if side else self._mav
         if isinstance(cmd, SendStatusText):
             parts = chunks(cmd.text.encode("ascii", "replace").decode("ascii"))
             if len(parts) > 1:
                 self._text_id = self._text_id % 0xFFFF + 1  # 1..65535: 0 means "a single chunk"
-                return b"".join(self._chunk(cmd.severity, part, i) for i, part in enumerate(parts))
+                return b"".join(self._chunk(mav, cmd.severity, part, i) for i, part in enumerate(parts))
         try:
-            frame = bytes(self._message(cmd).pack(self._mav))
+            frame = bytes(self._message(cmd).pack(mav))
         except FOREIGN_ENCODE_ERRORS as exc:
             raise LocalProtocolError(f"cannot encode {type(cmd).__name__}: {type(exc).__name__}: {exc}") from None
         # pymavlink's msg.pack() does not advance the sequence (only MAVLink.send() does): every frame went out
         # with sequence 0 and PX4 counted 254 lost per frame received (issue 10 row 1)
-        self._mav.seq = (self._mav.seq + 1) % 256
+        mav.seq = (mav.seq + 1) % 256
         return frame
 
-    def _chunk(self, severity: int, text: str, chunk_seq: int) -> bytes:
-        frame = bytes(self._mav.statustext_encode(severity, text.encode("ascii"), self._text_id, chunk_seq)
-                      .pack(self._mav))
-        self._mav.seq = (self._mav.seq + 1) % 256
+    def _chunk(self, mav: mavlink.MAVLink, severity: int, text: str, chunk_seq: int) -> bytes:
+        frame = bytes(mav.statustext_encode(severity, text.encode("ascii"), self._text_id, chunk_seq).pack(mav))
+        mav.seq = (mav.seq + 1) % 256
         return frame
 
     def _message(self, cmd: OutCommand) -> mavlink.MAVLink_message:

@@ -188,11 +188,10 @@ class CompanionService:
                                          centre_ne_m=o.centre_ne_m, radius_m=o.radius_m, direction=o.direction)
             else:
                 try:
-                    data = self.codec.encode(o)
+                    self._route(o, reply_to)
                 except LocalProtocolError as exc:
                     self._log(Log("error", "codec", str(exc)), now)
                     continue
-                self._route(o, data, reply_to)
                 if isinstance(o, SendSetpoint):
                     self.setpoint_times_s.append((self.core.stream_session, now))
                     if self.keep_setpoints:
@@ -202,24 +201,26 @@ class CompanionService:
                                                position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
                                                accel_ned_mps2=o.accel_ned_mps2, session=self.core.stream_session)
 
-    def _route(self, o: Output, data: bytes, reply_to: Any) -> None:
+    def _route(self, o: Any, reply_to: Any) -> None:
         """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
-        autopilot and the authenticated peers."""
+        autopilot and the authenticated peers. What goes to a ground station alone is numbered from the codec's
+        side sequence, so the autopilot's sequence has no gaps."""
         pinned = self.peer_table.pinned
         if isinstance(o, SendSetpoint | SendCommand):
+            data = self.codec.encode(o)
             if pinned is not None:
                 self.transport.send_to(data, pinned)
             elif not isinstance(getattr(self.transport, "peers", None), dict):
                 self.transport.send(data)  # serial / TCP / memory: the one peer
             return
         if isinstance(o, SendCommandAck) and reply_to is not None:
-            self.transport.send_to(data, reply_to)
+            self.transport.send_to(self.codec.encode(o, side=reply_to != pinned), reply_to)
             return
-        self.transport.send(data)
+        self.transport.send(self.codec.encode(o))
         peers = getattr(self.transport, "peers", None)
         if isinstance(o, SendStatusText) and reply_to is not None and isinstance(peers, dict) and \
                 reply_to not in peers:
-            self.transport.send_to(data, reply_to)
+            self.transport.send_to(self.codec.encode(o, side=True), reply_to)
 
     def _log(self, entry: Log, now: float | None = None) -> None:
         self.events.append(entry)

@@ -70,6 +70,7 @@ class GcsClient:
             signing.attach(self.mav)  # everything we send is signed
         self.signing = signing
         self._texts: dict[tuple[int, int], Reassembler] = {}
+        self._seq: dict[tuple[str, int], int] = {}
         self.send_errors = 0
         self.last_send_error: Exception | None = None
         self.vehicle = vehicle
@@ -104,11 +105,14 @@ class GcsClient:
             self._tr.close()
 
     def send(self, msg: mavlink.MAVLink_message, peers: list[tuple[str, int]] | None = None) -> None:
-        data = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) % 256  # msg.pack() does not advance it (issue 10 row 1)
-        if self._tr is None:
-            return
-        for p in peers or self.peers:
+        """Pack ``msg`` for each peer with that peer's next sequence number (``msg.pack()`` does not advance it,
+        issue 10 row 1; one sequence per peer, so a command to one peer leaves no gap in another's count)."""
+        for p in peers or self.peers or [("", 0)]:
+            self.mav.seq = self._seq.get(p, 0)
+            data = msg.pack(self.mav)
+            self._seq[p] = (self.mav.seq + 1) % 256
+            if self._tr is None:
+                continue
             try:
                 self._tr.sendto(data, p)
             except OSError as exc:
