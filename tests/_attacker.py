@@ -2,15 +2,16 @@
 
     python tests/_attacker.py KIND HOST PORT SECONDS
 
-KIND: ``ff`` (a truncated MAVLink 2 header, 20/s), ``junk`` (random and truncated frames, about 900/s), ``ports16``
-(one-byte datagrams from 16 source ports in turn, 2000/s), ``orbit`` (unauthorised DO_ORBIT as fast as it can,
-about 20,000/s), ``spoof`` (HEARTBEAT in LOITER, COMMAND_ACK and HOME_POSITION claiming to be the autopilot,
-20/s each), ``claim255`` (DO_ORBIT, FOLLOW_TARGET and stop claiming system id 255, 20/s). Prints what it sent
+KIND: ``none`` (nothing: the baseline), ``ff`` (a truncated MAVLink 2 header, 20/s), ``junk`` (random and
+truncated frames, about 900/s), ``ports16`` (one-byte datagrams from 16 source ports in turn, 2000/s), ``orbit``
+(unauthorised DO_ORBIT, 20,000/s), ``spoof`` (HEARTBEAT in LOITER, COMMAND_ACK and HOME_POSITION claiming to be
+the autopilot, 20/s each), ``claim255`` (DO_ORBIT, FOLLOW_TARGET and stop claiming system id 255, 20/s). Prints what it sent
 and how many datagrams came back, as ``sent=N received=M``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import random
 import socket
 import sys
@@ -53,11 +54,18 @@ def main() -> int:
         s.bind(("127.0.0.1", 0))
         s.setblocking(False)
     frames = _frames(kind)
-    rate = {"ff": 20.0, "junk": 900.0, "ports16": 2000.0, "spoof": 60.0, "claim255": 100.0}.get(kind)
+    rate = {"ff": 20.0, "junk": 900.0, "ports16": 2000.0, "orbit": 20_000.0, "spoof": 60.0,
+            "claim255": 100.0}[kind] if kind != "none" else 0.0
     sent = received = 0
     t0 = time.monotonic()
-    next_t = t0
     while time.monotonic() - t0 < seconds:
+        if kind == "none":  # the baseline: the same measurement with nobody attacking
+            time.sleep(0.05)
+            continue
+        behind = rate * (time.monotonic() - t0) - sent  # datagrams owed to keep the rate
+        if behind < 1.0:
+            time.sleep(min(0.005, (1.0 - behind) / rate))
+            continue
         if kind == "ff":
             data = b"\xfd\xff"
         elif kind == "junk":
@@ -70,24 +78,16 @@ def main() -> int:
             data = b"\x00"
         else:
             data = frames[sent % len(frames)]
-        try:
+        with contextlib.suppress(BlockingIOError, OSError):
             socks[sent % len(socks)].sendto(data, dest)
-            sent += 1
-        except (BlockingIOError, OSError):
-            pass
-        for s in socks:
-            try:
-                while s.recv(4096):
-                    received += 1
-            except (BlockingIOError, OSError):
-                pass
-        if rate is not None:
-            next_t += 1.0 / rate
-            delay = next_t - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-        elif sent % 64 == 0:
-            time.sleep(0)
+        sent += 1
+        if sent % 16 == 0:
+            for s in socks:
+                try:
+                    while s.recv(4096):
+                        received += 1
+                except (BlockingIOError, OSError):
+                    pass
     time.sleep(0.3)
     for s in socks:
         try:

@@ -46,9 +46,10 @@ Addr = Hashable
 DEFAULT_MAX_PEERS = 16
 #: A peer not heard from this long (service s) may be evicted if it is not authenticated.
 DEFAULT_IDLE_S = 2.0
-#: Input budget of an unpinned peer: datagrams per second and burst (a GCS sends a few tens a second).
-DEFAULT_INPUT_RATE_PER_S = 500.0
-DEFAULT_INPUT_BURST = 1000.0
+#: Input budget of an unpinned peer: datagrams per second and burst (a GCS sends a HEARTBEAT a second, a
+#: FOLLOW_TARGET at up to 10-20 Hz and a command now and then; a parse costs about 0.1 ms).
+DEFAULT_INPUT_RATE_PER_S = 50.0
+DEFAULT_INPUT_BURST = 100.0
 _NOT_AUTOPILOT_TYPES = frozenset({6, 18, 26, 27, 30})  # GCS, onboard controller, gimbal, ADS-B, camera
 MAV_AUTOPILOT_INVALID = 8
 VEHICLE_STATE = (Heartbeat, LocalPosition, ExtendedSysState, HomePosition, CommandAckIn, TimesyncIn)

@@ -21,6 +21,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import socket
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -81,42 +83,32 @@ class Transport(Protocol):
     async def close(self) -> None: ...
 
 
-class _Datagram(asyncio.DatagramProtocol):
-    def __init__(self, owner: UdpTransport) -> None:
-        self.owner = owner
-
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # type: ignore[override]
-        owner = self.owner
-        if owner.peer_aware:
-            owner.on_bytes(data, addr[:2])
-            return
-        if addr not in owner.peers:
-            owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
-            if len(owner.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
-                fixed = owner.fixed
-                old = next(a for a in owner.peers if a != fixed)
-                del owner.peers[old]
-        owner.on_bytes(data)
-
-    def error_received(self, exc: Exception) -> None:
-        self.owner.send_errors += 1
-
-
 _MAX_PEERS = 8
+#: Datagrams read per wake-up of the event loop. asyncio's datagram transport reads one per loop iteration,
+#: which a flood from another socket turns into a queue in the kernel that overflows and drops the autopilot's
+#: frames too; reading the socket dry (up to this many) keeps the kernel's buffer empty (issue 11).
+_READ_BATCH = 512
+#: ... but never for longer than this per wake-up, wall s, so a timer is never held back by more.
+_READ_BUDGET_S = 0.002
 
 
 class UdpTransport:
     """UDP ``udpin`` (listen) or ``udpout`` (send to HOST:PORT). Either way every address that has spoken to
-    us also gets every frame we send, as a MAVLink router does (a GCS talking to the companion directly)."""
+    us also gets every frame we send, as a MAVLink router does (a GCS talking to the companion directly).
+
+    A non-blocking socket read in batches from the event loop (``add_reader``), so a flood of datagrams costs
+    one wake-up per batch; with ``peer_aware`` the shell's peer table decides who the peers are."""
 
     def __init__(self, endpoint: Endpoint) -> None:
         self.endpoint = endpoint
         self.peers: dict[tuple[str, int], None] = {}
         self.fixed: tuple[str, int] | None = None
         self.send_errors = 0
+        self.recv_errors = 0
         self.on_bytes: OnBytes = lambda data, *peer: None
         self.peer_aware = False
-        self._tr: asyncio.DatagramTransport | None = None
+        self._sock: socket.socket | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
 
     @property
     def peer(self) -> str:
@@ -124,31 +116,62 @@ class UdpTransport:
 
     @property
     def local_port(self) -> int:
-        assert self._tr is not None
-        return int(self._tr.get_extra_info("sockname")[1])
+        assert self._sock is not None
+        return int(self._sock.getsockname()[1])
 
     async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
         self.on_bytes = on_bytes
         self.peer_aware = peer_aware
         loop = asyncio.get_running_loop()
         ep = self.endpoint
+        if ep.kind == "udpin":
+            local = (ep.host, ep.port)
+        else:
+            self.fixed = (ep.host, ep.port)
+            self.peers = {self.fixed: None}
+            local = ("127.0.0.1", 0) if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0)
+        sock: socket.socket | None = None
         try:
-            if ep.kind == "udpin":
-                tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=(ep.host, ep.port))
-            else:
-                self.fixed = (ep.host, ep.port)
-                self.peers = {self.fixed: None}
-                tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=("127.0.0.1", 0)
-                                                            if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0))
-        except OSError as exc:
-            raise LinkError(f"cannot open {ep.kind}:{ep.host}:{ep.port}: {exc.strerror or exc}") from None
-        sock = tr.get_extra_info("socket")
-        if sock is not None:
-            import socket
-
+            info = await loop.getaddrinfo(local[0], local[1], type=socket.SOCK_DGRAM)
+            sock = socket.socket(info[0][0], socket.SOCK_DGRAM)
+            sock.setblocking(False)
             with contextlib.suppress(OSError):
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
-        self._tr = tr
+            sock.bind(info[0][4])
+        except OSError as exc:
+            if sock is not None:
+                sock.close()
+            raise LinkError(f"cannot open {ep.kind}:{ep.host}:{ep.port}: {exc.strerror or exc}") from None
+        self._sock, self._loop = sock, loop
+        loop.add_reader(sock.fileno(), self._readable)
+
+    def _readable(self) -> None:
+        sock = self._sock
+        if sock is None:
+            return
+        deadline = time.perf_counter() + _READ_BUDGET_S
+        for i in range(_READ_BATCH):
+            if i % 16 == 15 and time.perf_counter() > deadline:
+                return  # the timers' turn (the setpoint stream): the rest waits for the next wake-up
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # an ICMP error of an earlier send (port unreachable while the peer is not up yet)
+                self.recv_errors += 1
+                continue
+            self._deliver(data, (addr[0], addr[1]))
+
+    def _deliver(self, data: bytes, addr: tuple[str, int]) -> None:
+        if self.peer_aware:
+            self.on_bytes(data, addr)
+            return
+        if addr not in self.peers:
+            self.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
+            if len(self.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
+                old = next(a for a in self.peers if a != self.fixed)
+                del self.peers[old]
+        self.on_bytes(data)
 
     def add_peer(self, addr: tuple[str, int]) -> None:
         self.peers[addr] = None
@@ -157,27 +180,30 @@ class UdpTransport:
         if addr != self.fixed:
             self.peers.pop(addr, None)
 
-    def send(self, data: bytes) -> None:
-        if self._tr is None:
-            return
-        for addr in self.peers:
-            try:
-                self._tr.sendto(data, addr)
-            except OSError:
-                self.send_errors += 1
-
-    def send_to(self, data: bytes, peer: object) -> None:
-        if self._tr is None or not isinstance(peer, tuple):
-            return
+    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
+        assert self._sock is not None
         try:
-            self._tr.sendto(data, peer)
-        except OSError:
+            self._sock.sendto(data, addr)
+        except OSError:  # a full buffer (EAGAIN) or an unreachable peer: counted, never raised
             self.send_errors += 1
 
+    def send(self, data: bytes) -> None:
+        if self._sock is None:
+            return
+        for addr in self.peers:
+            self._sendto(data, addr)
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        if self._sock is None or not isinstance(peer, tuple):
+            return
+        self._sendto(data, peer)
+
     async def close(self) -> None:
-        if self._tr is not None:
-            self._tr.close()
-            self._tr = None
+        if self._sock is not None:
+            if self._loop is not None:
+                self._loop.remove_reader(self._sock.fileno())
+            self._sock.close()
+            self._sock = None
 
 
 class TcpTransport:
