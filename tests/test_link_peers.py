@@ -87,6 +87,9 @@ def test_input_budget_drops_a_flood_unparsed_but_never_the_pinned_autopilot() ->
     assert sum(table.admit(EVIL, 0.0) is not None for _ in range(200)) == 50
     assert table.counters.input_dropped == 150
     assert all(table.admit(AP, 0.0) is not None for _ in range(5000))
+    gcs = table.admit(("127.0.0.1", 2), 0.0)
+    assert gcs is not None and table.authenticate(gcs) and not table.authenticate(gcs)
+    assert sum(table.admit(("127.0.0.1", 2), 0.0) is not None for _ in range(2000)) == 1000  # authenticated: 10x
 
 
 def test_pin_is_the_first_autopilot_heartbeat_and_state_is_accepted_only_from_it() -> None:

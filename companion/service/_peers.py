@@ -13,8 +13,8 @@ The link is hostile (issue 11): any socket that can reach our port can send anyt
 3. **Everyone else** lives in a bounded table (:class:`PeerTable`, ``max_peers``); a new address takes the
    place of the least recently heard *unauthenticated, idle* peer, or is refused (counted) if there is none.
    A peer is authenticated once it sent a validly signed frame (signing on) or a well-formed HEARTBEAT
-   (signing off). Each unpinned peer has an input budget (datagrams/s): beyond it its datagrams are dropped
-   unparsed and counted, so a flood costs a dictionary look-up, not a parse.
+   (signing off). Each unpinned peer has an input budget (datagrams/s; 50/s, or 500/s once authenticated):
+   beyond it its datagrams are dropped unparsed and counted, so a flood costs a dictionary look-up, not a parse.
 
 Commands to the companion (DO_ORBIT, FOLLOW_TARGET, stop, mode changes) are accepted only signed when a key is
 set (:mod:`companion.service._signing` checks the signature and the replay rules); the guard drops and counts
@@ -50,6 +50,9 @@ DEFAULT_IDLE_S = 2.0
 #: FOLLOW_TARGET at up to 10-20 Hz and a command now and then; a parse costs about 0.1 ms).
 DEFAULT_INPUT_RATE_PER_S = 50.0
 DEFAULT_INPUT_BURST = 100.0
+#: ... and of an authenticated one (a ground station streaming FOLLOW_TARGET fast, a simulation at speed-up).
+AUTH_INPUT_RATE_PER_S = 500.0
+AUTH_INPUT_BURST = 1000.0
 _NOT_AUTOPILOT_TYPES = frozenset({6, 18, 26, 27, 30})  # GCS, onboard controller, gimbal, ADS-B, camera
 MAV_AUTOPILOT_INVALID = 8
 VEHICLE_STATE = (Heartbeat, LocalPosition, ExtendedSysState, HomePosition, CommandAckIn, TimesyncIn)
@@ -151,6 +154,14 @@ class PeerTable:
 
     def pin(self, address: Addr) -> None:
         self.pinned = address
+
+    def authenticate(self, peer: Peer) -> bool:
+        """Mark ``peer`` authenticated (never evicted; a larger input budget). True if it was not yet."""
+        if peer.authenticated:
+            return False
+        peer.authenticated = True
+        peer.budget = TokenBucket(AUTH_INPUT_RATE_PER_S, AUTH_INPUT_BURST)
+        return True
 
     def broadcast_addresses(self) -> list[Addr]:
         """Where HEARTBEAT and STATUSTEXT go: the autopilot and the authenticated peers."""

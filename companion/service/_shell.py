@@ -144,8 +144,7 @@ class CompanionService:
             self.codec.system_id = self.core.vehicle.system_id
 
     def _authenticate(self, p: Any) -> None:
-        if not p.authenticated:
-            p.authenticated = True
+        if self.peer_table.authenticate(p):
             add = getattr(self.transport, "add_peer", None)
             if add is not None and isinstance(p.address, tuple):
                 add(p.address)
