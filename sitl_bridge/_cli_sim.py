@@ -40,6 +40,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="MAVLink 2 signing key (64 hex characters, mode 0600): sign everything sent")
     parser.add_argument("--require-signing", action="store_true",
                         help="with --signing-key-file: refuse unsigned input, as an autopilot set up for signing")
+    parser.add_argument("--response", choices=("autopilot", "ideal"), default="autopilot",
+                        help="autopilot: the flavour's own position control (default); ideal: a perfect tracker")
 
 
 def _floats(text: str, n: int, field: str, what: str) -> tuple[float, ...]:
@@ -100,7 +102,8 @@ def build(args: argparse.Namespace) -> Simulator:
         kind=args.vehicle, limits=limits, wind=WindModel(north_mps=wind_n, east_mps=wind_e, gust_std_mps=args.gust_std),
         position_noise_std_m=args.position_noise,
     )
-    config = AutopilotConfig(flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed)
+    config = AutopilotConfig(flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed,
+                             response=args.response)
     signing = None
     if args.signing_key_file is not None:
         from companion.service._signing import load_key
