@@ -30,6 +30,7 @@ from companion.service._events import (
     LocalPosition,
     SendCommand,
     SendCommandAck,
+    SendCommandInt,
     SendSetpoint,
     SendStatusText,
 )
@@ -207,7 +208,7 @@ class CompanionService:
         autopilot and the authenticated peers. What goes to a ground station alone is numbered from the codec's
         side sequence, so the autopilot's sequence has no gaps."""
         pinned = self.peer_table.pinned
-        if isinstance(o, SendSetpoint | SendCommand):
+        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt):
             data = self.codec.encode(o)
             if pinned is not None:
                 self.transport.send_to(data, pinned)
