@@ -25,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from companion.errors import CompanionError
 from companion.modes import Flavor, VehicleKind
 
 __all__ = [
@@ -42,8 +41,12 @@ __all__ = [
 ]
 
 
-class TransitionDenied(CompanionError):
-    """The event is not allowed in this state; ``reason`` is a short human-readable line."""
+class TransitionDenied(Exception):
+    """The event is not allowed in this state; ``reason`` is a short human-readable line.
+
+    Not part of the product's error tree (:mod:`companion.errors`): the simulated autopilot turns it into a
+    COMMAND_ACK DENIED and a STATUSTEXT and never lets it out.
+    """
 
     def __init__(self, reason: str) -> None:
         self.reason = reason

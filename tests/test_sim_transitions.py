@@ -1,124 +1,175 @@
-"""Every row of the simulator's mode/arming transition tables, and every way a row can be refused."""
+"""The simulator's mode and arming rules, written from what PX4 and ArduPilot document, not read from TABLES.
+
+Sources (each test names the rule it checks):
+
+- Arming, both autopilots: a vehicle arms only on the ground with its pre-arm checks passing, and disarms (unforced)
+  only on the ground (PX4 user guide, "Arming/Disarming"; ArduPilot "Arming the motors"). ArduPilot refuses to
+  arm an armed vehicle or disarm a disarmed one (``libraries/AP_Arming/AP_Arming.cpp``: ``AP_Arming::arm``
+  "if (armed) { //already armed return false; }", and ``disarm`` likewise).
+- PX4 offboard (user guide "Offboard Mode"; commander ``offboardCheck.cpp``): OFFBOARD is entered only while
+  setpoints are arriving; when they stop for ``COM_OF_LOSS_T`` the vehicle fails safe to Hold (AUTO.LOITER, no RC)
+  and stays armed. Takeoff (``MAV_CMD_NAV_TAKEOFF``) needs an armed vehicle and ends in Hold; Land needs a vehicle in
+  the air and disarms on touchdown (``COM_DISARM_LAND``); Orbit needs a vehicle in the air.
+- ArduCopter (copter docs "Guided Mode", "Land Mode"): ``MAV_CMD_NAV_TAKEOFF`` works in GUIDED, armed, on the ground;
+  LAND can be entered from any mode and disarms on touchdown; DO_REPOSITION flies to a point in GUIDED (in the
+  air); the GUID_TIMEOUT does not change the mode. ArduPlane (plane docs "Takeoff Mode", "Guided Mode"):
+  take-off is a mode (TAKEOFF, then LOITER), ``MAV_CMD_NAV_TAKEOFF`` is for quadplanes, DO_REPOSITION loiters
+  about a point in GUIDED.
+- Boot modes: PX4 with no RC holds (AUTO.LOITER); ArduCopter boots in STABILIZE, ArduPlane in MANUAL.
+
+``tools/mutate_tables.py`` checks that these tests notice any requirement deleted or any target changed.
+"""
 
 from __future__ import annotations
 
 import pytest
 
 from companion.modes import custom_mode
-from sitl_bridge._transitions import (
-    BOOT_MODE,
-    TABLES,
-    Conditions,
-    Event,
-    FlightState,
-    TransitionDenied,
-    initial_state,
-    selectable_modes,
-    transition,
-)
+from sitl_bridge._transitions import Conditions, Event, FlightState, TransitionDenied, initial_state, transition
+
+GROUND = Conditions(landed=True)
+AIR = Conditions(landed=False)
+PX4_VEHICLES = ("copter", "plane")
+ALL = (("px4", "copter"), ("px4", "plane"), ("ardupilot", "copter"), ("ardupilot", "plane"))
+PX4_MODES = ("AUTO.LOITER", "OFFBOARD", "AUTO.TAKEOFF", "AUTO.LAND")
+ARDUCOPTER_MODES = ("STABILIZE", "ALT_HOLD", "GUIDED", "LOITER", "LAND", "BRAKE")
+ARDUPLANE_MODES = ("MANUAL", "FBWA", "CIRCLE", "LOITER", "GUIDED", "TAKEOFF")
+SELECTABLE = {("px4", "copter"): PX4_MODES, ("px4", "plane"): PX4_MODES,
+              ("ardupilot", "copter"): ARDUCOPTER_MODES, ("ardupilot", "plane"): ARDUPLANE_MODES}
 
 
-def _modes(key):
-    rows = TABLES[key]
-    modes = {BOOT_MODE[key]} | {r.from_mode for r in rows if r.from_mode != "*"}
-    modes |= {r.to_mode for r in rows if r.to_mode is not None}
-    return sorted(modes)
+def after(flavor, vehicle, mode, armed, event, cond, target=None):
+    return transition(flavor, vehicle, FlightState(mode, armed), event, cond, target=target)
 
 
-def _satisfying(requires):
-    """A state and conditions under which every requirement of a row holds."""
-    armed = "disarmed" not in requires and ("armed" in requires or False)
-    landed = "in_air" not in requires
-    return armed, Conditions(landed=landed, setpoints_ready=True, prearm_ok=True)
-
-
-CASES = []
-for key, rows in TABLES.items():
-    for row in rows:
-        froms = _modes(key) if row.from_mode == "*" else [row.from_mode]
-        for mode in froms:
-            CASES.append(pytest.param(key, row, mode, id=f"{key[0]}-{key[1]}-{mode}-{row.event}"))
-
-
-@pytest.mark.parametrize(("key", "row", "mode"), CASES)
-def test_every_row_fires_when_its_requirements_hold(key, row, mode):
-    flavor, vehicle = key
-    armed, cond = _satisfying(row.requires)
-    if row.event == Event.DISARM:
-        armed = True
-    state = FlightState(mode=mode, armed=armed)
-    event, target = (row.event if isinstance(row.event, tuple) else (row.event, None))
-    # an exact row for this mode wins over a "*" row: expect whichever the table says applies
-    exact = next((r for r in rows if r.from_mode == mode and r.event == row.event), None)
-    applied = exact or row
-    new = transition(flavor, vehicle, state, event, cond, target=target)
-    assert new.mode == (applied.to_mode or mode)
-    assert new.armed == (applied.armed_after if applied.armed_after is not None else armed)
-    # every mode a row can reach has a HEARTBEAT custom_mode
-    custom_mode(flavor, vehicle, new.mode)
-
-
-REQ_CASES = []
-for key, rows in TABLES.items():
-    for row in rows:
-        for req in row.requires:
-            REQ_CASES.append(pytest.param(key, row, req, id=f"{key[0]}-{key[1]}-{row.event}-{req}"))
-
-
-@pytest.mark.parametrize(("key", "row", "req"), REQ_CASES)
-def test_each_requirement_is_enforced(key, row, req):
-    flavor, vehicle = key
-    armed, cond = _satisfying(row.requires)
-    broken = {
-        "armed": dict(armed=False),
-        "disarmed": dict(armed=True),
-        "landed": dict(landed=False),
-        "in_air": dict(landed=True),
-        "setpoints_ready": dict(setpoints_ready=False),
-        "prearm_ok": dict(prearm_ok=False),
-    }[req]
-    if "armed" in broken:
-        armed = broken.pop("armed")
-    cond = Conditions(**{**{"landed": cond.landed, "setpoints_ready": True, "prearm_ok": True}, **broken})
-    mode = row.from_mode if row.from_mode != "*" else BOOT_MODE[key]
-    event, target = (row.event if isinstance(row.event, tuple) else (row.event, None))
+def refused(flavor, vehicle, mode, armed, event, cond, target=None):
     with pytest.raises(TransitionDenied) as info:
-        transition(flavor, vehicle, FlightState(mode=mode, armed=armed), event, cond, target=target)
-    assert info.value.reason
+        after(flavor, vehicle, mode, armed, event, cond, target)
+    assert info.value.reason  # a line a STATUSTEXT can show
+    return info.value.reason
 
 
-@pytest.mark.parametrize("key", list(TABLES), ids=lambda k: f"{k[0]}-{k[1]}")
-def test_events_without_a_row_are_denied(key):
-    flavor, vehicle = key
-    cond = Conditions(landed=False, setpoints_ready=True)
-    for mode in _modes(key):
-        for event in Event:
-            if event is Event.SET_MODE:
-                continue
-            has_row = any(r.event == event and r.from_mode in (mode, "*") for r in TABLES[key])
-            state = FlightState(mode=mode, armed=True)
-            if not has_row:
-                with pytest.raises(TransitionDenied):
-                    transition(flavor, vehicle, state, event, cond)
-        with pytest.raises(TransitionDenied, match="not available"):
-            transition(flavor, vehicle, FlightState(mode=mode), Event.SET_MODE, cond, target="NO_SUCH_MODE")
-
-
-def test_flavour_specific_rules():
-    air = Conditions(landed=False, setpoints_ready=False)
-    # PX4: OFFBOARD needs a setpoint stream
-    with pytest.raises(TransitionDenied, match="setpoints"):
-        transition("px4", "plane", FlightState("AUTO.LOITER", True), Event.SET_MODE, air, target="OFFBOARD")
-    # ArduPlane: takeoff is a mode; NAV_TAKEOFF is refused with a hint
-    with pytest.raises(TransitionDenied, match="TAKEOFF mode"):
-        transition("ardupilot", "plane", FlightState("MANUAL", True), Event.TAKEOFF, Conditions(landed=True))
-    # ArduCopter: takeoff only in GUIDED
-    with pytest.raises(TransitionDenied, match="GUIDED"):
-        transition("ardupilot", "copter", FlightState("LOITER", True), Event.TAKEOFF, Conditions(landed=True))
-    # ArduPilot has no offboard-loss transition: GUID_TIMEOUT does not change the mode
-    with pytest.raises(TransitionDenied):
-        transition("ardupilot", "copter", FlightState("GUIDED", True), Event.SETPOINT_LOSS, air)
+def test_each_autopilot_boots_in_its_documented_mode_disarmed():
     assert initial_state("px4", "copter") == FlightState("AUTO.LOITER", False)
-    assert "OFFBOARD" in selectable_modes("px4", "plane")
-    assert "GUIDED" in selectable_modes("ardupilot", "plane")
-    assert "OFFBOARD" not in selectable_modes("ardupilot", "copter")
+    assert initial_state("px4", "plane") == FlightState("AUTO.LOITER", False)
+    assert initial_state("ardupilot", "copter") == FlightState("STABILIZE", False)
+    assert initial_state("ardupilot", "plane") == FlightState("MANUAL", False)
+
+
+@pytest.mark.parametrize(("flavor", "vehicle"), ALL)
+def test_a_vehicle_arms_only_on_the_ground_with_its_checks_passing_and_keeps_its_mode(flavor, vehicle):
+    for mode in SELECTABLE[(flavor, vehicle)][:3]:
+        assert after(flavor, vehicle, mode, False, Event.ARM, GROUND) == FlightState(mode, True)
+        assert "air" in refused(flavor, vehicle, mode, False, Event.ARM, AIR)
+        assert "pre-arm" in refused(flavor, vehicle, mode, False, Event.ARM, Conditions(landed=True, prearm_ok=False))
+        refused(flavor, vehicle, mode, True, Event.ARM, GROUND)  # already armed
+
+
+@pytest.mark.parametrize(("flavor", "vehicle"), ALL)
+def test_a_vehicle_disarms_only_on_the_ground_and_keeps_its_mode(flavor, vehicle):
+    for mode in SELECTABLE[(flavor, vehicle)][:3]:
+        assert after(flavor, vehicle, mode, True, Event.DISARM, GROUND) == FlightState(mode, False)
+        refused(flavor, vehicle, mode, True, Event.DISARM, AIR)  # unforced disarm in flight
+        refused(flavor, vehicle, mode, False, Event.DISARM, GROUND)  # already disarmed
+
+
+@pytest.mark.parametrize(("flavor", "vehicle"), ALL)
+def test_every_documented_mode_can_be_selected_and_selecting_one_never_arms_or_disarms(flavor, vehicle):
+    key = (flavor, vehicle)
+    for mode in SELECTABLE[key]:
+        cond = Conditions(landed=False, setpoints_ready=True)
+        for armed in (True, False):
+            if mode == "AUTO.TAKEOFF" and not armed:
+                continue  # needs an armed vehicle (below)
+            start = next(m for m in SELECTABLE[key] if m != mode)
+            assert after(flavor, vehicle, start, armed, Event.SET_MODE, cond, mode) == FlightState(mode, armed)
+        custom_mode(flavor, vehicle, mode)  # and the HEARTBEAT can carry it
+    foreign = "GUIDED" if flavor == "px4" else "OFFBOARD"
+    assert "not available" in refused(flavor, vehicle, SELECTABLE[key][0], True, Event.SET_MODE, AIR, foreign)
+
+
+@pytest.mark.parametrize("vehicle", PX4_VEHICLES)
+def test_px4_enters_offboard_only_while_setpoints_arrive(vehicle):
+    streaming = Conditions(landed=False, setpoints_ready=True)
+    silent = Conditions(landed=False, setpoints_ready=False)
+    for armed in (True, False):
+        assert after("px4", vehicle, "AUTO.LOITER", armed, Event.SET_MODE, streaming, "OFFBOARD") == \
+            FlightState("OFFBOARD", armed)
+        assert "setpoint" in refused("px4", vehicle, "AUTO.LOITER", armed, Event.SET_MODE, silent, "OFFBOARD")
+
+
+@pytest.mark.parametrize("vehicle", PX4_VEHICLES)
+def test_px4_offboard_loss_fails_safe_to_hold_and_stays_armed(vehicle):
+    assert after("px4", vehicle, "OFFBOARD", True, Event.SETPOINT_LOSS, AIR) == FlightState("AUTO.LOITER", True)
+    # OFFBOARD can be entered before arming; losing it then leaves the vehicle disarmed, in Hold
+    assert after("px4", vehicle, "OFFBOARD", False, Event.SETPOINT_LOSS, GROUND) == FlightState("AUTO.LOITER", False)
+    refused("px4", vehicle, "AUTO.LOITER", True, Event.SETPOINT_LOSS, AIR)  # only offboard can lose offboard
+
+
+@pytest.mark.parametrize("vehicle", PX4_VEHICLES)
+def test_px4_takeoff_needs_an_armed_vehicle_and_ends_in_hold(vehicle):
+    assert after("px4", vehicle, "AUTO.LOITER", True, Event.TAKEOFF, GROUND) == FlightState("AUTO.TAKEOFF", True)
+    assert "not armed" in refused("px4", vehicle, "AUTO.LOITER", False, Event.TAKEOFF, GROUND)
+    assert after("px4", vehicle, "AUTO.TAKEOFF", True, Event.TAKEOFF_DONE, AIR) == FlightState("AUTO.LOITER", True)
+    refused("px4", vehicle, "OFFBOARD", True, Event.TAKEOFF_DONE, AIR)
+    # the mode request too
+    assert after("px4", vehicle, "AUTO.LOITER", True, Event.SET_MODE, GROUND, "AUTO.TAKEOFF") == \
+        FlightState("AUTO.TAKEOFF", True)
+    refused("px4", vehicle, "AUTO.LOITER", False, Event.SET_MODE, GROUND, "AUTO.TAKEOFF")
+
+
+@pytest.mark.parametrize("vehicle", PX4_VEHICLES)
+def test_px4_land_needs_a_vehicle_in_the_air_and_disarms_on_touchdown(vehicle):
+    for mode in ("AUTO.LOITER", "OFFBOARD"):
+        assert after("px4", vehicle, mode, True, Event.LAND, AIR) == FlightState("AUTO.LAND", True)
+        assert "ground" in refused("px4", vehicle, mode, True, Event.LAND, GROUND)
+        assert after("px4", vehicle, mode, True, Event.SET_MODE, AIR, "AUTO.LAND") == FlightState("AUTO.LAND", True)
+        refused("px4", vehicle, mode, True, Event.SET_MODE, GROUND, "AUTO.LAND")
+    assert after("px4", vehicle, "AUTO.LAND", True, Event.LANDED, GROUND) == FlightState("AUTO.LAND", False)
+    refused("px4", vehicle, "AUTO.LOITER", True, Event.LANDED, GROUND)
+
+
+@pytest.mark.parametrize("vehicle", PX4_VEHICLES)
+def test_px4_orbit_needs_a_vehicle_in_the_air(vehicle):
+    for armed in (True, False):
+        assert after("px4", vehicle, "AUTO.LOITER", armed, Event.ORBIT, AIR) == FlightState("POSCTL.ORBIT", armed)
+    refused("px4", vehicle, "AUTO.LOITER", True, Event.ORBIT, GROUND)
+    refused("px4", vehicle, "AUTO.LOITER", True, Event.REPOSITION, AIR)  # not modelled for PX4
+
+
+def test_arducopter_takes_off_only_in_guided_armed_and_on_the_ground():
+    assert after("ardupilot", "copter", "GUIDED", True, Event.TAKEOFF, GROUND) == FlightState("GUIDED", True)
+    assert "GUIDED" in refused("ardupilot", "copter", "LOITER", True, Event.TAKEOFF, GROUND)
+    refused("ardupilot", "copter", "GUIDED", False, Event.TAKEOFF, GROUND)
+    refused("ardupilot", "copter", "GUIDED", True, Event.TAKEOFF, AIR)
+
+
+def test_arducopter_lands_from_any_mode_and_disarms_on_touchdown():
+    for mode in ("GUIDED", "LOITER", "STABILIZE"):
+        for cond in (AIR, GROUND):
+            for armed in (True, False):
+                assert after("ardupilot", "copter", mode, armed, Event.LAND, cond) == FlightState("LAND", armed)
+    assert after("ardupilot", "copter", "LAND", True, Event.LANDED, GROUND) == FlightState("LAND", False)
+    refused("ardupilot", "copter", "GUIDED", True, Event.LANDED, GROUND)
+
+
+def test_arducopter_reposition_flies_in_guided_and_the_guided_timeout_keeps_the_mode():
+    for armed in (True, False):
+        assert after("ardupilot", "copter", "LOITER", armed, Event.REPOSITION, AIR) == FlightState("GUIDED", armed)
+    refused("ardupilot", "copter", "LOITER", True, Event.REPOSITION, GROUND)
+    refused("ardupilot", "copter", "GUIDED", True, Event.SETPOINT_LOSS, AIR)
+    assert "DO_ORBIT" in refused("ardupilot", "copter", "GUIDED", True, Event.ORBIT, AIR)
+
+
+def test_arduplane_takes_off_in_its_takeoff_mode_then_loiters():
+    assert after("ardupilot", "plane", "TAKEOFF", True, Event.TAKEOFF_DONE, AIR) == FlightState("LOITER", True)
+    refused("ardupilot", "plane", "GUIDED", True, Event.TAKEOFF_DONE, AIR)
+    assert "TAKEOFF mode" in refused("ardupilot", "plane", "MANUAL", True, Event.TAKEOFF, GROUND)
+    refused("ardupilot", "plane", "LOITER", True, Event.LAND, AIR)  # NAV_LAND needs a mission
+
+
+def test_arduplane_reposition_loiters_in_guided_and_needs_a_plane_in_the_air():
+    for armed in (True, False):
+        assert after("ardupilot", "plane", "LOITER", armed, Event.REPOSITION, AIR) == FlightState("GUIDED", armed)
+    refused("ardupilot", "plane", "LOITER", True, Event.REPOSITION, GROUND)
+    refused("ardupilot", "plane", "GUIDED", True, Event.SETPOINT_LOSS, AIR)
