@@ -33,7 +33,9 @@ versions; function names are stable across the 4.5-4.7 series):
 What this means for the service: the shaped target leaves the vehicle's state with at most ``WPNAV_ACCEL`` and
 ``PSC_JERK_XY``, so a setpoint stream that starts at speed, or asks for more than ``WPNAV_SPEED`` of *correction*,
 is caught up with only after seconds (ArduPilot SITL, ENVIRONMENT.md: a step from hover to 5 m/s lags 6.5 m and
-overshoots to 7.7 m/s); consistent position, velocity and acceleration are tracked closely.
+overshoots to 7.7 m/s); consistent position, velocity and acceleration are tracked closely. ``WPNAV_SPEED`` does
+*not* cap a streamed velocity (only the correction): a plan faster than WPNAV_SPEED falls behind because the SITL
+quad's drag tops it out at 11.5 m/s at ANGLE_MAX (:data:`sitl_bridge.vehicle.SITL_COPTER_DRAG`).
 """
 
 from __future__ import annotations

@@ -29,8 +29,10 @@ named by commit; line numbers counted in those files):
 
 What this means for the service: fed consistent position + velocity + acceleration, PX4's position control has
 no lag of its own beyond the tilt response (a few centimetres on a copter-sized circle). Velocity without the
-acceleration feed-forward lags by about ``v / (MPC_XY_P * MPC_XY_VEL_P_ACC)``-sized errors on a curve, and a
-step in the setpoint is followed with the cascade's damping ratio of about 0.7.
+acceleration feed-forward leaves errors of ``w^2 R / |kv kp - w^2 + i kv w|`` on a circle, and a step in the
+setpoint is followed with the cascade's damping ratio of about 0.7. The lag the real SIH flights showed comes
+from the airframe: its drag (``SIH_KDV``, :data:`sitl_bridge.vehicle.SITL_COPTER_DRAG`) must be carried by the
+velocity loop's integrator, and beyond 9.8 m/s the 45 deg tilt limit cannot carry it at all.
 """
 
 from __future__ import annotations

@@ -45,6 +45,7 @@ from sitl_bridge.protocol import (
     to_event,
 )
 from sitl_bridge.vehicle import (
+    SITL_COPTER_DRAG,
     Circle,
     Guidance,
     Idle,
@@ -148,7 +149,13 @@ class Autopilot:
     def __init__(self, config: AutopilotConfig) -> None:
         self.config = config
         self.flavor: Flavor = config.flavor
-        self.vcfg = config.vehicle
+        vcfg = config.vehicle
+        if (vcfg.kind == "copter" and config.response == "autopilot" and vcfg.drag_linear_per_s is None
+                and vcfg.drag_quadratic_per_m is None):
+            # the autopilot-like response flies the airframe the real SITL runs flew (PX4 SIH, ArduPilot SITL)
+            k_lin, c_quad = SITL_COPTER_DRAG[config.flavor]
+            vcfg = replace(vcfg, drag_linear_per_s=k_lin, drag_quadratic_per_m=c_quad)
+        self.vcfg = vcfg
         self.kind = config.vehicle.kind
         self.home = config.home
         self.codec = MavlinkCodec(system_id=config.system_id, component_id=1)
@@ -262,14 +269,14 @@ class Autopilot:
             params["GUID_TIMEOUT"] = 3.0
             if self.kind == "plane":
                 params["TKOFF_ALT"] = 50.0
-        for p in self.response.PARAMS:
-            params[p.name] = float(p.default)
-        for lp in self._limit_params.values():
-            params[lp.name] = float(lp.get(self.vcfg))
         lim = self.vcfg.limits
         for name, (attr, idx) in _LIMIT_PARAMS.items():
             value = getattr(lim, attr)
             params[name] = float(value if idx is None else value[idx])
+        for p in self.response.PARAMS:
+            params[p.name] = float(p.default)
+        for lp in self._limit_params.values():
+            params[lp.name] = float(lp.get(self.vcfg))
         return params
 
     def _set_param(self, name: str, value: float, now_s: float) -> None:

@@ -37,6 +37,7 @@ __all__ = [
     "DEFAULT_COPTER_LIMITS",
     "GRAVITY_MPS2",
     "PLANE_GAINS",
+    "SITL_COPTER_DRAG",
     "Circle",
     "ControllerGains",
     "Guidance",
@@ -85,6 +86,20 @@ class ControllerGains:
     correction_max_mps: float = 8.0
 
 
+#: Translational drag of the reference multicopters the real flights used (issue 10), as (linear 1/s,
+#: quadratic 1/m): ``a_drag = -(k v + c |v| v)`` on the air-relative velocity.
+#:
+#: - PX4 SIH quadcopter (``src/modules/simulation/simulator_sih/sih_params.yaml`` @0148665): ``D = -SIH_KDV * V``
+#:   with ``SIH_KDV`` 1.0 N/(m/s) and ``SIH_MASS`` 1.0 kg, so k = 1.0 /s; at PX4's 45 deg tilt limit
+#:   (9.8 m/s^2) it flies no faster than 9.8 m/s.
+#: - ArduPilot SITL quad (``libraries/SITL/SIM_Frame.h`` @07b1fa1, ``Model``: "the ref values are for a test at fixed
+#:   angle, used to estimate drag", ``refSpd`` 15.08 m/s at ``refAngle`` 45 deg): c = g tan 45 / 15.08^2 =
+#:   0.0431 /m; at ArduCopter's ANGLE_MAX 30 deg (5.66 m/s^2) that is a top speed of 11.5 m/s.
+SITL_COPTER_DRAG: dict[str, tuple[float, float]] = {
+    "px4": (1.0 / 1.0, 0.0),
+    "ardupilot": (0.0, 9.80665 * math.tan(math.radians(45.0)) / 15.08**2),
+}
+
 #: A plane's lateral authority is small (|a_right| <= v^2 / r_min), so gentle gains that do not saturate.
 PLANE_GAINS = ControllerGains(kp_per_s=0.3, kv_per_s=1.0)
 #: A copter's, near PX4's defaults (MPC_XY_P 0.95, MPC_XY_VEL_P 1.8): damping ratio about 0.7.
@@ -114,6 +129,10 @@ class VehicleConfig:
     wind: WindModel = field(default_factory=WindModel)
     position_noise_std_m: float = 0.0
     velocity_noise_std_mps: float = 0.0
+    #: Translational drag of the airframe, ``a = -(k v + c |v| v)`` (air-relative): ``k`` 1/s, ``c`` 1/m. ``None``:
+    #: none, unless the autopilot gives its reference SITL airframe's (:data:`SITL_COPTER_DRAG`).
+    drag_linear_per_s: float | None = None
+    drag_quadratic_per_m: float | None = None
     #: A plane's cruise (trim) airspeed, m/s, as the autopilot's parameter sets it (``None``: mid-range).
     cruise_speed_set_mps: float | None = None
     #: A plane's hold/loiter radius, m, as the autopilot's parameter sets it (``None``: 1.2 x the tightest turn).
@@ -130,8 +149,10 @@ class VehicleConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(name, f"must be a finite number > 0, got {value!r}")
-        for name in ("position_noise_std_m", "velocity_noise_std_mps"):
+        for name in ("position_noise_std_m", "velocity_noise_std_mps", "drag_linear_per_s", "drag_quadratic_per_m"):
             value = getattr(self, name)
+            if value is None and name.startswith("drag"):
+                continue
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(name, f"must be a finite number >= 0, got {value!r}")
         cruise = self.cruise_speed_set_mps
@@ -412,6 +433,11 @@ def step(
     a_cmd = command_accel(state, guidance, cfg) if accel_cmd_ned_mps2 is None else accel_cmd_ned_mps2
     va = state.velocity_air_ned_mps
     a_ne = saturate_accel(np.array(va[:2]), np.array(a_cmd[:2]), cfg.limits, dt)
+    k_lin, c_quad = cfg.drag_linear_per_s or 0.0, cfg.drag_quadratic_per_m or 0.0
+    if k_lin > 0.0 or c_quad > 0.0:
+        # the airframe's thrust gives a_ne; drag on the air-relative velocity takes some of it back
+        v_ne = np.array(va[:2])
+        a_ne = a_ne - (k_lin + c_quad * float(np.hypot(*v_ne))) * v_ne
     a_d = min(max(a_cmd[2], -cfg.accel_down_max_mps2), cfg.accel_down_max_mps2)
     p_ne, v_ne = zoh_step(np.array(state.position_ned_m[:2]), np.array(va[:2]), a_ne, dt)
     (d,), (vd,) = zoh_step(np.array([state.position_ned_m[2]]), np.array([va[2]]), np.array([a_d]), dt)

@@ -119,10 +119,13 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
     first puts it on the initial circle itself (a transfer from straight flight after take-off), then flies the
     thesis geometry's transfer from exit angle 0 deg, all in GUIDED. The target circle is 600 m here, not the
     thesis' 500 m: with the thesis limits 500 m is the minimum turn radius, so an outward error on it cannot be
-    corrected, and the simulated copter (unlike the plane) does not hold such a circle within 10 m."""
+    corrected, and the simulated copter (unlike the plane) does not hold such a circle within 10 m. A copter at
+    20-30 m/s is beyond ArduCopter's own caps (WPNAV_SPEED 10 m/s) and its SITL airframe's top speed, so this
+    planner-geometry flight uses the simulator's ideal tracker (``--response ideal``)."""
     from companion.dynamics import DEFAULT_THESIS_LIMITS
 
-    async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS) as fl:
+    async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS,
+                      sim_response="ideal") as fl:
         assert fl.tm.flavor == "ardupilot"
         fl.service.keep_setpoints = bool(os.environ.get("COMPANION_TEST_DUMP"))
         calib = await _calibrate(fl, 0.0)

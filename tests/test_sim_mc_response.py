@@ -10,6 +10,9 @@ Expected values come from outside the code under test:
   e'' + kv e' + kv kp e = 0, so a step of v0 in the setpoint's velocity peaks at
   (v0 / wn) exp(-zeta phi / sqrt(1 - zeta^2)), wn = sqrt(kv kp), phi = atan(sqrt(1 - zeta^2) / zeta): 1.77 m for 5 m/s.
   On a circle fed position + velocity only, the error is |w^2 R / (kv kp - w^2 + i kv w)| (0.75 m for 8 m/s on 50 m).
+- The SITL airframes' drag (PX4 SIH ``SIH_KDV``, ArduPilot ``SIM_Frame.h`` refSpd/refAngle) and the tilt limits
+  give top speeds of 9.81 m/s (PX4, 45 deg) and 11.46 m/s (ArduCopter, 30 deg): a 12 m/s plan falls behind by the
+  difference every second (the last tests).
 """
 
 from __future__ import annotations
@@ -138,3 +141,55 @@ def test_the_ideal_response_has_none_of_the_autopilot_lag(flavor):
     ideal, _ = step_lag_and_peak(fly(flavor, moving_point(5.0), 20.0, response="ideal"), 5.0)
     real, _ = step_lag_and_peak(fly(flavor, moving_point(5.0), 20.0), 5.0)
     assert ideal < real
+
+
+# --- on the airframes the real SITL flights used: their drag is what a 12 m/s plan runs into -------------------
+#
+# PX4 SIH quad: D = -SIH_KDV V with SIH_KDV 1 N/(m/s), SIH_MASS 1 kg; at MPC_TILTMAX_AIR 45 deg the thrust gives
+# g tan 45 = 9.81 m/s^2, so the top speed is 9.81 m/s. ArduPilot SITL quad: quadratic drag calibrated to 15.08 m/s
+# at 45 deg (SIM_Frame.h), so at ANGLE_MAX 30 deg the top speed is 15.08 sqrt(tan 30 / tan 45) = 11.46 m/s.
+PX4_TOP_MPS = 9.81
+ARDU_TOP_MPS = 15.08 * math.sqrt(math.tan(math.radians(30.0)))
+
+
+def fly_line_on_sitl_airframe(flavor, v_mps, duration_s):
+    """A vehicle already at ``v_mps`` north, fed a point moving north at ``v_mps``; returns the lag history."""
+    from sitl_bridge.vehicle import SITL_COPTER_DRAG
+
+    k_lin, c_quad = SITL_COPTER_DRAG[flavor]
+    cfg = VehicleConfig(kind="copter", limits=DEFAULT_COPTER_LIMITS, drag_linear_per_s=k_lin,
+                        drag_quadratic_per_m=c_quad)
+    mod = response_for(flavor, "copter")
+    prm = {p.name: p.default for p in mod.PARAMS}
+    state = VehicleState(position_ned_m=(0.0, 0.0, -20.0), velocity_air_ned_mps=(v_mps, 0.0, 0.0), landed=False)
+    ctrl, lags, speeds = None, [], []
+    for _ in range(round(duration_s / cfg.physics_dt_s)):
+        sp = Setpoint(position_ne_m=(v_mps * state.t_s, 0.0), down_m=-20.0, velocity_ne_mps=(v_mps, 0.0),
+                      accel_ne_mps2=(0.0, 0.0))
+        guidance = Track(setpoint=sp)
+        out = mod.respond(ResponseInput(guidance=guidance, state=state, cfg=cfg, params=prm,
+                                        dt_s=cfg.physics_dt_s, mode=MODE[flavor]), ctrl)
+        ctrl = out.ctrl
+        state = step(state, guidance, cfg, accel_cmd_ned_mps2=out.accel_ned_mps2)
+        lags.append(v_mps * state.t_s - state.position_ned_m[0])
+        speeds.append(state.airspeed_mps)
+    return lags, speeds
+
+
+@pytest.mark.parametrize(("flavor", "top_mps"), [("px4", PX4_TOP_MPS), ("ardupilot", ARDU_TOP_MPS)])
+def test_a_12_mps_plan_outruns_the_sitl_airframe_and_the_lag_grows(flavor, top_mps):
+    # issue 10 rows 4 and 5: real PX4 ran 13.5 m behind the timed setpoint, ArduCopter with v_max 12 up to 20 m
+    lags, speeds = fly_line_on_sitl_airframe(flavor, 12.0, 40.0)
+    assert max(speeds[-500:]) < top_mps + 0.1  # the last 10 s: at the tilt-limited top speed
+    assert max(speeds[-500:]) > top_mps - 0.3
+    # behind by about (12 - top) m/s once the vehicle has slowed to its top speed
+    expected_growth_m = (12.0 - top_mps) * 10.0
+    assert lags[-1] - lags[-501] == pytest.approx(expected_growth_m, rel=0.15)
+    assert lags[-1] > 10.0
+
+
+@pytest.mark.parametrize(("flavor", "v_mps"), [("px4", 8.0), ("ardupilot", 10.0)])
+def test_within_the_airframes_top_speed_the_drag_lag_is_caught_up(flavor, v_mps):
+    lags, _ = fly_line_on_sitl_airframe(flavor, v_mps, 60.0)
+    assert max(lags) > 0.2  # drag opens a lag at first, until the integrators carry it
+    assert abs(lags[-1]) < 0.5

@@ -10,7 +10,7 @@ import sitl_bridge
 
 PUBLIC = {
     "sitl_bridge.vehicle": {
-        "COPTER_GAINS", "DEFAULT_COPTER_LIMITS", "GRAVITY_MPS2", "PLANE_GAINS", "Circle", "ControllerGains",
+        "COPTER_GAINS", "DEFAULT_COPTER_LIMITS", "GRAVITY_MPS2", "PLANE_GAINS", "SITL_COPTER_DRAG", "Circle", "ControllerGains",
         "Guidance", "Idle", "Launch", "Measurement", "Setpoint", "Track", "VehicleConfig", "VehicleState",
         "WindModel", "circle_setpoint", "command_accel", "default_limits", "hold_circle", "measure", "step",
     },

@@ -66,13 +66,16 @@ def thesis_start(exit_angle_deg: float, radius_m: float, speed_mps: float) -> St
 
 
 async def start_sim(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits,
-                    tmpdir: str) -> tuple[asyncio.subprocess.Process, int]:
-    """``sitl-bridge sim`` with one udpin endpoint on a free port; returns the process and the port."""
+                    tmpdir: str, response: str = "autopilot") -> tuple[asyncio.subprocess.Process, int]:
+    """``sitl-bridge sim`` with one udpin endpoint on a free port; returns the process and the port.
+
+    ``response``: ``"autopilot"`` (the flavour's own position control) or ``"ideal"`` (a perfect tracker).
+    """
     lim_path = Path(tmpdir) / "limits.json"
     lim_path.write_text(json.dumps(limits.to_dict()))
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "sitl_bridge", "sim", "--flavor", flavor, "--vehicle", vehicle, "--speedup",
-        repr(float(speedup)), "--limits", str(lim_path), "--endpoint", "udpin:127.0.0.1:0",
+        repr(float(speedup)), "--limits", str(lim_path), "--endpoint", "udpin:127.0.0.1:0", "--response", response,
         stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
         env=dict(os.environ, PYTHONUNBUFFERED="1"))
     assert proc.stdout is not None
@@ -149,10 +152,12 @@ class Flight:
 
 @contextlib.asynccontextmanager
 async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
-                 planner: str | None = None, recorder: Any = None, **cfg: Any) -> Any:
+                 planner: str | None = None, recorder: Any = None, sim_response: str = "autopilot",
+                 **cfg: Any) -> Any:
     """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first)."""
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
-        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp)
+        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp,
+                                     response=sim_response)
         stale_s = stale_timeout_s(speedup)
         base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
