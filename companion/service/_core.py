@@ -11,7 +11,8 @@ rate; at ``--speedup K`` it runs K times wall time) and carries out what comes b
 Control state lives in :mod:`companion.service._offboard`; every change goes through :meth:`_fire`.
 Safety rules enforced here: control is taken only on request and only of an armed, airborne vehicle; a mode
 change away from ours, a stale heartbeat or position, or a setpoint that fails its check stops the stream at
-once and never resumes without a new request.
+once and never resumes without a new request; so does a vehicle that stays off the streamed path or its
+altitude beyond the ``[failsafe]`` limits (the divergence failsafe), after asking the autopilot to hold.
 """
 
 from __future__ import annotations
@@ -19,8 +20,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from companion.errors import ScenarioError
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
 from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
+from companion.planner._validate import validate_scenario
 from companion.service._config import ServiceConfig
 from companion.service._events import (
     CommandAckIn,
@@ -40,21 +45,26 @@ from companion.service._events import (
     SendTimesync,
     TimesyncIn,
 )
+from companion.service._executors import ExecInput, Executor, LinkTarget, Progress, executor_for, planning_limits
 from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlState, next_state
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
     OrbitRequest,
     RequestRefused,
     StopRequest,
     parse_request,
 )
+from companion.service._resend import RecentRequests, Resend
 from companion.service._schedule import (
     ArcSegment,
     PlanSegment,
     Schedule,
     Setpoint,
     check_setpoint,
+    distance_to_path_m,
     hold_after_plan,
+    sample_path,
 )
 from companion.service._vehicle import (
     VehicleState,
@@ -91,9 +101,29 @@ _MAX_LATE_RETRIES = 3
 #: RTL, land, take-off, loiter, mission start, pause/continue.
 _MODE_CHANGING_COMMANDS = frozenset({176, 34, 192, 20, 21, 22, 17, 300, 193})
 _MAX_TAKEOVER_DEVIATION_M = 30.0
+#: The divergence failsafe measures the vehicle against the streamed path over this window of schedule time
+#: around now (a vehicle lags its timed setpoints by seconds, so it sits on the path where the setpoint was
+#: earlier): far enough back for any sane lag, short enough that a circle's other side is not "the path".
+_PATH_WINDOW_BEHIND_S = 30.0
+_PATH_WINDOW_AHEAD_S = 5.0
+_PATH_STEP_S = 0.25
+_PATH_CACHE_S = 60.0
 
 
 _SPEED_TOLERANCE = 0.02
+#: A TIMESYNC answer this far (s, or its round trip if longer) from the vehicle-clock estimate is an outlier;
+#: this many in a row that agree are a real jump of the vehicle's clock.
+_TIMESYNC_TOLERANCE_S = 0.25
+_TIMESYNC_JUMP_COUNT = 5
+
+
+def _at_speed(sp: Setpoint, speed_mps: float) -> Setpoint:
+    """The start of a fixed-wing plan at the speed it will fly (its direction kept; geometry is what it follows)."""
+    vn, ve, vd = sp.velocity_ned_mps
+    speed = math.hypot(vn, ve)
+    if speed < 1e-6:
+        return sp
+    return Setpoint(sp.t_s, sp.position_ned_m, (vn * speed_mps / speed, ve * speed_mps / speed, vd), sp.accel_ned_mps2)
 
 
 def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
@@ -178,6 +208,7 @@ class _Stats:
     replans: int = 0
     mode_losses: int = 0
     link_losses: int = 0
+    divergences: int = 0
     solve_wall_s: list[float] = field(default_factory=list)
 
 
@@ -198,6 +229,14 @@ class CompanionCore:
         self.active_plan_start_s: float | None = None
         self.arrival_s: float | None = None
         self._arrived_logged = False
+        #: when the vehicle was first seen on the target circle (within arrival_tolerance_m) after the plan's end
+        self.arrived_s: float | None = None
+        self._arrival_miss_logged = False
+        #: the divergence failsafe's last measurements (m) and since when they are beyond the limits
+        self.cross_track_m: float | None = None
+        self.altitude_error_m: float | None = None
+        self._diverged_since_s: float | None = None
+        self._path_cache: tuple[Schedule, np.ndarray, np.ndarray] | None = None
         self._plan_ids = 0
         self._stream_start_s: float | None = None
         self._mode_requested_s: float | None = None
@@ -205,10 +244,21 @@ class CompanionCore:
         self._last_plan_request_s = -math.inf
         self._expected_solve_wall_s = config.expected_solve_s
         self._clock_offset_s: float | None = None
+        self._timesync_outliers: list[float] = []
         self._intervals_requested_s = -math.inf
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
+        self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
+        self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
+        self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
+        self._executor: Executor | None = None
+        self._executor_key: tuple[str | None, str | None] = (None, None)
+        self._exec_state: object = None
         self.stream_session = 0  # +1 each time streaming starts (setpoint intervals are per session)
+        # commands that survive loss (see _resend.py): the mode command being repeated, and recent requests
+        self.resend: Resend | None = None
+        self._resend_kind = ""  # "offboard" | "hold"
+        self.recent = RecentRequests()
 
     # ------------------------------------------------------------------ clock
     def vehicle_time_s(self, now_s: float) -> float:
@@ -264,11 +314,33 @@ class CompanionCore:
         if ev.tc1 == 0:  # a request from the vehicle: answer with our clock
             return [SendTimesync(now_ns, ev.ts1)]
         rtt_ns = now_ns - ev.ts1
-        if 0 <= rtt_ns < 1e9:  # an answer to one of ours (ts1 is our stamp)
-            offset = ev.tc1 * 1e-9 - (ev.ts1 + now_ns) * 0.5e-9
-            self._clock_offset_s = offset if self._clock_offset_s is None else \
-                0.8 * self._clock_offset_s + 0.2 * offset
-        return []
+        if not 0 <= rtt_ns < 1e9:  # not an answer to one of ours (ts1 is our stamp)
+            return []
+        offset = ev.tc1 * 1e-9 - (ev.ts1 + now_ns) * 0.5e-9
+        if self._clock_offset_s is None:
+            self._clock_offset_s = offset
+            return []
+        # issue 10 row 12: vehicle samples around a takeover were stamped 6-116 s early, decaying like this
+        # filter recovering from one wrong measurement mixed in at 20 %. A measurement further from the estimate
+        # than its own round trip (the most a true answer can be off) is not mixed in; several that agree
+        # with each other are a clock that really jumped (an autopilot reboot) and replace the estimate.
+        tol_s = max(_TIMESYNC_TOLERANCE_S, rtt_ns * 1e-9)
+        if abs(offset - self._clock_offset_s) <= tol_s:
+            self._clock_offset_s = 0.8 * self._clock_offset_s + 0.2 * offset
+            self._timesync_outliers.clear()
+            return []
+        self._timesync_outliers.append(offset)
+        out: list[Output] = [Log("debug", "link", f"TIMESYNC answer {offset - self._clock_offset_s:+.3f} s off the "
+                                                 "vehicle clock estimate: ignored")]
+        recent = self._timesync_outliers[-_TIMESYNC_JUMP_COUNT:]
+        if len(recent) == _TIMESYNC_JUMP_COUNT and max(recent) - min(recent) <= 2 * _TIMESYNC_TOLERANCE_S:
+            new = sorted(recent)[len(recent) // 2]
+            out = [Log("warn", "link", f"vehicle clock jumped by {new - self._clock_offset_s:+.3f} s "
+                                       f"({_TIMESYNC_JUMP_COUNT} TIMESYNC answers agree): re-synchronised")]
+            self._clock_offset_s = new
+            self._timesync_outliers.clear()
+        del self._timesync_outliers[:-_TIMESYNC_JUMP_COUNT]
+        return out
 
     def _on_ack(self, ack: CommandAckIn, now_s: float) -> list[Output]:
         """Entering our mode is trusted from the HEARTBEAT only, never from an ACK. But the autopilot accepting
@@ -303,6 +375,11 @@ class CompanionCore:
             return []  # not ours (the autopilot answers its own commands)
         if self.vehicle.system_id is not None and cmd.target_system not in (0, self.vehicle.system_id):
             return []
+        again = self.recent.answered(cmd, now_s)
+        if again is not None:  # a resend whose ACK was lost: the same answer, not a second start
+            return [SendCommandAck(cmd.command, again, cmd.source_system, cmd.source_component),
+                    Log("info", "request", f"command {cmd.command} resent by {cmd.source_system}: answered {again} "
+                                           "again")]
         try:
             req = parse_request(cmd, vehicle=self.vehicle, limits=self.cfg.limits,
                                 allowed_gcs=self.cfg.allowed_gcs_ids, fence_radius_m=self.cfg.geofence_radius_m,
@@ -314,7 +391,22 @@ class CompanionCore:
             self.last_refusal = exc.reason
             return [SendCommandAck(cmd.command, exc.result, cmd.source_system, cmd.source_component),
                     *self._say(SEV_WARNING, "warn", "request", f"refused: {exc.reason}")]
+        if isinstance(req, OrbitRequest):
+            # the planner's own check of the very problem it will get, before ACCEPTED: a request is never
+            # accepted and then refused by the planner for its input (a solve that finds no plan still can)
+            target, self.target = self.target, None
+            try:
+                validate_scenario(self._scenario(now_s, req, req.centre_ne_m, 0)[0])
+            except ScenarioError as exc:
+                self.stats.requests_denied += 1
+                self.last_refusal = f"not plannable: {exc}"
+                return [SendCommandAck(cmd.command, MAV_RESULT_DENIED, cmd.source_system, cmd.source_component),
+                        *self._say(SEV_WARNING, "warn", "request", f"refused: {exc}"[:200],
+                                   log_text=f"refused: not plannable: {exc}")]
+            finally:
+                self.target = target
         ack = SendCommandAck(cmd.command, MAV_RESULT_ACCEPTED, cmd.source_system, cmd.source_component)
+        self.recent.remember(cmd, MAV_RESULT_ACCEPTED, now_s)
         if isinstance(req, StopRequest):
             return [ack, *self.stop(now_s, "stop requested")]
         self.request = req
@@ -351,11 +443,11 @@ class CompanionCore:
         wall_s = self.cfg.latency_factor * self._expected_solve_wall_s + self.cfg.latency_margin_s
         return max(self.cfg.latency_min_s, wall_s * self.cfg.speedup)
 
-    def _begin_planning(self, now_s: float, reason: str, centre_ne_m: tuple[float, float],
-                        retries: int = 0) -> list[Output]:
-        req = self.request
-        assert req is not None
-        out: list[Output] = self._fire(ControlEvent.REQUEST, now_s)
+    def _scenario(self, now_s: float, req: OrbitRequest, centre_ne_m: tuple[float, float],
+                  retries: int) -> tuple[Scenario, float, ArcSegment | None, tuple[float, float]]:
+        """The planning problem for ``req`` asked at ``now_s``: the start predicted at the moment the plan takes
+        effect (the vehicle's own arc, or our schedule when we fly it), the circle (moved with the target).
+        Returns (scenario, t_effect_s, pre_arc, centre_ne_m). Pure: changes nothing."""
         t_eff = now_s + self._latency_s() * (1.5 ** retries)
         if self.state is ControlState.ACTIVE:
             start = self.schedule.setpoint_at(t_eff)
@@ -363,7 +455,10 @@ class CompanionCore:
         else:
             pre_arc = predict_arc(self.vehicle)
             start = pre_arc.at(t_eff)
-        start = _speed_into_limits(start, self.cfg.limits)
+        limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
+                                         cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
+        start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
+        self.plan_speed_mps = v_plan
         target = self.target
         moving = None
         if target is not None:
@@ -371,14 +466,22 @@ class CompanionCore:
                            target.east_m + target.v_east_mps * (t_eff - target.t_s))
             moving = MovingTarget(north_m=centre_ne_m[0], east_m=centre_ne_m[1], v_north_mps=target.v_north_mps,
                                   v_east_mps=target.v_east_mps)
-        self._plan_ids += 1
         direction = "either" if req.either_direction else req.direction
         scenario = Scenario(
             start=StartState(north_m=start.position_ned_m[0], east_m=start.position_ned_m[1],
                              v_north_mps=start.velocity_ned_mps[0], v_east_mps=start.velocity_ned_mps[1]),
             circle=TargetCircle(north_m=centre_ne_m[0], east_m=centre_ne_m[1], radius_m=req.radius_m,
                                 direction=direction),  # type: ignore[arg-type]
-            limits=self.cfg.limits, target=moving, id=f"plan-{self._plan_ids}")
+            limits=limits, target=moving, id=f"plan-{self._plan_ids + 1}")
+        return scenario, t_eff, pre_arc, centre_ne_m
+
+    def _begin_planning(self, now_s: float, reason: str, centre_ne_m: tuple[float, float],
+                        retries: int = 0) -> list[Output]:
+        req = self.request
+        assert req is not None
+        scenario, t_eff, pre_arc, centre_ne_m = self._scenario(now_s, req, centre_ne_m, retries)
+        out: list[Output] = self._fire(ControlEvent.REQUEST, now_s)
+        self._plan_ids += 1
         self.pending = _Pending(self._plan_ids, t_eff, reason, centre_ne_m, now_s, pre_arc, retries)
         self._last_plan_request_s = now_s
         out.append(StartPlanning(self._plan_ids, scenario, t_eff, reason))
@@ -425,7 +528,10 @@ class CompanionCore:
         self.active_plan_start_s = p.t_effect_s
         self.arrival_s = seg.t_end_s
         self._arrived_logged = False
+        self.arrived_s = None
+        self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
+        self._exec_state = None
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None
@@ -441,7 +547,7 @@ class CompanionCore:
         out.append(PlanStarted(plan, self.plan_index, p.t_effect_s, p.reason, -down))
         out.append(CircleSet("target", p.centre_ne_m, req.radius_m, direction))
         text = (f"plan {self.plan_index}: {plan.length_m or 0:.0f} m, {plan.duration_s or 0:.0f} s, "
-                f"arrive {direction}")
+                f"arrive {direction}" + ("" if self.plan_speed_mps is None else f", at {self.plan_speed_mps:.1f} m/s"))
         return out + self._say(SEV_INFO, "info", "plan", text)
 
     def plan_error(self, plan_id: int, reason: str, now_s: float) -> list[Output]:
@@ -462,7 +568,7 @@ class CompanionCore:
     # ------------------------------------------------------------------ timers
     def on_setpoint_timer(self, now_s: float) -> list[Output]:
         """Every setpoint period: link and flight checks, mode request, replan policy, one setpoint."""
-        out: list[Output] = []
+        out: list[Output] = self.resend_due(now_s)
         v = self.vehicle
         if self.state is not ControlState.IDLE:
             # while only planning (not streaming) a late position is no danger: it is checked again when the
@@ -486,16 +592,91 @@ class CompanionCore:
                     SEV_ERROR, "error", "control", f"autopilot did not enter {OFFBOARD_MODE[v.flavor or 'px4']}")
             if self._mode_requested_s is None and now_s - self._stream_start_s >= self.cfg.stream_warmup_s:
                 self._mode_requested_s = now_s
-                out.append(self._mode_command(offboard=True))
+                self._start_resend("offboard", self._mode_command(offboard=True, now_s=now_s), now_s)
                 out.append(Log("info", "control", f"requesting {OFFBOARD_MODE[v.flavor or 'px4']}"))
+            if self._resend_kind == "offboard" and self.resend is not None:
+                again = self.resend.due(now_s)  # every 0.5 s until the HEARTBEAT shows it (or the timeout above)
+                if again is not None:
+                    out.append(again)
         if self.state is ControlState.ACTIVE:
+            diverged = self._divergence(now_s)
+            if diverged:
+                return diverged
             out += self._replan_policy(now_s)
-            if self.arrival_s is not None and now_s >= self.arrival_s and not self._arrived_logged:
-                self._arrived_logged = True
-                out += self._say(SEV_INFO, "info", "plan", "arrived on the circle: holding it")
+            out += self._arrival(now_s)
         if self.streaming:
             out += self._emit_setpoint(now_s)
         return out
+
+    def _arrival(self, now_s: float) -> list[Output]:
+        """"Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
+        the circle; a plan whose clock ran out with the vehicle elsewhere is said so, once."""
+        if self.arrival_s is None or self._arrived_logged or self.request is None:
+            return []
+        # a path-indexed executor (fixed-wing) knows where along the plan the vehicle is; otherwise the plan's clock
+        ended = now_s >= self.arrival_s or (self.progress is not None and self.progress.on_circle)
+        if not ended:
+            return []
+        p, centre = self.vehicle.position_ned_m, self._planned_centre
+        if p is None or centre is None:
+            return []
+        off = abs(math.hypot(p[0] - centre[0], p[1] - centre[1]) - self.request.radius_m)
+        if off <= self.cfg.arrival_tolerance_m:
+            self._arrived_logged = True
+            self.arrived_s = now_s
+            late = now_s - self.arrival_s
+            return self._say(SEV_INFO, "info", "plan", "arrived on the circle: holding it",
+                             log_text=f"arrived on the circle ({off:.1f} m off it, {late:.1f} s after the plan's end)"
+                                      ": holding it")
+        if not self._arrival_miss_logged:
+            self._arrival_miss_logged = True
+            return self._say(SEV_WARNING, "warn", "plan", f"plan ended {off:.0f} m off the circle",
+                             log_text=f"plan ended with the vehicle {off:.1f} m off the circle "
+                                      f"(tolerance {self.cfg.arrival_tolerance_m:g} m): not arrived yet")
+        return []
+
+    def _path_near(self, now_s: float) -> np.ndarray:
+        """The streamed path (n, 3) over [now - behind, now + ahead], from a cache rebuilt when the schedule
+        changes or runs out."""
+        c = self._path_cache
+        t0, t1 = now_s - _PATH_WINDOW_BEHIND_S, now_s + _PATH_WINDOW_AHEAD_S
+        if c is None or c[0] is not self.schedule or c[1][0] > t0 + _PATH_STEP_S or c[1][-1] < t1:
+            t, pts = sample_path(self.schedule, t0, t1 + _PATH_CACHE_S, _PATH_STEP_S)
+            c = self._path_cache = (self.schedule, t, pts)
+        t, pts = c[1], c[2]
+        i0, i1 = np.searchsorted(t, t0, side="left"), np.searchsorted(t, t1, side="right")
+        return pts[max(i0 - 1, 0):i1 + 1]
+
+    def _divergence(self, now_s: float) -> list[Output]:
+        """The divergence failsafe: cross-track (distance to the streamed path) or altitude error beyond the
+        ``[failsafe]`` limits for ``divergence_time_s`` -> ask the autopilot to hold and go idle, saying why."""
+        p = self.vehicle.position_ned_m
+        if p is None or self.schedule.empty:
+            return []
+        path = self._path_near(now_s)
+        xt = distance_to_path_m(path[:, :2], (p[0], p[1]))
+        d_alt = abs(p[2] - self.schedule.setpoint_at(now_s).position_ned_m[2])
+        self.cross_track_m, self.altitude_error_m = xt, d_alt
+        cfg = self.cfg
+        if xt <= cfg.cross_track_max_m and d_alt <= cfg.altitude_error_max_m:
+            self._diverged_since_s = None
+            return []
+        if self._diverged_since_s is None:
+            self._diverged_since_s = now_s
+        held = now_s - self._diverged_since_s
+        if held < cfg.divergence_time_s:
+            return []
+        self._diverged_since_s = None
+        self.stats.divergences += 1
+        if xt > cfg.cross_track_max_m:
+            short = f"{xt:.0f} m off the path"
+            long = f"vehicle {xt:.1f} m off the path (limit {cfg.cross_track_max_m:g} m)"
+        else:
+            short = f"altitude {d_alt:.0f} m off"
+            long = f"vehicle altitude {d_alt:.1f} m off the setpoint's (limit {cfg.altitude_error_max_m:g} m)"
+        return self._fire(ControlEvent.DIVERGED, now_s) + self._say(
+            SEV_ERROR, "error", "failsafe", f"{short}: hold", log_text=f"{long} for {held:.1f} s: hold requested, "
+                                                                       "companion idle")
 
     def _replan_policy(self, now_s: float) -> list[Output]:
         t = self.target
@@ -512,8 +693,27 @@ class CompanionCore:
             return self._begin_planning(now_s, "periodic replan", (t.north_m, t.east_m))
         return []
 
+    @property
+    def executor(self) -> Executor:
+        """The executor for this vehicle (:mod:`companion.service._executors`), chosen by flavour and kind."""
+        key = (self.vehicle.flavor, self.vehicle.kind)
+        if self._executor is None or key != self._executor_key:
+            self._executor = executor_for(*key, limits=self.cfg.limits)
+            self._executor_key = key
+            self._exec_state = None
+        return self._executor
+
+    def _exec_input(self, now_s: float) -> ExecInput:
+        ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
+        return ExecInput(now_s, self.schedule, self.vehicle,
+                         LinkTarget(self.vehicle.system_id or 1, self.cfg.target_component, ms),
+                         active=self.state is ControlState.ACTIVE,
+                         arrival_tolerance_m=getattr(self.cfg, "arrival_tolerance_m", 10.0))
+
     def _emit_setpoint(self, now_s: float) -> list[Output]:
-        sp = self.schedule.setpoint_at(now_s)
+        step = self.executor.step(self._exec_input(now_s), self._exec_state)
+        self._exec_state, self.progress = step.state, step.progress
+        sp = step.reference
         why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
                              altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,
                              can_hover=self.vehicle.kind == "copter")
@@ -521,8 +721,8 @@ class CompanionCore:
             self.stats.setpoints_refused += 1
             return self._fire(ControlEvent.UNSAFE, now_s) + self._say(SEV_ERROR, "error", "setpoint",
                                                                       f"{why}: holding")
-        self.stats.setpoints_sent += 1
-        return [self.setpoint_command(sp, now_s)]
+        self.stats.setpoints_sent += 1 if step.commands else 0
+        return list(step.commands)
 
     def setpoint_command(self, sp: Setpoint, now_s: float) -> SendSetpoint:
         ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
@@ -554,7 +754,7 @@ class CompanionCore:
         had_control = self.state in STREAMING_STATES
         out = self._fire(ControlEvent.STOP, now_s)
         if had_control:
-            out.append(self._mode_command(offboard=False))
+            out += self._start_hold(now_s)
         return out + self._say(SEV_INFO, "info", "control", f"{reason}: hold requested" if had_control else reason)
 
     # ------------------------------------------------------------------ helpers
@@ -562,20 +762,60 @@ class CompanionCore:
         old = self.state
         self.state = next_state(old, event)
         out: list[Output] = []
+        if old in STREAMING_STATES and self.state is ControlState.IDLE and not self.schedule.empty:
+            out += self.executor.release(self._exec_input(now_s))  # (ArduPlane: clear its heading mode)
         if self.state is ControlState.IDLE:
+            self.recent.forget()  # what was accepted is over: the same request again is a new one
             self.pending = None
             self.schedule = Schedule()
             self._stream_start_s = None
             self._mode_requested_s = None
-            if event in (ControlEvent.UNSAFE,):
-                out.append(self._mode_command(offboard=False))
+            self._diverged_since_s = None
+            self._exec_state = None
+            self.progress = None
+            if event in (ControlEvent.UNSAFE, ControlEvent.DIVERGED):
+                out += self._start_hold(now_s)
         if self.state is ControlState.STARTING and old is not ControlState.STARTING:
             self.stream_session += 1
+        if (self._resend_kind == "offboard" and self.state is not ControlState.STARTING) or \
+                (self._resend_kind == "hold" and self.state is not ControlState.IDLE):
+            self.resend, self._resend_kind = None, ""  # confirmed, given up, or a new request: stop repeating
         if old is not self.state:
             out.append(Log("info", "state", f"{old.name} -> {self.state.name} on {event.name}"))
         return out
 
-    def _mode_command(self, *, offboard: bool) -> SendCommand:
+    def _start_resend(self, kind: str, cmd: OutCommand, now_s: float) -> None:
+        self.resend, self._resend_kind = Resend(cmd, now_s, self.cfg.mode_switch_timeout_s), kind
+
+    def _start_hold(self, now_s: float) -> list[Output]:
+        self._start_resend("hold", self._mode_command(offboard=False, now_s=now_s), now_s)
+        return self.resend_due(now_s)
+
+    @property
+    def hold_pending(self) -> bool:
+        """A hold command is being repeated until the HEARTBEAT shows the vehicle left our mode."""
+        return self._resend_kind == "hold" and self.resend is not None
+
+    def resend_due(self, now_s: float) -> list[Output]:
+        """The hold command again (every 0.5 s) while the HEARTBEAT still shows our mode, up to the timeout."""
+        r = self.resend
+        if r is None or self._resend_kind != "hold":
+            return []
+        v = self.vehicle
+        if r.sent and (v.flavor is None or v.mode != OFFBOARD_MODE[v.flavor] or not v.armed):
+            self.resend, self._resend_kind = None, ""
+            return [Log("info", "control", f"hold confirmed by HEARTBEAT ({v.mode}) after {r.sent} command(s)")]
+        if r.expired(now_s):
+            self.resend, self._resend_kind = None, ""
+            return [Log("warn", "control", f"vehicle still {v.mode} after {r.sent} hold command(s): the autopilot's "
+                                           "offboard-loss failsafe takes over")]
+        again = r.due(now_s)
+        return [again] if again is not None else []
+
+    def _mode_command(self, *, offboard: bool, now_s: float = 0.0) -> OutCommand:
+        own = self.executor.mode_command(self._exec_input(now_s), offboard=offboard)
+        if own is not None:  # (ArduPlane: DO_REPOSITION to the safe loiter point; LOITER is 12, not 5)
+            return own
         v = self.vehicle
         base = float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if v.armed else 0))
         if v.flavor == "ardupilot":

@@ -1,13 +1,19 @@
 """Byte transports behind one small interface (the shell owns them; the core never sees a socket).
 
 ``Transport`` is: ``await start(on_bytes)``, ``send(data)`` (never blocks, never raises: a send that fails is
-counted in ``send_errors``), ``await close()``, and ``peer`` for logging. Endpoints use pymavlink's spelling:
+counted in ``send_errors``), ``send_to(data, peer)``, ``await close()``, and ``peer`` for logging. With
+``start(on_bytes, peer_aware=True)`` the callback is ``on_bytes(data, peer)`` (``peer`` the remote address, or
+the endpoint's name for serial/TCP/memory) and a UDP transport no longer learns peers on its own: the shell's
+peer table (:mod:`companion.service._peers`) decides who is a peer (``add_peer`` / ``forget_peer``), so junk
+from many source ports can never push the autopilot out. Endpoints are parsed by :mod:`companion.endpoints`
+(pymavlink's, MAVProxy's and MAVSDK's spellings); the kinds:
 
-- ``udpin:HOST:PORT``  listen; the peer is learnt from the first datagram (as mavutil does)
-- ``udpout:HOST:PORT`` send to HOST:PORT (bound to an ephemeral local port the peer replies to)
-- ``tcp:HOST:PORT``    connect to a TCP server (e.g. ArduPilot SITL's 5760)
-- ``/dev/ttyXXX:BAUD`` serial (a POSIX tty set raw at BAUD with the standard library's termios; no pyserial)
-- ``memory:``          an in-process pair for tests (:func:`memory_pair`)
+- ``udpin``   listen on HOST:PORT; peers are learnt from what they send
+- ``udpout``  send to HOST:PORT (bound to an ephemeral local port the peer replies to)
+- ``tcp``     connect to a TCP server (e.g. ArduPilot SITL's 5760)
+- ``tcpin``   listen for TCP clients (each client a peer of its own, e.g. mavlink-router's TCP client)
+- ``serial``  a POSIX tty set raw at BAUD with the standard library's termios (no pyserial)
+- ``memory``  an in-process pair for tests (:func:`memory_pair`)
 
 OS errors are mapped to :class:`companion.errors.LinkError` here, at the boundary.
 """
@@ -18,48 +24,28 @@ import asyncio
 import contextlib
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Protocol
 
-from companion.errors import ConfigError, LinkError
+from companion.endpoints import Endpoint, EndpointKind
+from companion.endpoints import parse_endpoint as _parse_endpoint
+from companion.errors import LinkError
 
-__all__ = ["Endpoint", "MemoryTransport", "SerialTransport", "TcpTransport", "Transport", "UdpTransport",
-           "make_transport", "memory_pair", "parse_endpoint"]
+__all__ = ["SERVICE_KINDS", "Endpoint", "MemoryTransport", "SerialTransport", "TcpServerTransport", "TcpTransport",
+           "Transport", "UdpTransport", "make_transport", "memory_pair", "parse_endpoint"]
 
-OnBytes = Callable[[bytes], None]
+OnBytes = Callable[..., None]
+#: Receive buffer asked for on UDP sockets, bytes (the kernel caps it at net.core.rmem_max): a burst of junk
+#: queued in front of the autopilot's frames must not make the kernel drop the autopilot's.
+UDP_RCVBUF_BYTES = 4 << 20
 
 
-@dataclass(frozen=True, slots=True)
-class Endpoint:
-    kind: str  # "udpin" | "udpout" | "tcp" | "serial" | "memory"
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 0
+#: The endpoint kinds the service can open (``companion.endpoints`` parses every spelling of them).
+SERVICE_KINDS: tuple[EndpointKind, ...] = ("udpin", "udpout", "tcp", "tcpin", "serial", "memory")
 
 
 def parse_endpoint(text: str, *, field: str = "endpoint") -> Endpoint:
-    """Parse an endpoint string; ConfigError naming ``field`` if it is malformed."""
-    if text == "memory:":
-        return Endpoint("memory")
-    if text.startswith("/dev/"):
-        dev, _, baud = text.rpartition(":")
-        if not dev or not baud.isdigit() or int(baud) <= 0:
-            raise ConfigError(field, f"serial endpoint must be /dev/NAME:BAUD, got {text!r}")
-        if _baud_constant(int(baud)) is None:
-            raise ConfigError(field, f"baud {baud} is not a standard rate (e.g. 57600, 115200, 921600), got {text!r}")
-        return Endpoint("serial", device=dev, baud=int(baud))
-    kind, sep, rest = text.partition(":")
-    if not sep or kind not in ("udpin", "udpout", "tcp", "udp"):
-        raise ConfigError(field, f"must be udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or /dev/X:BAUD, got {text!r}")
-    host, sep, port = rest.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ConfigError(field, f"needs HOST:PORT with a port in [0, 65535], got {text!r}")
-    if kind == "udp":
-        kind = "udpin"
-    if kind != "udpin" and int(port) == 0:
-        raise ConfigError(field, f"port 0 is only valid for udpin, got {text!r}")
-    return Endpoint(kind, host=host, port=int(port))
+    """Parse an endpoint in any spelling :mod:`companion.endpoints` accepts; ConfigError naming ``field``."""
+    return _parse_endpoint(text, field=field, allow=SERVICE_KINDS)
 
 
 class Transport(Protocol):
@@ -68,8 +54,9 @@ class Transport(Protocol):
     @property
     def peer(self) -> str: ...
 
-    async def start(self, on_bytes: OnBytes) -> None: ...
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None: ...
     def send(self, data: bytes) -> None: ...
+    def send_to(self, data: bytes, peer: object) -> None: ...
     async def close(self) -> None: ...
 
 
@@ -78,13 +65,17 @@ class _Datagram(asyncio.DatagramProtocol):
         self.owner = owner
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # type: ignore[override]
-        if addr not in self.owner.peers:
-            self.owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
-            if len(self.owner.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
-                fixed = self.owner.fixed
-                old = next(a for a in self.owner.peers if a != fixed)
-                del self.owner.peers[old]
-        self.owner.on_bytes(data)
+        owner = self.owner
+        if owner.peer_aware:
+            owner.on_bytes(data, addr[:2])
+            return
+        if addr not in owner.peers:
+            owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
+            if len(owner.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
+                fixed = owner.fixed
+                old = next(a for a in owner.peers if a != fixed)
+                del owner.peers[old]
+        owner.on_bytes(data)
 
     def error_received(self, exc: Exception) -> None:
         self.owner.send_errors += 1
@@ -102,7 +93,8 @@ class UdpTransport:
         self.peers: dict[tuple[str, int], None] = {}
         self.fixed: tuple[str, int] | None = None
         self.send_errors = 0
-        self.on_bytes: OnBytes = lambda data: None
+        self.on_bytes: OnBytes = lambda data, *peer: None
+        self.peer_aware = False
         self._tr: asyncio.DatagramTransport | None = None
 
     @property
@@ -114,8 +106,9 @@ class UdpTransport:
         assert self._tr is not None
         return int(self._tr.get_extra_info("sockname")[1])
 
-    async def start(self, on_bytes: OnBytes) -> None:
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
         self.on_bytes = on_bytes
+        self.peer_aware = peer_aware
         loop = asyncio.get_running_loop()
         ep = self.endpoint
         try:
@@ -128,7 +121,20 @@ class UdpTransport:
                                                             if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0))
         except OSError as exc:
             raise LinkError(f"cannot open {ep.kind}:{ep.host}:{ep.port}: {exc.strerror or exc}") from None
+        sock = tr.get_extra_info("socket")
+        if sock is not None:
+            import socket
+
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self._tr = tr
+
+    def add_peer(self, addr: tuple[str, int]) -> None:
+        self.peers[addr] = None
+
+    def forget_peer(self, addr: tuple[str, int]) -> None:
+        if addr != self.fixed:
+            self.peers.pop(addr, None)
 
     def send(self, data: bytes) -> None:
         if self._tr is None:
@@ -138,6 +144,14 @@ class UdpTransport:
                 self._tr.sendto(data, addr)
             except OSError:
                 self.send_errors += 1
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        if self._tr is None or not isinstance(peer, tuple):
+            return
+        try:
+            self._tr.sendto(data, peer)
+        except OSError:
+            self.send_errors += 1
 
     async def close(self) -> None:
         if self._tr is not None:
@@ -158,7 +172,9 @@ class TcpTransport:
     def peer(self) -> str:
         return f"tcp:{self.endpoint.host}:{self.endpoint.port}"
 
-    async def start(self, on_bytes: OnBytes) -> None:
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
+        if peer_aware:
+            on_bytes = _with_peer(on_bytes, self.peer)
         try:
             reader, writer = await asyncio.open_connection(self.endpoint.host, self.endpoint.port)
         except OSError as exc:
@@ -181,6 +197,9 @@ class TcpTransport:
         except OSError:
             self.send_errors += 1
 
+    def send_to(self, data: bytes, peer: object) -> None:
+        self.send(data)  # one peer
+
     async def close(self) -> None:
         if self._task is not None:
             self._task.cancel()
@@ -190,6 +209,102 @@ class TcpTransport:
             self._writer.close()
             with contextlib.suppress(OSError):
                 await self._writer.wait_closed()
+
+
+class TcpServerTransport:
+    """TCP listener (``tcpin:HOST:PORT``): every client that connects is a peer of its own, as every UDP address is
+    for ``udpin`` (mavlink-router, MAVProxy or a GCS connect here). ``send`` goes to every client; a client whose
+    socket cannot take more (``MAX_CLIENT_BUFFER_BYTES`` queued) is dropped rather than let it hold up the rest."""
+
+    MAX_CLIENT_BUFFER_BYTES = 1 << 20
+    MAX_CLIENTS = 8
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.send_errors = 0
+        self._server: asyncio.Server | None = None
+        self._clients: dict[str, asyncio.StreamWriter] = {}
+        self._tasks: set[asyncio.Task[None]] = set()
+
+    @property
+    def peer(self) -> str:
+        return f"tcpin:{self.endpoint.host}:{self.local_port}"
+
+    @property
+    def local_port(self) -> int:
+        if self._server is not None and self._server.sockets:
+            return int(self._server.sockets[0].getsockname()[1])
+        return self.endpoint.port
+
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
+        async def client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            addr = writer.get_extra_info("peername")
+            name = f"tcp:{addr[0]}:{addr[1]}" if isinstance(addr, tuple) else f"tcp:{id(writer)}"
+            if len(self._clients) >= self.MAX_CLIENTS:
+                writer.close()
+                return
+            self._clients[name] = writer
+            try:
+                with contextlib.suppress(OSError, asyncio.IncompleteReadError):
+                    while data := await reader.read(65536):
+                        if peer_aware:
+                            on_bytes(data, name)  # type: ignore[call-arg]
+                        else:
+                            on_bytes(data)
+            finally:
+                self._clients.pop(name, None)
+                writer.close()
+
+        def spawn(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            task = asyncio.ensure_future(client(reader, writer))
+            self._tasks.add(task)
+            task.add_done_callback(self._tasks.discard)
+
+        try:
+            self._server = await asyncio.start_server(spawn, self.endpoint.host, self.endpoint.port)
+        except OSError as exc:
+            raise LinkError(f"cannot listen on tcpin:{self.endpoint.host}:{self.endpoint.port}: "
+                            f"{exc.strerror or exc}") from None
+
+    def _write(self, name: str, writer: asyncio.StreamWriter, data: bytes) -> None:
+        transport = writer.transport
+        if writer.is_closing() or transport.get_write_buffer_size() > self.MAX_CLIENT_BUFFER_BYTES:
+            self.send_errors += 1
+            writer.close()
+            self._clients.pop(name, None)
+            return
+        try:
+            writer.write(data)
+        except OSError:
+            self.send_errors += 1
+
+    def send(self, data: bytes) -> None:
+        if not self._clients:
+            self.send_errors += 1
+            return
+        for name, writer in list(self._clients.items()):
+            self._write(name, writer, data)
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        writer = self._clients.get(str(peer))
+        if writer is None:
+            self.send_errors += 1
+            return
+        self._write(str(peer), writer, data)
+
+    async def close(self) -> None:
+        if self._server is not None:
+            self._server.close()
+        for writer in list(self._clients.values()):
+            writer.close()
+        for task in list(self._tasks):
+            task.cancel()
+        for task in list(self._tasks):
+            with contextlib.suppress(asyncio.CancelledError, OSError):
+                await task
+        if self._server is not None:
+            with contextlib.suppress(OSError):
+                await self._server.wait_closed()
 
 
 class MemoryTransport:
@@ -202,8 +317,11 @@ class MemoryTransport:
         self.on_bytes: OnBytes | None = None
         self.sent: list[bytes] = []
 
-    async def start(self, on_bytes: OnBytes) -> None:
-        self.on_bytes = on_bytes
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
+        self.on_bytes = _with_peer(on_bytes, self.peer) if peer_aware else on_bytes
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        self.send(data)
 
     def send(self, data: bytes) -> None:
         self.sent.append(data)
@@ -213,6 +331,13 @@ class MemoryTransport:
 
     async def close(self) -> None:
         self.on_bytes = None
+
+
+def _with_peer(on_bytes: OnBytes, peer: str) -> Callable[[bytes], None]:
+    def deliver(data: bytes) -> None:
+        on_bytes(data, peer)
+
+    return deliver
 
 
 def _baud_constant(baud: int) -> int | None:
@@ -240,10 +365,12 @@ class SerialTransport:
     def peer(self) -> str:
         return f"{self.endpoint.device}:{self.endpoint.baud}"
 
-    async def start(self, on_bytes: OnBytes) -> None:
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
         import termios
         import tty
 
+        if peer_aware:
+            on_bytes = _with_peer(on_bytes, self.peer)
         try:
             fd = os.open(self.endpoint.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         except OSError as exc:
@@ -303,6 +430,9 @@ class SerialTransport:
             if self._pending:
                 self._loop.add_writer(self._fd, self._flush)
 
+    def send_to(self, data: bytes, peer: object) -> None:
+        self.send(data)  # a serial link has one peer
+
     async def close(self) -> None:
         if self._fd is not None and self._loop is not None:
             self._loop.remove_reader(self._fd)
@@ -324,6 +454,8 @@ def make_transport(text: str) -> Transport:
         return UdpTransport(ep)
     if ep.kind == "tcp":
         return TcpTransport(ep)
+    if ep.kind == "tcpin":
+        return TcpServerTransport(ep)
     if ep.kind == "memory":
         return MemoryTransport()
     return SerialTransport(ep)
