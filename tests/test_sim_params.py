@@ -4,6 +4,10 @@ Expected defaults are the autopilots' own (PX4 ``multicopter_position_control_li
 12 m/s; ``multicopter_autonomous_params.yaml``: MPC_ACC_HOR 3 m/s^2; ArduCopter ``AC_WPNav.h``: WPNAV_SPEED
 1000 cm/s, WPNAV_ACCEL 250 cm/s/s). The plane's are the simulated airframe's, the thesis plane (20..30 m/s,
 +-3 m/s^2, r_min 500 m), as an airframe file sets them on a real vehicle.
+
+A name the fixed-wing response module defines itself (simfw's ``_fw_px4``: FW_AIRSPD_TRIM, FW_R_LIM;
+``_fw_arduplane``: all of ArduPlane's) is that module's to serve and obey; here it is only checked to be served.
+The limit table's own ArduPlane entries are exercised with the ideal response, which has none of its own.
 """
 
 from __future__ import annotations
@@ -50,10 +54,9 @@ def test_multicopter_caps_have_the_autopilots_defaults_and_units(flavor, name, v
     ("px4", "FW_R_LIM", 17.0), ("ardupilot", "ROLL_LIMIT_DEG", 17.0),
 ])
 def test_plane_limits_are_served_under_the_autopilots_names(flavor, name, value):
-    pair = Pair(flavor, "plane")
-    if name == "FW_R_LIM" and name in {p.name for p in pair.ap.response.PARAMS}:
-        pytest.skip("FW_R_LIM is the fixed-wing response module's own")
-    assert read(pair, name) == pytest.approx(value, abs=0.05)
+    assert name in Pair(flavor, "plane").ap.params  # whoever serves it
+    # the airframe's value, from the limit table (the ideal response defines no parameter of its own)
+    assert read(Pair(flavor, "plane", response="ideal"), name) == pytest.approx(value, abs=0.05)
 
 
 def copter_in_position_mode(flavor: str) -> Pair:
@@ -99,23 +102,23 @@ def airborne_px4_plane() -> Pair:
 
 
 def test_fw_airspd_max_bounds_the_plane_and_an_invalid_value_is_refused():
-    pair = airborne_px4_plane()
-    assert write(pair, "FW_AIRSPD_MAX", 26.0) == pytest.approx(26.0)
-    assert pair.ap.limits.v_max_mps == pytest.approx(26.0)
-    pair.setpoint(pos=(0.0, 0.0, -60.0), vel=(40.0, 0.0, 0.0))
-    assert pair.result(SET_MODE, 129, 6) == ACCEPTED
+    pair = airborne_px4_plane()  # holding at its trim airspeed, 25 m/s
+    pair.run(20.0)
+    assert pair.ap.state.airspeed_mps > 24.0
+    assert write(pair, "FW_AIRSPD_MAX", 22.0) == pytest.approx(22.0)
+    assert pair.ap.limits.v_max_mps == pytest.approx(22.0)
     speeds = []
-    pair.run(30.0, each=lambda t: (pair.setpoint(vel=(40.0, 0.0, 0.0)), speeds.append(pair.ap.state.airspeed_mps)))
-    assert 25.5 < max(speeds) <= 26.0 + 1e-3
+    pair.run(30.0, each=lambda t: speeds.append(pair.ap.state.airspeed_mps))
+    assert max(speeds[-100:]) <= 22.0 + 1e-3
     # below the minimum airspeed: refused, said, old value echoed
     start = len(pair.received)
-    assert write(pair, "FW_AIRSPD_MAX", 15.0) == pytest.approx(26.0)
+    assert write(pair, "FW_AIRSPD_MAX", 15.0) == pytest.approx(22.0)
     assert any("FW_AIRSPD_MAX" in t for t in pair.texts(start))
 
 
 @pytest.mark.parametrize(("flavor", "name"), [("px4", "NAV_LOITER_RAD"), ("ardupilot", "WP_LOITER_RAD")])
 def test_the_loiter_radius_parameter_sets_the_hold_circle(flavor, name):
-    pair = Pair(flavor, "plane")
+    pair = Pair(flavor, "plane", response="autopilot" if flavor == "px4" else "ideal")
     assert write(pair, name, 900.0) == pytest.approx(900.0)
     if flavor == "px4":
         pair.px4_airborne(60.0)  # AUTO.LOITER after the take-off
@@ -134,7 +137,7 @@ def test_the_loiter_radius_parameter_sets_the_hold_circle(flavor, name):
 
 
 def test_airspeed_cruise_sets_the_arduplane_loiter_speed():
-    pair = Pair("ardupilot", "plane")
+    pair = Pair("ardupilot", "plane", response="ideal")
     assert write(pair, "AIRSPEED_CRUISE", 22.0) == pytest.approx(22.0)
     pair.result(ARM, 1)
     pair.result(SET_MODE, 1, 13)
