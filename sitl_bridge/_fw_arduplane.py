@@ -46,11 +46,11 @@ and ``AIRSPEED_CRUISE`` (or CHANGE_SPEED's target). The roll follows ``nav_roll`
 (``libraries/APM_Control/AP_RollController.cpp``: ``AP_GROUPINFO("2SRV_TCONST", 0, AP_RollController,
 gains.tau, 0.5f)``, "time constant in seconds from demanded to achieved roll angle").
 
-**Parameters** (defaults): AIRSPEED_CRUISE 22 m/s (the issue's SITL runs; moved into the airframe's speed range
-when the simulator's limits exclude it), AIRSPEED_MIN / AIRSPEED_MAX the airframe's speed range, ROLL_LIMIT_DEG 45,
-NAVL1_PERIOD 17 s, NAVL1_DAMPING 0.75, WP_LOITER_RAD 60 m (or the airframe's loiter radius when it cannot turn
-that tight), GUIDED_P 5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX
-5 m/s, TECS_SINK_MAX 5 m/s, TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25.
+**Parameters** (defaults): NAVL1_PERIOD 17 s (longer for an airframe that cannot bank 45 deg, see
+:func:`vehicle_param_defaults`), NAVL1_DAMPING 0.75, GUIDED_P 5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX
+5 m/s, TECS_SINK_MAX 5 m/s, TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25. AIRSPEED_CRUISE,
+AIRSPEED_MIN/MAX, ROLL_LIMIT_DEG and WP_LOITER_RAD are the airframe's (:mod:`sitl_bridge._limit_params`); the
+model reads them from the parameter table.
 
 Not modelled: TECS's energy balance (a first-order stand-in, :mod:`sitl_bridge._fw_common`; a forced throttle
 acts through a crude thrust-excess model), ``update_load_factor``'s airspeed-dependent roll limit, the L1
@@ -103,17 +103,10 @@ DEFAULT_CRUISE_AIRSPEED_MPS = 22.0
 DEFAULT_LOITER_RADIUS_M = 60.0
 _P = "ArduPlane/Parameters.cpp"
 PARAMS: tuple[ParamDef, ...] = (
-    ParamDef(name="AIRSPEED_CRUISE", default=DEFAULT_CRUISE_AIRSPEED_MPS, unit="m/s", lo=1.0, hi=200.0,
-             source=f"{_P} AIRSPEED_CRUISE"),
-    ParamDef(name="AIRSPEED_MIN", default=9.0, unit="m/s", lo=1.0, hi=200.0, source=f"{_P} AIRSPEED_MIN"),
-    ParamDef(name="AIRSPEED_MAX", default=22.0, unit="m/s", lo=1.0, hi=200.0, source=f"{_P} AIRSPEED_MAX"),
-    ParamDef(name="ROLL_LIMIT_DEG", default=45.0, unit="deg", lo=0.0, hi=90.0, source=f"{_P} ROLL_LIMIT_DEG"),
     ParamDef(name="NAVL1_PERIOD", default=17.0, unit="s", lo=1.0, hi=60.0,
              source="libraries/AP_L1_Control/AP_L1_Control.cpp PERIOD"),
     ParamDef(name="NAVL1_DAMPING", default=0.75, unit="", lo=0.6, hi=1.0,
              source="libraries/AP_L1_Control/AP_L1_Control.cpp DAMPING"),
-    ParamDef(name="WP_LOITER_RAD", default=DEFAULT_LOITER_RADIUS_M, unit="m", lo=1.0, hi=32767.0,
-             source=f"{_P} WP_LOITER_RAD"),
     ParamDef(name="GUIDED_P", default=5000.0, unit="cdeg/rad", lo=0.0, hi=100000.0,
              source="ArduPlane/Parameters.h guidedHeading{5000.0, 0.0, 0.0, 0, 10.0, 5.0, 5.0, 5.0, 0.0}"),
     ParamDef(name="GUIDED_I", default=0.0, unit="cdeg/rad/s", lo=0.0, hi=100000.0, source="ArduPlane/Parameters.h"),
@@ -138,25 +131,22 @@ _FAILED = mavlink.MAV_RESULT_FAILED
 
 
 def vehicle_param_defaults(cfg: VehicleConfig) -> dict[str, float]:
-    """Defaults that depend on the airframe: cruise inside the speed range, a loiter radius it can fly."""
+    """Defaults that depend on the airframe: the L1 period.
+
+    AIRSPEED_MIN/MAX/CRUISE, ROLL_LIMIT_DEG and WP_LOITER_RAD are the airframe's own and are served (and obeyed)
+    by :mod:`sitl_bridge._limit_params`. An airframe that cannot bank to 45 deg at cruise (e.g. the thesis plane,
+    r_min 500 m: 5.6 deg at 22 m/s) gets a longer L1 period, as the ArduPlane tuning guide asks of slow-turning
+    aircraft: scaled so that L1's demand Kx e = (2 pi / period)^2 e keeps the same share of the acceleration the
+    airframe has (this scaling is the simulator's, not ArduPilot's).
+    """
     lim = cfg.limits
-    cruise = DEFAULT_CRUISE_AIRSPEED_MPS
-    if not lim.v_min_mps <= cruise <= lim.v_max_mps:
-        cruise = cfg.cruise_speed_mps
-    radius = DEFAULT_LOITER_RADIUS_M
-    if lim.turn_radius_m > radius / 1.2:
-        radius = cfg.loiter_radius_m
-    # An airframe that cannot bank to ROLL_LIMIT_DEG at cruise (e.g. the thesis plane, r_min 500 m: 5.6 deg at
-    # 22 m/s) gets a longer L1 period, as the ArduPlane tuning guide asks of slow-turning aircraft: scaled so that
-    # L1's demand Kx * e = (2 pi / period)^2 * e keeps the same share of the acceleration the airframe has.
+    cruise = cfg.cruise_speed_mps
     a_lat = lim.accel_lat_max_mps2
     if lim.r_min_m > 0.0:
         a_lat = min(a_lat, cruise * cruise / lim.r_min_m)
     ratio = math.tan(math.radians(45.0)) * GRAVITY_MPS2 / max(a_lat, 1e-3)
     period = 17.0 * math.sqrt(ratio) if ratio > 1.0 else 17.0
-    return {"AIRSPEED_CRUISE": float(cruise), "AIRSPEED_MIN": float(lim.v_min_mps),
-            "AIRSPEED_MAX": float(lim.v_max_mps), "WP_LOITER_RAD": float(radius),
-            "NAVL1_PERIOD": round(min(period, 60.0), 1)}
+    return {"NAVL1_PERIOD": round(min(period, 60.0), 1)}
 
 
 # ------------------------------------------------------------------------------------------ GUIDED commands
@@ -367,7 +357,7 @@ def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput
     pos = (s.position_ned_m[0], s.position_ned_m[1])
     gv = s.velocity_ned_mps
     ground_vel = (gv[0], gv[1])
-    cruise = float(p.get("AIRSPEED_CRUISE", DEFAULT_CRUISE_AIRSPEED_MPS))
+    cruise = float(p.get("AIRSPEED_CRUISE", cfg.cruise_speed_mps))
     cmds = g.commands if isinstance(g, ArduPlaneGuided) else GuidedCommands()
     forced_roll = cmds.forced_roll(t)
     if isinstance(g, Launch):

@@ -23,7 +23,15 @@ ArduPilot's GUIDED timeout does not change the mode (the vehicle stops instead),
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
+
+try:
+    from enum import StrEnum
+except ImportError:  # Python 3.10
+    from enum import Enum
+
+    class StrEnum(str, Enum):  # type: ignore[no-redef]
+        def __str__(self) -> str:
+            return str(self.value)
 
 from companion.errors import CompanionError
 from companion.modes import Flavor, VehicleKind
@@ -160,7 +168,7 @@ _REQUIREMENT_TEXT = {
     "disarmed": "vehicle is already armed",
     "landed": "vehicle is in the air",
     "in_air": "vehicle is on the ground",
-    "setpoints_ready": "no setpoints streaming (stream them for about 1 s first)",
+    "setpoints_ready": "no offboard setpoint within COM_OF_LOSS_T (stream setpoints first)",
     "prearm_ok": "pre-arm checks failed",
 }
 

@@ -67,7 +67,7 @@ class Client:
             elif kind == "COMMAND_ACK":
                 self.acks.append((m.command, m.result))
 
-    def run_until(self, t_s: float, each=None, wall_s: float = 120.0) -> None:
+    def run_until(self, t_s: float, each=None, wall_s: float = 150.0) -> None:
         end = time.monotonic() + wall_s
         while self.t_s < t_s:
             assert time.monotonic() < end, f"sim time stuck at {self.t_s}"
@@ -158,7 +158,8 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
 
 
 def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request):
-    with running_sim(flavor="px4", vehicle="plane", speedup=10.0, limits=AGILE) as sim:
+    # speedup 4: COM_OF_LOSS_T (1 s of sim time) is then 0.25 s of wall time for the client loop on a busy machine
+    with running_sim(flavor="px4", vehicle="plane", speedup=4.0, limits=AGILE) as sim:
         c = Client(sim.port)
         request.addfinalizer(c.close)
         c.run_until(1.0)
@@ -191,6 +192,8 @@ def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request)
         t0 = c.t_s
         c.run_until(t0 + 2.0, each=probe)
         c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0)
+        c.run_until(t0 + 3.0, each=probe)
+        assert c.ack_of(mavlink.MAV_CMD_DO_SET_MODE) == mavlink.MAV_RESULT_ACCEPTED
         c.run_until(t0 + 200.0, each=probe)
         assert c.mode == 6 << 16  # OFFBOARD
         assert max(abs(e) for e in errs) < 8.0  # issue 12, real PX4: 8.0 m max
