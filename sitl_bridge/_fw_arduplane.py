@@ -39,7 +39,9 @@ behaviour is cited by file, function and a quoted line that can be searched for.
    the plane is when GUIDED is entered). ``libraries/AP_L1_Control/AP_L1_Control.cpp: update_loiter`` is ported
    whole (capture vs circle tracking, ``Kx = omega^2``, ``Kv = 2 damping omega``, ``K_L1 = 4 damping^2``,
    ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed``, centripetal term
-   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``); ``nav_roll_cd = atan(latAccDem / g)``.
+   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()``:
+   ``radius * eas2tas_sq`` (ISA density at the altitude AMSL; the loiter bank limit is unset in GUIDED);
+   ``nav_roll_cd = atan(latAccDem / g)``.
 
 Pitch and throttle otherwise come from TECS (``calc_nav_pitch``, ``calc_throttle``), holding the guided altitude
 and ``AIRSPEED_CRUISE`` (or CHANGE_SPEED's target). The roll follows ``nav_roll`` with ``RLL2SRV_TCONST``
@@ -82,7 +84,6 @@ from sitl_bridge.vehicle import GRAVITY_MPS2, Circle, Launch, VehicleConfig
 
 __all__ = [
     "ATTITUDE_HOLD_S",
-    "DEFAULT_CRUISE_AIRSPEED_MPS",
     "PARAMS",
     "ArduPlaneCtrl",
     "ArduPlaneGuided",
@@ -90,7 +91,9 @@ __all__ = [
     "change_altitude",
     "change_heading",
     "change_speed",
+    "eas2tas",
     "l1_loiter_lat_accel",
+    "loiter_radius_m",
     "on_attitude_target",
     "respond",
     "vehicle_param_defaults",
@@ -99,8 +102,6 @@ __all__ = [
 Vec2 = tuple[float, float]
 #: A SET_ATTITUDE_TARGET axis is flown this long after it arrives (mode_guided.cpp: ``< 3000`` ms).
 ATTITUDE_HOLD_S = 3.0
-DEFAULT_CRUISE_AIRSPEED_MPS = 22.0
-DEFAULT_LOITER_RADIUS_M = 60.0
 _P = "ArduPlane/Parameters.cpp"
 PARAMS: tuple[ParamDef, ...] = (
     ParamDef(name="NAVL1_PERIOD", default=17.0, unit="s", lo=1.0, hi=60.0,
@@ -255,6 +256,23 @@ class ArduPlaneGuided:
 
     loiter: Circle
     commands: GuidedCommands = GuidedCommands()
+    #: Home altitude AMSL, m: L1 scales the loiter radius with the air density there (EAS2TAS^2).
+    home_alt_m: float = 0.0
+
+
+def eas2tas(alt_amsl_m: float) -> float:
+    """True/equivalent airspeed ratio in the ISA troposphere: ``sqrt(rho0 / rho)``."""
+    ratio = (1.0 - 2.25577e-5 * min(max(alt_amsl_m, -500.0), 11000.0)) ** 4.2559
+    return 1.0 / math.sqrt(ratio)
+
+
+def loiter_radius_m(radius_m: float, alt_amsl_m: float) -> float:
+    """``AP_L1_Control::loiter_radius`` with no loiter bank limit set: ``radius * eas2tas_sq``.
+
+    This is why ArduPlane SITL loiters wider than asked (ENVIRONMENT.md: about 16 m on 250 m at 100 m above
+    CMAC, 584 m AMSL: 250 x 1.068 = 267 m).
+    """
+    return radius_m * eas2tas(alt_amsl_m) ** 2
 
 
 # ------------------------------------------------------------------------------------------------- L1 loiter
@@ -369,7 +387,8 @@ def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput
     else:
         assert isinstance(g, ArduPlaneGuided)
         c = g.loiter
-        lat = l1_loiter_lat_accel(pos, ground_vel, c.centre_ne_m, c.radius_m, 1 if c.direction == "cw" else -1,
+        radius = loiter_radius_m(c.radius_m, g.home_alt_m - s.position_ned_m[2])
+        lat = l1_loiter_lat_accel(pos, ground_vel, c.centre_ne_m, radius, 1 if c.direction == "cw" else -1,
                                   float(p.get("NAVL1_PERIOD", 17.0)), float(p.get("NAVL1_DAMPING", 0.75)), s.yaw_rad)
         nav_roll = min(max(math.atan(lat / GRAVITY_MPS2), -roll_limit), roll_limit)
     roll = roll_after(ctrl.roll_rad, nav_roll, float(p.get("RLL2SRV_TCONST", 0.5)), dt)

@@ -474,9 +474,11 @@ class Autopilot:
         mode = self.flight.mode
         if self.flavor == "px4" and mode == "OFFBOARD" and self._sp is not None:
             return Track(setpoint=self._sp)
-        if (self.flavor == "ardupilot" and self.kind == "plane" and mode == "GUIDED"
-                and isinstance(self._mode_guidance, Circle) and self.config.response != "ideal"):
-            return apl.ArduPlaneGuided(loiter=self._mode_guidance, commands=self._apl)  # type: ignore[return-value]
+        if (self.flavor == "ardupilot" and self.kind == "plane" and isinstance(self._mode_guidance, Circle)
+                and not self._mode_guidance.landing and self.config.response != "ideal"):  # simfw hook: ArduPlane's L1 loiter and GUIDED commands
+            cmds = self._apl if mode == "GUIDED" else apl.GuidedCommands()
+            return apl.ArduPlaneGuided(loiter=self._mode_guidance, commands=cmds,  # type: ignore[return-value]
+                                       home_alt_m=self.home.alt_m)
         if self.flavor == "ardupilot" and self.kind == "copter" and mode == "GUIDED" and self._guided_sp:
             sp = self._guided_sp
             timeout = self.params["GUID_TIMEOUT"]

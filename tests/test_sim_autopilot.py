@@ -236,8 +236,10 @@ def test_ardupilot_plane_reposition_loiters_about_the_point():
     assert pair.ap.mode == "GUIDED"
     pair.run(250.0, every_s=0.5)
     errs = []
+    # ArduPlane's L1 loiters radius * EAS2TAS^2 (AP_L1_Control::loiter_radius; ISA density at 70 m above home)
+    radius = 650.0 / (1.0 - 2.25577e-5 * (home.alt_m + 70.0)) ** 4.2559
     pair.run(150.0, every_s=0.5,
-             each=lambda t: errs.append(abs(math.dist(pair.ap.state.position_ned_m[:2], (2000.0, 0.0)) - 650.0)))
+             each=lambda t: errs.append(abs(math.dist(pair.ap.state.position_ned_m[:2], (2000.0, 0.0)) - radius)))
     assert max(errs) < 5.0
     assert pair.ap.state.altitude_m == pytest.approx(70.0, abs=1.0)
 

@@ -139,12 +139,24 @@ def _on_circle() -> VehicleState:
 
 def test_l1_loiter_holds_the_circle_at_the_coordinated_bank():
     state, ctrl = _fly(apl.ArduPlaneGuided(loiter=LOITER), _on_circle(), 150.0)
-    assert math.hypot(*state.position_ned_m[:2]) == pytest.approx(250.0, abs=1.0)
+    # home at sea level, 100 m up: L1's radius * EAS2TAS^2 = 250 / (1 - 2.25577e-5 * 100)^4.2559 = 252.4 m
+    radius = 250.0 / (1.0 - 2.25577e-5 * 100.0) ** 4.2559
+    assert math.hypot(*state.position_ned_m[:2]) == pytest.approx(radius, abs=1.0)
     v = PARAMS["AIRSPEED_CRUISE"]
-    assert math.degrees(ctrl.roll_rad) == pytest.approx(math.degrees(math.atan(v * v / (250.0 * GRAVITY_MPS2))),
+    assert math.degrees(ctrl.roll_rad) == pytest.approx(math.degrees(math.atan(v * v / (radius * GRAVITY_MPS2))),
                                                        abs=0.3)
     assert state.airspeed_mps == pytest.approx(PARAMS["AIRSPEED_CRUISE"], abs=0.1)
     assert state.altitude_m == pytest.approx(100.0, abs=0.5)
+
+
+def test_l1_loiter_is_wider_by_eas2tas_squared_as_in_sitl():
+    # ENVIRONMENT.md: SITL loitered about 16 m wider than asked. AP_L1_Control::loiter_radius scales the radius by
+    # EAS2TAS^2; at 100 m above CMAC (584 m AMSL), ISA: rho/rho0 = (1 - 2.25577e-5 * 684)^4.2559 = 0.9360,
+    # so 250 m becomes 250 / 0.9360 = 267.1 m
+    expected = 250.0 / (1.0 - 2.25577e-5 * 684.0) ** 4.2559
+    state, _ = _fly(apl.ArduPlaneGuided(loiter=LOITER, home_alt_m=584.0), _on_circle(), 200.0)
+    assert math.hypot(*state.position_ned_m[:2]) == pytest.approx(expected, abs=1.0)
+    assert expected - 250.0 == pytest.approx(17.1, abs=0.1)
 
 
 def test_l1_loiter_captures_the_circle_from_outside():
@@ -153,7 +165,7 @@ def test_l1_loiter_captures_the_circle_from_outside():
     radii: list[float] = []
     _fly(apl.ArduPlaneGuided(loiter=LOITER), start, 240.0,
          each=lambda t, s, c: radii.append(math.hypot(*s.position_ned_m[:2])) if t > 120.0 else None)
-    assert max(abs(r - 250.0) for r in radii) < 3.0
+    assert max(abs(r - 250.0 / (1.0 - 2.25577e-5 * 100.0) ** 4.2559) for r in radii) < 3.0
 
 
 def test_the_heading_loop_is_p_5000_cd_per_rad_within_the_accel_limit():

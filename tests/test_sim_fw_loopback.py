@@ -97,7 +97,8 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
     from sitl_bridge.protocol import Home
 
     home = Home()
-    with running_sim(flavor="ardupilot", vehicle="plane", speedup=10.0, limits=AGILE) as sim:
+    # speedup 5: the client's 5 Hz course law must not lag the simulator's clock on a busy machine
+    with running_sim(flavor="ardupilot", vehicle="plane", speedup=5.0, limits=AGILE) as sim:
         c = Client(sim.port)
         request.addfinalizer(c.close)
         c.run_until(1.0)
@@ -153,7 +154,9 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
         radii: list[float] = []
         c.run_until(t_rep + 200.0, each=lambda cl: radii.append(
             math.hypot(cl.pos[0] - n0, cl.pos[1] - e0 - 1200.0)) if cl.t_s > t_rep + 140.0 else None)
-        assert radii and max(abs(r - 300.0) for r in radii) < 5.0
+        # L1 loiters radius * EAS2TAS^2 (ISA at 60 m above the sim's home, 488 m AMSL): 300 / 0.9484 = 316.3 m
+        expected = 300.0 / (1.0 - 2.25577e-5 * (home.alt_m + 60.0)) ** 4.2559
+        assert radii and max(abs(r - expected) for r in radii) < 5.0
         assert c.pos[2] == pytest.approx(-60.0, abs=2.0)
 
 
