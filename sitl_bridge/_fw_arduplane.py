@@ -56,7 +56,7 @@ model reads them from the parameter table.
 
 Not modelled: TECS's energy balance (a first-order stand-in, :mod:`sitl_bridge._fw_common`; a forced throttle
 acts through a crude thrust-excess model), ``update_load_factor``'s airspeed-dependent roll limit, the L1
-``_prevent_indecision`` and EAS2TAS radius scaling, terrain, fences, the L1 waypoint controller (GUIDED only
+``_prevent_indecision``, terrain, fences, the L1 waypoint controller (GUIDED only
 loiters), HEADING_TYPE_HEADING differs from COG only by the wind (heading = air-relative course).
 """
 
@@ -363,10 +363,14 @@ def _slew(current: float, target: float, rate: float, dt: float) -> float:
 
 def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput:
     """One control step of ArduPlane's navigation, TECS stand-in and roll loop (see the module header)."""
-    g, s, p, cfg, dt = inp.guidance, inp.state, inp.params, inp.cfg, inp.dt_s
-    if isinstance(g, Circle):
-        g = ArduPlaneGuided(loiter=g)
-    if not isinstance(g, ArduPlaneGuided | Launch):
+    s, p, cfg, dt = inp.state, inp.params, inp.cfg, inp.dt_s
+    given: Any = inp.guidance  # a vehicle Guidance, or the ArduPlaneGuided the autopilot's hook builds
+    g: ArduPlaneGuided | Launch
+    if isinstance(given, Circle):
+        g = ArduPlaneGuided(loiter=given)
+    elif isinstance(given, ArduPlaneGuided | Launch):
+        g = given
+    else:
         return _ideal.respond(inp, None)  # nothing else reaches a plane in this simulator
     if ctrl is None:
         ctrl = ArduPlaneCtrl(roll_rad=roll_from_state(s))
