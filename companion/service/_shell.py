@@ -31,6 +31,7 @@ from companion.service._events import (
     SendCommand,
     SendCommandAck,
     SendCommandInt,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
 )
@@ -208,7 +209,7 @@ class CompanionService:
         autopilot and the authenticated peers. What goes to a ground station alone is numbered from the codec's
         side sequence, so the autopilot's sequence has no gaps."""
         pinned = self.peer_table.pinned
-        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt):
+        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt | SendParamRequestRead):
             data = self.codec.encode(o)
             if pinned is not None:
                 self.transport.send_to(data, pinned)
