@@ -11,7 +11,10 @@ Sections and keys (defaults in ``DEFAULT_*`` below and in ``deploy/companion.tom
     [gcs]       allowed_system_ids (list; who may command the companion)
     [rates]     setpoint_hz, heartbeat_hz, position_hz, speedup (clock multiplier, for simulators only)
     [failsafe]  heartbeat_timeout_s, position_timeout_s, mode_switch_timeout_s, stream_warmup_s,
-                geofence_radius_m, altitude_min_m, altitude_max_m
+                geofence_radius_m, altitude_min_m, altitude_max_m,
+                cross_track_max_m, altitude_error_max_m, divergence_time_s (divergence failsafe: further than
+                this from the streamed path or its altitude for this long -> hold and go idle),
+                arrival_tolerance_m ("arrived on the circle" only this close to it)
     [limits]    v_min_mps, v_max_mps, accel_body_x_mps2, accel_body_y_mps2, r_min_m  (VehicleLimits)
     [orbit]     default_speed_mps (0 = v_min), hold_accel_mps2
     [replan]    period_s, centre_moved_m
@@ -36,7 +39,7 @@ from typing import Any
 from companion.dynamics import DEFAULT_THESIS_LIMITS, VehicleLimits
 from companion.errors import ConfigError
 
-__all__ = ["ServiceConfig", "config_from_dict", "load_config"]
+__all__ = ["ServiceConfig", "check_plannable", "config_from_dict", "load_config"]
 
 DEFAULT_ENDPOINT = "udpin:127.0.0.1:14540"
 DEFAULT_COMPONENT_ID = 191
@@ -51,6 +54,10 @@ DEFAULT_GEOFENCE_RADIUS_M = 10_000.0
 DEFAULT_REPLAN_PERIOD_S = 10.0
 DEFAULT_CENTRE_MOVED_M = 50.0
 DEFAULT_GCS_IDS = (255,)
+DEFAULT_CROSS_TRACK_MAX_M = 50.0
+DEFAULT_ALTITUDE_ERROR_MAX_M = 20.0
+DEFAULT_DIVERGENCE_TIME_S = 3.0
+DEFAULT_ARRIVAL_TOLERANCE_M = 10.0
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -75,6 +82,10 @@ class ServiceConfig:
     geofence_radius_m: float = DEFAULT_GEOFENCE_RADIUS_M
     altitude_min_m: float = 5.0
     altitude_max_m: float = 1000.0
+    cross_track_max_m: float = DEFAULT_CROSS_TRACK_MAX_M
+    altitude_error_max_m: float = DEFAULT_ALTITUDE_ERROR_MAX_M
+    divergence_time_s: float = DEFAULT_DIVERGENCE_TIME_S
+    arrival_tolerance_m: float = DEFAULT_ARRIVAL_TOLERANCE_M
     limits: VehicleLimits = field(default_factory=lambda: DEFAULT_THESIS_LIMITS)
     default_speed_mps: float = 0.0
     hold_accel_mps2: float = 0.5
@@ -133,13 +144,35 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "gcs": ("allowed_system_ids",),
     "rates": ("setpoint_hz", "heartbeat_hz", "position_hz", "speedup"),
     "failsafe": ("heartbeat_timeout_s", "position_timeout_s", "mode_switch_timeout_s", "stream_warmup_s",
-                 "geofence_radius_m", "altitude_min_m", "altitude_max_m"),
+                 "geofence_radius_m", "altitude_min_m", "altitude_max_m", "cross_track_max_m",
+                 "altitude_error_max_m", "divergence_time_s", "arrival_tolerance_m"),
     "limits": ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2", "r_min_m"),
     "orbit": ("default_speed_mps", "hold_accel_mps2"),
     "replan": ("period_s", "centre_moved_m"),
     "planning": ("latency_min_s", "latency_factor", "latency_margin_s", "expected_solve_s", "workers"),
     "recording": ("path",),
 }
+
+
+def check_plannable(limits: VehicleLimits) -> None:
+    """Raise ConfigError if the planner refuses these limits themselves (e.g. ``v_min_mps = 0`` with a planner
+    that cannot plan from a hover). The check is the planner's own validation of a probe problem, so the
+    configuration check and every request's check agree by construction (issue 10 row 2: ``v_min_mps = 0``
+    passed here and then failed every request)."""
+    from companion.errors import ScenarioError
+    from companion.planner._types import Scenario, StartState, TargetCircle
+    from companion.planner._validate import validate_scenario
+
+    r = max(limits.turn_radius_m, limits.bound_turn_radius_m, 1.0)
+    speed = limits.v_min_mps if limits.v_min_mps > 0 else 0.0
+    probe = Scenario(start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed, v_east_mps=0.0),
+                     circle=TargetCircle(north_m=0.0, east_m=10.0 * r, radius_m=r, direction="cw"),
+                     limits=limits, id="config-check")
+    try:
+        validate_scenario(probe)
+    except ScenarioError as exc:
+        if exc.field.startswith("limits"):
+            raise ConfigError(exc.field, exc.problem) from None
 
 
 def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
@@ -196,6 +229,13 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
     for key in ("altitude_min_m", "altitude_max_m"):
         if key in fs:
             kw[key] = _num("failsafe", key, fs[key], lo=0.0)
+    for key in ("cross_track_max_m", "altitude_error_max_m", "arrival_tolerance_m"):
+        if key in fs:
+            kw[key] = _num("failsafe", key, fs[key], lo=0.0, lo_open=True)
+    if "divergence_time_s" in fs:
+        kw["divergence_time_s"] = _num("failsafe", "divergence_time_s", fs["divergence_time_s"], lo=0.0, hi=600.0)
+    if kw.get("arrival_tolerance_m", d.arrival_tolerance_m) > kw.get("cross_track_max_m", d.cross_track_max_m):
+        raise ConfigError("failsafe.arrival_tolerance_m", "must be <= failsafe.cross_track_max_m")
     if kw.get("altitude_max_m", d.altitude_max_m) <= kw.get("altitude_min_m", d.altitude_min_m):
         raise ConfigError("failsafe.altitude_max_m", "must be > failsafe.altitude_min_m")
     lim = data.get("limits")
@@ -211,6 +251,7 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
                 _num("limits", key, x)
         kw["limits"] = VehicleLimits(**{k: (tuple(v) if isinstance(v, list) else v)  # type: ignore[arg-type]
                                         for k, v in merged.items()})
+        check_plannable(kw["limits"])
     limits: VehicleLimits = kw.get("limits", d.limits)
     orbit = data.get("orbit", {})
     if "default_speed_mps" in orbit:

@@ -140,6 +140,7 @@ class ArduPlaneHeadingExecutor:
     name: str = "arduplane-heading"
     #: the heading mode has no timeout: the service runs :mod:`._deadman` while this executor streams
     needs_deadman: bool = True
+    path_indexed: bool = True
 
     def lookahead_m(self, speed_mps: float) -> float:
         return max(self.lookahead_min_m, self.lookahead_s * speed_mps)

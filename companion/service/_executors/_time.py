@@ -44,6 +44,8 @@ class TimeExecutor:
     """Stream ``schedule.setpoint_at(now)``; progress by the plan's clock."""
 
     name: str = "time"
+    #: progress and cross-track come from the clock's setpoint (False) or the aircraft's projection (True)
+    path_indexed: bool = False
 
     def step(self, inp: ExecInput, state: Any) -> ExecStep:
         sp = inp.schedule.setpoint_at(inp.now_s)
