@@ -39,7 +39,7 @@ from typing import Any
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
 from companion.service._events import OutCommand, SendCommand, SendCommandInt
 from companion.service._executors._base import ExecInput, ExecStep, plan_parts
-from companion.service._executors._follow import FollowState, follow, reference_setpoint
+from companion.service._executors._follow import FollowState, ahead_point, follow, reference_setpoint
 from companion.service._executors._path import PathPoint
 from companion.service._vehicle import VehicleState
 
@@ -133,9 +133,11 @@ class ArduPlaneHeadingExecutor:
     plan's speed, DO_REPOSITION to the safe loiter point to take control, heading type 2 to hand back."""
 
     accel_limit_mps2: float = 3.0
-    lookahead_s: float = 6.0
+    lookahead_s: float = 5.0
     lookahead_min_m: float = 40.0
     heading_period_s: float = 0.2
+    #: the curvature's bank is asked this far ahead (s of flight): the roll follows nav_roll with RLL2SRV_TCONST
+    curvature_lead_s: float = 0.5
     guided_p_rad_per_rad: float = GUIDED_P_RAD_PER_RAD
     name: str = "arduplane-heading"
     #: the heading mode has no timeout: the service runs :mod:`._deadman` while this executor streams
@@ -154,6 +156,8 @@ class ArduPlaneHeadingExecutor:
         pt = f.point
         speed = pt.speed_mps
         ref = reference_setpoint(pt, f.down_m, inp.now_s)
+        vn, ve, _ = inp.vehicle.velocity_ned_mps
+        ground = max(math.hypot(vn, ve), 1.0)
         cmds: list[OutCommand] = []
         st = replace(st, follow=f.state)
         if inp.active:
@@ -162,9 +166,8 @@ class ArduPlaneHeadingExecutor:
                 cmds.append(speed_command(sysid, comp, speed))
                 st = replace(st, speed_sent_mps=speed)
             if inp.now_s - st.last_heading_s >= self.heading_period_s * 0.999:
-                vn, ve, _ = inp.vehicle.velocity_ned_mps
-                ground = max(math.hypot(vn, ve), 1.0)
-                chi = course_command_rad(pt, speed_mps=ground, lookahead_m=self.lookahead_m(ground),
+                lead = ahead_point(f, pt, self.curvature_lead_s * ground) if self.curvature_lead_s > 0 else pt
+                chi = course_command_rad(replace(pt, kappa_inv_m=lead.kappa_inv_m), speed_mps=ground, lookahead_m=self.lookahead_m(ground),
                                          guided_p_rad_per_rad=self.guided_p_rad_per_rad)
                 cmds.append(heading_command(sysid, comp, chi, self.accel_limit_mps2))
                 st = replace(st, last_heading_s=inp.now_s)

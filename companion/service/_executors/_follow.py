@@ -21,7 +21,7 @@ from companion.service._executors._base import ExecInput, Progress, arc_referenc
 from companion.service._executors._path import PathPoint, SampledPath, project, project_circle, sample_segment
 from companion.service._schedule import CircleHold, PlanSegment, Setpoint
 
-__all__ = ["FollowState", "Following", "follow", "reference_setpoint"]
+__all__ = ["FollowState", "Following", "ahead_point", "follow", "reference_setpoint"]
 
 #: the projection is "at the end" this close to it (m)
 _END_MARGIN_M = 0.5
@@ -80,3 +80,22 @@ def reference_setpoint(pt: PathPoint, down_m: float, t_s: float, *, speed_mps: f
     a_n = pt.kappa_inv_m * v * v
     return Setpoint(t_s, (pt.position_ne_m[0], pt.position_ne_m[1], down_m), (v * tn, v * te, 0.0),
                     (-a_n * te, a_n * tn, 0.0))
+
+
+def ahead_point(f: Following, pt: PathPoint, dist_m: float) -> PathPoint:
+    """The plan's point ``dist_m`` further along from ``pt`` (past the transfer's end: on the circle)."""
+    if not f.progress.on_circle and f.state is not None:
+        end = f.state.path.length_m
+        if pt.s_m + dist_m <= end or f.circle is None:
+            return f.state.path.point_at(pt.s_m + dist_m)
+        return _along_circle(f.circle, f.state.path.point_at(end).position_ne_m, pt.s_m + dist_m - end)
+    assert f.circle is not None
+    return _along_circle(f.circle, pt.position_ne_m, dist_m)
+
+
+def _along_circle(hold: CircleHold, from_ne_m: tuple[float, float], dist_m: float) -> PathPoint:
+    c = hold.centre_ne_m
+    phi = math.atan2(from_ne_m[1] - c[1], from_ne_m[0] - c[0])
+    phi += (1.0 if hold.direction == "cw" else -1.0) * dist_m / hold.radius_m
+    p = (c[0] + hold.radius_m * math.cos(phi), c[1] + hold.radius_m * math.sin(phi))
+    return project_circle(c, hold.radius_m, hold.direction, p, speed_mps=hold.speed_mps)

@@ -59,6 +59,10 @@ class FlightResult:
     flown_length_m: float = math.nan
     arrived: bool = False
     arrived_radius_error_m: float = math.nan
+    #: after the companion died: the last lap's mean | |p - c| - R | about the safe loiter circle, and the
+    #: farthest the aircraft got from its centre
+    loiter_error_m: float = math.nan
+    max_distance_from_centre_m: float = math.nan
     events: list[str] = field(default_factory=list)
     track: list[tuple[float, float, float]] = field(default_factory=list)
 
@@ -187,18 +191,32 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
         limits: VehicleLimits = TEST_AIRFRAME, trim_mps: float = 20.0, planned_mps: float | None = None,
         executor: Executor | None = None, initial_radius_m: float = 200.0,
         target_centre_ne_m: tuple[float, float] = (0.0, 700.0), target_radius_m: float = 200.0,
-        direction: str = "either", laps: float = 1.0, keep_track: bool = False) -> FlightResult:
+        direction: str = "either", laps: float = 1.0, keep_track: bool = False, die_after_s: float | None = None,
+        deadman: bool = True, after_death_s: float = 240.0) -> FlightResult:
     """Fly one transfer; ``trim_mps`` is what the aircraft flies, ``planned_mps`` what the companion plans at
-    (its configured cruise speed; default: the trim, i.e. FW_AIRSPD_TRIM read right)."""
+    (its configured cruise speed; default: the trim, i.e. FW_AIRSPD_TRIM read right).
+
+    ArduPlane flies the speed CHANGE_SPEED asks; to fly it at another speed than planned its AIRSPEED_CRUISE is
+    ``trim_mps`` and AIRSPEED_MIN/MAX exclude the planned speed (CHANGE_SPEED is then FAILED, as ArduPlane does).
+
+    ``die_after_s``: the companion stops dead that long after the plan took effect (no more ticks, no release
+    from it); with ``deadman`` its watchdog's release (the executor's, as the watchdog process holds it) reaches
+    the autopilot :data:`companion.service._executors._deadman.DEFAULT_TIMEOUT_S` later; then the aircraft is
+    watched for ``after_death_s``.
+    """
     if planner is None:
         planner = _dubins_at_start_speed
     planned = trim_mps if planned_mps is None else planned_mps
     lp = _Loop(flavor, limits, planner, executor, default_speed_mps=planned)
     if flavor == "px4":
         lp.to_autopilot(lp.gcs.param_set("FW_AIRSPD_TRIM", trim_mps))
+    else:
+        lp.to_autopilot(lp.gcs.param_set("AIRSPEED_CRUISE", trim_mps))
+        if planned < trim_mps:
+            lp.to_autopilot(lp.gcs.param_set("AIRSPEED_MIN", 0.5 * (planned + trim_mps)))
+        elif planned > trim_mps:
+            lp.to_autopilot(lp.gcs.param_set("AIRSPEED_MAX", 0.5 * (planned + trim_mps)))
     _takeoff_and_circle(lp, flavor, initial_radius_m)
-    if flavor == "ardupilot":  # ArduPlane flies the speed CHANGE_SPEED asks; TRIM_ARSPD_CM until then
-        pass
     core = lp.core
     signed = -target_radius_m if direction == "ccw" else target_radius_m
     lp.to_companion(lp.gcs.int_(COMPANION, 34, 1, (signed, planned, 0, -1.0 if direction == "either" else 0.0),
@@ -220,6 +238,9 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     limit_s = seg.duration_s * 3 + lap_s + 60.0
     t0 = lp.t
     while lp.t - t0 < limit_s:
+        if die_after_s is not None and lp.t - seg.t0_s >= die_after_s:
+            _die(lp, res, c, target_radius_m, deadman=deadman, after_s=after_death_s)
+            break
         lp.step()
         if core.state.name != "ACTIVE":
             res.events.append(f"control lost at {lp.t:.1f}: {lp.log[-3:]}")
@@ -252,6 +273,35 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     if keep_track:
         res.track = track
     return res
+
+
+def _die(lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: float, *, deadman: bool,
+         after_s: float) -> None:
+    from companion.service._executors._deadman import DEFAULT_TIMEOUT_S
+
+    core = lp.core
+    release = [lp.codec.encode(c) for c in core.executor.release(core._exec_input(lp.t))]  # what the watchdog holds
+    res.events.append(f"companion died at {lp.t:.1f}")
+    t_release = lp.t + DEFAULT_TIMEOUT_S
+    end = lp.t + after_s
+    far = 0.0
+    last: list[float] = []
+    lap_s = 2 * math.pi * radius_m / max(res.flown_speed_mps, 1.0)
+    while lp.t < end:
+        lp.t = round(lp.t + DT_S, 9)
+        lp.ap.advance(lp.t)
+        lp.ap.data_to_send()  # into the void
+        if deadman and release and lp.t >= t_release:
+            for data in release:
+                lp.ap.receive(data, lp.t)
+            release = []
+        n, e, _ = lp.ap.state.position_ned_m
+        d = math.hypot(n - centre[0], e - centre[1])
+        far = max(far, d)
+        if lp.t >= end - lap_s:
+            last.append(abs(d - radius_m))
+    res.loiter_error_m = float(np.mean(last)) if last else math.nan
+    res.max_distance_from_centre_m = far
 
 
 def _dubins_at_start_speed(scenario: Scenario) -> Plan:

@@ -28,8 +28,7 @@ from typing import Any
 
 from companion.service._events import OutCommand
 from companion.service._executors._base import ExecInput, ExecStep
-from companion.service._executors._follow import follow, reference_setpoint
-from companion.service._executors._path import PathPoint, project_circle
+from companion.service._executors._follow import ahead_point, follow, reference_setpoint
 from companion.service._executors._time import TYPE_MASK_POS_VEL_ACC, TYPE_MASK_POSITION, setpoint_message
 
 __all__ = ["STRATEGIES", "Px4FixedWingExecutor"]
@@ -65,36 +64,17 @@ class Px4FixedWingExecutor:
         mask = TYPE_MASK_POS_VEL_ACC
         if self.curvature_lead_s > 0 and self.strategy == "project":
             vn, ve, _ = inp.vehicle.velocity_ned_mps
-            ahead = self._ahead(pt, f, self.curvature_lead_s * math.hypot(vn, ve))
+            ahead = ahead_point(f, pt, self.curvature_lead_s * math.hypot(vn, ve))
             pt = replace(pt, kappa_inv_m=ahead.kappa_inv_m)
         if self.strategy == "lookahead":
-            pt = self._ahead(pt, f, self.lookahead_m)
+            pt = ahead_point(f, pt, self.lookahead_m)
             mask = TYPE_MASK_POSITION
         ref = reference_setpoint(pt, f.down_m, inp.now_s)
         cmds: tuple[OutCommand, ...] = (setpoint_message(ref, inp.link, mask),)
         return ExecStep(cmds, ref, f.progress, f.state)
-
-    def _ahead(self, pt: PathPoint, f: Any, dist_m: float) -> PathPoint:
-        """The plan's point ``dist_m`` further along (past the transfer's end: on the circle)."""
-        if not f.progress.on_circle:
-            s = f.state.path.s_m[-1]
-            if pt.s_m + dist_m <= s or f.circle is None:
-                return f.state.path.point_at(pt.s_m + dist_m)
-            rest = pt.s_m + dist_m - s  # beyond the transfer's end: continue on the circle
-            return _along_circle(f.circle, f.state.path.point_at(s).position_ne_m, rest)
-        return _along_circle(f.circle, pt.position_ne_m, dist_m)
 
     def mode_command(self, inp: ExecInput, *, offboard: bool) -> OutCommand | None:
         return None  # PX4: the core's OFFBOARD / AUTO.LOITER
 
     def release(self, inp: ExecInput) -> tuple[OutCommand, ...]:
         return ()
-
-
-def _along_circle(hold: Any, from_ne_m: tuple[float, float], dist_m: float) -> PathPoint:
-    c = hold.centre_ne_m
-    phi = math.atan2(from_ne_m[1] - c[1], from_ne_m[0] - c[0])
-    sign = 1.0 if hold.direction == "cw" else -1.0
-    phi += sign * dist_m / hold.radius_m
-    p = (c[0] + hold.radius_m * math.cos(phi), c[1] + hold.radius_m * math.sin(phi))
-    return project_circle(c, hold.radius_m, hold.direction, p, speed_mps=hold.speed_mps)
