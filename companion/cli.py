@@ -26,6 +26,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "run",
     "orbit",
     "stop",
+    "keygen",
     "review",
     "report",
     "compare",

@@ -39,7 +39,7 @@ def test_on_ground_is_refused() -> None:
 @pytest.mark.parametrize(("landed", "what"), [(3, "taking off"), (4, "landing")])
 def test_a_transition_near_the_ground_is_refused_for_now(landed: int, what: str) -> None:
     rig = Rig(landed=landed)
-    rig.feed(LocalPosition(1, int(rig.t * 1000), (0.0, 0.0, -2.0), (0.0, 0.0, -1.0)))  # 2 m up, below 5 m
+    rig.feed(LocalPosition(1, int(rig.t * 1000) + 1, (0.0, 0.0, -2.0), (0.0, 0.0, -1.0)))  # 2 m up, below 5 m
     (ack,) = acks(rig.orbit())
     assert ack.result == 1  # TEMPORARILY_REJECTED: it will be flying in a moment
     assert what in rig.core.last_refusal and "below 5 m" in rig.core.last_refusal

@@ -41,6 +41,8 @@ from companion.service._events import (
     SendTimesync,
     TimesyncIn,
 )
+from companion.service._peers import Meta
+from companion.service._signing import Signing
 
 __all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
 
@@ -57,11 +59,45 @@ MAV_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
 class MavlinkCodec:
     """Stateful only in what pymavlink needs (parser buffer, sequence numbers, our ids)."""
 
-    def __init__(self, *, system_id: int, component_id: int) -> None:
+    def __init__(self, *, system_id: int, component_id: int, signing: Signing | None = None) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._mav.robust_parsing = True
         self.bad_frames = 0
         self.frames_in = 0
+        self.signing = signing
+        if signing is not None:
+            signing.attach(self._mav)
+
+    def new_parser(self) -> mavlink.MAVLink:
+        """A parser of its own for one peer (signature checks shared with every other peer's)."""
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        if self.signing is not None:
+            self.signing.attach(parser)
+        return parser
+
+    def decode_from(self, parser: mavlink.MAVLink, data: bytes) -> list[tuple[InEvent, Meta]]:
+        """Like :meth:`decode`, with ``parser`` (one peer's), and each event with its header's :class:`Meta`."""
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except FOREIGN_DECODE_ERRORS as exc:
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            self.bad_frames += 1
+            raise RemoteProtocolError(f"unparsable MAVLink from peer: {type(exc).__name__}: {exc}") from None
+        out: list[tuple[InEvent, Meta]] = []
+        for msg in msgs:
+            try:
+                ev = self._event(msg)
+            except FOREIGN_DECODE_ERRORS as exc:
+                self.bad_frames += 1
+                ev = BadFrame(f"{type(exc).__name__}: {exc}")
+            if isinstance(ev, BadFrame):
+                out.append((ev, Meta(0, 0)))
+                continue
+            out.append((ev, Meta(int(msg.get_srcSystem()), int(msg.get_srcComponent()),
+                                 bool(getattr(msg, "_signed", False)))))
+        return out
 
     @property
     def system_id(self) -> int:
@@ -133,9 +169,13 @@ class MavlinkCodec:
     def encode(self, cmd: OutCommand) -> bytes:
         """Pack one command; LocalProtocolError if it cannot be represented (out-of-range ids, wrong types)."""
         try:
-            return bytes(self._message(cmd).pack(self._mav))
+            frame = bytes(self._message(cmd).pack(self._mav))
         except FOREIGN_ENCODE_ERRORS as exc:
             raise LocalProtocolError(f"cannot encode {type(cmd).__name__}: {type(exc).__name__}: {exc}") from None
+        # pymavlink's msg.pack() does not advance the sequence (only MAVLink.send() does): every frame went out
+        # with sequence 0 and PX4 counted 254 lost per frame received (issue 10 row 1)
+        self._mav.seq = (self._mav.seq + 1) % 256
+        return frame
 
     def _message(self, cmd: OutCommand) -> mavlink.MAVLink_message:
         m = self._mav

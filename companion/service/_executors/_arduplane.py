@@ -173,7 +173,7 @@ class ArduPlaneHeadingExecutor:
                 st = replace(st, last_heading_s=inp.now_s)
         return ExecStep(tuple(cmds), ref, f.progress, st)
 
-    def mode_command(self, inp: ExecInput, *, offboard: bool) -> OutCommand | None:
+    def mode_command(self, inp: ExecInput, *, offboard: bool) -> SendCommand | SendCommandInt | None:
         """Take control: DO_REPOSITION to the safe loiter point (enters GUIDED); hand back: LOITER (12). The
         heading mode is cleared by :meth:`release`, which the core sends first whenever streaming stops."""
         v, sysid, comp = inp.vehicle, inp.link.system_id, inp.link.component_id

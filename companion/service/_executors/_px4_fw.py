@@ -26,7 +26,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from companion.service._events import OutCommand
+from companion.service._events import OutCommand, SendCommand, SendCommandInt
 from companion.service._executors._base import ExecInput, ExecStep
 from companion.service._executors._follow import ahead_point, follow, reference_setpoint
 from companion.service._executors._time import TYPE_MASK_POS_VEL_ACC, TYPE_MASK_POSITION, setpoint_message
@@ -73,7 +73,7 @@ class Px4FixedWingExecutor:
         cmds: tuple[OutCommand, ...] = (setpoint_message(ref, inp.link, mask),)
         return ExecStep(cmds, ref, f.progress, f.state)
 
-    def mode_command(self, inp: ExecInput, *, offboard: bool) -> OutCommand | None:
+    def mode_command(self, inp: ExecInput, *, offboard: bool) -> SendCommand | SendCommandInt | None:
         return None  # PX4: the core's OFFBOARD / AUTO.LOITER
 
     def release(self, inp: ExecInput) -> tuple[OutCommand, ...]:
