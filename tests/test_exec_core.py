@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from test_service_core import Rig, acks
 
 from companion.service import ControlState
-from companion.service._events import SendCommand, SendCommandInt, SendSetpoint
+from companion.service._core import StartPlanning
+from companion.service._events import ParamValue, SendCommand, SendCommandInt, SendParamRequest, SendSetpoint
 
 
 def commands(out: list, number: int) -> list:  # type: ignore[type-arg]
@@ -71,3 +73,37 @@ def test_the_pilot_taking_over_sends_nothing_but_the_clear() -> None:
     assert r.core.state is ControlState.IDLE
     assert [c.params[0] for c in commands(out, 43002)] == [2.0]  # harmless outside GUIDED (FAILED)
     assert commands(out, 176) == []
+
+
+def test_a_px4_plane_is_planned_at_the_trim_airspeed_it_reads_from_the_autopilot() -> None:
+    r = Rig()  # PX4 plane, thesis limits 20..30 m/s
+    r.run(1.0)
+    reqs = [o for o in r.core.on_heartbeat_timer(r.t) if isinstance(o, SendParamRequest)]
+    assert reqs and reqs[0].name == "FW_AIRSPD_TRIM" and reqs[0].target_system == 1
+    r.feed(ParamValue(1, "FW_AIRSPD_TRIM", 22.0))
+    r.feed(ParamValue(1, "NPFG_PERIOD", 10.0))  # other parameters change nothing
+    assert r.core.cruise_mps == 22.0
+    assert not [o for o in r.core.on_heartbeat_timer(r.t) if isinstance(o, SendParamRequest)]  # answered
+    r.orbit()
+    r.run(0.5)
+    job = next(o for o in reversed(r.out) if isinstance(o, StartPlanning))
+    lim = job.scenario.limits
+    assert (lim.v_min_mps, lim.v_max_mps) == (21.5, 22.5)  # a band round the trim: the speed it will fly
+    assert job.scenario.start.speed_mps == pytest.approx(22.0)  # (it flies 20 now; the plan's geometry is what matters)
+    r.solve()
+    assert "at 22.0 m/s" in " ".join(getattr(o, "text", "") for o in r.out)
+
+
+def test_param_value_and_request_cross_the_codec() -> None:
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from companion.service._codec import MavlinkCodec
+
+    codec = MavlinkCodec(system_id=1, component_id=191)
+    data = codec.encode(SendParamRequest(1, 1, "FW_AIRSPD_TRIM"))
+    peer = mavlink.MAVLink(None)
+    (msg,) = peer.parse_buffer(data)
+    assert msg.get_type() == "PARAM_REQUEST_READ" and msg.param_id == "FW_AIRSPD_TRIM" and msg.param_index == -1
+    ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    frame = ap.param_value_encode(b"FW_AIRSPD_TRIM", 15.0, 9, 100, 3).pack(ap)
+    assert codec.decode(bytes(frame)) == [ParamValue(1, "FW_AIRSPD_TRIM", 15.0)]

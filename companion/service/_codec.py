@@ -32,10 +32,12 @@ from companion.service._events import (
     InEvent,
     LocalPosition,
     OutCommand,
+    ParamValue,
     SendCommand,
     SendCommandAck,
     SendCommandInt,
     SendHeartbeat,
+    SendParamRequest,
     SendSetpoint,
     SendStatusText,
     SendTimesync,
@@ -163,6 +165,10 @@ class MavlinkCodec:
                                 vel)  # type: ignore[arg-type]
         if name == "TIMESYNC":
             return TimesyncIn(src, int(msg.tc1), int(msg.ts1))
+        if name == "PARAM_VALUE":
+            pid = msg.param_id
+            pid = pid.decode("ascii", "replace") if isinstance(pid, bytes | bytearray) else str(pid)
+            return ParamValue(src, pid.rstrip("\x00"), float(msg.param_value))
         return Ignored(name)
 
     # ------------------------------------------------------------------ encode
@@ -191,6 +197,8 @@ class MavlinkCodec:
         if isinstance(cmd, SendCommandInt):
             return m.command_int_encode(cmd.target_system, cmd.target_component, cmd.frame, cmd.command, 0, 0,
                                         *cmd.params, cmd.x, cmd.y, cmd.z)
+        if isinstance(cmd, SendParamRequest):
+            return m.param_request_read_encode(cmd.target_system, cmd.target_component, cmd.name.encode("ascii"), -1)
         if isinstance(cmd, SendCommandAck):
             return m.command_ack_encode(cmd.command, cmd.result, 0, 0, cmd.target_system, cmd.target_component)
         if isinstance(cmd, SendStatusText):

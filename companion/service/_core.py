@@ -37,16 +37,26 @@ from companion.service._events import (
     InEvent,
     LocalPosition,
     OutCommand,
+    ParamValue,
     SendCommand,
     SendCommandAck,
     SendCommandInt,
     SendHeartbeat,
+    SendParamRequest,
     SendSetpoint,
     SendStatusText,
     SendTimesync,
     TimesyncIn,
 )
-from companion.service._executors import ExecInput, Executor, LinkTarget, Progress, executor_for, planning_limits
+from companion.service._executors import (
+    ExecInput,
+    Executor,
+    LinkTarget,
+    Progress,
+    cruise_param,
+    executor_for,
+    planning_limits,
+)
 from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlState, next_state
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
@@ -308,7 +318,19 @@ class CompanionCore:
             out += self._on_timesync(event, now_s)
         elif isinstance(event, CommandAckIn):
             out += self._on_ack(event, now_s)
+        elif isinstance(event, ParamValue):
+            out += self._on_param(event)
         return out
+
+    def _on_param(self, ev: ParamValue) -> list[Output]:
+        """The airspeed a fixed-wing will fly (PX4: FW_AIRSPD_TRIM), read from the autopilot for its plans."""
+        name = cruise_param(self.vehicle.flavor, self.vehicle.kind)
+        if name is None or ev.name != name or not (math.isfinite(ev.value) and ev.value > 0):
+            return []
+        if self.cruise_mps != ev.value:
+            self.cruise_mps = ev.value
+            return [Log("info", "limits", f"{name} = {ev.value:g} m/s: fixed-wing plans are made at that speed")]
+        return []
 
     def _on_timesync(self, ev: TimesyncIn, now_s: float) -> list[Output]:
         now_ns = int(now_s * 1e9)
@@ -747,6 +769,9 @@ class CompanionCore:
                     SendCommand(sysid, comp, MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_EXTENDED_SYS_STATE, 5e5, 0, 0, 0, 0, 0))]
             if v.home is None:
                 out.append(SendCommand(sysid, comp, MAV_CMD_REQUEST_MESSAGE, (MSG_HOME_POSITION, 0, 0, 0, 0, 0, 0)))
+        name = cruise_param(v.flavor, v.kind)
+        if name is not None and self.cruise_mps is None and v.system_id is not None:
+            out.append(SendParamRequest(v.system_id, self.cfg.target_component, name))  # until answered
         return out
 
     # ------------------------------------------------------------------ stop

@@ -91,6 +91,15 @@ class TimesyncIn:
 
 
 @dataclass(frozen=True, slots=True)
+class ParamValue:
+    """PARAM_VALUE: one autopilot parameter (``name`` as the autopilot spells it, ``value`` as a float)."""
+
+    system_id: int
+    name: str
+    value: float
+
+
+@dataclass(frozen=True, slots=True)
 class Ignored:
     """A well-formed message the core has no use for (kept for counting)."""
 
@@ -105,7 +114,7 @@ class BadFrame:
 
 
 InEvent = (Heartbeat | LocalPosition | HomePosition | ExtendedSysState | CommandRequest | CommandAckIn
-           | FollowTarget | TimesyncIn | Ignored | BadFrame)
+           | FollowTarget | TimesyncIn | ParamValue | Ignored | BadFrame)
 
 # ---------------------------------------------------------------- out (to the link)
 
@@ -154,6 +163,15 @@ class SendCommandInt:
 
 
 @dataclass(frozen=True, slots=True)
+class SendParamRequest:
+    """PARAM_REQUEST_READ of one parameter by name (param_index -1)."""
+
+    target_system: int
+    target_component: int
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
 class SendCommandAck:
     command: int
     result: int  # MAV_RESULT
@@ -174,4 +192,4 @@ class SendTimesync:
 
 
 OutCommand = (SendHeartbeat | SendSetpoint | SendCommand | SendCommandInt | SendCommandAck | SendStatusText
-              | SendTimesync)
+              | SendTimesync | SendParamRequest)

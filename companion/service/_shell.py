@@ -31,6 +31,7 @@ from companion.service._events import (
     SendCommand,
     SendCommandAck,
     SendCommandInt,
+    SendParamRequest,
     SendSetpoint,
     SendStatusText,
 )
@@ -209,7 +210,7 @@ class CompanionService:
         """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
         autopilot and the authenticated peers."""
         pinned = self.peer_table.pinned
-        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt):
+        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt | SendParamRequest):
             if pinned is not None:
                 self.transport.send_to(data, pinned)
             elif not isinstance(getattr(self.transport, "peers", None), dict):

@@ -26,7 +26,7 @@ from companion.service._executors._px4_fw import Px4FixedWingExecutor
 from companion.service._executors._time import TimeExecutor
 
 __all__ = ["ArduPlaneHeadingExecutor", "ExecInput", "ExecStep", "Executor", "LinkTarget", "Progress",
-           "Px4FixedWingExecutor", "TimeExecutor", "executor_for", "plan_parts", "planning_limits"]
+           "Px4FixedWingExecutor", "TimeExecutor", "cruise_param", "executor_for", "plan_parts", "planning_limits"]
 
 #: half-width of the speed band a fixed-wing plan is made in around the speed it will fly, m/s
 PLANNING_SPEED_BAND_MPS = 0.5
@@ -44,6 +44,15 @@ def executor_for(flavor: str | None, kind: str | None, *, limits: VehicleLimits,
     if kind == "plane" and flavor == "px4":
         return Px4FixedWingExecutor(strategy=strategy)
     return TimeExecutor()
+
+
+def cruise_param(flavor: str | None, kind: str | None) -> str | None:
+    """The autopilot parameter holding the airspeed a fixed-wing flies whatever it is told, or None.
+
+    PX4: ``FW_AIRSPD_TRIM`` (in offboard, ``cruising_speed`` is NAN and TECS flies the trim airspeed). ArduPlane
+    flies what GUIDED_CHANGE_SPEED asks, so its plans keep the configured speed (None). Multicopters: None.
+    """
+    return "FW_AIRSPD_TRIM" if flavor == "px4" and kind == "plane" else None
 
 
 def planning_limits(limits: VehicleLimits, *, flavor: str | None, kind: str | None,

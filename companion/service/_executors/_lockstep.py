@@ -194,7 +194,8 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
         direction: str = "either", laps: float = 1.0, keep_track: bool = False, die_after_s: float | None = None,
         deadman: bool = True, after_death_s: float = 240.0) -> FlightResult:
     """Fly one transfer; ``trim_mps`` is what the aircraft flies, ``planned_mps`` what the companion plans at
-    (its configured cruise speed; default: the trim, i.e. FW_AIRSPD_TRIM read right).
+    (default: the trim). PX4: the service reads FW_AIRSPD_TRIM = ``planned_mps`` from the autopilot, then the
+    simulated aircraft's trim is moved to ``trim_mps`` behind its back (wind, a miscalibrated airspeed sensor).
 
     ArduPlane flies the speed CHANGE_SPEED asks; to fly it at another speed than planned its AIRSPEED_CRUISE is
     ``trim_mps`` and AIRSPEED_MIN/MAX exclude the planned speed (CHANGE_SPEED is then FAILED, as ArduPlane does).
@@ -208,8 +209,8 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
         planner = _dubins_at_start_speed
     planned = trim_mps if planned_mps is None else planned_mps
     lp = _Loop(flavor, limits, planner, executor, default_speed_mps=planned)
-    if flavor == "px4":
-        lp.to_autopilot(lp.gcs.param_set("FW_AIRSPD_TRIM", trim_mps))
+    if flavor == "px4":  # the service reads FW_AIRSPD_TRIM (the planned speed); the aircraft flies trim_mps
+        lp.to_autopilot(lp.gcs.param_set("FW_AIRSPD_TRIM", planned))
     else:
         lp.to_autopilot(lp.gcs.param_set("AIRSPEED_CRUISE", trim_mps))
         if planned < trim_mps:
@@ -218,6 +219,9 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
             lp.to_autopilot(lp.gcs.param_set("AIRSPEED_MAX", 0.5 * (planned + trim_mps)))
     _takeoff_and_circle(lp, flavor, initial_radius_m)
     core = lp.core
+    if flavor == "px4":
+        assert core.cruise_mps == planned, "the service did not read FW_AIRSPD_TRIM"
+        lp.ap.params["FW_AIRSPD_TRIM"] = trim_mps  # (no PARAM_VALUE: an aircraft not flying what it reports)
     signed = -target_radius_m if direction == "ccw" else target_radius_m
     lp.to_companion(lp.gcs.int_(COMPANION, 34, 1, (signed, planned, 0, -1.0 if direction == "either" else 0.0),
                                 round(target_centre_ne_m[0] * 1e4), round(target_centre_ne_m[1] * 1e4), -ALTITUDE_M))
