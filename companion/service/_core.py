@@ -47,6 +47,7 @@ from companion.service._events import (
     ParamValue,
     SendCommand,
     SendCommandAck,
+    SendCommandInt,
     SendHeartbeat,
     SendParamRequestRead,
     SendSetpoint,
@@ -54,7 +55,15 @@ from companion.service._events import (
     SendTimesync,
     TimesyncIn,
 )
-from companion.service._executors import ExecInput, Executor, LinkTarget, Progress, executor_for, planning_limits
+from companion.service._executors import (
+    ExecInput,
+    Executor,
+    LinkTarget,
+    Progress,
+    cruise_param,
+    executor_for,
+    planning_limits,
+)
 from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlState, next_state
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
@@ -330,9 +339,20 @@ class CompanionCore:
             if not self.limits_read and v.flavor is not None and v.kind is not None and \
                     event.param_id in parameter_names(v.flavor, v.kind):
                 self.params[event.param_id] = decode_param_value(v.flavor or "", event.value, event.param_type)
+            out += self._on_param(event)
         elif isinstance(event, CommandAckIn):
             out += self._on_ack(event, now_s)
         return out
+
+    def _on_param(self, ev: ParamValue) -> list[Output]:
+        """The airspeed a fixed-wing will fly (PX4: FW_AIRSPD_TRIM), read from the autopilot for its plans."""
+        name = cruise_param(self.vehicle.flavor, self.vehicle.kind)
+        if name is None or ev.param_id != name or not (math.isfinite(ev.value) and ev.value > 0):
+            return []
+        if self.cruise_mps != ev.value:
+            self.cruise_mps = ev.value
+            return [Log("info", "limits", f"{name} = {ev.value:g} m/s: fixed-wing plans are made at that speed")]
+        return []
 
     def _on_timesync(self, ev: TimesyncIn, now_s: float) -> list[Output]:
         now_ns = int(now_s * 1e9)
@@ -700,11 +720,9 @@ class CompanionCore:
     def _arrival(self, now_s: float) -> list[Output]:
         """"Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
         the circle; a plan whose clock ran out with the vehicle elsewhere is said so, once."""
-        if self.arrival_s is None or self._arrived_logged or self.request is None:
-            return []
-        # a path-indexed executor (fixed-wing) knows where along the plan the vehicle is; otherwise the plan's clock
-        ended = now_s >= self.arrival_s or (self.progress is not None and self.progress.on_circle)
-        if not ended:
+        ended = self.progress.on_circle if self.progress is not None else \
+            self.arrival_s is not None and now_s >= self.arrival_s  # (path executors: by arc length, not time)
+        if self.arrival_s is None or not ended or self._arrived_logged or self.request is None:
             return []
         p, centre = self.vehicle.position_ned_m, self._planned_centre
         if p is None or centre is None:
@@ -742,8 +760,12 @@ class CompanionCore:
         p = self.vehicle.position_ned_m
         if p is None or self.schedule.empty:
             return []
-        path = self._path_near(now_s)
-        xt = distance_to_path_m(path[:, :2], (p[0], p[1]))
+        pr = self.progress
+        if getattr(self.executor, "path_indexed", False) and pr is not None and math.isfinite(pr.cross_track_m):
+            xt = abs(pr.cross_track_m)  # a path-indexed executor's own geometric cross-track (it may run ahead
+        else:  # of or behind the clock without leaving the path)
+            path = self._path_near(now_s)
+            xt = distance_to_path_m(path[:, :2], (p[0], p[1]))
         d_alt = abs(p[2] - self.schedule.setpoint_at(now_s).position_ned_m[2])
         self.cross_track_m, self.altitude_error_m = xt, d_alt
         cfg = self.cfg
@@ -833,6 +855,9 @@ class CompanionCore:
                     SendCommand(sysid, comp, MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_EXTENDED_SYS_STATE, 5e5, 0, 0, 0, 0, 0))]
             if v.home is None:
                 out.append(SendCommand(sysid, comp, MAV_CMD_REQUEST_MESSAGE, (MSG_HOME_POSITION, 0, 0, 0, 0, 0, 0)))
+        name = cruise_param(v.flavor, v.kind)
+        if name is not None and self.cruise_mps is None and v.system_id is not None:
+            out.append(SendParamRequestRead(v.system_id, self.cfg.target_component, name))  # until answered
         return out
 
     # ------------------------------------------------------------------ stop
@@ -873,7 +898,7 @@ class CompanionCore:
             out.append(Log("info", "state", f"{old.name} -> {self.state.name} on {event.name}"))
         return out
 
-    def _start_resend(self, kind: str, cmd: OutCommand, now_s: float) -> None:
+    def _start_resend(self, kind: str, cmd: SendCommand | SendCommandInt, now_s: float) -> None:
         self.resend, self._resend_kind = Resend(cmd, now_s, self.cfg.mode_switch_timeout_s), kind
 
     def _start_hold(self, now_s: float) -> list[Output]:
@@ -901,7 +926,7 @@ class CompanionCore:
         again = r.due(now_s)
         return [again] if again is not None else []
 
-    def _mode_command(self, *, offboard: bool, now_s: float = 0.0) -> OutCommand:
+    def _mode_command(self, *, offboard: bool, now_s: float = 0.0) -> SendCommand | SendCommandInt:
         own = self.executor.mode_command(self._exec_input(now_s), offboard=offboard)
         if own is not None:  # (ArduPlane: DO_REPOSITION to the safe loiter point; LOITER is 12, not 5)
             return own

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.service._events import OutCommand, SendSetpoint
+from companion.service._events import OutCommand, SendCommand, SendCommandInt, SendSetpoint
 from companion.service._executors._base import NO_PROGRESS, ExecInput, ExecStep, LinkTarget, Progress, plan_parts
 from companion.service._executors._path import SampledPath, project, sample_segment
 from companion.service._schedule import PlanSegment, Setpoint
@@ -44,6 +44,8 @@ class TimeExecutor:
     """Stream ``schedule.setpoint_at(now)``; progress by the plan's clock."""
 
     name: str = "time"
+    #: progress and cross-track come from the clock's setpoint (False) or the aircraft's projection (True)
+    path_indexed: bool = False
 
     def step(self, inp: ExecInput, state: Any) -> ExecStep:
         sp = inp.schedule.setpoint_at(inp.now_s)
@@ -62,7 +64,7 @@ class TimeExecutor:
         arrived = inp.now_s >= seg.t_end_s
         return ExecStep(cmds, sp, Progress(s_clock, path.length_m, cross, arrived, arrived), st)
 
-    def mode_command(self, inp: ExecInput, *, offboard: bool) -> OutCommand | None:
+    def mode_command(self, inp: ExecInput, *, offboard: bool) -> SendCommand | SendCommandInt | None:
         return None
 
     def release(self, inp: ExecInput) -> tuple[OutCommand, ...]:
