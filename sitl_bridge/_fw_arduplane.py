@@ -39,22 +39,24 @@ behaviour is cited by file, function and a quoted line that can be searched for.
    the plane is when GUIDED is entered). ``libraries/AP_L1_Control/AP_L1_Control.cpp: update_loiter`` is ported
    whole (capture vs circle tracking, ``Kx = omega^2``, ``Kv = 2 damping omega``, ``K_L1 = 4 damping^2``,
    ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed``, centripetal term
-   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``); ``nav_roll_cd = atan(latAccDem / g)``.
+   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()``:
+   ``radius * eas2tas_sq`` (ISA density at the altitude AMSL; the loiter bank limit is unset in GUIDED);
+   ``nav_roll_cd = atan(latAccDem / g)``.
 
 Pitch and throttle otherwise come from TECS (``calc_nav_pitch``, ``calc_throttle``), holding the guided altitude
 and ``AIRSPEED_CRUISE`` (or CHANGE_SPEED's target). The roll follows ``nav_roll`` with ``RLL2SRV_TCONST``
 (``libraries/APM_Control/AP_RollController.cpp``: ``AP_GROUPINFO("2SRV_TCONST", 0, AP_RollController,
 gains.tau, 0.5f)``, "time constant in seconds from demanded to achieved roll angle").
 
-**Parameters** (defaults): AIRSPEED_CRUISE 22 m/s (the issue's SITL runs; moved into the airframe's speed range
-when the simulator's limits exclude it), AIRSPEED_MIN / AIRSPEED_MAX the airframe's speed range, ROLL_LIMIT_DEG 45,
-NAVL1_PERIOD 17 s, NAVL1_DAMPING 0.75, WP_LOITER_RAD 60 m (or the airframe's loiter radius when it cannot turn
-that tight), GUIDED_P 5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX
-5 m/s, TECS_SINK_MAX 5 m/s, TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25.
+**Parameters** (defaults): NAVL1_PERIOD 17 s (longer for an airframe that cannot bank 45 deg, see
+:func:`vehicle_param_defaults`), NAVL1_DAMPING 0.75, GUIDED_P 5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX
+5 m/s, TECS_SINK_MAX 5 m/s, TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25. AIRSPEED_CRUISE,
+AIRSPEED_MIN/MAX, ROLL_LIMIT_DEG and WP_LOITER_RAD are the airframe's (:mod:`sitl_bridge._limit_params`); the
+model reads them from the parameter table.
 
 Not modelled: TECS's energy balance (a first-order stand-in, :mod:`sitl_bridge._fw_common`; a forced throttle
 acts through a crude thrust-excess model), ``update_load_factor``'s airspeed-dependent roll limit, the L1
-``_prevent_indecision`` and EAS2TAS radius scaling, terrain, fences, the L1 waypoint controller (GUIDED only
+``_prevent_indecision``, terrain, fences, the L1 waypoint controller (GUIDED only
 loiters), HEADING_TYPE_HEADING differs from COG only by the wind (heading = air-relative course).
 """
 
@@ -82,7 +84,6 @@ from sitl_bridge.vehicle import GRAVITY_MPS2, Circle, Launch, VehicleConfig
 
 __all__ = [
     "ATTITUDE_HOLD_S",
-    "DEFAULT_CRUISE_AIRSPEED_MPS",
     "PARAMS",
     "ArduPlaneCtrl",
     "ArduPlaneGuided",
@@ -90,7 +91,9 @@ __all__ = [
     "change_altitude",
     "change_heading",
     "change_speed",
+    "eas2tas",
     "l1_loiter_lat_accel",
+    "loiter_radius_m",
     "on_attitude_target",
     "respond",
     "vehicle_param_defaults",
@@ -99,21 +102,12 @@ __all__ = [
 Vec2 = tuple[float, float]
 #: A SET_ATTITUDE_TARGET axis is flown this long after it arrives (mode_guided.cpp: ``< 3000`` ms).
 ATTITUDE_HOLD_S = 3.0
-DEFAULT_CRUISE_AIRSPEED_MPS = 22.0
-DEFAULT_LOITER_RADIUS_M = 60.0
 _P = "ArduPlane/Parameters.cpp"
 PARAMS: tuple[ParamDef, ...] = (
-    ParamDef(name="AIRSPEED_CRUISE", default=DEFAULT_CRUISE_AIRSPEED_MPS, unit="m/s", lo=1.0, hi=200.0,
-             source=f"{_P} AIRSPEED_CRUISE"),
-    ParamDef(name="AIRSPEED_MIN", default=9.0, unit="m/s", lo=1.0, hi=200.0, source=f"{_P} AIRSPEED_MIN"),
-    ParamDef(name="AIRSPEED_MAX", default=22.0, unit="m/s", lo=1.0, hi=200.0, source=f"{_P} AIRSPEED_MAX"),
-    ParamDef(name="ROLL_LIMIT_DEG", default=45.0, unit="deg", lo=0.0, hi=90.0, source=f"{_P} ROLL_LIMIT_DEG"),
     ParamDef(name="NAVL1_PERIOD", default=17.0, unit="s", lo=1.0, hi=60.0,
              source="libraries/AP_L1_Control/AP_L1_Control.cpp PERIOD"),
     ParamDef(name="NAVL1_DAMPING", default=0.75, unit="", lo=0.6, hi=1.0,
              source="libraries/AP_L1_Control/AP_L1_Control.cpp DAMPING"),
-    ParamDef(name="WP_LOITER_RAD", default=DEFAULT_LOITER_RADIUS_M, unit="m", lo=1.0, hi=32767.0,
-             source=f"{_P} WP_LOITER_RAD"),
     ParamDef(name="GUIDED_P", default=5000.0, unit="cdeg/rad", lo=0.0, hi=100000.0,
              source="ArduPlane/Parameters.h guidedHeading{5000.0, 0.0, 0.0, 0, 10.0, 5.0, 5.0, 5.0, 0.0}"),
     ParamDef(name="GUIDED_I", default=0.0, unit="cdeg/rad/s", lo=0.0, hi=100000.0, source="ArduPlane/Parameters.h"),
@@ -138,25 +132,22 @@ _FAILED = mavlink.MAV_RESULT_FAILED
 
 
 def vehicle_param_defaults(cfg: VehicleConfig) -> dict[str, float]:
-    """Defaults that depend on the airframe: cruise inside the speed range, a loiter radius it can fly."""
+    """Defaults that depend on the airframe: the L1 period.
+
+    AIRSPEED_MIN/MAX/CRUISE, ROLL_LIMIT_DEG and WP_LOITER_RAD are the airframe's own and are served (and obeyed)
+    by :mod:`sitl_bridge._limit_params`. An airframe that cannot bank to 45 deg at cruise (e.g. the thesis plane,
+    r_min 500 m: 5.6 deg at 22 m/s) gets a longer L1 period, as the ArduPlane tuning guide asks of slow-turning
+    aircraft: scaled so that L1's demand Kx e = (2 pi / period)^2 e keeps the same share of the acceleration the
+    airframe has (this scaling is the simulator's, not ArduPilot's).
+    """
     lim = cfg.limits
-    cruise = DEFAULT_CRUISE_AIRSPEED_MPS
-    if not lim.v_min_mps <= cruise <= lim.v_max_mps:
-        cruise = cfg.cruise_speed_mps
-    radius = DEFAULT_LOITER_RADIUS_M
-    if lim.turn_radius_m > radius / 1.2:
-        radius = cfg.loiter_radius_m
-    # An airframe that cannot bank to ROLL_LIMIT_DEG at cruise (e.g. the thesis plane, r_min 500 m: 5.6 deg at
-    # 22 m/s) gets a longer L1 period, as the ArduPlane tuning guide asks of slow-turning aircraft: scaled so that
-    # L1's demand Kx * e = (2 pi / period)^2 * e keeps the same share of the acceleration the airframe has.
+    cruise = cfg.cruise_speed_mps
     a_lat = lim.accel_lat_max_mps2
     if lim.r_min_m > 0.0:
         a_lat = min(a_lat, cruise * cruise / lim.r_min_m)
     ratio = math.tan(math.radians(45.0)) * GRAVITY_MPS2 / max(a_lat, 1e-3)
     period = 17.0 * math.sqrt(ratio) if ratio > 1.0 else 17.0
-    return {"AIRSPEED_CRUISE": float(cruise), "AIRSPEED_MIN": float(lim.v_min_mps),
-            "AIRSPEED_MAX": float(lim.v_max_mps), "WP_LOITER_RAD": float(radius),
-            "NAVL1_PERIOD": round(min(period, 60.0), 1)}
+    return {"NAVL1_PERIOD": round(min(period, 60.0), 1)}
 
 
 # ------------------------------------------------------------------------------------------ GUIDED commands
@@ -265,6 +256,23 @@ class ArduPlaneGuided:
 
     loiter: Circle
     commands: GuidedCommands = GuidedCommands()
+    #: Home altitude AMSL, m: L1 scales the loiter radius with the air density there (EAS2TAS^2).
+    home_alt_m: float = 0.0
+
+
+def eas2tas(alt_amsl_m: float) -> float:
+    """True/equivalent airspeed ratio in the ISA troposphere: ``sqrt(rho0 / rho)``."""
+    ratio = (1.0 - 2.25577e-5 * min(max(alt_amsl_m, -500.0), 11000.0)) ** 4.2559
+    return 1.0 / math.sqrt(ratio)
+
+
+def loiter_radius_m(radius_m: float, alt_amsl_m: float) -> float:
+    """``AP_L1_Control::loiter_radius`` with no loiter bank limit set: ``radius * eas2tas_sq``.
+
+    This is why ArduPlane SITL loiters wider than asked (ENVIRONMENT.md: about 16 m on 250 m at 100 m above
+    CMAC, 584 m AMSL: 250 x 1.068 = 267 m).
+    """
+    return radius_m * eas2tas(alt_amsl_m) ** 2
 
 
 # ------------------------------------------------------------------------------------------------- L1 loiter
@@ -356,8 +364,13 @@ def _slew(current: float, target: float, rate: float, dt: float) -> float:
 def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput:
     """One control step of ArduPlane's navigation, TECS stand-in and roll loop (see the module header)."""
     s, p, cfg, dt = inp.state, inp.params, inp.cfg, inp.dt_s
-    g: object = ArduPlaneGuided(loiter=inp.guidance) if isinstance(inp.guidance, Circle) else inp.guidance
-    if not isinstance(g, ArduPlaneGuided | Launch):
+    given: Any = inp.guidance  # a vehicle Guidance, or the ArduPlaneGuided the autopilot's hook builds
+    g: ArduPlaneGuided | Launch
+    if isinstance(given, Circle):
+        g = ArduPlaneGuided(loiter=given)
+    elif isinstance(given, ArduPlaneGuided | Launch):
+        g = given
+    else:
         return _ideal.respond(inp, None)  # nothing else reaches a plane in this simulator
     if ctrl is None:
         ctrl = ArduPlaneCtrl(roll_rad=roll_from_state(s))
@@ -366,7 +379,7 @@ def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput
     pos = (s.position_ned_m[0], s.position_ned_m[1])
     gv = s.velocity_ned_mps
     ground_vel = (gv[0], gv[1])
-    cruise = float(p.get("AIRSPEED_CRUISE", DEFAULT_CRUISE_AIRSPEED_MPS))
+    cruise = float(p.get("AIRSPEED_CRUISE", cfg.cruise_speed_mps))
     cmds = g.commands if isinstance(g, ArduPlaneGuided) else GuidedCommands()
     forced_roll = cmds.forced_roll(t)
     if isinstance(g, Launch):
@@ -378,7 +391,8 @@ def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput
     else:
         assert isinstance(g, ArduPlaneGuided)
         c = g.loiter
-        lat = l1_loiter_lat_accel(pos, ground_vel, c.centre_ne_m, c.radius_m, 1 if c.direction == "cw" else -1,
+        radius = loiter_radius_m(c.radius_m, g.home_alt_m - s.position_ned_m[2])
+        lat = l1_loiter_lat_accel(pos, ground_vel, c.centre_ne_m, radius, 1 if c.direction == "cw" else -1,
                                   float(p.get("NAVL1_PERIOD", 17.0)), float(p.get("NAVL1_DAMPING", 0.75)), s.yaw_rad)
         nav_roll = min(max(math.atan(lat / GRAVITY_MPS2), -roll_limit), roll_limit)
     roll = roll_after(ctrl.roll_rad, nav_roll, float(p.get("RLL2SRV_TCONST", 0.5)), dt)

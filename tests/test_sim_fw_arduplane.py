@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.dynamics import VehicleLimits
 from sitl_bridge import _fw_arduplane as apl
+from sitl_bridge._limit_params import limit_params_for
 from sitl_bridge._response import ResponseInput, response_for
 from sitl_bridge.vehicle import GRAVITY_MPS2, Circle, VehicleConfig, VehicleState, step
 
@@ -22,7 +23,9 @@ ACCEPTED, DENIED, FAILED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIE
 AGILE = VehicleLimits(v_min_mps=12.0, v_max_mps=30.0, accel_body_x_mps2=(-3.0, 3.0),
                       accel_body_y_mps2=(-15.0, 15.0), r_min_m=0.0)
 CFG = VehicleConfig(kind="plane", limits=AGILE)
-PARAMS = {d.name: d.default for d in apl.PARAMS} | apl.vehicle_param_defaults(CFG)
+# the table the simulated autopilot serves: this module's parameters, then the airframe's (_limit_params)
+PARAMS = ({d.name: d.default for d in apl.PARAMS} | apl.vehicle_param_defaults(CFG)
+          | {lp.name: lp.get(CFG) for lp in limit_params_for("ardupilot", "plane").values()})
 G0 = apl.GuidedCommands()
 
 
@@ -33,19 +36,18 @@ def test_the_response_registry_picks_this_module_for_an_ardupilot_plane():
 def test_defaults_are_arduplanes():
     assert PARAMS["NAVL1_PERIOD"] == 17.0 and PARAMS["NAVL1_DAMPING"] == 0.75  # AP_L1_Control.cpp
     assert PARAMS["GUIDED_P"] == 5000.0 and PARAMS["GUIDED_I"] == 0.0  # Parameters.h guidedHeading
-    assert PARAMS["RLL2SRV_TCONST"] == 0.5 and PARAMS["ROLL_LIMIT_DEG"] == 45.0
-    assert PARAMS["AIRSPEED_CRUISE"] == 22.0 and PARAMS["WP_LOITER_RAD"] == 60.0
-    assert (PARAMS["AIRSPEED_MIN"], PARAMS["AIRSPEED_MAX"]) == (12.0, 30.0)
+    assert PARAMS["RLL2SRV_TCONST"] == 0.5  # AP_RollController.cpp 2SRV_TCONST
+    assert (PARAMS["AIRSPEED_MIN"], PARAMS["AIRSPEED_MAX"]) == (12.0, 30.0)  # the airframe's speed range
 
 
-def test_a_plane_that_cannot_bank_to_the_limit_gets_a_longer_l1_period_and_loiter():
+def test_a_plane_that_cannot_bank_45_deg_gets_a_longer_l1_period():
     thesis = VehicleConfig(kind="plane", limits=VehicleLimits(v_min_mps=20.0, v_max_mps=30.0,
                                                               accel_body_x_mps2=(-3.0, 3.0),
                                                               accel_body_y_mps2=(-3.0, 3.0), r_min_m=500.0))
     d = apl.vehicle_param_defaults(thesis)
-    # 22 m/s on r_min 500 m: 0.968 m/s^2 available vs g tan 45 = 9.81: period 17 sqrt(9.81 / 0.968) = 54.1 s
-    assert d["NAVL1_PERIOD"] == pytest.approx(17.0 * math.sqrt(GRAVITY_MPS2 / (22.0 ** 2 / 500.0)), abs=0.1)
-    assert d["WP_LOITER_RAD"] == 600.0  # 1.2 x its 500 m turn radius
+    # cruise 25 m/s on r_min 500 m: 1.25 m/s^2 available vs g tan 45 = 9.81: period 17 sqrt(9.81 / 1.25) = 47.6 s
+    assert d["NAVL1_PERIOD"] == pytest.approx(17.0 * math.sqrt(GRAVITY_MPS2 / (25.0 ** 2 / 500.0)), abs=0.1)
+    assert apl.vehicle_param_defaults(CFG)["NAVL1_PERIOD"] == 17.0
 
 
 # ----------------------------------------------------------------------------------------------- commands
@@ -137,11 +139,24 @@ def _on_circle() -> VehicleState:
 
 def test_l1_loiter_holds_the_circle_at_the_coordinated_bank():
     state, ctrl = _fly(apl.ArduPlaneGuided(loiter=LOITER), _on_circle(), 150.0)
-    assert math.hypot(*state.position_ned_m[:2]) == pytest.approx(250.0, abs=1.0)
-    assert math.degrees(ctrl.roll_rad) == pytest.approx(math.degrees(math.atan(22.0 ** 2 / (250.0 *
-                                                                                         GRAVITY_MPS2))), abs=0.3)
-    assert state.airspeed_mps == pytest.approx(22.0, abs=0.1)  # AIRSPEED_CRUISE
+    # home at sea level, 100 m up: L1's radius * EAS2TAS^2 = 250 / (1 - 2.25577e-5 * 100)^4.2559 = 252.4 m
+    radius = 250.0 / (1.0 - 2.25577e-5 * 100.0) ** 4.2559
+    assert math.hypot(*state.position_ned_m[:2]) == pytest.approx(radius, abs=1.0)
+    v = PARAMS["AIRSPEED_CRUISE"]
+    assert math.degrees(ctrl.roll_rad) == pytest.approx(math.degrees(math.atan(v * v / (radius * GRAVITY_MPS2))),
+                                                       abs=0.3)
+    assert state.airspeed_mps == pytest.approx(PARAMS["AIRSPEED_CRUISE"], abs=0.1)
     assert state.altitude_m == pytest.approx(100.0, abs=0.5)
+
+
+def test_l1_loiter_is_wider_by_eas2tas_squared_as_in_sitl():
+    # ENVIRONMENT.md: SITL loitered about 16 m wider than asked. AP_L1_Control::loiter_radius scales the radius by
+    # EAS2TAS^2; at 100 m above CMAC (584 m AMSL), ISA: rho/rho0 = (1 - 2.25577e-5 * 684)^4.2559 = 0.9360,
+    # so 250 m becomes 250 / 0.9360 = 267.1 m
+    expected = 250.0 / (1.0 - 2.25577e-5 * 684.0) ** 4.2559
+    state, _ = _fly(apl.ArduPlaneGuided(loiter=LOITER, home_alt_m=584.0), _on_circle(), 200.0)
+    assert math.hypot(*state.position_ned_m[:2]) == pytest.approx(expected, abs=1.0)
+    assert expected - 250.0 == pytest.approx(17.1, abs=0.1)
 
 
 def test_l1_loiter_captures_the_circle_from_outside():
@@ -150,7 +165,7 @@ def test_l1_loiter_captures_the_circle_from_outside():
     radii: list[float] = []
     _fly(apl.ArduPlaneGuided(loiter=LOITER), start, 240.0,
          each=lambda t, s, c: radii.append(math.hypot(*s.position_ned_m[:2])) if t > 120.0 else None)
-    assert max(abs(r - 250.0) for r in radii) < 3.0
+    assert max(abs(r - 250.0 / (1.0 - 2.25577e-5 * 100.0) ** 4.2559) for r in radii) < 3.0
 
 
 def test_the_heading_loop_is_p_5000_cd_per_rad_within_the_accel_limit():
@@ -178,8 +193,8 @@ def test_a_heading_persists_with_no_timeout_and_the_roll_lags_rll2srv_tconst():
     gv = state.velocity_ned_mps
     assert math.degrees(math.atan2(gv[1], gv[0])) % 360.0 == pytest.approx(180.0, abs=0.5)  # south, 2 min later
     assert math.hypot(*state.position_ned_m[:2]) > 1500.0  # not loitering round the guided point
-    # a 90 deg error asks for 45 deg (the roll limit) at once; after 0.5 s the roll is at 1 - 1/e of it
-    assert math.degrees(rolls[24]) == pytest.approx(45.0 * (1.0 - math.exp(-1.0)), abs=1.5)
+    # a 90 deg error asks for the roll limit at once; after RLL2SRV_TCONST (0.5 s) the roll is at 1 - 1/e of it
+    assert math.degrees(rolls[24]) == pytest.approx(PARAMS["ROLL_LIMIT_DEG"] * (1.0 - math.exp(-1.0)), abs=1.5)
 
 
 def test_a_forced_roll_is_flown_for_3_s_then_guided_loiters():
