@@ -32,6 +32,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion.service._statustext import Reassembler
 from sitl_bridge.vehicle import Setpoint
 
 __all__ = [
@@ -222,8 +223,6 @@ class MavlinkCodec:
 
     def _statustext(self, link: object, msg: Message) -> None:
         """Reassemble chunked STATUSTEXT per link and sender as PX4 does (see companion.service._statustext)."""
-        from companion.service._statustext import Reassembler
-
         src = (link, int(msg.get_srcSystem()), int(msg.get_srcComponent()))
         asm = self._texts.setdefault(src, Reassembler())
         for severity, text in asm.feed(int(msg.severity), str(msg.text), int(getattr(msg, "id", 0)),
