@@ -54,8 +54,9 @@ def test_copter_demo_is_judged_by_tracking(tmp_path: Path, flavor: str) -> None:
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     s = json.loads(summary.read_text())
-    # the autopilots' documented caps, less the 10 % margin: PX4 MPC_XY_VEL_MAX 12 m/s, ArduCopter WPNAV_SPEED 10
-    assert s["limits"]["v_max_mps"] == pytest.approx(10.8 if flavor == "px4" else 9.0)
+    # half the autopilots' documented caps (the demo's margin): PX4 MPC_XY_VEL_MAX 12 m/s, ArduCopter WPNAV_SPEED
+    # 10 m/s
+    assert s["limits"]["v_max_mps"] == pytest.approx(6.0 if flavor == "px4" else 5.0)
     assert s["limits"]["accel_body_x_mps2"] == pytest.approx([-3.0, 3.0] if flavor == "px4" else [-2.5, 2.5])
     assert s["cross_track_m"]["p95"] < 10.0 and s["along_track_lag_s"]["mean"] is not None
     assert abs(s["length_error_path_pct"]) < 3.0 and s["lap_completed"]

@@ -385,6 +385,11 @@ COPTER_LIMITS = VehicleLimits(v_min_mps=0.0, v_max_mps=8.0, accel_body_x_mps2=(-
 #: The simulated airframe: what the vehicle could do beyond its autopilot's caps.
 COPTER_AIRFRAME = VehicleLimits(v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-5.0, 5.0),
                                 accel_body_y_mps2=(-5.0, 5.0), r_min_m=0.0)
+#: The demo plans half the autopilot's velocity cap (6 of PX4's 12 m/s, 5 of ArduCopter's 10): the SITL airframes
+#: the simulator flies cannot use the caps while accelerating. PX4's SIH quad has linear drag SIH_KDV / SIH_MASS
+#: = 1 /s and MPC_TILTMAX_AIR 45 deg, so at speed v only g tan 45 - v = 9.8 - v m/s^2 is left to accelerate and
+#: turn with: the plan's 3 m/s^2 needs v <= 6.8 m/s (at 8.4 m/s it ran 4.3 s late and cut its corners by 7 m).
+COPTER_SPEED_MARGIN = 0.5
 COPTER_ALTITUDE_M = 30.0
 COPTER_CENTRE_NE_M = (0.0, 150.0)
 COPTER_RADIUS_M = 50.0
@@ -441,7 +446,8 @@ async def fly_copter(args: Any) -> dict[str, Any]:
     try:
         async with flight(flavor=args.flavor, vehicle="copter", speedup=k, recorder=rec, limits=COPTER_AIRFRAME,
                           service_limits=fallback, planner=getattr(args, "planner", None),
-                          limits_source="autopilot", default_speed_mps=COPTER_SPEED_MPS) as fl:
+                          limits_source="autopilot", autopilot_speed_margin=COPTER_SPEED_MARGIN,
+                          default_speed_mps=COPTER_SPEED_MPS) as fl:
             fl.service.keep_setpoints = True
             await takeoff(fl, COPTER_ALTITUDE_M)
             if fl.tm.flavor == "ardupilot" and start == "hover":  # a pilot's hover: LOITER, taken from there
