@@ -82,7 +82,9 @@ def two_requests(tmp_path_factory: pytest.TempPathFactory) -> dict:  # type: ign
                             armed=True)
             rec.log_setpoint(t_vehicle_s=float(t[j]), position_ned_m=pos, velocity_ned_mps=vel,
                              accel_ned_mps2=(0.0, 0.0, 0.0), session=1)
-    rec.close(timeout_s=20.0)
+    rec.close(timeout_s=90.0)  # (generous: the recorder thread competes with the whole machine)
+    assert rec.status.startswith("stopped: closed"), rec.status
+    assert rec.dropped == 0 and rec.item_errors == 0
     return {"summary": summary_from_recording(read_recording(path)), "centres": centres}
 
 
