@@ -32,6 +32,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion._statustext import Reassembler
 from sitl_bridge.vehicle import Setpoint
 
 __all__ = [
@@ -221,9 +222,7 @@ class MavlinkCodec:
         return good
 
     def _statustext(self, link: object, msg: Message) -> None:
-        """Reassemble chunked STATUSTEXT per link and sender as PX4 does (see companion.service._statustext)."""
-        from companion.service._statustext import Reassembler
-
+        """Reassemble chunked STATUSTEXT per link and sender as PX4 does (see companion._statustext)."""
         src = (link, int(msg.get_srcSystem()), int(msg.get_srcComponent()))
         asm = self._texts.setdefault(src, Reassembler())
         for severity, text in asm.feed(int(msg.severity), str(msg.text), int(getattr(msg, "id", 0)),

@@ -11,9 +11,9 @@ import asyncio
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion._statustext import Reassembler, chunks
 from companion.service._codec import MavlinkCodec
 from companion.service._events import SendStatusText
-from companion.service._statustext import Reassembler, chunks
 
 LONG = "companion: planner refused: ScenarioError: start: speed 0 m/s is outside the limits"  # 84 characters
 

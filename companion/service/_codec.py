@@ -18,6 +18,7 @@ import struct
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion._statustext import CHUNK_CHARS, chunks
 from companion.errors import LocalProtocolError, RemoteProtocolError
 from companion.modes import MAV_TYPE_ONBOARD_CONTROLLER
 from companion.service._events import (
@@ -43,7 +44,6 @@ from companion.service._events import (
 )
 from companion.service._peers import Meta
 from companion.service._signing import Signing
-from companion.service._statustext import CHUNK_CHARS, chunks
 
 __all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
 
@@ -175,7 +175,7 @@ class MavlinkCodec:
         """Pack one command; LocalProtocolError if it cannot be represented (out-of-range ids, wrong types).
 
         A STATUSTEXT longer than 49 characters becomes several frames (MAVLink 2 chunks, one ``id``, ``chunk_seq``
-        from 0; see :mod:`companion.service._statustext`), returned together. ``side=True`` numbers the frame
+        from 0; see :mod:`companion._statustext`), returned together. ``side=True`` numbers the frame
         from a second sequence: for frames that go to a ground station only (an ACK), so that the autopilot,
         which gets everything else, sees no gap (PX4 counts a gap as lost frames)."""
         mav = self._side if side else self._mav

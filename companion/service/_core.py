@@ -827,5 +827,5 @@ class CompanionCore:
         return SendCommand(v.system_id or 1, self.cfg.target_component, MAV_CMD_DO_SET_MODE, params)
 
     def _say(self, severity: int, level: str, kind: str, text: str, *, log_text: str | None = None) -> list[Output]:
-        # up to 126 characters, sent in MAVLink 2 chunks (companion.service._statustext), not cut at 50
+        # up to 126 characters, sent in MAVLink 2 chunks (companion._statustext), not cut at 50
         return [SendStatusText(severity, f"companion: {text}"), Log(level, kind, log_text or text)]

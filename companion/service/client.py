@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion._statustext import Reassembler
 from companion.errors import CommandRejected, LinkError, LinkTimeout
 from companion.modes import MAV_MODE_FLAG_SAFETY_ARMED, flavor_from_autopilot, mode_name
 from companion.service._signing import Signing
-from companion.service._statustext import Reassembler
 
 __all__ = ["GcsClient", "Telemetry"]
 

@@ -10,6 +10,10 @@ shorter than 50 characters (it holds the NUL) or when the reassembled text fills
 index 49). So we send a text of up to 49 characters as one chunk, anything longer in 50-character chunks with
 the last one shorter than 50 (an empty chunk ends a text that is a multiple of 50), and write our messages to
 fit :data:`MAX_CHARS` (longer ones are cut, with "..." at the end).
+
+It lives outside :mod:`companion.service` because the simulator imports it: importing that package costs about a
+second (the planner's numerics), which, paid on the first STATUSTEXT a running simulator received, stalled it
+for 12 s of vehicle time at speed-up 12.
 """
 
 from __future__ import annotations
