@@ -46,6 +46,7 @@ from sitl_bridge.protocol import (
     to_event,
 )
 from sitl_bridge.vehicle import (
+    SITL_COPTER_DRAG,
     Circle,
     Guidance,
     Idle,
@@ -149,7 +150,13 @@ class Autopilot:
     def __init__(self, config: AutopilotConfig) -> None:
         self.config = config
         self.flavor: Flavor = config.flavor
-        self.vcfg = config.vehicle
+        vcfg = config.vehicle
+        if (vcfg.kind == "copter" and config.response == "autopilot" and vcfg.drag_linear_per_s is None
+                and vcfg.drag_quadratic_per_m is None):
+            # the autopilot-like response flies the airframe the real SITL runs flew (PX4 SIH, ArduPilot SITL)
+            k_lin, c_quad = SITL_COPTER_DRAG[config.flavor]
+            vcfg = replace(vcfg, drag_linear_per_s=k_lin, drag_quadratic_per_m=c_quad)
+        self.vcfg = vcfg
         self.kind = config.vehicle.kind
         self.home = config.home
         self.codec = MavlinkCodec(system_id=config.system_id, component_id=1)
@@ -265,16 +272,16 @@ class Autopilot:
             params["GUID_TIMEOUT"] = 3.0
             if self.kind == "plane":
                 params["TKOFF_ALT"] = 50.0
+        lim = self.vcfg.limits
+        for name, (attr, idx) in _LIMIT_PARAMS.items():
+            value = getattr(lim, attr)
+            params[name] = float(value if idx is None else value[idx])
         for p in self.response.PARAMS:
             params[p.name] = float(p.default)
         # simfw hook: defaults that depend on the airframe (e.g. a trim airspeed inside the speed range)
         params.update(getattr(self.response, "vehicle_param_defaults", lambda _cfg: {})(self.vcfg))
         for lp in self._limit_params.values():
             params[lp.name] = float(lp.get(self.vcfg))
-        lim = self.vcfg.limits
-        for name, (attr, idx) in _LIMIT_PARAMS.items():
-            value = getattr(lim, attr)
-            params[name] = float(value if idx is None else value[idx])
         return params
 
     def _set_param(self, name: str, value: float, now_s: float) -> None:
@@ -474,9 +481,11 @@ class Autopilot:
         mode = self.flight.mode
         if self.flavor == "px4" and mode == "OFFBOARD" and self._sp is not None:
             return Track(setpoint=self._sp)
-        if (self.flavor == "ardupilot" and self.kind == "plane" and mode == "GUIDED"
-                and isinstance(self._mode_guidance, Circle) and self.config.response != "ideal"):
-            return apl.ArduPlaneGuided(loiter=self._mode_guidance, commands=self._apl)  # type: ignore[return-value]
+        if (self.flavor == "ardupilot" and self.kind == "plane" and isinstance(self._mode_guidance, Circle)
+                and not self._mode_guidance.landing and self.config.response != "ideal"):  # simfw hook: ArduPlane's L1 loiter and GUIDED commands
+            cmds = self._apl if mode == "GUIDED" else apl.GuidedCommands()
+            return apl.ArduPlaneGuided(loiter=self._mode_guidance, commands=cmds,  # type: ignore[return-value]
+                                       home_alt_m=self.home.alt_m)
         if self.flavor == "ardupilot" and self.kind == "copter" and mode == "GUIDED" and self._guided_sp:
             sp = self._guided_sp
             timeout = self.params["GUID_TIMEOUT"]

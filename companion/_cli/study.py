@@ -24,6 +24,11 @@ from pathlib import Path
 from typing import Any, TextIO
 
 HELP = "mission studies: the thesis' Chapter 5 tracking study (switching vs distance-only transfers)"
+EXAMPLES = """examples:
+  companion study tracking --runs 1000 --seed 1 --out study/            # local pool, one worker per CPU
+  companion study tracking --runs 1000 --seed 1 --out study/ --resume   # continue after Ctrl-C or a crash
+  companion study tracking --runs 100000 --seed 1 --out big/ --scheduler tcp://10.0.0.5:8786   # a Dask cluster
+  companion study tracking --runs 200 --out city/ --geojson buildings.geojson --units wgs84"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +40,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (runs.csv, summary, figures)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per CPU)")
-    g.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed scheduler (needs companion[study])")
+    g.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed scheduler (needs companion-guidance[study])")
     p.add_argument("--resume", action="store_true", help="continue the study already in DIR")
     p.add_argument("--geojson", metavar="FILE", help="buildings from a GeoJSON FeatureCollection (height_m) instead of the generated city")
     p.add_argument("--units", choices=("local_m", "wgs84"), default="local_m", help="--geojson coordinates (default local_m)")
@@ -47,7 +52,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--target-speed-mps", type=float, nargs=2, default=(2.0, 5.0), metavar=("LO", "HI"), help="target speed range (default 2 5)")
     p.add_argument("--start-distance-m", type=float, nargs=2, default=(800.0, 1500.0), metavar=("LO", "HI"),
                    help="the UAV starts this far from the target (default 800 1500)")
-    p.add_argument("--example-run", type=int, default=0, metavar="I", help="run drawn in example_run.png (default 0)")
+    p.add_argument("--example-run", type=int, default=-1, metavar="I",
+                   help="run drawn in example_run.png (default: the run where the methods' rho_vis^UAV differ most)")
 
 
 def _config(args: argparse.Namespace) -> Any:
@@ -145,10 +151,14 @@ class _Progress:
 def run(args: argparse.Namespace) -> int:
     from concurrent.futures.process import BrokenProcessPool
 
+    from companion._cli._args import require_module
     from companion.errors import ConfigError
     from companion.study._pool import open_executor, ordered_results
     from companion.study._runs import RUN_COLUMNS, TIMING_COLUMNS, config_fingerprint, run_job
 
+    require_module("matplotlib", extra="report", command="study")
+    if args.scheduler:
+        require_module("distributed", extra="study", command="study")
     cfg = _config(args)
     fld, geo_sha = _field(args)
     out = Path(args.out)
@@ -166,10 +176,6 @@ def run(args: argparse.Namespace) -> int:
                 raise ConfigError("--resume", f"{out} was started with another {key.replace('_sha256', ' (parameters)')}: {stored.get(key)!r}")
         done = _recover(runs_path, times_path)
     else:
-        out.mkdir(parents=True, exist_ok=True)
-        manifest.write_text(json.dumps(fp, indent=2) + "\n")
-        runs_path.write_text(",".join(RUN_COLUMNS) + "\n")
-        times_path.write_text(",".join(TIMING_COLUMNS) + "\n")
         done = 0
     where = args.scheduler or f"{args.workers or os.cpu_count() or 1} local worker(s)"
     print(f"companion study: tracking, runs {done}..{args.runs - 1} of {args.runs}, seed {args.seed}, on {where}, to {out}", file=sys.stderr)
@@ -179,13 +185,19 @@ def run(args: argparse.Namespace) -> int:
         if done < args.runs:
             jobs = ((cfg, args.seed, i, fld) for i in range(done, args.runs))
             progress = _Progress(args.runs, done, sys.stderr)
-            with open_executor(args.workers, args.scheduler) as (executor, n), runs_path.open("a") as fr, times_path.open("a") as ft:
-                for _idx, row, timing in ordered_results(executor, run_job, jobs, window=4 * n, on_done=progress.tick):
-                    ft.write(timing)
-                    ft.flush()
-                    fr.write(row)
-                    fr.flush()
-                    written += 1
+            with open_executor(args.workers, args.scheduler) as (executor, n):
+                if not runs_path.exists():  # a fresh study: its files once the executor is there (a bad --scheduler leaves none)
+                    out.mkdir(parents=True, exist_ok=True)
+                    manifest.write_text(json.dumps(fp, indent=2) + "\n")
+                    times_path.write_text(",".join(TIMING_COLUMNS) + "\n")
+                    runs_path.write_text(",".join(RUN_COLUMNS) + "\n")
+                with runs_path.open("a") as fr, times_path.open("a") as ft:
+                    for _idx, row, timing in ordered_results(executor, run_job, jobs, window=4 * n, on_done=progress.tick):
+                        ft.write(timing)
+                        ft.flush()
+                        fr.write(row)
+                        fr.flush()
+                        written += 1
     except KeyboardInterrupt:
         print(f"\ncompanion study: interrupted; {done + written} runs are in {runs_path}: continue with --resume", file=sys.stderr)
         return 130
@@ -200,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, written: int, wall_s: float, where: str) -> int:
+    import numpy as np
+
     from companion.study._mission import run_pair
     from companion.study._report import write_outputs
 
@@ -213,7 +227,13 @@ def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, 
         "note": (f"this invocation ran {written} runs in {wall_s:.0f} s on {where} ({plans / wall_s:.1f} plans/s, "
                  f"load average {load[0]:.1f})" if written and wall_s > 0 else "summary of runs already written"),
     }
-    example = run_pair(cfg, args.seed, min(args.example_run, args.runs - 1), fld=fld, trace=True)
+    example_index = args.example_run
+    if example_index < 0:
+        from companion.study._report import read_runs
+
+        cols = read_runs(out / "runs.csv")
+        example_index = int(cols["run"][int(np.argmax(np.abs(cols["switching_rho_uav"] - cols["distance_rho_uav"])))])
+    example = run_pair(cfg, args.seed, min(example_index, args.runs - 1), fld=fld, trace=True)
     s = write_outputs(out, meta, example)
     d = s["paired"]["rho_uav"]
     print(f"companion study: {s['runs']} runs; rho_vis^UAV distance {100 * s['methods']['distance']['rho_uav']['mean']:.1f} %, "

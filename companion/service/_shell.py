@@ -31,6 +31,7 @@ from companion.service._events import (
     SendCommand,
     SendCommandAck,
     SendCommandInt,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
 )
@@ -208,7 +209,7 @@ class CompanionService:
         autopilot and the authenticated peers. What goes to a ground station alone is numbered from the codec's
         side sequence, so the autopilot's sequence has no gaps."""
         pinned = self.peer_table.pinned
-        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt):
+        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt | SendParamRequestRead):
             data = self.codec.encode(o)
             if pinned is not None:
                 self.transport.send_to(data, pinned)
@@ -305,7 +306,9 @@ class CompanionService:
         wanted = self.core.streaming and getattr(ex, "needs_deadman", False)
         frames = b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now))) if wanted and \
             not self.deadman.armed else b""
-        self.deadman.update(wanted=wanted, frames=frames, peers=tuple(getattr(self.transport, "peers", {})))
+        pinned = self.peer_table.pinned  # the autopilot (UDP: its address)
+        peers = (pinned,) if isinstance(pinned, tuple) else tuple(getattr(self.transport, "peers", {}) or ())
+        self.deadman.update(wanted=wanted, frames=frames, peers=peers)
         return outs
 
     async def _housekeeping(self) -> None:
@@ -382,13 +385,13 @@ class CompanionService:
                 await t
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
+        self.deadman.close()
         loop = asyncio.get_running_loop()
         deadline = loop.time() + 1.0
         while self.core.hold_pending and loop.time() < deadline:  # resent every 0.5 s until the HEARTBEAT shows it
             await asyncio.sleep(0.05)
             now = self.now_s()
             self._apply(self.core.resend_due(now), now)
-        self.deadman.close()
         self._kill_workers()
         await asyncio.to_thread(self.recorder.close, 0.8)
         await self.transport.close()
