@@ -39,14 +39,14 @@ from sitl_bridge.clock import Clock, ScaledClock
 from sitl_bridge.protocol import RxStats, SimSigning
 from sitl_bridge.vehicle import VehicleState
 
-__all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator"]
+__all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator", "frame_msgid"]
 
 #: A udpin endpoint remembers at most this many clients (the oldest is forgotten first).
 MAX_PEERS_PER_ENDPOINT = 16
 MSG_ID_COMMAND_ACK = 77
 
 
-def _frame_msgid(frame: bytes) -> int:
+def frame_msgid(frame: bytes) -> int:
     """The message id in a MAVLink 2 (0xFD) or 1 (0xFE) frame's header, -1 if it is neither."""
     if len(frame) >= 10 and frame[0] == 0xFD:
         return frame[7] | frame[8] << 8 | frame[9] << 16
@@ -214,7 +214,7 @@ class Simulator:
 
     def _flush(self, reply_to: tuple[_Datagrams, tuple[str, int]] | None = None) -> None:
         for frame in self.autopilot.data_to_send():
-            if reply_to is not None and _frame_msgid(frame) == MSG_ID_COMMAND_ACK:
+            if reply_to is not None and frame_msgid(frame) == MSG_ID_COMMAND_ACK:
                 reply_to[0].send(frame, only=reply_to[1])
                 continue
             for proto in self._protocols:
