@@ -1,0 +1,82 @@
+"""Issue 11, "DO_SET_MODE (OFFBOARD) lost once on a lossy link": the real service and the simulator over loopback
+UDP, with a relay between them that drops the companion's first DO_SET_MODE. The companion must resend it
+(every 0.5 s of vehicle time) and take control; before, the request failed ("autopilot did not enter OFFBOARD").
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.service import CompanionService, ControlState, ServiceConfig
+from companion.service._sdnotify import SdNotifier
+from companion.service.client import GcsClient
+from companion.service.demo import R_M, TARGET_EAST_M, Flight, _until, request_orbit, takeoff
+from sitl_bridge.autopilot import AutopilotConfig
+from sitl_bridge.clock import ScaledClock
+from sitl_bridge.simulator import Simulator
+from sitl_bridge.vehicle import VehicleConfig, default_limits
+
+pytestmark = pytest.mark.slow
+K = 10.0
+
+
+class _DropFirstSetMode(asyncio.DatagramProtocol):
+    """companion <-> relay <-> simulator; the first COMMAND_LONG DO_SET_MODE from the companion is lost."""
+
+    def __init__(self, sim_port: int) -> None:
+        self.sim = ("127.0.0.1", sim_port)
+        self.companion: tuple[str, int] | None = None
+        self.parser = mavlink.MAVLink(None)
+        self.dropped = 0
+        self.set_modes = 0
+
+    def connection_made(self, transport) -> None:  # type: ignore[no-untyped-def]
+        self.tr = transport
+
+    def datagram_received(self, data: bytes, addr) -> None:  # type: ignore[no-untyped-def]
+        if addr[:2] == self.sim:
+            if self.companion is not None:
+                self.tr.sendto(data, self.companion)
+            return
+        self.companion = addr[:2]
+        if any(m.get_type() == "COMMAND_LONG" and m.command == 176 for m in self.parser.parse_buffer(data) or []):
+            self.set_modes += 1
+            if not self.dropped:
+                self.dropped = 1
+                return
+        self.tr.sendto(data, self.sim)
+
+
+async def test_a_lost_do_set_mode_is_resent_and_control_is_taken() -> None:
+    cfg = AutopilotConfig(flavor="px4", vehicle=VehicleConfig(kind="plane", limits=default_limits("plane")))
+    async with Simulator(cfg, ["udpin:127.0.0.1:0"], clock=ScaledClock(K)) as sim:
+        loop = asyncio.get_running_loop()
+        relay = _DropFirstSetMode(sim.bound_ports[0])
+        rtr, _ = await loop.create_datagram_endpoint(lambda: relay, local_addr=("127.0.0.1", 0))
+        svc = CompanionService(
+            ServiceConfig(endpoint=f"udpout:127.0.0.1:{rtr.get_extra_info('sockname')[1]}", speedup=K,
+                          default_speed_mps=20.0, latency_min_s=3.0, latency_factor=1.0, latency_margin_s=0.5,
+                          position_timeout_s=5.0, heartbeat_timeout_s=10.0, mode_switch_timeout_s=3.0),
+            planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
+        gcs = GcsClient()
+        try:
+            await svc.start()
+            fl = Flight(None, sim.bound_ports[0], svc, gcs, K)  # type: ignore[arg-type]
+            await gcs.start(fl.sim + fl.comp, heartbeat_period_s=0.1)
+            await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0, "vehicle")
+            await gcs.set_param("COM_OF_LOSS_T", 5.0, peers=fl.sim)
+            await takeoff(fl, altitude_m=40.0)
+            assert await request_orbit(fl, (0.0, TARGET_EAST_M), R_M, direction="cw") == 0
+            await _until(lambda: svc.core.state is not ControlState.PLANNING and
+                         svc.core.state is not ControlState.STARTING, 30.0, "the mode change")
+        finally:
+            await svc.shutdown("test over")
+            await gcs.close()
+            rtr.close()
+        events = [e.text for e in svc.events]
+        assert relay.dropped == 1 and relay.set_modes >= 2, (relay.set_modes, events[-8:])
+        assert "OFFBOARD confirmed by HEARTBEAT: streaming the plan" in events, events[-8:]
+        assert not any("did not enter" in t for t in events)
