@@ -1,6 +1,7 @@
-"""Issue 11, "DO_SET_MODE (OFFBOARD) lost once on a lossy link": the real service and the simulator over loopback
-UDP, with a relay between them that drops the companion's first DO_SET_MODE. The companion must resend it
-(every 0.5 s of vehicle time) and take control; before, the request failed ("autopilot did not enter OFFBOARD").
+"""Issue 11, "DO_SET_MODE (OFFBOARD) lost once on a lossy link; the hold command on stop is single-shot too": the
+real service and the simulator over loopback UDP, with a relay between them that drops the companion's first
+DO_SET_MODE of each kind. The companion must resend it (every 0.5 s of vehicle time): it takes control, and on
+`stop` the vehicle holds long before PX4's own offboard-loss failsafe (COM_OF_LOSS_T, 5 s here) would act.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ class _DropFirstSetMode(asyncio.DatagramProtocol):
         self.sim = ("127.0.0.1", sim_port)
         self.companion: tuple[str, int] | None = None
         self.parser = mavlink.MAVLink(None)
-        self.dropped = 0
+        self.dropped: set[float] = set()  # the DO_SET_MODE main modes dropped once (6 OFFBOARD, 4 AUTO)
         self.set_modes = 0
 
     def connection_made(self, transport) -> None:  # type: ignore[no-untyped-def]
@@ -42,11 +43,12 @@ class _DropFirstSetMode(asyncio.DatagramProtocol):
                 self.tr.sendto(data, self.companion)
             return
         self.companion = addr[:2]
-        if any(m.get_type() == "COMMAND_LONG" and m.command == 176 for m in self.parser.parse_buffer(data) or []):
-            self.set_modes += 1
-            if not self.dropped:
-                self.dropped = 1
-                return
+        for m in self.parser.parse_buffer(data) or []:
+            if m.get_type() == "COMMAND_LONG" and m.command == 176:
+                self.set_modes += 1
+                if m.param2 not in self.dropped:
+                    self.dropped.add(m.param2)
+                    return
         self.tr.sendto(data, self.sim)
 
 
@@ -59,7 +61,7 @@ async def test_a_lost_do_set_mode_is_resent_and_control_is_taken() -> None:
         svc = CompanionService(
             ServiceConfig(endpoint=f"udpout:127.0.0.1:{rtr.get_extra_info('sockname')[1]}", speedup=K,
                           default_speed_mps=20.0, latency_min_s=3.0, latency_factor=1.0, latency_margin_s=0.5,
-                          position_timeout_s=5.0, heartbeat_timeout_s=10.0, mode_switch_timeout_s=3.0),
+                          position_timeout_s=5.0, heartbeat_timeout_s=10.0, mode_switch_timeout_s=10.0),
             planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
         gcs = GcsClient()
         try:
@@ -72,11 +74,18 @@ async def test_a_lost_do_set_mode_is_resent_and_control_is_taken() -> None:
             assert await request_orbit(fl, (0.0, TARGET_EAST_M), R_M, direction="cw") == 0
             await _until(lambda: svc.core.state is not ControlState.PLANNING and
                          svc.core.state is not ControlState.STARTING, 30.0, "the mode change")
+            assert svc.core.state is ControlState.ACTIVE, [e.text for e in svc.events[-8:]]
+            t_stop = svc.now_s()
+            assert await gcs.command(191, 193, (0.0,), peers=fl.comp) == 0  # companion stop
+            await _until(lambda: sim.mode == "AUTO.LOITER", 10.0, "the hold")
+            t_hold = svc.now_s()
         finally:
             await svc.shutdown("test over")
             await gcs.close()
             rtr.close()
         events = [e.text for e in svc.events]
-        assert relay.dropped == 1 and relay.set_modes >= 2, (relay.set_modes, events[-8:])
+        assert relay.dropped == {6.0, 4.0} and relay.set_modes >= 4, (relay.set_modes, events[-8:])
         assert "OFFBOARD confirmed by HEARTBEAT: streaming the plan" in events, events[-8:]
         assert not any("did not enter" in t for t in events)
+        assert t_hold - t_stop < 3.0  # resent after 0.5 s; PX4's failsafe would have taken 5 s
+        assert any("hold confirmed by HEARTBEAT (AUTO.LOITER)" in t for t in events), events[-8:]
