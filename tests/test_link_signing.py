@@ -235,7 +235,8 @@ async def _signed_flight(key_file: str, tmp: Path):  # type: ignore[no-untyped-d
     port = int(m.group(1))
     cfg = ServiceConfig(endpoint=f"udpout:127.0.0.1:{port}", speedup=k, limits=DEFAULT_THESIS_LIMITS,
                         default_speed_mps=SPEED, latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
-                        position_timeout_s=5.0, heartbeat_timeout_s=10.0, signing_key_file=key_file,
+                        position_timeout_s=5.0, heartbeat_timeout_s=10.0, mode_switch_timeout_s=10.0,
+                        signing_key_file=key_file,
                         require_signed=True, timestamp_file=str(tmp / "ts"))
     service = CompanionService(cfg, planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
     gcs = GcsClient(signing=Signing(load_key(key_file), link_id=1))
