@@ -180,6 +180,9 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
                                     latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
                                     position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s),
+                                    # the mode command is resent every 0.5 s until the HEARTBEAT shows it: give
+                                    # it the same wall margin (3 s of vehicle time is 0.25 s wall at speed-up 12)
+                                    mode_switch_timeout_s=max(3.0, 2 * stale_s),
                                     cross_track_max_m=divergence_limit_m(speedup))
         base.update(cfg)
         service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
