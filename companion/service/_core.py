@@ -720,8 +720,12 @@ class CompanionCore:
     def _arrival(self, now_s: float) -> list[Output]:
         """"Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
         the circle; a plan whose clock ran out with the vehicle elsewhere is said so, once."""
-        ended = self.progress.on_circle if self.progress is not None else \
-            self.arrival_s is not None and now_s >= self.arrival_s  # (path executors: by arc length, not time)
+        # a time-indexed stream ends with the plan's clock; a path-indexed one (fixed-wing) by arc length
+        progress = self.progress
+        if progress is None or getattr(self._executor, "name", "time") == "time":
+            ended = self.arrival_s is not None and now_s >= self.arrival_s
+        else:
+            ended = progress.on_circle
         if self.arrival_s is None or not ended or self._arrived_logged or self.request is None:
             return []
         p, centre = self.vehicle.position_ned_m, self._planned_centre
