@@ -19,8 +19,13 @@ from companion.errors import ConfigError
 
 FloatArray = NDArray[np.float64]
 
+#: Below this speed a vehicle that can hover (``v_min_mps == 0``) has no heading: its acceleration is limited in
+#: norm (:attr:`VehicleLimits.hover_accel_mps2`) instead of by the body box and the turn radius, m/s.
+HOVER_SPEED_MPS = 0.5
+
 __all__ = [
     "DEFAULT_THESIS_LIMITS",
+    "HOVER_SPEED_MPS",
     "VehicleLimits",
     "body_from_ned",
     "cross2",
@@ -81,6 +86,19 @@ class VehicleLimits:
             )
         if self.r_min_m < 0.0:
             raise ConfigError(f"{prefix}.r_min_m", f"must be >= 0, got {self.r_min_m}")
+
+    @property
+    def can_hover(self) -> bool:
+        """True for a vehicle with no minimum speed (``v_min_mps == 0``): it can stop, hover and turn on the spot
+        (unless ``r_min_m`` is configured, which then limits its curvature whenever it moves)."""
+        return self.v_min_mps == 0.0
+
+    @property
+    def hover_accel_mps2(self) -> float:
+        """Largest acceleration available in every direction, m/s^2: the smallest half-width of the two boxes.
+
+        Below :data:`HOVER_SPEED_MPS` the heading is undefined, so this norm bound replaces the body box."""
+        return min(-self.accel_body_x_mps2[0], self.accel_body_x_mps2[1], self.accel_lat_max_mps2)
 
     @property
     def accel_lat_max_mps2(self) -> float:
@@ -195,7 +213,7 @@ def curvature_per_m(v_ne: ArrayLike, a_ne: ArrayLike) -> FloatArray:
 
 
 def saturate_accel(
-    v_ne: ArrayLike, a_cmd_ne: ArrayLike, limits: VehicleLimits, dt_s: float, *, hover_speed_mps: float = 0.5
+    v_ne: ArrayLike, a_cmd_ne: ArrayLike, limits: VehicleLimits, dt_s: float, *, hover_speed_mps: float = HOVER_SPEED_MPS
 ) -> FloatArray:
     """The acceleration closest to ``a_cmd_ne`` that the vehicle can fly for ``dt_s`` from velocity ``v_ne``.
 
@@ -208,7 +226,7 @@ def saturate_accel(
     a = np.asarray(a_cmd_ne, dtype=float)
     speed = float(math.hypot(v[0], v[1]))
     if speed < max(hover_speed_mps, 1e-9):
-        a_max = min(-limits.accel_body_x_mps2[0], limits.accel_body_x_mps2[1], limits.accel_lat_max_mps2)
+        a_max = limits.hover_accel_mps2
         norm = float(math.hypot(a[0], a[1]))
         return a if norm <= a_max else a * (a_max / norm)
     along_arr, right_arr = body_from_ned(v, a)

@@ -35,7 +35,9 @@ def test_single_scenario(tmp_path: Path) -> None:
 
 
 BAD = [
-    ({"limits.v_min_mps": 0}, "limits.v_min_mps"),
+    ({"limits.v_min_mps": -1}, "limits.v_min_mps"),
+    # v_min 0 declares a vehicle that can hover (issue 10 row 2); it must then be able to fly above the hover speed
+    ({"limits.v_min_mps": 0, "limits.v_max_mps": 0.8, "start.v_north_mps": 0.5, "start.v_east_mps": 0.0}, "limits.v_max_mps"),
     ({"limits.v_min_mps": 40}, "limits.v_min_mps"),
     ({"limits.accel_body_x_mps2": [0.5, 3.0]}, "limits.accel_body_x_mps2"),
     ({"limits.accel_body_y_mps2": [-3.0, -1.0]}, "limits.accel_body_y_mps2"),
@@ -74,7 +76,7 @@ def test_batch_mode_reports_each_bad_line_and_goes_on(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("override", "field", "limit"),
     [
-        ({"limits.v_min_mps": -1}, "limits.v_min_mps", "> 0"),
+        ({"limits.v_min_mps": -1}, "limits.v_min_mps", ">= 0"),
         ({"circle.radius_m": 100.0}, "circle.radius_m", "turn radius 500"),
         ({"start.v_east_mps": 1e300}, "start", "v_max_mps=30"),
     ],

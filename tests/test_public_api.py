@@ -9,14 +9,27 @@ import companion.planner
 def test_planner_public_names() -> None:
     assert sorted(companion.planner.__all__) == sorted(
         [
-            "DEFAULT_PLANNER_OPTIONS", "CheckOptions", "MovingTarget", "OuterPoint", "Plan", "PlanSamples",
-            "PlannerOptions", "Scenario", "StartState", "TargetCircle", "check_samples", "error_plan",
+            "DEFAULT_PLANNER_OPTIONS", "CheckOptions", "Direction", "MovingTarget", "OuterPoint", "Plan", "PlanSamples",
+            "PlannerOptions", "Scenario", "StartState", "Status", "TargetCircle", "check_samples", "error_plan",
             "path_length_m", "plan_json_line", "plan_transfer", "plan_transfer_in_flight", "scenario_from_dict",
             "validate_scenario",
         ]
     )
     for name in companion.planner.__all__:
         assert hasattr(companion.planner, name), name
+
+
+def test_no_other_package_imports_the_planners_private_types() -> None:
+    # issue 15: Direction and Status are exported, so companion.planner._types is the planner's own business
+    from pathlib import Path
+
+    root = Path(companion.__file__).parent
+    offenders = [
+        str(p.relative_to(root))
+        for p in root.rglob("*.py")
+        if "planner" not in p.relative_to(root).parts[:1] and "companion.planner._types" in p.read_text(encoding="utf-8")
+    ]
+    assert offenders == []
 
 
 def test_top_level_names() -> None:

@@ -2,7 +2,8 @@
 
 Each plan is solved from a cold start (nothing is carried from one scenario to the next); one untimed warm-up
 solve first loads the libraries. Prints a table: for the thesis' eleven exit angles and for N seeded random
-scenarios, the solve time (p50, p95, max) and the gap to the analytic lower bound (min, p50, max).
+scenarios, the solve time (p50, p95, max), the gap to the analytic lower bound (min, p50, max) and the share of
+plans certified within 1 % of it (gap <= 1 %; for the ``distance`` cost the issue-15 target is >= 95 %).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
             continue
         times: list[float] = []
         gaps: list[float] = []
+        certified = 0
         statuses: dict[str, int] = {}
         t_set = time.perf_counter()
         for i, sc in enumerate(scenarios, 1):
@@ -53,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
             statuses[plan.status] = statuses.get(plan.status, 0) + 1
             if plan.gap is not None:
                 gaps.append(100.0 * plan.gap)
+                if plan.ok and plan.gap <= 0.01:
+                    certified += 1
             if not plan.ok:
                 failures += 1
             if sys.stderr.isatty() or i % 20 == 0 or i == len(scenarios):
@@ -65,14 +69,16 @@ def run(args: argparse.Namespace) -> int:
             "gap_pct_min": min(gaps) if gaps else float("nan"),
             "gap_pct_p50": _pct(gaps, 50),
             "gap_pct_max": max(gaps) if gaps else float("nan"),
+            "certified_1pct_share": certified / len(scenarios),
             **{f"status_{k}": float(v) for k, v in statuses.items()},
         }
-    print(f"{'set':<26} {'n':>4} {'p50 ms':>8} {'p95 ms':>8} {'max ms':>8} {'gap min%':>9} {'gap p50%':>9} {'gap max%':>9}  statuses")
+    print(f"{'set':<26} {'n':>4} {'p50 ms':>8} {'p95 ms':>8} {'max ms':>8} {'gap min%':>9} {'gap p50%':>9} {'gap max%':>9} {'cert<=1%':>8}  statuses")
     for name, r in report.items():
         st = ", ".join(f"{k[7:]} {int(v)}" for k, v in r.items() if k.startswith("status_"))
         print(
             f"{name:<26} {int(r['n']):>4} {r['solve_ms_p50']:>8.1f} {r['solve_ms_p95']:>8.1f} {r['solve_ms_max']:>8.1f} "
-            f"{r['gap_pct_min']:>9.3f} {r['gap_pct_p50']:>9.3f} {r['gap_pct_max']:>9.3f}  {st}"
+            f"{r['gap_pct_min']:>9.3f} {r['gap_pct_p50']:>9.3f} {r['gap_pct_max']:>9.3f} "
+            f"{100 * r['certified_1pct_share']:>7.1f}%  {st}"
         )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:

@@ -11,12 +11,14 @@ from typing import TYPE_CHECKING
 
 from companion.planner._io import error_plan, plan_json_line
 from companion.planner._types import (
+    Direction,
     MovingTarget,
     OuterPoint,
     Plan,
     PlanSamples,
     Scenario,
     StartState,
+    Status,
     TargetCircle,
 )
 from companion.planner._validate import scenario_from_dict, validate_scenario
@@ -34,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DEFAULT_PLANNER_OPTIONS",
     "CheckOptions",
+    "Direction",
     "MovingTarget",
     "OuterPoint",
     "Plan",
@@ -41,6 +44,7 @@ __all__ = [
     "PlannerOptions",
     "Scenario",
     "StartState",
+    "Status",
     "TargetCircle",
     "check_samples",
     "error_plan",
@@ -51,7 +55,6 @@ __all__ = [
     "scenario_from_dict",
     "validate_scenario",
 ]
-
 
 
 # The solver's names import scipy (~0.4 s); load them on first use so that code needing only the types (the

@@ -267,6 +267,14 @@ class InnerProblem:
                 drho_da = rr_w * dc_da / wn3[:, None] - w_da * common
                 add_held(1.0 - rho, -drho_dv, -drho_da)
                 add_held(1.0 + rho, drho_dv, drho_da)
+            if hover0:
+                # a hover start's first step turns with curvature |c| / |v(t)|^3; above the hover speed (where
+                # the check holds r_min) it is worst where the speed crosses it: hold it there, 3 % below
+                w3 = (0.97 * lim.v_min_mps) ** 3
+                rho0 = np.where(free, r * c / w3, 0.0)
+                d0v, d0a = np.where(free[:, None], r * dc_dv / w3, 0.0), np.where(free[:, None], r * dc_da / w3, 0.0)
+                add(1.0 - rho0, -d0v, -d0a)
+                add(1.0 + rho0, d0v, d0a)
 
         g_steps = np.concatenate(G)
         F = len(G)

@@ -31,14 +31,29 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from companion.dynamics import VehicleLimits
+from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits
+from companion.planner._bound import lower_bound_m
+from companion.planner._budget import Budget
+from companion.planner._hover import (
+    distance_to_circle_m,
+    hover_bound_note,
+    on_circle_samples,
+    warm_heading_rad,
+    warm_turn_radius_m,
+)
 from companion.planner._inner import InnerProblem, InnerResult, SolverLimits
 from companion.planner._switching import choose_cost
 from companion.planner._types import CostKind, Direction, OuterPoint, Plan, PlanSamples, Scenario
 from companion.planner._validate import validate_scenario
 from companion.planner._warmstart import fit_controls, sample_profile, speed_profile
-from companion.planner.check import check_samples
-from companion.planner.dubins import DubinsToCircle, shortest_path_to_circle, shortest_path_to_circle_per_word
+from companion.planner.check import DEFAULT_CHECK, check_samples
+from companion.planner.dubins import (
+    DubinsPath,
+    DubinsSegment,
+    DubinsToCircle,
+    shortest_path_to_circle,
+    shortest_path_to_circle_per_word,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -89,7 +104,8 @@ def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
     m = margin
     box = m * max(abs(lim.accel_body_x_mps2[0]), lim.accel_body_x_mps2[1], abs(lim.accel_body_y_mps2[0]), lim.accel_body_y_mps2[1])
     return SolverLimits(
-        v_min_mps=lim.v_min_mps * (1 + m),
+        # a vehicle that can hover is kept above the hover speed once it moves (it has no heading below it)
+        v_min_mps=HOVER_SPEED_MPS * (1 + m) if lim.can_hover else lim.v_min_mps * (1 + m),
         v_max_mps=lim.v_max_mps * (1 - m),
         ax_lo=lim.accel_body_x_mps2[0] + box,
         ax_hi=lim.accel_body_x_mps2[1] - box,
@@ -97,6 +113,7 @@ def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
         ay_hi=lim.accel_body_y_mps2[1] - box,
         r_min_m=lim.r_min_m * (1 + m),
         a_lat_max_mps2=lim.accel_lat_max_mps2 * (1 - m),
+        hover_accel_mps2=lim.hover_accel_mps2 * (1 - m) if lim.can_hover else 0.0,
     )
 
 
@@ -121,11 +138,10 @@ class _DirectionSearch:
         options: PlannerOptions,
         *,
         lower_bound_m: float,
-        budget: list[int] | None = None,
-        deadline: float = math.inf,
+        budget: Budget | None = None,
     ) -> None:
         self.lower_bound_m = lower_bound_m
-        self.db = db
+        self.db = db = _hover_warm_path(scenario, db)
         self.cost = cost
         self.opt = options
         self.lim = _solver_limits(scenario.limits, options.margin)
@@ -137,7 +153,15 @@ class _DirectionSearch:
         v0 = scenario.start.speed_mps
         self.fast = speed_profile(db.path, v0, self.lim, self.R, "fast")
         self.cruise = speed_profile(db.path, v0, self.lim, self.R, "cruise")
-        self.slow = speed_profile(db.path, v0, self.lim, self.R, "slow")
+        # a vehicle that can hover has no slowest speed worth flying (its integral of v^2 falls without end as it
+        # slows): its "slow" profile holds a quarter of v_max
+        slow_mps = 0.25 * scenario.limits.v_max_mps if scenario.limits.can_hover else None
+        self.slow = speed_profile(db.path, v0, self.lim, self.R, "slow", slow_mps=slow_mps)
+        #: a hover start must pass the speed floor (the hover speed) by its first sample, so its steps must be at
+        #: least floor / hover acceleration long: its final time is at least ``min_steps`` such steps (x 2.5: SLSQP
+        #: struggles with steps that leave it less room)
+        hover_start = self.lim.hover_accel_mps2 > 0 and v0 < self.lim.v_min_mps
+        self.t_min_s = 2.5 * options.min_steps * self.lim.v_min_mps / self.lim.hover_accel_mps2 if hover_start else 0.0
         self.n_steps = 0
         self.outer: list[OuterPoint] = []
         #: the distance search's best final time before :meth:`_walk_down` and :meth:`_polish_minimum` moved it
@@ -145,13 +169,16 @@ class _DirectionSearch:
         self.unpolished_t_f: float | None = None
         self.results: dict[float, tuple[InnerResult, InnerProblem, bool]] = {}
         self.last_x: FloatArray | None = None
-        self.budget = budget if budget is not None else [options.outer_iter_budget]
-        self.deadline = deadline
+        self.budget = budget if budget is not None else Budget(options.outer_iter_budget)
 
     @property
     def exhausted(self) -> bool:
         """True once the outer search has spent its iteration budget (it then keeps the best it has)."""
-        return self.budget[0] <= 0 or time.perf_counter() > self.deadline
+        return self.budget.exhausted
+
+    @property
+    def deadline(self) -> float:
+        return self.budget.deadline
 
     def _problem(self, t_f: float) -> InnerProblem:
         need = math.ceil(t_f / self.opt.max_step_s - 1e-9)
@@ -190,11 +217,11 @@ class _DirectionSearch:
             x0 = self.last_x if reuse and self.last_x is not None else self.warm_x(prob, profile)
         iters = max_iter or self.opt.inner_max_iter
         res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
-        self.budget[0] -= res.n_iter
+        self.budget.spend(res.n_iter)
         ok = prob.max_violation(res.x) <= self.opt.feas_tol
         if not ok and reuse and max_iter is None:  # the last optimum can mislead: retry from the profile, briefly
             res2 = prob.solve(self.warm_x(prob, profile), max_iter=max(10, iters // 2), ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
-            self.budget[0] -= res2.n_iter
+            self.budget.spend(res2.n_iter)
             ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
             if ok2 or not ok:
                 res, ok = res2, ok2
@@ -264,7 +291,7 @@ class _DirectionSearch:
         and the search walks up it and fits a parabola through the best three points.
         """
         certified = self.lower_bound_m * (1 + self.opt.certify_rel)
-        t0 = self.cruise.duration_s
+        t0 = max(self.cruise.duration_s, self.t_min_s)
         res, ok = self.evaluate(t0, "cruise")
         if not ok:
             t_feas = self._shortest_feasible(t0 * 1.03, "cruise", infeasible_at=t0)
@@ -380,7 +407,7 @@ class _DirectionSearch:
         return self._bisect(lo, t_upper, tol)
 
     def search_speed(self) -> float | None:
-        t0 = self.slow.duration_s
+        t0 = max(self.slow.duration_s, self.t_min_s)
         t_feas = self._shortest_feasible(t0, "slow")
         if t_feas is None:
             return None
@@ -396,6 +423,24 @@ class _DirectionSearch:
             return None
         res, prob, ok = self.results[round(t_f, 9)]
         return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer))
+
+
+def _hover_warm_path(scenario: Scenario, db: DubinsToCircle) -> DubinsToCircle:
+    """``db``, or for a hover start that is already nearly a tangent pose, an arc along the circle instead.
+
+    From rest the warm start's controls follow the analytic path; a path of nearly no length gives the solver no
+    motion to start from (zero speed, where the length's gradient is undefined). The vehicle must get moving,
+    so the warm start flies an eighth of the circle."""
+    lim = scenario.limits
+    if not lim.can_hover or scenario.start.speed_mps >= HOVER_SPEED_MPS:
+        return db
+    if db.length_m >= 1.0:
+        return db
+    length_m = 0.25 * math.pi * scenario.circle.radius_m  # an eighth of the circle
+    kind = "R" if db.arrival_direction == "cw" else "L"
+    p = db.path
+    arc = DubinsPath(p.start_ne, p.start_heading_rad, scenario.circle.radius_m, (DubinsSegment(kind, length_m),))
+    return DubinsToCircle(path=arc, arrival_direction=db.arrival_direction, arrival_angle_rad=db.arrival_angle_rad)
 
 
 def _distance_search(search: _DirectionSearch) -> tuple[float | None, list[_Candidate]]:
@@ -414,8 +459,7 @@ def _other_words(
     lower_bound_m: float,
     shortest: list[_Candidate],
     searched: list[DubinsToCircle],
-    budget: list[int],
-    deadline: float,
+    budget: Budget,
 ) -> tuple[list[_Candidate], list[tuple[_DirectionSearch, float]]]:
     """Searches warm-started from other Dubins words, when the shortest plan is far above the bound.
 
@@ -434,24 +478,24 @@ def _other_words(
         return [], []
     s0, circle = scenario.start, scenario.circle
     asked = "either" if len(directions) == 2 else directions[0]
-    words = shortest_path_to_circle_per_word(
-        s0.position_ne, s0.heading_rad, circle.centre_ne, circle.radius_m, asked, scenario.limits.bound_turn_radius_m  # type: ignore[arg-type]
-    )
+    radius = warm_turn_radius_m(scenario.limits, circle.radius_m)
+    heading = warm_heading_rad(scenario, directions, radius)  # type: ignore[arg-type]
+    words = shortest_path_to_circle_per_word(s0.position_ne, heading, circle.centre_ne, circle.radius_m, asked, radius)  # type: ignore[arg-type]
     first_turns = {_first_turn(db) for db in searched}
     out_shortest: list[_Candidate] = []
     out_searches: list[tuple[_DirectionSearch, float]] = []
     tried = 0
     for db in words:
-        if tried >= options.other_words_max or time.perf_counter() > deadline:
+        if tried >= options.other_words_max or budget.past_deadline:
             break
         if db.length_m >= best * (1 - options.other_words_above) or _first_turn(db) in first_turns:
             continue
         tried += 1
         first_turns.add(_first_turn(db))
-        own = [options.other_words_iter_budget]  # a speculative search: it may not spend much
-        search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound_m, budget=own, deadline=deadline)
+        own = budget.own(options.other_words_iter_budget)  # a speculative search: it may not spend much
+        search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound_m, budget=own)
         t_f, found = _distance_search(search)
-        budget[0] -= options.other_words_iter_budget - own[0]
+        budget.spend(options.other_words_iter_budget - own.iterations)
         out_shortest += found
         if t_f is not None and found:
             out_searches.append((search, t_f))
@@ -471,8 +515,7 @@ def _refined(
     scenario: Scenario,
     options: PlannerOptions,
     lower_bound_m: float,
-    budget: list[int],
-    deadline: float,
+    budget: Budget,
 ) -> _Candidate | None:
     """The best distance candidates solved again on a grid twice as fine, if short, uncertified and close.
 
@@ -488,9 +531,9 @@ def _refined(
         gap = cand.result.cost / lower_bound_m - 1.0 if lower_bound_m > 0 else 0.0
         if not (options.certify_rel < gap <= options.refine_max_gap and n < options.refine_below_steps):
             continue
-        if budget[0] <= 0 or time.perf_counter() > deadline:
+        if budget.exhausted:
             break
-        fine = _split_and_polish(cand, scenario, options, lower_bound_m, budget, deadline)
+        fine = _split_and_polish(cand, scenario, options, lower_bound_m, budget)
         if fine is not None and fine.result.cost < cand.result.cost and (best_fine is None or fine.result.cost < best_fine.result.cost):
             best_fine = fine
     return best_fine
@@ -501,8 +544,7 @@ def _split_and_polish(
     scenario: Scenario,
     options: PlannerOptions,
     lower_bound_m: float,
-    budget: list[int],
-    deadline: float,
+    budget: Budget,
 ) -> _Candidate | None:
     """``cand`` on a grid twice as fine at the same final time: one inner solve from its controls, each step split
     in two. The split controls fly exactly the same path, so the solve starts from a plan that is feasible but
@@ -511,9 +553,11 @@ def _split_and_polish(
     n = cand.problem.N
     lim = scenario.limits
     s0 = scenario.start
-    db = shortest_path_to_circle(s0.position_ne, s0.heading_rad, scenario.circle.centre_ne, scenario.circle.radius_m, cand.direction, lim.bound_turn_radius_m)
+    radius = warm_turn_radius_m(lim, scenario.circle.radius_m)
+    heading = warm_heading_rad(scenario, [cand.direction], radius)
+    db = shortest_path_to_circle(s0.position_ne, heading, scenario.circle.centre_ne, scenario.circle.radius_m, cand.direction, radius)
     fine_opts = replace(options, min_steps=2 * n, max_steps=max(options.max_steps, 2 * n))
-    search = _DirectionSearch(scenario, db, cand.problem.cost, fine_opts, lower_bound_m=lower_bound_m, budget=budget, deadline=deadline)  # type: ignore[arg-type]
+    search = _DirectionSearch(scenario, db, cand.problem.cost, fine_opts, lower_bound_m=lower_bound_m, budget=budget)  # type: ignore[arg-type]
     t_f = cand.problem.T
     prob = search._problem(t_f)
     if 2 * n != prob.N:
@@ -532,6 +576,8 @@ def _split_and_polish(
 def _dominated(best: _Candidate, db: DubinsToCircle, scenario: Scenario, cost: CostKind) -> bool:
     """True when no plan arriving along ``db``'s direction can beat ``best`` (``db.length_m`` bounds its length)."""
     lim = scenario.limits
+    if lim.can_hover and cost in ("distance", "time"):
+        return False  # its warm paths' lengths bound nothing (see companion.planner._hover)
     if cost == "distance":
         return best.result.cost <= db.length_m
     if cost == "time":
@@ -621,10 +667,9 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     """:func:`plan_transfer` after validation; ``t0`` is when the plan was asked for (its solve time counts from it)."""
     cost, why = choose_cost(scenario)
     lim = scenario.limits
-    turn_r = lim.bound_turn_radius_m
-    s0 = scenario.start
-    heading = s0.heading_rad
     circle = scenario.circle
+    turn_r = warm_turn_radius_m(lim, circle.radius_m)
+    s0 = scenario.start
     # an orbit can only be held in a direction whose own turn radius fits the circle (asymmetric lateral box)
     holdable = [d for d in ("cw", "ccw") if circle.radius_m >= lim.turn_radius_for_m(d) * (1 - 1e-9)]
     asked = ["cw", "ccw"] if circle.direction == "either" else [circle.direction]
@@ -641,6 +686,12 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
             ),
         )
 
+    if lim.can_hover:
+        on_circle = _on_circle_plan(scenario, directions, cost, why, t0)  # type: ignore[arg-type]
+        if on_circle is not None:
+            return on_circle
+    heading = warm_heading_rad(scenario, directions, turn_r)  # type: ignore[arg-type]
+
     def warm_paths(radius_m: float) -> list[DubinsToCircle]:
         if len(directions) == 1:
             return [shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, directions[0], radius_m)]  # type: ignore[arg-type]
@@ -653,12 +704,12 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         return both[:1]
 
     bounds = warm_paths(turn_r)
-    lower_bound = bounds[0].length_m
+    lower_bound = lower_bound_m(scenario, directions)  # type: ignore[arg-type]
 
     candidates: list[_Candidate] = []  # plans for ``cost``
     distance_candidates: list[_Candidate] = []  # the distance searches' plans (``distance`` and ``time`` costs)
-    budget = [options.outer_iter_budget]  # SLSQP iterations this plan may spend, shared by every search
-    deadline = t0 + options.time_budget_s if options.time_budget_s is not None else math.inf
+    # SLSQP iterations and wall-clock time this plan may spend, shared by every search
+    budget = Budget(options.outer_iter_budget, t0 + options.time_budget_s if options.time_budget_s is not None else math.inf)
     # A zero-order-hold path cannot follow an arc of exactly the minimum radius while keeping speed and curvature
     # between samples, so where the analytic path only just touches the circle its discrete twin misses it. If
     # no final time is feasible, warm-start again from the analytic path for a slightly wider turn radius.
@@ -669,9 +720,9 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
             found_so_far = candidates or distance_candidates
             if found_so_far and _dominated(found_so_far[0], db, scenario, cost):
                 continue
-            if budget[0] <= 0 or time.perf_counter() > deadline:
+            if budget.exhausted:
                 break
-            search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound, budget=budget, deadline=deadline)
+            search = _DirectionSearch(scenario, db, cost, options, lower_bound_m=lower_bound, budget=budget)
             if cost == "speed":
                 cand = search.candidate(search.search_speed())
                 if cand is not None and cand.feasible:
@@ -684,20 +735,20 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         if candidates or distance_candidates:
             break
     if distance_candidates:
-        shortest, more = _other_words(scenario, directions, options, cost, lower_bound, distance_candidates, bounds, budget, deadline)
+        shortest, more = _other_words(scenario, directions, options, cost, lower_bound, distance_candidates, bounds, budget)
         distance_candidates += shortest
         searches += more
     if cost == "distance":
         candidates = list(distance_candidates)
-        if candidates and not (budget[0] <= 0 or time.perf_counter() > deadline):
-            fine = _refined(candidates, scenario, options, lower_bound, budget, deadline)
+        if candidates and not budget.exhausted:
+            fine = _refined(candidates, scenario, options, lower_bound, budget)
             if fine is not None:
                 candidates.append(fine)
     elif cost == "time":
         # every distance search ran before any time search, so both costs search the same shapes; the shortest
         # plans are candidates too, so the quickest plan is never slower than the shortest one
         for search, t_up in searches:
-            if budget[0] <= 0 or time.perf_counter() > deadline:
+            if budget.exhausted:
                 break
             cand = search.candidate(search.search_time(t_up))
             if cand is not None and cand.feasible:
@@ -716,7 +767,7 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
             solve_time_ms=elapsed_ms(),
             message=(
                 "no feasible transfer found within the solver's iteration or time budget"
-                if budget[0] <= 0 or time.perf_counter() > deadline
+                if budget.exhausted
                 else "no transfer satisfies the limits: the shooting solve found no feasible final time"
             )
             + (f" ({why})" if why else ""),
@@ -755,9 +806,10 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     message = f"{cost} plan, {cand.result.n_iter} SLSQP iterations at the chosen t_f"
     if certified:
         message += f", certified within {100 * gap:.2f}% of the shortest possible path"
+        message += hover_bound_note(scenario, tight=True) if lim.can_hover else ""
     elif cost == "distance":
         message += f", {100 * gap:.2f}% above the lower bound"
-        message += _why_not_tight(scenario, turn_r)
+        message += hover_bound_note(scenario, tight=False) if lim.can_hover else _why_not_tight(scenario, turn_r)
     if cand.refined_from_steps:
         message += f"; on a grid of {cand.problem.N} steps (refined from {cand.refined_from_steps})"
     if why:
@@ -778,6 +830,36 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         planner="shooting",
         outer_search=tuple(sorted(cand.outer, key=lambda p: p.t_f_s)),
     )
+
+
+def _on_circle_plan(scenario: Scenario, directions: list[Direction], cost: CostKind, why: str, t0: float) -> Plan | None:
+    """The one-step plan of a hover start already on the circle (:func:`companion.planner._hover.on_circle_samples`),
+    if it passes the independent check; None otherwise (the shooting solve then plans it)."""
+    for direction in directions:
+        samples = on_circle_samples(scenario, direction, tangent_tol_rad=math.radians(DEFAULT_CHECK.tangent_tol_deg))
+        if samples is None or check_samples(samples, scenario):
+            continue
+        length = path_length_m(samples)
+        duration = float(samples.t_s[-1])
+        value = {"distance": length, "time": duration, "speed": speed_squared_integral(samples)}[cost]
+        bound = distance_to_circle_m(scenario)
+        message = f"{cost} plan: already on the circle in a hover, one step of {duration:.2f} s gets it moving along it"
+        return Plan(
+            id=scenario.id,
+            status="optimal",
+            cost_kind=cost,
+            cost=value,
+            length_m=length,
+            duration_s=duration,
+            lower_bound_m=bound,
+            gap=length / bound - 1.0 if bound > 0 else 0.0,
+            arrival_direction=direction,
+            solve_time_ms=(time.perf_counter() - t0) * 1e3,
+            message=message + hover_bound_note(scenario, tight=True) + (f"; {why}" if why else ""),
+            samples=samples,
+            planner="shooting",
+        )
+    return None
 
 
 def _why_not_tight(scenario: Scenario, bound_turn_r_m: float) -> str:

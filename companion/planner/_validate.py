@@ -1,11 +1,19 @@
-"""Scenario validation and JSON decoding: a clear error naming the field and the limit, never a clamp."""
+"""Scenario validation and JSON decoding: a clear error naming the field and the limit, never a clamp.
+
+The minimum speed: ``limits.v_min_mps > 0`` is a vehicle that must keep flying (a plane): its start speed must lie
+in ``[v_min, v_max]``. ``limits.v_min_mps = 0`` declares a vehicle that can hover (a multicopter): any start speed
+in ``[0, v_max]`` is accepted, a hover included; it turns as tightly as its lateral box allows (on the spot when
+stopped) unless ``limits.r_min_m > 0`` is configured, which then holds whenever it moves. Its ``v_max_mps`` must be
+at least twice :data:`companion.dynamics.HOVER_SPEED_MPS` (the planner keeps a moving copter above the hover speed,
+below which it has no heading). A negative ``v_min_mps`` makes no sense and is refused.
+"""
 
 from __future__ import annotations
 
 import math
 from typing import Any
 
-from companion.dynamics import VehicleLimits
+from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits
 from companion.errors import ConfigError, ScenarioError
 from companion.planner._types import COST_REQUESTS, DIRECTION_REQUESTS, MovingTarget, Scenario, StartState, TargetCircle
 
@@ -28,7 +36,7 @@ def _finite(field: str, value: object) -> float:
 def validate_scenario(sc: Scenario) -> None:
     """Raise :class:`ScenarioError` for the first problem found in ``sc``."""
     try:
-        sc.limits.check(prefix="limits", allow_hover=False)
+        sc.limits.check(prefix="limits", allow_hover=True)
     except ScenarioError:
         raise
     except ConfigError as exc:
@@ -42,12 +50,24 @@ def validate_scenario(sc: Scenario) -> None:
     if sc.circle.direction not in DIRECTION_REQUESTS:
         raise ScenarioError("circle.direction", f"must be cw, ccw or either, got {sc.circle.direction!r}")
     lim = sc.limits
+    if lim.can_hover and lim.v_max_mps < 2.0 * HOVER_SPEED_MPS:
+        raise ScenarioError(
+            "limits.v_max_mps",
+            f"{lim.v_max_mps:g} m/s is below {2.0 * HOVER_SPEED_MPS:g} m/s, twice the hover speed: a vehicle that can "
+            "hover (v_min_mps = 0) must be able to fly above it",
+        )
     speed = sc.start.speed_mps
     tol = START_SPEED_REL_TOL
-    if not lim.v_min_mps * (1 - tol) <= speed <= lim.v_max_mps * (1 + tol):
+    if speed > lim.v_max_mps * (1 + tol):
         raise ScenarioError(
             "start",
             f"speed {speed:.6g} m/s is outside the limits [v_min_mps={lim.v_min_mps:g}, v_max_mps={lim.v_max_mps:g}]",
+        )
+    if speed < lim.v_min_mps * (1 - tol):
+        raise ScenarioError(
+            "start",
+            f"speed {speed:.6g} m/s is outside the limits [v_min_mps={lim.v_min_mps:g}, v_max_mps={lim.v_max_mps:g}]"
+            " (a vehicle that can hover declares v_min_mps = 0)",
         )
     turn = lim.bound_turn_radius_m
     if not sc.circle.radius_m >= turn:
@@ -118,8 +138,8 @@ def scenario_from_dict(d: object) -> Scenario:
         raise ScenarioError("circle.radius_m", f"must be > 0, got {circle.radius_m:g}")
     v_min = _get(li, "limits", "v_min_mps")
     v_max = _get(li, "limits", "v_max_mps")
-    if v_min <= 0:
-        raise ScenarioError("limits.v_min_mps", f"must be > 0, got {v_min:g}")
+    if v_min < 0:
+        raise ScenarioError("limits.v_min_mps", f"must be >= 0 (0: a vehicle that can hover), got {v_min:g}")
     if v_min > v_max:
         raise ScenarioError("limits.v_min_mps", f"{v_min:g} must not exceed limits.v_max_mps {v_max:g}")
     if v_min == v_max:

@@ -42,8 +42,19 @@ class SpeedProfile:
 
 
 def speed_profile(
-    path: DubinsPath, v0_mps: float, lim: SolverLimits, orbit_radius_m: float, mode: str, *, n: int = 800
+    path: DubinsPath,
+    v0_mps: float,
+    lim: SolverLimits,
+    orbit_radius_m: float,
+    mode: str,
+    *,
+    n: int = 800,
+    slow_mps: float | None = None,
 ) -> SpeedProfile:
+    """Speed along ``path`` from ``v0_mps`` (module docstring); ``slow_mps`` is the speed the ``slow`` profile
+    holds (default ``lim.v_min_mps``). A start below ``lim.v_min_mps`` (a hover) accelerates from it, on arcs too."""
+    v_slow = lim.v_min_mps if slow_mps is None else slow_mps
+    from_hover = lim.hover_accel_mps2 > 0.0 and v0_mps < lim.v_min_mps
     length = max(path.length_m, 1e-6)
     s = np.linspace(0.0, length, n + 1)
     ds = s[1] - s[0]
@@ -53,23 +64,31 @@ def speed_profile(
     cap[turning] = np.minimum(lim.v_max_mps, np.sqrt(lim.a_lat_max_mps2 / np.abs(kappa[turning])))
     cap[-1] = min(cap[-1], math.sqrt(lim.a_lat_max_mps2 * orbit_radius_m))
     if mode == "slow":
-        cap = np.minimum(cap, lim.v_min_mps)
+        cap = np.minimum(cap, v_slow)
     a_up, a_down = lim.ax_hi, -lim.ax_lo
     v = np.empty_like(s)
     v[0] = v0_mps
     up = np.full_like(s, a_up)
-    if mode == "cruise":
+    if mode == "cruise" and not from_hover:
         up[turning] = 0.0
     for i in range(n):  # forward: accelerate within the caps (braking handled by the backward pass)
         v[i + 1] = min(cap[i + 1], math.sqrt(v[i] * v[i] + 2.0 * up[i] * ds))
     for i in range(n - 1, 0, -1):  # backward: brake in time
         v[i] = min(v[i], math.sqrt(v[i + 1] * v[i + 1] + 2.0 * a_down * ds))
     if mode == "slow":  # from v0 brake at the limit down to v_min
-        v = np.maximum(np.minimum(v, np.sqrt(np.maximum(v0_mps**2 - 2.0 * a_down * s, 0.0))), lim.v_min_mps)
+        v = np.maximum(np.minimum(v, np.sqrt(np.maximum(v0_mps**2 - 2.0 * a_down * s, 0.0))), v_slow)
         v[0] = v0_mps
-    v = np.maximum(v, lim.v_min_mps if mode == "slow" else min(lim.v_min_mps, v0_mps))
-    inv = 1.0 / v
-    t = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * ds)])
+    if from_hover:
+        # from a hover: accelerate at the limit up to the floor the solver keeps (the hover speed)
+        v = np.maximum(v, np.minimum(np.sqrt(v0_mps**2 + 2.0 * a_up * s), lim.v_min_mps))
+        v[0] = v0_mps
+    else:
+        v = np.maximum(v, v_slow if mode == "slow" else min(lim.v_min_mps, v0_mps))
+    inv = 1.0 / np.maximum(v, 1e-9)
+    dt = 0.5 * (inv[1:] + inv[:-1]) * ds
+    if from_hover:
+        dt[0] = 2.0 * ds / (v[0] + v[1])  # exact for constant acceleration, finite from rest
+    t = np.concatenate([[0.0], np.cumsum(dt)])
     return SpeedProfile(s, v, t)
 
 

@@ -8,6 +8,10 @@ Checked: the zero-order-hold dynamics between samples; the start state; speed an
 box at every sample; curvature at every sample; speed and curvature *between* samples on the path the vehicle
 actually flies (dense sub-sampling, within ``between_tol``); steps of at most ``max_step_s``; arrival on the
 circle (``arrival_tol_m``), tangent (``tangent_tol_deg``) in the asked direction.
+
+A vehicle that can hover (``v_min_mps == 0``) has no heading below :data:`companion.dynamics.HOVER_SPEED_MPS`:
+where it is that slow, the acceleration is checked in norm against ``hover_accel_mps2`` instead of the body box,
+and the turn radius is not checked (it may turn on the spot); everywhere else the usual limits hold.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.dynamics import VehicleLimits, cross2
+from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits, cross2
 from companion.planner._types import PlanSamples, Scenario
 
 __all__ = ["DEFAULT_CHECK", "CheckOptions", "arrival_errors", "check_samples"]
@@ -94,31 +98,47 @@ def check_samples(samples: PlanSamples, scenario: Scenario, options: CheckOption
         problems.append(f"speed {np.max(planned):.4f} m/s above v_max {lim.v_max_mps} at a sample")
     vk, ak = v[:-1], a[:-1]
     sk = speed[:-1]
-    ax = np.einsum("ij,ij->i", vk, ak) / sk
-    ay = cross2(vk, ak) / sk
-    for name, values, (lo, hi) in (("x", ax, lim.accel_body_x_mps2), ("y", ay, lim.accel_body_y_mps2)):
-        slack = tol * max(abs(lo), abs(hi))
-        if np.min(values) < lo - slack or np.max(values) > hi + slack:
+    # where a hovering vehicle has no heading, its acceleration is bounded in norm (see the module docstring)
+    hovering = sk < HOVER_SPEED_MPS if lim.can_hover else np.zeros(len(sk), dtype=bool)
+    if np.any(hovering):
+        a_norm = np.hypot(ak[hovering, 0], ak[hovering, 1])
+        if np.max(a_norm) > lim.hover_accel_mps2 * (1 + tol):
             problems.append(
-                f"body-{name} acceleration [{np.min(values):.4f}, {np.max(values):.4f}] outside [{lo}, {hi}] m/s^2"
+                f"acceleration {np.max(a_norm):.4f} m/s^2 above {lim.hover_accel_mps2:g} m/s^2 while hovering "
+                f"(below {HOVER_SPEED_MPS:g} m/s)"
             )
+    moving = ~hovering
+    vk, ak, sk = vk[moving], ak[moving], sk[moving]
+    if len(sk):
+        ax = np.einsum("ij,ij->i", vk, ak) / sk
+        ay = cross2(vk, ak) / sk
+        for name, values, (lo, hi) in (("x", ax, lim.accel_body_x_mps2), ("y", ay, lim.accel_body_y_mps2)):
+            slack = tol * max(abs(lo), abs(hi))
+            if np.min(values) < lo - slack or np.max(values) > hi + slack:
+                problems.append(
+                    f"body-{name} acceleration [{np.min(values):.4f}, {np.max(values):.4f}] outside [{lo}, {hi}] m/s^2"
+                )
     cross = cross2(vk, ak)
-    if lim.r_min_m > 0:
+    if lim.r_min_m > 0 and len(sk):
         kappa = np.abs(cross) / sk**3
         if np.max(kappa) > (1 + tol) / lim.r_min_m:
             problems.append(f"turn radius {1 / np.max(kappa):.2f} m below r_min {lim.r_min_m} m at a sample")
-    # between samples, on the zero-order-hold path
+    # between samples, on the zero-order-hold path (every step: a step that starts in a hover is checked where
+    # it is fast enough to have a heading)
     frac = np.linspace(0.0, 1.0, options.sub_samples + 1)[1:-1]
-    vt = vk[:, None, :] + (h[:, None] * frac[None, :])[:, :, None] * ak[:, None, :]
-    st = np.hypot(vt[..., 0], vt[..., 1])
-    if np.min(st) < lim.v_min_mps * (1 - options.between_tol):
-        problems.append(f"speed {np.min(st):.3f} m/s below v_min {lim.v_min_mps} between samples")
-    if np.max(st) > lim.v_max_mps * (1 + options.between_tol):
-        problems.append(f"speed {np.max(st):.3f} m/s above v_max {lim.v_max_mps} between samples")
+    vt_all = v[:-1, None, :] + (h[:, None] * frac[None, :])[:, :, None] * a[:-1, None, :]
+    st_all = np.hypot(vt_all[..., 0], vt_all[..., 1])
+    if np.min(st_all) < lim.v_min_mps * (1 - options.between_tol):
+        problems.append(f"speed {np.min(st_all):.3f} m/s below v_min {lim.v_min_mps} between samples")
+    if np.max(st_all) > lim.v_max_mps * (1 + options.between_tol):
+        problems.append(f"speed {np.max(st_all):.3f} m/s above v_max {lim.v_max_mps} between samples")
     if lim.r_min_m > 0:
-        kt = np.abs(cross)[:, None] / st**3
-        if np.max(kt) > (1 + options.between_tol) / lim.r_min_m:
-            problems.append(f"turn radius {1 / np.max(kt):.2f} m below r_min {lim.r_min_m} m between samples")
+        cross_all = np.abs(cross2(v[:-1], a[:-1]))[:, None]
+        fast = st_all >= (HOVER_SPEED_MPS * (1 - options.between_tol) if lim.can_hover else 0.0)
+        if np.any(fast):
+            kt = np.broadcast_to(cross_all, st_all.shape)[fast] / st_all[fast] ** 3
+            if np.max(kt) > (1 + options.between_tol) / lim.r_min_m:
+                problems.append(f"turn radius {1 / np.max(kt):.2f} m below r_min {lim.r_min_m} m between samples")
     radius_err, tangent_err, direction = arrival_errors(samples, scenario)
     if radius_err > options.arrival_tol_m:
         problems.append(f"arrival {radius_err:.3f} m off the circle (limit {options.arrival_tol_m} m)")

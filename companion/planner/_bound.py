@@ -1,0 +1,56 @@
+"""The certified lower bound on the length of every feasible transfer (pure).
+
+Frame: local NED, horizontal plane.
+
+**A vehicle that must keep flying** (``v_min > 0``): every feasible path's curvature is at most
+``1 / max(r_min, v_min^2 / max(a_y,lo|, a_y,hi))`` everywhere (the turn radius limit, and the lateral box at a
+speed of at least v_min), so it is a curvature-bounded path from the start pose to a pose tangent to the circle in
+an arrival direction the vehicle can hold, and it is at least as long as the shortest such path
+(:func:`companion.planner.dubins.shortest_path_to_circle`, Manyam et al., arXiv:1804.07238). The bound is tight
+when the vehicle can fly that path: a start at v_min with a symmetric lateral box (the thesis' set).
+
+It is loose where the start is faster than v_min (the vehicle turns no tighter than ``v^2 / a_y`` until it has
+braked) and where the lateral box is asymmetric (one side turns less tightly); the plan's message then says so.
+Issue 15 asks for a bound that accounts for both; see the report of the planner branch for why the obvious
+splitting arguments add nothing and what a proven version needs.
+
+**A vehicle that can hover** (``v_min = 0``): no curvature bound holds, and the bound degenerates to the distance
+to the circle (:mod:`companion.planner._hover`).
+
+**Flight time.** Along any feasible path the speed grows no faster than the body-x box allows and never beyond
+v_max, so ``v(t) <= min(v_max, v0 + a_x,hi t)`` and the distance flown by time T is at most the integral of that.
+A transfer at least ``L`` long (the length bound) therefore takes at least the T at which that integral reaches
+``L`` (:func:`min_time_s`): the time plan's lower bound and gap.
+"""
+
+from __future__ import annotations
+
+import math
+
+from companion.planner._hover import distance_to_circle_m
+from companion.planner._types import Direction, Scenario
+from companion.planner.dubins import shortest_path_to_circle
+
+__all__ = ["lower_bound_m", "min_time_s"]
+
+
+def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
+    """The length no feasible transfer arriving in one of ``directions`` can beat, m (module docstring)."""
+    if scenario.limits.can_hover:
+        return distance_to_circle_m(scenario)
+    s0, c = scenario.start, scenario.circle
+    r = scenario.limits.bound_turn_radius_m
+    return min(shortest_path_to_circle(s0.position_ne, s0.heading_rad, c.centre_ne, c.radius_m, d, r).length_m for d in directions)
+
+
+def min_time_s(length_m: float, v0_mps: float, v_max_mps: float, accel_mps2: float) -> float:
+    """Least time to fly ``length_m`` from speed ``v0_mps``, accelerating at most ``accel_mps2`` up to ``v_max_mps``
+    (module docstring), s."""
+    if length_m <= 0.0:
+        return 0.0
+    v0 = min(v0_mps, v_max_mps)
+    t1 = (v_max_mps - v0) / accel_mps2  # time to reach v_max
+    s1 = v0 * t1 + 0.5 * accel_mps2 * t1 * t1
+    if length_m <= s1:
+        return (math.sqrt(v0 * v0 + 2.0 * accel_mps2 * length_m) - v0) / accel_mps2
+    return t1 + (length_m - s1) / v_max_mps
