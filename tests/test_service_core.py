@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from companion.dynamics import DEFAULT_THESIS_LIMITS
 from companion.modes import custom_mode
-from companion.planner._types import Plan
+from companion.planner import Plan
 from companion.service import CompanionCore, ControlState, ServiceConfig
 from companion.service._core import Log, StartPlanning
 from companion.service._events import (

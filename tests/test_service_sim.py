@@ -15,7 +15,7 @@ import signal
 
 import pytest
 
-from companion.planner._types import Scenario, TargetCircle
+from companion.planner import Scenario, TargetCircle
 from companion.service import ControlState
 from companion.service.demo import (
     ALTITUDE_M,

@@ -16,7 +16,7 @@ from companion.baselines import thesis
 from companion.baselines._dubins_thesis import initial_circle_of
 from companion.baselines._receding_horizon import RecedingHorizonRun
 from companion.dynamics import DEFAULT_THESIS_LIMITS
-from companion.planner._types import Plan, Scenario, StartState, TargetCircle
+from companion.planner import Plan, Scenario, StartState, TargetCircle
 
 #: Steps dt (s) and steps per horizon N (T = N dt) of the full sweep: covers every (T, dt) of Table 4.3.
 FULL_STEPS_S: tuple[float, ...] = (1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0)

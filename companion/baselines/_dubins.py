@@ -10,7 +10,7 @@ Frames: local NED (see :mod:`companion.baselines._path`). Pure: no I/O, no clock
 from __future__ import annotations
 
 from companion.baselines._path import Piece, PiecewisePath, check_baseline_scenario, heading_of, plan_from_path
-from companion.planner._types import Plan, Scenario
+from companion.planner import Plan, Scenario
 from companion.planner.dubins import DubinsPath, DubinsToCircle, shortest_path_to_circle
 
 PLANNER = "dubins"

@@ -47,7 +47,7 @@ from companion.baselines._path import (
     plan_from_path,
 )
 from companion.errors import ScenarioError
-from companion.planner._types import Direction, Plan, Scenario, TargetCircle
+from companion.planner import Direction, Plan, Scenario, TargetCircle
 
 PLANNER = "dubins-thesis"
 Accounting = Literal["thesis", "forward"]

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from companion.baselines._compare import Case
 from companion.baselines._receding_horizon import RecedingHorizonRun
 from companion.dynamics import body_from_ned, curvature_per_m
-from companion.planner._types import Plan, TargetCircle
+from companion.planner import Plan, TargetCircle
 
 STYLE = {
     "shooting": {"color": "tab:blue", "lw": 2.2, "ls": "-", "label": "shooting (ours)"},

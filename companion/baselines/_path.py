@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from companion.errors import ScenarioError
-from companion.planner._types import Direction, Plan, PlanSamples, Scenario, Status
+from companion.planner import Direction, Plan, PlanSamples, Scenario, Status
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi

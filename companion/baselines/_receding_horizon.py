@@ -66,7 +66,7 @@ from companion.baselines._path import (
     plan_from_path,
 )
 from companion.errors import ScenarioError
-from companion.planner._types import Direction, Plan, Scenario
+from companion.planner import Direction, Plan, Scenario
 from companion.planner.dubins import shortest_path_to_circle
 
 PLANNER = "receding-horizon"

@@ -13,7 +13,7 @@ computed from the analytic Dubins-to-circle path.
 
 from __future__ import annotations
 
-from companion.planner._types import Scenario, TargetCircle
+from companion.planner import Scenario, TargetCircle
 from companion.planner.scenarios import THESIS_EXIT_ANGLES_DEG, thesis_reference
 from companion.planner.scenarios import thesis_scenario as _planner_thesis_scenario
 

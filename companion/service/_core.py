@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
-from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
+from companion.planner import MovingTarget, Plan, Scenario, StartState, TargetCircle
 from companion.service._config import ServiceConfig
 from companion.service._events import (
     CommandAckIn,

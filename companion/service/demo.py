@@ -24,7 +24,7 @@ from typing import Any
 from companion.dynamics import DEFAULT_THESIS_LIMITS, VehicleLimits
 from companion.errors import CompanionError
 from companion.metrics import flight_summary
-from companion.planner._types import Scenario, StartState, TargetCircle
+from companion.planner import Scenario, StartState, TargetCircle
 from companion.service._config import ServiceConfig
 from companion.service._offboard import ControlState
 from companion.service._recorder import open_recorder

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from companion.planner._types import Direction, Plan, PlanSamples, Scenario
+from companion.planner import Direction, Plan, PlanSamples, Scenario
 from companion.planner.dubins import shortest_path_to_circle
 
 __all__ = ["plan_dubins", "plan_slow_dubins"]
