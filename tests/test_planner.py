@@ -253,10 +253,13 @@ def test_time_budget_bounds_the_solve() -> None:
 
     from companion.planner import PlannerOptions
 
-    sc = random_scenarios(80, seed=1)[72]  # a long transfer (N ~ 150) that takes seconds
+    # the longest thesis transfer (119 s, N ~ 60); random-1-72, a 150-step one, is now refused by validation
+    # (MAX_TRANSFER_S). Warm up first: the first plan imports scipy, which under load takes seconds
+    plan_transfer(thesis_scenario(-30))
+    sc = thesis_scenario(60)
     t0 = time.perf_counter()
-    plan = plan_transfer(sc, options=PlannerOptions(time_budget_s=0.5))
-    assert time.perf_counter() - t0 < 0.5 + 2.0  # one SLSQP iteration past the deadline at most
+    plan = plan_transfer(sc, options=PlannerOptions(time_budget_s=0.05))
+    assert time.perf_counter() - t0 < 0.05 + 2.0  # one SLSQP iteration past the deadline at most
     if not plan.ok:
         assert plan.status == "infeasible" and "budget" in plan.message
     else:

@@ -102,3 +102,27 @@ def test_a_start_on_the_circle_along_it_has_a_zero_bound() -> None:
         limits=lim,
     )
     assert lower_bound_m(sc, ["cw"]) < 1e-3
+
+
+def test_the_least_flight_time_by_hand() -> None:
+    from companion.planner._bound import min_time_s
+
+    # from rest at 2 m/s^2 to 10 m/s: 5 s and 25 m; 100 m then take 5 s + 75 m / 10 m/s = 12.5 s
+    assert abs(min_time_s(100.0, 0.0, 10.0, 2.0) - 12.5) < 1e-12
+    # 16 m are flown before v_max: 16 = t^2 (a/2 = 1 m/s^2), t = 4 s
+    assert abs(min_time_s(16.0, 0.0, 10.0, 2.0) - 4.0) < 1e-12
+    # already at v_max
+    assert abs(min_time_s(300.0, 30.0, 30.0, 3.0) - 10.0) < 1e-12
+
+
+def test_a_time_plan_is_never_quicker_than_its_time_bound_and_reports_the_gap_in_time() -> None:
+    from companion.planner.scenarios import random_scenarios, thesis_scenario
+
+    for sc in [thesis_scenario(-60, "time"), *random_scenarios(3, seed=5, cost="time")]:
+        plan = plan_transfer(sc)
+        assert plan.ok, plan.message
+        assert plan.lower_bound_s is not None and plan.duration_s is not None and plan.gap is not None
+        # the length bound over v_max is a cruder bound, which lower_bound_s may never be below
+        assert plan.lower_bound_s >= plan.lower_bound_m / sc.limits.v_max_mps - 1e-9  # type: ignore[operator]
+        assert plan.duration_s >= plan.lower_bound_s
+        assert abs(plan.gap - (plan.duration_s / plan.lower_bound_s - 1.0)) < 1e-12

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits
-from companion.planner._bound import lower_bound_m
+from companion.planner._bound import lower_bound_m, min_time_s
 from companion.planner._budget import Budget
 from companion.planner._hover import (
     distance_to_circle_m,
@@ -89,6 +89,8 @@ class PlannerOptions:
     refine_below_steps: int = 24  #: an uncertified distance plan of fewer steps is solved again on a grid twice as fine
     refine_max_iter: int = 30  #: ... in one solve of at most this many iterations (those that help take 2-26)
     refine_max_gap: float = 0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
+    time_rel_tol: float = 0.01  #: resolution of the ``time`` search on t_f
+    time_probe_iter: int = 20  #: SLSQP iterations of one ``time`` probe (a feasible one converges in 2-15)
 
 
 DEFAULT_PLANNER_OPTIONS = PlannerOptions()
@@ -270,12 +272,12 @@ class _DirectionSearch:
         assert lo is not None and hi is not None
         return self._bisect(lo, hi, tol, profile)
 
-    def _bisect(self, lo: float, hi: float, tol: float, profile: str = "fast") -> float:
+    def _bisect(self, lo: float, hi: float, tol: float, profile: str = "fast", *, max_iter: int | None = None) -> float:
         """The feasibility boundary between an infeasible ``lo`` and a feasible ``hi``, to within ``tol * hi``
         (or as far as the budget allows); returns the feasible end."""
         while hi - lo > tol * hi and not self.exhausted:
             mid = 0.5 * (lo + hi)
-            _, ok = self.evaluate(mid, profile)
+            _, ok = self.evaluate(mid, profile, max_iter=max_iter)
             if ok:
                 hi = mid
             else:
@@ -396,15 +398,24 @@ class _DirectionSearch:
                 return
 
     def search_time(self, t_upper: float) -> float | None:
+        """The shortest feasible t_f at or below ``t_upper`` (the distance plan's), to within ``time_rel_tol``.
+
+        It probes first at the duration of the fastest flyable profile along the warm path (rarely far from the
+        answer), then bisects between the probes. A probe that comes out infeasible is the expensive kind of
+        solve (it runs to its iteration limit), so probes get ``time_probe_iter`` iterations: one that needs
+        more counts as infeasible, which only moves the answer up, towards the distance plan's t_f.
+        """
         _res, ok = self.evaluate(t_upper)
         if not ok:
             return self._shortest_feasible(t_upper, "fast")
-        tol = self.opt.outer_rel_tol / 4
-        lo = t_upper * 0.8
-        _, ok_lo = self.evaluate(lo)
-        if ok_lo:
-            return self._shortest_feasible(lo, "fast")
-        return self._bisect(lo, t_upper, tol)
+        tol, cap = self.opt.time_rel_tol, self.opt.time_probe_iter
+        lo = min(max(self.fast.duration_s, 0.5 * t_upper), t_upper * (1 - tol))
+        _, ok_lo = self.evaluate(lo, "fast", max_iter=cap)
+        if not ok_lo:
+            return self._bisect(lo, t_upper, tol, "fast", max_iter=cap)
+        below = lo * (1 - 2 * tol)
+        _, ok_below = self.evaluate(below, "fast", max_iter=cap)
+        return below if ok_below else self._bisect(below, lo, tol, "fast", max_iter=cap)
 
     def search_speed(self) -> float | None:
         t0 = max(self.slow.duration_s, self.t_min_s)
@@ -803,7 +814,15 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     certified = cost == "distance" and length <= lower_bound * (1 + options.certify_rel)
     value = {"distance": length, "time": duration, "speed": speed_squared_integral(samples)}[cost]
     gap = length / lower_bound - 1.0 if lower_bound > 0 else 0.0
+    # the least flight time: the length bound flown at the fastest speed profile (companion.planner._bound)
+    lower_s = min_time_s(lower_bound, s0.speed_mps, lim.v_max_mps, lim.accel_body_x_mps2[1])
     message = f"{cost} plan, {cand.result.n_iter} SLSQP iterations at the chosen t_f"
+    if cost == "time":
+        gap = duration / lower_s - 1.0 if lower_s > 0 else 0.0  # a time plan's gap is in flight time
+        message += (
+            f", flight time {duration:.1f} s, {100 * gap:.1f}% above the least possible {lower_s:.1f} s (the length "
+            "bound flown at the fastest speed profile; loose where the path must turn, which caps the speed)"
+        )
     if certified:
         message += f", certified within {100 * gap:.2f}% of the shortest possible path"
         message += hover_bound_note(scenario, tight=True) if lim.can_hover else ""
@@ -822,6 +841,7 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         length_m=length,
         duration_s=duration,
         lower_bound_m=lower_bound,
+        lower_bound_s=lower_s,
         gap=gap,
         arrival_direction=cand.direction,
         solve_time_ms=elapsed_ms(),

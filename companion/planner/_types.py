@@ -162,6 +162,9 @@ class Plan:
     length_m: float | None = None
     duration_s: float | None = None
     lower_bound_m: float | None = None
+    #: no feasible transfer is quicker than this, s (the length bound at the fastest speed profile)
+    lower_bound_s: float | None = None
+    #: ``length_m / lower_bound_m - 1``; for a ``time`` plan ``duration_s / lower_bound_s - 1``
     gap: float | None = None
     arrival_direction: Direction | None = None
     solve_time_ms: float = 0.0
@@ -186,6 +189,7 @@ class Plan:
             "length_m": num(self.length_m),
             "duration_s": num(self.duration_s),
             "lower_bound_m": num(self.lower_bound_m),
+            "lower_bound_s": num(self.lower_bound_s),
             "gap": num(self.gap),
             "arrival_direction": self.arrival_direction,
             "solve_time_ms": float(self.solve_time_ms),
