@@ -10,11 +10,17 @@ for depends on the cost:
   the analytic shortest path, walks down while that stays feasible and up until it is, bisects the boundary,
   then probes a longer ``t_f`` in case flying slower allows a shorter path (turn radius limited by lateral
   acceleration at speed).
-* ``time`` (s^0): the shortest feasible ``t_f``, by bisection below the distance plan's ``t_f``, so a time plan
-  is never slower than the distance plan.
+* ``time`` (s^0): the shortest feasible ``t_f`` at or below the distance plan's (so a time plan is never slower
+  than the distance plan): a first probe at the fastest flyable profile's duration, then bisection to 1 %, each
+  probe capped at 20 SLSQP iterations. Its gap is in flight time, against the length bound flown at the fastest
+  speed profile (:func:`companion.planner._bound.min_time_s`).
 * ``speed`` (s^2): golden-section search on ``t_f`` around the duration of the slowest profile (brake to v_min
   and hold it), which is where the thesis found this cost lands (Section 3.4.3.3).
 * ``switching`` (Section 5.2): one of the three, picked by :mod:`companion.planner._switching`.
+
+A vehicle that can hover (``v_min = 0``) is planned by the same search with the rules of
+:mod:`companion.planner._hover` (speed floor at the hover speed, warm start from rest, a one-step plan when it is
+already on the circle, the degenerate lower bound).
 
 The solver works on limits shrunk by a small margin so that the returned plan satisfies the true limits
 strictly; the plan is then checked independently (:mod:`companion.planner.check`) and is only called
@@ -51,6 +57,7 @@ from companion.planner.dubins import (
     DubinsPath,
     DubinsSegment,
     DubinsToCircle,
+    SegmentKind,
     shortest_path_to_circle,
     shortest_path_to_circle_per_word,
 )
@@ -448,7 +455,7 @@ def _hover_warm_path(scenario: Scenario, db: DubinsToCircle) -> DubinsToCircle:
     if db.length_m >= 1.0:
         return db
     length_m = 0.25 * math.pi * scenario.circle.radius_m  # an eighth of the circle
-    kind = "R" if db.arrival_direction == "cw" else "L"
+    kind: SegmentKind = "R" if db.arrival_direction == "cw" else "L"
     p = db.path
     arc = DubinsPath(p.start_ne, p.start_heading_rad, scenario.circle.radius_m, (DubinsSegment(kind, length_m),))
     return DubinsToCircle(path=arc, arrival_direction=db.arrival_direction, arrival_angle_rad=db.arrival_angle_rad)
