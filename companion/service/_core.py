@@ -25,8 +25,7 @@ import numpy as np
 from companion.dynamics import VehicleLimits
 from companion.errors import ScenarioError
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
-from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
-from companion.planner._validate import validate_scenario
+from companion.planner import MovingTarget, Plan, Scenario, StartState, TargetCircle, validate_scenario
 from companion.service._autopilot_limits import (
     cap_violations,
     cap_warnings,
