@@ -45,11 +45,10 @@ def test_demo_refuses_bad_arguments_in_one_line(args: list[str], key: str) -> No
 @pytest.mark.parametrize("flavor", ["px4", "ardupilot"])
 def test_copter_demo_is_judged_by_tracking(tmp_path: Path, flavor: str) -> None:
     """`companion demo --vehicle copter`: limits read from the autopilot, the transfer judged by cross-track error
-    and lag (issue 10 rows 2, 4, 5). The start is the autopilot's own motion (--copter-start orbit) until the
-    planner plans from rest; the hover start is the default and is what the README shows."""
+    and lag (issue 10 rows 2, 4, 5), taken from a hover (the planner plans from rest)."""
     summary = tmp_path / "summary.json"
-    proc = subprocess.run([str(COMPANION), "demo", "--vehicle", "copter", "--flavor", flavor, "--copter-start",
-                           "orbit", "--speedup", "4", "--summary-json", str(summary), "--record", ""],
+    proc = subprocess.run([str(COMPANION), "demo", "--vehicle", "copter", "--flavor", flavor, "--speedup", "4",
+                           "--summary-json", str(summary), "--record", ""],
                           capture_output=True, text=True, timeout=400, cwd=tmp_path)
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -68,3 +68,31 @@ def test_a_start_the_planner_refuses_is_denied_before_accepted() -> None:
     assert ack.result == 2
     assert "start" in rig.core.last_refusal and "speed" in rig.core.last_refusal
     assert not any(isinstance(o, StartPlanning) for o in rig.out)
+
+
+def test_a_plan_from_a_hover_that_took_effect_before_the_mode_request_starts_at_it() -> None:
+    """Issue 10 row 5: a copter that enters OFFBOARD after its plan took effect starts behind by the
+    difference (1.3 s in the simulator, from a hover). Hovering, it is still at the plan's start: the plan is
+    moved to the mode request, so the first setpoint in control is the plan's start, not 1.5 s into it."""
+    from companion.service import ControlState
+    from companion.service._events import SendSetpoint
+
+    lim = VehicleLimits(**{k: tuple(v) if isinstance(v, list) else v for k, v in COPTER.items()})  # type: ignore[arg-type]
+    rig = HoverRig(kind="copter", limits=lim, default_speed_mps=5.0, latency_min_s=2.0, stream_warmup_s=3.0)
+    rig.orbit(radius=50.0, speed=5.0, x=0, y=150 * 10_000)
+    rig.run(0.3)
+    job = next(o for o in rig.out if isinstance(o, StartPlanning))
+    got = rig.core.plan_done(job.plan_id, plan_transfer(job.scenario), rig.t, solve_wall_s=0.01)
+    rig.out += got
+    t_eff = rig.core.active_plan_start_s
+    assert rig.core.state is ControlState.STARTING and t_eff == pytest.approx(2.0, abs=0.06)
+    rig.run(3.3)  # the mode is asked for 3 s (the warm-up) after the stream started: after t_eff
+    t_req = rig.core._mode_requested_s
+    assert t_req is not None and t_req > t_eff + 1.0
+    rig.heartbeat("OFFBOARD")
+    assert rig.core.state is ControlState.ACTIVE
+    assert rig.core.active_plan_start_s == pytest.approx(t_req)
+    step = rig.core.on_setpoint_timer(rig.t)
+    (sp,) = [o for o in step if isinstance(o, SendSetpoint)]
+    # hand computation: (rig.t - t_req) <= 0.3 s into the plan at <= 3 m/s^2 is under 0.15 m from the start
+    assert math.hypot(sp.position_ned_m[0] - 20.0, sp.position_ned_m[1] + 10.0) < 0.15

@@ -403,7 +403,7 @@ class CompanionCore:
         v = self.vehicle
         ours = v.flavor is not None and v.mode == OFFBOARD_MODE[v.flavor]
         if self.state is ControlState.STARTING and ours and self._mode_requested_s is not None:
-            out = self._fire(ControlEvent.MODE_CONFIRMED, now_s)
+            out = self._fire(ControlEvent.MODE_CONFIRMED, now_s) + self._retime_hover_start()
             return [*out, Log("info", "control", f"{v.mode} confirmed by HEARTBEAT: streaming the plan")]
         if self.state is ControlState.ACTIVE and not ours:
             self.stats.mode_losses += 1
@@ -659,6 +659,31 @@ class CompanionCore:
         if self.streaming:
             out += self._emit_setpoint(now_s)
         return out
+
+    def _retime_hover_start(self) -> list[Output]:
+        """A plan from a hover that took effect before we even asked for the mode starts when we asked.
+
+        Issue 10 row 5: a vehicle that enters OFFBOARD/GUIDED after its plan took effect starts that much behind
+        (in the simulator, a copter from a hover ran 1.3 s late all transfer: the solve had eaten the planning
+        budget, the stream's warm-up came after it). The autopilot flies itself until it switches; hovering,
+        it is still at the plan's start, so the plan (and the hold after it) is moved to begin at the mode
+        request: an exact shift in time, no jump. A vehicle that was moving has moved on: nothing is shifted.
+        """
+        t_eff, t_req = self.active_plan_start_s, self._mode_requested_s
+        segs = self.schedule.segments
+        if t_eff is None or t_req is None or t_req <= t_eff or len(segs) != 3:
+            return []
+        pre, seg, hold = segs
+        if not isinstance(pre, ArcSegment) or math.hypot(*pre.v0_ne_mps) > 0.0 or \
+                not isinstance(seg, PlanSegment):
+            return []
+        dt = t_req - t_eff
+        seg2, hold2 = replace(seg, t0_s=seg.t0_s + dt), replace(hold, t0_s=hold.t0_s + dt)
+        self.schedule = Schedule((self.schedule.starts_s[0], seg2.t0_s, hold2.t0_s), (pre, seg2, hold2))
+        self.active_plan_start_s = seg2.t0_s
+        self.arrival_s = seg2.t_end_s
+        return [Log("info", "plan", f"plan from the hover moved {dt:.2f} s later, to the mode request: the "
+                                    "vehicle was still hovering at its start")]
 
     # ------------------------------------------------------------------ limits from the autopilot
     def _param_tick(self, now_s: float) -> list[Output]:
