@@ -664,8 +664,9 @@ class CompanionCore:
         """A plan from a hover that took effect before we even asked for the mode starts when we asked.
 
         Issue 10 row 5: a vehicle that enters OFFBOARD/GUIDED after its plan took effect starts that much behind
-        (in the simulator, a copter from a hover ran 1.3 s late all transfer: the solve had eaten the planning
-        budget, the stream's warm-up came after it). The autopilot flies itself until it switches; hovering,
+        (when a long solve has eaten the planning budget and the stream's warm-up ends after the plan's start;
+        the 1.3 s a simulated copter runs behind from a hover is the airframe's drag, see docs/service.md
+        "Tracking", not this). The autopilot flies itself until it switches; hovering,
         it is still at the plan's start, so the plan (and the hold after it) is moved to begin at the mode
         request: an exact shift in time, no jump. A vehicle that was moving has moved on: nothing is shifted.
         """
