@@ -286,7 +286,7 @@ def check_plannable(limits: VehicleLimits) -> None:
     validation of a probe problem, so the configuration check and every request's check agree by construction
     (issue 10 row 2: ``v_min_mps = 0`` passed here and then failed every request)."""
     from companion.errors import ScenarioError
-    from companion.planner._types import Scenario, StartState, TargetCircle
+    from companion.planner import Scenario, StartState, TargetCircle
     from companion.planner._validate import validate_scenario
 
     r = max(limits.turn_radius_m, limits.bound_turn_radius_m, 1.0)
