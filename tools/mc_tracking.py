@@ -25,8 +25,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from companion.dynamics import VehicleLimits
+from companion.modes import Flavor
 from companion.planner import Scenario, StartState, TargetCircle, plan_transfer
-from sitl_bridge._response import ResponseInput, response_for
+from sitl_bridge._response import ResponseInput, ResponseKind, response_for
 from sitl_bridge.vehicle import (
     DEFAULT_COPTER_LIMITS,
     SITL_COPTER_DRAG,
@@ -41,8 +42,8 @@ ALT_M = 20.0
 
 
 def plan(v_max: float):
-    limits = VehicleLimits(v_min_mps=3.0, v_max_mps=v_max, accel_body_x_mps2=(-3.0, 3.0),
-                           accel_body_y_mps2=(-3.0, 3.0), r_min_m=0.0)
+    limits = VehicleLimits(v_min_mps=5.0, v_max_mps=v_max, accel_body_x_mps2=(-3.0, 3.0),
+                           accel_body_y_mps2=(-3.0, 3.0), r_min_m=50.0)
     sc = Scenario(start=StartState(north_m=0.0, east_m=0.0, v_north_mps=6.0, v_east_mps=0.0),
                   circle=TargetCircle(north_m=300.0, east_m=150.0, radius_m=100.0), limits=limits, id="copter")
     p = plan_transfer(sc)
@@ -120,7 +121,7 @@ def setpoint_at(t: float, s, sc, accel: bool) -> Setpoint:
                     accel_ne_mps2=(float(a[0]), float(a[1])) if accel else None)
 
 
-def fly(flavor: str, response: str, sc, s, accel: bool):
+def fly(flavor: Flavor, response: ResponseKind, sc, s, accel: bool):
     drag = SITL_COPTER_DRAG[flavor] if response == "autopilot" else (0.0, 0.0)
     cfg = VehicleConfig(kind="copter", limits=DEFAULT_COPTER_LIMITS, drag_linear_per_s=drag[0],
                         drag_quadratic_per_m=drag[1])
@@ -128,7 +129,8 @@ def fly(flavor: str, response: str, sc, s, accel: bool):
     prm = {p.name: p.default for p in mod.PARAMS}
     state = VehicleState(position_ned_m=(0.0, 0.0, -ALT_M), landed=False,
                          velocity_air_ned_mps=(sc.start.v_north_mps, sc.start.v_east_mps, 0.0))
-    ctrl, sp, next_sp, out = None, None, 0.0, []
+    ctrl, next_sp, out = None, 0.0, []
+    sp = setpoint_at(0.0, s, sc, accel)
     t_end = float(s.t_s[-1]) + 60.0
     mode = "OFFBOARD" if flavor == "px4" else "GUIDED"
     while state.t_s < t_end:
@@ -182,7 +184,8 @@ def main() -> int:
     print(f"plan: {p.length_m:.0f} m in {p.duration_s:.1f} s, top speed "
           f"{float(np.max(np.hypot(s.v_north_mps, s.v_east_mps))):.1f} m/s; setpoints pos+vel{'+acc' if accel else ''}"
           " at 20 Hz")
-    for flavor, response in (("px4", "autopilot"), ("ardupilot", "autopilot"), ("px4", "ideal")):
+    runs: tuple[tuple[Flavor, ResponseKind], ...] = (("px4", "autopilot"), ("ardupilot", "autopilot"), ("px4", "ideal"))
+    for flavor, response in runs:
         m = measure(fly(flavor, response, sc, s, accel), s, sc, accel)
         name = "ideal" if response == "ideal" else {"px4": "PX4 mc_pos_control", "ardupilot": "ArduCopter GUIDED"}[flavor]
         print(f"{name:20s} cross-track mean {m['xt_mean_m']:.2f} m max {m['xt_max_m']:.2f} m, along-track lag "

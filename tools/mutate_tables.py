@@ -37,14 +37,17 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from companion.modes import Flavor, VehicleKind  # noqa: E402
 from sitl_bridge import _transitions as T  # noqa: E402
+
+Key = tuple[Flavor, VehicleKind]
 
 DEFAULT_TESTS = ("tests/test_sim_transitions.py",)
 
 
 @dataclass(frozen=True)
 class Mutant:
-    key: tuple[str, str]
+    key: Key
     index: int
     what: str
     row: T.Row
@@ -55,7 +58,7 @@ class Mutant:
         return f"{self.key[0]}/{self.key[1]} row {self.index} {original.from_mode} {original.event}: {self.what}"
 
 
-def table_modes(key: tuple[str, str]) -> list[str]:
+def table_modes(key: Key) -> list[str]:
     rows = T.TABLES[key]
     modes = {T.BOOT_MODE[key]} | {r.from_mode for r in rows if r.from_mode != "*"}
     return sorted(modes | {r.to_mode for r in rows if r.to_mode is not None})
@@ -77,7 +80,7 @@ def mutants() -> Iterator[Mutant]:
             for armed in (None, True, False):
                 if armed != row.armed_after:
                     yield Mutant(key, i, f"armed_after {row.armed_after!r} -> {armed!r}",
-                                 replace(row, armed_after=armed), row.armed_after is None and armed and only_armed)
+                                 replace(row, armed_after=armed), bool(row.armed_after is None and armed and only_armed))
 
 
 def run_tests(tests: tuple[str, ...]) -> int:
