@@ -193,3 +193,23 @@ def test_within_the_airframes_top_speed_the_drag_lag_is_caught_up(flavor, v_mps)
     lags, _ = fly_line_on_sitl_airframe(flavor, v_mps, 60.0)
     assert max(lags) > 0.2  # drag opens a lag at first, until the integrators carry it
     assert abs(lags[-1]) < 0.5
+
+
+def test_mpc_acc_hor_caps_px4s_auto_modes_but_not_offboard():
+    # PX4 feeds MPC_ACC_HOR to GotoControl and the auto flight tasks only (MulticopterPositionControl.cpp:
+    # _goto_control.setParamMpcAccHor); an offboard setpoint reaches PositionControl unsmoothed
+    mod = response_for("px4", "copter")
+    prm = {p.name: p.default for p in mod.PARAMS} | {"MPC_ACC_HOR": 2.0}
+    state = VehicleState(position_ned_m=(0.0, 0.0, -20.0), landed=False)
+    guidance = Track(setpoint=Setpoint(position_ne_m=(200.0, 0.0), down_m=-20.0))
+    peak = {}
+    for mode in ("AUTO.LOITER", "OFFBOARD"):
+        ctrl, accels = None, []
+        for _ in range(100):  # 2 s
+            out = mod.respond(ResponseInput(guidance=guidance, state=state, cfg=COPTER, params=prm,
+                                            dt_s=COPTER.physics_dt_s, mode=mode), ctrl)
+            ctrl = out.ctrl
+            accels.append(math.hypot(*out.accel_ned_mps2[:2]))
+        peak[mode] = max(accels)
+    assert peak["AUTO.LOITER"] <= 2.0 + 1e-9
+    assert peak["OFFBOARD"] > 5.0  # up to g tan(MPC_TILTMAX_AIR)
