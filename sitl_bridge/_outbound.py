@@ -165,8 +165,33 @@ def command_ack(command: int, result: int, source: tuple[int, int], *, result_pa
     )
 
 
+#: Characters of one STATUSTEXT's text field (MAVLink ``STATUSTEXT.text``, char[50]).
+STATUSTEXT_CHUNK = 50
+#: PX4's longest text: ``mavlink_log_s.text`` is char[127], NUL included.
+PX4_STATUSTEXT_MAX = 126
+
+
 def statustext(severity: int, text: str) -> Message:
+    """One STATUSTEXT, the text cut to the 50-character field (``id`` 0: a single chunk)."""
     return mavlink.MAVLink_statustext_message(severity=severity, text=text.encode("ascii", "replace")[:50])
+
+
+def statustext_chunks(flavor: Flavor, severity: int, text: str, msg_id: int) -> list[Message]:
+    """The STATUSTEXT frame(s) each autopilot sends for ``text``.
+
+    - PX4 (``src/modules/mavlink/streams/STATUSTEXT.hpp`` @020a481, ``send()``): the text (up to 126 characters,
+      ``mavlink_log_s.text[127]``) goes out in 50-character chunks sharing ``id`` (``_id++`` per message, from 0,
+      wrapping at 2^16) with ``chunk_seq`` 0, 1, ...; the last chunk is zero-padded, and a text of exactly 50 k
+      characters ends with a full chunk (no empty terminator).
+    - ArduPilot (``GCS_MAVLINK::send_textv`` formats into the 50-character field): one frame, cut at 50.
+    """
+    data = text.encode("ascii", "replace")
+    if flavor != "px4":
+        return [mavlink.MAVLink_statustext_message(severity=severity, text=data[:STATUSTEXT_CHUNK])]
+    data = data[:PX4_STATUSTEXT_MAX]
+    chunks = [data[i:i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)] or [b""]
+    return [mavlink.MAVLink_statustext_message(severity=severity, text=c, id=msg_id & 0xFFFF, chunk_seq=k)
+            for k, c in enumerate(chunks)]
 
 
 def param_value(name: str, value: float, index: int, count: int) -> Message:

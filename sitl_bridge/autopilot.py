@@ -173,6 +173,7 @@ class Autopilot:
         self.params: dict[str, float] = self._default_params()
         self._param_ranges = dict(_PARAM_RANGES) | {p.name: (p.lo, p.hi) for p in self.response.PARAMS}
         self.statustexts: list[StatusText] = []
+        self._statustext_id = 0
         self.ignored_setpoints = 0
         self.guided_timeouts = 0
         self._out: list[bytes] = []
@@ -344,7 +345,9 @@ class Autopilot:
                 return
             self._said[key] = now_s
         self.statustexts.append(StatusText(now_s, severity, text))
-        self.send(out.statustext(severity, text))
+        for frame in out.statustext_chunks(self.flavor, severity, text, self._statustext_id):
+            self.send(frame)
+        self._statustext_id += 1
 
     def _on_other(self, msg: Message, now_s: float) -> None:
         kind = msg.get_type()

@@ -210,7 +210,16 @@ class Pair:
         return None if ack is None else int(ack.result)  # type: ignore[attr-defined]
 
     def texts(self, start: int = 0) -> list[str]:
-        return [m.text for m in self.since(start, "STATUSTEXT")]
+        """STATUSTEXT texts, PX4's chunks (same ``id``, ``chunk_seq`` 1, 2, ...) joined back into one."""
+        out: list[str] = []
+        last_id = None
+        for m in self.since(start, "STATUSTEXT"):
+            if m.chunk_seq > 0 and out and m.id == last_id:
+                out[-1] += m.text
+            else:
+                out.append(m.text)
+            last_id = m.id
+        return out
 
     def setpoint(self, *, pos=None, vel=None, acc=None, frame: int = mavlink.MAV_FRAME_LOCAL_NED,
                  yaw: float | None = None, target: int = 1, how: str = "whole") -> list:

@@ -291,3 +291,24 @@ def test_plane_climbing_out_after_take_off_reports_landed_state_takeoff(flavor, 
     start = len(pair.received)
     pair.run(2.5)
     assert {m.landed_state for m in pair.since(start, "EXTENDED_SYS_STATE")} == {mavlink.MAV_LANDED_STATE_IN_AIR}
+
+
+def test_statustext_is_chunked_like_px4_and_cut_like_ardupilot():
+    # PX4 (streams/STATUSTEXT.hpp): 50-character chunks sharing an id, chunk_seq 0, 1, ...; ArduPilot: one frame
+    # of at most 50 characters. A denied OFFBOARD request says why in more than 50 characters.
+    px4 = Pair("px4", "copter")
+    px4.px4_airborne(20.0)
+    start = len(px4.received)
+    assert px4.result(SET_MODE, 129, 6) == DENIED
+    frames = px4.since(start, "STATUSTEXT")
+    reason = px4.ap.statustexts[-1].text
+    assert len(reason) > 50
+    assert [f.chunk_seq for f in frames] == list(range(len(frames))) and len(frames) == math.ceil(len(reason) / 50)
+    assert len({f.id for f in frames}) == 1
+    assert px4.texts(start) == [reason]
+    ardu = Pair("ardupilot", "copter")
+    start = len(ardu.received)
+    assert ardu.result(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, 20.0) == DENIED  # not in GUIDED
+    ardu.result(SET_MODE, 1, 99)  # no such mode
+    frames = ardu.since(start, "STATUSTEXT")
+    assert frames and all(len(f.text) <= 50 and f.chunk_seq == 0 for f in frames)
