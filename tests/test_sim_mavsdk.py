@@ -170,7 +170,7 @@ async def test_mavsdk_usual_flow_set_setpoint_then_start_at_once_enters_offboard
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
         await _healthy(tel)
         assert (await tel.landed_state()) == LandedState.ON_GROUND
-        await act.set_takeoff_altitude(10.0)
+        await act.set_takeoff_altitude(25.0)  # a climb of about 8 s (0.8 s of wall time) to watch
         await act.arm()
         await act.takeoff()
         climbing: list[float] = []
@@ -179,12 +179,12 @@ async def test_mavsdk_usual_flow_set_setpoint_then_start_at_once_enters_offboard
             # (MAVSDK's cached flight mode still says HOLD from before the take-off: watch the altitude)
             if (await tel.landed_state()) == LandedState.TAKING_OFF and sim.state.altitude_m > 2.0:
                 climbing.append(sim.state.altitude_m)
-            return (await tel.position()).relative_altitude_m > 9.0 and (await tel.flight_mode()) == FlightMode.HOLD
+            return (await tel.position()).relative_altitude_m > 24.0 and (await tel.flight_mode()) == FlightMode.HOLD
         await _wait_for(climbing_out, 20.0, "take-off to hold", every_s=0.02)
         assert climbing, "no TAKEOFF landed state during the climb"
         await _wait_for(lambda: _is(tel.landed_state(), LandedState.IN_AIR), 5.0, "IN_AIR after the take-off")
         # the usual MAVSDK flow: no pause between the first setpoint and start()
-        await off.set_position_velocity_ned(PositionNedYaw(5.0, 0.0, -10.0, 0.0), VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+        await off.set_position_velocity_ned(PositionNedYaw(5.0, 0.0, -25.0, 0.0), VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
         await off.start()  # raises OffboardError(COMMAND_DENIED) if refused
         await _wait_for(lambda: _is(tel.flight_mode(), FlightMode.OFFBOARD), 3.0, "OFFBOARD in telemetry")
         assert sim.mode == "OFFBOARD"
