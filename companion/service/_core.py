@@ -18,15 +18,22 @@ altitude beyond the ``[failsafe]`` limits (the divergence failsafe), after askin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from companion.dynamics import VehicleLimits
 from companion.errors import ScenarioError
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, OFFBOARD_MODE
 from companion.planner._types import MovingTarget, Plan, Scenario, StartState, TargetCircle
 from companion.planner._validate import validate_scenario
-from companion.service._config import ServiceConfig
+from companion.service._autopilot_limits import (
+    cap_violations,
+    decode_param_value,
+    limits_from_params,
+    parameter_names,
+)
+from companion.service._config import ServiceConfig, check_plannable
 from companion.service._events import (
     CommandAckIn,
     CommandRequest,
@@ -37,19 +44,31 @@ from companion.service._events import (
     InEvent,
     LocalPosition,
     OutCommand,
+    ParamValue,
     SendCommand,
     SendCommandAck,
+    SendCommandInt,
     SendHeartbeat,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
     SendTimesync,
     TimesyncIn,
 )
-from companion.service._executors import ExecInput, Executor, LinkTarget, Progress, executor_for, planning_limits
+from companion.service._executors import (
+    ExecInput,
+    Executor,
+    LinkTarget,
+    Progress,
+    cruise_param,
+    executor_for,
+    planning_limits,
+)
 from companion.service._offboard import STREAMING_STATES, ControlEvent, ControlState, next_state
 from companion.service._requests import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
+    MAV_RESULT_TEMPORARILY_REJECTED,
     OrbitRequest,
     RequestRefused,
     StopRequest,
@@ -115,6 +134,9 @@ _SPEED_TOLERANCE = 0.02
 #: this many in a row that agree are a real jump of the vehicle's clock.
 _TIMESYNC_TOLERANCE_S = 0.25
 _TIMESYNC_JUMP_COUNT = 5
+#: PARAM_REQUEST_READ rounds (one a second) before an unanswered limit parameter counts as missing
+_PARAM_ATTEMPTS = 3
+_PARAM_PERIOD_S = 1.0
 
 
 def _at_speed(sp: Setpoint, speed_mps: float) -> Setpoint:
@@ -126,12 +148,12 @@ def _at_speed(sp: Setpoint, speed_mps: float) -> Setpoint:
     return Setpoint(sp.t_s, sp.position_ned_m, (vn * speed_mps / speed, ve * speed_mps / speed, vd), sp.accel_ned_mps2)
 
 
-def _speed_into_limits(sp: Setpoint, limits: object) -> Setpoint:
+def _speed_into_limits(sp: Setpoint, limits: VehicleLimits) -> Setpoint:
     """A start a hair outside [v_min, v_max] (rounding, a measured 19.9 m/s of a plane at v_min = 20) is put on
     the bound so the planner does not refuse it; anything further out is left for the planner to refuse."""
     vn, ve, vd = sp.velocity_ned_mps
     speed = math.hypot(vn, ve)
-    lo, hi = limits.v_min_mps, limits.v_max_mps  # type: ignore[attr-defined]
+    lo, hi = limits.v_min_mps, limits.v_max_mps
     target = speed
     if lo > 0 and lo * (1 - _SPEED_TOLERANCE) <= speed < lo:
         target = lo
@@ -245,6 +267,14 @@ class CompanionCore:
         self._expected_solve_wall_s = config.expected_solve_s
         self._clock_offset_s: float | None = None
         self._timesync_outliers: list[float] = []
+        #: the autopilot's limit parameters (see _autopilot_limits): asked once its flavour and kind are known
+        self.params: dict[str, float] = {}
+        self._param_names: tuple[str, ...] = ()
+        self._param_rounds = 0
+        self._param_next_s = -math.inf
+        self.limits_ready = config.limits_source == "config"  # requests wait for autopilot-sourced limits
+        self.limits_read = False
+        self.limit_problems: list[str] = []
         self._intervals_requested_s = -math.inf
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
@@ -305,9 +335,24 @@ class CompanionCore:
             self.vehicle = on_home(v, event)
         elif isinstance(event, TimesyncIn):
             out += self._on_timesync(event, now_s)
+        elif isinstance(event, ParamValue):
+            if not self.limits_read and v.flavor is not None and v.kind is not None and \
+                    event.param_id in parameter_names(v.flavor, v.kind):
+                self.params[event.param_id] = decode_param_value(v.flavor or "", event.value, event.param_type)
+            out += self._on_param(event)
         elif isinstance(event, CommandAckIn):
             out += self._on_ack(event, now_s)
         return out
+
+    def _on_param(self, ev: ParamValue) -> list[Output]:
+        """The airspeed a fixed-wing will fly (PX4: FW_AIRSPD_TRIM), read from the autopilot for its plans."""
+        name = cruise_param(self.vehicle.flavor, self.vehicle.kind)
+        if name is None or ev.param_id != name or not (math.isfinite(ev.value) and ev.value > 0):
+            return []
+        if self.cruise_mps != ev.value:
+            self.cruise_mps = ev.value
+            return [Log("info", "limits", f"{name} = {ev.value:g} m/s: fixed-wing plans are made at that speed")]
+        return []
 
     def _on_timesync(self, ev: TimesyncIn, now_s: float) -> list[Output]:
         now_ns = int(now_s * 1e9)
@@ -391,6 +436,13 @@ class CompanionCore:
             self.last_refusal = exc.reason
             return [SendCommandAck(cmd.command, exc.result, cmd.source_system, cmd.source_component),
                     *self._say(SEV_WARNING, "warn", "request", f"refused: {exc.reason}")]
+        if isinstance(req, OrbitRequest) and (self.limit_problems or not self.limits_ready):
+            why = self.limit_problems[0] if self.limit_problems else "reading the autopilot's limits"
+            result = MAV_RESULT_DENIED if self.limit_problems else MAV_RESULT_TEMPORARILY_REJECTED
+            self.stats.requests_denied += 1
+            self.last_refusal = why
+            return [SendCommandAck(cmd.command, result, cmd.source_system, cmd.source_component),
+                    *self._say(SEV_WARNING, "warn", "request", f"refused: {why}")]
         if isinstance(req, OrbitRequest):
             # the planner's own check of the very problem it will get, before ACCEPTED: a request is never
             # accepted and then refused by the planner for its input (a solve that finds no plan still can)
@@ -563,12 +615,12 @@ class CompanionCore:
         self.stats.plans_failed += 1
         keep = "holding the current circle" if self.state is ControlState.ACTIVE else "not taking control"
         out = self._fire(ControlEvent.PLAN_FAILED, now_s)
-        return out + self._say(SEV_ERROR, "error", "plan", f"{reason[:40]}; {keep}", log_text=f"{reason}; {keep}")
+        return out + self._say(SEV_ERROR, "error", "plan", f"{reason[:80]}; {keep}", log_text=f"{reason}; {keep}")
 
     # ------------------------------------------------------------------ timers
     def on_setpoint_timer(self, now_s: float) -> list[Output]:
         """Every setpoint period: link and flight checks, mode request, replan policy, one setpoint."""
-        out: list[Output] = self.resend_due(now_s)
+        out: list[Output] = self.resend_due(now_s) + self._param_tick(now_s)
         v = self.vehicle
         if self.state is not ControlState.IDLE:
             # while only planning (not streaming) a late position is no danger: it is checked again when the
@@ -601,21 +653,76 @@ class CompanionCore:
         if self.state is ControlState.ACTIVE:
             diverged = self._divergence(now_s)
             if diverged:
-                return diverged
+                return out + diverged
             out += self._replan_policy(now_s)
             out += self._arrival(now_s)
         if self.streaming:
             out += self._emit_setpoint(now_s)
         return out
 
+    # ------------------------------------------------------------------ limits from the autopilot
+    def _param_tick(self, now_s: float) -> list[Output]:
+        """Ask for the autopilot's limit parameters (once its flavour and kind are known), a round a second,
+        three rounds at most; then settle the limits (``limits.source``) and check them against the caps."""
+        v = self.vehicle
+        if self.limits_read or v.flavor is None or v.kind is None or v.system_id is None or now_s < self._param_next_s:
+            return []
+        if not self._param_names:
+            self._param_names = parameter_names(v.flavor, v.kind)
+        missing = [n for n in self._param_names if n not in self.params]
+        if self._param_rounds >= _PARAM_ATTEMPTS or not missing or not self._param_names:
+            return self._settle_limits(now_s)
+        self._param_rounds += 1
+        self._param_next_s = now_s + _PARAM_PERIOD_S
+        out: list[Output] = [SendParamRequestRead(v.system_id, self.cfg.target_component, n) for n in missing]
+        if self._param_rounds == 1:
+            out.append(Log("info", "limits", f"reading {', '.join(missing)} from the autopilot"))
+        return out
+
+    def _settle_limits(self, now_s: float) -> list[Output]:
+        from companion.errors import ConfigError
+
+        v = self.vehicle
+        assert v.flavor is not None and v.kind is not None
+        self.limits_read = True
+        out: list[Output] = []
+        got = ", ".join(f"{k} = {x:g}" for k, x in sorted(self.params.items())) or "none"
+        out.append(Log("info", "limits", f"autopilot parameters: {got}"))
+        if self.cfg.limits_source == "autopilot":
+            try:
+                limits, sources, warnings = limits_from_params(v.flavor, v.kind, self.params, self.cfg.limits)
+                check_plannable(limits)
+            except ConfigError as exc:
+                self.limit_problems = [f"limits from the autopilot refused: {exc}"]
+                return out + self._say(SEV_ERROR, "error", "limits", "autopilot limits unusable",
+                                       log_text=self.limit_problems[0])
+            for w in warnings:
+                out.append(Log("warn", "limits", w))
+            for src in sources:
+                value = getattr(limits, src.field)
+                out.append(Log("info", "limits", f"limits.{src.field} = {value} from {src.source}"))
+            self.cfg = replace(self.cfg, limits=limits)
+            self._executor = None  # (re)made with the new limits on next use
+            self.limits_ready = True
+            return out
+        problems = cap_violations(self.cfg.limits, v.flavor, v.kind, self.params)
+        if not self.params and self._param_names:
+            out.append(Log("warn", "limits", "the autopilot answered none of "
+                                             f"{', '.join(self._param_names)}: configured limits not checked"))
+        if problems:
+            self.limit_problems = problems
+            for pr in problems:
+                out += self._say(SEV_ERROR, "error", "limits", "limit above the autopilot's cap",
+                                 log_text=f"{pr}: requests refused until [limits] is fixed (or source = "
+                                          "\"autopilot\")")
+        return out
+
     def _arrival(self, now_s: float) -> list[Output]:
         """"Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
         the circle; a plan whose clock ran out with the vehicle elsewhere is said so, once."""
-        if self.arrival_s is None or self._arrived_logged or self.request is None:
-            return []
-        # a path-indexed executor (fixed-wing) knows where along the plan the vehicle is; otherwise the plan's clock
-        ended = now_s >= self.arrival_s or (self.progress is not None and self.progress.on_circle)
-        if not ended:
+        ended = self.progress.on_circle if self.progress is not None else \
+            self.arrival_s is not None and now_s >= self.arrival_s  # (path executors: by arc length, not time)
+        if self.arrival_s is None or not ended or self._arrived_logged or self.request is None:
             return []
         p, centre = self.vehicle.position_ned_m, self._planned_centre
         if p is None or centre is None:
@@ -653,8 +760,12 @@ class CompanionCore:
         p = self.vehicle.position_ned_m
         if p is None or self.schedule.empty:
             return []
-        path = self._path_near(now_s)
-        xt = distance_to_path_m(path[:, :2], (p[0], p[1]))
+        pr = self.progress
+        if getattr(self.executor, "path_indexed", False) and pr is not None and math.isfinite(pr.cross_track_m):
+            xt = abs(pr.cross_track_m)  # a path-indexed executor's own geometric cross-track (it may run ahead
+        else:  # of or behind the clock without leaving the path)
+            path = self._path_near(now_s)
+            xt = distance_to_path_m(path[:, :2], (p[0], p[1]))
         d_alt = abs(p[2] - self.schedule.setpoint_at(now_s).position_ned_m[2])
         self.cross_track_m, self.altitude_error_m = xt, d_alt
         cfg = self.cfg
@@ -744,6 +855,9 @@ class CompanionCore:
                     SendCommand(sysid, comp, MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_EXTENDED_SYS_STATE, 5e5, 0, 0, 0, 0, 0))]
             if v.home is None:
                 out.append(SendCommand(sysid, comp, MAV_CMD_REQUEST_MESSAGE, (MSG_HOME_POSITION, 0, 0, 0, 0, 0, 0)))
+        name = cruise_param(v.flavor, v.kind)
+        if name is not None and self.cruise_mps is None and v.system_id is not None:
+            out.append(SendParamRequestRead(v.system_id, self.cfg.target_component, name))  # until answered
         return out
 
     # ------------------------------------------------------------------ stop
@@ -784,7 +898,7 @@ class CompanionCore:
             out.append(Log("info", "state", f"{old.name} -> {self.state.name} on {event.name}"))
         return out
 
-    def _start_resend(self, kind: str, cmd: OutCommand, now_s: float) -> None:
+    def _start_resend(self, kind: str, cmd: SendCommand | SendCommandInt, now_s: float) -> None:
         self.resend, self._resend_kind = Resend(cmd, now_s, self.cfg.mode_switch_timeout_s), kind
 
     def _start_hold(self, now_s: float) -> list[Output]:
@@ -812,7 +926,7 @@ class CompanionCore:
         again = r.due(now_s)
         return [again] if again is not None else []
 
-    def _mode_command(self, *, offboard: bool, now_s: float = 0.0) -> OutCommand:
+    def _mode_command(self, *, offboard: bool, now_s: float = 0.0) -> SendCommand | SendCommandInt:
         own = self.executor.mode_command(self._exec_input(now_s), offboard=offboard)
         if own is not None:  # (ArduPlane: DO_REPOSITION to the safe loiter point; LOITER is 12, not 5)
             return own
@@ -827,4 +941,5 @@ class CompanionCore:
         return SendCommand(v.system_id or 1, self.cfg.target_component, MAV_CMD_DO_SET_MODE, params)
 
     def _say(self, severity: int, level: str, kind: str, text: str, *, log_text: str | None = None) -> list[Output]:
-        return [SendStatusText(severity, f"companion: {text}"[:50]), Log(level, kind, log_text or text)]
+        # up to 126 characters, sent in MAVLink 2 chunks (companion.service._statustext), not cut at 50
+        return [SendStatusText(severity, f"companion: {text}"), Log(level, kind, log_text or text)]

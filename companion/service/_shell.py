@@ -30,6 +30,8 @@ from companion.service._events import (
     LocalPosition,
     SendCommand,
     SendCommandAck,
+    SendCommandInt,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
 )
@@ -146,8 +148,7 @@ class CompanionService:
             self.codec.system_id = self.core.vehicle.system_id
 
     def _authenticate(self, p: Any) -> None:
-        if not p.authenticated:
-            p.authenticated = True
+        if self.peer_table.authenticate(p):
             add = getattr(self.transport, "add_peer", None)
             if add is not None and isinstance(p.address, tuple):
                 add(p.address)
@@ -190,11 +191,10 @@ class CompanionService:
                                          centre_ne_m=o.centre_ne_m, radius_m=o.radius_m, direction=o.direction)
             else:
                 try:
-                    data = self.codec.encode(o)
+                    self._route(o, reply_to)
                 except LocalProtocolError as exc:
                     self._log(Log("error", "codec", str(exc)), now)
                     continue
-                self._route(o, data, reply_to)
                 if isinstance(o, SendSetpoint):
                     self.setpoint_times_s.append((self.core.stream_session, now))
                     if self.keep_setpoints:
@@ -204,24 +204,26 @@ class CompanionService:
                                                position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
                                                accel_ned_mps2=o.accel_ned_mps2, session=self.core.stream_session)
 
-    def _route(self, o: Output, data: bytes, reply_to: Any) -> None:
+    def _route(self, o: Any, reply_to: Any) -> None:
         """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
-        autopilot and the authenticated peers."""
+        autopilot and the authenticated peers. What goes to a ground station alone is numbered from the codec's
+        side sequence, so the autopilot's sequence has no gaps."""
         pinned = self.peer_table.pinned
-        if isinstance(o, SendSetpoint | SendCommand):
+        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt | SendParamRequestRead):
+            data = self.codec.encode(o)
             if pinned is not None:
                 self.transport.send_to(data, pinned)
             elif not isinstance(getattr(self.transport, "peers", None), dict):
                 self.transport.send(data)  # serial / TCP / memory: the one peer
             return
         if isinstance(o, SendCommandAck) and reply_to is not None:
-            self.transport.send_to(data, reply_to)
+            self.transport.send_to(self.codec.encode(o, side=reply_to != pinned), reply_to)
             return
-        self.transport.send(data)
+        self.transport.send(self.codec.encode(o))
         peers = getattr(self.transport, "peers", None)
         if isinstance(o, SendStatusText) and reply_to is not None and isinstance(peers, dict) and \
                 reply_to not in peers:
-            self.transport.send_to(data, reply_to)
+            self.transport.send_to(self.codec.encode(o, side=True), reply_to)
 
     def _log(self, entry: Log, now: float | None = None) -> None:
         self.events.append(entry)
@@ -304,7 +306,9 @@ class CompanionService:
         wanted = self.core.streaming and getattr(ex, "needs_deadman", False)
         frames = b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now))) if wanted and \
             not self.deadman.armed else b""
-        self.deadman.update(wanted=wanted, frames=frames, peers=tuple(getattr(self.transport, "peers", {})))
+        pinned = self.peer_table.pinned  # the autopilot (UDP: its address)
+        peers = (pinned,) if isinstance(pinned, tuple) else tuple(getattr(self.transport, "peers", {}) or ())
+        self.deadman.update(wanted=wanted, frames=frames, peers=peers)
         return outs
 
     async def _housekeeping(self) -> None:
@@ -381,13 +385,13 @@ class CompanionService:
                 await t
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
+        self.deadman.close()
         loop = asyncio.get_running_loop()
         deadline = loop.time() + 1.0
         while self.core.hold_pending and loop.time() < deadline:  # resent every 0.5 s until the HEARTBEAT shows it
             await asyncio.sleep(0.05)
             now = self.now_s()
             self._apply(self.core.resend_due(now), now)
-        self.deadman.close()
         self._kill_workers()
         await asyncio.to_thread(self.recorder.close, 0.8)
         await self.transport.close()

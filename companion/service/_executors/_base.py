@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from companion.service._events import OutCommand
+from companion.service._events import OutCommand, SendCommand, SendCommandInt
 from companion.service._schedule import ArcSegment, CircleHold, PlanSegment, Schedule, Setpoint
 from companion.service._vehicle import VehicleState
 
@@ -82,7 +82,7 @@ class Executor(Protocol):
 
     def step(self, inp: ExecInput, state: Any) -> ExecStep: ...
 
-    def mode_command(self, inp: ExecInput, *, offboard: bool) -> OutCommand | None: ...
+    def mode_command(self, inp: ExecInput, *, offboard: bool) -> SendCommand | SendCommandInt | None: ...
 
     def release(self, inp: ExecInput) -> tuple[OutCommand, ...]: ...
 
