@@ -440,6 +440,9 @@ class Autopilot:
         elif mode in ("MANUAL", "FBWA") and self.kind == "plane":
             speed = max(s.airspeed_mps, self.vcfg.limits.v_min_mps)
             self._mode_guidance = Launch(heading_rad=s.yaw_rad, speed_mps=speed, down_m=d)
+        elif mode == "LOITER" and self.kind == "plane" and self.flavor == "ardupilot":
+            # simfw hook: ArduPlane ModeLoiter::_enter -> do_loiter_at_location(): WP_LOITER_RAD round here
+            self._mode_guidance = self._plane_guided_entry()
         else:  # AUTO.LOITER, LOITER, CIRCLE, STABILIZE, ALT_HOLD, BRAKE, OFFBOARD's fallback
             self._mode_guidance = self._hold()
         if mode not in ("GUIDED", "POSCTL.ORBIT"):
@@ -449,7 +452,7 @@ class Autopilot:
             self._guided_takeoff = False
 
     def _plane_guided_entry(self) -> Circle:
-        """ArduPlane ModeGuided::_enter: loiter (WP_LOITER_RAD, clockwise) round where the plane is (simfw hook)."""
+        """ArduPlane GUIDED/LOITER entry: loiter WP_LOITER_RAD clockwise round where the plane is (simfw hook)."""
         s = self.state
         if self.config.response == "ideal" or "WP_LOITER_RAD" not in self.params:
             return hold_circle(s, self.vcfg)

@@ -121,8 +121,12 @@ def test_px4_plane_orbit_flies_the_circle_and_refuses_one_too_tight():
 
 
 def test_item6_plane_tracks_a_500m_circle_fed_over_mavlink_at_20hz():
-    """Thesis limits, PX4 offboard, pos+vel+acc setpoints at 20 Hz, one lap; no wind."""
-    pair = Pair("px4", "plane", limits=DEFAULT_THESIS_LIMITS)
+    """Thesis limits, PX4 offboard, pos+vel+acc setpoints at 20 Hz, one lap; no wind.
+
+    The planner's setpoint pipeline, so the ideal tracker: PX4's own fixed-wing offboard (the default
+    response) flies a time-indexed stream 5-9 m off, as the real one did (issue 12: 7.1 m on the first lap).
+    """
+    pair = Pair("px4", "plane", limits=DEFAULT_THESIS_LIMITS, response="ideal")
     pair.px4_airborne(80.0)
     s = pair.ap.state
     speed = 25.0
@@ -234,7 +238,8 @@ def test_ardupilot_plane_reposition_loiters_about_the_point():
         round(lat * 1e7), round(home.lon_deg * 1e7), 70.0))
     assert [m.result for m in new if m.get_type() == "COMMAND_ACK"] == [ACCEPTED]
     assert pair.ap.mode == "GUIDED"
-    pair.run(250.0, every_s=0.5)
+    # the thesis plane banks at most 7.3 deg: L1 needs about 300 s to capture a 650 m loiter from LOITER's own
+    pair.run(400.0, every_s=0.5)
     errs = []
     # ArduPlane's L1 loiters radius * EAS2TAS^2 (AP_L1_Control::loiter_radius; ISA density at 70 m above home)
     radius = 650.0 / (1.0 - 2.25577e-5 * (home.alt_m + 70.0)) ** 4.2559

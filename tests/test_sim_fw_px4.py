@@ -44,6 +44,10 @@ def test_defaults_are_px4s():
                                                               accel_body_y_mps2=(-3.0, 3.0), r_min_m=500.0))
     assert px4.vehicle_param_defaults(thesis)["FW_AIRSPD_TRIM"] == 25.0
     assert px4.vehicle_param_defaults(CFG)["FW_AIRSPD_TRIM"] == 15.0
+    # ... and, banking at most atan(25^2 / 500 / g) = 7.3 deg, a period 10 sqrt(g tan 50 / 1.25) = 30.6 s
+    assert px4.vehicle_param_defaults(thesis)["NPFG_PERIOD"] == pytest.approx(
+        10.0 * math.sqrt(GRAVITY_MPS2 * math.tan(math.radians(50.0)) / (25.0 ** 2 / 500.0)), abs=0.1)
+    assert px4.vehicle_param_defaults(CFG)["NPFG_PERIOD"] == 10.0
 
 
 # --------------------------------------------------------------------------------- offboard interpretation
