@@ -45,7 +45,9 @@ when the simulator's limits exclude it, as TECS constrains its setpoint to FW_AI
 
 Not modelled: TECS as an energy controller (a first-order airspeed and altitude response stands in, see
 :mod:`sitl_bridge._fw_common`), NPFG's minimum ground speed / run-away prevention in strong wind, the altitude
-first-order hold, waypoint acceptance, gliding when no altitude is given (the altitude is held instead).
+first-order hold, waypoint acceptance, gliding when no altitude is given (the altitude is held instead), DO_CHANGE_SPEED.
+Loiters and orbits fly trim: navigator gives a fixed-wing orbit its current cruising speed, not DO_ORBIT's
+speed parameter.
 """
 
 from __future__ import annotations
@@ -336,8 +338,9 @@ def _target_for(inp: ResponseInput) -> tuple[PathTarget, float]:
         return interpret_setpoint(g.setpoint), trim
     if isinstance(g, Circle):
         point, tangent, curvature = loiter_path(s.position_ned_m[:2], g)
+        # navigator's loiter/orbit leaves cruising_speed NAN for a fixed-wing: TECS flies trim here too
         return PathTarget(kind="path", point_ne_m=point, tangent_ne=tangent, curvature_per_m=curvature,
-                          down_m=g.down_m), g.speed_mps
+                          down_m=g.down_m), trim
     if isinstance(g, Launch):
         t = (math.cos(g.heading_rad), math.sin(g.heading_rad))
         return PathTarget(kind="bearing", tangent_ne=t, down_m=g.down_m), g.speed_mps

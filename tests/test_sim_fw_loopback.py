@@ -135,6 +135,8 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
                        as_int=True, frame=mavlink.MAV_FRAME_GLOBAL)
 
         c.run_until(t_start + 180.0, each=course_hold)
+        print(f"ArduPlane CHANGE_HEADING course-hold, 250 m circle: cross-track max {max(abs(e) for e in xte):.1f} m, "
+              f"mean {sum(abs(e) for e in xte) / len(xte):.1f} m")
         assert max(abs(e) for e in xte) < 10.7  # real ArduPlane SITL, circle: 10.7 m max, 8.4 m mean
         assert sum(abs(e) for e in xte) / len(xte) < 8.4
         assert c.mode == 15  # GUIDED throughout
@@ -156,6 +158,7 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
             math.hypot(cl.pos[0] - n0, cl.pos[1] - e0 - 1200.0)) if cl.t_s > t_rep + 140.0 else None)
         # L1 loiters radius * EAS2TAS^2 (ISA at 60 m above the sim's home, 488 m AMSL): 300 / 0.9484 = 316.3 m
         expected = 300.0 / (1.0 - 2.25577e-5 * (home.alt_m + 60.0)) ** 4.2559
+        print(f"ArduPlane DO_REPOSITION 300 m: loiter radius {min(radii):.1f}..{max(radii):.1f} m (L1: {expected:.1f})")
         assert radii and max(abs(r - expected) for r in radii) < 5.0
         assert c.pos[2] == pytest.approx(-60.0, abs=2.0)
 
@@ -199,5 +202,7 @@ def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request)
         assert c.ack_of(mavlink.MAV_CMD_DO_SET_MODE) == mavlink.MAV_RESULT_ACCEPTED
         c.run_until(t0 + 200.0, each=probe)
         assert c.mode == 6 << 16  # OFFBOARD
+        print(f"PX4 nearest-point probe, 200 m circle: radius error mean {sum(errs) / len(errs):+.1f} m, "
+              f"max {max(abs(e) for e in errs):.1f} m, speed {sum(speeds) / len(speeds):.1f} m/s")
         assert max(abs(e) for e in errs) < 8.0  # issue 12, real PX4: 8.0 m max
         assert sum(speeds) / len(speeds) == pytest.approx(15.0, abs=0.3)  # FW_AIRSPD_TRIM, not the 20 streamed
