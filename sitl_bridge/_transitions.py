@@ -33,7 +33,6 @@ except ImportError:  # Python 3.10
         def __str__(self) -> str:
             return str(self.value)
 
-from companion.errors import CompanionError
 from companion.modes import Flavor, VehicleKind
 
 __all__ = [
@@ -50,8 +49,12 @@ __all__ = [
 ]
 
 
-class TransitionDenied(CompanionError):
-    """The event is not allowed in this state; ``reason`` is a short human-readable line."""
+class TransitionDenied(Exception):
+    """The event is not allowed in this state; ``reason`` is a short human-readable line.
+
+    Not part of the product's error tree (:mod:`companion.errors`): the simulated autopilot turns it into a
+    COMMAND_ACK DENIED and a STATUSTEXT and never lets it out.
+    """
 
     def __init__(self, reason: str) -> None:
         self.reason = reason

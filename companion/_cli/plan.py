@@ -33,7 +33,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, metavar="N",
                         help="--batch: plan in a local pool of N processes (default: in this process; 0 also means that)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:8786",
-                        help="--batch: plan on this Dask distributed scheduler (needs companion[study])")
+                        help="--batch: plan on this Dask distributed scheduler (needs companion-guidance[study])")
 
 
 def _open(path: str) -> BinaryIO:

@@ -134,12 +134,13 @@ def _centre(cmd: CommandRequest, vehicle: VehicleState) -> tuple[float, float]:
 def _check_vehicle(v: VehicleState, *, altitude_min_m: float, now_s: float, position_timeout_s: float) -> None:
     if v.flavor is None:
         raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED, "no autopilot heartbeat yet")
-    if v.flavor == "ardupilot" and v.kind == "plane":
-        raise RequestRefused(MAV_RESULT_UNSUPPORTED,
-                             "ArduPlane ignores LOCAL_NED setpoints: use its own orbit")
     if not v.armed:
         raise RequestRefused(MAV_RESULT_DENIED, "vehicle disarmed")
     if not v.airborne(altitude_min_m=altitude_min_m):
+        if v.landed_state in (3, 4):  # MAV_LANDED_STATE_TAKEOFF, _LANDING: in the air, but near the ground
+            what = "taking off" if v.landed_state == 3 else "landing"
+            raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED,
+                                 f"vehicle {what} at {v.altitude_m:.0f} m, below {altitude_min_m:g} m")
         raise RequestRefused(MAV_RESULT_DENIED, "vehicle landed (not airborne)")
     if v.position_age_s(now_s) > position_timeout_s:
         raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED, "no fresh position")

@@ -22,7 +22,7 @@ import math
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 
-from companion.service._events import CommandRequest, SendCommand
+from companion.service._events import CommandRequest, OutCommand
 
 __all__ = ["DEFAULT_RESEND_PERIOD_S", "RecentRequests", "Resend", "request_key"]
 
@@ -34,14 +34,14 @@ DEFAULT_WINDOW_S = 5.0
 class Resend:
     """One command being repeated until ``done`` or ``timeout_s`` after ``first_s``."""
 
-    command: SendCommand
+    command: OutCommand  # a mode command (COMMAND_LONG), or an executor's own (ArduPlane: DO_REPOSITION)
     first_s: float
     timeout_s: float
     period_s: float = DEFAULT_RESEND_PERIOD_S
     last_s: float = -math.inf
     sent: int = 0
 
-    def due(self, now_s: float) -> SendCommand | None:
+    def due(self, now_s: float) -> OutCommand | None:
         """The command if it is time to (re)send it, else None."""
         if now_s - self.last_s >= self.period_s - 1e-9:
             self.last_s = now_s

@@ -30,9 +30,12 @@ from companion.service._events import (
     LocalPosition,
     SendCommand,
     SendCommandAck,
+    SendCommandInt,
+    SendParamRequestRead,
     SendSetpoint,
     SendStatusText,
 )
+from companion.service._executors._deadman import Deadman
 from companion.service._offboard import ControlState
 from companion.service._peers import Counters, LinkGuard, PeerTable
 from companion.service._ratelimit import PerSender
@@ -93,6 +96,7 @@ class CompanionService:
         self.events: list[Log] = []
         self.ready = asyncio.Event()
         self.stop_reason = "SIGTERM"
+        self.deadman = Deadman()  # ArduPlane's heading mode outlives us: a separate process releases it
 
     # ------------------------------------------------------------------ clock
     def now_s(self) -> float:
@@ -144,8 +148,7 @@ class CompanionService:
             self.codec.system_id = self.core.vehicle.system_id
 
     def _authenticate(self, p: Any) -> None:
-        if not p.authenticated:
-            p.authenticated = True
+        if self.peer_table.authenticate(p):
             add = getattr(self.transport, "add_peer", None)
             if add is not None and isinstance(p.address, tuple):
                 add(p.address)
@@ -188,11 +191,10 @@ class CompanionService:
                                          centre_ne_m=o.centre_ne_m, radius_m=o.radius_m, direction=o.direction)
             else:
                 try:
-                    data = self.codec.encode(o)
+                    self._route(o, reply_to)
                 except LocalProtocolError as exc:
                     self._log(Log("error", "codec", str(exc)), now)
                     continue
-                self._route(o, data, reply_to)
                 if isinstance(o, SendSetpoint):
                     self.setpoint_times_s.append((self.core.stream_session, now))
                     if self.keep_setpoints:
@@ -202,24 +204,26 @@ class CompanionService:
                                                position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
                                                accel_ned_mps2=o.accel_ned_mps2, session=self.core.stream_session)
 
-    def _route(self, o: Output, data: bytes, reply_to: Any) -> None:
+    def _route(self, o: Any, reply_to: Any) -> None:
         """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
-        autopilot and the authenticated peers."""
+        autopilot and the authenticated peers. What goes to a ground station alone is numbered from the codec's
+        side sequence, so the autopilot's sequence has no gaps."""
         pinned = self.peer_table.pinned
-        if isinstance(o, SendSetpoint | SendCommand):
+        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt | SendParamRequestRead):
+            data = self.codec.encode(o)
             if pinned is not None:
                 self.transport.send_to(data, pinned)
             elif not isinstance(getattr(self.transport, "peers", None), dict):
                 self.transport.send(data)  # serial / TCP / memory: the one peer
             return
         if isinstance(o, SendCommandAck) and reply_to is not None:
-            self.transport.send_to(data, reply_to)
+            self.transport.send_to(self.codec.encode(o, side=reply_to != pinned), reply_to)
             return
-        self.transport.send(data)
+        self.transport.send(self.codec.encode(o))
         peers = getattr(self.transport, "peers", None)
         if isinstance(o, SendStatusText) and reply_to is not None and isinstance(peers, dict) and \
                 reply_to not in peers:
-            self.transport.send_to(data, reply_to)
+            self.transport.send_to(self.codec.encode(o, side=True), reply_to)
 
     def _log(self, entry: Log, now: float | None = None) -> None:
         self.events.append(entry)
@@ -296,6 +300,17 @@ class CompanionService:
                 delay = 0.0
             await asyncio.sleep(max(delay, 0.0))
 
+    def _setpoint_tick(self, now: float) -> list[Output]:
+        outs = self.core.on_setpoint_timer(now)
+        ex = self.core.executor
+        wanted = self.core.streaming and getattr(ex, "needs_deadman", False)
+        frames = b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now))) if wanted and \
+            not self.deadman.armed else b""
+        pinned = self.peer_table.pinned  # the autopilot (UDP: its address)
+        peers = (pinned,) if isinstance(pinned, tuple) else tuple(getattr(self.transport, "peers", {}) or ())
+        self.deadman.update(wanted=wanted, frames=frames, peers=peers)
+        return outs
+
     async def _housekeeping(self) -> None:
         wd = self.notifier.watchdog_s
         period_wall = min(wd / 2 if wd else 1.0, 1.0)
@@ -336,7 +351,7 @@ class CompanionService:
             self._kill_workers()
             raise
         self._tasks = [
-            asyncio.create_task(self._every(self.cfg.setpoint_period_s, self.core.on_setpoint_timer)),
+            asyncio.create_task(self._every(self.cfg.setpoint_period_s, self._setpoint_tick)),
             asyncio.create_task(self._every(1.0 / self.cfg.heartbeat_hz, self.core.on_heartbeat_timer)),
             asyncio.create_task(self._housekeeping()),
         ]
@@ -370,6 +385,7 @@ class CompanionService:
                 await t
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
+        self.deadman.close()
         loop = asyncio.get_running_loop()
         deadline = loop.time() + 1.0
         while self.core.hold_pending and loop.time() < deadline:  # resent every 0.5 s until the HEARTBEAT shows it

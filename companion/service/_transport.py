@@ -5,13 +5,15 @@ counted in ``send_errors``), ``send_to(data, peer)``, ``await close()``, and ``p
 ``start(on_bytes, peer_aware=True)`` the callback is ``on_bytes(data, peer)`` (``peer`` the remote address, or
 the endpoint's name for serial/TCP/memory) and a UDP transport no longer learns peers on its own: the shell's
 peer table (:mod:`companion.service._peers`) decides who is a peer (``add_peer`` / ``forget_peer``), so junk
-from many source ports can never push the autopilot out. Endpoints use pymavlink's spelling:
+from many source ports can never push the autopilot out. Endpoints are parsed by :mod:`companion.endpoints`
+(pymavlink's, MAVProxy's and MAVSDK's spellings); the kinds:
 
-- ``udpin:HOST:PORT``  listen; the peer is learnt from the first datagram (as mavutil does)
-- ``udpout:HOST:PORT`` send to HOST:PORT (bound to an ephemeral local port the peer replies to)
-- ``tcp:HOST:PORT``    connect to a TCP server (e.g. ArduPilot SITL's 5760)
-- ``/dev/ttyXXX:BAUD`` serial (a POSIX tty set raw at BAUD with the standard library's termios; no pyserial)
-- ``memory:``          an in-process pair for tests (:func:`memory_pair`)
+- ``udpin``   listen on HOST:PORT; peers are learnt from what they send
+- ``udpout``  send to HOST:PORT (bound to an ephemeral local port the peer replies to)
+- ``tcp``     connect to a TCP server (e.g. ArduPilot SITL's 5760)
+- ``tcpin``   listen for TCP clients (each client a peer of its own, e.g. mavlink-router's TCP client)
+- ``serial``  a POSIX tty set raw at BAUD with the standard library's termios (no pyserial)
+- ``memory``  an in-process pair for tests (:func:`memory_pair`)
 
 OS errors are mapped to :class:`companion.errors.LinkError` here, at the boundary.
 """
@@ -21,14 +23,17 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import socket
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Protocol
 
-from companion.errors import ConfigError, LinkError
+from companion.endpoints import Endpoint, EndpointKind
+from companion.endpoints import parse_endpoint as _parse_endpoint
+from companion.errors import LinkError
 
-__all__ = ["Endpoint", "MemoryTransport", "SerialTransport", "TcpTransport", "Transport", "UdpTransport",
-           "make_transport", "memory_pair", "parse_endpoint"]
+__all__ = ["SERVICE_KINDS", "Endpoint", "MemoryTransport", "SerialTransport", "TcpServerTransport", "TcpTransport",
+           "Transport", "UdpTransport", "make_transport", "memory_pair", "parse_endpoint"]
 
 OnBytes = Callable[..., None]
 #: Receive buffer asked for on UDP sockets, bytes (the kernel caps it at net.core.rmem_max): a burst of junk
@@ -36,37 +41,13 @@ OnBytes = Callable[..., None]
 UDP_RCVBUF_BYTES = 4 << 20
 
 
-@dataclass(frozen=True, slots=True)
-class Endpoint:
-    kind: str  # "udpin" | "udpout" | "tcp" | "serial" | "memory"
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 0
+#: The endpoint kinds the service can open (``companion.endpoints`` parses every spelling of them).
+SERVICE_KINDS: tuple[EndpointKind, ...] = ("udpin", "udpout", "tcp", "tcpin", "serial", "memory")
 
 
 def parse_endpoint(text: str, *, field: str = "endpoint") -> Endpoint:
-    """Parse an endpoint string; ConfigError naming ``field`` if it is malformed."""
-    if text == "memory:":
-        return Endpoint("memory")
-    if text.startswith("/dev/"):
-        dev, _, baud = text.rpartition(":")
-        if not dev or not baud.isdigit() or int(baud) <= 0:
-            raise ConfigError(field, f"serial endpoint must be /dev/NAME:BAUD, got {text!r}")
-        if _baud_constant(int(baud)) is None:
-            raise ConfigError(field, f"baud {baud} is not a standard rate (e.g. 57600, 115200, 921600), got {text!r}")
-        return Endpoint("serial", device=dev, baud=int(baud))
-    kind, sep, rest = text.partition(":")
-    if not sep or kind not in ("udpin", "udpout", "tcp", "udp"):
-        raise ConfigError(field, f"must be udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or /dev/X:BAUD, got {text!r}")
-    host, sep, port = rest.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ConfigError(field, f"needs HOST:PORT with a port in [0, 65535], got {text!r}")
-    if kind == "udp":
-        kind = "udpin"
-    if kind != "udpin" and int(port) == 0:
-        raise ConfigError(field, f"port 0 is only valid for udpin, got {text!r}")
-    return Endpoint(kind, host=host, port=int(port))
+    """Parse an endpoint in any spelling :mod:`companion.endpoints` accepts; ConfigError naming ``field``."""
+    return _parse_endpoint(text, field=field, allow=SERVICE_KINDS)
 
 
 class Transport(Protocol):
@@ -81,42 +62,32 @@ class Transport(Protocol):
     async def close(self) -> None: ...
 
 
-class _Datagram(asyncio.DatagramProtocol):
-    def __init__(self, owner: UdpTransport) -> None:
-        self.owner = owner
-
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:  # type: ignore[override]
-        owner = self.owner
-        if owner.peer_aware:
-            owner.on_bytes(data, addr[:2])
-            return
-        if addr not in owner.peers:
-            owner.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
-            if len(owner.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
-                fixed = owner.fixed
-                old = next(a for a in owner.peers if a != fixed)
-                del owner.peers[old]
-        owner.on_bytes(data)
-
-    def error_received(self, exc: Exception) -> None:
-        self.owner.send_errors += 1
-
-
 _MAX_PEERS = 8
+#: Datagrams read per wake-up of the event loop. asyncio's datagram transport reads one per loop iteration,
+#: which a flood from another socket turns into a queue in the kernel that overflows and drops the autopilot's
+#: frames too; reading the socket dry (up to this many) keeps the kernel's buffer empty (issue 11).
+_READ_BATCH = 512
+#: ... but never for longer than this per wake-up, wall s, so a timer is never held back by more.
+_READ_BUDGET_S = 0.002
 
 
 class UdpTransport:
     """UDP ``udpin`` (listen) or ``udpout`` (send to HOST:PORT). Either way every address that has spoken to
-    us also gets every frame we send, as a MAVLink router does (a GCS talking to the companion directly)."""
+    us also gets every frame we send, as a MAVLink router does (a GCS talking to the companion directly).
+
+    A non-blocking socket read in batches from the event loop (``add_reader``), so a flood of datagrams costs
+    one wake-up per batch; with ``peer_aware`` the shell's peer table decides who the peers are."""
 
     def __init__(self, endpoint: Endpoint) -> None:
         self.endpoint = endpoint
         self.peers: dict[tuple[str, int], None] = {}
         self.fixed: tuple[str, int] | None = None
         self.send_errors = 0
+        self.recv_errors = 0
         self.on_bytes: OnBytes = lambda data, *peer: None
         self.peer_aware = False
-        self._tr: asyncio.DatagramTransport | None = None
+        self._sock: socket.socket | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
 
     @property
     def peer(self) -> str:
@@ -124,31 +95,62 @@ class UdpTransport:
 
     @property
     def local_port(self) -> int:
-        assert self._tr is not None
-        return int(self._tr.get_extra_info("sockname")[1])
+        assert self._sock is not None
+        return int(self._sock.getsockname()[1])
 
     async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
         self.on_bytes = on_bytes
         self.peer_aware = peer_aware
         loop = asyncio.get_running_loop()
         ep = self.endpoint
+        if ep.kind == "udpin":
+            local = (ep.host, ep.port)
+        else:
+            self.fixed = (ep.host, ep.port)
+            self.peers = {self.fixed: None}
+            local = ("127.0.0.1", 0) if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0)
+        sock: socket.socket | None = None
         try:
-            if ep.kind == "udpin":
-                tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=(ep.host, ep.port))
-            else:
-                self.fixed = (ep.host, ep.port)
-                self.peers = {self.fixed: None}
-                tr, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self), local_addr=("127.0.0.1", 0)
-                                                            if ep.host in ("127.0.0.1", "localhost") else ("0.0.0.0", 0))
-        except OSError as exc:
-            raise LinkError(f"cannot open {ep.kind}:{ep.host}:{ep.port}: {exc.strerror or exc}") from None
-        sock = tr.get_extra_info("socket")
-        if sock is not None:
-            import socket
-
+            info = await loop.getaddrinfo(local[0], local[1], type=socket.SOCK_DGRAM)
+            sock = socket.socket(info[0][0], socket.SOCK_DGRAM)
+            sock.setblocking(False)
             with contextlib.suppress(OSError):
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
-        self._tr = tr
+            sock.bind(info[0][4])
+        except OSError as exc:
+            if sock is not None:
+                sock.close()
+            raise LinkError(f"cannot open {ep.kind}:{ep.host}:{ep.port}: {exc.strerror or exc}") from None
+        self._sock, self._loop = sock, loop
+        loop.add_reader(sock.fileno(), self._readable)
+
+    def _readable(self) -> None:
+        sock = self._sock
+        if sock is None:
+            return
+        deadline = time.perf_counter() + _READ_BUDGET_S
+        for i in range(_READ_BATCH):
+            if i % 16 == 15 and time.perf_counter() > deadline:
+                return  # the timers' turn (the setpoint stream): the rest waits for the next wake-up
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # an ICMP error of an earlier send (port unreachable while the peer is not up yet)
+                self.recv_errors += 1
+                continue
+            self._deliver(data, (addr[0], addr[1]))
+
+    def _deliver(self, data: bytes, addr: tuple[str, int]) -> None:
+        if self.peer_aware:
+            self.on_bytes(data, addr)
+            return
+        if addr not in self.peers:
+            self.peers[addr] = None  # insertion-ordered set; every peer gets every frame (a tiny router)
+            if len(self.peers) > _MAX_PEERS:  # forget the oldest learnt one, never the configured peer
+                old = next(a for a in self.peers if a != self.fixed)
+                del self.peers[old]
+        self.on_bytes(data)
 
     def add_peer(self, addr: tuple[str, int]) -> None:
         self.peers[addr] = None
@@ -157,27 +159,30 @@ class UdpTransport:
         if addr != self.fixed:
             self.peers.pop(addr, None)
 
-    def send(self, data: bytes) -> None:
-        if self._tr is None:
-            return
-        for addr in self.peers:
-            try:
-                self._tr.sendto(data, addr)
-            except OSError:
-                self.send_errors += 1
-
-    def send_to(self, data: bytes, peer: object) -> None:
-        if self._tr is None or not isinstance(peer, tuple):
-            return
+    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
+        assert self._sock is not None
         try:
-            self._tr.sendto(data, peer)
-        except OSError:
+            self._sock.sendto(data, addr)
+        except OSError:  # a full buffer (EAGAIN) or an unreachable peer: counted, never raised
             self.send_errors += 1
 
+    def send(self, data: bytes) -> None:
+        if self._sock is None:
+            return
+        for addr in self.peers:
+            self._sendto(data, addr)
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        if self._sock is None or not isinstance(peer, tuple):
+            return
+        self._sendto(data, peer)
+
     async def close(self) -> None:
-        if self._tr is not None:
-            self._tr.close()
-            self._tr = None
+        if self._sock is not None:
+            if self._loop is not None:
+                self._loop.remove_reader(self._sock.fileno())
+            self._sock.close()
+            self._sock = None
 
 
 class TcpTransport:
@@ -230,6 +235,102 @@ class TcpTransport:
             self._writer.close()
             with contextlib.suppress(OSError):
                 await self._writer.wait_closed()
+
+
+class TcpServerTransport:
+    """TCP listener (``tcpin:HOST:PORT``): every client that connects is a peer of its own, as every UDP address is
+    for ``udpin`` (mavlink-router, MAVProxy or a GCS connect here). ``send`` goes to every client; a client whose
+    socket cannot take more (``MAX_CLIENT_BUFFER_BYTES`` queued) is dropped rather than let it hold up the rest."""
+
+    MAX_CLIENT_BUFFER_BYTES = 1 << 20
+    MAX_CLIENTS = 8
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.send_errors = 0
+        self._server: asyncio.Server | None = None
+        self._clients: dict[str, asyncio.StreamWriter] = {}
+        self._tasks: set[asyncio.Task[None]] = set()
+
+    @property
+    def peer(self) -> str:
+        return f"tcpin:{self.endpoint.host}:{self.local_port}"
+
+    @property
+    def local_port(self) -> int:
+        if self._server is not None and self._server.sockets:
+            return int(self._server.sockets[0].getsockname()[1])
+        return self.endpoint.port
+
+    async def start(self, on_bytes: OnBytes, *, peer_aware: bool = False) -> None:
+        async def client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            addr = writer.get_extra_info("peername")
+            name = f"tcp:{addr[0]}:{addr[1]}" if isinstance(addr, tuple) else f"tcp:{id(writer)}"
+            if len(self._clients) >= self.MAX_CLIENTS:
+                writer.close()
+                return
+            self._clients[name] = writer
+            try:
+                with contextlib.suppress(OSError, asyncio.IncompleteReadError):
+                    while data := await reader.read(65536):
+                        if peer_aware:
+                            on_bytes(data, name)  # type: ignore[call-arg]
+                        else:
+                            on_bytes(data)
+            finally:
+                self._clients.pop(name, None)
+                writer.close()
+
+        def spawn(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            task = asyncio.ensure_future(client(reader, writer))
+            self._tasks.add(task)
+            task.add_done_callback(self._tasks.discard)
+
+        try:
+            self._server = await asyncio.start_server(spawn, self.endpoint.host, self.endpoint.port)
+        except OSError as exc:
+            raise LinkError(f"cannot listen on tcpin:{self.endpoint.host}:{self.endpoint.port}: "
+                            f"{exc.strerror or exc}") from None
+
+    def _write(self, name: str, writer: asyncio.StreamWriter, data: bytes) -> None:
+        transport = writer.transport
+        if writer.is_closing() or transport.get_write_buffer_size() > self.MAX_CLIENT_BUFFER_BYTES:
+            self.send_errors += 1
+            writer.close()
+            self._clients.pop(name, None)
+            return
+        try:
+            writer.write(data)
+        except OSError:
+            self.send_errors += 1
+
+    def send(self, data: bytes) -> None:
+        if not self._clients:
+            self.send_errors += 1
+            return
+        for name, writer in list(self._clients.items()):
+            self._write(name, writer, data)
+
+    def send_to(self, data: bytes, peer: object) -> None:
+        writer = self._clients.get(str(peer))
+        if writer is None:
+            self.send_errors += 1
+            return
+        self._write(str(peer), writer, data)
+
+    async def close(self) -> None:
+        if self._server is not None:
+            self._server.close()
+        for writer in list(self._clients.values()):
+            writer.close()
+        for task in list(self._tasks):
+            task.cancel()
+        for task in list(self._tasks):
+            with contextlib.suppress(asyncio.CancelledError, OSError):
+                await task
+        if self._server is not None:
+            with contextlib.suppress(OSError):
+                await self._server.wait_closed()
 
 
 class MemoryTransport:
@@ -379,6 +480,8 @@ def make_transport(text: str) -> Transport:
         return UdpTransport(ep)
     if ep.kind == "tcp":
         return TcpTransport(ep)
+    if ep.kind == "tcpin":
+        return TcpServerTransport(ep)
     if ep.kind == "memory":
         return MemoryTransport()
     return SerialTransport(ep)
