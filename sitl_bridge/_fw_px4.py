@@ -40,8 +40,8 @@ NPFG_DAMPING 0.7) and the full ``p_gain * airspeed`` beyond 90 deg of error. ``F
 "FW NPFG Control" and "FW General"): NPFG_PERIOD 10 s (longer for an airframe that cannot bank 50 deg, see :func:`vehicle_param_defaults`),
 NPFG_DAMPING 0.7, NPFG_LB_PERIOD 1, NPFG_UB_PERIOD 1,
 NPFG_ROLL_TC 0.5 s, NPFG_PERIOD_SF 1.5, FW_R_LIM 50 deg, FW_T_CLMB_R_SP 3 m/s, FW_T_SINK_R_SP 2 m/s; FW_R_TC
-0.4 s (fw_att_control); FW_AIRSPD_TRIM 15 m/s (the issue's SIH runs; it is moved into the airframe's speed range
-when the simulator's limits exclude it, as TECS constrains its setpoint to FW_AIRSPD_MIN..MAX).
+0.4 s (fw_att_control); FW_AIRSPD_TRIM 15 m/s (the issue's SIH runs; the nearer bound of the airframe's speed
+range when the simulator's limits exclude it, as TECS constrains its setpoint to FW_AIRSPD_MIN..MAX).
 
 Not modelled: TECS as an energy controller (a first-order airspeed and altitude response stands in, see
 :mod:`sitl_bridge._fw_common`), NPFG's minimum ground speed / run-away prevention in strong wind, the altitude
@@ -115,15 +115,15 @@ _MIN_RADIUS_M = 0.5
 def vehicle_param_defaults(cfg: VehicleConfig) -> dict[str, float]:
     """Defaults that depend on the airframe: FW_AIRSPD_TRIM within its speed range, NPFG_PERIOD for its agility.
 
-    An airframe that cannot bank to FW_R_LIM (50 deg) at trim (the thesis plane, r_min 500 m: 7.3 deg at
-    25 m/s) gets a longer NPFG period, as PX4's tuning guide asks of slow-turning aircraft ("increase the period
+    An airframe that cannot bank to FW_R_LIM (50 deg) at trim (the thesis plane, r_min 500 m: 4.7 deg at
+    20 m/s) gets a longer NPFG period, as PX4's tuning guide asks of slow-turning aircraft ("increase the period
     if the vehicle oscillates"): scaled by sqrt(g tan(50 deg) / a_lat), so that the guidance's demand for a given
     track error keeps the same share of the acceleration the airframe has (this scaling is the simulator's).
     """
     lim = cfg.limits
-    trim = DEFAULT_TRIM_AIRSPEED_MPS
-    if not lim.v_min_mps <= trim <= lim.v_max_mps:
-        trim = cfg.cruise_speed_mps
+    # TECS constrains its airspeed setpoint to FW_AIRSPD_MIN..MAX: a 15 m/s trim outside the airframe's range is
+    # flown at the nearer bound, so that is what is served
+    trim = min(max(DEFAULT_TRIM_AIRSPEED_MPS, lim.v_min_mps), lim.v_max_mps)
     a_lat = lim.accel_lat_max_mps2
     if lim.r_min_m > 0.0:
         a_lat = min(a_lat, trim * trim / lim.r_min_m)

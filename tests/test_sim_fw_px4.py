@@ -38,15 +38,15 @@ def test_defaults_are_px4s():
     assert DEFAULTS["NPFG_PERIOD"] == 10.0 and DEFAULTS["NPFG_DAMPING"] == 0.7
     assert DEFAULTS["FW_R_LIM"] == 50.0 and DEFAULTS["FW_R_TC"] == 0.4
     assert DEFAULTS["FW_AIRSPD_TRIM"] == 15.0
-    # the thesis plane flies 20..30 m/s: a 15 m/s trim is moved to its cruise speed
+    # the thesis plane flies 20..30 m/s: TECS flies a 15 m/s trim at FW_AIRSPD_MIN, 20 m/s
     thesis = VehicleConfig(kind="plane", limits=VehicleLimits(v_min_mps=20.0, v_max_mps=30.0,
                                                               accel_body_x_mps2=(-3.0, 3.0),
                                                               accel_body_y_mps2=(-3.0, 3.0), r_min_m=500.0))
-    assert px4.vehicle_param_defaults(thesis)["FW_AIRSPD_TRIM"] == 25.0
+    assert px4.vehicle_param_defaults(thesis)["FW_AIRSPD_TRIM"] == 20.0
     assert px4.vehicle_param_defaults(CFG)["FW_AIRSPD_TRIM"] == 15.0
-    # ... and, banking at most atan(25^2 / 500 / g) = 7.3 deg, a period 10 sqrt(g tan 50 / 1.25) = 30.6 s
+    # ... and, banking at most atan(20^2 / 500 / g) = 4.7 deg, a period 10 sqrt(g tan 50 / 0.8) = 38.3 s
     assert px4.vehicle_param_defaults(thesis)["NPFG_PERIOD"] == pytest.approx(
-        10.0 * math.sqrt(GRAVITY_MPS2 * math.tan(math.radians(50.0)) / (25.0 ** 2 / 500.0)), abs=0.1)
+        10.0 * math.sqrt(GRAVITY_MPS2 * math.tan(math.radians(50.0)) / (20.0 ** 2 / 500.0)), abs=0.1)
     assert px4.vehicle_param_defaults(CFG)["NPFG_PERIOD"] == 10.0
 
 
