@@ -37,14 +37,17 @@ NPFG_DAMPING 0.7) and the full ``p_gain * airspeed`` beyond 90 deg of error. ``F
 ``roll_sp = mapLateralAccelerationToRollAngle(lateral_accel_sp)`` = ``atan(a / g)``.
 
 **Parameters** (defaults from ``src/modules/fw_mode_manager/fw_mode_manager_params.yaml`` @02a11ab, group
-"FW NPFG Control" and "FW General"): NPFG_PERIOD 10 s, NPFG_DAMPING 0.7, NPFG_LB_PERIOD 1, NPFG_UB_PERIOD 1,
+"FW NPFG Control" and "FW General"): NPFG_PERIOD 10 s (longer for an airframe that cannot bank 50 deg, see :func:`vehicle_param_defaults`),
+NPFG_DAMPING 0.7, NPFG_LB_PERIOD 1, NPFG_UB_PERIOD 1,
 NPFG_ROLL_TC 0.5 s, NPFG_PERIOD_SF 1.5, FW_R_LIM 50 deg, FW_T_CLMB_R_SP 3 m/s, FW_T_SINK_R_SP 2 m/s; FW_R_TC
-0.4 s (fw_att_control); FW_AIRSPD_TRIM 15 m/s (the issue's SIH runs; it is moved into the airframe's speed range
-when the simulator's limits exclude it, as TECS constrains its setpoint to FW_AIRSPD_MIN..MAX).
+0.4 s (fw_att_control); FW_AIRSPD_TRIM 15 m/s (the issue's SIH runs; the nearer bound of the airframe's speed
+range when the simulator's limits exclude it, as TECS constrains its setpoint to FW_AIRSPD_MIN..MAX).
 
 Not modelled: TECS as an energy controller (a first-order airspeed and altitude response stands in, see
 :mod:`sitl_bridge._fw_common`), NPFG's minimum ground speed / run-away prevention in strong wind, the altitude
-first-order hold, waypoint acceptance, gliding when no altitude is given (the altitude is held instead).
+first-order hold, waypoint acceptance, gliding when no altitude is given (the altitude is held instead), DO_CHANGE_SPEED.
+Loiters and orbits fly trim: navigator gives a fixed-wing orbit its current cruising speed, not DO_ORBIT's
+speed parameter.
 """
 
 from __future__ import annotations
@@ -110,12 +113,23 @@ _MIN_RADIUS_M = 0.5
 
 
 def vehicle_param_defaults(cfg: VehicleConfig) -> dict[str, float]:
-    """Defaults that depend on the airframe: FW_AIRSPD_TRIM within the simulator's speed range."""
+    """Defaults that depend on the airframe: FW_AIRSPD_TRIM within its speed range, NPFG_PERIOD for its agility.
+
+    An airframe that cannot bank to FW_R_LIM (50 deg) at trim (the thesis plane, r_min 500 m: 4.7 deg at
+    20 m/s) gets a longer NPFG period, as PX4's tuning guide asks of slow-turning aircraft ("increase the period
+    if the vehicle oscillates"): scaled by sqrt(g tan(50 deg) / a_lat), so that the guidance's demand for a given
+    track error keeps the same share of the acceleration the airframe has (this scaling is the simulator's).
+    """
     lim = cfg.limits
-    trim = DEFAULT_TRIM_AIRSPEED_MPS
-    if not lim.v_min_mps <= trim <= lim.v_max_mps:
-        trim = cfg.cruise_speed_mps
-    return {"FW_AIRSPD_TRIM": float(trim)}
+    # TECS constrains its airspeed setpoint to FW_AIRSPD_MIN..MAX: a 15 m/s trim outside the airframe's range is
+    # flown at the nearer bound, so that is what is served
+    trim = min(max(DEFAULT_TRIM_AIRSPEED_MPS, lim.v_min_mps), lim.v_max_mps)
+    a_lat = lim.accel_lat_max_mps2
+    if lim.r_min_m > 0.0:
+        a_lat = min(a_lat, trim * trim / lim.r_min_m)
+    ratio = GRAVITY_MPS2 * math.tan(math.radians(50.0)) / max(a_lat, 1e-3)
+    period = 10.0 * math.sqrt(ratio) if ratio > 1.0 else 10.0
+    return {"FW_AIRSPD_TRIM": float(trim), "NPFG_PERIOD": round(min(period, 100.0), 1)}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -324,8 +338,9 @@ def _target_for(inp: ResponseInput) -> tuple[PathTarget, float]:
         return interpret_setpoint(g.setpoint), trim
     if isinstance(g, Circle):
         point, tangent, curvature = loiter_path(s.position_ned_m[:2], g)
+        # navigator's loiter/orbit leaves cruising_speed NAN for a fixed-wing: TECS flies trim here too
         return PathTarget(kind="path", point_ne_m=point, tangent_ne=tangent, curvature_per_m=curvature,
-                          down_m=g.down_m), g.speed_mps
+                          down_m=g.down_m), trim
     if isinstance(g, Launch):
         t = (math.cos(g.heading_rad), math.sin(g.heading_rad))
         return PathTarget(kind="bearing", tangent_ne=t, down_m=g.down_m), g.speed_mps
