@@ -224,15 +224,17 @@ async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
 
 
 async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: float, speed_mps: float,
-                         *, steady_s: float = 3.0, timeout_s: float = 600.0, tol_m: float = 5.0) -> None:
-    """Until the vehicle has been within ``tol_m`` of the circle at +-1 m/s of ``speed_mps`` for ``steady_s``."""
+                         *, steady_s: float = 3.0, timeout_s: float = 600.0, tol_m: float = 5.0,
+                         speed_tol_mps: float = 1.0) -> None:
+    """Until the vehicle has been within ``tol_m`` of the circle at +-``speed_tol_mps`` of ``speed_mps`` for
+    ``steady_s``."""
     tm = fl.tm
     steady: dict[str, float | None] = {"since": None}
 
     def on_circle() -> bool:
         p, v = tm.position_ned_m, tm.velocity_ned_mps
         good = abs(math.hypot(p[0] - centre_ne[0], p[1] - centre_ne[1]) - radius_m) < tol_m and \
-            abs(math.hypot(v[0], v[1]) - speed_mps) < 1.0
+            abs(math.hypot(v[0], v[1]) - speed_mps) < speed_tol_mps
         t = tm.time_boot_ms * 1e-3
         if not good:
             steady["since"] = None
@@ -386,6 +388,11 @@ COPTER_LIMITS = VehicleLimits(v_min_mps=0.0, v_max_mps=8.0, accel_body_x_mps2=(-
 #: The simulated airframe: what the vehicle could do beyond its autopilot's caps.
 COPTER_AIRFRAME = VehicleLimits(v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-5.0, 5.0),
                                 accel_body_y_mps2=(-5.0, 5.0), r_min_m=0.0)
+#: The demo plans half the autopilot's velocity cap (6 of PX4's 12 m/s, 5 of ArduCopter's 10): the SITL airframes
+#: the simulator flies cannot use the caps while accelerating. PX4's SIH quad has linear drag SIH_KDV / SIH_MASS
+#: = 1 /s and MPC_TILTMAX_AIR 45 deg, so at speed v only g tan 45 - v = 9.8 - v m/s^2 is left to accelerate and
+#: turn with: the plan's 3 m/s^2 needs v <= 6.8 m/s (at 8.4 m/s it ran 4.3 s late and cut its corners by 7 m).
+COPTER_SPEED_MARGIN = 0.5
 COPTER_ALTITUDE_M = 30.0
 COPTER_CENTRE_NE_M = (0.0, 150.0)
 COPTER_RADIUS_M = 50.0
@@ -442,7 +449,8 @@ async def fly_copter(args: Any) -> dict[str, Any]:
     try:
         async with flight(flavor=args.flavor, vehicle="copter", speedup=k, recorder=rec, limits=COPTER_AIRFRAME,
                           service_limits=fallback, planner=getattr(args, "planner", None),
-                          limits_source="autopilot", default_speed_mps=COPTER_SPEED_MPS) as fl:
+                          limits_source="autopilot", autopilot_speed_margin=COPTER_SPEED_MARGIN,
+                          default_speed_mps=COPTER_SPEED_MPS) as fl:
             fl.service.keep_setpoints = True
             await takeoff(fl, COPTER_ALTITUDE_M)
             if fl.tm.flavor == "ardupilot" and start == "hover":  # a pilot's hover: LOITER, taken from there
@@ -452,7 +460,8 @@ async def fly_copter(args: Any) -> dict[str, Any]:
                 await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-COPTER_RADIUS_M, COPTER_SPEED_MPS, 0, 0, 0, 0,
                                                               -COPTER_ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED, x=0, y=0,
                                         peers=fl.sim)
-                await wait_on_circle(fl, (0.0, 0.0), COPTER_RADIUS_M, COPTER_SPEED_MPS, tol_m=3.0)
+                # (PX4 orbits a copter at its own speed: 3 m/s in the simulator whatever param2 asks)
+                await wait_on_circle(fl, (0.0, 0.0), COPTER_RADIUS_M, COPTER_SPEED_MPS, tol_m=5.0, speed_tol_mps=4.0)
             elif start == "orbit":  # ArduCopter has no DO_ORBIT: the ground station flies it north in GUIDED
                 cruise = asyncio.create_task(_guided_cruise(fl, COPTER_SPEED_MPS))
                 await _until(lambda: abs(fl.tm.velocity_ned_mps[0] - COPTER_SPEED_MPS) < 0.2,
