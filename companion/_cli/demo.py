@@ -37,8 +37,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", metavar="FILE.rrd", default="companion-demo.rrd",
                         help="Rerun recording of the flight (default companion-demo.rrd; '' for none)")
     parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
-    parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4", help=argparse.SUPPRESS)
-    parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane", help=argparse.SUPPRESS)
+    parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
+                        help="autopilot the simulator plays (default px4; ardupilot plane: GUIDED heading commands)")
+    parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane", help="vehicle (default plane)")
     parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
     parser.add_argument("--dump", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--laps", type=float, default=1.0, help=argparse.SUPPRESS)

@@ -262,6 +262,7 @@ class CompanionCore:
         self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
         self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
         self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
+        self.reference: Setpoint | None = None  # the point of the plan its last commands aimed at (local NED)
         self._executor: Executor | None = None
         self._executor_key: tuple[str | None, str | None] = (None, None)
         self._exec_state: object = None
@@ -737,7 +738,7 @@ class CompanionCore:
 
     def _emit_setpoint(self, now_s: float) -> list[Output]:
         step = self.executor.step(self._exec_input(now_s), self._exec_state)
-        self._exec_state, self.progress = step.state, step.progress
+        self._exec_state, self.progress, self.reference = step.state, step.progress, step.reference
         sp = step.reference
         why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
                              altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,

@@ -303,6 +303,10 @@ class CompanionService:
     def _setpoint_tick(self, now: float) -> list[Output]:
         outs = self.core.on_setpoint_timer(now)
         ex = self.core.executor
+        ref = self.core.reference
+        if self.keep_setpoints and self.core.streaming and ref is not None and \
+                not any(isinstance(o, SendSetpoint) for o in outs):  # (ArduPlane: headings; log what they aim at)
+            self.setpoint_log.append((self.core.vehicle_time_s(now), *ref.position_ned_m[:2], *ref.velocity_ned_mps[:2]))
         wanted = self.core.streaming and getattr(ex, "needs_deadman", False)
         frames = b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now))) if wanted and \
             not self.deadman.armed else b""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import json
 import logging
 import math
@@ -162,10 +163,14 @@ class Flight:
 
 @contextlib.asynccontextmanager
 async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
-                 planner: str | None = None, recorder: Any = None, **cfg: Any) -> Any:
-    """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first)."""
+                 planner: str | None = None, recorder: Any = None, airframe: VehicleLimits | None = None,
+                 **cfg: Any) -> Any:
+    """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first).
+
+    ``airframe``: the simulated aircraft's limits when they differ from the planner's ``limits``."""
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
-        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp)
+        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=airframe or limits,
+                                     tmpdir=tmp)
         stale_s = stale_timeout_s(speedup)
         base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
@@ -198,6 +203,9 @@ async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
     await gcs.command_ok(1, MAV_CMD_REQUEST_MESSAGE, (242,), peers=fl.sim)
     await _until(lambda: tm.home_alt_m is not None, 5.0, "HOME_POSITION")
     log.info("vehicle up (%s, mode %s): arming and taking off", tm.flavor, tm.mode)
+    if tm.flavor == "ardupilot" and getattr(fl.gcs, "vehicle", "copter") == "plane":
+        await plane_takeoff_ardupilot(fl, altitude_m)
+        return
     if tm.flavor == "ardupilot":
         await gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, 4.0), peers=fl.sim)  # GUIDED
         await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=fl.sim)
@@ -209,6 +217,42 @@ async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
     await _until(lambda: tm.landed_state == 2 and -tm.position_ned_m[2] > altitude_m - 5.0,
                  fl.wall(300.0) + 10.0, "the take-off")
     log.info("airborne at %.0f m", -tm.position_ned_m[2])
+
+
+MAV_CMD_DO_REPOSITION = 192
+ARDUPLANE_TAKEOFF = 13
+
+
+def plane_airframe(vehicle: str, limits: VehicleLimits = DEFAULT_THESIS_LIMITS) -> VehicleLimits | None:
+    """The simulated plane's own limits: the thesis' 500 m turn radius is the planner's (the mission's), and an
+    airframe that could turn no tighter than the plans it is given could never correct an outward error; the
+    simulated airframe turns to 80 % of it (still far wider than its bank limit allows), as a real one would."""
+    if vehicle != "plane":
+        return None
+    return dataclasses.replace(limits, r_min_m=0.8 * limits.r_min_m)
+
+
+async def plane_takeoff_ardupilot(fl: Flight, altitude_m: float) -> None:
+    """ArduPlane: take-off is a mode (TAKEOFF climbs to TKOFF_ALT, then LOITER); NAV_TAKEOFF is for quadplanes."""
+    tm, gcs = fl.tm, fl.gcs
+    await gcs.set_param("TKOFF_ALT", altitude_m, peers=fl.sim)
+    await gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, float(ARDUPLANE_TAKEOFF)), peers=fl.sim)
+    await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=fl.sim)
+    await _until(lambda: -tm.position_ned_m[2] > altitude_m - 5.0, fl.wall(300.0) + 10.0, "the take-off")
+    log.info("airborne at %.0f m", -tm.position_ned_m[2])
+
+
+async def initial_circle(fl: Flight, radius_m: float = R_M, speed_mps: float = SPEED) -> None:
+    """The thesis' initial circle (centre (0, 0), ccw), flown by the autopilot itself: PX4 DO_ORBIT; ArduPlane
+    DO_REPOSITION (COMMAND_INT, global frame, param3 radius, param4 != 0 counter-clockwise) at AIRSPEED_CRUISE."""
+    if fl.tm.flavor == "ardupilot" and getattr(fl.gcs, "vehicle", "copter") == "plane":
+        await fl.gcs.set_param("AIRSPEED_CRUISE", speed_mps, peers=fl.sim)
+        lat, lon = fl.tm.home_lat_lon_deg
+        await fl.gcs.command_ok(1, MAV_CMD_DO_REPOSITION, (-1.0, 1.0, radius_m, 1.0, 0, 0, ALTITUDE_M), frame=6,
+                                x=round(lat * 1e7), y=round(lon * 1e7), peers=fl.sim)
+        return
+    await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-radius_m, speed_mps, 0, 0, 0, 0, -ALTITUDE_M),
+                            frame=MAV_FRAME_LOCAL_NED, x=0, y=0, peers=fl.sim)
 
 
 async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: float, speed_mps: float,
@@ -368,7 +412,7 @@ async def fly(args: Any) -> dict[str, Any]:
     rec = open_recorder(rec_path, connect_addr=getattr(args, "rerun_connect", None))
     try:
         async with flight(flavor=args.flavor, vehicle=args.vehicle, speedup=k, recorder=rec,
-                          planner=getattr(args, "planner", None)) as fl:
+                          planner=getattr(args, "planner", None), airframe=plane_airframe(args.vehicle)) as fl:
             fl.service.keep_setpoints = True  # the tracking numbers judge the vehicle against them
             rec.log_limits(fl.service.cfg.limits)
             start = thesis_start(args.exit_angle, R_M, SPEED)
@@ -377,10 +421,11 @@ async def fly(args: Any) -> dict[str, Any]:
                 Scenario(start=start, circle=target, limits=fl.service.cfg.limits, id="calibration")))
             rec.log_circle(t_vehicle_s=fl.core.vehicle_time_s(fl.service.now_s()), name="initial",
                            centre_ne_m=(0.0, 0.0), radius_m=R_M, direction="ccw")
+            if args.flavor == "px4" and args.vehicle == "plane":  # the airframe's trim: the thesis' speed
+                await fl.gcs.set_param("FW_AIRSPD_TRIM", SPEED, peers=fl.sim)  # (the service reads it)
             await takeoff(fl)
-            # the initial circle: the autopilot's own orbit, ccw (radius < 0), at v_min
-            await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M),
-                                    frame=MAV_FRAME_LOCAL_NED, x=0, y=0, peers=fl.sim)
+            # the initial circle: the autopilot's own orbit, ccw, at v_min
+            await initial_circle(fl)
             await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
             summary["calibration_solve_s"] = await calib
             log.info("on the initial circle; calibration solve %.2f s wall", summary["calibration_solve_s"])

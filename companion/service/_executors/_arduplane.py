@@ -41,6 +41,7 @@ from companion.service._events import OutCommand, SendCommand, SendCommandInt
 from companion.service._executors._base import ExecInput, ExecStep, plan_parts
 from companion.service._executors._follow import FollowState, ahead_point, follow, reference_setpoint
 from companion.service._executors._path import PathPoint
+from companion.service._schedule import Setpoint
 from companion.service._vehicle import VehicleState
 
 __all__ = ["GUIDED_P_RAD_PER_RAD", "ArduPlaneHeadingExecutor", "clear_heading_command", "course_command_rad",
@@ -120,6 +121,19 @@ def _set_mode(v: VehicleState, sysid: int, compid: int, mode: int) -> SendComman
     return SendCommand(sysid, compid, MAV_CMD_DO_SET_MODE, (base, float(mode), 0.0, 0.0, 0.0, 0.0, 0.0))
 
 
+def _point_of(sp: Setpoint, v: VehicleState) -> PathPoint | None:
+    """A time-indexed setpoint (the predicted arc) as a path point, with the vehicle's cross-track error to it."""
+    vn, ve, _ = sp.velocity_ned_mps
+    speed = math.hypot(vn, ve)
+    if speed < 1e-3 or v.position_ned_m is None:
+        return None
+    tn, te = vn / speed, ve / speed
+    an, ae, _ = sp.accel_ned_mps2
+    kappa = (vn * ae - ve * an) / speed ** 3
+    dn, de = v.position_ned_m[0] - sp.position_ned_m[0], v.position_ned_m[1] - sp.position_ned_m[1]
+    return PathPoint(0.0, (sp.position_ned_m[0], sp.position_ned_m[1]), (tn, te), kappa, speed, tn * de - te * dn)
+
+
 @dataclass(frozen=True, slots=True)
 class _HeadingState:
     follow: FollowState | None
@@ -150,12 +164,16 @@ class ArduPlaneHeadingExecutor:
     def step(self, inp: ExecInput, state: Any) -> ExecStep:
         st = state if isinstance(state, _HeadingState) else _HeadingState(None)
         f = follow(inp, st.follow)
-        if f.point is None:
+        if f.point is None:  # the plan is not in effect yet: hold the arc the vehicle was predicted to fly
             assert f.fallback is not None
-            return ExecStep((), f.fallback, f.progress, replace(st, follow=None))
-        pt = f.point
+            ref = f.fallback
+            pt = _point_of(ref, inp.vehicle)
+            if pt is None:
+                return ExecStep((), ref, f.progress, replace(st, follow=None))
+        else:
+            pt = f.point
+            ref = reference_setpoint(pt, f.down_m, inp.now_s)
         speed = pt.speed_mps
-        ref = reference_setpoint(pt, f.down_m, inp.now_s)
         vn, ve, _ = inp.vehicle.velocity_ned_mps
         ground = max(math.hypot(vn, ve), 1.0)
         cmds: list[OutCommand] = []
@@ -166,7 +184,8 @@ class ArduPlaneHeadingExecutor:
                 cmds.append(speed_command(sysid, comp, speed))
                 st = replace(st, speed_sent_mps=speed)
             if inp.now_s - st.last_heading_s >= self.heading_period_s * 0.999:
-                lead = ahead_point(f, pt, self.curvature_lead_s * ground) if self.curvature_lead_s > 0 else pt
+                lead = ahead_point(f, pt, self.curvature_lead_s * ground) if self.curvature_lead_s > 0 and \
+                    f.point is not None else pt
                 chi = course_command_rad(replace(pt, kappa_inv_m=lead.kappa_inv_m), speed_mps=ground, lookahead_m=self.lookahead_m(ground),
                                          guided_p_rad_per_rad=self.guided_p_rad_per_rad)
                 cmds.append(heading_command(sysid, comp, chi, self.accel_limit_mps2))

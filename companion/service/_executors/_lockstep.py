@@ -90,12 +90,13 @@ class _Loop:
     """The companion and the autopilot wired together, one clock."""
 
     def __init__(self, flavor: str, limits: VehicleLimits, planner: Callable[[Scenario], Plan],
-                 executor: Executor | None, **cfg: Any) -> None:
+                 executor: Executor | None, airframe: VehicleLimits | None = None, **cfg: Any) -> None:
         from companion.service._codec import MavlinkCodec
         from sitl_bridge.autopilot import Autopilot, AutopilotConfig
         from sitl_bridge.vehicle import VehicleConfig
 
-        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=VehicleConfig(kind="plane", limits=limits)))  # type: ignore[arg-type]
+        vcfg = VehicleConfig(kind="plane", limits=airframe or limits)
+        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=vcfg))  # type: ignore[arg-type]
         base: dict[str, Any] = dict(limits=limits, speedup=1.0, allowed_gcs_ids=(GCS[0],), latency_min_s=2.0,
                                     expected_solve_s=0.1, altitude_min_m=5.0)
         base.update(cfg)
@@ -192,13 +193,15 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
         executor: Executor | None = None, initial_radius_m: float = 200.0,
         target_centre_ne_m: tuple[float, float] = (0.0, 700.0), target_radius_m: float = 200.0,
         direction: str = "either", laps: float = 1.0, keep_track: bool = False, die_after_s: float | None = None,
-        deadman: bool = True, after_death_s: float = 240.0) -> FlightResult:
+        deadman: bool = True, after_death_s: float = 240.0, airframe: VehicleLimits | None = None) -> FlightResult:
     """Fly one transfer; ``trim_mps`` is what the aircraft flies, ``planned_mps`` what the companion plans at
     (default: the trim). PX4: the service reads FW_AIRSPD_TRIM = ``planned_mps`` from the autopilot, then the
     simulated aircraft's trim is moved to ``trim_mps`` behind its back (wind, a miscalibrated airspeed sensor).
 
     ArduPlane flies the speed CHANGE_SPEED asks; to fly it at another speed than planned its AIRSPEED_CRUISE is
     ``trim_mps`` and AIRSPEED_MIN/MAX exclude the planned speed (CHANGE_SPEED is then FAILED, as ArduPlane does).
+
+    ``airframe``: the simulated aircraft's own limits when they differ from the planner's ``limits``.
 
     ``die_after_s``: the companion stops dead that long after the plan took effect (no more ticks, no release
     from it); with ``deadman`` its watchdog's release (the executor's, as the watchdog process holds it) reaches
@@ -208,7 +211,7 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     if planner is None:
         planner = _dubins_at_start_speed
     planned = trim_mps if planned_mps is None else planned_mps
-    lp = _Loop(flavor, limits, planner, executor, default_speed_mps=planned)
+    lp = _Loop(flavor, limits, planner, executor, airframe, default_speed_mps=planned)
     if flavor == "px4":  # the service reads FW_AIRSPD_TRIM (the planned speed); the aircraft flies trim_mps
         lp.to_autopilot(lp.gcs.param_set("FW_AIRSPD_TRIM", planned))
     else:
