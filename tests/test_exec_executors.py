@@ -234,3 +234,16 @@ def test_fixed_wings_are_planned_at_the_speed_they_will_fly() -> None:
     copter = VehicleLimits(v_min_mps=0.0, v_max_mps=10.0, accel_body_x_mps2=(-2, 2), accel_body_y_mps2=(-2, 2),
                            r_min_m=0.0)
     assert planning_limits(copter, flavor="px4", kind="copter", cruise_mps=5.0) == (copter, None)
+
+
+def test_a_replan_starts_where_the_aircraft_will_be_not_where_the_clock_is() -> None:
+    sched = schedule_of(straight_plan())
+    ex = Px4FixedWingExecutor()
+    step = ex.step(inp(sched, 15.0, vehicle(60.0, 3.0, vn=16.0)), None)  # slow: 60 m where the clock says 100 m
+    start = ex.replan_start(inp(sched, 15.0, vehicle(60.0, 3.0, vn=16.0)), step.state, 20.0)
+    assert start is not None
+    assert start.position_ned_m == pytest.approx((60.0 + 16.0 * 5.0, 0.0, -100.0))  # (the clock: 200 m)
+    assert start.velocity_ned_mps == pytest.approx((16.0, 0.0, 0.0))
+    ap = ArduPlaneHeadingExecutor()
+    st = ap.step(inp(sched, 15.0, vehicle(60.0, 3.0, vn=16.0)), None).state
+    assert ap.replan_start(inp(sched, 15.0, vehicle(60.0, 3.0, vn=16.0)), st, 20.0) == start

@@ -473,8 +473,10 @@ class CompanionCore:
         effect (the vehicle's own arc, or our schedule when we fly it), the circle (moved with the target).
         Returns (scenario, t_effect_s, pre_arc, centre_ne_m). Pure: changes nothing."""
         t_eff = now_s + self._latency_s() * (1.5 ** retries)
-        if self.state is ControlState.ACTIVE:
-            start = self.schedule.setpoint_at(t_eff)
+        if self.state is ControlState.ACTIVE:  # a path-indexed executor predicts from where the aircraft is
+            own = getattr(self.executor, "replan_start", None)
+            ahead = own(self._exec_input(now_s), self._exec_state, t_eff) if own is not None else None
+            start = ahead if ahead is not None else self.schedule.setpoint_at(t_eff)
             pre_arc = None
         else:
             pre_arc = predict_arc(self.vehicle)
@@ -482,7 +484,6 @@ class CompanionCore:
         limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
                                          cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
         start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
-        self.plan_speed_mps = v_plan
         target = self.target
         moving = None
         if target is not None:
@@ -556,6 +557,8 @@ class CompanionCore:
         self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
         self._exec_state = None
+        self.plan_speed_mps = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
+                                              cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)[1]
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None

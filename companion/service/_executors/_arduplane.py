@@ -39,7 +39,7 @@ from typing import Any
 from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
 from companion.service._events import OutCommand, SendCommand, SendCommandInt
 from companion.service._executors._base import ExecInput, ExecStep, plan_parts
-from companion.service._executors._follow import FollowState, ahead_point, follow, reference_setpoint
+from companion.service._executors._follow import FollowState, ahead_point, follow, predicted_start, reference_setpoint
 from companion.service._executors._path import PathPoint
 from companion.service._schedule import Setpoint
 from companion.service._vehicle import VehicleState
@@ -202,6 +202,10 @@ class ArduPlaneHeadingExecutor:
         if hold is None or v.home is None:
             return _set_mode(v, sysid, comp, ARDUPLANE_GUIDED)
         return reposition_command(sysid, comp, v.home, hold.centre_ne_m, -hold.down_m, hold.radius_m, hold.direction)
+
+    def replan_start(self, inp: ExecInput, state: Any, t_s: float) -> Setpoint | None:
+        """A replan starts where the aircraft will be on the plan at ``t_s``, not where the clock is."""
+        return predicted_start(inp, state.follow if isinstance(state, _HeadingState) else None, t_s)
 
     def release(self, inp: ExecInput) -> tuple[OutCommand, ...]:
         return (clear_heading_command(inp.link.system_id, inp.link.component_id),)

@@ -21,7 +21,7 @@ from companion.service._executors._base import ExecInput, Progress, arc_referenc
 from companion.service._executors._path import PathPoint, SampledPath, project, project_circle, sample_segment
 from companion.service._schedule import CircleHold, PlanSegment, Setpoint
 
-__all__ = ["FollowState", "Following", "ahead_point", "follow", "reference_setpoint"]
+__all__ = ["FollowState", "Following", "ahead_point", "follow", "predicted_start", "reference_setpoint"]
 
 #: the projection is "at the end" this close to it (m)
 _END_MARGIN_M = 0.5
@@ -99,3 +99,15 @@ def _along_circle(hold: CircleHold, from_ne_m: tuple[float, float], dist_m: floa
     phi += (1.0 if hold.direction == "cw" else -1.0) * dist_m / hold.radius_m
     p = (c[0] + hold.radius_m * math.cos(phi), c[1] + hold.radius_m * math.sin(phi))
     return project_circle(c, hold.radius_m, hold.direction, p, speed_mps=hold.speed_mps)
+
+
+def predicted_start(inp: ExecInput, state: Any, t_s: float) -> Setpoint | None:
+    """Where a replan taking effect at ``t_s`` should start: the plan's point the aircraft reaches by then at its
+    own ground speed from its projection now (not the clock's point), at that speed; None before a plan."""
+    f = follow(inp, state)
+    if f.point is None:
+        return None
+    vn, ve, _ = inp.vehicle.velocity_ned_mps
+    speed = max(math.hypot(vn, ve), 1.0)
+    pt = ahead_point(f, f.point, speed * max(t_s - inp.now_s, 0.0))
+    return reference_setpoint(pt, f.down_m, t_s, speed_mps=speed)

@@ -28,8 +28,9 @@ from typing import Any
 
 from companion.service._events import OutCommand, SendCommand, SendCommandInt
 from companion.service._executors._base import ExecInput, ExecStep
-from companion.service._executors._follow import ahead_point, follow, reference_setpoint
+from companion.service._executors._follow import ahead_point, follow, predicted_start, reference_setpoint
 from companion.service._executors._time import TYPE_MASK_POS_VEL_ACC, TYPE_MASK_POSITION, setpoint_message
+from companion.service._schedule import Setpoint
 
 __all__ = ["STRATEGIES", "Px4FixedWingExecutor"]
 
@@ -75,6 +76,10 @@ class Px4FixedWingExecutor:
 
     def mode_command(self, inp: ExecInput, *, offboard: bool) -> SendCommand | SendCommandInt | None:
         return None  # PX4: the core's OFFBOARD / AUTO.LOITER
+
+    def replan_start(self, inp: ExecInput, state: Any, t_s: float) -> Setpoint | None:
+        """A replan starts where the aircraft will be on the plan at ``t_s``, not where the clock is."""
+        return predicted_start(inp, state, t_s)
 
     def release(self, inp: ExecInput) -> tuple[OutCommand, ...]:
         return ()
