@@ -31,6 +31,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "report",
     "compare",
     "install-service",
+    "study",
 )
 
 #: ``--help`` examples of the subcommands that do not carry their own ``EXAMPLES``.

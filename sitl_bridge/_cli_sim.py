@@ -36,12 +36,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", type=float, default=1.0, metavar="K", help="run K times faster than real time")
     parser.add_argument("--seed", type=int, default=0, help="seed for wind gusts and sensor noise")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
-    parser.add_argument("--response", choices=("autopilot", "ideal"), default="autopilot",
-                        help="autopilot: the flavour's own position control (default); ideal: a perfect tracker")
     parser.add_argument("--signing-key-file", default=None, metavar="FILE",
                         help="MAVLink 2 signing key (64 hex characters, mode 0600): sign everything sent")
     parser.add_argument("--require-signing", action="store_true",
                         help="with --signing-key-file: refuse unsigned input, as an autopilot set up for signing")
+    parser.add_argument("--response", choices=("autopilot", "ideal"), default="autopilot",
+                        help="autopilot: the flavour's own position control (default); ideal: a perfect tracker")
 
 
 def _floats(text: str, n: int, field: str, what: str) -> tuple[float, ...]:

@@ -39,14 +39,14 @@ from sitl_bridge.clock import Clock, ScaledClock
 from sitl_bridge.protocol import RxStats, SimSigning
 from sitl_bridge.vehicle import VehicleState
 
-__all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator", "frame_msgid"]
+__all__ = ["MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator"]
 
 #: A udpin endpoint remembers at most this many clients (the oldest is forgotten first).
 MAX_PEERS_PER_ENDPOINT = 16
 MSG_ID_COMMAND_ACK = 77
 
 
-def frame_msgid(frame: bytes) -> int:
+def _frame_msgid(frame: bytes) -> int:
     """The message id in a MAVLink 2 (0xFD) or 1 (0xFE) frame's header, -1 if it is neither."""
     if len(frame) >= 10 and frame[0] == 0xFD:
         return frame[7] | frame[8] << 8 | frame[9] << 16
@@ -63,21 +63,12 @@ class Endpoint:
 
     @classmethod
     def parse(cls, text: str, *, field: str = "endpoint") -> Endpoint:
-        """``udpout:HOST:PORT`` or ``udpin:HOST:PORT``; raises ConfigError naming ``field``."""
-        parts = text.split(":")
-        if len(parts) != 3 or parts[0] not in ("udpout", "udpin"):
-            raise ConfigError(field, f"must be udpout:HOST:PORT or udpin:HOST:PORT, got {text!r}")
-        kind, host, port_text = parts
-        try:
-            port = int(port_text)
-        except ValueError:
-            raise ConfigError(field, f"port must be an integer, got {port_text!r}") from None
-        lo = 0 if kind == "udpin" else 1
-        if not lo <= port <= 65535:
-            raise ConfigError(field, f"port must be in {lo}..65535, got {port}")
-        if not host:
-            raise ConfigError(field, f"host missing in {text!r}")
-        return cls(kind, host, port)  # type: ignore[arg-type]
+        """Any UDP spelling :mod:`companion.endpoints` accepts (``udpout:HOST:PORT``, ``udpin://HOST:PORT``,
+        ``udp://:PORT``, ...); raises ConfigError naming ``field``."""
+        from companion.endpoints import parse_endpoint
+
+        ep = parse_endpoint(text, field=field, allow=("udpin", "udpout"))
+        return cls(ep.kind, ep.host, ep.port)  # type: ignore[arg-type]
 
     def __str__(self) -> str:
         return f"{self.kind}:{self.host}:{self.port}"
@@ -223,7 +214,7 @@ class Simulator:
 
     def _flush(self, reply_to: tuple[_Datagrams, tuple[str, int]] | None = None) -> None:
         for frame in self.autopilot.data_to_send():
-            if reply_to is not None and frame_msgid(frame) == MSG_ID_COMMAND_ACK:
+            if reply_to is not None and _frame_msgid(frame) == MSG_ID_COMMAND_ACK:
                 reply_to[0].send(frame, only=reply_to[1])
                 continue
             for proto in self._protocols:

@@ -37,6 +37,7 @@ __all__ = [
     "DEFAULT_COPTER_LIMITS",
     "GRAVITY_MPS2",
     "PLANE_GAINS",
+    "SITL_COPTER_DRAG",
     "Circle",
     "ControllerGains",
     "Guidance",
@@ -60,9 +61,11 @@ GRAVITY_MPS2 = 9.80665
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
 
-#: A multicopter that can hover: 0..15 m/s, ±4 m/s^2, no turn-radius limit.
+#: A multicopter airframe that can hover: 0..20 m/s, ±10 m/s^2 (about g tan 45 deg), no turn-radius limit. These
+#: are the airframe's physical bounds; the autopilot's own caps (PX4 ``MPC_XY_VEL_MAX`` 12 m/s and
+#: ``MPC_TILTMAX_AIR`` 45 deg, ArduCopter ``WPNAV_SPEED`` 10 m/s, ``ANGLE_MAX`` 30 deg) lie inside them.
 DEFAULT_COPTER_LIMITS = VehicleLimits(
-    v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-4.0, 4.0), accel_body_y_mps2=(-4.0, 4.0), r_min_m=0.0
+    v_min_mps=0.0, v_max_mps=20.0, accel_body_x_mps2=(-10.0, 10.0), accel_body_y_mps2=(-10.0, 10.0), r_min_m=0.0
 )
 
 
@@ -82,6 +85,20 @@ class ControllerGains:
     #: Largest velocity the position error alone may ask for (on top of the velocity setpoint), m/s.
     correction_max_mps: float = 8.0
 
+
+#: Translational drag of the reference multicopters the real flights used (issue 10), as (linear 1/s,
+#: quadratic 1/m): ``a_drag = -(k v + c |v| v)`` on the air-relative velocity.
+#:
+#: - PX4 SIH quadcopter (``src/modules/simulation/simulator_sih/sih_params.yaml`` @0148665): ``D = -SIH_KDV * V``
+#:   with ``SIH_KDV`` 1.0 N/(m/s) and ``SIH_MASS`` 1.0 kg, so k = 1.0 /s; at PX4's 45 deg tilt limit
+#:   (9.8 m/s^2) it flies no faster than 9.8 m/s.
+#: - ArduPilot SITL quad (``libraries/SITL/SIM_Frame.h`` @07b1fa1, ``Model``: "the ref values are for a test at fixed
+#:   angle, used to estimate drag", ``refSpd`` 15.08 m/s at ``refAngle`` 45 deg): c = g tan 45 / 15.08^2 =
+#:   0.0431 /m; at ArduCopter's ANGLE_MAX 30 deg (5.66 m/s^2) that is a top speed of 11.5 m/s.
+SITL_COPTER_DRAG: dict[str, tuple[float, float]] = {
+    "px4": (1.0 / 1.0, 0.0),
+    "ardupilot": (0.0, 9.80665 * math.tan(math.radians(45.0)) / 15.08**2),
+}
 
 #: A plane's lateral authority is small (|a_right| <= v^2 / r_min), so gentle gains that do not saturate.
 PLANE_GAINS = ControllerGains(kp_per_s=0.3, kv_per_s=1.0)
@@ -112,6 +129,14 @@ class VehicleConfig:
     wind: WindModel = field(default_factory=WindModel)
     position_noise_std_m: float = 0.0
     velocity_noise_std_mps: float = 0.0
+    #: Translational drag of the airframe, ``a = -(k v + c |v| v)`` (air-relative): ``k`` 1/s, ``c`` 1/m. ``None``:
+    #: none, unless the autopilot gives its reference SITL airframe's (:data:`SITL_COPTER_DRAG`).
+    drag_linear_per_s: float | None = None
+    drag_quadratic_per_m: float | None = None
+    #: A plane's cruise (trim) airspeed, m/s, as the autopilot's parameter sets it (``None``: mid-range).
+    cruise_speed_set_mps: float | None = None
+    #: A plane's hold/loiter radius, m, as the autopilot's parameter sets it (``None``: 1.2 x the tightest turn).
+    loiter_radius_set_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("plane", "copter"):
@@ -124,10 +149,21 @@ class VehicleConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(name, f"must be a finite number > 0, got {value!r}")
-        for name in ("position_noise_std_m", "velocity_noise_std_mps"):
+        for name in ("position_noise_std_m", "velocity_noise_std_mps", "drag_linear_per_s", "drag_quadratic_per_m"):
             value = getattr(self, name)
+            if value is None and name.startswith("drag"):
+                continue
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(name, f"must be a finite number >= 0, got {value!r}")
+        cruise = self.cruise_speed_set_mps
+        if cruise is not None and not (math.isfinite(cruise) and self.limits.v_min_mps <= cruise
+                                       <= self.limits.v_max_mps):
+            raise ConfigError("cruise_speed_set_mps", f"must be within [{self.limits.v_min_mps:g}, "
+                              f"{self.limits.v_max_mps:g}] m/s, got {cruise!r}")
+        radius = self.loiter_radius_set_m
+        if radius is not None and not (math.isfinite(radius) and radius >= self.limits.turn_radius_m):
+            raise ConfigError("loiter_radius_set_m", f"must be >= the tightest turn "
+                              f"{self.limits.turn_radius_m:.0f} m, got {radius!r}")
         for name in ("north_mps", "east_mps", "gust_std_mps", "gust_tau_s"):
             value = getattr(self.wind, name)
             if not math.isfinite(value) or (name.startswith("gust") and value < 0.0):
@@ -139,11 +175,15 @@ class VehicleConfig:
         lim = self.limits
         if self.kind == "copter":
             return min(5.0, lim.v_max_mps)
+        if self.cruise_speed_set_mps is not None:
+            return self.cruise_speed_set_mps
         return 0.5 * (lim.v_min_mps + lim.v_max_mps)
 
     @property
     def loiter_radius_m(self) -> float:
-        """Radius of a plane's hold circle: 20 % wider than its tightest turn so the controller has margin."""
+        """Radius of a plane's hold circle: as set, else 20 % wider than its tightest turn (margin to control)."""
+        if self.loiter_radius_set_m is not None:
+            return self.loiter_radius_set_m
         return max(1.2 * self.limits.turn_radius_m, 50.0)
 
     def circle_speed_mps(self, radius_m: float, speed_mps: float | None = None) -> float:
@@ -393,6 +433,11 @@ def step(
     a_cmd = command_accel(state, guidance, cfg) if accel_cmd_ned_mps2 is None else accel_cmd_ned_mps2
     va = state.velocity_air_ned_mps
     a_ne = saturate_accel(np.array(va[:2]), np.array(a_cmd[:2]), cfg.limits, dt)
+    k_lin, c_quad = cfg.drag_linear_per_s or 0.0, cfg.drag_quadratic_per_m or 0.0
+    if k_lin > 0.0 or c_quad > 0.0:
+        # the airframe's thrust gives a_ne; drag on the air-relative velocity takes some of it back
+        v_ne = np.array(va[:2])
+        a_ne = a_ne - (k_lin + c_quad * float(np.hypot(*v_ne))) * v_ne
     a_d = min(max(a_cmd[2], -cfg.accel_down_max_mps2), cfg.accel_down_max_mps2)
     p_ne, v_ne = zoh_step(np.array(state.position_ned_m[:2]), np.array(va[:2]), a_ne, dt)
     (d,), (vd,) = zoh_step(np.array([state.position_ned_m[2]]), np.array([va[2]]), np.array([a_d]), dt)

@@ -11,7 +11,7 @@ from test_service_core import Rig, acks
 
 from companion.service import ControlState
 from companion.service._core import StartPlanning
-from companion.service._events import ParamValue, SendCommand, SendCommandInt, SendParamRequest, SendSetpoint
+from companion.service._events import ParamValue, SendCommand, SendCommandInt, SendParamRequestRead, SendSetpoint
 
 
 def commands(out: list, number: int) -> list:  # type: ignore[type-arg]
@@ -78,12 +78,14 @@ def test_the_pilot_taking_over_sends_nothing_but_the_clear() -> None:
 def test_a_px4_plane_is_planned_at_the_trim_airspeed_it_reads_from_the_autopilot() -> None:
     r = Rig()  # PX4 plane, thesis limits 20..30 m/s
     r.run(1.0)
-    reqs = [o for o in r.core.on_heartbeat_timer(r.t) if isinstance(o, SendParamRequest)]
-    assert reqs and reqs[0].name == "FW_AIRSPD_TRIM" and reqs[0].target_system == 1
-    r.feed(ParamValue(1, "FW_AIRSPD_TRIM", 22.0))
-    r.feed(ParamValue(1, "NPFG_PERIOD", 10.0))  # other parameters change nothing
+    reqs = [o for o in r.core.on_heartbeat_timer(r.t) if isinstance(o, SendParamRequestRead)]
+    trim = [o for o in reqs if o.param_id == "FW_AIRSPD_TRIM"]
+    assert trim and trim[0].target_system == 1
+    r.feed(ParamValue(1, "FW_AIRSPD_TRIM", 22.0, 9))
+    r.feed(ParamValue(1, "NPFG_PERIOD", 10.0, 9))  # other parameters change nothing
     assert r.core.cruise_mps == 22.0
-    assert not [o for o in r.core.on_heartbeat_timer(r.t) if isinstance(o, SendParamRequest)]  # answered
+    assert not [o for o in r.core.on_heartbeat_timer(r.t)
+                if isinstance(o, SendParamRequestRead) and o.param_id == "FW_AIRSPD_TRIM"]  # answered
     r.orbit()
     r.run(0.5)
     job = next(o for o in reversed(r.out) if isinstance(o, StartPlanning))
@@ -100,10 +102,10 @@ def test_param_value_and_request_cross_the_codec() -> None:
     from companion.service._codec import MavlinkCodec
 
     codec = MavlinkCodec(system_id=1, component_id=191)
-    data = codec.encode(SendParamRequest(1, 1, "FW_AIRSPD_TRIM"))
+    data = codec.encode(SendParamRequestRead(1, 1, "FW_AIRSPD_TRIM"))
     peer = mavlink.MAVLink(None)
     (msg,) = peer.parse_buffer(data)
     assert msg.get_type() == "PARAM_REQUEST_READ" and msg.param_id == "FW_AIRSPD_TRIM" and msg.param_index == -1
     ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     frame = ap.param_value_encode(b"FW_AIRSPD_TRIM", 15.0, 9, 100, 3).pack(ap)
-    assert codec.decode(bytes(frame)) == [ParamValue(1, "FW_AIRSPD_TRIM", 15.0)]
+    assert codec.decode(bytes(frame)) == [ParamValue(1, "FW_AIRSPD_TRIM", 15.0, 9)]

@@ -63,7 +63,7 @@ def test_the_service_and_planner_run_without_mavsdk_or_matplotlib() -> None:
 
 
 def test_report_without_matplotlib_says_which_extra_to_install(tmp_path: Path) -> None:
-    code = 'from companion.cli import main; sys.exit(main(["report", "x.rrd", "--out", %r]))' % str(tmp_path)
+    code = f'from companion.cli import main; sys.exit(main(["report", "x.rrd", "--out", {str(tmp_path)!r}]))'
     r = _run_blocked(code, {"matplotlib"})
     assert r.returncode == 2
     assert "pip install 'companion-guidance[report]'" in r.stderr

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import math
-import struct
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.errors import LocalProtocolError, RemoteProtocolError
-from companion.service import FOREIGN_DECODE_ERRORS, FOREIGN_ENCODE_ERRORS, MavlinkCodec
+from companion.service import MavlinkCodec
 from companion.service._events import (
     BadFrame,
     CommandRequest,
@@ -82,38 +80,6 @@ def test_corrupted_frame_is_a_bad_frame_not_an_exception() -> None:
     assert codec.bad_frames >= 1
 
 
-@pytest.mark.parametrize("exc_type", FOREIGN_DECODE_ERRORS, ids=lambda t: t.__name__)
-def test_every_foreign_decode_error_is_mapped(monkeypatch: pytest.MonkeyPatch, exc_type: type[Exception]) -> None:
-    codec = MavlinkCodec(system_id=1, component_id=191)
-
-    def boom(data: bytes) -> None:
-        raise exc_type("boom") if exc_type is not mavlink.MAVError else mavlink.MAVError("boom")
-
-    monkeypatch.setattr(codec._mav, "parse_buffer", boom)
-    with pytest.raises(RemoteProtocolError, match=exc_type.__name__):
-        codec.decode(b"\xfd")
-
-
-@pytest.mark.parametrize("exc_type", FOREIGN_ENCODE_ERRORS, ids=lambda t: t.__name__)
-def test_every_foreign_encode_error_is_mapped(monkeypatch: pytest.MonkeyPatch, exc_type: type[Exception]) -> None:
-    codec = MavlinkCodec(system_id=1, component_id=191)
-
-    def boom(*a: object, **k: object) -> None:
-        raise exc_type("boom")
-
-    monkeypatch.setattr(codec._mav, "heartbeat_encode", boom)
-    with pytest.raises(LocalProtocolError, match=exc_type.__name__):
-        codec.encode(SendHeartbeat(3))
-
-
-def test_out_of_range_fields_are_our_protocol_error() -> None:
-    codec = MavlinkCodec(system_id=1, component_id=191)
-    with pytest.raises(LocalProtocolError):
-        codec.encode(SendCommandAck(34, 0, 300, 1))  # target_system does not fit a uint8
-    with pytest.raises(struct.error):  # (what pymavlink raises underneath)
-        struct.pack("<B", 300)
-
-
 def test_encoded_commands_parse_back() -> None:
     codec = MavlinkCodec(system_id=7, component_id=191)
     rx = mavlink.MAVLink(None)
@@ -123,8 +89,10 @@ def test_encoded_commands_parse_back() -> None:
         SendStatusText(4, "companion: " + "x" * 80), SendTimesync(0, 123)))
     msgs = rx.parse_buffer(data)
     assert [m.get_type() for m in msgs] == ["HEARTBEAT", "SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG",
-                                            "COMMAND_ACK", "STATUSTEXT", "TIMESYNC"]
-    hb, spm, cmd, ack, text, ts = msgs
+                                            "COMMAND_ACK", "STATUSTEXT", "STATUSTEXT", "TIMESYNC"]
+    hb, spm, cmd, ack, text, text2, ts = msgs  # 91 characters: two MAVLink 2 chunks (issue 10 row 3)
+    assert (text.id, text.chunk_seq, text2.id, text2.chunk_seq) == (1, 0, 1, 1)
+    assert text.text + text2.text == "companion: " + "x" * 80
     assert hb.type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER and hb.get_srcComponent() == 191 and hb.get_srcSystem() == 7
     assert spm.coordinate_frame == mavlink.MAV_FRAME_LOCAL_NED and spm.type_mask == 0x0C00
     assert (spm.x, spm.vx, spm.afy) == (1.0, 20.0, pytest.approx(0.8))

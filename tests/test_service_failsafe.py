@@ -66,7 +66,9 @@ def _holds(out: list) -> list[SendCommand]:  # type: ignore[type-arg]
 
 
 def _in_control(**cfg: object) -> FollowingRig:
-    rig = FollowingRig(**cfg)
+    # a PX4 copter: its executor is time-indexed (the setpoint is the plan at the time), so "the vehicle is where
+    # the setpoint put it" is a vehicle that tracks perfectly (a fixed-wing executor indexes by where it is)
+    rig = FollowingRig(kind="copter", **cfg)
     rig.take_control()
     _collect(rig, 5.0)
     assert rig.core.state is ControlState.ACTIVE

@@ -58,11 +58,12 @@ def test_config_check_and_request_check_agree_on_a_hover() -> None:
 
 
 def test_a_start_the_planner_refuses_is_denied_before_accepted() -> None:
-    # a plane flying 20 m/s with limits of 5..12 m/s: the planner would refuse the start, so the request is
-    # DENIED with its reason instead of ACCEPTED and then a planner refusal
+    # a copter flying 20 m/s with limits of 5..12 m/s: the planner would refuse the start, so the request is
+    # DENIED with its reason instead of ACCEPTED and then a planner refusal (a plane is planned at its cruise
+    # speed by the fixed-wing executors, so its start speed is never the problem)
     lim = VehicleLimits(v_min_mps=5.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0),
                         r_min_m=50.0)
-    rig = Rig(limits=lim, default_speed_mps=8.0)
+    rig = Rig(kind="copter", limits=lim, default_speed_mps=8.0)
     (ack,) = acks(rig.orbit(radius=100.0, speed=8.0))
     assert ack.result == 2
     assert "start" in rig.core.last_refusal and "speed" in rig.core.last_refusal

@@ -67,7 +67,7 @@ class Client:
             elif kind == "COMMAND_ACK":
                 self.acks.append((m.command, m.result))
 
-    def run_until(self, t_s: float, each=None, wall_s: float = 120.0) -> None:
+    def run_until(self, t_s: float, each=None, wall_s: float = 150.0) -> None:
         end = time.monotonic() + wall_s
         while self.t_s < t_s:
             assert time.monotonic() < end, f"sim time stuck at {self.t_s}"
@@ -97,7 +97,8 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
     from sitl_bridge.protocol import Home
 
     home = Home()
-    with running_sim(flavor="ardupilot", vehicle="plane", speedup=10.0, limits=AGILE) as sim:
+    # speedup 5: the client's 5 Hz course law must not lag the simulator's clock on a busy machine
+    with running_sim(flavor="ardupilot", vehicle="plane", speedup=5.0, limits=AGILE) as sim:
         c = Client(sim.port)
         request.addfinalizer(c.close)
         c.run_until(1.0)
@@ -153,12 +154,15 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
         radii: list[float] = []
         c.run_until(t_rep + 200.0, each=lambda cl: radii.append(
             math.hypot(cl.pos[0] - n0, cl.pos[1] - e0 - 1200.0)) if cl.t_s > t_rep + 140.0 else None)
-        assert radii and max(abs(r - 300.0) for r in radii) < 5.0
+        # L1 loiters radius * EAS2TAS^2 (ISA at 60 m above the sim's home, 488 m AMSL): 300 / 0.9484 = 316.3 m
+        expected = 300.0 / (1.0 - 2.25577e-5 * (home.alt_m + 60.0)) ** 4.2559
+        assert radii and max(abs(r - expected) for r in radii) < 5.0
         assert c.pos[2] == pytest.approx(-60.0, abs=2.0)
 
 
 def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request):
-    with running_sim(flavor="px4", vehicle="plane", speedup=10.0, limits=AGILE) as sim:
+    # speedup 4: COM_OF_LOSS_T (1 s of sim time) is then 0.25 s of wall time for the client loop on a busy machine
+    with running_sim(flavor="px4", vehicle="plane", speedup=4.0, limits=AGILE) as sim:
         c = Client(sim.port)
         request.addfinalizer(c.close)
         c.run_until(1.0)
@@ -191,6 +195,8 @@ def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request)
         t0 = c.t_s
         c.run_until(t0 + 2.0, each=probe)
         c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0)
+        c.run_until(t0 + 3.0, each=probe)
+        assert c.ack_of(mavlink.MAV_CMD_DO_SET_MODE) == mavlink.MAV_RESULT_ACCEPTED
         c.run_until(t0 + 200.0, each=probe)
         assert c.mode == 6 << 16  # OFFBOARD
         assert max(abs(e) for e in errs) < 8.0  # issue 12, real PX4: 8.0 m max

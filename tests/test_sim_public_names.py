@@ -10,14 +10,14 @@ import sitl_bridge
 
 PUBLIC = {
     "sitl_bridge.vehicle": {
-        "COPTER_GAINS", "DEFAULT_COPTER_LIMITS", "GRAVITY_MPS2", "PLANE_GAINS", "Circle", "ControllerGains",
+        "COPTER_GAINS", "DEFAULT_COPTER_LIMITS", "GRAVITY_MPS2", "PLANE_GAINS", "SITL_COPTER_DRAG", "Circle", "ControllerGains",
         "Guidance", "Idle", "Launch", "Measurement", "Setpoint", "Track", "VehicleConfig", "VehicleState",
         "WindModel", "circle_setpoint", "command_accel", "default_limits", "hold_circle", "measure", "step",
     },
     "sitl_bridge.autopilot": {
         "DEFAULT_STREAM_INTERVALS_S", "OFFBOARD_STREAM_MIN_S", "Autopilot", "AutopilotConfig", "StatusText",
     },
-    "sitl_bridge.simulator": {"MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator"},
+    "sitl_bridge.simulator": {"MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator", "frame_msgid"},
     "sitl_bridge.clock": {"Clock", "ManualClock", "ScaledClock"},
     "sitl_bridge._transitions": {
         "BOOT_MODE", "TABLES", "Conditions", "Event", "FlightState", "Row", "TransitionDenied", "initial_state",

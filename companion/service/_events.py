@@ -91,19 +91,21 @@ class TimesyncIn:
 
 
 @dataclass(frozen=True, slots=True)
-class ParamValue:
-    """PARAM_VALUE: one autopilot parameter (``name`` as the autopilot spells it, ``value`` as a float)."""
-
-    system_id: int
-    name: str
-    value: float
-
-
-@dataclass(frozen=True, slots=True)
 class Ignored:
     """A well-formed message the core has no use for (kept for counting)."""
 
     name: str
+
+
+@dataclass(frozen=True, slots=True)
+class ParamValue:
+    """PARAM_VALUE: ``value`` as the float the frame carries; ``param_type`` is MAV_PARAM_TYPE (PX4 packs
+    integer parameters bytewise into that float, ArduPilot casts them: the core decodes per flavour)."""
+
+    system_id: int
+    param_id: str
+    value: float
+    param_type: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,15 +165,6 @@ class SendCommandInt:
 
 
 @dataclass(frozen=True, slots=True)
-class SendParamRequest:
-    """PARAM_REQUEST_READ of one parameter by name (param_index -1)."""
-
-    target_system: int
-    target_component: int
-    name: str
-
-
-@dataclass(frozen=True, slots=True)
 class SendCommandAck:
     command: int
     result: int  # MAV_RESULT
@@ -191,5 +184,14 @@ class SendTimesync:
     ts1: int
 
 
+@dataclass(frozen=True, slots=True)
+class SendParamRequestRead:
+    """PARAM_REQUEST_READ of one parameter by name (param_index -1)."""
+
+    target_system: int
+    target_component: int
+    param_id: str
+
+
 OutCommand = (SendHeartbeat | SendSetpoint | SendCommand | SendCommandInt | SendCommandAck | SendStatusText
-              | SendTimesync | SendParamRequest)
+              | SendTimesync | SendParamRequestRead)
