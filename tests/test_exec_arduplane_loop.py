@@ -31,7 +31,10 @@ def test_heading_commands_hold_the_transfer_and_the_circle(flown_mps: float, pla
 def test_companion_dying_mid_transfer_leaves_the_plane_loitering_at_the_safe_point() -> None:
     # the target circle: centre (0, 700), r 200 m; the companion dies 10 s into the transfer
     r = fly(flavor="ardupilot", die_after_s=10.0, after_death_s=240.0)
-    assert r.loiter_error_m < 5.0, r  # on the safe loiter circle, round the target's centre
+    # round the safe point (the target circle's centre) at about its radius: ArduPlane's L1 loiter runs wider
+    # than asked (radius x EAS2TAS^2 and the L1 capture; SITL: about 16 m wider), so the radius gets 10 %
+    assert r.loiter_centre_error_m < 5.0, r
+    assert r.loiter_radius_m == pytest.approx(200.0, rel=0.1), r
     assert r.max_distance_from_centre_m < 1000.0
 
 

@@ -63,6 +63,9 @@ class FlightResult:
     #: farthest the aircraft got from its centre
     loiter_error_m: float = math.nan
     max_distance_from_centre_m: float = math.nan
+    #: the last lap's centre (its positions' mean) from the safe point, and its mean radius about that centre
+    loiter_centre_error_m: float = math.nan
+    loiter_radius_m: float = math.nan
     events: list[str] = field(default_factory=list)
     track: list[tuple[float, float, float]] = field(default_factory=list)
 
@@ -214,17 +217,14 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     lp = _Loop(flavor, limits, planner, executor, airframe, default_speed_mps=planned)
     if flavor == "px4":  # the service reads FW_AIRSPD_TRIM (the planned speed); the aircraft flies trim_mps
         lp.to_autopilot(lp.gcs.param_set("FW_AIRSPD_TRIM", planned))
-    else:
-        lp.to_autopilot(lp.gcs.param_set("AIRSPEED_CRUISE", trim_mps))
-        if planned < trim_mps:
-            lp.to_autopilot(lp.gcs.param_set("AIRSPEED_MIN", 0.5 * (planned + trim_mps)))
-        elif planned > trim_mps:
-            lp.to_autopilot(lp.gcs.param_set("AIRSPEED_MAX", 0.5 * (planned + trim_mps)))
     _takeoff_and_circle(lp, flavor, initial_radius_m)
     core = lp.core
     if flavor == "px4":
         assert core.cruise_mps == planned, "the service did not read FW_AIRSPD_TRIM"
         lp.ap.params["FW_AIRSPD_TRIM"] = trim_mps  # (no PARAM_VALUE: an aircraft not flying what it reports)
+    elif planned != trim_mps:  # (behind the service's back too: it read the airspeed range at link-up)
+        lp.ap.params["AIRSPEED_CRUISE"] = trim_mps
+        lp.ap.params["AIRSPEED_MIN" if planned < trim_mps else "AIRSPEED_MAX"] = 0.5 * (planned + trim_mps)
     signed = -target_radius_m if direction == "ccw" else target_radius_m
     lp.to_companion(lp.gcs.int_(COMPANION, 34, 1, (signed, planned, 0, -1.0 if direction == "either" else 0.0),
                                 round(target_centre_ne_m[0] * 1e4), round(target_centre_ne_m[1] * 1e4), -ALTITUDE_M))
@@ -293,6 +293,7 @@ def _die(lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: fl
     end = lp.t + after_s
     far = 0.0
     last: list[float] = []
+    lap: list[tuple[float, float]] = []
     lap_s = 2 * math.pi * radius_m / max(res.flown_speed_mps, 1.0)
     while lp.t < end:
         lp.t = round(lp.t + DT_S, 9)
@@ -307,7 +308,14 @@ def _die(lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: fl
         far = max(far, d)
         if lp.t >= end - lap_s:
             last.append(abs(d - radius_m))
+            lap.append((n, e))
     res.loiter_error_m = float(np.mean(last)) if last else math.nan
+    if len(lap) > 10:  # the circle through the last lap (least squares: x^2 + y^2 = 2 a x + 2 b y + c)
+        pts = np.array(lap)
+        m = np.column_stack([2 * pts[:, 0], 2 * pts[:, 1], np.ones(len(pts))])
+        (a, b, c0), *_ = np.linalg.lstsq(m, (pts ** 2).sum(axis=1), rcond=None)
+        res.loiter_centre_error_m = float(math.hypot(a - centre[0], b - centre[1]))
+        res.loiter_radius_m = float(math.sqrt(c0 + a * a + b * b))
     res.max_distance_from_centre_m = far
 
 
