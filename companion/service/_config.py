@@ -173,6 +173,9 @@ class ServiceConfig:
     limits_source: Literal["config", "autopilot"] = _key("config", "limits.source", "config: these limits, checked against the autopilot's "
                               "caps; autopilot: read from its parameters at start, these as the fallback",
                               kind="choice", choices=("config", "autopilot"))
+    autopilot_speed_margin: float = _key(0.1, "limits.autopilot_speed_margin", "with source = autopilot, a "
+                                         "multicopter plans this fraction below its velocity cap (room for its "
+                                         "position loop to catch up)", lo=0.0, hi=0.5)
     default_speed_mps: float = _key(0.0, "orbit.default_speed_mps", "speed on the circle when a request gives none "
                                     "(0 = v_min)", lo=0.0)
     hold_accel_mps2: float = _key(0.5, "orbit.hold_accel_mps2", "along-track acceleration used to reach the asked "
