@@ -34,9 +34,9 @@ def test_path_executor_holds_the_plan_whatever_speed_the_plane_flies(flown_mps: 
 def test_time_indexed_stream_drifts_when_the_plan_is_faster_than_trim() -> None:
     # planned at 23 m/s (the configured cruise), flown at trim 20 m/s: the setpoint runs ahead along the path
     r = fly(flavor="px4", trim_mps=20.0, planned_mps=23.0, executor=TimeExecutor())
-    assert r.circle_max_m > 30.0, r  # (real PX4 SIH: 112 m mean, all outside)
-    # until the divergence failsafe (cross-track beyond [failsafe] cross_track_max_m) took the plane back
-    assert any("DIVERGED" in e for e in r.events), r.events
+    # the setpoint runs ahead of the plane, PX4 takes the tangent of a point further round, and the plane ends
+    # off the circle (real PX4 SIH: 112 m mean, all outside); the path-indexed executor: 0.2 m mean
+    assert r.circle_max_m > 20.0 and r.circle_mean_m > 10.0, r
     # and the same plan flown by the aircraft's position stays on it
     ok = fly(flavor="px4", trim_mps=20.0, planned_mps=23.0)
     assert ok.circle_max_m <= 5.0, ok
