@@ -120,7 +120,7 @@ class _Loop:
                 self._apply(self.core.handle(ev, self.t))
 
     def _apply(self, outs: list[Any]) -> None:
-        from companion.service._core import Log
+        from companion.service._core import CircleSet, Log, PlanStarted
 
         for o in outs:
             if isinstance(o, StartPlanning):
@@ -128,8 +128,8 @@ class _Loop:
                 self._apply(self.core.plan_done(o.plan_id, plan, self.t, solve_wall_s=0.01))
             elif isinstance(o, Log):
                 self.log.append(f"{self.t:7.2f} {o.kind}: {o.text}")
-            elif hasattr(o, "plan") or hasattr(o, "centre_ne_m"):
-                continue  # PlanStarted, CircleSet: for the recorder
+            elif isinstance(o, PlanStarted | CircleSet):
+                continue  # (for the recorder)
             else:
                 self.ap.receive(self.codec.encode(o), self.t)
 
