@@ -555,7 +555,8 @@ async def fly(args: Any) -> dict[str, Any]:
             await takeoff(fl)
             # the initial circle: the autopilot's own orbit, ccw, at v_min
             await initial_circle(fl)
-            await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
+            # (ArduPlane's L1 loiter runs wider than asked: radius x EAS2TAS^2 and the capture; SITL ~16 m)
+            await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED, tol_m=25.0 if args.flavor == "ardupilot" else 5.0)
             summary["calibration_solve_s"] = await calib
             log.info("on the initial circle; calibration solve %.2f s wall", summary["calibration_solve_s"])
             summary["planning_latency_s"] = await request_at_exit_angle(fl, args.exit_angle, (0.0, TARGET_EAST_M))
