@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from companion.baselines._path import Piece, PiecewisePath, check_baseline_scenario, heading_of, plan_from_path
 from companion.errors import ScenarioError
-from companion.planner._types import Plan, Scenario
+from companion.planner import Plan, Scenario
 from companion.planner.dubins import DubinsPath, DubinsToCircle, shortest_path_to_circle
 
 PLANNER = "dubins"

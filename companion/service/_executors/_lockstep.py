@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from companion.dynamics import VehicleLimits
-from companion.planner._types import Plan, Scenario
+from companion.planner import Plan, Scenario
 from companion.service._config import ServiceConfig
 from companion.service._core import CompanionCore, StartPlanning
 from companion.service._executors import Executor
