@@ -38,7 +38,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="Rerun recording of the flight (default companion-demo.rrd; '' for none)")
     parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
     parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
-                        help="the simulated autopilot (default px4)")
+                        help="the simulated autopilot (default px4; an ArduPilot plane is flown with GUIDED heading commands)")
     parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane",
                         help="plane: the thesis transfer from the initial circle; copter: a transfer from a hover "
                              "at 30 m onto a 50 m circle 150 m east at 5 m/s, limits read from the autopilot "

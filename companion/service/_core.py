@@ -281,6 +281,7 @@ class CompanionCore:
         self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
         self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
         self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
+        self.reference: Setpoint | None = None  # the point of the plan its last commands aimed at (local NED)
         self._executor: Executor | None = None
         self._executor_key: tuple[str | None, str | None] = (None, None)
         self._exec_state: object = None
@@ -501,8 +502,10 @@ class CompanionCore:
         effect (the vehicle's own arc, or our schedule when we fly it), the circle (moved with the target).
         Returns (scenario, t_effect_s, pre_arc, centre_ne_m). Pure: changes nothing."""
         t_eff = now_s + self._latency_s() * (1.5 ** retries)
-        if self.state is ControlState.ACTIVE:
-            start = self.schedule.setpoint_at(t_eff)
+        if self.state is ControlState.ACTIVE:  # a path-indexed executor predicts from where the aircraft is
+            own = getattr(self.executor, "replan_start", None)
+            ahead = own(self._exec_input(now_s), self._exec_state, t_eff) if own is not None else None
+            start = ahead if ahead is not None else self.schedule.setpoint_at(t_eff)
             pre_arc = None
         else:
             pre_arc = predict_arc(self.vehicle)
@@ -510,7 +513,6 @@ class CompanionCore:
         limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
                                          cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
         start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
-        self.plan_speed_mps = v_plan
         target = self.target
         moving = None
         if target is not None:
@@ -584,6 +586,8 @@ class CompanionCore:
         self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
         self._exec_state = None
+        self.plan_speed_mps = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
+                                              cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)[1]
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None
@@ -856,7 +860,7 @@ class CompanionCore:
 
     def _emit_setpoint(self, now_s: float) -> list[Output]:
         step = self.executor.step(self._exec_input(now_s), self._exec_state)
-        self._exec_state, self.progress = step.state, step.progress
+        self._exec_state, self.progress, self.reference = step.state, step.progress, step.reference
         sp = step.reference
         why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
                              altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,
