@@ -36,6 +36,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", type=float, default=1.0, metavar="K", help="run K times faster than real time")
     parser.add_argument("--seed", type=int, default=0, help="seed for wind gusts and sensor noise")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="be the time master: time moves only when every lockstep follower (the companion in a "
+                             "simulated flight) has caught up; --speedup K is the pace once they have left")
 
 
 def _floats(text: str, n: int, field: str, what: str) -> tuple[float, ...]:
@@ -97,6 +100,10 @@ def build(args: argparse.Namespace) -> Simulator:
         position_noise_std_m=args.position_noise,
     )
     config = AutopilotConfig(flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed)
+    if getattr(args, "lockstep", False):
+        from sitl_bridge._lockstep import LockstepClock
+
+        return Simulator(config, endpoints, clock=LockstepClock(args.speedup, system_id=args.sysid))
     return Simulator(config, endpoints, clock=ScaledClock(args.speedup))
 
 
@@ -116,7 +123,7 @@ async def _serve(args: argparse.Namespace) -> int:
     )
     local = ",".join(str(p) for p in sim.bound_ports)
     print(f"sitl-bridge: ready flavor={args.flavor} vehicle={args.vehicle} endpoints={shown} local_ports={local} "
-          f"speedup={args.speedup:g} sysid={args.sysid}", flush=True)
+          f"speedup={args.speedup:g} sysid={args.sysid}" + (" lockstep=1" if args.lockstep else ""), flush=True)
     try:
         await stop.wait()
     finally:

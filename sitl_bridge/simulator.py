@@ -17,7 +17,7 @@ import functools
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from companion.errors import ConfigError
 from sitl_bridge.autopilot import Autopilot, AutopilotConfig
@@ -76,6 +76,9 @@ class _Datagrams(asyncio.DatagramProtocol):
             self.peers[addr] = None
             while len(self.peers) > MAX_PEERS_PER_ENDPOINT:
                 del self.peers[next(iter(self.peers))]
+        lockstep = self.sim._lockstep  # (lockstep hook: ticks and acks never reach the autopilot)
+        if lockstep is not None and lockstep.intercept(data, (self, addr)):
+            return
         self.sim._on_datagram(data)
 
     def error_received(self, exc: Exception) -> None:
@@ -90,6 +93,16 @@ class _Datagrams(asyncio.DatagramProtocol):
                 self.transport.sendto(frame, peer)
             except OSError:
                 self.sim.send_errors += 1
+
+
+def _send_to(token: tuple[_Datagrams, tuple[str, int]], frame: bytes) -> None:
+    """Send a lockstep tick to one follower (``token`` = the socket and address its ack came from)."""
+    proto, addr = token
+    if proto.transport is not None and not proto.transport.is_closing():
+        try:
+            proto.transport.sendto(frame, addr)
+        except OSError:
+            proto.sim.send_errors += 1
 
 
 class Simulator:
@@ -112,6 +125,9 @@ class Simulator:
         self.internal_errors = 0
         self._protocols: list[_Datagrams] = []
         self._task: asyncio.Task[None] | None = None
+        self._lockstep: Any = self.clock if getattr(self.clock, "lockstep", False) else None
+        if self._lockstep is not None:
+            self._lockstep.send_to = _send_to
 
     @property
     def state(self) -> VehicleState:

@@ -20,7 +20,6 @@ import sys
 HELP = "fly the thesis transfer against the loopback simulator and print a summary"
 
 DEFAULT_EXIT_ANGLE_DEG = -30.0
-DEFAULT_SPEEDUP = 10.0
 ALTITUDE_M = 100.0
 R_M = 500.0
 TARGET_EAST_M = 1500.0
@@ -28,8 +27,9 @@ SPEED_MPS = 20.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
-                        help=f"simulation (and service clock) speed-up (default {DEFAULT_SPEEDUP:g})")
+    parser.add_argument("--speedup", type=float, default=None, metavar="K",
+                        help="run the simulation (and the service's clock) K times faster than wall time; default: "
+                             "lockstep, the simulator's own time, as fast as the machine allows")
     parser.add_argument("--exit-angle", type=float, default=DEFAULT_EXIT_ANGLE_DEG, metavar="DEG",
                         help=f"thesis exit angle on the initial circle, degrees (default {DEFAULT_EXIT_ANGLE_DEG:g})")
     parser.add_argument("--summary-json", metavar="FILE", help="also write the summary as JSON")
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
 
     from companion.errors import ConfigError
 
-    if not 0.1 <= args.speedup <= 50.0:
+    if args.speedup is not None and not 0.1 <= args.speedup <= 50.0:
         raise ConfigError("--speedup", f"must be in [0.1, 50], got {args.speedup:g}")
     if not math.isfinite(args.exit_angle) or not -180.0 <= args.exit_angle <= 360.0:
         raise ConfigError("--exit-angle", f"must be a finite angle in [-180, 360] degrees, got {args.exit_angle}")
@@ -78,7 +78,9 @@ def _print(s: dict) -> None:  # type: ignore[type-arg]
 
     iv = s.get("setpoint_interval_ms") or {}
     print(f"companion demo: {s['flavor']} {s['vehicle']}, thesis transfer from exit angle "
-          f"{f(s['exit_angle_deg'])} deg (flown from {f(s.get('actual_exit_angle_deg'))} deg), speedup {s['speedup']:g}")
+          f"{f(s['exit_angle_deg'])} deg (flown from {f(s.get('actual_exit_angle_deg'))} deg), "
+          + (f"lockstep ({f(s.get('vehicle_s_per_wall_s'))}x real time)" if s.get("lockstep") else
+             f"speedup {s['speedup']:g}"))
     print(f"  planned length     {f(s.get('planned_length_m'))} m (lower bound {f(s.get('lower_bound_m'))} m, "
           f"solve {f(s.get('solve_time_ms'), '.0f')} ms, {s.get('plans', 0)} plan(s))")
     print(f"  flown length       {f(s.get('flown_length_m'))} m ({f(s.get('length_error_pct'), '+.2f')} %)")

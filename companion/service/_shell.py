@@ -1,8 +1,9 @@
 """The thin asyncio shell: owns the transport, the timers, the planning worker, sd_notify and the recorder.
 
 Everything it decides is decided by :class:`companion.service._core.CompanionCore`; the shell only moves bytes
-and time. Its clock is ``(monotonic - t0) * speedup`` seconds, so at ``speedup`` K every rate and timeout of the
-core runs in the simulated vehicle's time. The planner runs in a ``ProcessPoolExecutor`` (spawned workers) so
+and time. Its clock (:mod:`companion.service._clock`) is ``(monotonic - t0) * speedup`` seconds, so at ``speedup``
+K every rate and timeout of the core runs in the simulated vehicle's time; or, in simulated flights, the
+simulator's own time in lockstep. The planner runs in a ``ProcessPoolExecutor`` (spawned workers) so
 that a long solve never delays a setpoint.
 """
 
@@ -14,13 +15,13 @@ import contextlib
 import itertools
 import logging
 import multiprocessing
-import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from companion.errors import CompanionError, LinkError, LocalProtocolError, RemoteProtocolError
 from companion.service import _worker
+from companion.service._clock import Clock, MonotonicClock
 from companion.service._codec import MavlinkCodec
 from companion.service._config import ServiceConfig
 from companion.service._core import CircleSet, CompanionCore, Log, Output, PlanStarted, StartPlanning
@@ -41,20 +42,22 @@ class CompanionService:
 
     def __init__(self, config: ServiceConfig, *, transport: Transport | None = None,
                  planner: str = _worker.DEFAULT_PLANNER, recorder: Any = None,
-                 notifier: SdNotifier | None = None) -> None:
+                 notifier: SdNotifier | None = None, clock: Clock | None = None) -> None:
         self.cfg = config
         self.core = CompanionCore(config)
         self.codec = MavlinkCodec(system_id=config.system_id or 1, component_id=config.component_id)
-        self.transport = transport or make_transport(config.endpoint)
+        # the clock: monotonic on an aircraft; the simulator's, in lockstep, in simulated flights (_clock.py)
+        self.clock: Clock = clock or MonotonicClock(config.speedup)
+        self.transport = self.clock.wrap(transport or make_transport(config.endpoint))
         self.planner = planner
         self.recorder = recorder if recorder is not None else NoOpRecorder()
         self.notifier = notifier or SdNotifier.from_env()
         self.speedup = config.speedup
-        self._t0 = time.monotonic()
         self._executor: ProcessPoolExecutor | None = None
         self._futures: set[Future[Any]] = set()
         self._closing = False
         self._tasks: list[asyncio.Task[None]] = []
+        self._landing: set[asyncio.Future[None]] = set()
         self._last_status = ""
         #: (stream session, service time) of every setpoint sent; the service clock runs at the vehicle's rate
         self.setpoint_times_s: list[tuple[int, float]] = []
@@ -67,7 +70,7 @@ class CompanionService:
 
     # ------------------------------------------------------------------ clock
     def now_s(self) -> float:
-        return (time.monotonic() - self._t0) * self.speedup
+        return self.clock.now_s()
 
     # ------------------------------------------------------------------ I/O
     def _on_bytes(self, data: bytes) -> None:
@@ -148,7 +151,23 @@ class CompanionService:
         self._futures.add(fut)
         fut.add_done_callback(self._futures.discard)
         loop = asyncio.get_running_loop()
-        fut.add_done_callback(lambda f: loop.call_soon_threadsafe(self._plan_finished, job, f, resubmitted))
+        # (lockstep: the solve takes its measured wall time in vehicle time too; the clock holds the simulator)
+        solve = self.clock.solve_started()
+        fut.add_done_callback(lambda f: loop.call_soon_threadsafe(self._plan_landed, job, f, resubmitted, solve))
+
+    def _plan_landed(self, job: StartPlanning, fut: Future[tuple[Any, float]], resubmitted: bool, solve: Any) -> None:
+        if not self.clock.lockstep:
+            self._plan_finished(job, fut, resubmitted)
+            return
+
+        async def land() -> None:
+            wall_s = fut.result()[1] if not fut.cancelled() and fut.exception() is None else None
+            await self.clock.solve_finished(solve, wall_s)
+            self._plan_finished(job, fut, resubmitted)
+
+        task = asyncio.ensure_future(land())
+        self._landing.add(task)
+        task.add_done_callback(self._landing.discard)
 
     def _replace_executor(self, why: str) -> None:
         """A worker died (killed from outside, or the planner crashed the interpreter): start a fresh pool."""
@@ -180,9 +199,7 @@ class CompanionService:
     # ------------------------------------------------------------------ timers
     async def _every(self, period_s: float, fn: Any) -> None:
         """Call ``fn(now)`` every ``period_s`` of service time, on absolute deadlines (no drift, no bursts)."""
-        period_wall = period_s / self.speedup
-        loop = asyncio.get_running_loop()
-        deadline = loop.time()
+        deadline = self.now_s()
         while True:
             now = self.now_s()
             try:
@@ -190,12 +207,10 @@ class CompanionService:
             except CompanionError as exc:
                 log.exception("timer failed")
                 self._log(Log("error", "core", f"{type(exc).__name__}: {exc}"), now)
-            deadline += period_wall
-            delay = deadline - loop.time()
-            if delay < -period_wall:  # fell behind (a stalled loop): skip, never burst
-                deadline = loop.time()
-                delay = 0.0
-            await asyncio.sleep(max(delay, 0.0))
+            deadline += period_s
+            if deadline < self.now_s() - period_s:  # fell behind (a stalled loop): skip, never burst
+                deadline = self.now_s()
+            await self.clock.sleep_until(deadline)
 
     async def _housekeeping(self) -> None:
         wd = self.notifier.watchdog_s
@@ -263,6 +278,7 @@ class CompanionService:
                 await t
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
+        await self.clock.close()  # (lockstep: the simulator stops waiting for us)
         self._kill_workers()
         await asyncio.to_thread(self.recorder.close, 0.8)
         await self.transport.close()

@@ -18,6 +18,7 @@ import re
 import signal
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -66,14 +67,14 @@ def thesis_start(exit_angle_deg: float, radius_m: float, speed_mps: float) -> St
 
 
 async def start_sim(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits,
-                    tmpdir: str) -> tuple[asyncio.subprocess.Process, int]:
+                    tmpdir: str, lockstep: bool = False) -> tuple[asyncio.subprocess.Process, int]:
     """``sitl-bridge sim`` with one udpin endpoint on a free port; returns the process and the port."""
     lim_path = Path(tmpdir) / "limits.json"
     lim_path.write_text(json.dumps(limits.to_dict()))
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "sitl_bridge", "sim", "--flavor", flavor, "--vehicle", vehicle, "--speedup",
         repr(float(speedup)), "--limits", str(lim_path), "--endpoint", "udpin:127.0.0.1:0",
-        stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+        *(["--lockstep"] if lockstep else []), stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
         env=dict(os.environ, PYTHONUNBUFFERED="1"))
     assert proc.stdout is not None
     try:
@@ -115,6 +116,13 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+#: In lockstep the vehicle's time runs as fast as the machine allows; wall-clock bounds on waits assume at least
+#: this rate (vehicle seconds per wall second), far below what an idle or a loaded machine gives.
+LOCKSTEP_WALL_RATE = 0.5
+#: The simulator's pace once the service has left a lockstep flight (teardown only).
+LOCKSTEP_PACE = 20.0
+
+
 def stale_timeout_s(speedup: float) -> float:
     """Staleness timeouts for a simulation run ``speedup`` times faster than real time, s of vehicle time.
 
@@ -149,23 +157,37 @@ class Flight:
 
 @contextlib.asynccontextmanager
 async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
-                 planner: str | None = None, recorder: Any = None, **cfg: Any) -> Any:
-    """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first)."""
+                 planner: str | None = None, recorder: Any = None, lockstep: bool = False,
+                 endpoint: str | None = None, **cfg: Any) -> Any:
+    """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first).
+
+    ``lockstep=True``: the simulator is the time master and the service follows its time
+    (:mod:`companion.service._clock`); the flight runs as fast as the two can go, and the real default timeouts
+    apply (a busy machine slows it down instead of bending it). ``speedup`` is then only the simulator's pace
+    after the service has left. ``endpoint`` (a relay in front of the simulator) replaces the direct link.
+    """
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
-        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp)
+        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp,
+                                     lockstep=lockstep)
+        clock = None
+        if lockstep:
+            from companion.service._clock import LockstepFollower
+
+            clock = LockstepFollower(system_id=1, component_id=COMPANION)
+            speedup = 1.0  # service seconds are vehicle seconds; budgets in real seconds
         stale_s = stale_timeout_s(speedup)
-        base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
+        base: dict[str, Any] = dict(endpoint=endpoint or f"udpout:127.0.0.1:{port}", speedup=speedup, limits=limits,
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
                                     latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
                                     position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s))
         base.update(cfg)
         service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
                                    recorder=recorder if recorder is not None else open_recorder(None),
-                                   notifier=SdNotifier(None))
+                                   notifier=SdNotifier(None), clock=clock)
         gcs = GcsClient(vehicle=vehicle)
         try:
             await service.start()
-            fl = Flight(proc, port, service, gcs, speedup)
+            fl = Flight(proc, port, service, gcs, LOCKSTEP_WALL_RATE if lockstep else speedup)
             await gcs.start(fl.sim + fl.comp, heartbeat_period_s=max(1.0 / speedup, 0.05))
             await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0,
                          "the vehicle's heartbeat")
@@ -327,14 +349,17 @@ def check(m: dict[str, Any]) -> str | None:
 
 async def fly(args: Any) -> dict[str, Any]:
     """Fly the demo; returns the summary dict (``ok`` False with ``failure`` when something went wrong)."""
-    k = float(args.speedup)
+    lockstep = args.speedup is None  # (the default: the simulator's time, as fast as lockstep allows)
+    k = LOCKSTEP_PACE if lockstep else float(args.speedup)
     summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": args.vehicle, "exit_angle_deg": args.exit_angle,
-                               "speedup": k, "ok": False, "failure": None}
+                               "speedup": None if lockstep else k, "lockstep": lockstep, "ok": False,
+                               "failure": None}
+    wall0_s = time.monotonic()
     rec_path = args.record or None  # (made absolute by the CLI)
     rec = open_recorder(rec_path, connect_addr=getattr(args, "rerun_connect", None))
     try:
         async with flight(flavor=args.flavor, vehicle=args.vehicle, speedup=k, recorder=rec,
-                          planner=getattr(args, "planner", None)) as fl:
+                          planner=getattr(args, "planner", None), lockstep=lockstep) as fl:
             fl.service.keep_setpoints = bool(getattr(args, "dump", None))
             rec.log_limits(fl.service.cfg.limits)
             start = thesis_start(args.exit_angle, R_M, SPEED)
@@ -353,6 +378,7 @@ async def fly(args: Any) -> dict[str, Any]:
             summary["planning_latency_s"] = await request_at_exit_angle(fl, args.exit_angle, (0.0, TARGET_EAST_M))
             m = await fly_transfer(fl, laps=args.laps)
             summary.update(m)
+            summary["vehicle_s_per_wall_s"] = fl.service.now_s() / (time.monotonic() - wall0_s) if lockstep else k
             if getattr(args, "dump", None):
                 import numpy as np
 
