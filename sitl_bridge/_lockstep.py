@@ -164,7 +164,7 @@ class LockstepClock:
         self.ticks_sent = 0
         self.resends = 0
         self._ticked = True  # time 0 needs no tick: nothing has been flushed yet
-        self._changed = asyncio.Event()
+        self._waiter: asyncio.Future[bool] | None = None
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=LOCKSTEP_COMPONENT)
         self._resend_wall_s = resend_wall_s
         self.send_to: SendTo = lambda token, data: None
@@ -182,9 +182,10 @@ class LockstepClock:
         if msg is None or msgid != ACK_MSG_ID:
             return True  # a tick echoed back, or a bad lockstep frame: never the autopilot's business
         controls = list(msg.controls)
-        if self.state.on_ack((msg.get_srcSystem(), msg.get_srcComponent()), token, self.now_us, int(msg.time_usec),
-                             float(controls[0]), float(controls[1]), int(msg.flags)):
-            self._changed.set()
+        changed = self.state.on_ack((msg.get_srcSystem(), msg.get_srcComponent()), token, self.now_us,
+                                    int(msg.time_usec), float(controls[0]), float(controls[1]), int(msg.flags))
+        if changed and self._waiter is not None and not self._waiter.done():
+            self._waiter.set_result(True)
         return True
 
     # ------------------------------------------------------------------ the Clock protocol
@@ -235,9 +236,18 @@ class LockstepClock:
         self._ticked = True
 
     async def _wait_changed(self, timeout_s: float | None) -> bool:
-        self._changed.clear()
+        """Until an ack changes something (True) or ``timeout_s`` of wall time passes (False).
+
+        A plain future and a timer, not ``asyncio.wait_for``: on Python 3.11 that can swallow a cancellation
+        that arrives as the event is set, and the simulator's task would then never stop."""
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[bool] = loop.create_future()
+        self._waiter = fut
+        handle = None if timeout_s is None else loop.call_later(
+            timeout_s, lambda: fut.done() or fut.set_result(False))
         try:
-            await asyncio.wait_for(self._changed.wait(), timeout_s)
-        except TimeoutError:
-            return False
-        return True
+            return await fut
+        finally:
+            self._waiter = None
+            if handle is not None:
+                handle.cancel()

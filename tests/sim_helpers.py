@@ -83,6 +83,7 @@ def running_sim(
     extra_args: Sequence[str] = (),
     seed: int = 0,
     ready_timeout_s: float = 15.0,
+    lockstep: bool = False,
 ) -> Iterator[RunningSim]:
     """Run ``python -m sitl_bridge sim`` with a udpin endpoint on a free port (and/or a udpout to a client).
 
@@ -91,6 +92,8 @@ def running_sim(
     """
     args = [sys.executable, "-m", "sitl_bridge", "sim", "--flavor", flavor, "--vehicle", vehicle,
             "--speedup", repr(float(speedup)), "--seed", str(seed)]
+    if lockstep:  # the simulator waits for a lockstep follower (a companion) before time moves
+        args += ["--lockstep"]
     if udpin:
         args += ["--endpoint", "udpin:127.0.0.1:0"]
     if client_listens or client_port is not None:

@@ -10,6 +10,7 @@ read back from the code.
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import time
 
@@ -89,6 +90,14 @@ def test_master_waits_for_every_follower_and_never_passes_a_next_timer_or_hold()
 # ---------------------------------------------------------------- over loopback
 
 
+async def _until_time(f: LockstepFollower, t_s: float, wall_s: float = 20.0) -> None:
+    for _ in range(int(wall_s / 0.01)):
+        if f.now_s() >= t_s:
+            return
+        await asyncio.sleep(0.01)
+    raise AssertionError(f"simulation time stuck at {f.now_s()} s, short of {t_s} s")
+
+
 def _sim(clock: LockstepClock) -> Simulator:
     cfg = AutopilotConfig(flavor="px4", vehicle=VehicleConfig(kind="plane", limits=default_limits("plane")))
     return Simulator(cfg, ["udpin:127.0.0.1:0"], clock=clock)
@@ -110,7 +119,7 @@ async def test_a_follower_timer_fires_on_exact_simulation_time_and_time_waits_fo
                 await f.sleep_until(t)
                 fired.append(f.now_s())
                 if stall["wall_s"]:
-                    time.sleep(stall["wall_s"])  # a host too busy to run the follower: nobody moves
+                    time.sleep(stall["wall_s"])  # noqa: ASYNC251 - a host too busy to run the follower: nobody moves
                     stall["wall_s"] = 0.0
 
         await tr.start(got.append)
@@ -123,7 +132,7 @@ async def test_a_follower_timer_fires_on_exact_simulation_time_and_time_waits_fo
             assert f.now_s() > 2.0, "lockstep did not advance"
             assert got, "the simulator's frames reach the follower"
             assert all(abs(t - round(t / 0.05) * 0.05) < 1e-6 for t in fired)  # on the tick, to the microsecond
-            assert [round(b - a, 6) for a, b in zip(fired, fired[1:], strict=False)] == [0.05] * (len(fired) - 1)
+            assert [round(b - a, 6) for a, b in itertools.pairwise(fired)] == [0.05] * (len(fired) - 1)
             # a stall of 0.5 s wall: the simulation does not run ahead of the follower
             stall["wall_s"] = 0.5
             t_before = f.now_s()
@@ -174,17 +183,17 @@ async def test_a_solve_takes_its_wall_time_in_vehicle_time() -> None:
 
         task = asyncio.create_task(timer())
         try:
-            while f.now_s() < 1.0:
-                await asyncio.sleep(0.01)
+            await _until_time(f, 1.0)
             solve = f.solve_started()
             t0, w0 = f.now_s(), time.monotonic()
             await asyncio.sleep(0.4)  # the worker computes for 0.4 s of wall time
             ran_s = f.now_s() - t0
             assert ran_s <= time.monotonic() - w0 + 0.02
             await f.solve_finished(solve, 0.4)
-            assert f.now_s() == pytest.approx(t0 + 0.4, abs=1e-6)
-            while f.now_s() < t0 + 2.0:  # and free again afterwards
-                await asyncio.sleep(0.01)
+            # lands at submission + solve time (or a hair later: the hold grew with the wall clock, which also
+            # counts the event loop's own delays)
+            assert t0 + 0.4 - 1e-6 <= f.now_s() <= t0 + 0.4 + 0.05
+            await _until_time(f, t0 + 2.0)  # and free again afterwards
         finally:
             task.cancel()
             await tr.close()

@@ -143,6 +143,7 @@ class LockstepFollower:
         self._solves: list[_Solve] = []
         self._reported_next_s = math.inf
         self._in_tick = False
+        self._left = False
         self._poke_handle: asyncio.TimerHandle | None = None
         self.ticks = 0
         self.bad_ticks = 0
@@ -204,6 +205,7 @@ class LockstepFollower:
     async def close(self) -> None:
         """Tell the simulator to stop waiting for us (it paces itself from then on)."""
         self._send_ack(leaving=True)
+        self._left = True  # (a tick still queued must not say hello again)
         await asyncio.sleep(0)
 
     # internals
@@ -213,7 +215,7 @@ class LockstepFollower:
         return self._sleepers[0][0] if self._sleepers else math.inf
 
     def _send_ack(self, *, leaving: bool = False) -> None:
-        if self._transport is None:
+        if self._transport is None or self._left:
             return
         now = self.now_s()
         hold = None if leaving else self.hold_s()

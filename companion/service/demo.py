@@ -180,6 +180,10 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
                                     latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
                                     position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s))
+        if lockstep:  # the real defaults: a busy host cannot make anything stale in lockstep
+            from companion.service._config import DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_POSITION_TIMEOUT_S
+
+            base.update(position_timeout_s=DEFAULT_POSITION_TIMEOUT_S, heartbeat_timeout_s=DEFAULT_HEARTBEAT_TIMEOUT_S)
         base.update(cfg)
         service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
                                    recorder=recorder if recorder is not None else open_recorder(None),
