@@ -23,9 +23,16 @@ ArduPilot's GUIDED timeout does not change the mode (the vehicle stops instead),
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
 
-from companion.errors import CompanionError
+try:
+    from enum import StrEnum
+except ImportError:  # Python 3.10
+    from enum import Enum
+
+    class StrEnum(str, Enum):  # type: ignore[no-redef]
+        def __str__(self) -> str:
+            return str(self.value)
+
 from companion.modes import Flavor, VehicleKind
 
 __all__ = [
@@ -42,8 +49,12 @@ __all__ = [
 ]
 
 
-class TransitionDenied(CompanionError):
-    """The event is not allowed in this state; ``reason`` is a short human-readable line."""
+class TransitionDenied(Exception):
+    """The event is not allowed in this state; ``reason`` is a short human-readable line.
+
+    Not part of the product's error tree (:mod:`companion.errors`): the simulated autopilot turns it into a
+    COMMAND_ACK DENIED and a STATUSTEXT and never lets it out.
+    """
 
     def __init__(self, reason: str) -> None:
         self.reason = reason
@@ -160,7 +171,7 @@ _REQUIREMENT_TEXT = {
     "disarmed": "vehicle is already armed",
     "landed": "vehicle is in the air",
     "in_air": "vehicle is on the ground",
-    "setpoints_ready": "no setpoints streaming (stream them for about 1 s first)",
+    "setpoints_ready": "no offboard setpoint within COM_OF_LOSS_T (stream setpoints first)",
     "prearm_ok": "pre-arm checks failed",
 }
 

@@ -8,8 +8,9 @@ the message streams. It has no sockets and never reads a clock: a shell calls
 - ``advance(now_s)`` whenever time passes (physics steps of ``physics_dt_s``, timeouts, streams);
 - ``data_to_send()`` to collect the frames to send to *every* client.
 
-Flavour behaviour (see ENVIRONMENT.md): PX4 enters OFFBOARD only after setpoints have streamed for
-``OFFBOARD_STREAM_MIN_S`` and falls back to AUTO.LOITER with a STATUSTEXT when none came for ``COM_OF_LOSS_T``;
+Flavour behaviour (see ENVIRONMENT.md): PX4 enters OFFBOARD as soon as one offboard setpoint is fresh (younger than
+``COM_OF_LOSS_T``; commander's ``offboardCheck.cpp`` below) and falls back to AUTO.LOITER with a STATUSTEXT when none
+came for ``COM_OF_LOSS_T``;
 ArduPilot's GUIDED keeps a position target forever but drops a velocity/acceleration target after
 ``GUID_TIMEOUT`` (the vehicle stops and holds where it is); an ArduPilot ``plane`` ignores
 SET_POSITION_TARGET_LOCAL_NED (a STATUSTEXT says so once) and takes altitude only from _GLOBAL_INT.
@@ -27,7 +28,10 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.dynamics import VehicleLimits
 from companion.errors import ConfigError
 from companion.modes import Flavor, mode_name, px4_mode_name
+from sitl_bridge import _fw_arduplane as apl
 from sitl_bridge import _outbound as out
+from sitl_bridge._limit_params import limit_params_for
+from sitl_bridge._response import ResponseInput, ResponseKind, response_for
 from sitl_bridge._transitions import Conditions, Event, FlightState, TransitionDenied, initial_state, transition
 from sitl_bridge.protocol import (
     BadSetpoint,
@@ -42,6 +46,7 @@ from sitl_bridge.protocol import (
     to_event,
 )
 from sitl_bridge.vehicle import (
+    SITL_COPTER_DRAG,
     Circle,
     Guidance,
     Idle,
@@ -57,8 +62,13 @@ from sitl_bridge.vehicle import (
 
 __all__ = ["DEFAULT_STREAM_INTERVALS_S", "OFFBOARD_STREAM_MIN_S", "Autopilot", "AutopilotConfig", "StatusText"]
 
-#: PX4 accepts OFFBOARD only once setpoints have streamed this long, s.
-OFFBOARD_STREAM_MIN_S = 1.0
+#: How long setpoints must have streamed before PX4 accepts OFFBOARD, s: none. PX4's commander makes OFFBOARD
+#: available when the last ``offboard_control_mode`` (published by the mavlink receiver with every
+#: SET_POSITION_TARGET_*) is younger than ``COM_OF_LOSS_T`` and names a controlled quantity
+#: (``src/modules/commander/HealthAndArmingChecks/checks/offboardCheck.cpp`` @0254017, lines 46-66); there is no
+#: minimum stream duration. MAVSDK's ``set_position_velocity_ned(...)`` then ``offboard.start()`` at once therefore
+#: works on real PX4 (issue 10 row 13), and so it does here.
+OFFBOARD_STREAM_MIN_S = 0.0
 HEARTBEAT_INTERVAL_S = 1.0
 #: Default stream intervals (simulation time), s; changed with MAV_CMD_SET_MESSAGE_INTERVAL.
 DEFAULT_STREAM_INTERVALS_S: dict[str, float] = {
@@ -101,10 +111,15 @@ class AutopilotConfig:
     home: Home = field(default_factory=Home)
     system_id: int = 1
     seed: int | None = 0
+    #: ``"autopilot"``: the flavour's own position control (:mod:`sitl_bridge._response`); ``"ideal"``: the
+    #: perfect point-mass tracker, for tests of the planner that must not see an autopilot's lag.
+    response: ResponseKind = "autopilot"
 
     def __post_init__(self) -> None:
         if self.flavor not in ("px4", "ardupilot"):
             raise ConfigError("flavor", f"must be 'px4' or 'ardupilot', got {self.flavor!r}")
+        if self.response not in ("autopilot", "ideal"):
+            raise ConfigError("response", f"must be 'autopilot' or 'ideal', got {self.response!r}")
         if not 1 <= self.system_id <= 255:
             raise ConfigError("system_id", f"must be in 1..255, got {self.system_id}")
 
@@ -135,10 +150,20 @@ class Autopilot:
     def __init__(self, config: AutopilotConfig) -> None:
         self.config = config
         self.flavor: Flavor = config.flavor
-        self.vcfg = config.vehicle
+        vcfg = config.vehicle
+        if (vcfg.kind == "copter" and config.response == "autopilot" and vcfg.drag_linear_per_s is None
+                and vcfg.drag_quadratic_per_m is None):
+            # the autopilot-like response flies the airframe the real SITL runs flew (PX4 SIH, ArduPilot SITL)
+            k_lin, c_quad = SITL_COPTER_DRAG[config.flavor]
+            vcfg = replace(vcfg, drag_linear_per_s=k_lin, drag_quadratic_per_m=c_quad)
+        self.vcfg = vcfg
         self.kind = config.vehicle.kind
         self.home = config.home
         self.codec = MavlinkCodec(system_id=config.system_id, component_id=1)
+        self.response = response_for(config.flavor, config.vehicle.kind, config.response)
+        self._limit_params = limit_params_for(config.flavor, config.vehicle.kind,
+                                              owned_elsewhere=frozenset(p.name for p in self.response.PARAMS))
+        self._ctrl: Any = None
         self.flight: FlightState = initial_state(self.flavor, self.kind)
         self.state = VehicleState()
         seq = np.random.SeedSequence(config.seed)
@@ -146,6 +171,7 @@ class Autopilot:
         self._rng_wind = np.random.default_rng(wind_seed)
         self._rng_noise = np.random.default_rng(noise_seed)
         self.params: dict[str, float] = self._default_params()
+        self._param_ranges = dict(_PARAM_RANGES) | {p.name: (p.lo, p.hi) for p in self.response.PARAMS}
         self.statustexts: list[StatusText] = []
         self.ignored_setpoints = 0
         self.guided_timeouts = 0
@@ -162,6 +188,8 @@ class Autopilot:
         self._guided_sp: Setpoint | None = None
         self._guided_sp_s = 0.0
         self._guided_takeoff = False
+        # ArduPlane GUIDED: what the companion commanded (CHANGE_SPEED/ALTITUDE/HEADING, SET_ATTITUDE_TARGET)
+        self._apl = apl.GuidedCommands()
         # what the current (non-setpoint) mode flies
         self._mode_guidance: Guidance = Idle()
         self._takeoff_down_m: float | None = None
@@ -195,10 +223,10 @@ class Autopilot:
         due += [t for name, t in self._next_due.items() if self._intervals[name] > 0.0]
         return min(due)
 
-    def receive(self, data: bytes, now_s: float) -> None:
-        """Handle one datagram (any number of frames, or junk). Never raises."""
+    def receive(self, data: bytes, now_s: float, link: object = None) -> None:
+        """Handle one datagram (any number of frames, or junk) from ``link`` (a remote address). Never raises."""
         self.advance(now_s)
-        for msg in self.codec.receive(data):
+        for msg in self.codec.receive(data, link):
             self.handle(msg, now_s)
 
     def handle(self, msg: Message, now_s: float) -> None:
@@ -221,7 +249,15 @@ class Autopilot:
         while self.state.t_s + dt <= now_s + 1e-9:
             guidance = self._current_guidance(self.state.t_s)
             was_landed = self.state.landed
-            self.state = step(self.state, guidance, self.vcfg, self._rng_wind)
+            accel = None
+            if not isinstance(guidance, Idle):
+                res = self.response.respond(ResponseInput(guidance=guidance, state=self.state, cfg=self.vcfg,
+                                                          params=self.params, dt_s=dt, mode=self.flight.mode),
+                                            self._ctrl)
+                accel, self._ctrl = res.accel_ned_mps2, res.ctrl
+            else:
+                self._ctrl = None
+            self.state = step(self.state, guidance, self.vcfg, self._rng_wind, accel_cmd_ned_mps2=accel)
             self._after_step(was_landed)
         self._emit_streams(max(now_s, self.state.t_s))
 
@@ -240,6 +276,12 @@ class Autopilot:
         for name, (attr, idx) in _LIMIT_PARAMS.items():
             value = getattr(lim, attr)
             params[name] = float(value if idx is None else value[idx])
+        for p in self.response.PARAMS:
+            params[p.name] = float(p.default)
+        # simfw hook: defaults that depend on the airframe (e.g. a trim airspeed inside the speed range)
+        params.update(getattr(self.response, "vehicle_param_defaults", lambda _cfg: {})(self.vcfg))
+        for lp in self._limit_params.values():
+            params[lp.name] = float(lp.get(self.vcfg))
         return params
 
     def _set_param(self, name: str, value: float, now_s: float) -> None:
@@ -248,30 +290,45 @@ class Autopilot:
             return
         if not _finite(value):
             self._say(_SEV_WARNING, f"param {name}: must be finite", now_s=now_s)
-        elif name in _LIMIT_PARAMS:
-            lim = self.vcfg.limits.to_dict()
-            attr, idx = _LIMIT_PARAMS[name]
-            if idx is None:
-                lim[attr] = float(value)
-            else:
-                box = list(lim[attr])  # type: ignore[call-overload]
-                box[idx] = float(value)
-                lim[attr] = box
+        elif name in _LIMIT_PARAMS or name in self._limit_params:
             try:
-                new_limits = VehicleLimits(**lim)  # type: ignore[arg-type]
-                new_cfg = replace(self.vcfg, limits=new_limits)
+                new_cfg = self._with_limit_param(name, float(value))
             except ConfigError as exc:
                 self._say(_SEV_WARNING, f"param {name} rejected: {exc}", now_s=now_s)
             else:
                 self.vcfg = new_cfg
-                self.params[name] = float(value)
+                self._refresh_airframe_params()
         else:
-            lo, hi = _PARAM_RANGES[name]
+            lo, hi = self._param_ranges[name]
             if lo <= value <= hi:
                 self.params[name] = float(value)
             else:
                 self._say(_SEV_WARNING, f"param {name}: must be in [{lo}, {hi}]", now_s=now_s)
         self._send_param(name)
+
+    def _with_limit_param(self, name: str, value: float) -> VehicleConfig:
+        """The airframe with one limit parameter set (raises ConfigError when that makes it invalid)."""
+        if name in self._limit_params:
+            return self._limit_params[name].set(self.vcfg, value)
+        lim = self.vcfg.limits.to_dict()
+        attr, idx = _LIMIT_PARAMS[name]
+        if idx is None:
+            lim[attr] = value
+        else:
+            box = list(lim[attr])  # type: ignore[call-overload]
+            box[idx] = value
+            lim[attr] = box
+        # replace() re-runs VehicleConfig's checks: a set cruise speed or loiter radius must still fit the limits
+        return replace(self.vcfg, limits=VehicleLimits(**lim))  # type: ignore[arg-type]
+
+    def _refresh_airframe_params(self) -> None:
+        """Every parameter that reflects the airframe, after one of them changed it."""
+        lim = self.vcfg.limits
+        for name, (attr, idx) in _LIMIT_PARAMS.items():
+            value = getattr(lim, attr)
+            self.params[name] = float(value if idx is None else value[idx])
+        for lp in self._limit_params.values():
+            self.params[lp.name] = float(lp.get(self.vcfg))
 
     def _send_param(self, name: str) -> None:
         names = list(self.params)
@@ -309,6 +366,11 @@ class Autopilot:
         elif kind == "PARAM_SET":
             if msg.target_system in (0, sysid):
                 self._set_param(str(msg.param_id), float(msg.param_value), now_s)
+        elif kind == "SET_ATTITUDE_TARGET" and self.flavor == "ardupilot" and self.kind == "plane":
+            if msg.target_system in (0, sysid):
+                self._apl = apl.on_attitude_target(
+                    self._apl, in_guided=self.flight.mode == "GUIDED", type_mask=int(msg.type_mask),
+                    q=tuple(float(x) for x in msg.q), thrust=float(msg.thrust), now_s=now_s)
         elif kind == "SET_MODE":
             if msg.target_system == sysid:
                 name = mode_name(self.flavor, self.kind, int(msg.custom_mode))
@@ -337,6 +399,8 @@ class Autopilot:
         old = self.flight
         new = transition(self.flavor, self.kind, old, event, self._conditions(now_s), target=target)
         self.flight = new
+        if new.mode != old.mode:
+            self._apl = apl.GuidedCommands()  # ArduPlane Mode::enter clears guided_state
         if new.armed != old.armed:
             self._say(_SEV_INFO, "Armed" if new.armed else "Disarmed", now_s=now_s)
         if new.mode != old.mode or event in (Event.SET_MODE, Event.ORBIT, Event.REPOSITION, Event.TAKEOFF):
@@ -352,6 +416,7 @@ class Autopilot:
         return Track(setpoint=Setpoint(position_ne_m=s.position_ned_m[:2], down_m=s.position_ned_m[2]))
 
     def _enter_mode(self, mode: str, now_s: float) -> None:
+        self._ctrl = None  # the response starts afresh from the vehicle's state, as on a real mode switch
         s = self.state
         n, e, d = s.position_ned_m
         if mode in ("AUTO.TAKEOFF", "TAKEOFF"):
@@ -374,7 +439,7 @@ class Autopilot:
             self._mode_guidance = self._orbit
         elif mode == "GUIDED" and self.flavor == "ardupilot":
             if self.kind == "plane":
-                self._mode_guidance = self._orbit if self._orbit is not None else hold_circle(s, self.vcfg)
+                self._mode_guidance = self._orbit if self._orbit is not None else self._plane_guided_entry()
             elif self._guided_sp is None or not self._guided_takeoff:
                 self._guided_sp = Setpoint(position_ne_m=(n, e), down_m=d)
                 self._guided_sp_s = now_s
@@ -389,6 +454,16 @@ class Autopilot:
         if mode != "GUIDED":
             self._guided_sp = None
             self._guided_takeoff = False
+
+    def _plane_guided_entry(self) -> Circle:
+        """ArduPlane ModeGuided::_enter: loiter (WP_LOITER_RAD, clockwise) round where the plane is (simfw hook)."""
+        s = self.state
+        if self.config.response == "ideal" or "WP_LOITER_RAD" not in self.params:
+            return hold_circle(s, self.vcfg)
+        n, e, d = s.position_ned_m
+        radius = self.params["WP_LOITER_RAD"]
+        return Circle(centre_ne_m=(n, e), radius_m=radius, direction="cw",
+                      speed_mps=self.vcfg.circle_speed_mps(radius, self.params.get("AIRSPEED_CRUISE")), down_m=d)
 
     def _may_fly_from_ground(self) -> bool:
         if not self.flight.armed:
@@ -406,21 +481,36 @@ class Autopilot:
         mode = self.flight.mode
         if self.flavor == "px4" and mode == "OFFBOARD" and self._sp is not None:
             return Track(setpoint=self._sp)
+        if (self.flavor == "ardupilot" and self.kind == "plane" and isinstance(self._mode_guidance, Circle)
+                and not self._mode_guidance.landing and self.config.response != "ideal"):  # simfw hook: ArduPlane's L1 loiter and GUIDED commands
+            cmds = self._apl if mode == "GUIDED" else apl.GuidedCommands()
+            return apl.ArduPlaneGuided(loiter=self._mode_guidance, commands=cmds,  # type: ignore[return-value]
+                                       home_alt_m=self.home.alt_m)
         if self.flavor == "ardupilot" and self.kind == "copter" and mode == "GUIDED" and self._guided_sp:
             sp = self._guided_sp
             timeout = self.params["GUID_TIMEOUT"]
-            if sp.has_velocity_or_accel and now_s - self._guided_sp_s > timeout:
-                # ArduCopter: a velocity/acceleration target older than GUID_TIMEOUT is dropped and the vehicle
-                # brakes to a stop (its stopping point becomes the target); a position that came with it stays
+            stopped = sp.velocity_ne_mps == (0.0, 0.0) and sp.accel_ne_mps2 is None and sp.v_down_mps is None
+            if sp.has_velocity_or_accel and not stopped and now_s - self._guided_sp_s > timeout:
+                # ArduCopter (mode_guided.cpp, posvelaccel_control_run / velaccel_control_run): a target older
+                # than GUID_TIMEOUT has its velocity and acceleration zeroed; the position it came with stays,
+                # moved on by what AC_PosControl extrapolated until then; the response brakes to a stop
                 n, e, d = self.state.position_ned_m
-                vn, ve, _ = self.state.velocity_ned_mps
-                speed = math.hypot(vn, ve)
-                lim = self.vcfg.limits
-                a_brake = 0.5 * min(-lim.accel_body_x_mps2[0], lim.accel_lat_max_mps2)
-                ahead_s = speed / (2.0 * a_brake)
+                pos = sp.position_ne_m
+                if pos is not None and sp.velocity_ne_mps is not None:
+                    age = now_s - self._guided_sp_s
+                    an, ae = sp.accel_ne_mps2 or (0.0, 0.0)
+                    pos = (pos[0] + sp.velocity_ne_mps[0] * age + 0.5 * an * age * age,
+                           pos[1] + sp.velocity_ne_mps[1] * age + 0.5 * ae * age * age)
+                if self.config.response == "ideal" and pos is None:
+                    # the ideal tracker has no braking of its own: aim at its stopping point
+                    vn, ve, _ = self.state.velocity_ned_mps
+                    lim = self.vcfg.limits
+                    a_brake = 0.5 * min(-lim.accel_body_x_mps2[0], lim.accel_lat_max_mps2)
+                    ahead_s = math.hypot(vn, ve) / (2.0 * a_brake)
+                    pos = (n + vn * ahead_s, e + ve * ahead_s)
                 self._guided_sp = Setpoint(
-                    position_ne_m=sp.position_ne_m if sp.position_ne_m is not None else (
-                        n + vn * ahead_s, e + ve * ahead_s),
+                    position_ne_m=pos,
+                    velocity_ne_mps=None if pos is not None else (0.0, 0.0),
                     down_m=sp.down_m if sp.down_m is not None else d,
                     yaw_rad=sp.yaw_rad,
                 )
@@ -603,16 +693,41 @@ class Autopilot:
             raise TransitionDenied("DO_REPOSITION not supported by this simulator")
         target = self._command_position(cmd)
         if self.kind == "plane":
-            circle = self._circle_from(target, cmd.params[2], cmd.params[0], now_s)
+            radius = cmd.params[2]
+            if _finite(cmd.params[3]) and cmd.params[3] != 0.0 and _finite(radius):
+                radius = -abs(radius)  # ArduPlane: param4 != 0 loiters counter-clockwise (loiter_ccw)
+            circle = self._circle_from(target, radius, cmd.params[0], now_s)
             if circle is None:
                 return mavlink.MAV_RESULT_DENIED
             self._orbit = circle
             self._apply(Event.REPOSITION, now_s)
+            self._apl = replace(self._apl, heading_type="none")  # GCS_MAVLink_Plane: GUIDED_HEADING_NONE
             return mavlink.MAV_RESULT_ACCEPTED
         self._apply(Event.REPOSITION, now_s)
         self._guided_sp = Setpoint(position_ne_m=target[:2], down_m=target[2])
         self._guided_sp_s = now_s
         return mavlink.MAV_RESULT_ACCEPTED
+
+    def _cmd_guided_slew(self, cmd: Command, now_s: float) -> int:
+        """ArduPlane MAV_CMD_GUIDED_CHANGE_SPEED/ALTITUDE/HEADING (43000-43002), in :mod:`_fw_arduplane` (simfw)."""
+        if not (self.flavor == "ardupilot" and self.kind == "plane"):
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        p1, p2, p3 = cmd.params[0], cmd.params[1], cmd.params[2]
+        in_guided = self.flight.mode == "GUIDED"
+        if cmd.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED:
+            result, self._apl = apl.change_speed(self._apl, in_guided=in_guided, params=self.params,
+                                                 speed_type=p1, airspeed_mps=p2, accel_mps2=p3)
+        elif cmd.command == mavlink.MAV_CMD_GUIDED_CHANGE_ALTITUDE:
+            z = cmd.params[6]
+            frame = cmd.frame if cmd.is_int else mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+            relative = frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            down = -z if relative else self.home.alt_m - z
+            result, self._apl = apl.change_altitude(self._apl, in_guided=in_guided, z_m=z, down_m=down,
+                                                    rate_mps=p3)
+        else:
+            result, self._apl = apl.change_heading(self._apl, in_guided=in_guided, heading_type=p1,
+                                                   heading_deg=p2, accel_limit_mps2=p3, now_s=now_s)
+        return result
 
     def _cmd_message_interval(self, cmd: Command, now_s: float) -> int:
         msg_id, interval_us = cmd.params[0], cmd.params[1]
@@ -659,7 +774,8 @@ class Autopilot:
             elif name == "EXTENDED_SYS_STATE":
                 mode = self.flight.mode
                 msgs.append(out.extended_sys_state(
-                    s, taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
+                    s, self.flavor, self.kind,
+                    taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
                     landing=mode in ("AUTO.LAND", "LAND") and not s.landed))
             elif name == "HOME_POSITION":
                 msgs.append(out.home_position(t, self.home))
@@ -697,4 +813,7 @@ _COMMANDS = {
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: Autopilot._cmd_message_interval,
     mavlink.MAV_CMD_REQUEST_MESSAGE: Autopilot._cmd_request_message,
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Autopilot._cmd_request_message,
+    mavlink.MAV_CMD_GUIDED_CHANGE_SPEED: Autopilot._cmd_guided_slew,
+    mavlink.MAV_CMD_GUIDED_CHANGE_ALTITUDE: Autopilot._cmd_guided_slew,
+    mavlink.MAV_CMD_GUIDED_CHANGE_HEADING: Autopilot._cmd_guided_slew,
 }

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from companion.baselines import plan_dubins as _plan_dubins
 from companion.dynamics import DEFAULT_THESIS_LIMITS
 from companion.modes import custom_mode
 from companion.planner._types import Plan
@@ -28,11 +29,18 @@ from companion.service._events import (
     SendSetpoint,
     SendStatusText,
 )
-from companion.service.dubins_plan import plan_dubins
 
 HOME = (47.0, 8.0, 400.0)
 R = 500.0
 V = 20.0
+
+
+def plan_dubins(scenario):  # type: ignore[no-untyped-def]
+    """The shortest path to the circle flown at the start speed (put into [v_min, v_max]): a millisecond stand-in
+    for the optimiser, continuous in velocity with the vehicle at the splice."""
+    lim = scenario.limits
+    speed = min(max(scenario.start.speed_mps, lim.v_min_mps), lim.v_max_mps)
+    return _plan_dubins(scenario, sample_dt_s=0.5, speed_mps=speed)
 
 
 class Rig:
@@ -138,7 +146,6 @@ def setpoints(out: list) -> list[SendSetpoint]:  # type: ignore[type-arg]
         ({}, {"frame": 7}, 3, "frame"),
         ({}, {"x": 0x7FFFFFFF}, 2, "centre"),
         ({}, {"y": 200_000_000}, 2, "fence"),
-        ({"flavor": "ardupilot", "kind": "plane"}, {}, 3, "ArduPlane ignores LOCAL_NED"),
     ],
 )
 def test_bad_requests_are_refused_with_a_reason(rig: dict, orbit: dict, result: int, reason: str) -> None:  # type: ignore[type-arg]
@@ -347,7 +354,9 @@ def test_late_plan_is_replanned_not_spliced_in_the_past() -> None:
 
 
 def test_follow_target_replans_and_the_splice_has_no_jump() -> None:
-    r = Rig(replan_period_s=10.0, centre_moved_m=50.0)
+    # the time-indexed stream (a multicopter's executor) is continuous across a splice; a fixed-wing's
+    # path-indexed stream follows the aircraft instead (tests/test_exec_*.py)
+    r = Rig(kind="copter", replan_period_s=10.0, centre_moved_m=50.0)
     r.take_control()
     r.run(30.0)
     lat = HOME[0] + 100.0 / 6_378_137.0 * 180 / math.pi  # the target is 100 m north of the circle's centre

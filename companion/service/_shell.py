@@ -25,13 +25,35 @@ from companion.service._clock import Clock, MonotonicClock
 from companion.service._codec import MavlinkCodec
 from companion.service._config import ServiceConfig
 from companion.service._core import CircleSet, CompanionCore, Log, Output, PlanStarted, StartPlanning
-from companion.service._events import LocalPosition, SendSetpoint
+from companion.service._events import (
+    CommandRequest,
+    Heartbeat,
+    LocalPosition,
+    SendCommand,
+    SendCommandAck,
+    SendCommandInt,
+    SendParamRequestRead,
+    SendSetpoint,
+    SendStatusText,
+)
+from companion.service._executors._deadman import Deadman
 from companion.service._offboard import ControlState
+from companion.service._peers import Counters, LinkGuard, PeerTable
+from companion.service._ratelimit import PerSender
 from companion.service._recorder import NoOpRecorder
 from companion.service._sdnotify import SdNotifier
+from companion.service._signing import Signing
 from companion.service._transport import Transport, make_transport
 
 __all__ = ["CompanionService"]
+
+
+def _addr(peer: Any) -> str:
+    return f"{peer[0]}:{peer[1]}" if isinstance(peer, tuple) and len(peer) == 2 else str(peer)
+
+
+def _is_refusal(outs: list[Output]) -> bool:
+    return any(isinstance(o, SendCommandAck) and o.result != 0 for o in outs)
 
 log = logging.getLogger("companion.service")
 _TRACK_MAX = 200_000
@@ -42,10 +64,20 @@ class CompanionService:
 
     def __init__(self, config: ServiceConfig, *, transport: Transport | None = None,
                  planner: str = _worker.DEFAULT_PLANNER, recorder: Any = None,
-                 notifier: SdNotifier | None = None, clock: Clock | None = None) -> None:
+                 notifier: SdNotifier | None = None, signing: Signing | None = None,
+                 clock: Clock | None = None) -> None:
         self.cfg = config
         self.core = CompanionCore(config)
-        self.codec = MavlinkCodec(system_id=config.system_id or 1, component_id=config.component_id)
+        if signing is None and config.signing_key_file:
+            signing = Signing.from_files(config.signing_key_file, config.timestamp_file)
+        self.signing = signing
+        self.codec = MavlinkCodec(system_id=config.system_id or 1, component_id=config.component_id, signing=signing)
+        self.link_stats = Counters()
+        self.peer_table = PeerTable(self.codec.new_parser, counters=self.link_stats, on_forget=self._forget_peer)
+        self.guard = LinkGuard(system_id=config.system_id, signing=signing is not None,
+                               require_signed=signing is not None and config.require_signed, counters=self.link_stats)
+        self.refusals: PerSender[Any] = PerSender()
+        self.log_limit: PerSender[Any] = PerSender()
         # the clock: monotonic on an aircraft; the simulator's, in lockstep, in simulated flights (_clock.py)
         self.clock: Clock = clock or MonotonicClock(config.speedup)
         self.transport = self.clock.wrap(transport or make_transport(config.endpoint))
@@ -67,28 +99,51 @@ class CompanionService:
         self.setpoint_log: list[tuple[float, float, float, float, float]] = []
         self.events: list[Log] = []
         self.ready = asyncio.Event()
+        self.stop_reason = "SIGTERM"
+        self.deadman = Deadman()  # ArduPlane's heading mode outlives us: a separate process releases it
 
     # ------------------------------------------------------------------ clock
     def now_s(self) -> float:
         return self.clock.now_s()
 
     # ------------------------------------------------------------------ I/O
-    def _on_bytes(self, data: bytes) -> None:
+    def _on_bytes(self, data: bytes, peer: Any = "link") -> None:
+        """One datagram (or chunk of a stream) from ``peer``: its own parser, then the guard, then the core."""
         now = self.now_s()
+        p = self.peer_table.admit(peer, now)
+        if p is None:
+            return  # table full of active unauthenticated peers, or over its input budget: counted, not parsed
         try:
-            events = self.codec.decode(data)
+            decoded = self.codec.decode_from(p.parser, data)
         except RemoteProtocolError as exc:
-            self._log(Log("warn", "link", str(exc)))
+            self._log_from(peer, Log("warn", "link", str(exc)), now)
             return
-        for ev in events:
+        if not decoded and isinstance(peer, tuple):  # a UDP datagram carries whole frames: this one held none
+            self.link_stats.junk_datagrams += 1
+        for ev, meta in decoded:
+            why = self.guard.check(ev, meta, peer)
+            if why is not None:
+                self._log_from(peer, Log("warn", "link", f"dropped from {_addr(peer)}: {why}"), now)
+                continue
+            if meta.signed or (isinstance(ev, Heartbeat) and self.codec.signing is None):
+                self._authenticate(p)
+            if self.guard.pin is not None and self.peer_table.pinned is None:
+                self.peer_table.pin(self.guard.pin.address)
+                self._authenticate(p)
+                self._log(Log("info", "link", f"autopilot {self.guard.pin.system_id}/{self.guard.pin.component_id} "
+                                              f"pinned at {_addr(peer)}"), now)
             try:
                 outs = self.core.handle(ev, now)
             except CompanionError as exc:  # a bug in the core must not take the link down
                 log.exception("core failed on %r", ev)
                 outs = [Log("error", "core", f"{type(exc).__name__}: {exc}")]
-            self._apply(outs, now)
-            if isinstance(ev, LocalPosition) and ev.system_id == self.core.vehicle.system_id:
-                t_v = self.core.vehicle_time_s(now)
+            if isinstance(ev, CommandRequest) and _is_refusal(outs) and not self.refusals.allow(peer, now):
+                outs = [o for o in outs if not isinstance(o, SendCommandAck | SendStatusText | Log)]
+            self._apply(outs, now, reply_to=peer)
+            v = self.core.vehicle
+            if isinstance(ev, LocalPosition) and ev.system_id == v.system_id and v.position_s == now and \
+                    v.time_boot_ms == ev.time_boot_ms:  # taken (older and repeated reports are dropped)
+                t_v = ev.time_boot_ms * 1e-3  # the autopilot's own clock: the order it measured in
                 self.track.append((t_v, *ev.position_ned_m[:2], ev.position_ned_m[2]))
                 v = self.core.vehicle
                 self.recorder.log_vehicle(t_vehicle_s=t_v, position_ned_m=ev.position_ned_m,
@@ -96,7 +151,35 @@ class CompanionService:
         if self.core.vehicle.system_id is not None and self.codec.system_id != self.core.vehicle.system_id:
             self.codec.system_id = self.core.vehicle.system_id
 
-    def _apply(self, outs: list[Output], now: float) -> None:
+    def _authenticate(self, p: Any) -> None:
+        if self.peer_table.authenticate(p):
+            add = getattr(self.transport, "add_peer", None)
+            if add is not None and isinstance(p.address, tuple):
+                add(p.address)
+
+    def _forget_peer(self, addr: Any) -> None:
+        forget = getattr(self.transport, "forget_peer", None)
+        if forget is not None and isinstance(addr, tuple):
+            forget(addr)
+
+    def _log_from(self, peer: Any, entry: Log, now: float) -> None:
+        """A log line caused by ``peer``: at most 5/s (burst 10) per sender; the rest are counted."""
+        if self.log_limit.allow(peer, now):
+            self._log(entry, now)
+
+    def link_counters(self) -> dict[str, int]:
+        """What the link refused since start (peer table, guard, rate limits, signatures)."""
+        c = self.link_stats
+        out = {"peers_refused": c.peers_refused, "peers_evicted": c.peers_evicted, "input_dropped": c.input_dropped,
+               "spoofed_state": c.spoofed_state, "unpinned_state": c.unpinned_state,
+               "unsigned_dropped": c.unsigned_dropped, "junk_datagrams": c.junk_datagrams, "refusals_dropped": self.refusals.dropped,
+               "log_lines_dropped": self.log_limit.dropped, "bad_frames": self.codec.bad_frames}
+        if self.codec.signing is not None:
+            sc = self.codec.signing.counters()
+            out.update(signed_good=sc.good, signed_bad=sc.bad)
+        return out
+
+    def _apply(self, outs: list[Output], now: float, *, reply_to: Any = None) -> None:
         for o in outs:
             if isinstance(o, StartPlanning):
                 self._submit(o)
@@ -112,7 +195,7 @@ class CompanionService:
                                          centre_ne_m=o.centre_ne_m, radius_m=o.radius_m, direction=o.direction)
             else:
                 try:
-                    self.transport.send(self.codec.encode(o))
+                    self._route(o, reply_to)
                 except LocalProtocolError as exc:
                     self._log(Log("error", "codec", str(exc)), now)
                     continue
@@ -124,6 +207,27 @@ class CompanionService:
                     self.recorder.log_setpoint(t_vehicle_s=self.core.vehicle_time_s(now),
                                                position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
                                                accel_ned_mps2=o.accel_ned_mps2, session=self.core.stream_session)
+
+    def _route(self, o: Any, reply_to: Any) -> None:
+        """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
+        autopilot and the authenticated peers. What goes to a ground station alone is numbered from the codec's
+        side sequence, so the autopilot's sequence has no gaps."""
+        pinned = self.peer_table.pinned
+        if isinstance(o, SendSetpoint | SendCommand | SendCommandInt | SendParamRequestRead):
+            data = self.codec.encode(o)
+            if pinned is not None:
+                self.transport.send_to(data, pinned)
+            elif not isinstance(getattr(self.transport, "peers", None), dict):
+                self.transport.send(data)  # serial / TCP / memory: the one peer
+            return
+        if isinstance(o, SendCommandAck) and reply_to is not None:
+            self.transport.send_to(self.codec.encode(o, side=reply_to != pinned), reply_to)
+            return
+        self.transport.send(self.codec.encode(o))
+        peers = getattr(self.transport, "peers", None)
+        if isinstance(o, SendStatusText) and reply_to is not None and isinstance(peers, dict) and \
+                reply_to not in peers:
+            self.transport.send_to(self.codec.encode(o, side=True), reply_to)
 
     def _log(self, entry: Log, now: float | None = None) -> None:
         self.events.append(entry)
@@ -212,12 +316,28 @@ class CompanionService:
                 deadline = self.now_s()
             await self.clock.sleep_until(deadline)
 
+    def _setpoint_tick(self, now: float) -> list[Output]:
+        outs = self.core.on_setpoint_timer(now)
+        ex = self.core.executor
+        wanted = self.core.streaming and getattr(ex, "needs_deadman", False)
+        frames = b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now))) if wanted and \
+            not self.deadman.armed else b""
+        pinned = self.peer_table.pinned  # the autopilot (UDP: its address)
+        peers = (pinned,) if isinstance(pinned, tuple) else tuple(getattr(self.transport, "peers", {}) or ())
+        self.deadman.update(wanted=wanted, frames=frames, peers=peers)
+        return outs
+
     async def _housekeeping(self) -> None:
         wd = self.notifier.watchdog_s
         period_wall = min(wd / 2 if wd else 1.0, 1.0)
         while True:
             if wd:
                 self.notifier.watchdog()
+            if self.signing is not None:
+                try:
+                    self.signing.tick()  # follow the wall clock; keep the reserved timestamp on disk ahead
+                except CompanionError as exc:
+                    self._log(Log("error", "signing", str(exc)))
             status = self.status_line()
             if status != self._last_status:
                 self._last_status = status
@@ -227,6 +347,9 @@ class CompanionService:
     def status_line(self) -> str:
         v = self.core.vehicle
         s = f"{self.core.state.value}; vehicle {v.system_id or '-'} {v.flavor or '?'} {v.mode}"
+        refused = self.link_stats.total() + self.refusals.dropped
+        if refused:
+            s += f"; link refused {refused}"
         if self.core.state is ControlState.ACTIVE and self.core.request is not None:
             r = self.core.request
             s += f"; orbit r {r.radius_m:.0f} m {r.direction}"
@@ -239,12 +362,12 @@ class CompanionService:
         self._futures.add(warm)
         warm.add_done_callback(self._futures.discard)
         try:
-            await self.transport.start(self._on_bytes)
+            await self.transport.start(self._on_bytes, peer_aware=True)
         except LinkError:
             self._kill_workers()
             raise
         self._tasks = [
-            asyncio.create_task(self._every(self.cfg.setpoint_period_s, self.core.on_setpoint_timer)),
+            asyncio.create_task(self._every(self.cfg.setpoint_period_s, self._setpoint_tick)),
             asyncio.create_task(self._every(1.0 / self.cfg.heartbeat_hz, self.core.on_heartbeat_timer)),
             asyncio.create_task(self._housekeeping()),
         ]
@@ -278,6 +401,13 @@ class CompanionService:
                 await t
         self._tasks = []
         await asyncio.sleep(0.02)  # let the hold command leave the socket
+        self.deadman.close()
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + 1.0
+        while self.core.hold_pending and loop.time() < deadline:  # resent every 0.5 s until the HEARTBEAT shows it
+            await asyncio.sleep(0.05)
+            now = self.now_s()
+            self._apply(self.core.resend_due(now), now)
         await self.clock.close()  # (lockstep: the simulator stops waiting for us)
         self._kill_workers()
         await asyncio.to_thread(self.recorder.close, 0.8)
@@ -304,12 +434,21 @@ class CompanionService:
                 p.join(0.3)
         self._executor = None
 
+    def request_stop(self, sig: int, stop: asyncio.Event) -> None:
+        """A signal handler: SIGTERM, SIGINT (Ctrl-C) and SIGHUP all stop gracefully (hold, flush, exit 0)."""
+        import signal
+
+        name = signal.Signals(sig).name
+        self.stop_reason = "SIGINT (Ctrl-C)" if sig == signal.SIGINT else name
+        self._log(Log("info", "service", f"{self.stop_reason}: stopping"))
+        stop.set()
+
     async def run(self, stop: asyncio.Event) -> int:
         await self.start()
         try:
             await stop.wait()
         finally:
-            await self.shutdown()
+            await self.shutdown(self.stop_reason)
         return 0
 
     # ------------------------------------------------------------------ numbers
