@@ -47,6 +47,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="drop everything from START_S for LEN_S seconds after start (repeatable)",
     )
     parser.add_argument("--seed", metavar="S", default="0", help="random seed (integer, default 0)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="a lockstep simulator on one side: delays and outages in simulation time; its ticks and "
+                             "acks pass untouched")
 
 
 def _number(flag: str, text: str) -> float:
@@ -115,11 +118,11 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"{_PROG}: error: {exc}", file=sys.stderr)
         return 2
-    return asyncio.run(_serve(a, b, config))
+    return asyncio.run(_serve(a, b, config, lockstep=bool(getattr(args, "lockstep", False))))
 
 
-async def _serve(a: Endpoint, b: Endpoint, config: FaultConfig) -> int:
-    relay = Relay(a, b, config)
+async def _serve(a: Endpoint, b: Endpoint, config: FaultConfig, *, lockstep: bool = False) -> int:
+    relay = Relay(a, b, config, lockstep=lockstep)
     try:
         await relay.start()
     except LinkError as exc:
@@ -136,7 +139,8 @@ async def _serve(a: Endpoint, b: Endpoint, config: FaultConfig) -> int:
     loop.add_signal_handler(signal.SIGINT, stop.set)
     loop.add_signal_handler(signal.SIGUSR1, print_stats)
     print(
-        f"sitl-bridge: ready relay a={relay.endpoint_text('a')} b={relay.endpoint_text('b')} seed={config.seed}",
+        f"sitl-bridge: ready relay a={relay.endpoint_text('a')} b={relay.endpoint_text('b')} seed={config.seed}"
+        + (" lockstep=1" if lockstep else ""),
         flush=True,
     )
     try:

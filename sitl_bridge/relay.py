@@ -2,7 +2,9 @@
 
 The shell owns the two endpoints' sockets and one timer; every decision (loss, delay, jitter, duplication,
 reordering, corruption, outages) and every counter of it lives in the pure core. Time for the core is
-``loop.time() - started_at_s``, so outage windows count from :meth:`Relay.start`.
+``loop.time() - started_at_s``, so outage windows count from :meth:`Relay.start`; with ``lockstep=True`` (a
+simulator in lockstep on one side) it is the simulation time of the last lockstep tick that passed, and the
+ticks and acks themselves pass untouched (they are the simulation's coupling, not radio traffic).
 
 Endpoints use pymavlink's spelling:
 
@@ -39,6 +41,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from companion.errors import LinkError
+from sitl_bridge._lockstep import TICK_MSG_ID, decode_lockstep, lockstep_msgid
 from sitl_bridge._relay_core import (
     Chunk,
     FaultConfig,
@@ -300,6 +303,7 @@ class Relay:
         faults: FaultConfig | None = None,
         *,
         tcp_retry_s: float = DEFAULT_TCP_RETRY_S,
+        lockstep: bool = False,
     ) -> None:
         self._endpoints: dict[Side, Endpoint] = {
             "a": a if isinstance(a, Endpoint) else parse_endpoint(a, "a"),
@@ -308,6 +312,11 @@ class Relay:
         self.faults = faults if faults is not None else FaultConfig()
         self._core = RelayCore(self.faults)
         self._tcp_retry_s = tcp_retry_s
+        #: Lockstep (a ``sitl-bridge sim --lockstep`` on one side): the relay's clock is the simulation time of
+        #: the last tick that passed, so delays, jitter, reordering holds and outages are in simulation time.
+        self.lockstep = lockstep
+        self._sim_t_s = 0.0
+        self.lockstep_frames = 0
         self._transports: dict[Side, _Transport] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
         self._t0 = 0.0
@@ -389,6 +398,8 @@ class Relay:
         return _TcpTransport(ep, sink, self._tcp_retry_s)
 
     def _now_s(self) -> float:
+        if self.lockstep:
+            return self._sim_t_s
         assert self._loop is not None
         return self._loop.time() - self._t0
 
@@ -397,8 +408,30 @@ class Relay:
             return
         now_s = self._now_s()
         for chunk in chunks:
+            if self.lockstep and chunk.is_frame and self._lockstep_frame(lane, chunk):
+                now_s = self._now_s()
+                continue
             self._core.push(lane, chunk, now_s)
         self._pump(now_s)
+
+    def _lockstep_frame(self, lane: Lane, chunk: Chunk) -> bool:
+        """A tick or ack is the simulation's own coupling, not radio traffic: it passes untouched and in order.
+
+        A tick first moves the relay's clock and delivers everything due by then (both ways), then goes on; so
+        a frame delayed by D reaches the other side with the first tick at or after its send time + D.
+        """
+        msgid = lockstep_msgid(chunk.data)
+        if msgid is None:
+            return False
+        if msgid == TICK_MSG_ID:
+            msg = decode_lockstep(chunk.data)
+            if msg is not None:
+                self._sim_t_s = max(self._sim_t_s, int(msg.time_usec) * 1e-6)
+                self._pump(self._sim_t_s)
+        self.lockstep_frames += 1
+        target = self._transports["b" if lane == "a_to_b" else "a"]
+        target.send(chunk.data)
+        return True
 
     def _pump(self, now_s: float) -> None:
         for d in self._core.pop_due(now_s):
@@ -408,6 +441,8 @@ class Relay:
         self._arm()
 
     def _arm(self) -> None:
+        if self.lockstep:  # due times are simulation times: the ticks pump the queue
+            return
         due_s = self._core.next_due_s()
         if due_s == self._timer_due_s and self._timer is not None:
             return

@@ -256,43 +256,43 @@ class _LockstepTransport:
     def __init__(self, inner: Any, clock: LockstepFollower) -> None:
         self.inner = inner
         self.clock = clock
-        self._on_bytes: Callable[[bytes], None] = lambda data: None
-        self._queue: asyncio.Queue[tuple[int, bytes]] = asyncio.Queue()
+        self._on_bytes: Callable[..., None] = lambda data, *peer: None
+        self._queue: asyncio.Queue[tuple[int, bytes, tuple[Any, ...]]] = asyncio.Queue()
         self._pump: asyncio.Task[None] | None = None
 
     def __getattr__(self, name: str) -> Any:  # peer, local_port, peers, send_errors ... of the real transport
         return getattr(self.inner, name)
 
-    async def start(self, on_bytes: Callable[[bytes], None]) -> None:
+    async def start(self, on_bytes: Callable[..., None], **kwargs: Any) -> None:
         self._on_bytes = on_bytes
-        await self.inner.start(self._received)
+        await self.inner.start(self._received, **kwargs)  # (peer_aware: the callback also gets the peer)
         self._pump = asyncio.create_task(self._run(), name="companion-lockstep")
         # no hello here: the first timer that goes to sleep sends the first ack, which is the hello (so the
         # simulator never steps past a timer it has not been told about)
 
-    def _received(self, data: bytes) -> None:
-        self._queue.put_nowait((0 if lockstep_msgid(data) is None else 1, data))
+    def _received(self, data: bytes, *peer: Any) -> None:
+        self._queue.put_nowait((0 if lockstep_msgid(data) is None else 1, data, peer))
 
     async def _run(self) -> None:
-        buffered: list[bytes] = []
+        buffered: list[tuple[bytes, tuple[Any, ...]]] = []
         loop = asyncio.get_running_loop()
 
         def deliver() -> None:
-            for data in buffered:
+            for data, peer in buffered:
                 try:
-                    self._on_bytes(data)
+                    self._on_bytes(data, *peer)
                 except Exception:  # the shell's handler must not stop the clock
                     log.exception("frame handler failed")
             buffered.clear()
 
         seq = 0
         while True:
-            kind, data = await self._queue.get()
+            kind, data, peer = await self._queue.get()
             if kind == 0:
                 if not buffered:  # no tick for a while (the simulator stopped): do not sit on a GCS's frames
                     seq += 1
-                    loop.call_later(self.clock._fallback_wall_s, self._queue.put_nowait, (2, seq.to_bytes(8)))
-                buffered.append(data)
+                    loop.call_later(self.clock._fallback_wall_s, self._queue.put_nowait, (2, seq.to_bytes(8), ()))
+                buffered.append((data, peer))
                 continue
             if kind == 2:
                 if int.from_bytes(data) == seq:
