@@ -173,6 +173,7 @@ class Autopilot:
         self.params: dict[str, float] = self._default_params()
         self._param_ranges = dict(_PARAM_RANGES) | {p.name: (p.lo, p.hi) for p in self.response.PARAMS}
         self.statustexts: list[StatusText] = []
+        self._statustext_id = 0
         self.ignored_setpoints = 0
         self.guided_timeouts = 0
         self._out: list[bytes] = []
@@ -344,7 +345,9 @@ class Autopilot:
                 return
             self._said[key] = now_s
         self.statustexts.append(StatusText(now_s, severity, text))
-        self.send(out.statustext(severity, text))
+        for frame in out.statustext_chunks(self.flavor, severity, text, self._statustext_id):
+            self.send(frame)
+        self._statustext_id += 1
 
     def _on_other(self, msg: Message, now_s: float) -> None:
         kind = msg.get_type()
@@ -447,6 +450,9 @@ class Autopilot:
         elif mode in ("MANUAL", "FBWA") and self.kind == "plane":
             speed = max(s.airspeed_mps, self.vcfg.limits.v_min_mps)
             self._mode_guidance = Launch(heading_rad=s.yaw_rad, speed_mps=speed, down_m=d)
+        elif mode == "LOITER" and self.kind == "plane" and self.flavor == "ardupilot":
+            # simfw hook: ArduPlane ModeLoiter::_enter -> do_loiter_at_location(): WP_LOITER_RAD round here
+            self._mode_guidance = self._plane_guided_entry()
         else:  # AUTO.LOITER, LOITER, CIRCLE, STABILIZE, ALT_HOLD, BRAKE, OFFBOARD's fallback
             self._mode_guidance = self._hold()
         if mode not in ("GUIDED", "POSCTL.ORBIT"):
@@ -456,7 +462,7 @@ class Autopilot:
             self._guided_takeoff = False
 
     def _plane_guided_entry(self) -> Circle:
-        """ArduPlane ModeGuided::_enter: loiter (WP_LOITER_RAD, clockwise) round where the plane is (simfw hook)."""
+        """ArduPlane GUIDED/LOITER entry: loiter WP_LOITER_RAD clockwise round where the plane is (simfw hook)."""
         s = self.state
         if self.config.response == "ideal" or "WP_LOITER_RAD" not in self.params:
             return hold_circle(s, self.vcfg)

@@ -28,6 +28,7 @@ from companion.modes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAF
 from companion.planner import MovingTarget, Plan, Scenario, StartState, TargetCircle, validate_scenario
 from companion.service._autopilot_limits import (
     cap_violations,
+    cap_warnings,
     decode_param_value,
     limits_from_params,
     parameter_names,
@@ -280,6 +281,7 @@ class CompanionCore:
         self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
         self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
         self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
+        self.reference: Setpoint | None = None  # the point of the plan its last commands aimed at (local NED)
         self._executor: Executor | None = None
         self._executor_key: tuple[str | None, str | None] = (None, None)
         self._exec_state: object = None
@@ -402,7 +404,7 @@ class CompanionCore:
         v = self.vehicle
         ours = v.flavor is not None and v.mode == OFFBOARD_MODE[v.flavor]
         if self.state is ControlState.STARTING and ours and self._mode_requested_s is not None:
-            out = self._fire(ControlEvent.MODE_CONFIRMED, now_s)
+            out = self._fire(ControlEvent.MODE_CONFIRMED, now_s) + self._retime_hover_start()
             return [*out, Log("info", "control", f"{v.mode} confirmed by HEARTBEAT: streaming the plan")]
         if self.state is ControlState.ACTIVE and not ours:
             self.stats.mode_losses += 1
@@ -500,8 +502,10 @@ class CompanionCore:
         effect (the vehicle's own arc, or our schedule when we fly it), the circle (moved with the target).
         Returns (scenario, t_effect_s, pre_arc, centre_ne_m). Pure: changes nothing."""
         t_eff = now_s + self._latency_s() * (1.5 ** retries)
-        if self.state is ControlState.ACTIVE:
-            start = self.schedule.setpoint_at(t_eff)
+        if self.state is ControlState.ACTIVE:  # a path-indexed executor predicts from where the aircraft is
+            own = getattr(self.executor, "replan_start", None)
+            ahead = own(self._exec_input(now_s), self._exec_state, t_eff) if own is not None else None
+            start = ahead if ahead is not None else self.schedule.setpoint_at(t_eff)
             pre_arc = None
         else:
             pre_arc = predict_arc(self.vehicle)
@@ -509,7 +513,6 @@ class CompanionCore:
         limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
                                          cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
         start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
-        self.plan_speed_mps = v_plan
         target = self.target
         moving = None
         if target is not None:
@@ -583,6 +586,8 @@ class CompanionCore:
         self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
         self._exec_state = None
+        self.plan_speed_mps = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
+                                              cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)[1]
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None
@@ -659,6 +664,31 @@ class CompanionCore:
             out += self._emit_setpoint(now_s)
         return out
 
+    def _retime_hover_start(self) -> list[Output]:
+        """A plan from a hover that took effect before we even asked for the mode starts when we asked.
+
+        Issue 10 row 5: a vehicle that enters OFFBOARD/GUIDED after its plan took effect starts that much behind
+        (in the simulator, a copter from a hover ran 1.3 s late all transfer: the solve had eaten the planning
+        budget, the stream's warm-up came after it). The autopilot flies itself until it switches; hovering,
+        it is still at the plan's start, so the plan (and the hold after it) is moved to begin at the mode
+        request: an exact shift in time, no jump. A vehicle that was moving has moved on: nothing is shifted.
+        """
+        t_eff, t_req = self.active_plan_start_s, self._mode_requested_s
+        segs = self.schedule.segments
+        if t_eff is None or t_req is None or t_req <= t_eff or len(segs) != 3:
+            return []
+        pre, seg, hold = segs
+        if not isinstance(pre, ArcSegment) or math.hypot(*pre.v0_ne_mps) > 0.0 or \
+                not isinstance(seg, PlanSegment):
+            return []
+        dt = t_req - t_eff
+        seg2, hold2 = replace(seg, t0_s=seg.t0_s + dt), replace(hold, t0_s=hold.t0_s + dt)
+        self.schedule = Schedule((self.schedule.starts_s[0], seg2.t0_s, hold2.t0_s), (pre, seg2, hold2))
+        self.active_plan_start_s = seg2.t0_s
+        self.arrival_s = seg2.t_end_s
+        return [Log("info", "plan", f"plan from the hover moved {dt:.2f} s later, to the mode request: the "
+                                    "vehicle was still hovering at its start")]
+
     # ------------------------------------------------------------------ limits from the autopilot
     def _param_tick(self, now_s: float) -> list[Output]:
         """Ask for the autopilot's limit parameters (once its flavour and kind are known), a round a second,
@@ -689,7 +719,8 @@ class CompanionCore:
         out.append(Log("info", "limits", f"autopilot parameters: {got}"))
         if self.cfg.limits_source == "autopilot":
             try:
-                limits, sources, warnings = limits_from_params(v.flavor, v.kind, self.params, self.cfg.limits)
+                limits, sources, warnings = limits_from_params(v.flavor, v.kind, self.params, self.cfg.limits,
+                                                               speed_margin=self.cfg.autopilot_speed_margin)
                 check_plannable(limits)
             except ConfigError as exc:
                 self.limit_problems = [f"limits from the autopilot refused: {exc}"]
@@ -705,6 +736,9 @@ class CompanionCore:
             self.limits_ready = True
             return out
         problems = cap_violations(self.cfg.limits, v.flavor, v.kind, self.params)
+        for w in cap_warnings(self.cfg.limits, v.flavor, v.kind, self.params,
+                              speed_margin=self.cfg.autopilot_speed_margin):
+            out.append(Log("warn", "limits", w))
         if not self.params and self._param_names:
             out.append(Log("warn", "limits", "the autopilot answered none of "
                                              f"{', '.join(self._param_names)}: configured limits not checked"))
@@ -826,7 +860,7 @@ class CompanionCore:
 
     def _emit_setpoint(self, now_s: float) -> list[Output]:
         step = self.executor.step(self._exec_input(now_s), self._exec_state)
-        self._exec_state, self.progress = step.state, step.progress
+        self._exec_state, self.progress, self.reference = step.state, step.progress, step.reference
         sp = step.reference
         why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
                              altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,
@@ -944,5 +978,5 @@ class CompanionCore:
         return SendCommand(v.system_id or 1, self.cfg.target_component, MAV_CMD_DO_SET_MODE, params)
 
     def _say(self, severity: int, level: str, kind: str, text: str, *, log_text: str | None = None) -> list[Output]:
-        # up to 126 characters, sent in MAVLink 2 chunks (companion.service._statustext), not cut at 50
+        # up to 126 characters, sent in MAVLink 2 chunks (companion._statustext), not cut at 50
         return [SendStatusText(severity, f"companion: {text}"), Log(level, kind, log_text or text)]

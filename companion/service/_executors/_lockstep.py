@@ -63,6 +63,9 @@ class FlightResult:
     #: farthest the aircraft got from its centre
     loiter_error_m: float = math.nan
     max_distance_from_centre_m: float = math.nan
+    #: the last lap's centre (its positions' mean) from the safe point, and its mean radius about that centre
+    loiter_centre_error_m: float = math.nan
+    loiter_radius_m: float = math.nan
     events: list[str] = field(default_factory=list)
     track: list[tuple[float, float, float]] = field(default_factory=list)
 
@@ -90,12 +93,13 @@ class _Loop:
     """The companion and the autopilot wired together, one clock."""
 
     def __init__(self, flavor: str, limits: VehicleLimits, planner: Callable[[Scenario], Plan],
-                 executor: Executor | None, **cfg: Any) -> None:
+                 executor: Executor | None, airframe: VehicleLimits | None = None, **cfg: Any) -> None:
         from companion.service._codec import MavlinkCodec
         from sitl_bridge.autopilot import Autopilot, AutopilotConfig
         from sitl_bridge.vehicle import VehicleConfig
 
-        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=VehicleConfig(kind="plane", limits=limits)))  # type: ignore[arg-type]
+        vcfg = VehicleConfig(kind="plane", limits=airframe or limits)
+        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=vcfg))  # type: ignore[arg-type]
         base: dict[str, Any] = dict(limits=limits, speedup=1.0, allowed_gcs_ids=(GCS[0],), latency_min_s=2.0,
                                     expected_solve_s=0.1, altitude_min_m=5.0)
         base.update(cfg)
@@ -116,7 +120,7 @@ class _Loop:
                 self._apply(self.core.handle(ev, self.t))
 
     def _apply(self, outs: list[Any]) -> None:
-        from companion.service._core import Log
+        from companion.service._core import CircleSet, Log, PlanStarted
 
         for o in outs:
             if isinstance(o, StartPlanning):
@@ -124,8 +128,8 @@ class _Loop:
                 self._apply(self.core.plan_done(o.plan_id, plan, self.t, solve_wall_s=0.01))
             elif isinstance(o, Log):
                 self.log.append(f"{self.t:7.2f} {o.kind}: {o.text}")
-            elif hasattr(o, "plan") or hasattr(o, "centre_ne_m"):
-                continue  # PlanStarted, CircleSet: for the recorder
+            elif isinstance(o, PlanStarted | CircleSet):
+                continue  # (for the recorder)
             else:
                 self.ap.receive(self.codec.encode(o), self.t)
 
@@ -192,13 +196,15 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
         executor: Executor | None = None, initial_radius_m: float = 200.0,
         target_centre_ne_m: tuple[float, float] = (0.0, 700.0), target_radius_m: float = 200.0,
         direction: str = "either", laps: float = 1.0, keep_track: bool = False, die_after_s: float | None = None,
-        deadman: bool = True, after_death_s: float = 240.0) -> FlightResult:
+        deadman: bool = True, after_death_s: float = 240.0, airframe: VehicleLimits | None = None) -> FlightResult:
     """Fly one transfer; ``trim_mps`` is what the aircraft flies, ``planned_mps`` what the companion plans at
     (default: the trim). PX4: the service reads FW_AIRSPD_TRIM = ``planned_mps`` from the autopilot, then the
     simulated aircraft's trim is moved to ``trim_mps`` behind its back (wind, a miscalibrated airspeed sensor).
 
     ArduPlane flies the speed CHANGE_SPEED asks; to fly it at another speed than planned its AIRSPEED_CRUISE is
     ``trim_mps`` and AIRSPEED_MIN/MAX exclude the planned speed (CHANGE_SPEED is then FAILED, as ArduPlane does).
+
+    ``airframe``: the simulated aircraft's own limits when they differ from the planner's ``limits``.
 
     ``die_after_s``: the companion stops dead that long after the plan took effect (no more ticks, no release
     from it); with ``deadman`` its watchdog's release (the executor's, as the watchdog process holds it) reaches
@@ -208,20 +214,17 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     if planner is None:
         planner = _dubins_at_start_speed
     planned = trim_mps if planned_mps is None else planned_mps
-    lp = _Loop(flavor, limits, planner, executor, default_speed_mps=planned)
+    lp = _Loop(flavor, limits, planner, executor, airframe, default_speed_mps=planned)
     if flavor == "px4":  # the service reads FW_AIRSPD_TRIM (the planned speed); the aircraft flies trim_mps
         lp.to_autopilot(lp.gcs.param_set("FW_AIRSPD_TRIM", planned))
-    else:
-        lp.to_autopilot(lp.gcs.param_set("AIRSPEED_CRUISE", trim_mps))
-        if planned < trim_mps:
-            lp.to_autopilot(lp.gcs.param_set("AIRSPEED_MIN", 0.5 * (planned + trim_mps)))
-        elif planned > trim_mps:
-            lp.to_autopilot(lp.gcs.param_set("AIRSPEED_MAX", 0.5 * (planned + trim_mps)))
     _takeoff_and_circle(lp, flavor, initial_radius_m)
     core = lp.core
     if flavor == "px4":
         assert core.cruise_mps == planned, "the service did not read FW_AIRSPD_TRIM"
         lp.ap.params["FW_AIRSPD_TRIM"] = trim_mps  # (no PARAM_VALUE: an aircraft not flying what it reports)
+    elif planned != trim_mps:  # (behind the service's back too: it read the airspeed range at link-up)
+        lp.ap.params["AIRSPEED_CRUISE"] = trim_mps
+        lp.ap.params["AIRSPEED_MIN" if planned < trim_mps else "AIRSPEED_MAX"] = 0.5 * (planned + trim_mps)
     signed = -target_radius_m if direction == "ccw" else target_radius_m
     lp.to_companion(lp.gcs.int_(COMPANION, 34, 1, (signed, planned, 0, -1.0 if direction == "either" else 0.0),
                                 round(target_centre_ne_m[0] * 1e4), round(target_centre_ne_m[1] * 1e4), -ALTITUDE_M))
@@ -290,6 +293,7 @@ def _die(lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: fl
     end = lp.t + after_s
     far = 0.0
     last: list[float] = []
+    lap: list[tuple[float, float]] = []
     lap_s = 2 * math.pi * radius_m / max(res.flown_speed_mps, 1.0)
     while lp.t < end:
         lp.t = round(lp.t + DT_S, 9)
@@ -304,7 +308,14 @@ def _die(lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: fl
         far = max(far, d)
         if lp.t >= end - lap_s:
             last.append(abs(d - radius_m))
+            lap.append((n, e))
     res.loiter_error_m = float(np.mean(last)) if last else math.nan
+    if len(lap) > 10:  # the circle through the last lap (least squares: x^2 + y^2 = 2 a x + 2 b y + c)
+        pts = np.array(lap)
+        m = np.column_stack([2 * pts[:, 0], 2 * pts[:, 1], np.ones(len(pts))])
+        (a, b, c0), *_ = np.linalg.lstsq(m, (pts ** 2).sum(axis=1), rcond=None)
+        res.loiter_centre_error_m = float(math.hypot(a - centre[0], b - centre[1]))
+        res.loiter_radius_m = float(math.sqrt(c0 + a * a + b * b))
     res.max_distance_from_centre_m = far
 
 
