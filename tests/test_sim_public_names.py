@@ -17,7 +17,7 @@ PUBLIC = {
     "sitl_bridge.autopilot": {
         "DEFAULT_STREAM_INTERVALS_S", "OFFBOARD_STREAM_MIN_S", "Autopilot", "AutopilotConfig", "StatusText",
     },
-    "sitl_bridge.simulator": {"MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator"},
+    "sitl_bridge.simulator": {"MAX_PEERS_PER_ENDPOINT", "Endpoint", "Simulator", "frame_msgid"},
     "sitl_bridge.clock": {"Clock", "ManualClock", "ScaledClock"},
     "sitl_bridge._transitions": {
         "BOOT_MODE", "TABLES", "Conditions", "Event", "FlightState", "Row", "TransitionDenied", "initial_state",
