@@ -164,11 +164,13 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
 
 
 def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request):
-    # speedup 4: COM_OF_LOSS_T (1 s of sim time) is then 0.25 s of wall time for the client loop on a busy machine
     with running_sim(flavor="px4", vehicle="plane", speedup=4.0, limits=AGILE) as sim:
         c = Client(sim.port)
         request.addfinalizer(c.close)
         c.run_until(1.0)
+        # COM_OF_LOSS_T 5 s (1.25 s of wall time at speed-up 4): this test is about the response, and a busy
+        # machine can stall this client's loop longer than PX4's 1 s default
+        c.send(mavlink.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 5.0, 9))
         c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert c.ack_of(mavlink.MAV_CMD_COMPONENT_ARM_DISARM) == mavlink.MAV_RESULT_ACCEPTED
         c.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, float("nan"))
