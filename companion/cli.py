@@ -32,6 +32,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "compare",
     "install-service",
     "study",
+    "soak",
 )
 
 #: ``--help`` examples of the subcommands that do not carry their own ``EXAMPLES``.

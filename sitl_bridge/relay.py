@@ -66,6 +66,7 @@ __all__ = [
 ]
 
 DEFAULT_TCP_RETRY_S = 0.5
+MAX_WATCHED_TIMES = 200_000
 MAX_TCP_WRITE_BUFFER_BYTES = 1 << 20
 
 EndpointKind = Literal["udpin", "udpout", "tcp", "tcpin"]
@@ -317,6 +318,10 @@ class Relay:
         self.lockstep = lockstep
         self._sim_t_s = 0.0
         self.lockstep_frames = 0
+        #: message ids whose delivery times (relay clock, s) are kept per lane, e.g. {84} for the setpoint gaps a
+        #: vehicle sees (SET_POSITION_TARGET_LOCAL_NED); at most ``MAX_WATCHED_TIMES`` each, oldest dropped
+        self.watch_msgids: frozenset[int] = frozenset()
+        self.delivered_times: dict[tuple[Lane, int], list[float]] = {}
         self._transports: dict[Side, _Transport] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
         self._t0 = 0.0
@@ -438,7 +443,29 @@ class Relay:
             target = self._transports["b" if d.lane == "a_to_b" else "a"]
             ok = target.send(d.data)
             self._shell_counts[d.lane]["sent" if ok else "undeliverable"] += 1
+            if ok and self.watch_msgids:
+                self._watch(d.lane, d.data, now_s)
         self._arm()
+
+    def _watch(self, lane: Lane, data: bytes, now_s: float) -> None:
+        msgid = data[7] | (data[8] << 8) | (data[9] << 16) if len(data) > 10 and data[0] == 0xFD else \
+            (data[5] if len(data) > 6 and data[0] == 0xFE else -1)
+        if msgid in self.watch_msgids:
+            times = self.delivered_times.setdefault((lane, msgid), [])
+            times.append(now_s)
+            if len(times) > MAX_WATCHED_TIMES:
+                del times[: len(times) - MAX_WATCHED_TIMES]
+
+    def add_outage(self, start_s: float, length_s: float) -> None:
+        """Take the link down from ``start_s`` (relay clock) for ``length_s`` as well (e.g. mid-transfer)."""
+        cfg = self._core.config
+        self._core.config = dataclasses.replace(cfg, outages=(*cfg.outages, Outage(start_s, length_s)))
+        self.faults = self._core.config
+
+    @property
+    def now_s(self) -> float:
+        """The relay's clock: seconds since start, or the simulation time in lockstep."""
+        return self._now_s()
 
     def _arm(self) -> None:
         if self.lockstep:  # due times are simulation times: the ticks pump the queue
