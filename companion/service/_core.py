@@ -116,6 +116,7 @@ _PX4_HOLD = (4, 3)  # AUTO.LOITER
 _ARDUCOPTER_GUIDED = 4
 _ARDUCOPTER_LOITER = 5
 _MAX_LATE_RETRIES = 3
+_RTT_SAMPLES = 15  # TIMESYNC round trips kept for the link-delay median (one a second)
 #: Commands whose ACCEPTED ack (to someone else) means the autopilot changed mode: set mode, orbit, reposition,
 #: RTL, land, take-off, loiter, mission start, pause/continue.
 _MODE_CHANGING_COMMANDS = frozenset({176, 34, 192, 20, 21, 22, 17, 300, 193})
@@ -266,6 +267,7 @@ class CompanionCore:
         self._last_plan_request_s = -math.inf
         self._expected_solve_wall_s = config.expected_solve_s
         self._clock_offset_s: float | None = None
+        self._rtt_s: list[float] = []
         self._timesync_outliers: list[float] = []
         #: the autopilot's limit parameters (see _autopilot_limits): asked once its flavour and kind are known
         self.params: dict[str, float] = {}
@@ -361,6 +363,8 @@ class CompanionCore:
         rtt_ns = now_ns - ev.ts1
         if not 0 <= rtt_ns < 1e9:  # not an answer to one of ours (ts1 is our stamp)
             return []
+        self._rtt_s.append(rtt_ns * 1e-9)  # (issue 13: the link's delay, to lead the setpoints by)
+        del self._rtt_s[:-_RTT_SAMPLES]
         offset = ev.tc1 * 1e-9 - (ev.ts1 + now_ns) * 0.5e-9
         if self._clock_offset_s is None:
             self._clock_offset_s = offset
@@ -814,9 +818,20 @@ class CompanionCore:
             self._exec_state = None
         return self._executor
 
+    @property
+    def link_delay_s(self) -> float:
+        """One-way delay of the link to the autopilot, s: half the median TIMESYNC round trip (0 before any).
+
+        A setpoint sent now reaches the autopilot this much later, so the executors are asked for the setpoint
+        of that moment (issue 13: on a 300-500 ms link, setpoints aimed at "now" arrived late by that much)."""
+        if not self._rtt_s:
+            return 0.0
+        rtts = sorted(self._rtt_s)
+        return 0.5 * rtts[len(rtts) // 2]
+
     def _exec_input(self, now_s: float) -> ExecInput:
         ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
-        return ExecInput(now_s, self.schedule, self.vehicle,
+        return ExecInput(now_s + self.link_delay_s, self.schedule, self.vehicle,
                          LinkTarget(self.vehicle.system_id or 1, self.cfg.target_component, ms),
                          active=self.state is ControlState.ACTIVE,
                          arrival_tolerance_m=getattr(self.cfg, "arrival_tolerance_m", 10.0))
