@@ -83,6 +83,7 @@ def running_sim(
     extra_args: Sequence[str] = (),
     seed: int = 0,
     ready_timeout_s: float = 15.0,
+    lockstep: bool = False,
 ) -> Iterator[RunningSim]:
     """Run ``python -m sitl_bridge sim`` with a udpin endpoint on a free port (and/or a udpout to a client).
 
@@ -91,6 +92,8 @@ def running_sim(
     """
     args = [sys.executable, "-m", "sitl_bridge", "sim", "--flavor", flavor, "--vehicle", vehicle,
             "--speedup", repr(float(speedup)), "--seed", str(seed)]
+    if lockstep:  # the simulator waits for a lockstep follower (a companion) before time moves
+        args += ["--lockstep"]
     if udpin:
         args += ["--endpoint", "udpin:127.0.0.1:0"]
     if client_listens or client_port is not None:
@@ -210,7 +213,16 @@ class Pair:
         return None if ack is None else int(ack.result)  # type: ignore[attr-defined]
 
     def texts(self, start: int = 0) -> list[str]:
-        return [m.text for m in self.since(start, "STATUSTEXT")]
+        """STATUSTEXT texts, PX4's chunks (same ``id``, ``chunk_seq`` 1, 2, ...) joined back into one."""
+        out: list[str] = []
+        last_id = None
+        for m in self.since(start, "STATUSTEXT"):
+            if m.chunk_seq > 0 and out and m.id == last_id:
+                out[-1] += m.text
+            else:
+                out.append(m.text)
+            last_id = m.id
+        return out
 
     def setpoint(self, *, pos=None, vel=None, acc=None, frame: int = mavlink.MAV_FRAME_LOCAL_NED,
                  yaw: float | None = None, target: int = 1, how: str = "whole") -> list:

@@ -116,6 +116,7 @@ _PX4_HOLD = (4, 3)  # AUTO.LOITER
 _ARDUCOPTER_GUIDED = 4
 _ARDUCOPTER_LOITER = 5
 _MAX_LATE_RETRIES = 3
+_RTT_SAMPLES = 15  # TIMESYNC round trips kept for the link-delay median (one a second)
 #: Commands whose ACCEPTED ack (to someone else) means the autopilot changed mode: set mode, orbit, reposition,
 #: RTL, land, take-off, loiter, mission start, pause/continue.
 _MODE_CHANGING_COMMANDS = frozenset({176, 34, 192, 20, 21, 22, 17, 300, 193})
@@ -266,6 +267,7 @@ class CompanionCore:
         self._last_plan_request_s = -math.inf
         self._expected_solve_wall_s = config.expected_solve_s
         self._clock_offset_s: float | None = None
+        self._rtt_s: list[float] = []
         self._timesync_outliers: list[float] = []
         #: the autopilot's limit parameters (see _autopilot_limits): asked once its flavour and kind are known
         self.params: dict[str, float] = {}
@@ -281,6 +283,7 @@ class CompanionCore:
         self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
         self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
         self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
+        self.reference: Setpoint | None = None  # the point of the plan its last commands aimed at (local NED)
         self._executor: Executor | None = None
         self._executor_key: tuple[str | None, str | None] = (None, None)
         self._exec_state: object = None
@@ -361,6 +364,8 @@ class CompanionCore:
         rtt_ns = now_ns - ev.ts1
         if not 0 <= rtt_ns < 1e9:  # not an answer to one of ours (ts1 is our stamp)
             return []
+        self._rtt_s.append(rtt_ns * 1e-9)  # (issue 13: the link's delay, to lead the setpoints by)
+        del self._rtt_s[:-_RTT_SAMPLES]
         offset = ev.tc1 * 1e-9 - (ev.ts1 + now_ns) * 0.5e-9
         if self._clock_offset_s is None:
             self._clock_offset_s = offset
@@ -501,8 +506,10 @@ class CompanionCore:
         effect (the vehicle's own arc, or our schedule when we fly it), the circle (moved with the target).
         Returns (scenario, t_effect_s, pre_arc, centre_ne_m). Pure: changes nothing."""
         t_eff = now_s + self._latency_s() * (1.5 ** retries)
-        if self.state is ControlState.ACTIVE:
-            start = self.schedule.setpoint_at(t_eff)
+        if self.state is ControlState.ACTIVE:  # a path-indexed executor predicts from where the aircraft is
+            own = getattr(self.executor, "replan_start", None)
+            ahead = own(self._exec_input(now_s), self._exec_state, t_eff) if own is not None else None
+            start = ahead if ahead is not None else self.schedule.setpoint_at(t_eff)
             pre_arc = None
         else:
             pre_arc = predict_arc(self.vehicle)
@@ -510,7 +517,6 @@ class CompanionCore:
         limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
                                          cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
         start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
-        self.plan_speed_mps = v_plan
         target = self.target
         moving = None
         if target is not None:
@@ -584,6 +590,8 @@ class CompanionCore:
         self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
         self._exec_state = None
+        self.plan_speed_mps = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
+                                              cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)[1]
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None
@@ -848,16 +856,27 @@ class CompanionCore:
             self._exec_state = None
         return self._executor
 
+    @property
+    def link_delay_s(self) -> float:
+        """One-way delay of the link to the autopilot, s: half the median TIMESYNC round trip (0 before any).
+
+        A setpoint sent now reaches the autopilot this much later, so the executors are asked for the setpoint
+        of that moment (issue 13: on a 300-500 ms link, setpoints aimed at "now" arrived late by that much)."""
+        if not self._rtt_s:
+            return 0.0
+        rtts = sorted(self._rtt_s)
+        return 0.5 * rtts[len(rtts) // 2]
+
     def _exec_input(self, now_s: float) -> ExecInput:
         ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
-        return ExecInput(now_s, self.schedule, self.vehicle,
+        return ExecInput(now_s + self.link_delay_s, self.schedule, self.vehicle,
                          LinkTarget(self.vehicle.system_id or 1, self.cfg.target_component, ms),
                          active=self.state is ControlState.ACTIVE,
                          arrival_tolerance_m=getattr(self.cfg, "arrival_tolerance_m", 10.0))
 
     def _emit_setpoint(self, now_s: float) -> list[Output]:
         step = self.executor.step(self._exec_input(now_s), self._exec_state)
-        self._exec_state, self.progress = step.state, step.progress
+        self._exec_state, self.progress, self.reference = step.state, step.progress, step.reference
         sp = step.reference
         why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
                              altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,
