@@ -152,7 +152,7 @@ def cross2(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """z-component (down) of ``a x b`` for NED 2-vectors: ``a_n b_e - a_e b_n``. Positive = b is right of a."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return np.asarray(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], dtype=np.float64)
 
 
 def zoh_step(p_ne: ArrayLike, v_ne: ArrayLike, a_ne: ArrayLike, dt_s: float) -> tuple[FloatArray, FloatArray]:
@@ -209,7 +209,7 @@ def curvature_per_m(v_ne: ArrayLike, a_ne: ArrayLike) -> FloatArray:
     """Signed path curvature ``(v x a) / |v|^3``, 1/m; positive turns right (cw seen from above)."""
     v = np.asarray(v_ne, dtype=float)
     speed = np.hypot(v[..., 0], v[..., 1])
-    return cross2(v, np.asarray(a_ne, dtype=float)) / speed**3
+    return np.asarray(cross2(v, np.asarray(a_ne, dtype=float)) / speed**3, dtype=np.float64)
 
 
 def saturate_accel(

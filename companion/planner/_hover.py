@@ -81,7 +81,7 @@ def warm_heading_rad(scenario: Scenario, directions: list[Direction], turn_radiu
         headings = [s0.heading_rad, s0.heading_rad + math.pi]
     best = (math.inf, 0.0)
     for heading in headings:
-        db = shortest_path_to_circle(s0.position_ne, float(heading), c.centre_ne, c.radius_m, asked, turn_radius_m, n_sweep=180)  # type: ignore[arg-type]
+        db = shortest_path_to_circle(s0.position_ne, float(heading), c.centre_ne, c.radius_m, asked, turn_radius_m, n_sweep=180)
         best = min(best, (db.length_m, float(heading)))
     return best[1]
 

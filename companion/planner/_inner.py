@@ -335,10 +335,10 @@ class InnerProblem:
         return f, g
 
     def eq(self, x: FloatArray) -> FloatArray:
-        return self._evaluate(x)[2]
+        return np.asarray(self._evaluate(x)[2], dtype=np.float64)
 
     def jeq(self, x: FloatArray) -> FloatArray:
-        return self._evaluate(x)[3]
+        return np.asarray(self._evaluate(x)[3], dtype=np.float64)
 
     def jineq_rows(self, x: FloatArray, rows: NDArray[np.intp]) -> FloatArray:
         """Rows ``rows`` of the inequality Jacobian (w.r.t. the scaled velocity increments ``x``).

@@ -46,7 +46,7 @@ def heading_condition_rad(scenario: Scenario) -> float:
 def choose_cost(scenario: Scenario) -> tuple[CostKind, str]:
     """The cost to plan with and, for ``switching``, why (empty otherwise)."""
     if scenario.cost != "switching":
-        return scenario.cost, ""  # type: ignore[return-value]
+        return scenario.cost, ""
     s, c = scenario.start, scenario.circle
     d_m = math.hypot(c.north_m - s.north_m, c.east_m - s.east_m)
     r_min = scenario.limits.r_min_m

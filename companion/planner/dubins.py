@@ -208,7 +208,7 @@ def _lengths_to_goals(start_xy: FloatArray, th0: float, goal_xy: FloatArray, th1
     """Length (m) of every word to every goal: array ``(6, k)``, NaN where a word does not exist."""
     alpha, beta, d = _normalise(start_xy, th0, goal_xy, th1, r)
     segs = _word_lengths(alpha, beta, d)
-    return r * segs.sum(axis=1)
+    return np.asarray(r * segs.sum(axis=1), dtype=np.float64)
 
 
 def dubins_path(
@@ -314,7 +314,7 @@ def shortest_path_to_circle(
         def length(ph: FloatArray, dirn: str = dirn) -> FloatArray:
             goal, th1 = _circle_goals(centre_xy, radius_m, ph, dirn)
             lengths = _lengths_to_goals(start_xy, th0, goal, th1, r)
-            return np.nanmin(np.where(np.isnan(lengths), np.inf, lengths), axis=0)
+            return np.asarray(np.nanmin(np.where(np.isnan(lengths), np.inf, lengths), axis=0), dtype=np.float64)
 
         values = length(phi)
         # local minima of the periodic sweep; refine the best few together by repeated zooming

@@ -25,7 +25,8 @@ __all__ = ["THESIS_EXIT_ANGLES_DEG", "random_scenarios", "thesis_reference", "th
 def thesis_reference() -> dict[str, Any]:
     """The thesis' scenario, parameters and published tables (see the file's ``about`` fields)."""
     text = resources.files("companion").joinpath("data/thesis_scenario.json").read_text(encoding="utf-8")
-    return json.loads(text)
+    data: dict[str, Any] = json.loads(text)
+    return data
 
 
 THESIS_EXIT_ANGLES_DEG: tuple[int, ...] = (-90, -75, -60, -45, -30, -15, 0, 15, 30, 45, 60)

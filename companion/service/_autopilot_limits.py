@@ -207,7 +207,7 @@ def _cap_of(param_field: str) -> str:
 
 
 def _show(x: object) -> str:
-    return ", ".join(f"{v:g}" for v in x) if isinstance(x, list | tuple) else f"{x:g}"  # type: ignore[str-format]
+    return ", ".join(f"{v:g}" for v in x) if isinstance(x, list | tuple) else f"{x:g}"
 
 
 def cap_violations(limits: VehicleLimits, flavor: str, kind: str, values: dict[str, float],

@@ -86,7 +86,7 @@ class UrbanField:
             & (pts[:, None, 1] < b[None, :, 3] + clearance_m)
         )
         if clearance_m > 0:
-            return np.any(near, axis=1)
+            return np.asarray(np.any(near, axis=1), dtype=np.bool_)
         mi, pi = np.nonzero(near)
         rel = pts[mi][:, None, :] - pc.vertex[pi]
         side = np.einsum("kej,kej->ke", pc.normal[pi], rel)

@@ -90,14 +90,14 @@ def point_in_polygon(points_ne: FloatArray, poly_ne: FloatArray, *, closed: bool
         d = np.roll(poly, -1, axis=0) - poly
         rel = pts[:, None, :] - poly[None, :, :]
         cross = d[None, :, 0] * rel[:, :, 1] - d[None, :, 1] * rel[:, :, 0]
-        return np.all(cross >= 0, axis=1)
+        return np.asarray(np.all(cross >= 0, axis=1), dtype=np.bool_)
     x, y = pts[:, 0:1], pts[:, 1:2]
     x0, y0 = poly[:, 0][None, :], poly[:, 1][None, :]
     x1, y1 = np.roll(poly[:, 0], -1)[None, :], np.roll(poly[:, 1], -1)[None, :]
     straddle = (y0 > y) != (y1 > y)
     with np.errstate(divide="ignore", invalid="ignore"):
         x_cross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
-    return np.count_nonzero(straddle & (x < x_cross), axis=1) % 2 == 1
+    return np.asarray(np.count_nonzero(straddle & (x < x_cross), axis=1) % 2 == 1, dtype=np.bool_)
 
 
 class ConvexPieces:
@@ -203,7 +203,7 @@ def segments_blocked(
 
 def horizontal_distance_m(a_ne: FloatArray, b_ne: FloatArray) -> FloatArray:
     d = np.asarray(a_ne, dtype=float) - np.asarray(b_ne, dtype=float)
-    return np.hypot(d[..., 0], d[..., 1])
+    return np.asarray(np.hypot(d[..., 0], d[..., 1]), dtype=np.float64)
 
 
 def camera_sees(horizontal_m: FloatArray | float, height_above_m: FloatArray | float, half_angle_rad: float) -> NDArray[np.bool_]:
