@@ -102,17 +102,19 @@ def airborne_px4_plane() -> Pair:
 
 
 def test_fw_airspd_max_bounds_the_plane_and_an_invalid_value_is_refused():
-    pair = airborne_px4_plane()  # holding at its trim airspeed, 25 m/s
-    pair.run(20.0)
-    assert pair.ap.state.airspeed_mps > 24.0
-    assert write(pair, "FW_AIRSPD_MAX", 22.0) == pytest.approx(22.0)
-    assert pair.ap.limits.v_max_mps == pytest.approx(22.0)
+    pair = airborne_px4_plane()
+    # PX4's TECS flies the trim airspeed in a hold: ask for a fast one first
+    assert write(pair, "FW_AIRSPD_TRIM", 28.0) == pytest.approx(28.0)
+    pair.run(30.0)
+    assert pair.ap.state.airspeed_mps > 26.0
+    assert write(pair, "FW_AIRSPD_MAX", 24.0) == pytest.approx(24.0)
+    assert pair.ap.limits.v_max_mps == pytest.approx(24.0)
     speeds = []
     pair.run(30.0, each=lambda t: speeds.append(pair.ap.state.airspeed_mps))
-    assert max(speeds[-100:]) <= 22.0 + 1e-3
+    assert max(speeds[-100:]) <= 24.0 + 1e-3
     # below the minimum airspeed: refused, said, old value echoed
     start = len(pair.received)
-    assert write(pair, "FW_AIRSPD_MAX", 15.0) == pytest.approx(22.0)
+    assert write(pair, "FW_AIRSPD_MAX", 15.0) == pytest.approx(24.0)
     assert any("FW_AIRSPD_MAX" in t for t in pair.texts(start))
 
 
