@@ -123,7 +123,10 @@ class Deadman:
     def _send(self, line: str) -> bool:
         if self.proc is None or self.proc.poll() is not None or self.proc.stdin is None:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "companion.service._executors._deadman", "--timeout", repr(self.timeout_s)],
+                # -c, not -m: the package imports this module, and runpy warns when a module runs as __main__
+                # after its package already imported it
+                [sys.executable, "-c", "import sys; from companion.service._executors._deadman import main; "
+                 "sys.exit(main(sys.argv[1:]))", "--timeout", repr(self.timeout_s)],
                 stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=None, text=True)
         try:
             assert self.proc.stdin is not None
