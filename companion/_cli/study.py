@@ -5,7 +5,7 @@ The shell around the pure mission model (:mod:`companion.study`): it submits one
 code path, :mod:`companion.study._pool`), appends each run's row to ``DIR/runs.csv`` in run order as results
 come back (at most a few rows per worker are ever held), and then writes the summary and figures.
 
-An interrupted study keeps every row written: Ctrl-C stops at once (the runs in flight are dropped), a lost
+An interrupted study keeps every row written: Ctrl-C or SIGTERM stops at once (the runs in flight are dropped), a lost
 worker or cluster stops with exit code 1, a SIGKILL may leave half a line, which ``--resume`` cuts off before it
 continues from the first missing run. ``--resume`` refuses a directory started with another seed or other
 parameters (``DIR/study.json``). Exit codes: 0 done, 1 the study stopped (resumable), 2 bad arguments, 130 Ctrl-C.
@@ -18,6 +18,7 @@ import hashlib
 import json
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -118,6 +119,10 @@ def _recover(runs_path: Path, times_path: Path) -> int:
     return n
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 class _Progress:
     """A bar on a terminal (runs done, runs/s, ETA), plain lines (every 5 %) otherwise."""
 
@@ -181,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"companion study: tracking, runs {done}..{args.runs - 1} of {args.runs}, seed {args.seed}, on {where}, to {out}", file=sys.stderr)
     t0 = time.monotonic()
     written = 0
+    signal.signal(signal.SIGTERM, _terminate)  # `kill` stops like Ctrl-C: rows kept, workers ended
     try:
         if done < args.runs:
             jobs = ((cfg, args.seed, i, fld) for i in range(done, args.runs))
