@@ -128,7 +128,8 @@ def _wait_rows(path: Path, n: int, proc: subprocess.Popen[bytes], timeout_s: flo
     raise AssertionError(f"{path} never reached {n} rows")
 
 
-@pytest.mark.parametrize(("sig", "workers"), [(signal.SIGINT, "1"), (signal.SIGKILL, "2")], ids=["SIGINT", "SIGKILL"])
+@pytest.mark.parametrize(("sig", "workers"), [(signal.SIGINT, "1"), (signal.SIGTERM, "2"), (signal.SIGKILL, "2")],
+                         ids=["SIGINT", "SIGTERM", "SIGKILL"])
 def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal.Signals, workers: str) -> None:
     runs = 8
     cmd = [*COMPANION, "study", "tracking", "--runs", str(runs), "--out", str(tmp_path), *SHORT, "--workers", workers]
@@ -138,7 +139,7 @@ def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal
         if sig == signal.SIGKILL:
             os.killpg(proc.pid, signal.SIGKILL)  # the parent and its pool workers, mid-write or not
         else:
-            proc.send_signal(signal.SIGINT)  # Ctrl-C to the parent
+            proc.send_signal(sig)  # Ctrl-C or kill, to the parent only
         proc.wait(timeout=120)
     finally:
         if proc.poll() is None:
@@ -146,7 +147,7 @@ def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal
             proc.wait()
         if proc.stderr is not None:
             proc.stderr.close()
-    if sig == signal.SIGINT:
+    if sig != signal.SIGKILL:
         assert proc.returncode == 130
     kept = rows(tmp_path / "runs.csv")
     assert 3 <= len(kept) <= runs + 1
