@@ -42,6 +42,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="with --signing-key-file: refuse unsigned input, as an autopilot set up for signing")
     parser.add_argument("--response", choices=("autopilot", "ideal"), default="autopilot",
                         help="autopilot: the flavour's own position control (default); ideal: a perfect tracker")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="be the time master: time moves only when every lockstep follower (the companion in a "
+                             "simulated flight) has caught up; --speedup K is the pace once they have left")
 
 
 def _floats(text: str, n: int, field: str, what: str) -> tuple[float, ...]:
@@ -113,6 +116,10 @@ def build(args: argparse.Namespace) -> Simulator:
                              require=args.require_signing)
     elif args.require_signing:
         raise ConfigError("--require-signing", "needs --signing-key-file")
+    if getattr(args, "lockstep", False):
+        from sitl_bridge._lockstep import LockstepClock
+
+        return Simulator(config, endpoints, clock=LockstepClock(args.speedup, system_id=args.sysid), signing=signing)
     return Simulator(config, endpoints, clock=ScaledClock(args.speedup), signing=signing)
 
 
@@ -133,6 +140,7 @@ async def _serve(args: argparse.Namespace) -> int:
     local = ",".join(str(p) for p in sim.bound_ports)
     print(f"sitl-bridge: ready flavor={args.flavor} vehicle={args.vehicle} endpoints={shown} local_ports={local} "
           f"speedup={args.speedup:g} sysid={args.sysid}"
+          + (" lockstep=1" if args.lockstep else "")
           + (f" signing={'required' if args.require_signing else 'on'}" if args.signing_key_file else ""), flush=True)
     try:
         await stop.wait()

@@ -2,7 +2,9 @@
 
 The shell owns the two endpoints' sockets and one timer; every decision (loss, delay, jitter, duplication,
 reordering, corruption, outages) and every counter of it lives in the pure core. Time for the core is
-``loop.time() - started_at_s``, so outage windows count from :meth:`Relay.start`.
+``loop.time() - started_at_s``, so outage windows count from :meth:`Relay.start`; with ``lockstep=True`` (a
+simulator in lockstep on one side) it is the simulation time of the last lockstep tick that passed, and the
+ticks and acks themselves pass untouched (they are the simulation's coupling, not radio traffic).
 
 Endpoints use pymavlink's spelling:
 
@@ -39,6 +41,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from companion.errors import LinkError
+from sitl_bridge._lockstep import TICK_MSG_ID, decode_lockstep, lockstep_msgid
 from sitl_bridge._relay_core import (
     Chunk,
     FaultConfig,
@@ -63,6 +66,7 @@ __all__ = [
 ]
 
 DEFAULT_TCP_RETRY_S = 0.5
+MAX_WATCHED_TIMES = 200_000
 MAX_TCP_WRITE_BUFFER_BYTES = 1 << 20
 
 EndpointKind = Literal["udpin", "udpout", "tcp", "tcpin"]
@@ -300,6 +304,7 @@ class Relay:
         faults: FaultConfig | None = None,
         *,
         tcp_retry_s: float = DEFAULT_TCP_RETRY_S,
+        lockstep: bool = False,
     ) -> None:
         self._endpoints: dict[Side, Endpoint] = {
             "a": a if isinstance(a, Endpoint) else parse_endpoint(a, "a"),
@@ -308,6 +313,15 @@ class Relay:
         self.faults = faults if faults is not None else FaultConfig()
         self._core = RelayCore(self.faults)
         self._tcp_retry_s = tcp_retry_s
+        #: Lockstep (a ``sitl-bridge sim --lockstep`` on one side): the relay's clock is the simulation time of
+        #: the last tick that passed, so delays, jitter, reordering holds and outages are in simulation time.
+        self.lockstep = lockstep
+        self._sim_t_s = 0.0
+        self.lockstep_frames = 0
+        #: message ids whose delivery times (relay clock, s) are kept per lane, e.g. {84} for the setpoint gaps a
+        #: vehicle sees (SET_POSITION_TARGET_LOCAL_NED); at most ``MAX_WATCHED_TIMES`` each, oldest dropped
+        self.watch_msgids: frozenset[int] = frozenset()
+        self.delivered_times: dict[tuple[Lane, int], list[float]] = {}
         self._transports: dict[Side, _Transport] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
         self._t0 = 0.0
@@ -389,6 +403,8 @@ class Relay:
         return _TcpTransport(ep, sink, self._tcp_retry_s)
 
     def _now_s(self) -> float:
+        if self.lockstep:
+            return self._sim_t_s
         assert self._loop is not None
         return self._loop.time() - self._t0
 
@@ -397,17 +413,63 @@ class Relay:
             return
         now_s = self._now_s()
         for chunk in chunks:
+            if self.lockstep and chunk.is_frame and self._lockstep_frame(lane, chunk):
+                now_s = self._now_s()
+                continue
             self._core.push(lane, chunk, now_s)
         self._pump(now_s)
+
+    def _lockstep_frame(self, lane: Lane, chunk: Chunk) -> bool:
+        """A tick or ack is the simulation's own coupling, not radio traffic: it passes untouched and in order.
+
+        A tick first moves the relay's clock and delivers everything due by then (both ways), then goes on; so
+        a frame delayed by D reaches the other side with the first tick at or after its send time + D.
+        """
+        msgid = lockstep_msgid(chunk.data)
+        if msgid is None:
+            return False
+        if msgid == TICK_MSG_ID:
+            msg = decode_lockstep(chunk.data)
+            if msg is not None:
+                self._sim_t_s = max(self._sim_t_s, int(msg.time_usec) * 1e-6)
+                self._pump(self._sim_t_s)
+        self.lockstep_frames += 1
+        target = self._transports["b" if lane == "a_to_b" else "a"]
+        target.send(chunk.data)
+        return True
 
     def _pump(self, now_s: float) -> None:
         for d in self._core.pop_due(now_s):
             target = self._transports["b" if d.lane == "a_to_b" else "a"]
             ok = target.send(d.data)
             self._shell_counts[d.lane]["sent" if ok else "undeliverable"] += 1
+            if ok and self.watch_msgids:
+                self._watch(d.lane, d.data, now_s)
         self._arm()
 
+    def _watch(self, lane: Lane, data: bytes, now_s: float) -> None:
+        msgid = data[7] | (data[8] << 8) | (data[9] << 16) if len(data) > 10 and data[0] == 0xFD else \
+            (data[5] if len(data) > 6 and data[0] == 0xFE else -1)
+        if msgid in self.watch_msgids:
+            times = self.delivered_times.setdefault((lane, msgid), [])
+            times.append(now_s)
+            if len(times) > MAX_WATCHED_TIMES:
+                del times[: len(times) - MAX_WATCHED_TIMES]
+
+    def add_outage(self, start_s: float, length_s: float) -> None:
+        """Take the link down from ``start_s`` (relay clock) for ``length_s`` as well (e.g. mid-transfer)."""
+        cfg = self._core.config
+        self._core.config = dataclasses.replace(cfg, outages=(*cfg.outages, Outage(start_s, length_s)))
+        self.faults = self._core.config
+
+    @property
+    def now_s(self) -> float:
+        """The relay's clock: seconds since start, or the simulation time in lockstep."""
+        return self._now_s()
+
     def _arm(self) -> None:
+        if self.lockstep:  # due times are simulation times: the ticks pump the queue
+            return
         due_s = self._core.next_due_s()
         if due_s == self._timer_due_s and self._timer is not None:
             return

@@ -147,7 +147,8 @@ def test_on_the_circle_at_the_plans_end_arrives_at_once() -> None:
     t_end = _plan_end(rig)
     out = _collect(rig, t_end - rig.t + 0.2)
     assert "arrived on the circle" in texts(out) and "plan ended" not in texts(out)
-    assert rig.core.arrived_s is not None and rig.core.arrived_s == pytest.approx(t_end, abs=0.06)
+    # (within a few 50 ms ticks: the rig's vehicle is where the previous tick's setpoint put it)
+    assert rig.core.arrived_s is not None and rig.core.arrived_s == pytest.approx(t_end, abs=0.2)
 
 
 @pytest.mark.parametrize("key", ["cross_track_max_m", "altitude_error_max_m", "arrival_tolerance_m"])

@@ -121,8 +121,12 @@ def test_px4_plane_orbit_flies_the_circle_and_refuses_one_too_tight():
 
 
 def test_item6_plane_tracks_a_500m_circle_fed_over_mavlink_at_20hz():
-    """Thesis limits, PX4 offboard, pos+vel+acc setpoints at 20 Hz, one lap; no wind."""
-    pair = Pair("px4", "plane", limits=DEFAULT_THESIS_LIMITS)
+    """Thesis limits, PX4 offboard, pos+vel+acc setpoints at 20 Hz, one lap; no wind.
+
+    The planner's setpoint pipeline, so the ideal tracker: PX4's own fixed-wing offboard (the default
+    response) flies a time-indexed stream 5-9 m off, as the real one did (issue 12: 7.1 m on the first lap).
+    """
+    pair = Pair("px4", "plane", limits=DEFAULT_THESIS_LIMITS, response="ideal")
     pair.px4_airborne(80.0)
     s = pair.ap.state
     speed = 25.0
@@ -234,7 +238,8 @@ def test_ardupilot_plane_reposition_loiters_about_the_point():
         round(lat * 1e7), round(home.lon_deg * 1e7), 70.0))
     assert [m.result for m in new if m.get_type() == "COMMAND_ACK"] == [ACCEPTED]
     assert pair.ap.mode == "GUIDED"
-    pair.run(250.0, every_s=0.5)
+    # the thesis plane banks at most 7.3 deg: L1 needs about 300 s to capture a 650 m loiter from LOITER's own
+    pair.run(400.0, every_s=0.5)
     errs = []
     # ArduPlane's L1 loiters radius * EAS2TAS^2 (AP_L1_Control::loiter_radius; ISA density at 70 m above home)
     radius = 650.0 / (1.0 - 2.25577e-5 * (home.alt_m + 70.0)) ** 4.2559
@@ -293,3 +298,24 @@ def test_plane_climbing_out_after_take_off_reports_landed_state_takeoff(flavor, 
     start = len(pair.received)
     pair.run(2.5)
     assert {m.landed_state for m in pair.since(start, "EXTENDED_SYS_STATE")} == {mavlink.MAV_LANDED_STATE_IN_AIR}
+
+
+def test_statustext_is_chunked_like_px4_and_cut_like_ardupilot():
+    # PX4 (streams/STATUSTEXT.hpp): 50-character chunks sharing an id, chunk_seq 0, 1, ...; ArduPilot: one frame
+    # of at most 50 characters. A denied OFFBOARD request says why in more than 50 characters.
+    px4 = Pair("px4", "copter")
+    px4.px4_airborne(20.0)
+    start = len(px4.received)
+    assert px4.result(SET_MODE, 129, 6) == DENIED
+    frames = px4.since(start, "STATUSTEXT")
+    reason = px4.ap.statustexts[-1].text
+    assert len(reason) > 50
+    assert [f.chunk_seq for f in frames] == list(range(len(frames))) and len(frames) == math.ceil(len(reason) / 50)
+    assert len({f.id for f in frames}) == 1
+    assert px4.texts(start) == [reason]
+    ardu = Pair("ardupilot", "copter")
+    start = len(ardu.received)
+    assert ardu.result(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, 20.0) == DENIED  # not in GUIDED
+    ardu.result(SET_MODE, 1, 99)  # no such mode
+    frames = ardu.since(start, "STATUSTEXT")
+    assert frames and all(len(f.text) <= 50 and f.chunk_seq == 0 for f in frames)

@@ -21,7 +21,6 @@ DEFAULT_LOG_LEVEL = "error"  # the summary is the output; -v logs progress
 LOG_FORMAT = "%(relativeCreated)7.0f ms %(name)s: %(message)s"
 
 DEFAULT_EXIT_ANGLE_DEG = -30.0
-DEFAULT_SPEEDUP = 10.0
 ALTITUDE_M = 100.0
 R_M = 500.0
 TARGET_EAST_M = 1500.0
@@ -29,8 +28,9 @@ SPEED_MPS = 20.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
-                        help=f"simulation (and service clock) speed-up (default {DEFAULT_SPEEDUP:g})")
+    parser.add_argument("--speedup", type=float, default=None, metavar="K",
+                        help="run the simulation (and the service's clock) K times faster than wall time; default: "
+                             "lockstep, the simulator's own time, as fast as the machine allows")
     parser.add_argument("--exit-angle", type=float, default=DEFAULT_EXIT_ANGLE_DEG, metavar="DEG",
                         help=f"thesis exit angle on the initial circle, degrees (default {DEFAULT_EXIT_ANGLE_DEG:g})")
     parser.add_argument("--summary-json", metavar="FILE", help="also write the summary as JSON")
@@ -38,7 +38,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="Rerun recording of the flight (default companion-demo.rrd; '' for none)")
     parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
     parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
-                        help="the simulated autopilot (default px4)")
+                        help="the simulated autopilot (default px4; an ArduPilot plane is flown with GUIDED heading commands)")
     parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane",
                         help="plane: the thesis transfer from the initial circle; copter: a transfer from a hover "
                              "at 30 m onto a 50 m circle 150 m east at 5 m/s, limits read from the autopilot "
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
 
     from companion.errors import ConfigError
 
-    if not 0.1 <= args.speedup <= 50.0:
+    if args.speedup is not None and not 0.1 <= args.speedup <= 50.0:
         raise ConfigError("--speedup", f"must be in [0.1, 50], got {args.speedup:g}")
     if not math.isfinite(args.exit_angle) or not -180.0 <= args.exit_angle <= 360.0:
         raise ConfigError("--exit-angle", f"must be a finite angle in [-180, 360] degrees, got {args.exit_angle}")
@@ -83,14 +83,16 @@ def _print(s: dict) -> None:  # type: ignore[type-arg]
         how = "a hover" if s.get("start") == "hover" else "the autopilot's orbit"
         print(f"companion demo: {s['flavor']} copter, transfer from {how} at {start} onto r "
               f"{f(c.get('radius_m'), '.0f')} m about {tuple(c.get('centre_ne_m') or ())} at "
-              f"{f(c.get('speed_mps'), 'g')} m/s, speedup {s['speedup']:g}")
+              f"{f(c.get('speed_mps'), 'g')} m/s, " + (f"lockstep ({f(s.get('vehicle_s_per_wall_s'))}x real time)"
+              if s.get("lockstep") else f"speedup {s['speedup']:g}"))
         if lim:
             print(f"  limits             v_max {f(lim.get('v_max_mps'))} m/s, accel "
                   f"{f((lim.get('accel_body_x_mps2') or [None, None])[1])} m/s^2 (from the autopilot's parameters)")
     else:
         print(f"companion demo: {s['flavor']} {s['vehicle']}, thesis transfer from exit angle "
               f"{f(s['exit_angle_deg'])} deg (flown from {f(s.get('actual_exit_angle_deg'))} deg), "
-              f"speedup {s['speedup']:g}")
+              + (f"lockstep ({f(s.get('vehicle_s_per_wall_s'))}x real time)" if s.get("lockstep") else
+                 f"speedup {s['speedup']:g}"))
     print(f"  planned length     {f(s.get('planned_length_m'))} m (lower bound {f(s.get('lower_bound_m'))} m, "
           f"solve {f(s.get('solve_time_ms'), '.0f')} ms, {s.get('plans', 0)} plan(s))")
     print(f"  flown length       {f(s.get('flown_length_m'))} m ({f(s.get('length_error_pct'), '+.2f')} %, "

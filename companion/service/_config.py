@@ -56,9 +56,9 @@ DEFAULT_GEOFENCE_RADIUS_M = 10_000.0
 DEFAULT_REPLAN_PERIOD_S = 10.0
 DEFAULT_CENTRE_MOVED_M = 50.0
 DEFAULT_GCS_IDS = (255,)
-DEFAULT_CROSS_TRACK_MAX_M = 50.0
+DEFAULT_CROSS_TRACK_MAX_M = 100.0
 DEFAULT_ALTITUDE_ERROR_MAX_M = 20.0
-DEFAULT_DIVERGENCE_TIME_S = 3.0
+DEFAULT_DIVERGENCE_TIME_S = 5.0
 DEFAULT_ARRIVAL_TOLERANCE_M = 10.0
 DEFAULT_TIMESTAMP_FILE = "/var/lib/companion/signing-timestamp"
 
@@ -173,6 +173,9 @@ class ServiceConfig:
     limits_source: Literal["config", "autopilot"] = _key("config", "limits.source", "config: these limits, checked against the autopilot's "
                               "caps; autopilot: read from its parameters at start, these as the fallback",
                               kind="choice", choices=("config", "autopilot"))
+    autopilot_speed_margin: float = _key(0.1, "limits.autopilot_speed_margin", "with source = autopilot, a "
+                                         "multicopter plans this fraction below its velocity cap (room for its "
+                                         "position loop to catch up)", lo=0.0, hi=0.5)
     default_speed_mps: float = _key(0.0, "orbit.default_speed_mps", "speed on the circle when a request gives none "
                                     "(0 = v_min)", lo=0.0)
     hold_accel_mps2: float = _key(0.5, "orbit.hold_accel_mps2", "along-track acceleration used to reach the asked "
@@ -286,7 +289,7 @@ def check_plannable(limits: VehicleLimits) -> None:
     validation of a probe problem, so the configuration check and every request's check agree by construction
     (issue 10 row 2: ``v_min_mps = 0`` passed here and then failed every request)."""
     from companion.errors import ScenarioError
-    from companion.planner._types import Scenario, StartState, TargetCircle
+    from companion.planner import Scenario, StartState, TargetCircle
     from companion.planner._validate import validate_scenario
 
     r = max(limits.turn_radius_m, limits.bound_turn_radius_m, 1.0)

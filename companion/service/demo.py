@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import json
 import logging
 import math
@@ -18,6 +19,7 @@ import re
 import signal
 import sys
 import tempfile
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -25,7 +27,7 @@ from typing import Any
 from companion.dynamics import DEFAULT_THESIS_LIMITS, VehicleLimits
 from companion.errors import CompanionError
 from companion.metrics import flight_summary
-from companion.planner._types import Scenario, StartState, TargetCircle
+from companion.planner import Scenario, StartState, TargetCircle
 from companion.service._config import ServiceConfig
 from companion.service._offboard import ControlState
 from companion.service._recorder import open_recorder
@@ -67,16 +69,18 @@ def thesis_start(exit_angle_deg: float, radius_m: float, speed_mps: float) -> St
 
 
 async def start_sim(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits,
-                    tmpdir: str, response: str = "autopilot") -> tuple[asyncio.subprocess.Process, int]:
+                    tmpdir: str, response: str = "autopilot", lockstep: bool = False) -> tuple[asyncio.subprocess.Process, int]:
     """``sitl-bridge sim`` with one udpin endpoint on a free port; returns the process and the port.
 
     ``response``: ``"autopilot"`` (the flavour's own position control) or ``"ideal"`` (a perfect tracker).
+    ``lockstep``: the simulator is the time master (``--lockstep``).
     """
     lim_path = Path(tmpdir) / "limits.json"
     lim_path.write_text(json.dumps(limits.to_dict()))
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "sitl_bridge", "sim", "--flavor", flavor, "--vehicle", vehicle, "--speedup",
         repr(float(speedup)), "--limits", str(lim_path), "--endpoint", "udpin:127.0.0.1:0", "--response", response,
+        *(["--lockstep"] if lockstep else []),
         stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
         env=dict(os.environ, PYTHONUNBUFFERED="1"))
     assert proc.stdout is not None
@@ -117,6 +121,13 @@ async def _until(pred: Any, timeout_wall_s: float, what: str, poll_s: float = 0.
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+#: In lockstep the vehicle's time runs as fast as the machine allows; wall-clock bounds on waits assume at least
+#: this rate (vehicle seconds per wall second), far below what an idle or a loaded machine gives.
+LOCKSTEP_WALL_RATE = 0.5
+#: The simulator's pace once the service has left a lockstep flight (teardown only).
+LOCKSTEP_PACE = 20.0
 
 
 def stale_timeout_s(speedup: float) -> float:
@@ -167,28 +178,49 @@ class Flight:
 @contextlib.asynccontextmanager
 async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
                  planner: str | None = None, recorder: Any = None, sim_response: str = "autopilot",
-                 service_limits: VehicleLimits | None = None, **cfg: Any) -> Any:
+                 service_limits: VehicleLimits | None = None, lockstep: bool = False, via: Any = None,
+                 **cfg: Any) -> Any:
     """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first).
 
-    ``limits`` are the simulated airframe's and, unless ``service_limits`` is given, the service's too."""
+    ``limits`` are the simulated airframe's and, unless ``service_limits`` is given, the service's too.
+
+    ``lockstep=True``: the simulator is the time master and the service follows its time
+    (:mod:`companion.service._clock`); the flight runs as fast as the two can go, and the real default timeouts
+    apply (a busy machine slows it down instead of bending it). ``speedup`` is then only the simulator's pace
+    after the service has left. ``via``: an async callable given the simulator's port that returns the service's
+    endpoint (a relay in front of the simulator: the soak); by default the service talks to it directly."""
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
         proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp,
-                                     response=sim_response)
+                                     response=sim_response, lockstep=lockstep)
+        clock = None
+        if lockstep:
+            from companion.service._clock import LockstepFollower
+
+            clock = LockstepFollower(system_id=1, component_id=COMPANION)
+            speedup = 1.0  # service seconds are vehicle seconds; budgets in real seconds
         stale_s = stale_timeout_s(speedup)
-        base: dict[str, Any] = dict(endpoint=f"udpout:127.0.0.1:{port}", speedup=speedup,
+        endpoint = await via(port) if via is not None else f"udpout:127.0.0.1:{port}"
+        base: dict[str, Any] = dict(endpoint=endpoint, speedup=speedup,
                                     limits=service_limits or limits,
                                     allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
                                     latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
                                     position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s),
+                                    # the mode command is resent every 0.5 s until the HEARTBEAT shows it: give
+                                    # it the same wall margin (3 s of vehicle time is 0.25 s wall at speed-up 12)
+                                    mode_switch_timeout_s=max(3.0, 2 * stale_s),
                                     cross_track_max_m=divergence_limit_m(speedup))
+        if lockstep:  # the real defaults: a busy host cannot make anything stale in lockstep
+            from companion.service._config import DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_POSITION_TIMEOUT_S
+
+            base.update(position_timeout_s=DEFAULT_POSITION_TIMEOUT_S, heartbeat_timeout_s=DEFAULT_HEARTBEAT_TIMEOUT_S)
         base.update(cfg)
         service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
                                    recorder=recorder if recorder is not None else open_recorder(None),
-                                   notifier=SdNotifier(None))
+                                   notifier=SdNotifier(None), clock=clock)
         gcs = GcsClient(vehicle=vehicle)
         try:
             await service.start()
-            fl = Flight(proc, port, service, gcs, speedup)
+            fl = Flight(proc, port, service, gcs, LOCKSTEP_WALL_RATE if lockstep else speedup)
             await gcs.start(fl.sim + fl.comp, heartbeat_period_s=max(1.0 / speedup, 0.05))
             await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0,
                          "the vehicle's heartbeat")
@@ -207,6 +239,9 @@ async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
     await gcs.command_ok(1, MAV_CMD_REQUEST_MESSAGE, (242,), peers=fl.sim)
     await _until(lambda: tm.home_alt_m is not None, 5.0, "HOME_POSITION")
     log.info("vehicle up (%s, mode %s): arming and taking off", tm.flavor, tm.mode)
+    if tm.flavor == "ardupilot" and getattr(fl.gcs, "vehicle", "copter") == "plane":
+        await plane_takeoff_ardupilot(fl, altitude_m)
+        return
     if tm.flavor == "ardupilot":
         await gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, 4.0), peers=fl.sim)  # GUIDED
         await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=fl.sim)
@@ -220,16 +255,54 @@ async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
     log.info("airborne at %.0f m", -tm.position_ned_m[2])
 
 
+MAV_CMD_DO_REPOSITION = 192
+ARDUPLANE_TAKEOFF = 13
+
+
+def plane_airframe(vehicle: str, limits: VehicleLimits = DEFAULT_THESIS_LIMITS) -> VehicleLimits | None:
+    """The simulated plane's own limits: the thesis' 500 m turn radius is the planner's (the mission's), and an
+    airframe that could turn no tighter than the plans it is given could never correct an outward error; the
+    simulated airframe turns to 80 % of it (still far wider than its bank limit allows), as a real one would."""
+    if vehicle != "plane":
+        return None
+    return dataclasses.replace(limits, r_min_m=0.8 * limits.r_min_m)
+
+
+async def plane_takeoff_ardupilot(fl: Flight, altitude_m: float) -> None:
+    """ArduPlane: take-off is a mode (TAKEOFF climbs to TKOFF_ALT, then LOITER); NAV_TAKEOFF is for quadplanes."""
+    tm, gcs = fl.tm, fl.gcs
+    await gcs.set_param("TKOFF_ALT", altitude_m, peers=fl.sim)
+    await gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, float(ARDUPLANE_TAKEOFF)), peers=fl.sim)
+    await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=fl.sim)
+    await _until(lambda: -tm.position_ned_m[2] > altitude_m - 5.0, fl.wall(300.0) + 10.0, "the take-off")
+    log.info("airborne at %.0f m", -tm.position_ned_m[2])
+
+
+async def initial_circle(fl: Flight, radius_m: float = R_M, speed_mps: float = SPEED) -> None:
+    """The thesis' initial circle (centre (0, 0), ccw), flown by the autopilot itself: PX4 DO_ORBIT; ArduPlane
+    DO_REPOSITION (COMMAND_INT, global frame, param3 radius, param4 != 0 counter-clockwise) at AIRSPEED_CRUISE."""
+    if fl.tm.flavor == "ardupilot" and getattr(fl.gcs, "vehicle", "copter") == "plane":
+        await fl.gcs.set_param("AIRSPEED_CRUISE", speed_mps, peers=fl.sim)
+        lat, lon = fl.tm.home_lat_lon_deg
+        await fl.gcs.command_ok(1, MAV_CMD_DO_REPOSITION, (-1.0, 1.0, radius_m, 1.0, 0, 0, ALTITUDE_M), frame=6,
+                                x=round(lat * 1e7), y=round(lon * 1e7), peers=fl.sim)
+        return
+    await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-radius_m, speed_mps, 0, 0, 0, 0, -ALTITUDE_M),
+                            frame=MAV_FRAME_LOCAL_NED, x=0, y=0, peers=fl.sim)
+
+
 async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: float, speed_mps: float,
-                         *, steady_s: float = 3.0, timeout_s: float = 600.0, tol_m: float = 5.0) -> None:
-    """Until the vehicle has been within ``tol_m`` of the circle at +-1 m/s of ``speed_mps`` for ``steady_s``."""
+                         *, steady_s: float = 3.0, timeout_s: float = 600.0, tol_m: float = 5.0,
+                         speed_tol_mps: float = 1.0) -> None:
+    """Until the vehicle has been within ``tol_m`` of the circle at +-``speed_tol_mps`` of ``speed_mps`` for
+    ``steady_s``."""
     tm = fl.tm
     steady: dict[str, float | None] = {"since": None}
 
     def on_circle() -> bool:
         p, v = tm.position_ned_m, tm.velocity_ned_mps
         good = abs(math.hypot(p[0] - centre_ne[0], p[1] - centre_ne[1]) - radius_m) < tol_m and \
-            abs(math.hypot(v[0], v[1]) - speed_mps) < 1.0
+            abs(math.hypot(v[0], v[1]) - speed_mps) < speed_tol_mps
         t = tm.time_boot_ms * 1e-3
         if not good:
             steady["since"] = None
@@ -383,6 +456,11 @@ COPTER_LIMITS = VehicleLimits(v_min_mps=0.0, v_max_mps=8.0, accel_body_x_mps2=(-
 #: The simulated airframe: what the vehicle could do beyond its autopilot's caps.
 COPTER_AIRFRAME = VehicleLimits(v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-5.0, 5.0),
                                 accel_body_y_mps2=(-5.0, 5.0), r_min_m=0.0)
+#: The demo plans half the autopilot's velocity cap (6 of PX4's 12 m/s, 5 of ArduCopter's 10): the SITL airframes
+#: the simulator flies cannot use the caps while accelerating. PX4's SIH quad has linear drag SIH_KDV / SIH_MASS
+#: = 1 /s and MPC_TILTMAX_AIR 45 deg, so at speed v only g tan 45 - v = 9.8 - v m/s^2 is left to accelerate and
+#: turn with: the plan's 3 m/s^2 needs v <= 6.8 m/s (at 8.4 m/s it ran 4.3 s late and cut its corners by 7 m).
+COPTER_SPEED_MARGIN = 0.5
 COPTER_ALTITUDE_M = 30.0
 COPTER_CENTRE_NE_M = (0.0, 150.0)
 COPTER_RADIUS_M = 50.0
@@ -427,11 +505,13 @@ async def _guided_cruise(fl: Flight, speed_mps: float) -> None:
 async def fly_copter(args: Any) -> dict[str, Any]:
     """The copter demo: a transfer from a hover (or, with ``copter_start = "orbit"``, from the autopilot's own
     orbit about home) onto a circle, judged by tracking and radius error."""
-    k = float(args.speedup)
+    lockstep = args.speedup is None
+    k = LOCKSTEP_PACE if lockstep else float(args.speedup)
+    wall0_s = time.monotonic()
     start = getattr(args, "copter_start", "hover")
     fallback = COPTER_LIMITS if start == "hover" else replace(COPTER_LIMITS, v_min_mps=COPTER_MOVING_V_MIN_MPS)
-    summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": "copter", "exit_angle_deg": None, "speedup": k,
-                               "ok": False, "failure": None, "start": start,
+    summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": "copter", "exit_angle_deg": None,
+                               "speedup": None if lockstep else k, "lockstep": lockstep, "ok": False, "failure": None, "start": start,
                                "circle": {"centre_ne_m": list(COPTER_CENTRE_NE_M), "radius_m": COPTER_RADIUS_M,
                                           "speed_mps": COPTER_SPEED_MPS}}
     rec_path = args.record or None
@@ -439,7 +519,8 @@ async def fly_copter(args: Any) -> dict[str, Any]:
     try:
         async with flight(flavor=args.flavor, vehicle="copter", speedup=k, recorder=rec, limits=COPTER_AIRFRAME,
                           service_limits=fallback, planner=getattr(args, "planner", None),
-                          limits_source="autopilot", default_speed_mps=COPTER_SPEED_MPS) as fl:
+                          limits_source="autopilot", autopilot_speed_margin=COPTER_SPEED_MARGIN,
+                          default_speed_mps=COPTER_SPEED_MPS, lockstep=lockstep) as fl:
             fl.service.keep_setpoints = True
             await takeoff(fl, COPTER_ALTITUDE_M)
             if fl.tm.flavor == "ardupilot" and start == "hover":  # a pilot's hover: LOITER, taken from there
@@ -449,7 +530,8 @@ async def fly_copter(args: Any) -> dict[str, Any]:
                 await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-COPTER_RADIUS_M, COPTER_SPEED_MPS, 0, 0, 0, 0,
                                                               -COPTER_ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED, x=0, y=0,
                                         peers=fl.sim)
-                await wait_on_circle(fl, (0.0, 0.0), COPTER_RADIUS_M, COPTER_SPEED_MPS, tol_m=3.0)
+                # (PX4 orbits a copter at its own speed: 3 m/s in the simulator whatever param2 asks)
+                await wait_on_circle(fl, (0.0, 0.0), COPTER_RADIUS_M, COPTER_SPEED_MPS, tol_m=5.0, speed_tol_mps=4.0)
             elif start == "orbit":  # ArduCopter has no DO_ORBIT: the ground station flies it north in GUIDED
                 cruise = asyncio.create_task(_guided_cruise(fl, COPTER_SPEED_MPS))
                 await _until(lambda: abs(fl.tm.velocity_ned_mps[0] - COPTER_SPEED_MPS) < 0.2,
@@ -477,6 +559,7 @@ async def fly_copter(args: Any) -> dict[str, Any]:
                 cruise.cancel()
             m = await fly_transfer(fl, laps=args.laps, radius_m=COPTER_RADIUS_M, plans_before=plans_before)
             summary.update(m)
+            summary["vehicle_s_per_wall_s"] = fl.service.now_s() / (time.monotonic() - wall0_s) if lockstep else k
             summary["failure"] = check(m)
             summary["ok"] = summary["failure"] is None
             summary["recording"] = rec_path
@@ -492,14 +575,19 @@ async def fly(args: Any) -> dict[str, Any]:
     """Fly the demo; returns the summary dict (``ok`` False with ``failure`` when something went wrong)."""
     if getattr(args, "vehicle", "plane") == "copter":
         return await fly_copter(args)
-    k = float(args.speedup)
+    lockstep = args.speedup is None  # (the default: the simulator's time, as fast as lockstep allows)
+    k = LOCKSTEP_PACE if lockstep else float(args.speedup)
     summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": args.vehicle, "exit_angle_deg": args.exit_angle,
-                               "speedup": k, "ok": False, "failure": None}
+                               "speedup": None if lockstep else k, "lockstep": lockstep, "ok": False,
+                               "failure": None}
+    wall0_s = time.monotonic()
     rec_path = args.record or None  # (made absolute by the CLI)
     rec = open_recorder(rec_path, connect_addr=getattr(args, "rerun_connect", None))
     try:
         async with flight(flavor=args.flavor, vehicle=args.vehicle, speedup=k, recorder=rec,
-                          planner=getattr(args, "planner", None)) as fl:
+                          planner=getattr(args, "planner", None),
+                          limits=plane_airframe(args.vehicle) or DEFAULT_THESIS_LIMITS,
+                          service_limits=DEFAULT_THESIS_LIMITS, lockstep=lockstep) as fl:
             fl.service.keep_setpoints = True  # the tracking numbers judge the vehicle against them
             rec.log_limits(fl.service.cfg.limits)
             start = thesis_start(args.exit_angle, R_M, SPEED)
@@ -508,16 +596,19 @@ async def fly(args: Any) -> dict[str, Any]:
                 Scenario(start=start, circle=target, limits=fl.service.cfg.limits, id="calibration")))
             rec.log_circle(t_vehicle_s=fl.core.vehicle_time_s(fl.service.now_s()), name="initial",
                            centre_ne_m=(0.0, 0.0), radius_m=R_M, direction="ccw")
+            if args.flavor == "px4" and args.vehicle == "plane":  # the airframe's trim: the thesis' speed
+                await fl.gcs.set_param("FW_AIRSPD_TRIM", SPEED, peers=fl.sim)  # (the service reads it)
             await takeoff(fl)
-            # the initial circle: the autopilot's own orbit, ccw (radius < 0), at v_min
-            await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M),
-                                    frame=MAV_FRAME_LOCAL_NED, x=0, y=0, peers=fl.sim)
-            await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
+            # the initial circle: the autopilot's own orbit, ccw, at v_min
+            await initial_circle(fl)
+            # (ArduPlane's L1 loiter runs wider than asked: radius x EAS2TAS^2 and the capture; SITL ~16 m)
+            await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED, tol_m=25.0 if args.flavor == "ardupilot" else 5.0)
             summary["calibration_solve_s"] = await calib
             log.info("on the initial circle; calibration solve %.2f s wall", summary["calibration_solve_s"])
             summary["planning_latency_s"] = await request_at_exit_angle(fl, args.exit_angle, (0.0, TARGET_EAST_M))
             m = await fly_transfer(fl, laps=args.laps)
             summary.update(m)
+            summary["vehicle_s_per_wall_s"] = fl.service.now_s() / (time.monotonic() - wall0_s) if lockstep else k
             if getattr(args, "dump", None):
                 import numpy as np
 
