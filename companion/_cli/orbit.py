@@ -10,17 +10,19 @@ HELP = "ask the companion to transfer to a circle and orbit it (MAV_CMD_DO_ORBIT
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--endpoint", default="udpout:127.0.0.1:14540",
-                        help="where the companion (or the router in front of it) listens: udpout:HOST:PORT")
+    parser.add_argument("--endpoint", default="udpout:127.0.0.1:14540", metavar="ENDPOINT",
+                        help="where the companion (or the router in front of it) listens: udpout:HOST:PORT "
+                             "or udpout://HOST:PORT")
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--local", metavar="NORTH,EAST", help="centre in local NED metres from home")
     where.add_argument("--global", dest="glob", metavar="LAT,LON", help="centre in degrees")
-    parser.add_argument("--radius", type=float, required=True, help="radius, m (> 0)")
+    parser.add_argument("--radius", type=float, required=True, metavar="M", help="radius, m (> 0)")
     parser.add_argument("--direction", choices=("cw", "ccw", "either"), default="either",
                         help="direction of travel seen from above (default: either, the planner picks)")
-    parser.add_argument("--speed", type=float, default=math.nan, help="speed on the circle, m/s (default: v_min)")
-    parser.add_argument("--sysid", type=int, default=1, help="the vehicle's system id")
-    parser.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the COMMAND_ACK")
+    parser.add_argument("--speed", type=float, default=math.nan, metavar="MPS",
+                        help="speed on the circle, m/s (default: v_min)")
+    parser.add_argument("--sysid", type=int, default=1, metavar="ID", help="the vehicle's system id")
+    parser.add_argument("--timeout", type=float, default=3.0, metavar="S", help="seconds to wait for the COMMAND_ACK")
     add_signing_argument(parser)
 
 

@@ -8,10 +8,11 @@ HELP = "tell the companion to stop guiding (MAV_CMD_DO_PAUSE_CONTINUE 0 to compo
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--endpoint", default="udpout:127.0.0.1:14540",
-                        help="where the companion (or the router in front of it) listens: udpout:HOST:PORT")
-    parser.add_argument("--sysid", type=int, default=1, help="the vehicle's system id")
-    parser.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the COMMAND_ACK")
+    parser.add_argument("--endpoint", default="udpout:127.0.0.1:14540", metavar="ENDPOINT",
+                        help="where the companion (or the router in front of it) listens: udpout:HOST:PORT "
+                             "or udpout://HOST:PORT")
+    parser.add_argument("--sysid", type=int, default=1, metavar="ID", help="the vehicle's system id")
+    parser.add_argument("--timeout", type=float, default=3.0, metavar="S", help="seconds to wait for the COMMAND_ACK")
     from companion._cli.orbit import add_signing_argument
 
     add_signing_argument(parser)
