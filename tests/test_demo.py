@@ -16,12 +16,15 @@ COMPANION = Path(sys.executable).with_name("companion")
 def test_demo_flies_the_thesis_transfer(tmp_path: Path) -> None:
     summary = tmp_path / "summary.json"
     rrd = tmp_path / "demo.rrd"
-    proc = subprocess.run([str(COMPANION), "demo", "--speedup", "10", "--summary-json", str(summary),
-                           "--record", str(rrd)], capture_output=True, text=True, timeout=150, cwd=tmp_path)
+    # lockstep (the default): the verdict cannot depend on how busy the machine is; progress lines on stderr
+    proc = subprocess.run([str(COMPANION), "demo", "--progress", "--summary-json", str(summary),
+                           "--record", str(rrd)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "companion demo: transfer OK" in proc.stdout
     assert "Traceback" not in proc.stderr
+    progress = [line for line in proc.stderr.splitlines() if line.startswith("companion demo: t ")]
+    assert progress and any("OFFBOARD" in line and "from the asked circle" in line for line in progress)
     s = json.loads(summary.read_text())
     for key in ("planned_length_m", "flown_length_m", "arrival_radius_error_m", "solve_time_ms",
                 "setpoint_interval_ms", "recording"):

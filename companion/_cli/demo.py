@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 
 HELP = "fly the thesis transfer against the loopback simulator and print a summary"
 DEFAULT_LOG_LEVEL = "error"  # the summary is the output; -v logs progress
@@ -34,6 +35,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--exit-angle", type=float, default=DEFAULT_EXIT_ANGLE_DEG, metavar="DEG",
                         help=f"thesis exit angle on the initial circle, degrees (default {DEFAULT_EXIT_ANGLE_DEG:g})")
     parser.add_argument("--summary-json", metavar="FILE", help="also write the summary as JSON")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="a progress line on stderr every 2 s: vehicle time, mode, the companion's state, the "
+                             "distance to the asked circle (default: when stderr is a terminal)")
     parser.add_argument("--record", metavar="FILE.rrd", default="companion-demo.rrd",
                         help="Rerun recording of the flight (default companion-demo.rrd; '' for none)")
     parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
@@ -63,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from companion.service.demo import fly
 
     args.record = os.path.abspath(args.record) if args.record else None
+    if args.progress is None:
+        args.progress = sys.stderr.isatty()
     summary = asyncio.run(fly(args))
     if args.summary_json:
         with open(args.summary_json, "w", encoding="utf-8") as f:

@@ -160,6 +160,7 @@ class Flight:
     def __init__(self, proc: asyncio.subprocess.Process, port: int, service: CompanionService, gcs: GcsClient,
                  speedup: float) -> None:
         self.proc, self.port, self.service, self.gcs, self.k = proc, port, service, gcs, speedup
+        self.progress: asyncio.Task[None] | None = None  # the progress printer (``--progress``), if any
         self.sim = [("127.0.0.1", port)]
         self.comp = [("127.0.0.1", service.transport.local_port)]  # type: ignore[attr-defined]
 
@@ -173,6 +174,28 @@ class Flight:
 
     def wall(self, vehicle_s: float) -> float:
         return vehicle_s / self.k
+
+
+def progress_line(fl: Flight) -> str:
+    """One line of progress: the companion's state, the autopilot's mode, vehicle time, height, and the distance
+    to the circle the companion was asked for (local NED)."""
+    core, tm = fl.core, fl.tm
+    t_s = core.vehicle_time_s(fl.service.now_s())
+    p = tm.position_ned_m
+    where = "no position yet" if p is None else f"{-p[2]:.0f} m up"
+    req = core.request
+    if p is not None and req is not None:
+        cn, ce = req.centre_ne_m
+        where += f", {abs(math.hypot(p[0] - cn, p[1] - ce) - req.radius_m):.0f} m from the asked circle"
+    return f"companion demo: t {t_s:7.1f} s  {tm.mode or '?':<12} companion {core.state.name.lower():<8} {where}"
+
+
+async def report_progress(fl: Flight, out: Any, period_wall_s: float = 2.0) -> None:
+    """Print :func:`progress_line` every ``period_wall_s`` until cancelled (the demo's long silent minute)."""
+    while True:
+        await asyncio.sleep(period_wall_s)
+        with contextlib.suppress(Exception):  # a progress line must never break the flight
+            print(progress_line(fl), file=out, flush=True)
 
 
 @contextlib.asynccontextmanager
@@ -218,6 +241,7 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
                                    recorder=recorder if recorder is not None else open_recorder(None),
                                    notifier=SdNotifier(None), clock=clock)
         gcs = GcsClient(vehicle=vehicle)
+        fl: Flight | None = None
         try:
             await service.start()
             fl = Flight(proc, port, service, gcs, LOCKSTEP_WALL_RATE if lockstep else speedup)
@@ -228,6 +252,8 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
                 await gcs.set_param("COM_OF_LOSS_T", stale_s, peers=fl.sim)
             yield fl
         finally:
+            if fl is not None and fl.progress is not None:
+                fl.progress.cancel()
             await service.shutdown("flight finished")
             await gcs.close()
             await _stop_sim(proc)
@@ -522,6 +548,8 @@ async def fly_copter(args: Any) -> dict[str, Any]:
                           limits_source="autopilot", autopilot_speed_margin=COPTER_SPEED_MARGIN,
                           default_speed_mps=COPTER_SPEED_MPS, lockstep=lockstep) as fl:
             fl.service.keep_setpoints = True
+            if getattr(args, "progress", False):
+                fl.progress = asyncio.create_task(report_progress(fl, sys.stderr))
             await takeoff(fl, COPTER_ALTITUDE_M)
             if fl.tm.flavor == "ardupilot" and start == "hover":  # a pilot's hover: LOITER, taken from there
                 await fl.gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, 5.0), peers=fl.sim)
@@ -589,6 +617,8 @@ async def fly(args: Any) -> dict[str, Any]:
                           limits=plane_airframe(args.vehicle) or DEFAULT_THESIS_LIMITS,
                           service_limits=DEFAULT_THESIS_LIMITS, lockstep=lockstep) as fl:
             fl.service.keep_setpoints = True  # the tracking numbers judge the vehicle against them
+            if getattr(args, "progress", False):
+                fl.progress = asyncio.create_task(report_progress(fl, sys.stderr))
             rec.log_limits(fl.service.cfg.limits)
             start = thesis_start(args.exit_angle, R_M, SPEED)
             target = TargetCircle(north_m=0.0, east_m=TARGET_EAST_M, radius_m=R_M, direction="either")
