@@ -20,7 +20,7 @@ import contextlib
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 from companion.errors import CompanionError
@@ -29,7 +29,9 @@ from sitl_bridge.relay import FaultConfig, Relay
 __all__ = ["FULL_MATRIX", "QUICK_MATRIX", "Cell", "fly_cell", "longest_gap_s"]
 
 MSG_SET_POSITION_TARGET_LOCAL_NED = 84
-HOLD_MODES = frozenset({"AUTO.LOITER", "AUTO.RTL", "AUTO.LAND", "LOITER", "BRAKE"})
+#: Modes the autopilot flies on its own: a hold, or the orbit it was flying before the request (the companion
+#: never took control).
+HOLD_MODES = frozenset({"AUTO.LOITER", "AUTO.RTL", "AUTO.LAND", "LOITER", "BRAKE", "POSCTL.ORBIT"})
 CIRCLE_CENTRE_NE_M = (0.0, 150.0)
 RADIUS_M = 50.0
 SPEED_MPS = 5.0
@@ -108,7 +110,7 @@ async def fly_cell(cell: Cell, *, log: Callable[[str], None] = lambda text: None
                            "completed": False, "safely_held": False, "radius_error_m": None,
                            "longest_setpoint_gap_s": None, "failsafe": "none", "next_request_ok": False,
                            "detail": ""}
-    moving = replace(COPTER_LIMITS, v_min_mps=1.0)
+    moving = COPTER_LIMITS  # (v_min 0: the next request may start from the hover a failsafe left)
     relays: list[Relay] = []
     async with contextlib.AsyncExitStack() as stack:
         async def via(port: int) -> str:
