@@ -222,8 +222,9 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
             await service.start()
             fl = Flight(proc, port, service, gcs, LOCKSTEP_WALL_RATE if lockstep else speedup)
             await gcs.start(fl.sim + fl.comp, heartbeat_period_s=max(1.0 / speedup, 0.05))
-            await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0,
-                         "the vehicle's heartbeat")
+            # (lockstep: the simulator's time starts when the service's first ack is in, after its start-up)
+            await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None,
+                         60.0 if lockstep else 15.0, "the vehicle's heartbeat")
             if gcs.tm.flavor == "px4" and stale_s > 1.0:
                 await gcs.set_param("COM_OF_LOSS_T", stale_s, peers=fl.sim)
             yield fl

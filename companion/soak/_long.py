@@ -17,7 +17,6 @@ import os
 import statistics
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -66,7 +65,7 @@ async def long_soak(duration_s: float, out_dir: str, *, log: Callable[[str], Non
     )
     from companion.soak._cells import ALTITUDE_M, RADIUS_M, SPEED_MPS, _vehicle_wait
 
-    moving = replace(COPTER_LIMITS, v_min_mps=1.0)
+    moving = COPTER_LIMITS  # (v_min 0: the request starts from a hover)
     samples: list[dict[str, float]] = []
     result: dict[str, Any] = {"duration_s": duration_s, "ok": False, "failure": None}
     wall0 = time.monotonic()
