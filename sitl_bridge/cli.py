@@ -14,7 +14,8 @@ from collections.abc import Sequence
 
 from companion._cli._args import ArgumentParser, add_verbosity, configure_logging, reject_extras
 
-SUBCOMMANDS = {"sim": "sitl_bridge._cli_sim", "relay": "sitl_bridge._cli_relay"}
+#: one module per subcommand in :mod:`sitl_bridge._cli`, as ``companion``'s are in :mod:`companion._cli`
+SUBCOMMANDS = {"sim": "sitl_bridge._cli.sim", "relay": "sitl_bridge._cli.relay"}
 
 EXAMPLES: dict[str, str] = {
     "sim": """examples:

@@ -1,0 +1,1 @@
+"""The subcommands of ``sitl-bridge``, one module each (the layout of ``companion/_cli/``)."""
