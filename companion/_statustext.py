@@ -34,7 +34,7 @@ def chunks(text: str) -> list[str]:
         text = text[: MAX_CHARS - 3] + "..."
     if len(text) <= SINGLE_MAX_CHARS:
         return [text]
-    out = [text[i:i + CHUNK_CHARS] for i in range(0, len(text), CHUNK_CHARS)]
+    out = [text[i : i + CHUNK_CHARS] for i in range(0, len(text), CHUNK_CHARS)]
     if len(out[-1]) == CHUNK_CHARS:
         out.append("")  # the last chunk must hold the NUL
     return out

@@ -81,9 +81,7 @@ class VehicleLimits:
         elif self.v_min_mps <= 0.0:
             raise ConfigError(f"{prefix}.v_min_mps", f"must be > 0, got {self.v_min_mps}")
         if self.v_max_mps <= self.v_min_mps:
-            raise ConfigError(
-                f"{prefix}.v_max_mps", f"must be > v_min_mps ({self.v_min_mps}), got {self.v_max_mps}"
-            )
+            raise ConfigError(f"{prefix}.v_max_mps", f"must be > v_min_mps ({self.v_min_mps}), got {self.v_max_mps}")
         if self.r_min_m < 0.0:
             raise ConfigError(f"{prefix}.r_min_m", f"must be >= 0, got {self.r_min_m}")
 
@@ -213,7 +211,12 @@ def curvature_per_m(v_ne: ArrayLike, a_ne: ArrayLike) -> FloatArray:
 
 
 def saturate_accel(
-    v_ne: ArrayLike, a_cmd_ne: ArrayLike, limits: VehicleLimits, dt_s: float, *, hover_speed_mps: float = HOVER_SPEED_MPS
+    v_ne: ArrayLike,
+    a_cmd_ne: ArrayLike,
+    limits: VehicleLimits,
+    dt_s: float,
+    *,
+    hover_speed_mps: float = HOVER_SPEED_MPS,
 ) -> FloatArray:
     """The acceleration closest to ``a_cmd_ne`` that the vehicle can fly for ``dt_s`` from velocity ``v_ne``.
 

@@ -42,10 +42,31 @@ FORMS = (
 )
 
 #: Rates a POSIX tty can be set to (termios ``B*`` constants on Linux).
-STANDARD_BAUDS = frozenset({
-    1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
-    1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000,
-})
+STANDARD_BAUDS = frozenset(
+    {
+        1200,
+        2400,
+        4800,
+        9600,
+        19200,
+        38400,
+        57600,
+        115200,
+        230400,
+        460800,
+        500000,
+        576000,
+        921600,
+        1000000,
+        1152000,
+        1500000,
+        2000000,
+        2500000,
+        3000000,
+        3500000,
+        4000000,
+    }
+)
 
 _SCHEMES: dict[str, EndpointKind] = {
     "udpin": "udpin",
@@ -141,7 +162,7 @@ def parse_endpoint(
     elif text.startswith("/dev/"):
         ep = _serial(text, field)
     elif text.startswith("serial://"):
-        ep = _serial(text[len("serial://"):], field)
+        ep = _serial(text[len("serial://") :], field)
     else:
         scheme, sep, rest = text.partition(":")
         kind = _SCHEMES.get(scheme.lower())
@@ -158,5 +179,7 @@ def parse_endpoint(
             raise ConfigError(field, f"port 0 is only valid for a listener (udpin, tcpin), got {text!r}")
         ep = Endpoint(kind, host=host, port=port)
     if allow is not None and ep.kind not in allow:
-        raise ConfigError(field, f"{ep.kind} endpoints are not supported here (supported: {', '.join(allow)}); got {text!r}")
+        raise ConfigError(
+            field, f"{ep.kind} endpoints are not supported here (supported: {', '.join(allow)}); got {text!r}"
+        )
     return ep

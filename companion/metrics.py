@@ -35,14 +35,24 @@ def percentiles_ms(intervals_ms: ArrayLike) -> dict[str, float | int | None]:
     x = np.asarray(intervals_ms, float)
     if x.size == 0:
         return {"p50": None, "p99": None, "max": None, "n": 0}
-    return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(np.max(x)),
-            "n": int(x.size)}
+    return {
+        "p50": float(np.percentile(x, 50)),
+        "p99": float(np.percentile(x, 99)),
+        "max": float(np.max(x)),
+        "n": int(x.size),
+    }
 
 
 def tracking_errors(
-    track_t_s: ArrayLike, track_north_m: ArrayLike, track_east_m: ArrayLike,
-    ref_t_s: ArrayLike, ref_north_m: ArrayLike, ref_east_m: ArrayLike,
-    *, behind_s: float = TRACK_WINDOW_BEHIND_S, ahead_s: float = TRACK_WINDOW_AHEAD_S,
+    track_t_s: ArrayLike,
+    track_north_m: ArrayLike,
+    track_east_m: ArrayLike,
+    ref_t_s: ArrayLike,
+    ref_north_m: ArrayLike,
+    ref_east_m: ArrayLike,
+    *,
+    behind_s: float = TRACK_WINDOW_BEHIND_S,
+    ahead_s: float = TRACK_WINDOW_AHEAD_S,
 ) -> dict[str, np.ndarray]:
     """Cross-track error and along-track lag of a flown track against a timed reference path.
 
@@ -72,7 +82,7 @@ def tracking_errors(
         a_i, b_i = max(lo[i] - 1, 0), min(hi[i] + 1, rt.size)
         if b_i - a_i < 2:
             continue
-        a, b = rp[a_i:b_i - 1], rp[a_i + 1:b_i]
+        a, b = rp[a_i : b_i - 1], rp[a_i + 1 : b_i]
         ab = b - a
         q = np.array([qn[i], qe[i]])
         den = np.einsum("ij,ij->i", ab, ab)
@@ -95,8 +105,7 @@ def _stats(x: np.ndarray) -> dict[str, float | int | None]:
     x = x[np.isfinite(x)]
     if x.size == 0:
         return {"mean": None, "p95": None, "max": None, "n": 0}
-    return {"mean": float(np.mean(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x)),
-            "n": int(x.size)}
+    return {"mean": float(np.mean(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x)), "n": int(x.size)}
 
 
 def _window(t: np.ndarray, n: np.ndarray, e: np.ndarray, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
@@ -182,7 +191,7 @@ def flight_summary(
             lap_s = 2.0 * math.pi * circle_radius_m / mean_speed
             lap_done = bool(ta[-1] >= t_arrival_s + lap_s)
             t_end = min(t_arrival_s + lap_s, float(ta[-1]))
-            lap = (ta <= t_end)
+            lap = ta <= t_end
             err = np.abs(np.hypot(na - cn, ea - ce) - circle_radius_m)
             err_max = float(np.max(err[lap])) if np.any(lap) else None
             last = lap & (ta >= t_arrival_s + 0.75 * (t_end - t_arrival_s))
@@ -205,8 +214,17 @@ def flight_summary(
         length_err = 100.0 * (flown - planned_length_m) / planned_length_m
     tracking: dict[str, object] = {}
     if ref_t_s is not None and ref_north_m is not None and ref_east_m is not None:
-        tracking = _tracking_summary(t, n, e, np.asarray(ref_t_s, float), np.asarray(ref_north_m, float),
-                                     np.asarray(ref_east_m, float), t_plan_start_s, t_arrival_s, planned_length_m)
+        tracking = _tracking_summary(
+            t,
+            n,
+            e,
+            np.asarray(ref_t_s, float),
+            np.asarray(ref_north_m, float),
+            np.asarray(ref_east_m, float),
+            t_plan_start_s,
+            t_arrival_s,
+            planned_length_m,
+        )
     return {
         **tracking,
         "planned_length_m": num(planned_length_m),
@@ -221,8 +239,17 @@ def flight_summary(
     }
 
 
-def _tracking_summary(t: np.ndarray, n: np.ndarray, e: np.ndarray, rt: np.ndarray, rn: np.ndarray, re: np.ndarray,
-                      t0: float, t1: float, planned_length_m: float | None) -> dict[str, object]:
+def _tracking_summary(
+    t: np.ndarray,
+    n: np.ndarray,
+    e: np.ndarray,
+    rt: np.ndarray,
+    rn: np.ndarray,
+    re: np.ndarray,
+    t0: float,
+    t1: float,
+    planned_length_m: float | None,
+) -> dict[str, object]:
     order = np.argsort(rt, kind="stable")
     rt, rn, re = rt[order], rn[order], re[order]
     # the transfer plus the lag window after it: the vehicle reaches the plan's end later than its clock

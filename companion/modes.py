@@ -29,10 +29,27 @@ PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOA
 PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
 PX4_POSCTL_SUB = {"POSCTL": 0, "ORBIT": 1}
 
-ARDUCOPTER_MODES = {"STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "CIRCLE": 7,
-                    "LAND": 9, "BRAKE": 17}
-ARDUPLANE_MODES = {"MANUAL": 0, "CIRCLE": 1, "FBWA": 5, "AUTO": 10, "RTL": 11, "LOITER": 12, "TAKEOFF": 13,
-                   "GUIDED": 15}
+ARDUCOPTER_MODES = {
+    "STABILIZE": 0,
+    "ALT_HOLD": 2,
+    "AUTO": 3,
+    "GUIDED": 4,
+    "LOITER": 5,
+    "RTL": 6,
+    "CIRCLE": 7,
+    "LAND": 9,
+    "BRAKE": 17,
+}
+ARDUPLANE_MODES = {
+    "MANUAL": 0,
+    "CIRCLE": 1,
+    "FBWA": 5,
+    "AUTO": 10,
+    "RTL": 11,
+    "LOITER": 12,
+    "TAKEOFF": 13,
+    "GUIDED": 15,
+}
 
 #: The mode in which a companion streams setpoints, per flavour.
 OFFBOARD_MODE: dict[Flavor, str] = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}

@@ -104,23 +104,55 @@ Vec2 = tuple[float, float]
 ATTITUDE_HOLD_S = 3.0
 _P = "ArduPlane/Parameters.cpp"
 PARAMS: tuple[ParamDef, ...] = (
-    ParamDef(name="NAVL1_PERIOD", default=17.0, unit="s", lo=1.0, hi=60.0,
-             source="libraries/AP_L1_Control/AP_L1_Control.cpp PERIOD"),
-    ParamDef(name="NAVL1_DAMPING", default=0.75, unit="", lo=0.6, hi=1.0,
-             source="libraries/AP_L1_Control/AP_L1_Control.cpp DAMPING"),
-    ParamDef(name="GUIDED_P", default=5000.0, unit="cdeg/rad", lo=0.0, hi=100000.0,
-             source="ArduPlane/Parameters.h guidedHeading{5000.0, 0.0, 0.0, 0, 10.0, 5.0, 5.0, 5.0, 0.0}"),
+    ParamDef(
+        name="NAVL1_PERIOD",
+        default=17.0,
+        unit="s",
+        lo=1.0,
+        hi=60.0,
+        source="libraries/AP_L1_Control/AP_L1_Control.cpp PERIOD",
+    ),
+    ParamDef(
+        name="NAVL1_DAMPING",
+        default=0.75,
+        unit="",
+        lo=0.6,
+        hi=1.0,
+        source="libraries/AP_L1_Control/AP_L1_Control.cpp DAMPING",
+    ),
+    ParamDef(
+        name="GUIDED_P",
+        default=5000.0,
+        unit="cdeg/rad",
+        lo=0.0,
+        hi=100000.0,
+        source="ArduPlane/Parameters.h guidedHeading{5000.0, 0.0, 0.0, 0, 10.0, 5.0, 5.0, 5.0, 0.0}",
+    ),
     ParamDef(name="GUIDED_I", default=0.0, unit="cdeg/rad/s", lo=0.0, hi=100000.0, source="ArduPlane/Parameters.h"),
     ParamDef(name="GUIDED_IMAX", default=10.0, unit="cdeg", lo=0.0, hi=9000.0, source="ArduPlane/Parameters.h"),
     ParamDef(name="GUIDED_FLTE", default=5.0, unit="Hz", lo=0.0, hi=100.0, source="ArduPlane/Parameters.h"),
-    ParamDef(name="RLL2SRV_TCONST", default=0.5, unit="s", lo=0.4, hi=1.0,
-             source="libraries/APM_Control/AP_RollController.cpp 2SRV_TCONST"),
-    ParamDef(name="TECS_CLMB_MAX", default=5.0, unit="m/s", lo=0.1, hi=20.0,
-             source="libraries/AP_TECS/AP_TECS.cpp CLMB_MAX"),
-    ParamDef(name="TECS_SINK_MAX", default=5.0, unit="m/s", lo=0.0, hi=20.0,
-             source="libraries/AP_TECS/AP_TECS.cpp SINK_MAX"),
-    ParamDef(name="TECS_TIME_CONST", default=5.0, unit="s", lo=3.0, hi=10.0,
-             source="libraries/AP_TECS/AP_TECS.cpp TIME_CONST"),
+    ParamDef(
+        name="RLL2SRV_TCONST",
+        default=0.5,
+        unit="s",
+        lo=0.4,
+        hi=1.0,
+        source="libraries/APM_Control/AP_RollController.cpp 2SRV_TCONST",
+    ),
+    ParamDef(
+        name="TECS_CLMB_MAX", default=5.0, unit="m/s", lo=0.1, hi=20.0, source="libraries/AP_TECS/AP_TECS.cpp CLMB_MAX"
+    ),
+    ParamDef(
+        name="TECS_SINK_MAX", default=5.0, unit="m/s", lo=0.0, hi=20.0, source="libraries/AP_TECS/AP_TECS.cpp SINK_MAX"
+    ),
+    ParamDef(
+        name="TECS_TIME_CONST",
+        default=5.0,
+        unit="s",
+        lo=3.0,
+        hi=10.0,
+        source="libraries/AP_TECS/AP_TECS.cpp TIME_CONST",
+    ),
     ParamDef(name="TRIM_THROTTLE", default=45.0, unit="%", lo=0.0, hi=100.0, source=f"{_P} TRIM_THROTTLE"),
     ParamDef(name="PTCH_LIM_MAX_DEG", default=20.0, unit="deg", lo=0.0, hi=90.0, source=f"{_P} PTCH_LIM_MAX_DEG"),
     ParamDef(name="PTCH_LIM_MIN_DEG", default=-25.0, unit="deg", lo=-90.0, hi=0.0, source=f"{_P} PTCH_LIM_MIN_DEG"),
@@ -189,8 +221,9 @@ def _finite(*xs: float) -> bool:
     return all(isinstance(x, int | float) and math.isfinite(x) for x in xs)
 
 
-def change_speed(cmds: GuidedCommands, *, in_guided: bool, params: Any, speed_type: float, airspeed_mps: float,
-                 accel_mps2: float) -> tuple[int, GuidedCommands]:
+def change_speed(
+    cmds: GuidedCommands, *, in_guided: bool, params: Any, speed_type: float, airspeed_mps: float, accel_mps2: float
+) -> tuple[int, GuidedCommands]:
     """MAV_CMD_GUIDED_CHANGE_SPEED (43000): (MAV_RESULT, new commands)."""
     if not in_guided:
         return _FAILED, cmds
@@ -202,8 +235,9 @@ def change_speed(cmds: GuidedCommands, *, in_guided: bool, params: Any, speed_ty
     return _ACCEPTED, replace(cmds, airspeed_mps=float(airspeed_mps), airspeed_accel_mps2=accel)
 
 
-def change_altitude(cmds: GuidedCommands, *, in_guided: bool, z_m: float, down_m: float,
-                    rate_mps: float) -> tuple[int, GuidedCommands]:
+def change_altitude(
+    cmds: GuidedCommands, *, in_guided: bool, z_m: float, down_m: float, rate_mps: float
+) -> tuple[int, GuidedCommands]:
     """MAV_CMD_GUIDED_CHANGE_ALTITUDE (43001); ``down_m`` is ``z_m`` converted by the caller in its frame."""
     if not in_guided:
         return _FAILED, cmds
@@ -213,8 +247,15 @@ def change_altitude(cmds: GuidedCommands, *, in_guided: bool, z_m: float, down_m
     return _ACCEPTED, replace(cmds, alt_down_m=float(down_m), alt_rate_mps=rate)
 
 
-def change_heading(cmds: GuidedCommands, *, in_guided: bool, heading_type: float, heading_deg: float,
-                   accel_limit_mps2: float, now_s: float) -> tuple[int, GuidedCommands]:
+def change_heading(
+    cmds: GuidedCommands,
+    *,
+    in_guided: bool,
+    heading_type: float,
+    heading_deg: float,
+    accel_limit_mps2: float,
+    now_s: float,
+) -> tuple[int, GuidedCommands]:
     """MAV_CMD_GUIDED_CHANGE_HEADING (43002): param1 type, param2 degrees [0, 360), param3 accel limit."""
     if not in_guided:
         return _FAILED, cmds
@@ -226,13 +267,18 @@ def change_heading(cmds: GuidedCommands, *, in_guided: bool, heading_type: float
     if kind not in (mavlink.HEADING_TYPE_COURSE_OVER_GROUND, mavlink.HEADING_TYPE_HEADING):
         return _DENIED, cmds
     limit = max(accel_limit_mps2, 0.05) if _finite(accel_limit_mps2) else 0.05
-    return _ACCEPTED, replace(cmds, heading_type="cog" if kind == mavlink.HEADING_TYPE_COURSE_OVER_GROUND
-                              else "heading", heading_rad=wrap_pi(math.radians(heading_deg)),
-                              heading_accel_limit_mps2=limit, heading_t_s=now_s)
+    return _ACCEPTED, replace(
+        cmds,
+        heading_type="cog" if kind == mavlink.HEADING_TYPE_COURSE_OVER_GROUND else "heading",
+        heading_rad=wrap_pi(math.radians(heading_deg)),
+        heading_accel_limit_mps2=limit,
+        heading_t_s=now_s,
+    )
 
 
-def on_attitude_target(cmds: GuidedCommands, *, in_guided: bool, type_mask: int, q: tuple[float, ...],
-                       thrust: float, now_s: float) -> GuidedCommands:
+def on_attitude_target(
+    cmds: GuidedCommands, *, in_guided: bool, type_mask: int, q: tuple[float, ...], thrust: float, now_s: float
+) -> GuidedCommands:
     """SET_ATTITUDE_TARGET (ignored outside GUIDED): roll/pitch from ``q`` (w, x, y, z), thrust 0..1 as throttle."""
     if not in_guided or not _finite(*q, thrust):
         return cmds
@@ -278,8 +324,16 @@ def loiter_radius_m(radius_m: float, alt_amsl_m: float) -> float:
 # ------------------------------------------------------------------------------------------------- L1 loiter
 
 
-def l1_loiter_lat_accel(pos_ne: Vec2, ground_vel_ne: Vec2, centre_ne: Vec2, radius_m: float, direction: int,
-                        period_s: float, damping: float, yaw_rad: float = 0.0) -> float:
+def l1_loiter_lat_accel(
+    pos_ne: Vec2,
+    ground_vel_ne: Vec2,
+    centre_ne: Vec2,
+    radius_m: float,
+    direction: int,
+    period_s: float,
+    damping: float,
+    yaw_rad: float = 0.0,
+) -> float:
     """``AP_L1_Control::update_loiter``'s lateral acceleration demand (m/s^2, > 0 right); direction +1 cw, -1 ccw."""
     omega = 2.0 * math.pi / period_s
     kx, kv, k_l1 = omega * omega, 2.0 * damping * omega, 4.0 * damping * damping
@@ -327,8 +381,9 @@ class ArduPlaneCtrl:
     alt_sp_down_m: float | None = None
 
 
-def _heading_roll(cmds: GuidedCommands, ctrl: ArduPlaneCtrl, inp: ResponseInput,
-                  roll_limit_rad: float) -> tuple[float, ArduPlaneCtrl]:
+def _heading_roll(
+    cmds: GuidedCommands, ctrl: ArduPlaneCtrl, inp: ResponseInput, roll_limit_rad: float
+) -> tuple[float, ArduPlaneCtrl]:
     s, p, dt = inp.state, inp.params, inp.dt_s
     if cmds.heading_type == "cog":
         gv = s.velocity_ned_mps
@@ -392,8 +447,16 @@ def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput
         assert isinstance(g, ArduPlaneGuided)
         c = g.loiter
         radius = loiter_radius_m(c.radius_m, g.home_alt_m - s.position_ned_m[2])
-        lat = l1_loiter_lat_accel(pos, ground_vel, c.centre_ne_m, radius, 1 if c.direction == "cw" else -1,
-                                  float(p.get("NAVL1_PERIOD", 17.0)), float(p.get("NAVL1_DAMPING", 0.75)), s.yaw_rad)
+        lat = l1_loiter_lat_accel(
+            pos,
+            ground_vel,
+            c.centre_ne_m,
+            radius,
+            1 if c.direction == "cw" else -1,
+            float(p.get("NAVL1_PERIOD", 17.0)),
+            float(p.get("NAVL1_DAMPING", 0.75)),
+            s.yaw_rad,
+        )
         nav_roll = min(max(math.atan(lat / GRAVITY_MPS2), -roll_limit), roll_limit)
     roll = roll_after(ctrl.roll_rad, nav_roll, float(p.get("RLL2SRV_TCONST", 0.5)), dt)
     a_lat = GRAVITY_MPS2 * math.tan(roll)
@@ -405,19 +468,26 @@ def respond(inp: ResponseInput, ctrl: ArduPlaneCtrl | None, /) -> ResponseOutput
         speed_target = cmds.airspeed_mps if cmds.airspeed_mps is not None else cruise
         down_target = cmds.alt_down_m if cmds.alt_down_m is not None else g.loiter.down_m
     speed_sp = ctrl.airspeed_sp_mps if ctrl.airspeed_sp_mps is not None else s.airspeed_mps
-    speed_sp = _slew(speed_sp, speed_target, cmds.airspeed_accel_mps2 if cmds.airspeed_mps is not None else 1000.0,
-                     dt)
+    speed_sp = _slew(speed_sp, speed_target, cmds.airspeed_accel_mps2 if cmds.airspeed_mps is not None else 1000.0, dt)
     down_sp = ctrl.alt_sp_down_m if ctrl.alt_sp_down_m is not None else s.position_ned_m[2]
     down_sp = _slew(down_sp, down_target, cmds.alt_rate_mps if cmds.alt_down_m is not None else 1000.0, dt)
     tc = float(p.get("TECS_TIME_CONST", 5.0))
     a_along, a_down = longitudinal_accel(
-        s, cfg, LongitudinalTarget(airspeed_mps=speed_sp, down_m=down_sp), speed_tc_s=tc, alt_tc_s=tc,
-        climb_max_mps=float(p.get("TECS_CLMB_MAX", 5.0)), sink_max_mps=float(p.get("TECS_SINK_MAX", 5.0)))
+        s,
+        cfg,
+        LongitudinalTarget(airspeed_mps=speed_sp, down_m=down_sp),
+        speed_tc_s=tc,
+        alt_tc_s=tc,
+        climb_max_mps=float(p.get("TECS_CLMB_MAX", 5.0)),
+        sink_max_mps=float(p.get("TECS_SINK_MAX", 5.0)),
+    )
     speed = max(s.airspeed_mps, 1.0)
     forced_pitch = cmds.forced_pitch(t)
     if forced_pitch is not None:
-        pitch = min(max(forced_pitch, math.radians(float(p.get("PTCH_LIM_MIN_DEG", -25.0)))),
-                    math.radians(float(p.get("PTCH_LIM_MAX_DEG", 20.0))))
+        pitch = min(
+            max(forced_pitch, math.radians(float(p.get("PTCH_LIM_MIN_DEG", -25.0)))),
+            math.radians(float(p.get("PTCH_LIM_MAX_DEG", 20.0))),
+        )
         # flight path = pitch (angle of attack neglected); the flight-path loop as in the TECS stand-in
         a_down = (-speed * math.sin(pitch) - s.velocity_air_ned_mps[2]) / 0.5
     forced_throttle = cmds.forced_throttle(t)

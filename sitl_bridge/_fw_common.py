@@ -87,8 +87,16 @@ class LongitudinalTarget:
     v_down_mps: float | None = None
 
 
-def longitudinal_accel(state: VehicleState, cfg: VehicleConfig, target: LongitudinalTarget, *, speed_tc_s: float,
-                       alt_tc_s: float, climb_max_mps: float, sink_max_mps: float) -> tuple[float, float]:
+def longitudinal_accel(
+    state: VehicleState,
+    cfg: VehicleConfig,
+    target: LongitudinalTarget,
+    *,
+    speed_tc_s: float,
+    alt_tc_s: float,
+    climb_max_mps: float,
+    sink_max_mps: float,
+) -> tuple[float, float]:
     """(along-track, down) acceleration, m/s^2, of the first-order TECS stand-in.
 
     The airspeed setpoint is constrained to the airframe's speed range (PX4 TECS and ArduPlane both constrain it to

@@ -88,8 +88,14 @@ _SRC_MM = "src/modules/fw_mode_manager/fw_mode_manager_params.yaml"
 DEFAULT_TRIM_AIRSPEED_MPS = 15.0
 
 PARAMS: tuple[ParamDef, ...] = (
-    ParamDef(name="FW_AIRSPD_TRIM", default=DEFAULT_TRIM_AIRSPEED_MPS, unit="m/s", lo=0.5, hi=100.0,
-             source="src/modules/fw_lateral_longitudinal_control/fw_lat_long_params.yaml FW_AIRSPD_TRIM"),
+    ParamDef(
+        name="FW_AIRSPD_TRIM",
+        default=DEFAULT_TRIM_AIRSPEED_MPS,
+        unit="m/s",
+        lo=0.5,
+        hi=100.0,
+        source="src/modules/fw_lateral_longitudinal_control/fw_lat_long_params.yaml FW_AIRSPD_TRIM",
+    ),
     ParamDef(name="NPFG_PERIOD", default=10.0, unit="s", lo=1.0, hi=100.0, source=f"{_SRC_MM} NPFG_PERIOD"),
     ParamDef(name="NPFG_DAMPING", default=0.7, unit="", lo=0.1, hi=1.0, source=f"{_SRC_MM} NPFG_DAMPING"),
     ParamDef(name="NPFG_LB_PERIOD", default=1.0, unit="bool", lo=0.0, hi=1.0, source=f"{_SRC_MM} NPFG_LB_PERIOD"),
@@ -97,8 +103,14 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef(name="NPFG_ROLL_TC", default=0.5, unit="s", lo=0.0, hi=2.0, source=f"{_SRC_MM} NPFG_ROLL_TC"),
     ParamDef(name="NPFG_PERIOD_SF", default=1.5, unit="", lo=1.0, hi=10.0, source=f"{_SRC_MM} NPFG_PERIOD_SF"),
     ParamDef(name="FW_R_LIM", default=50.0, unit="deg", lo=35.0, hi=75.0, source=f"{_SRC_MM} FW_R_LIM"),
-    ParamDef(name="FW_R_TC", default=0.4, unit="s", lo=0.2, hi=1.0,
-             source="src/modules/fw_att_control/fw_att_control_params.c FW_R_TC"),
+    ParamDef(
+        name="FW_R_TC",
+        default=0.4,
+        unit="s",
+        lo=0.2,
+        hi=1.0,
+        source="src/modules/fw_att_control/fw_att_control_params.c FW_R_TC",
+    ),
     ParamDef(name="FW_T_CLMB_R_SP", default=3.0, unit="m/s", lo=0.1, hi=20.0, source=f"{_SRC_MM} FW_T_CLMB_R_SP"),
     ParamDef(name="FW_T_SINK_R_SP", default=2.0, unit="m/s", lo=0.1, hi=20.0, source=f"{_SRC_MM} FW_T_SINK_R_SP"),
 )
@@ -143,9 +155,14 @@ class NpfgParams:
 
     @classmethod
     def from_params(cls, p: Any) -> NpfgParams:
-        return cls(period_s=float(p.get("NPFG_PERIOD", 10.0)), damping=float(p.get("NPFG_DAMPING", 0.7)),
-                   roll_tc_s=float(p.get("NPFG_ROLL_TC", 0.5)), period_sf=float(p.get("NPFG_PERIOD_SF", 1.5)),
-                   lb_period=p.get("NPFG_LB_PERIOD", 1.0) >= 0.5, ub_period=p.get("NPFG_UB_PERIOD", 1.0) >= 0.5)
+        return cls(
+            period_s=float(p.get("NPFG_PERIOD", 10.0)),
+            damping=float(p.get("NPFG_DAMPING", 0.7)),
+            roll_tc_s=float(p.get("NPFG_ROLL_TC", 0.5)),
+            period_sf=float(p.get("NPFG_PERIOD_SF", 1.5)),
+            lb_period=p.get("NPFG_LB_PERIOD", 1.0) >= 0.5,
+            ub_period=p.get("NPFG_UB_PERIOD", 1.0) >= 0.5,
+        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -183,8 +200,9 @@ def interpret_setpoint(sp: Setpoint) -> PathTarget:
                 direction = cross2(t, (an[0] / a_norm, an[1] / a_norm))
                 curvature = direction * a_norm / (speed * speed)
         if pos is not None:
-            return PathTarget(kind="path", point_ne_m=pos, tangent_ne=t, curvature_per_m=curvature, down_m=down,
-                              v_down_mps=v_down)
+            return PathTarget(
+                kind="path", point_ne_m=pos, tangent_ne=t, curvature_per_m=curvature, down_m=down, v_down_mps=v_down
+            )
         return PathTarget(kind="bearing", tangent_ne=t, down_m=down, v_down_mps=v_down)
     if pos is not None:
         return PathTarget(kind="waypoint", point_ne_m=pos, down_m=down, v_down_mps=v_down)
@@ -219,8 +237,9 @@ def _look_ahead_angle(normalized_track_error: float) -> float:
     return math.pi / 2.0 * (normalized_track_error - 1.0) ** 2
 
 
-def _bearing_feasibility(wind_cross_bearing: float, wind_dot_bearing: float, airspeed: float,
-                         wind_speed: float) -> float:
+def _bearing_feasibility(
+    wind_cross_bearing: float, wind_dot_bearing: float, airspeed: float, wind_speed: float
+) -> float:
     wcb = wind_speed if wind_dot_bearing < 0.0 else abs(wind_cross_bearing)
     s = math.sin(math.pi * 0.5 * min(max((airspeed - wcb) / _AIRSPEED_BUFFER_MPS, 0.0), 1.0))
     return s * s
@@ -246,8 +265,15 @@ def _period_upper_bound(p: NpfgParams, air_turn_rate: float, wind_factor: float,
     return math.inf
 
 
-def _adapt_period(p: NpfgParams, ground_speed: float, airspeed: float, wind_speed: float, track_error: float,
-                  curvature: float, feas_on_track: float) -> float:
+def _adapt_period(
+    p: NpfgParams,
+    ground_speed: float,
+    airspeed: float,
+    wind_speed: float,
+    track_error: float,
+    curvature: float,
+    feas_on_track: float,
+) -> float:
     period = p.period_s
     air_turn_rate = abs(curvature * airspeed)
     wind_factor = _wind_factor(airspeed, wind_speed)
@@ -273,8 +299,15 @@ class GuidanceOut:
     signed_track_error_m: float
 
 
-def guide_to_path(pos_ne: Vec2, ground_vel_ne: Vec2, wind_ne: Vec2, tangent: Vec2, point_on_path: Vec2,
-                  curvature: float, p: NpfgParams) -> GuidanceOut:
+def guide_to_path(
+    pos_ne: Vec2,
+    ground_vel_ne: Vec2,
+    wind_ne: Vec2,
+    tangent: Vec2,
+    point_on_path: Vec2,
+    curvature: float,
+    p: NpfgParams,
+) -> GuidanceOut:
     """``DirectionalGuidance::guideToPath``: course setpoint and curvature feed-forward for a path (NED)."""
     ground_speed = math.hypot(*ground_vel_ne)
     air_vel = (ground_vel_ne[0] - wind_ne[0], ground_vel_ne[1] - wind_ne[1])
@@ -293,18 +326,25 @@ def guide_to_path(pos_ne: Vec2, ground_vel_ne: Vec2, wind_ne: Vec2, tangent: Vec
     normal = (-tangent[1], tangent[0])
     sign = -1.0 if ste < 0.0 else 1.0
     unit_track_error = (-sign * normal[0], -sign * normal[1])
-    bearing = (math.cos(look_ahead) * unit_track_error[0] + math.sin(look_ahead) * tangent[0],
-               math.cos(look_ahead) * unit_track_error[1] + math.sin(look_ahead) * tangent[1])
-    feas = _bearing_feasibility(cross2(wind_ne, bearing), wind_ne[0] * bearing[0] + wind_ne[1] * bearing[1],
-                                airspeed, wind_speed)
+    bearing = (
+        math.cos(look_ahead) * unit_track_error[0] + math.sin(look_ahead) * tangent[0],
+        math.cos(look_ahead) * unit_track_error[1] + math.sin(look_ahead) * tangent[1],
+    )
+    feas = _bearing_feasibility(
+        cross2(wind_ne, bearing), wind_ne[0] * bearing[0] + wind_ne[1] * bearing[1], airspeed, wind_speed
+    )
     # lateralAccelFF, at the closest point of the path
     frame_curvature = curvature / max(1.0 - curvature * ste, abs(curvature) * _MIN_RADIUS_M)
     tangent_ground_speed = max(ground_vel_ne[0] * tangent[0] + ground_vel_ne[1] * tangent[1], 0.0)
     proj = math.sqrt(max(airspeed * airspeed - wind_cross_upt * wind_cross_upt, 0.0))
     speed_ratio = 1.0 + wind_dot_upt / max(proj, _EPS)
     ff = airspeed * speed_ratio * frame_curvature * tangent_ground_speed * feas * feas_on_track * proximity
-    return GuidanceOut(course_rad=math.atan2(bearing[1], bearing[0]), lateral_accel_ff_mps2=ff, period_s=period,
-                       signed_track_error_m=ste)
+    return GuidanceOut(
+        course_rad=math.atan2(bearing[1], bearing[0]),
+        lateral_accel_ff_mps2=ff,
+        period_s=period,
+        signed_track_error_m=ste,
+    )
 
 
 def _control_heading(p_gain: float, heading_sp: float, heading: float, airspeed: float) -> float:
@@ -339,8 +379,9 @@ def _target_for(inp: ResponseInput) -> tuple[PathTarget, float]:
     if isinstance(g, Circle):
         point, tangent, curvature = loiter_path(s.position_ned_m[:2], g)
         # navigator's loiter/orbit leaves cruising_speed NAN for a fixed-wing: TECS flies trim here too
-        return PathTarget(kind="path", point_ne_m=point, tangent_ne=tangent, curvature_per_m=curvature,
-                          down_m=g.down_m), trim
+        return PathTarget(
+            kind="path", point_ne_m=point, tangent_ne=tangent, curvature_per_m=curvature, down_m=g.down_m
+        ), trim
     if isinstance(g, Launch):
         t = (math.cos(g.heading_rad), math.sin(g.heading_rad))
         return PathTarget(kind="bearing", tangent_ne=t, down_m=g.down_m), g.speed_mps
@@ -389,11 +430,15 @@ def respond(inp: ResponseInput, ctrl: Px4FwCtrl | None, /) -> ResponseOutput:
     roll = roll_after(roll, roll_sp, float(p.get("FW_R_TC", 0.4)), inp.dt_s)
     a_lat = GRAVITY_MPS2 * math.tan(roll)
     a_along, a_down = longitudinal_accel(
-        s, cfg, LongitudinalTarget(airspeed_mps=airspeed_sp, down_m=target.down_m, v_down_mps=target.v_down_mps)
+        s,
+        cfg,
+        LongitudinalTarget(airspeed_mps=airspeed_sp, down_m=target.down_m, v_down_mps=target.v_down_mps)
         if target.down_m is not None or target.v_down_mps is not None
         else LongitudinalTarget(airspeed_mps=airspeed_sp, down_m=s.position_ned_m[2]),
-        speed_tc_s=SPEED_TC_S, alt_tc_s=ALT_TC_S, climb_max_mps=float(p.get("FW_T_CLMB_R_SP", 3.0)),
-        sink_max_mps=float(p.get("FW_T_SINK_R_SP", 2.0)))
+        speed_tc_s=SPEED_TC_S,
+        alt_tc_s=ALT_TC_S,
+        climb_max_mps=float(p.get("FW_T_CLMB_R_SP", 3.0)),
+        sink_max_mps=float(p.get("FW_T_SINK_R_SP", 2.0)),
+    )
     accel = compose_accel(s, a_along, a_lat, a_down)
-    return ResponseOutput(accel_ned_mps2=accel, ctrl=Px4FwCtrl(roll_rad=roll, course_sp_rad=course,
-                                                               track_error_m=ste))
+    return ResponseOutput(accel_ned_mps2=accel, ctrl=Px4FwCtrl(roll_rad=roll, course_sp_rad=course, track_error_m=ste))

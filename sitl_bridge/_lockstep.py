@@ -32,8 +32,18 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.errors import ConfigError
 
-__all__ = ["ACK_MSG_ID", "FLAG_LEAVING", "FLAG_LOCKSTEP", "TICK_MSG_ID", "LockstepClock", "LockstepState",
-           "decode_lockstep", "encode_ack", "encode_tick", "lockstep_msgid"]
+__all__ = [
+    "ACK_MSG_ID",
+    "FLAG_LEAVING",
+    "FLAG_LOCKSTEP",
+    "TICK_MSG_ID",
+    "LockstepClock",
+    "LockstepState",
+    "decode_lockstep",
+    "encode_ack",
+    "encode_tick",
+    "lockstep_msgid",
+]
 
 TICK_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_SENSOR  # 107
 ACK_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS  # 93
@@ -71,8 +81,9 @@ def encode_tick(mav: mavlink.MAVLink, t_us: int) -> bytes:
     return bytes(msg.pack(mav))
 
 
-def encode_ack(mav: mavlink.MAVLink, t_us: int, *, next_in_s: float, hold_in_s: float | None,
-               leaving: bool = False) -> bytes:
+def encode_ack(
+    mav: mavlink.MAVLink, t_us: int, *, next_in_s: float, hold_in_s: float | None, leaving: bool = False
+) -> bytes:
     """HIL_ACTUATOR_CONTROLS: caught up to ``t_us``; next timer in ``next_in_s``; may run ``hold_in_s`` ahead."""
     controls = [0.0] * 16
     controls[0] = min(max(next_in_s, 0.0), MAX_AHEAD_S)
@@ -96,7 +107,6 @@ def decode_lockstep(data: bytes) -> Any | None:
     return None
 
 
-
 SendTo = Callable[[Any, bytes], None]
 
 
@@ -115,8 +125,9 @@ class LockstepState:
         self.followers: dict[tuple[int, int], _Follower] = {}
         self.ever_followed = False
 
-    def on_ack(self, key: tuple[int, int], token: Any, now_us: int, t_us: int, next_in_s: float,
-               hold_in_s: float, flags: int) -> bool:
+    def on_ack(
+        self, key: tuple[int, int], token: Any, now_us: int, t_us: int, next_in_s: float, hold_in_s: float, flags: int
+    ) -> bool:
         """Record one ack; True if it changed something the master waits on."""
         if not flags & FLAG_LOCKSTEP:
             return False
@@ -182,8 +193,15 @@ class LockstepClock:
         if msg is None or msgid != ACK_MSG_ID:
             return True  # a tick echoed back, or a bad lockstep frame: never the autopilot's business
         controls = list(msg.controls)
-        changed = self.state.on_ack((msg.get_srcSystem(), msg.get_srcComponent()), token, self.now_us,
-                                    int(msg.time_usec), float(controls[0]), float(controls[1]), int(msg.flags))
+        changed = self.state.on_ack(
+            (msg.get_srcSystem(), msg.get_srcComponent()),
+            token,
+            self.now_us,
+            int(msg.time_usec),
+            float(controls[0]),
+            float(controls[1]),
+            int(msg.flags),
+        )
         if changed and self._waiter is not None and not self._waiter.done():
             self._waiter.set_result(True)
         return True
@@ -243,6 +261,7 @@ class LockstepClock:
         loop = asyncio.get_running_loop()
         fut: asyncio.Future[bool] = loop.create_future()
         self._waiter = fut
+
         def expire() -> None:
             if not fut.done():
                 fut.set_result(False)

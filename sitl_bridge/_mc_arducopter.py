@@ -54,19 +54,43 @@ Vec2 = tuple[float, float]
 
 _PSC = "libraries/AC_AttitudeControl/AC_PosControl.h"
 PARAMS: tuple[ParamDef, ...] = (
-    ParamDef(name="WPNAV_SPEED", default=1000.0, unit="cm/s", lo=20.0, hi=2000.0,
-             source="libraries/AC_WPNav/AC_WPNav.h WPNAV_WP_SPEED"),
-    ParamDef(name="WPNAV_ACCEL", default=250.0, unit="cm/s/s", lo=50.0, hi=500.0,
-             source="libraries/AC_WPNav/AC_WPNav.h:16 WPNAV_ACCELERATION"),
+    ParamDef(
+        name="WPNAV_SPEED",
+        default=1000.0,
+        unit="cm/s",
+        lo=20.0,
+        hi=2000.0,
+        source="libraries/AC_WPNav/AC_WPNav.h WPNAV_WP_SPEED",
+    ),
+    ParamDef(
+        name="WPNAV_ACCEL",
+        default=250.0,
+        unit="cm/s/s",
+        lo=50.0,
+        hi=500.0,
+        source="libraries/AC_WPNav/AC_WPNav.h:16 WPNAV_ACCELERATION",
+    ),
     ParamDef(name="PSC_JERK_XY", default=5.0, unit="m/s/s/s", lo=1.0, hi=20.0, source=f"{_PSC}:21 POSCONTROL_JERK_XY"),
     ParamDef(name="PSC_POSXY_P", default=1.0, unit="1/s", lo=0.5, hi=2.0, source=f"{_PSC} POSCONTROL_POS_XY_P"),
     ParamDef(name="PSC_VELXY_P", default=2.0, unit="1/s", lo=0.1, hi=6.0, source=f"{_PSC} POSCONTROL_VEL_XY_P"),
     ParamDef(name="PSC_VELXY_I", default=1.0, unit="1/s^2", lo=0.02, hi=1.0, source=f"{_PSC} POSCONTROL_VEL_XY_I"),
     ParamDef(name="PSC_VELXY_D", default=0.5, unit="-", lo=0.0, hi=1.0, source=f"{_PSC} POSCONTROL_VEL_XY_D"),
-    ParamDef(name="ANGLE_MAX", default=3000.0, unit="cdeg", lo=1000.0, hi=8000.0,
-             source="ArduCopter/Parameters.cpp ANGLE_MAX (DEFAULT_ANGLE_MAX 3000)"),
-    ParamDef(name="ATC_INPUT_TC", default=0.15, unit="s", lo=0.0, hi=1.0,
-             source="libraries/AC_AttitudeControl/AC_AttitudeControl.cpp _INPUT_TC"),
+    ParamDef(
+        name="ANGLE_MAX",
+        default=3000.0,
+        unit="cdeg",
+        lo=1000.0,
+        hi=8000.0,
+        source="ArduCopter/Parameters.cpp ANGLE_MAX (DEFAULT_ANGLE_MAX 3000)",
+    ),
+    ParamDef(
+        name="ATC_INPUT_TC",
+        default=0.15,
+        unit="s",
+        lo=0.0,
+        hi=1.0,
+        source="libraries/AC_AttitudeControl/AC_AttitudeControl.cpp _INPUT_TC",
+    ),
 )
 
 
@@ -129,8 +153,19 @@ def _limit_accel_corner(vel: Vec2, acc: Vec2, a_max: float) -> Vec2:
     return cn + along * un, ce + along * ue
 
 
-def shape_pos_vel_accel_xy(pos_in: Vec2, vel_in: Vec2, acc_in: Vec2, pos: Vec2, vel: Vec2, acc: Vec2,
-                           vel_max: float, acc_max: float, jerk_max: float, dt: float, limit_total: bool) -> Vec2:
+def shape_pos_vel_accel_xy(
+    pos_in: Vec2,
+    vel_in: Vec2,
+    acc_in: Vec2,
+    pos: Vec2,
+    vel: Vec2,
+    acc: Vec2,
+    vel_max: float,
+    acc_max: float,
+    jerk_max: float,
+    dt: float,
+    limit_total: bool,
+) -> Vec2:
     """The new shaped acceleration (m/s^2) moving ``pos/vel/acc`` towards the input (AP_Math/control.cpp)."""
     k_v = jerk_max / acc_max
     corr = _sqrt_vec((pos_in[0] - pos[0], pos_in[1] - pos[1]), k_v, acc_max, dt)
@@ -148,17 +183,26 @@ def shape_pos_vel_accel_xy(pos_in: Vec2, vel_in: Vec2, acc_in: Vec2, pos: Vec2, 
 
 
 def _advance(pos: Vec2, vel: Vec2, acc: Vec2, dt: float) -> tuple[Vec2, Vec2]:
-    return ((pos[0] + vel[0] * dt + 0.5 * acc[0] * dt * dt, pos[1] + vel[1] * dt + 0.5 * acc[1] * dt * dt),
-            (vel[0] + acc[0] * dt, vel[1] + acc[1] * dt))
+    return (
+        (pos[0] + vel[0] * dt + 0.5 * acc[0] * dt * dt, pos[1] + vel[1] * dt + 0.5 * acc[1] * dt * dt),
+        (vel[0] + acc[0] * dt, vel[1] + acc[1] * dt),
+    )
 
 
 def respond(inp: ResponseInput, ctrl: Any | None, /) -> ResponseOutput:
     s = inp.state
     p_now = (s.position_ned_m[0], s.position_ned_m[1])
     v_now = (s.velocity_ned_mps[0], s.velocity_ned_mps[1])
-    st: ArduCopterState = ctrl if isinstance(ctrl, ArduCopterState) else ArduCopterState(
-        pos_t=p_now, vel_t=v_now, acc_t=(s.accel_ned_mps2[0], s.accel_ned_mps2[1]),
-        accel_actual=(s.accel_ned_mps2[0], s.accel_ned_mps2[1]))
+    st: ArduCopterState = (
+        ctrl
+        if isinstance(ctrl, ArduCopterState)
+        else ArduCopterState(
+            pos_t=p_now,
+            vel_t=v_now,
+            acc_t=(s.accel_ned_mps2[0], s.accel_ned_mps2[1]),
+            accel_actual=(s.accel_ned_mps2[0], s.accel_ned_mps2[1]),
+        )
+    )
     sp = target_of(inp.guidance, s)
     if sp is None:
         return ResponseOutput(accel_ned_mps2=command_accel(s, inp.guidance, inp.cfg), ctrl=None)
@@ -190,8 +234,9 @@ def respond(inp: ResponseInput, ctrl: Any | None, /) -> ResponseOutput:
         pos_t = p_now
     else:
         # a position-only target is a waypoint: flown at up to WPNAV_SPEED in all (limit_total)
-        acc_t = shape_pos_vel_accel_xy(pos_in, vel_in, acc_in, pos_t, vel_t, st.acc_t, v_max, a_max, jerk, dt,
-                                       limit_total=pos_only)
+        acc_t = shape_pos_vel_accel_xy(
+            pos_in, vel_in, acc_in, pos_t, vel_t, st.acc_t, v_max, a_max, jerk, dt, limit_total=pos_only
+        )
     pos_in, vel_in = _advance(pos_in, vel_in, acc_in, dt)
 
     # 2. update_xy_controller: P on position, PID on velocity, lean-angle limit
@@ -207,7 +252,15 @@ def respond(inp: ResponseInput, ctrl: Any | None, /) -> ResponseOutput:
     lean_max = GRAVITY_MPS2 * math.tan(math.radians(prm["ANGLE_MAX"] * 0.01))
     a_cmd = limit_norm(un, ue, lean_max)
     a_act = tilt_lag(st.accel_actual, a_cmd, prm["ATC_INPUT_TC"], dt)
-    new = ArduCopterState(pos_t=pos_t, vel_t=vel_t, acc_t=acc_t, input_sp=sp, pos_in=pos_in, vel_in=vel_in,
-                          vel_int=vel_int, vel_err_prev=(en, ee), accel_actual=a_act)
-    return ResponseOutput(accel_ned_mps2=(a_act[0], a_act[1], vertical_accel_mps2(inp.guidance, s, inp.cfg)),
-                          ctrl=new)
+    new = ArduCopterState(
+        pos_t=pos_t,
+        vel_t=vel_t,
+        acc_t=acc_t,
+        input_sp=sp,
+        pos_in=pos_in,
+        vel_in=vel_in,
+        vel_int=vel_int,
+        vel_err_prev=(en, ee),
+        accel_actual=a_act,
+    )
+    return ResponseOutput(accel_ned_mps2=(a_act[0], a_act[1], vertical_accel_mps2(inp.guidance, s, inp.cfg)), ctrl=new)

@@ -53,17 +53,35 @@ _LIM = "src/modules/mc_pos_control/multicopter_position_control_limits_params.ya
 _GAIN = "src/modules/mc_pos_control/multicopter_position_control_gain_params.yaml"
 PARAMS: tuple[ParamDef, ...] = (
     ParamDef(name="MPC_XY_VEL_MAX", default=12.0, unit="m/s", lo=0.0, hi=20.0, source=f"{_LIM}:5-12"),
-    ParamDef(name="MPC_ACC_HOR", default=3.0, unit="m/s^2", lo=2.0, hi=15.0,
-             source="src/modules/mc_pos_control/multicopter_autonomous_params.yaml (auto modes only)"),
+    ParamDef(
+        name="MPC_ACC_HOR",
+        default=3.0,
+        unit="m/s^2",
+        lo=2.0,
+        hi=15.0,
+        source="src/modules/mc_pos_control/multicopter_autonomous_params.yaml (auto modes only)",
+    ),
     ParamDef(name="MPC_XY_P", default=0.95, unit="1/s", lo=0.0, hi=2.0, source=f"{_GAIN}:15-20"),
     ParamDef(name="MPC_XY_VEL_P_ACC", default=1.8, unit="1/s", lo=1.2, hi=5.0, source=f"{_GAIN}:35-40"),
     ParamDef(name="MPC_XY_VEL_I_ACC", default=0.4, unit="1/s^2", lo=0.0, hi=60.0, source=f"{_GAIN}:55-62"),
     ParamDef(name="MPC_XY_VEL_D_ACC", default=0.2, unit="-", lo=0.1, hi=2.0, source=f"{_GAIN}:77-82"),
     ParamDef(name="MPC_TILTMAX_AIR", default=45.0, unit="deg", lo=20.0, hi=89.0, source=f"{_LIM}:48-55"),
-    ParamDef(name="MPC_VELD_LP", default=5.0, unit="Hz", lo=0.0, hi=10.0,
-             source="src/modules/mc_pos_control/multicopter_position_control_params.yaml"),
-    ParamDef(name="MC_ROLL_P", default=6.5, unit="1/s", lo=0.0, hi=12.0,
-             source="src/modules/mc_att_control/mc_att_control_params.c"),
+    ParamDef(
+        name="MPC_VELD_LP",
+        default=5.0,
+        unit="Hz",
+        lo=0.0,
+        hi=10.0,
+        source="src/modules/mc_pos_control/multicopter_position_control_params.yaml",
+    ),
+    ParamDef(
+        name="MC_ROLL_P",
+        default=6.5,
+        unit="1/s",
+        lo=0.0,
+        hi=12.0,
+        source="src/modules/mc_att_control/mc_att_control_params.c",
+    ),
 )
 
 #: Modes whose setpoints come from PX4's own (jerk-limited) flight tasks, capped at MPC_ACC_HOR.
@@ -95,8 +113,11 @@ def constrain_xy(v0: Vec2, v1: Vec2, max_norm: float) -> Vec2:
 
 
 def respond(inp: ResponseInput, ctrl: Any | None, /) -> ResponseOutput:
-    st: Px4McState = ctrl if isinstance(ctrl, Px4McState) else Px4McState(
-        accel_actual=(inp.state.accel_ned_mps2[0], inp.state.accel_ned_mps2[1]))
+    st: Px4McState = (
+        ctrl
+        if isinstance(ctrl, Px4McState)
+        else Px4McState(accel_actual=(inp.state.accel_ned_mps2[0], inp.state.accel_ned_mps2[1]))
+    )
     sp = target_of(inp.guidance, inp.state)
     if sp is None:
         return ResponseOutput(accel_ned_mps2=command_accel(inp.state, inp.guidance, inp.cfg), ctrl=None)
@@ -141,5 +162,6 @@ def respond(inp: ResponseInput, ctrl: Any | None, /) -> ResponseOutput:
     roll_p = prm["MC_ROLL_P"]
     a_act = tilt_lag(st.accel_actual, a_sat, 1.0 / roll_p if roll_p > 0.0 else 0.0, dt)
     new = Px4McState(vel_int=vel_int, accel_est=(an_est, ae_est), vel_prev=(vn, ve), accel_actual=a_act)
-    return ResponseOutput(accel_ned_mps2=(a_act[0], a_act[1], vertical_accel_mps2(inp.guidance, inp.state, inp.cfg)),
-                          ctrl=new)
+    return ResponseOutput(
+        accel_ned_mps2=(a_act[0], a_act[1], vertical_accel_mps2(inp.guidance, inp.state, inp.cfg)), ctrl=new
+    )

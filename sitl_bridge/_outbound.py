@@ -66,10 +66,19 @@ def sys_status() -> Message:
     # "fence breach" whenever that health bit is clear
     health = SENSORS | mavlink.MAV_SYS_STATUS_GEOFENCE
     return mavlink.MAVLink_sys_status_message(
-        onboard_control_sensors_present=SENSORS, onboard_control_sensors_enabled=SENSORS,
-        onboard_control_sensors_health=health, load=100, voltage_battery=12600, current_battery=-1,
-        battery_remaining=100, drop_rate_comm=0, errors_comm=0, errors_count1=0, errors_count2=0,
-        errors_count3=0, errors_count4=0,
+        onboard_control_sensors_present=SENSORS,
+        onboard_control_sensors_enabled=SENSORS,
+        onboard_control_sensors_health=health,
+        load=100,
+        voltage_battery=12600,
+        current_battery=-1,
+        battery_remaining=100,
+        drop_rate_comm=0,
+        errors_comm=0,
+        errors_count1=0,
+        errors_count2=0,
+        errors_count3=0,
+        errors_count4=0,
     )
 
 
@@ -95,16 +104,23 @@ def landed_state(state: VehicleState, flavor: Flavor, kind: VehicleKind, *, taki
     return int(mavlink.MAV_LANDED_STATE_IN_AIR)
 
 
-def extended_sys_state(state: VehicleState, flavor: Flavor, kind: VehicleKind, *, taking_off: bool,
-                       landing: bool) -> Message:
+def extended_sys_state(
+    state: VehicleState, flavor: Flavor, kind: VehicleKind, *, taking_off: bool, landing: bool
+) -> Message:
     return mavlink.MAVLink_extended_sys_state_message(
-        vtol_state=0, landed_state=landed_state(state, flavor, kind, taking_off=taking_off, landing=landing))
+        vtol_state=0, landed_state=landed_state(state, flavor, kind, taking_off=taking_off, landing=landing)
+    )
 
 
 def attitude(t_s: float, meas: Measurement) -> Message:
     return mavlink.MAVLink_attitude_message(
-        time_boot_ms=_ms(t_s), roll=meas.roll_rad, pitch=meas.pitch_rad,
-        yaw=math.remainder(meas.yaw_rad, 2.0 * math.pi), rollspeed=0.0, pitchspeed=0.0, yawspeed=0.0,
+        time_boot_ms=_ms(t_s),
+        roll=meas.roll_rad,
+        pitch=meas.pitch_rad,
+        yaw=math.remainder(meas.yaw_rad, 2.0 * math.pi),
+        rollspeed=0.0,
+        pitchspeed=0.0,
+        yawspeed=0.0,
     )
 
 
@@ -124,8 +140,15 @@ def global_position_int(t_s: float, meas: Measurement, home: Home) -> Message:
     lat, lon, alt = global_from_local(home, *p)
     hdg = round(math.degrees(meas.yaw_rad) % 360.0 * 100.0) % 36000
     return mavlink.MAVLink_global_position_int_message(
-        time_boot_ms=_ms(t_s), lat=round(lat * 1e7), lon=round(lon * 1e7), alt=round(alt * 1000.0),
-        relative_alt=round(-p[2] * 1000.0), vx=_cm(v[0]), vy=_cm(v[1]), vz=_cm(v[2]), hdg=hdg,
+        time_boot_ms=_ms(t_s),
+        lat=round(lat * 1e7),
+        lon=round(lon * 1e7),
+        alt=round(alt * 1000.0),
+        relative_alt=round(-p[2] * 1000.0),
+        vx=_cm(v[0]),
+        vy=_cm(v[1]),
+        vz=_cm(v[2]),
+        hdg=hdg,
     )
 
 
@@ -135,32 +158,59 @@ def gps_raw_int(t_s: float, meas: Measurement, home: Home) -> Message:
     vel = round(math.hypot(v[0], v[1]) * 100.0)
     cog = round(math.degrees(math.atan2(v[1], v[0])) % 360.0 * 100.0) % 36000
     return mavlink.MAVLink_gps_raw_int_message(
-        time_usec=int(t_s * 1e6), fix_type=mavlink.GPS_FIX_TYPE_3D_FIX, lat=round(lat * 1e7),
-        lon=round(lon * 1e7), alt=round(alt * 1000.0), eph=80, epv=120, vel=min(vel, 65534),
-        cog=cog, satellites_visible=14,
+        time_usec=int(t_s * 1e6),
+        fix_type=mavlink.GPS_FIX_TYPE_3D_FIX,
+        lat=round(lat * 1e7),
+        lon=round(lon * 1e7),
+        alt=round(alt * 1000.0),
+        eph=80,
+        epv=120,
+        vel=min(vel, 65534),
+        cog=cog,
+        satellites_visible=14,
     )
 
 
 def home_position(t_s: float, home: Home) -> Message:
     return mavlink.MAVLink_home_position_message(
-        latitude=round(home.lat_deg * 1e7), longitude=round(home.lon_deg * 1e7),
-        altitude=round(home.alt_m * 1000.0), x=0.0, y=0.0, z=0.0, q=[1.0, 0.0, 0.0, 0.0],
-        approach_x=0.0, approach_y=0.0, approach_z=0.0, time_usec=int(t_s * 1e6),
+        latitude=round(home.lat_deg * 1e7),
+        longitude=round(home.lon_deg * 1e7),
+        altitude=round(home.alt_m * 1000.0),
+        x=0.0,
+        y=0.0,
+        z=0.0,
+        q=[1.0, 0.0, 0.0, 0.0],
+        approach_x=0.0,
+        approach_y=0.0,
+        approach_z=0.0,
+        time_usec=int(t_s * 1e6),
     )
 
 
 def autopilot_version(flavor: Flavor) -> Message:
     version = (1 << 24 | 15 << 16 | 0 << 8 | 255) if flavor == "px4" else (4 << 24 | 5 << 16 | 0 << 8 | 255)
     return mavlink.MAVLink_autopilot_version_message(
-        capabilities=CAPABILITIES, flight_sw_version=version, middleware_sw_version=0, os_sw_version=0,
-        board_version=0, flight_custom_version=b"sitlbrdg", middleware_custom_version=b"\0" * 8,
-        os_custom_version=b"\0" * 8, vendor_id=0, product_id=0, uid=0x5171_B41D_6E00_0001,
+        capabilities=CAPABILITIES,
+        flight_sw_version=version,
+        middleware_sw_version=0,
+        os_sw_version=0,
+        board_version=0,
+        flight_custom_version=b"sitlbrdg",
+        middleware_custom_version=b"\0" * 8,
+        os_custom_version=b"\0" * 8,
+        vendor_id=0,
+        product_id=0,
+        uid=0x5171_B41D_6E00_0001,
     )
 
 
 def command_ack(command: int, result: int, source: tuple[int, int], *, result_param2: int = 0) -> Message:
     return mavlink.MAVLink_command_ack_message(
-        command=command, result=result, progress=0, result_param2=result_param2, target_system=source[0],
+        command=command,
+        result=result,
+        progress=0,
+        result_param2=result_param2,
+        target_system=source[0],
         target_component=source[1],
     )
 
@@ -189,15 +239,20 @@ def statustext_chunks(flavor: Flavor, severity: int, text: str, msg_id: int) -> 
     if flavor != "px4":
         return [mavlink.MAVLink_statustext_message(severity=severity, text=data[:STATUSTEXT_CHUNK])]
     data = data[:PX4_STATUSTEXT_MAX]
-    chunks = [data[i:i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)] or [b""]
-    return [mavlink.MAVLink_statustext_message(severity=severity, text=c, id=msg_id & 0xFFFF, chunk_seq=k)
-            for k, c in enumerate(chunks)]
+    chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)] or [b""]
+    return [
+        mavlink.MAVLink_statustext_message(severity=severity, text=c, id=msg_id & 0xFFFF, chunk_seq=k)
+        for k, c in enumerate(chunks)
+    ]
 
 
 def param_value(name: str, value: float, index: int, count: int) -> Message:
     return mavlink.MAVLink_param_value_message(
-        param_id=name.encode("ascii")[:16], param_value=float(value), param_type=mavlink.MAV_PARAM_TYPE_REAL32,
-        param_count=count, param_index=index,
+        param_id=name.encode("ascii")[:16],
+        param_value=float(value),
+        param_type=mavlink.MAV_PARAM_TYPE_REAL32,
+        param_count=count,
+        param_index=index,
     )
 
 

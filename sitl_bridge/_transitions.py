@@ -33,6 +33,7 @@ except ImportError:  # Python 3.10
         def __str__(self) -> str:
             return str(self.value)
 
+
 from companion.modes import Flavor, VehicleKind
 
 __all__ = [

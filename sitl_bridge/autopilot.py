@@ -151,8 +151,12 @@ class Autopilot:
         self.config = config
         self.flavor: Flavor = config.flavor
         vcfg = config.vehicle
-        if (vcfg.kind == "copter" and config.response == "autopilot" and vcfg.drag_linear_per_s is None
-                and vcfg.drag_quadratic_per_m is None):
+        if (
+            vcfg.kind == "copter"
+            and config.response == "autopilot"
+            and vcfg.drag_linear_per_s is None
+            and vcfg.drag_quadratic_per_m is None
+        ):
             # the autopilot-like response flies the airframe the real SITL runs flew (PX4 SIH, ArduPilot SITL)
             k_lin, c_quad = SITL_COPTER_DRAG[config.flavor]
             vcfg = replace(vcfg, drag_linear_per_s=k_lin, drag_quadratic_per_m=c_quad)
@@ -161,8 +165,9 @@ class Autopilot:
         self.home = config.home
         self.codec = MavlinkCodec(system_id=config.system_id, component_id=1)
         self.response = response_for(config.flavor, config.vehicle.kind, config.response)
-        self._limit_params = limit_params_for(config.flavor, config.vehicle.kind,
-                                              owned_elsewhere=frozenset(p.name for p in self.response.PARAMS))
+        self._limit_params = limit_params_for(
+            config.flavor, config.vehicle.kind, owned_elsewhere=frozenset(p.name for p in self.response.PARAMS)
+        )
         self._ctrl: Any = None
         self.flight: FlightState = initial_state(self.flavor, self.kind)
         self.state = VehicleState()
@@ -252,9 +257,17 @@ class Autopilot:
             was_landed = self.state.landed
             accel = None
             if not isinstance(guidance, Idle):
-                res = self.response.respond(ResponseInput(guidance=guidance, state=self.state, cfg=self.vcfg,
-                                                          params=self.params, dt_s=dt, mode=self.flight.mode),
-                                            self._ctrl)
+                res = self.response.respond(
+                    ResponseInput(
+                        guidance=guidance,
+                        state=self.state,
+                        cfg=self.vcfg,
+                        params=self.params,
+                        dt_s=dt,
+                        mode=self.flight.mode,
+                    ),
+                    self._ctrl,
+                )
                 accel, self._ctrl = res.accel_ned_mps2, res.ctrl
             else:
                 self._ctrl = None
@@ -337,8 +350,9 @@ class Autopilot:
 
     # ------------------------------------------------------------------------------------------- messages
 
-    def _say(self, severity: int, text: str, *, now_s: float, key: str | None = None,
-             every_s: float | None = None) -> None:
+    def _say(
+        self, severity: int, text: str, *, now_s: float, key: str | None = None, every_s: float | None = None
+    ) -> None:
         if key is not None:
             last = self._said.get(key)
             if last is not None and (every_s is None or now_s - last < every_s):
@@ -362,8 +376,11 @@ class Autopilot:
         elif kind == "PARAM_REQUEST_READ":
             if msg.target_system in (0, sysid):
                 names = list(self.params)
-                wanted: str | None = str(msg.param_id) if msg.param_index < 0 else (
-                    names[msg.param_index] if 0 <= msg.param_index < len(names) else None)
+                wanted: str | None = (
+                    str(msg.param_id)
+                    if msg.param_index < 0
+                    else (names[msg.param_index] if 0 <= msg.param_index < len(names) else None)
+                )
                 if wanted in self.params:
                     self._send_param(wanted)
         elif kind == "PARAM_SET":
@@ -372,8 +389,13 @@ class Autopilot:
         elif kind == "SET_ATTITUDE_TARGET" and self.flavor == "ardupilot" and self.kind == "plane":
             if msg.target_system in (0, sysid):
                 self._apl = apl.on_attitude_target(
-                    self._apl, in_guided=self.flight.mode == "GUIDED", type_mask=int(msg.type_mask),
-                    q=tuple(float(x) for x in msg.q), thrust=float(msg.thrust), now_s=now_s)
+                    self._apl,
+                    in_guided=self.flight.mode == "GUIDED",
+                    type_mask=int(msg.type_mask),
+                    q=tuple(float(x) for x in msg.q),
+                    thrust=float(msg.thrust),
+                    now_s=now_s,
+                )
         elif kind == "SET_MODE":
             if msg.target_system == sysid:
                 name = mode_name(self.flavor, self.kind, int(msg.custom_mode))
@@ -382,9 +404,14 @@ class Autopilot:
                 except TransitionDenied as exc:
                     self._say(_SEV_WARNING, exc.reason, now_s=now_s)
         elif kind == "MISSION_REQUEST_LIST" and msg.target_system in (0, sysid):
-            self.send(mavlink.MAVLink_mission_count_message(
-                target_system=msg.get_srcSystem(), target_component=msg.get_srcComponent(), count=0,
-                mission_type=msg.mission_type))
+            self.send(
+                mavlink.MAVLink_mission_count_message(
+                    target_system=msg.get_srcSystem(),
+                    target_component=msg.get_srcComponent(),
+                    count=0,
+                    mission_type=msg.mission_type,
+                )
+            )
 
     # ---------------------------------------------------------------------------------------------- modes
 
@@ -427,8 +454,9 @@ class Autopilot:
                 alt = self.params.get("MIS_TAKEOFF_ALT", self.params.get("TKOFF_ALT", 10.0))
                 self._takeoff_down_m = -alt
             if self.kind == "plane":
-                self._mode_guidance = Launch(heading_rad=s.yaw_rad, speed_mps=self.vcfg.cruise_speed_mps,
-                                             down_m=self._takeoff_down_m)
+                self._mode_guidance = Launch(
+                    heading_rad=s.yaw_rad, speed_mps=self.vcfg.cruise_speed_mps, down_m=self._takeoff_down_m
+                )
             else:
                 self._mode_guidance = Track(setpoint=Setpoint(position_ne_m=(n, e), down_m=self._takeoff_down_m))
         elif mode in ("AUTO.LAND", "LAND"):
@@ -468,8 +496,13 @@ class Autopilot:
             return hold_circle(s, self.vcfg)
         n, e, d = s.position_ned_m
         radius = self.params["WP_LOITER_RAD"]
-        return Circle(centre_ne_m=(n, e), radius_m=radius, direction="cw",
-                      speed_mps=self.vcfg.circle_speed_mps(radius, self.params.get("AIRSPEED_CRUISE")), down_m=d)
+        return Circle(
+            centre_ne_m=(n, e),
+            radius_m=radius,
+            direction="cw",
+            speed_mps=self.vcfg.circle_speed_mps(radius, self.params.get("AIRSPEED_CRUISE")),
+            down_m=d,
+        )
 
     def _may_fly_from_ground(self) -> bool:
         if not self.flight.armed:
@@ -487,11 +520,19 @@ class Autopilot:
         mode = self.flight.mode
         if self.flavor == "px4" and mode == "OFFBOARD" and self._sp is not None:
             return Track(setpoint=self._sp)
-        if (self.flavor == "ardupilot" and self.kind == "plane" and isinstance(self._mode_guidance, Circle)
-                and not self._mode_guidance.landing and self.config.response != "ideal"):  # simfw hook: ArduPlane's L1 loiter and GUIDED commands
+        if (
+            self.flavor == "ardupilot"
+            and self.kind == "plane"
+            and isinstance(self._mode_guidance, Circle)
+            and not self._mode_guidance.landing
+            and self.config.response != "ideal"
+        ):  # simfw hook: ArduPlane's L1 loiter and GUIDED commands
             cmds = self._apl if mode == "GUIDED" else apl.GuidedCommands()
-            return apl.ArduPlaneGuided(loiter=self._mode_guidance, commands=cmds,  # type: ignore[return-value]
-                                       home_alt_m=self.home.alt_m)
+            return apl.ArduPlaneGuided(
+                loiter=self._mode_guidance,
+                commands=cmds,  # type: ignore[return-value]
+                home_alt_m=self.home.alt_m,
+            )
         if self.flavor == "ardupilot" and self.kind == "copter" and mode == "GUIDED" and self._guided_sp:
             sp = self._guided_sp
             timeout = self.params["GUID_TIMEOUT"]
@@ -505,8 +546,10 @@ class Autopilot:
                 if pos is not None and sp.velocity_ne_mps is not None:
                     age = now_s - self._guided_sp_s
                     an, ae = sp.accel_ne_mps2 or (0.0, 0.0)
-                    pos = (pos[0] + sp.velocity_ne_mps[0] * age + 0.5 * an * age * age,
-                           pos[1] + sp.velocity_ne_mps[1] * age + 0.5 * ae * age * age)
+                    pos = (
+                        pos[0] + sp.velocity_ne_mps[0] * age + 0.5 * an * age * age,
+                        pos[1] + sp.velocity_ne_mps[1] * age + 0.5 * ae * age * age,
+                    )
                 if self.config.response == "ideal" and pos is None:
                     # the ideal tracker has no braking of its own: aim at its stopping point
                     vn, ve, _ = self.state.velocity_ned_mps
@@ -565,8 +608,9 @@ class Autopilot:
         if self.kind == "plane":
             if isinstance(event, LocalSetpoint):
                 self.ignored_setpoints += 1
-                self._say(_SEV_WARNING, "ArduPlane ignores SET_POSITION_TARGET_LOCAL_NED", key="plane-local",
-                          now_s=now_s)
+                self._say(
+                    _SEV_WARNING, "ArduPlane ignores SET_POSITION_TARGET_LOCAL_NED", key="plane-local", now_s=now_s
+                )
             elif self.flight.mode == "GUIDED" and sp.down_m is not None and isinstance(self._mode_guidance, Circle):
                 self._mode_guidance = replace(self._mode_guidance, down_m=sp.down_m)
                 if self._orbit is not None:
@@ -671,8 +715,9 @@ class Autopilot:
             d = -float(z) if relative else self.home.alt_m - float(z)
         return n, e, d
 
-    def _circle_from(self, centre: tuple[float, float, float], radius_signed: float, speed: float,
-                     now_s: float) -> Circle | None:
+    def _circle_from(
+        self, centre: tuple[float, float, float], radius_signed: float, speed: float, now_s: float
+    ) -> Circle | None:
         if not _finite(radius_signed) or radius_signed == 0.0:
             radius_signed = self.vcfg.loiter_radius_m if self.kind == "plane" else 20.0
         radius = abs(radius_signed)
@@ -680,9 +725,13 @@ class Autopilot:
         if radius < floor:
             self._say(_SEV_WARNING, f"orbit radius {radius:.0f} m below minimum {floor:.0f} m", now_s=now_s)
             return None
-        return Circle(centre_ne_m=centre[:2], radius_m=radius, direction="cw" if radius_signed > 0 else "ccw",
-                      speed_mps=self.vcfg.circle_speed_mps(radius, speed if _finite(speed) else None),
-                      down_m=centre[2])
+        return Circle(
+            centre_ne_m=centre[:2],
+            radius_m=radius,
+            direction="cw" if radius_signed > 0 else "ccw",
+            speed_mps=self.vcfg.circle_speed_mps(radius, speed if _finite(speed) else None),
+            down_m=centre[2],
+        )
 
     def _cmd_orbit(self, cmd: Command, now_s: float) -> int:
         if self.flavor == "ardupilot":
@@ -721,18 +770,19 @@ class Autopilot:
         p1, p2, p3 = cmd.params[0], cmd.params[1], cmd.params[2]
         in_guided = self.flight.mode == "GUIDED"
         if cmd.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED:
-            result, self._apl = apl.change_speed(self._apl, in_guided=in_guided, params=self.params,
-                                                 speed_type=p1, airspeed_mps=p2, accel_mps2=p3)
+            result, self._apl = apl.change_speed(
+                self._apl, in_guided=in_guided, params=self.params, speed_type=p1, airspeed_mps=p2, accel_mps2=p3
+            )
         elif cmd.command == mavlink.MAV_CMD_GUIDED_CHANGE_ALTITUDE:
             z = cmd.params[6]
             frame = cmd.frame if cmd.is_int else mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
             relative = frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
             down = -z if relative else self.home.alt_m - z
-            result, self._apl = apl.change_altitude(self._apl, in_guided=in_guided, z_m=z, down_m=down,
-                                                    rate_mps=p3)
+            result, self._apl = apl.change_altitude(self._apl, in_guided=in_guided, z_m=z, down_m=down, rate_mps=p3)
         else:
-            result, self._apl = apl.change_heading(self._apl, in_guided=in_guided, heading_type=p1,
-                                                   heading_deg=p2, accel_limit_mps2=p3, now_s=now_s)
+            result, self._apl = apl.change_heading(
+                self._apl, in_guided=in_guided, heading_type=p1, heading_deg=p2, accel_limit_mps2=p3, now_s=now_s
+            )
         return result
 
     def _cmd_message_interval(self, cmd: Command, now_s: float) -> int:
@@ -770,8 +820,11 @@ class Autopilot:
 
     def _stream_messages(self, names: list[str], now_s: float) -> list[Message]:
         s = self.state
-        meas = measure(s, self.vcfg, self._rng_noise) if any(
-            n in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "GPS_RAW_INT") for n in names) else None
+        meas = (
+            measure(s, self.vcfg, self._rng_noise)
+            if any(n in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "GPS_RAW_INT") for n in names)
+            else None
+        )
         t = s.t_s
         msgs: list[Any] = []
         for name in names:
@@ -779,10 +832,15 @@ class Autopilot:
                 msgs.append(out.sys_status())
             elif name == "EXTENDED_SYS_STATE":
                 mode = self.flight.mode
-                msgs.append(out.extended_sys_state(
-                    s, self.flavor, self.kind,
-                    taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
-                    landing=mode in ("AUTO.LAND", "LAND") and not s.landed))
+                msgs.append(
+                    out.extended_sys_state(
+                        s,
+                        self.flavor,
+                        self.kind,
+                        taking_off=mode in ("AUTO.TAKEOFF", "TAKEOFF") or self._guided_takeoff,
+                        landing=mode in ("AUTO.LAND", "LAND") and not s.landed,
+                    )
+                )
             elif name == "HOME_POSITION":
                 msgs.append(out.home_position(t, self.home))
             elif meas is not None and name == "ATTITUDE":

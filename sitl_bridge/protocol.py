@@ -225,8 +225,9 @@ class MavlinkCodec:
         """Reassemble chunked STATUSTEXT per link and sender as PX4 does (see companion._statustext)."""
         src = (link, int(msg.get_srcSystem()), int(msg.get_srcComponent()))
         asm = self._texts.setdefault(src, Reassembler())
-        for severity, text in asm.feed(int(msg.severity), str(msg.text), int(getattr(msg, "id", 0)),
-                                       int(getattr(msg, "chunk_seq", 0))):
+        for severity, text in asm.feed(
+            int(msg.severity), str(msg.text), int(getattr(msg, "id", 0)), int(getattr(msg, "chunk_seq", 0))
+        ):
             self.statustexts_in.append((src[1], src[2], severity, text))
         del self.statustexts_in[:-200]
 
@@ -309,15 +310,22 @@ def decode_setpoint(msg: Message, home: Home) -> LocalSetpoint | GlobalSetpoint 
     mask = int(msg.type_mask)
     ok_frames: tuple[int, ...]
     if is_global:
-        ok_frames = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+        ok_frames = (
+            mavlink.MAV_FRAME_GLOBAL,
+            mavlink.MAV_FRAME_GLOBAL_INT,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        )
     else:
         ok_frames = (mavlink.MAV_FRAME_LOCAL_NED,)
     if frame not in ok_frames:
         return BadSetpoint(reason=f"setpoint frame {frame} not supported", target_system=target, frame=frame)
     use = {}
-    for key, bx, by, what in (("pos", _IGNORE_X, _IGNORE_Y, "position"), ("vel", _IGNORE_VX, _IGNORE_VY, "velocity"),
-                              ("acc", _IGNORE_AX, _IGNORE_AY, "acceleration")):
+    for key, bx, by, what in (
+        ("pos", _IGNORE_X, _IGNORE_Y, "position"),
+        ("vel", _IGNORE_VX, _IGNORE_VY, "velocity"),
+        ("acc", _IGNORE_AX, _IGNORE_AY, "acceleration"),
+    ):
         r = _pair(mask, bx, by, what)
         if isinstance(r, str):
             return BadSetpoint(reason=r, target_system=target, frame=frame)
@@ -333,13 +341,19 @@ def decode_setpoint(msg: Message, home: Home) -> LocalSetpoint | GlobalSetpoint 
         xs, ys, zs = ("lat_int", "lon_int", "alt")
     else:
         xs, ys, zs = ("x", "y", "z")
-    checks = [(use["pos"], (xs, ys)), (use_z, (zs,)), (use["vel"], ("vx", "vy")), (use_vz, ("vz",)),
-              (use["acc"], ("afx", "afy")), (use_az, ("afz",)), (use_yaw, ("yaw",))]
+    checks = [
+        (use["pos"], (xs, ys)),
+        (use_z, (zs,)),
+        (use["vel"], ("vx", "vy")),
+        (use_vz, ("vz",)),
+        (use["acc"], ("afx", "afy")),
+        (use_az, ("afz",)),
+        (use_yaw, ("yaw",)),
+    ]
     for used, names in checks:
         for name in names:
             if used and not math.isfinite(float(getattr(msg, name))):
-                return BadSetpoint(reason=f"non-finite {name} in setpoint ignored", target_system=target,
-                                   frame=frame)
+                return BadSetpoint(reason=f"non-finite {name} in setpoint ignored", target_system=target, frame=frame)
     if is_global:
         pos = local_from_global(home, msg.lat_int * 1e-7, msg.lon_int * 1e-7) if use["pos"] else None
         if use_z:
@@ -372,14 +386,21 @@ def to_event(msg: Message, home: Home) -> Command | LocalSetpoint | GlobalSetpoi
         return Command(
             command=int(msg.command),
             params=(msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7),
-            source=source, target_system=int(msg.target_system), target_component=int(msg.target_component),
+            source=source,
+            target_system=int(msg.target_system),
+            target_component=int(msg.target_component),
         )
     if kind == "COMMAND_INT":
         return Command(
             command=int(msg.command),
             params=(msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z),
-            source=source, target_system=int(msg.target_system), target_component=int(msg.target_component),
-            is_int=True, frame=int(msg.frame), x=int(msg.x), y=int(msg.y),
+            source=source,
+            target_system=int(msg.target_system),
+            target_component=int(msg.target_component),
+            is_int=True,
+            frame=int(msg.frame),
+            x=int(msg.x),
+            y=int(msg.y),
         )
     if kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
         return decode_setpoint(msg, home)

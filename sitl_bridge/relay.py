@@ -448,8 +448,11 @@ class Relay:
         self._arm()
 
     def _watch(self, lane: Lane, data: bytes, now_s: float) -> None:
-        msgid = data[7] | (data[8] << 8) | (data[9] << 16) if len(data) > 10 and data[0] == 0xFD else \
-            (data[5] if len(data) > 6 and data[0] == 0xFE else -1)
+        msgid = (
+            data[7] | (data[8] << 8) | (data[9] << 16)
+            if len(data) > 10 and data[0] == 0xFD
+            else (data[5] if len(data) > 6 and data[0] == 0xFE else -1)
+        )
         if msgid in self.watch_msgids:
             times = self.delivered_times.setdefault((lane, msgid), [])
             times.append(now_s)

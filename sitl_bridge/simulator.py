@@ -129,7 +129,11 @@ class Simulator:
     """
 
     def __init__(
-        self, config: AutopilotConfig, endpoints: Sequence[Endpoint | str], *, clock: Clock | None = None,
+        self,
+        config: AutopilotConfig,
+        endpoints: Sequence[Endpoint | str],
+        *,
+        clock: Clock | None = None,
         signing: SimSigning | None = None,
     ) -> None:
         if not endpoints:
@@ -204,11 +208,11 @@ class Simulator:
 
     def link_stats(self) -> dict[tuple[str, int], RxStats]:
         """Receive statistics per remote address (PX4's ``mavlink status`` counters)."""
-        return {link[1]: rx for link, rx in self.autopilot.codec.links.items()
-                if isinstance(link, tuple) and len(link) == 2}
+        return {
+            link[1]: rx for link, rx in self.autopilot.codec.links.items() if isinstance(link, tuple) and len(link) == 2
+        }
 
-    def _on_datagram(self, data: bytes, proto: _Datagrams | None = None,
-                     addr: tuple[str, int] | None = None) -> None:
+    def _on_datagram(self, data: bytes, proto: _Datagrams | None = None, addr: tuple[str, int] | None = None) -> None:
         now = self.clock.now_s()
         try:
             self.autopilot.advance(now)

@@ -156,14 +156,18 @@ class VehicleConfig:
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(name, f"must be a finite number >= 0, got {value!r}")
         cruise = self.cruise_speed_set_mps
-        if cruise is not None and not (math.isfinite(cruise) and self.limits.v_min_mps <= cruise
-                                       <= self.limits.v_max_mps):
-            raise ConfigError("cruise_speed_set_mps", f"must be within [{self.limits.v_min_mps:g}, "
-                              f"{self.limits.v_max_mps:g}] m/s, got {cruise!r}")
+        if cruise is not None and not (
+            math.isfinite(cruise) and self.limits.v_min_mps <= cruise <= self.limits.v_max_mps
+        ):
+            raise ConfigError(
+                "cruise_speed_set_mps",
+                f"must be within [{self.limits.v_min_mps:g}, {self.limits.v_max_mps:g}] m/s, got {cruise!r}",
+            )
         radius = self.loiter_radius_set_m
         if radius is not None and not (math.isfinite(radius) and radius >= self.limits.turn_radius_m):
-            raise ConfigError("loiter_radius_set_m", f"must be >= the tightest turn "
-                              f"{self.limits.turn_radius_m:.0f} m, got {radius!r}")
+            raise ConfigError(
+                "loiter_radius_set_m", f"must be >= the tightest turn {self.limits.turn_radius_m:.0f} m, got {radius!r}"
+            )
         for name in ("north_mps", "east_mps", "gust_std_mps", "gust_tau_s"):
             value = getattr(self.wind, name)
             if not math.isfinite(value) or (name.startswith("gust") and value < 0.0):
@@ -236,8 +240,7 @@ class Setpoint:
 
     @property
     def has_velocity_or_accel(self) -> bool:
-        return any(x is not None for x in (self.velocity_ne_mps, self.v_down_mps, self.accel_ne_mps2,
-                                          self.a_down_mps2))
+        return any(x is not None for x in (self.velocity_ne_mps, self.v_down_mps, self.accel_ne_mps2, self.a_down_mps2))
 
 
 @dataclass(frozen=True, slots=True)
@@ -330,8 +333,10 @@ def command_accel(state: VehicleState, guidance: Guidance, cfg: VehicleConfig) -
     vn, ve, vd = state.velocity_ned_mps
     if isinstance(guidance, Launch):
         sp = Setpoint(
-            velocity_ne_mps=(guidance.speed_mps * math.cos(guidance.heading_rad),
-                             guidance.speed_mps * math.sin(guidance.heading_rad)),
+            velocity_ne_mps=(
+                guidance.speed_mps * math.cos(guidance.heading_rad),
+                guidance.speed_mps * math.sin(guidance.heading_rad),
+            ),
             down_m=guidance.down_m,
         )
     elif isinstance(guidance, Circle):
@@ -421,8 +426,14 @@ def step(
     t_s = state.t_s + dt
     wind, gust = _wind_step(state, cfg, rng)
     if isinstance(guidance, Idle) and state.landed:
-        return replace(state, t_s=t_s, velocity_air_ned_mps=(0.0, 0.0, 0.0), accel_ned_mps2=(0.0, 0.0, 0.0),
-                       wind_ned_mps=wind, gust_ne_mps=gust)
+        return replace(
+            state,
+            t_s=t_s,
+            velocity_air_ned_mps=(0.0, 0.0, 0.0),
+            accel_ned_mps2=(0.0, 0.0, 0.0),
+            wind_ned_mps=wind,
+            gust_ne_mps=gust,
+        )
     if state.landed and cfg.kind == "plane" and state.airspeed_mps < cfg.limits.v_min_mps:
         # hand launch: a plane leaves the ground at v_min along its heading
         heading = guidance.heading_rad if isinstance(guidance, Launch) else state.yaw_rad
@@ -446,8 +457,9 @@ def step(
     # a held lateral acceleration adds (a dt)^2 / 2v of speed per step, which saturate_accel does not see:
     # project the airspeed back into [v_min, v_max] (a correction of order 1e-5 m/s per step)
     speed = math.hypot(vn, ve)
-    if speed > cfg.limits.v_max_mps or (cfg.limits.v_min_mps > 0.0 and 0.0 < speed < cfg.limits.v_min_mps
-                                        and state.airspeed_mps >= cfg.limits.v_min_mps):
+    if speed > cfg.limits.v_max_mps or (
+        cfg.limits.v_min_mps > 0.0 and 0.0 < speed < cfg.limits.v_min_mps and state.airspeed_mps >= cfg.limits.v_min_mps
+    ):
         k = min(max(speed, cfg.limits.v_min_mps), cfg.limits.v_max_mps) / speed
         vn, ve = vn * k, ve * k
 

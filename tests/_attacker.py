@@ -29,19 +29,24 @@ def _frames(kind: str) -> list[bytes]:
         out = []
         for i in range(3):
             m.seq = i
-            out.append(mavlink.MAVLink_command_int_message(1, 191, 1, 34, 0, 0, 500, 20, 0, 0, 30_000_000, 0, -100)
-                       .pack(m))
-        out.append(mavlink.MAVLink_follow_target_message(0, 3, 474_000_000, 86_000_000, 500, [0, 0, 0], [0, 0, 0],
-                                                         [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], 0).pack(m))
+            out.append(
+                mavlink.MAVLink_command_int_message(1, 191, 1, 34, 0, 0, 500, 20, 0, 0, 30_000_000, 0, -100).pack(m)
+            )
+        out.append(
+            mavlink.MAVLink_follow_target_message(
+                0, 3, 474_000_000, 86_000_000, 500, [0, 0, 0], [0, 0, 0], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], 0
+            ).pack(m)
+        )
         out.append(mavlink.MAVLink_command_long_message(1, 191, 193, 0, 0, 0, 0, 0, 0, 0, 0).pack(m))
         return out
     if kind == "spoof":
         m = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         loiter = (4 << 16) | (3 << 24)
-        return [mavlink.MAVLink_heartbeat_message(1, 12, 0x9D, loiter, 4, 3).pack(m),
-                mavlink.MAVLink_command_ack_message(176, 0, 0, 0, 42, 190).pack(m),
-                mavlink.MAVLink_home_position_message(100_000_000, 100_000_000, 0, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
-                .pack(m)]
+        return [
+            mavlink.MAVLink_heartbeat_message(1, 12, 0x9D, loiter, 4, 3).pack(m),
+            mavlink.MAVLink_command_ack_message(176, 0, 0, 0, 42, 190).pack(m),
+            mavlink.MAVLink_home_position_message(100_000_000, 100_000_000, 0, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0).pack(m),
+        ]
     return []
 
 
@@ -54,8 +59,11 @@ def main() -> int:
         s.bind(("127.0.0.1", 0))
         s.setblocking(False)
     frames = _frames(kind)
-    rate = {"ff": 20.0, "junk": 900.0, "ports16": 2000.0, "orbit": 20_000.0, "spoof": 60.0,
-            "claim255": 100.0}[kind] if kind != "none" else 0.0
+    rate = (
+        {"ff": 20.0, "junk": 900.0, "ports16": 2000.0, "orbit": 20_000.0, "spoof": 60.0, "claim255": 100.0}[kind]
+        if kind != "none"
+        else 0.0
+    )
     sent = received = 0
     t0 = time.monotonic()
     while time.monotonic() - t0 < seconds:

@@ -27,8 +27,12 @@ def scenarios(draw: st.DrawFn, cost: str = "distance") -> Scenario:
     heading = draw(st.floats(-math.pi, math.pi))
     direction = draw(st.sampled_from(["cw", "ccw", "either"]))
     return Scenario(
-        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)),
-        circle=TargetCircle(north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius, direction=direction),
+        start=StartState(
+            north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)
+        ),
+        circle=TargetCircle(
+            north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius, direction=direction
+        ),
         limits=limits,
         cost=cost,  # type: ignore[arg-type]
         id="hypothesis",
@@ -42,7 +46,13 @@ def scenario_dict(**overrides: object) -> dict[str, object]:
         "cost": "distance",
         "start": {"north_m": -250.0, "east_m": 433.0127, "v_north_mps": 17.3205, "v_east_mps": 10.0},
         "circle": {"north_m": 0.0, "east_m": 1500.0, "radius_m": 500.0, "direction": "either"},
-        "limits": {"v_min_mps": 20.0, "v_max_mps": 30.0, "accel_body_x_mps2": [-3.0, 3.0], "accel_body_y_mps2": [-3.0, 3.0], "r_min_m": 500.0},
+        "limits": {
+            "v_min_mps": 20.0,
+            "v_max_mps": 30.0,
+            "accel_body_x_mps2": [-3.0, 3.0],
+            "accel_body_y_mps2": [-3.0, 3.0],
+            "r_min_m": 500.0,
+        },
     }
     for key, value in overrides.items():
         parts = key.split(".")

@@ -90,8 +90,20 @@ def running_sim(
     ``client_listens=True`` adds ``--endpoint udpout:127.0.0.1:<client_port>`` (a free port unless given) for a
     client such as MAVSDK that listens (``udpin://127.0.0.1:<client_port>``).
     """
-    args = [sys.executable, "-m", "sitl_bridge", "sim", "--flavor", flavor, "--vehicle", vehicle,
-            "--speedup", repr(float(speedup)), "--seed", str(seed)]
+    args = [
+        sys.executable,
+        "-m",
+        "sitl_bridge",
+        "sim",
+        "--flavor",
+        flavor,
+        "--vehicle",
+        vehicle,
+        "--speedup",
+        repr(float(speedup)),
+        "--seed",
+        str(seed),
+    ]
     if lockstep:  # the simulator waits for a lockstep follower (a companion) before time moves
         args += ["--lockstep"]
     if udpin:
@@ -107,8 +119,9 @@ def running_sim(
         args += ["--limits", str(path)]
     args += list(extra_args)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+    proc = subprocess.Popen(
+        args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
     stderr_lines: list[str] = []
     pumps = [threading.Thread(target=_pump, args=(proc.stderr, stderr_lines), daemon=True)]
     pumps[0].start()
@@ -126,15 +139,24 @@ def running_sim(
         if m is None:
             proc.kill()
             proc.wait()
-            raise RuntimeError(f"sitl-bridge sim did not get ready: rc={proc.returncode} "
-                               f"stdout={line!r} stderr={' | '.join(stderr_lines[-5:])}")
+            raise RuntimeError(
+                f"sitl-bridge sim did not get ready: rc={proc.returncode} "
+                f"stdout={line!r} stderr={' | '.join(stderr_lines[-5:])}"
+            )
         stdout_lines: list[str] = []
         pumps.append(threading.Thread(target=_pump, args=(proc.stdout, stdout_lines), daemon=True))
         pumps[-1].start()
         endpoints = m.group(1).split(",")
         port = next((int(e.rsplit(":", 1)[1]) for e in endpoints if e.startswith("udpin:")), None)
-        yield RunningSim(proc=proc, ready_line=line.strip(), port=port, client_port=client_port,
-                         endpoints=endpoints, stderr_lines=stderr_lines, stdout_lines=stdout_lines)
+        yield RunningSim(
+            proc=proc,
+            ready_line=line.strip(),
+            port=port,
+            client_port=client_port,
+            endpoints=endpoints,
+            stderr_lines=stderr_lines,
+            stdout_lines=stdout_lines,
+        )
     finally:
         if proc.poll() is None:
             proc.send_signal(signal.SIGTERM)
@@ -150,14 +172,31 @@ def running_sim(
                 stream.close()
         tmpdir.cleanup()
 
+
 class Pair:
     """``send`` frames to the autopilot (whole, byte by byte or with junk between), ``run`` time, read replies."""
 
-    def __init__(self, flavor: str = "px4", vehicle: str = "copter", *, limits: VehicleLimits | None = None,
-                 sysid: int = 1, seed: int = 0, response: str = "autopilot", **vehicle_kwargs: object) -> None:
+    def __init__(
+        self,
+        flavor: str = "px4",
+        vehicle: str = "copter",
+        *,
+        limits: VehicleLimits | None = None,
+        sysid: int = 1,
+        seed: int = 0,
+        response: str = "autopilot",
+        **vehicle_kwargs: object,
+    ) -> None:
         vcfg = VehicleConfig(kind=vehicle, limits=limits or default_limits(vehicle), **vehicle_kwargs)  # type: ignore[arg-type]
-        self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=vcfg, system_id=sysid, seed=seed,  # type: ignore[arg-type]
-                                            response=response))  # type: ignore[arg-type]
+        self.ap = Autopilot(
+            AutopilotConfig(
+                flavor=flavor,
+                vehicle=vcfg,
+                system_id=sysid,
+                seed=seed,  # type: ignore[arg-type]
+                response=response,
+            )
+        )  # type: ignore[arg-type]
         self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         self.parser = mavlink.MAVLink(None)
         self.t = 0.0
@@ -224,8 +263,17 @@ class Pair:
             last_id = m.id
         return out
 
-    def setpoint(self, *, pos=None, vel=None, acc=None, frame: int = mavlink.MAV_FRAME_LOCAL_NED,
-                 yaw: float | None = None, target: int = 1, how: str = "whole") -> list:
+    def setpoint(
+        self,
+        *,
+        pos=None,
+        vel=None,
+        acc=None,
+        frame: int = mavlink.MAV_FRAME_LOCAL_NED,
+        yaw: float | None = None,
+        target: int = 1,
+        how: str = "whole",
+    ) -> list:
         mask = 0
         if pos is None:
             mask |= 0b111
@@ -241,7 +289,8 @@ class Pair:
             yaw = 0.0
         mask |= 2048
         msg = mavlink.MAVLink_set_position_target_local_ned_message(
-            int(self.t * 1000), target, 1, frame, mask, *pos, *vel, *acc, yaw, 0.0)
+            int(self.t * 1000), target, 1, frame, mask, *pos, *vel, *acc, yaw, 0.0
+        )
         return self.send(msg, how=how)
 
     # common sequences

@@ -47,7 +47,9 @@ def assert_flies_its_primitives(plan: Plan, scenario: Scenario, *, reversed_star
     # starts where the vehicle is, with its velocity (or exactly reversed, for the thesis' own accounting)
     np.testing.assert_allclose(s.position_ne[0], scenario.start.position_ne, atol=1e-6)
     sign = -1.0 if reversed_start else 1.0
-    np.testing.assert_allclose(s.velocity_ne[0], sign * scenario.start.velocity_ne * lim.v_min_mps / scenario.start.speed_mps, atol=1e-9)
+    np.testing.assert_allclose(
+        s.velocity_ne[0], sign * scenario.start.velocity_ne * lim.v_min_mps / scenario.start.speed_mps, atol=1e-9
+    )
     # continuous: consecutive samples no further apart than the speed allows, and the length adds up
     dt = np.diff(s.t_s)
     assert np.all(dt > 0.0)
@@ -55,7 +57,9 @@ def assert_flies_its_primitives(plan: Plan, scenario: Scenario, *, reversed_star
     assert np.all(step <= lim.v_min_mps * dt * (1.0 + 1e-9))
     assert plan.length_m == pytest.approx(lim.v_min_mps * s.t_s[-1], rel=1e-12)
     # (across the thesis' cusp one chord cuts the corner, by up to two sample steps)
-    assert float(step.sum()) == pytest.approx(plan.length_m, rel=2e-3, abs=2.0 * lim.v_min_mps * float(dt.max()) if reversed_start else 0.0)
+    assert float(step.sum()) == pytest.approx(
+        plan.length_m, rel=2e-3, abs=2.0 * lim.v_min_mps * float(dt.max()) if reversed_start else 0.0
+    )
     if not reversed_start:
         assert_controls_within_limits(plan, scenario)
     assert_ends_on_the_circle(plan, scenario)
@@ -222,7 +226,9 @@ def test_completion_cost_to_go_is_a_flyable_completion_never_shorter_than_exact(
     assert h == pytest.approx(1500.0, abs=1e-6)
 
 
-@pytest.mark.parametrize(("cost_to_go", "select", "fly"), [("dubins", "any", "branch"), ("completion", "leaves", "first")])
+@pytest.mark.parametrize(
+    ("cost_to_go", "select", "fly"), [("dubins", "any", "branch"), ("completion", "leaves", "first")]
+)
 def test_receding_horizon_variants_obey_their_primitives(cost_to_go, select, fly):
     scenario = thesis_scenario(-30)
     plan = plan_receding_horizon(scenario, horizon_s=8.0, step_s=2.0, cost_to_go=cost_to_go, select=select, fly=fly)
@@ -309,7 +315,9 @@ def scenarios(draw):
     v = DEFAULT_THESIS_LIMITS.v_min_mps
     return Scenario(
         start=StartState(north_m=0.0, east_m=0.0, v_north_mps=v * math.cos(heading), v_east_mps=v * math.sin(heading)),
-        circle=TargetCircle(north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius, direction=direction),
+        circle=TargetCircle(
+            north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius, direction=direction
+        ),
         limits=DEFAULT_THESIS_LIMITS,
     )
 

@@ -79,8 +79,19 @@ def test_orbit_with_a_negative_centre_reaches_the_link() -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
         sink.bind(("127.0.0.1", 0))
         port = sink.getsockname()[1]
-        r = _run("-m", "companion", "orbit", "--local", "-500,0", "--radius", "200", "--timeout", "0.3",
-                 "--endpoint", f"udpout:127.0.0.1:{port}")
+        r = _run(
+            "-m",
+            "companion",
+            "orbit",
+            "--local",
+            "-500,0",
+            "--radius",
+            "200",
+            "--timeout",
+            "0.3",
+            "--endpoint",
+            f"udpout:127.0.0.1:{port}",
+        )
         sink.settimeout(5.0)
         data, _ = sink.recvfrom(4096)
     assert r.returncode == 1, r.stderr
@@ -93,9 +104,23 @@ def test_sim_accepts_ardupilots_default_sitl_home() -> None:
         sink.bind(("127.0.0.1", 0))
         port = sink.getsockname()[1]
         proc = subprocess.Popen(
-            [PY, "-m", "sitl_bridge", "sim", "--flavor", "ardupilot", "--vehicle", "copter",
-             "--home", "-35.363261,149.165230,584", "--endpoint", f"udpout:127.0.0.1:{port}"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            [
+                PY,
+                "-m",
+                "sitl_bridge",
+                "sim",
+                "--flavor",
+                "ardupilot",
+                "--vehicle",
+                "copter",
+                "--home",
+                "-35.363261,149.165230,584",
+                "--endpoint",
+                f"udpout:127.0.0.1:{port}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         try:
             assert proc.stdout is not None
@@ -114,7 +139,12 @@ def test_sim_accepts_ardupilots_default_sitl_home() -> None:
 
 def test_logging_flags_reach_the_subcommand() -> None:
     env = dict(os.environ)
-    r = subprocess.run([PY, "-m", "companion", "plan", "--thesis", "--no-samples", "-q"], capture_output=True,
-                       text=True, timeout=300, env=env)
+    r = subprocess.run(
+        [PY, "-m", "companion", "plan", "--thesis", "--no-samples", "-q"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("\n") == 11

@@ -15,8 +15,14 @@ COMPANION = [sys.executable, "-m", "companion"]
 
 
 def run(args: list[str], stdin: str | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(COMPANION + args, input=stdin, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    return subprocess.run(
+        COMPANION + args,
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
+    )
 
 
 def test_single_scenario(tmp_path: Path) -> None:
@@ -37,7 +43,10 @@ def test_single_scenario(tmp_path: Path) -> None:
 BAD = [
     ({"limits.v_min_mps": -1}, "limits.v_min_mps"),
     # v_min 0 declares a vehicle that can hover (issue 10 row 2); it must then be able to fly above the hover speed
-    ({"limits.v_min_mps": 0, "limits.v_max_mps": 0.8, "start.v_north_mps": 0.5, "start.v_east_mps": 0.0}, "limits.v_max_mps"),
+    (
+        {"limits.v_min_mps": 0, "limits.v_max_mps": 0.8, "start.v_north_mps": 0.5, "start.v_east_mps": 0.0},
+        "limits.v_max_mps",
+    ),
     ({"limits.v_min_mps": 40}, "limits.v_min_mps"),
     ({"limits.accel_body_x_mps2": [0.5, 3.0]}, "limits.accel_body_x_mps2"),
     ({"limits.accel_body_y_mps2": [-3.0, -1.0]}, "limits.accel_body_y_mps2"),
@@ -81,7 +90,9 @@ def test_batch_mode_reports_each_bad_line_and_goes_on(tmp_path: Path) -> None:
         ({"start.v_east_mps": 1e300}, "start", "v_max_mps=30"),
     ],
 )
-def test_single_bad_scenario_is_one_line_and_exit_2(tmp_path: Path, override: dict[str, object], field: str, limit: str) -> None:
+def test_single_bad_scenario_is_one_line_and_exit_2(
+    tmp_path: Path, override: dict[str, object], field: str, limit: str
+) -> None:
     f = tmp_path / "s.json"
     f.write_text(json.dumps(scenario_dict(**override)))
     proc = run(["plan", "--scenario", str(f)])

@@ -28,8 +28,13 @@ TIMEOUT_S = 120  # generous: a refused scenario answers in well under a second, 
 
 
 def run(args: list[str], stdin: bytes | None = None) -> subprocess.CompletedProcess[bytes]:
-    return subprocess.run(COMPANION + args, input=stdin, capture_output=True, timeout=TIMEOUT_S,
-                          env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    return subprocess.run(
+        COMPANION + args,
+        input=stdin,
+        capture_output=True,
+        timeout=TIMEOUT_S,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
+    )
 
 
 def good_line(ident: str) -> bytes:
@@ -42,15 +47,34 @@ ROWS: list[tuple[str, bytes, tuple[str, ...]]] = [
     ("deep nesting (issue row)", DEEP, ("scenario", "65536 bytes")),
     ("deep nesting under the size limit", b"[" * 5000 + b"]" * 5000, ("scenario", "nested 5000 deep", "8")),
     ("not UTF-8", b'{"id": "caf\xe9"}', ("scenario", "not UTF-8", "0xe9", "offset 11")),
-    ("circle.east_m = 1e300", json.dumps(scenario_dict(**{"circle.east_m": 1e300})).encode(), ("circle.east_m", "1e+07 m")),
-    ("accel_body_y_mps2 = [-1e9, 1e9]",
-     json.dumps(scenario_dict(**{"limits.accel_body_y_mps2": [-1e9, 1e9]})).encode(), ("limits.accel_body_y_mps2", "100 m/s^2")),
+    (
+        "circle.east_m = 1e300",
+        json.dumps(scenario_dict(**{"circle.east_m": 1e300})).encode(),
+        ("circle.east_m", "1e+07 m"),
+    ),
+    (
+        "accel_body_y_mps2 = [-1e9, 1e9]",
+        json.dumps(scenario_dict(**{"limits.accel_body_y_mps2": [-1e9, 1e9]})).encode(),
+        ("limits.accel_body_y_mps2", "100 m/s^2"),
+    ),
     # 1e6 m east of a start at (-250, 433): 998567 m to the circle, needing 998567/30 + 2 pi 500/20 s > 432 s
     ("circle.east_m = 1e6", json.dumps(scenario_dict(**{"circle.east_m": 1e6})).encode(), ("circle", "432 s")),
-    ("radius_m = 1e12", json.dumps(scenario_dict(**{"circle.radius_m": 1e12})).encode(), ("circle.radius_m", "1e+07 m")),
+    (
+        "radius_m = 1e12",
+        json.dumps(scenario_dict(**{"circle.radius_m": 1e12})).encode(),
+        ("circle.radius_m", "1e+07 m"),
+    ),
     ("unknown key cots", json.dumps(scenario_dict(cots="time")).encode(), ("cots", "unknown key")),
-    ("unknown nested key", json.dumps(scenario_dict(**{"limits.r_min": 500})).encode(), ("limits.r_min", "unknown key")),
-    ("integer too large for a float", json.dumps(scenario_dict(**{"start.north_m": 10**400})).encode(), ("start.north_m", "finite")),
+    (
+        "unknown nested key",
+        json.dumps(scenario_dict(**{"limits.r_min": 500})).encode(),
+        ("limits.r_min", "unknown key"),
+    ),
+    (
+        "integer too large for a float",
+        json.dumps(scenario_dict(**{"start.north_m": 10**400})).encode(),
+        ("start.north_m", "finite"),
+    ),
 ]
 
 
@@ -127,10 +151,24 @@ HOSTILE_VALUES = st.recursive(
     max_leaves=6,
 )
 FIELDS = [
-    "start.north_m", "start.east_m", "start.v_north_mps", "start.v_east_mps",
-    "circle.north_m", "circle.east_m", "circle.radius_m", "circle.direction",
-    "limits.v_min_mps", "limits.v_max_mps", "limits.accel_body_x_mps2", "limits.accel_body_y_mps2", "limits.r_min_m",
-    "cost", "id", "target", "start", "limits",
+    "start.north_m",
+    "start.east_m",
+    "start.v_north_mps",
+    "start.v_east_mps",
+    "circle.north_m",
+    "circle.east_m",
+    "circle.radius_m",
+    "circle.direction",
+    "limits.v_min_mps",
+    "limits.v_max_mps",
+    "limits.accel_body_x_mps2",
+    "limits.accel_body_y_mps2",
+    "limits.r_min_m",
+    "cost",
+    "id",
+    "target",
+    "start",
+    "limits",
 ]
 
 
@@ -173,7 +211,9 @@ def test_random_bytes_never_raise(raw: bytes) -> None:
     assert r.error is None or (r.bad_input and "\n" not in r.error)
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 @given(st.lists(hostile_scenarios(), min_size=6, max_size=6))
 def test_cli_batch_of_hostile_scenarios_answers_every_line(tmp_path: Path, batch: list[dict[str, object]]) -> None:
     """As a subprocess under a timeout: every line gets a plan line, every error is one line, no traceback."""

@@ -46,11 +46,15 @@ def _valid_frames() -> list[bytes]:
 
 
 FRAMES = _valid_frames()
-chunks = st.lists(st.binary(max_size=300) | st.sampled_from(FRAMES)
-                  | st.sampled_from(FRAMES).flatmap(lambda f: st.integers(1, len(f) - 1).map(lambda n: f[:n]))
-                  | st.sampled_from(FRAMES).flatmap(lambda f: st.binary(min_size=1, max_size=4).map(
-                      lambda junk: f[:10] + junk + f[10:])),
-                  max_size=12)
+chunks = st.lists(
+    st.binary(max_size=300)
+    | st.sampled_from(FRAMES)
+    | st.sampled_from(FRAMES).flatmap(lambda f: st.integers(1, len(f) - 1).map(lambda n: f[:n]))
+    | st.sampled_from(FRAMES).flatmap(
+        lambda f: st.binary(min_size=1, max_size=4).map(lambda junk: f[:10] + junk + f[10:])
+    ),
+    max_size=12,
+)
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])

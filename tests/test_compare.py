@@ -18,8 +18,12 @@ COMPANION = [sys.executable, "-m", "companion"]
 
 
 def _run(args: list[str], tmp_path: Path, timeout_s: float = 240.0) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, MPLBACKEND="Agg", XDG_CACHE_HOME=str(tmp_path / "cache"), XDG_CONFIG_HOME=str(tmp_path / "config"))
-    return subprocess.run([*COMPANION, "compare", *args], capture_output=True, text=True, timeout=timeout_s, env=env, check=False)
+    env = dict(
+        os.environ, MPLBACKEND="Agg", XDG_CACHE_HOME=str(tmp_path / "cache"), XDG_CONFIG_HOME=str(tmp_path / "config")
+    )
+    return subprocess.run(
+        [*COMPANION, "compare", *args], capture_output=True, text=True, timeout=timeout_s, env=env, check=False
+    )
 
 
 def _rows(path: Path) -> list[dict[str, str]]:

@@ -13,8 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_example_file_is_generated_from_the_declaration() -> None:
-    assert (ROOT / "deploy" / "companion.toml").read_text(encoding="utf-8") == example_toml(), \
-        "run tools/gen_config.py"
+    assert (ROOT / "deploy" / "companion.toml").read_text(encoding="utf-8") == example_toml(), "run tools/gen_config.py"
 
 
 def test_the_docs_table_is_generated_from_the_declaration() -> None:

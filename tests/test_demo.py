@@ -17,8 +17,13 @@ def test_demo_flies_the_thesis_transfer(tmp_path: Path) -> None:
     summary = tmp_path / "summary.json"
     rrd = tmp_path / "demo.rrd"
     # lockstep (the default): the verdict cannot depend on how busy the machine is; progress lines on stderr
-    proc = subprocess.run([str(COMPANION), "demo", "--progress", "--summary-json", str(summary),
-                           "--record", str(rrd)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    proc = subprocess.run(
+        [str(COMPANION), "demo", "--progress", "--summary-json", str(summary), "--record", str(rrd)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "companion demo: transfer OK" in proc.stdout
@@ -26,8 +31,14 @@ def test_demo_flies_the_thesis_transfer(tmp_path: Path) -> None:
     progress = [line for line in proc.stderr.splitlines() if line.startswith("companion demo: t ")]
     assert progress and any("OFFBOARD" in line and "from the asked circle" in line for line in progress)
     s = json.loads(summary.read_text())
-    for key in ("planned_length_m", "flown_length_m", "arrival_radius_error_m", "solve_time_ms",
-                "setpoint_interval_ms", "recording"):
+    for key in (
+        "planned_length_m",
+        "flown_length_m",
+        "arrival_radius_error_m",
+        "solve_time_ms",
+        "setpoint_interval_ms",
+        "recording",
+    ):
         assert s[key] is not None, key
     assert set(s["setpoint_interval_ms"]) >= {"p50", "p99", "max"}
     assert s["arrival_radius_error_m"] < 10.0
@@ -37,7 +48,9 @@ def test_demo_flies_the_thesis_transfer(tmp_path: Path) -> None:
     assert s["recording"] == str(rrd) and rrd.exists() and rrd.stat().st_size > 0
 
 
-@pytest.mark.parametrize(("args", "key"), [(["--speedup", "0"], "--speedup"), (["--exit-angle", "nan"], "--exit-angle")])
+@pytest.mark.parametrize(
+    ("args", "key"), [(["--speedup", "0"], "--speedup"), (["--exit-angle", "nan"], "--exit-angle")]
+)
 def test_demo_refuses_bad_arguments_in_one_line(args: list[str], key: str) -> None:
     proc = subprocess.run([str(COMPANION), "demo", *args], capture_output=True, text=True, timeout=30)
     assert proc.returncode == 2
@@ -50,9 +63,26 @@ def test_copter_demo_is_judged_by_tracking(tmp_path: Path, flavor: str) -> None:
     """`companion demo --vehicle copter`: limits read from the autopilot, the transfer judged by cross-track error
     and lag (issue 10 rows 2, 4, 5), taken from a hover (the planner plans from rest)."""
     summary = tmp_path / "summary.json"
-    proc = subprocess.run([str(COMPANION), "demo", "--vehicle", "copter", "--flavor", flavor, "--speedup", "4",
-                           "--summary-json", str(summary), "--record", ""],
-                          capture_output=True, text=True, timeout=400, cwd=tmp_path)
+    proc = subprocess.run(
+        [
+            str(COMPANION),
+            "demo",
+            "--vehicle",
+            "copter",
+            "--flavor",
+            flavor,
+            "--speedup",
+            "4",
+            "--summary-json",
+            str(summary),
+            "--record",
+            "",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=400,
+        cwd=tmp_path,
+    )
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     s = json.loads(summary.read_text())

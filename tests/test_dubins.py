@@ -45,7 +45,9 @@ def test_already_on_circle_costs_nothing() -> None:
 
 @settings(max_examples=200, deadline=None)
 @given(coords, coords, angles, coords, coords, angles, st.floats(50.0, 800.0))
-def test_dubins_path_reaches_its_goal(n0: float, e0: float, h0: float, n1: float, e1: float, h1: float, r: float) -> None:
+def test_dubins_path_reaches_its_goal(
+    n0: float, e0: float, h0: float, n1: float, e1: float, h1: float, r: float
+) -> None:
     path = dubins_path((n0, e0), h0, (n1, e1), h1, r)
     end, heading = path.end_pose()
     assert np.allclose(end, (n1, e1), atol=1e-6 * max(1.0, r))
@@ -56,7 +58,9 @@ def test_dubins_path_reaches_its_goal(n0: float, e0: float, h0: float, n1: float
 
 
 @settings(max_examples=60, deadline=None)
-@given(coords, coords, angles, coords, coords, st.floats(1.0, 3.0), st.floats(50.0, 500.0), st.sampled_from(["cw", "ccw"]))
+@given(
+    coords, coords, angles, coords, coords, st.floats(1.0, 3.0), st.floats(50.0, 500.0), st.sampled_from(["cw", "ccw"])
+)
 def test_shortest_path_to_circle_is_no_longer_than_any_arrival(
     n0: float, e0: float, h0: float, cn: float, ce: float, k: float, r: float, direction: str
 ) -> None:

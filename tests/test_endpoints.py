@@ -22,8 +22,10 @@ from companion.errors import ConfigError
         ("tcpin:0.0.0.0:5760", Endpoint("tcpin", "0.0.0.0", 5760)),
         ("/dev/ttyAMA0,921600", Endpoint("serial", device="/dev/ttyAMA0", baud=921600)),
         ("/dev/ttyAMA0:921600", Endpoint("serial", device="/dev/ttyAMA0", baud=921600)),
-        ("/dev/serial/by-id/usb-ArduPilot_fmuv3-if00:115200",
-         Endpoint("serial", device="/dev/serial/by-id/usb-ArduPilot_fmuv3-if00", baud=115200)),
+        (
+            "/dev/serial/by-id/usb-ArduPilot_fmuv3-if00:115200",
+            Endpoint("serial", device="/dev/serial/by-id/usb-ArduPilot_fmuv3-if00", baud=115200),
+        ),
         # MAVSDK
         ("udpin://0.0.0.0:14540", Endpoint("udpin", "0.0.0.0", 14540)),
         ("udp://:14540", Endpoint("udpin", "0.0.0.0", 14540)),

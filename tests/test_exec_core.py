@@ -84,8 +84,11 @@ def test_a_px4_plane_is_planned_at_the_trim_airspeed_it_reads_from_the_autopilot
     r.feed(ParamValue(1, "FW_AIRSPD_TRIM", 22.0, 9))
     r.feed(ParamValue(1, "NPFG_PERIOD", 10.0, 9))  # other parameters change nothing
     assert r.core.cruise_mps == 22.0
-    assert not [o for o in r.core.on_heartbeat_timer(r.t)
-                if isinstance(o, SendParamRequestRead) and o.param_id == "FW_AIRSPD_TRIM"]  # answered
+    assert not [
+        o
+        for o in r.core.on_heartbeat_timer(r.t)
+        if isinstance(o, SendParamRequestRead) and o.param_id == "FW_AIRSPD_TRIM"
+    ]  # answered
     r.orbit()
     r.run(0.5)
     job = next(o for o in reversed(r.out) if isinstance(o, StartPlanning))

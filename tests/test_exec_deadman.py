@@ -34,8 +34,12 @@ def _listener() -> socket.socket:
 def test_the_process_releases_the_autopilot_when_its_parent_dies() -> None:
     with _listener() as sock:
         port = sock.getsockname()[1]
-        proc = subprocess.Popen([sys.executable, "-m", "companion.service._executors._deadman", "--timeout", "30"],
-                                stdin=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "companion.service._executors._deadman", "--timeout", "30"],
+            stdin=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         assert proc.stdin is not None
         proc.stdin.write(f"arm cafe 127.0.0.1:{port}\nkick\n")
         proc.stdin.flush()

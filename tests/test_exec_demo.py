@@ -17,9 +17,26 @@ COMPANION = Path(sys.executable).parent / "companion"
 @pytest.mark.parametrize("flavor", ["px4", "ardupilot"])
 def test_plane_demo_flies_the_thesis_transfer(flavor: str, tmp_path: Path) -> None:
     summary = tmp_path / "summary.json"
-    proc = subprocess.run([str(COMPANION), "demo", "--speedup", "10", "--flavor", flavor, "--vehicle", "plane",
-                           "--record", "", "--summary-json", str(summary)],
-                          capture_output=True, text=True, timeout=600, check=False)
+    proc = subprocess.run(
+        [
+            str(COMPANION),
+            "demo",
+            "--speedup",
+            "10",
+            "--flavor",
+            flavor,
+            "--vehicle",
+            "plane",
+            "--record",
+            "",
+            "--summary-json",
+            str(summary),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert f"companion demo: {flavor} plane" in proc.stdout and "transfer OK" in proc.stdout
     s = json.loads(summary.read_text())

@@ -47,8 +47,16 @@ def schedule_of(seg: PlanSegment, *, radius: float = 500.0, direction: str = "cw
 
 
 def vehicle(n: float, e: float, vn: float = 20.0, ve: float = 0.0) -> VehicleState:
-    return VehicleState(system_id=1, flavor="px4", kind="plane", armed=True, position_ned_m=(n, e, -100.0),
-                        velocity_ned_mps=(vn, ve, 0.0), position_s=0.0, home=HOME)
+    return VehicleState(
+        system_id=1,
+        flavor="px4",
+        kind="plane",
+        armed=True,
+        position_ned_m=(n, e, -100.0),
+        velocity_ned_mps=(vn, ve, 0.0),
+        position_s=0.0,
+        home=HOME,
+    )
 
 
 def inp(sched: Schedule, t: float, v: VehicleState, active: bool = True) -> ExecInput:
@@ -118,8 +126,7 @@ def test_px4_recovers_the_circles_radius_from_the_setpoint_on_the_circle() -> No
 
 def test_px4_lookahead_sends_position_only_further_along() -> None:
     sched = schedule_of(straight_plan())
-    step = Px4FixedWingExecutor(strategy="lookahead", lookahead_m=60.0).step(inp(sched, 15.0, vehicle(60.0, 4.0)),
-                                                                            None)
+    step = Px4FixedWingExecutor(strategy="lookahead", lookahead_m=60.0).step(inp(sched, 15.0, vehicle(60.0, 4.0)), None)
     (cmd,) = step.commands
     assert cmd.type_mask == 0x0DF8  # waypoint mode: PX4 flies straight at the point
     assert cmd.position_ned_m == pytest.approx((120.0, 0.0, -100.0))
@@ -231,8 +238,9 @@ def test_fixed_wings_are_planned_at_the_speed_they_will_fly() -> None:
     assert v == 20.0 and (slow.v_min_mps, slow.v_max_mps) == (20.0, 20.5)
     _, v = planning_limits(lim, flavor="ardupilot", kind="plane", cruise_mps=None)
     assert v == 20.0
-    copter = VehicleLimits(v_min_mps=0.0, v_max_mps=10.0, accel_body_x_mps2=(-2, 2), accel_body_y_mps2=(-2, 2),
-                           r_min_m=0.0)
+    copter = VehicleLimits(
+        v_min_mps=0.0, v_max_mps=10.0, accel_body_x_mps2=(-2, 2), accel_body_y_mps2=(-2, 2), r_min_m=0.0
+    )
     assert planning_limits(copter, flavor="px4", kind="copter", cruise_mps=5.0) == (copter, None)
 
 

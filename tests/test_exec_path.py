@@ -81,8 +81,13 @@ def test_the_window_keeps_progress_from_jumping_to_a_nearby_part_of_the_path() -
     # north 100 m, a 10 m half-turn to the right, then south 100 m at 20 m east: a hairpin
     north = straight(20.0, 0.0, n=5)
     turn = arc(10.0, 20.0, "cw", n=20, dt=math.pi * 10.0 / 20.0 / 20.0)
-    p = np.vstack([north.p_ne_m[:-1], turn.p_ne_m[:-1] + np.array([100.0, 0.0]),
-                   np.stack([100.0 - 20.0 * np.arange(6), np.full(6, 20.0)], axis=1)])
+    p = np.vstack(
+        [
+            north.p_ne_m[:-1],
+            turn.p_ne_m[:-1] + np.array([100.0, 0.0]),
+            np.stack([100.0 - 20.0 * np.arange(6), np.full(6, 20.0)], axis=1),
+        ]
+    )
     seg = PlanSegment(0.0, np.arange(len(p)) * 1.0, p, np.gradient(p, axis=0), np.zeros_like(p), -100.0)
     path = sample_segment(seg, substeps=1)
     q = (50.0, 12.0)  # 12 m right of the way out, 8 m left of the way back

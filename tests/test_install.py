@@ -43,8 +43,13 @@ def test_mavsdk_and_matplotlib_are_extras_not_runtime_dependencies() -> None:
 
 
 def _run_blocked(code: str, blocked: set[str]) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-c", BLOCK.format(blocked=blocked) + code], capture_output=True,
-                          text=True, timeout=300, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-c", BLOCK.format(blocked=blocked) + code],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
 
 
 def test_the_service_and_planner_run_without_mavsdk_or_matplotlib() -> None:
@@ -71,20 +76,26 @@ def test_report_without_matplotlib_says_which_extra_to_install(tmp_path: Path) -
 
 
 def test_install_service_points_the_unit_at_this_installation() -> None:
-    r = subprocess.run([sys.executable, "-m", "companion", "install-service", "--config-dir", "/etc/x"],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "companion", "install-service", "--config-dir", "/etc/x"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr
     exec_start = next(line for line in r.stdout.splitlines() if line.startswith("ExecStart="))
     assert exec_start == f"ExecStart={Path(sys.executable).parent / 'companion'} run --config /etc/x/companion.toml"
     # everything else is the unit in deploy/
     shipped = (ROOT / "deploy" / "companion.service").read_text(encoding="utf-8").splitlines()
     assert [x for x in r.stdout.splitlines() if not x.startswith(("ExecStart=", "Documentation="))] == [
-        x for x in shipped if not x.startswith(("ExecStart=", "Documentation="))]
+        x for x in shipped if not x.startswith(("ExecStart=", "Documentation="))
+    ]
 
 
 def test_render_unit_replaces_only_the_command_line() -> None:
-    out = render_unit("[Service]\nExecStart=/opt/x run\nUser=companion\n", exe=Path("/usr/bin/companion"),
-                      config_dir="/etc/c/")
+    out = render_unit(
+        "[Service]\nExecStart=/opt/x run\nUser=companion\n", exe=Path("/usr/bin/companion"), config_dir="/etc/c/"
+    )
     assert out == "[Service]\nExecStart=/usr/bin/companion run --config /etc/c/companion.toml\nUser=companion\n"
 
 

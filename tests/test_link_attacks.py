@@ -33,8 +33,8 @@ async def _attack(fl, kind: str, seconds: float = ATTACK_S) -> tuple[dict[str, i
     before = svc.link_counters()
     t0 = svc.now_s()
     proc = await asyncio.create_subprocess_exec(
-        sys.executable, ATTACKER, kind, "127.0.0.1", str(fl.comp[0][1]), str(seconds),
-        stdout=asyncio.subprocess.PIPE)
+        sys.executable, ATTACKER, kind, "127.0.0.1", str(fl.comp[0][1]), str(seconds), stdout=asyncio.subprocess.PIPE
+    )
     out, _ = await proc.communicate()
     t1 = svc.now_s()
     times = [t for _, t in svc.setpoint_times_s if t0 + 0.3 <= t <= t1 - 0.3]
@@ -44,23 +44,37 @@ async def _attack(fl, kind: str, seconds: float = ATTACK_S) -> tuple[dict[str, i
 
 
 async def test_attacks_of_issue_11_do_not_take_control_away() -> None:
-    async with flight(flavor="px4", vehicle="plane", speedup=1.0, planner="companion.baselines:plan_dubins",
-                      latency_min_s=2.0, latency_factor=1.0, latency_margin_s=0.5) as fl:
+    async with flight(
+        flavor="px4",
+        vehicle="plane",
+        speedup=1.0,
+        planner="companion.baselines:plan_dubins",
+        latency_min_s=2.0,
+        latency_factor=1.0,
+        latency_margin_s=0.5,
+    ) as fl:
         core, svc = fl.core, fl.service
         await takeoff(fl, altitude_m=40.0)
         assert await request_orbit(fl, (0.0, TARGET_EAST_M), R_M, direction="cw") == 0
         await _until(lambda: core.state is ControlState.ACTIVE, 20.0, "the companion in control")
         home = core.vehicle.home
         figures: dict[str, tuple[float, float]] = {}
-        for kind, counter in (("ff", "junk_datagrams"), ("junk", "junk_datagrams"), ("ports16", "peers_refused"),
-                              ("orbit", "refusals_dropped"), ("spoof", "spoofed_state")):
+        for kind, counter in (
+            ("ff", "junk_datagrams"),
+            ("junk", "junk_datagrams"),
+            ("ports16", "peers_refused"),
+            ("orbit", "refusals_dropped"),
+            ("spoof", "spoofed_state"),
+        ):
             for attempt in range(2):  # a second try only if the machine, not the attack, moved the timing
                 _, _, base, _ = await _attack(fl, "none", 2.0)
                 before, after, p99, said = await _attack(fl, kind)
                 limit_ms = max(P99_LIMIT_MS, base + 25.0)
-                print(f"attack {kind} (try {attempt + 1}): setpoint interval p99 {p99:.1f} ms (just before, with "
-                      f"no attack: {base:.1f} ms; bar {limit_ms:.1f} ms); {counter} "
-                      f"+{after[counter] - before[counter]}; attacker {said}")
+                print(
+                    f"attack {kind} (try {attempt + 1}): setpoint interval p99 {p99:.1f} ms (just before, with "
+                    f"no attack: {base:.1f} ms; bar {limit_ms:.1f} ms); {counter} "
+                    f"+{after[counter] - before[counter]}; attacker {said}"
+                )
                 assert core.state is ControlState.ACTIVE, (kind, [e.text for e in svc.events[-8:]])
                 assert after[counter] > before[counter], (kind, before, after)
                 if p99 <= limit_ms:
@@ -73,6 +87,8 @@ async def test_attacks_of_issue_11_do_not_take_control_away() -> None:
             if kind == "spoof":
                 assert core.vehicle.home == home and core.vehicle.mode == "OFFBOARD"
         assert "link refused" in svc.status_line()
-        print("setpoint interval p99 during each attack / just before it (ms):",
-              {k: (round(a, 1), round(b, 1)) for k, (a, b) in figures.items()})
+        print(
+            "setpoint interval p99 during each attack / just before it (ms):",
+            {k: (round(a, 1), round(b, 1)) for k, (a, b) in figures.items()},
+        )
         print("counters:", svc.link_counters())

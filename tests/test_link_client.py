@@ -19,19 +19,20 @@ def test_bind_is_loopback_only_when_every_peer_is_loopback() -> None:
     assert local_bind_address([("127.0.0.1", 1), ("10.0.0.2", 2)]) == ("0.0.0.0", 0)
 
 
-async def test_a_send_error_is_reported_not_hidden(monkeypatch: pytest.MonkeyPatch,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
+async def test_a_send_error_is_reported_not_hidden(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     # reproduce the old bind (loopback) towards another host: the kernel refuses the send (EINVAL) locally,
     # so nothing leaves this machine; the user must see why instead of "no answer"
     monkeypatch.setattr(client_mod, "local_bind_address", lambda peers: ("127.0.0.1", 0))
-    rc = await send_to_companion(("10.255.255.1", 14540), 193, (0.0,), frame=None, x=0, y=0, sysid=1,
-                                 timeout_s=0.3, what="stop")
+    rc = await send_to_companion(
+        ("10.255.255.1", 14540), 193, (0.0,), frame=None, x=0, y=0, sysid=1, timeout_s=0.3, what="stop"
+    )
     err = capsys.readouterr().err
     assert rc == 1 and "cannot send to 10.255.255.1:14540" in err and "no answer" not in err
 
 
-async def test_client_reports_the_result_it_got_when_the_first_ack_is_lost(
-        capsys: pytest.CaptureFixture[str]) -> None:
+async def test_client_reports_the_result_it_got_when_the_first_ack_is_lost(capsys: pytest.CaptureFixture[str]) -> None:
     """A relay between `companion stop` and the real service drops the first COMMAND_ACK: the client resends,
     the service answers the resend with the same result (and says so), the client prints it."""
     from pymavlink.dialects.v20 import common as mavlink
@@ -39,8 +40,11 @@ async def test_client_reports_the_result_it_got_when_the_first_ack_is_lost(
     from companion.service import CompanionService, ServiceConfig
     from companion.service._sdnotify import SdNotifier
 
-    svc = CompanionService(ServiceConfig(endpoint="udpin:127.0.0.1:0"), planner="companion.baselines:plan_dubins",
-                           notifier=SdNotifier(None))
+    svc = CompanionService(
+        ServiceConfig(endpoint="udpin:127.0.0.1:0"),
+        planner="companion.baselines:plan_dubins",
+        notifier=SdNotifier(None),
+    )
     await svc.start()
     loop = asyncio.get_running_loop()
     parser = mavlink.MAVLink(None)
@@ -64,8 +68,17 @@ async def test_client_reports_the_result_it_got_when_the_first_ack_is_lost(
 
     relay_tr, _ = await loop.create_datagram_endpoint(Relay, local_addr=("127.0.0.1", 0))
     try:
-        rc = await send_to_companion(("127.0.0.1", relay_tr.get_extra_info("sockname")[1]), 193, (0.0,),
-                                     frame=None, x=0, y=0, sysid=1, timeout_s=3.0, what="stop")
+        rc = await send_to_companion(
+            ("127.0.0.1", relay_tr.get_extra_info("sockname")[1]),
+            193,
+            (0.0,),
+            frame=None,
+            x=0,
+            y=0,
+            sysid=1,
+            timeout_s=3.0,
+            what="stop",
+        )
     finally:
         relay_tr.close()
         await svc.shutdown("test over")

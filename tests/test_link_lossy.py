@@ -59,10 +59,20 @@ async def test_a_lost_do_set_mode_is_resent_and_control_is_taken() -> None:
         relay = _DropFirstSetMode(sim.bound_ports[0])
         rtr, _ = await loop.create_datagram_endpoint(lambda: relay, local_addr=("127.0.0.1", 0))
         svc = CompanionService(
-            ServiceConfig(endpoint=f"udpout:127.0.0.1:{rtr.get_extra_info('sockname')[1]}", speedup=K,
-                          default_speed_mps=20.0, latency_min_s=3.0, latency_factor=1.0, latency_margin_s=0.5,
-                          position_timeout_s=5.0, heartbeat_timeout_s=10.0, mode_switch_timeout_s=10.0),
-            planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
+            ServiceConfig(
+                endpoint=f"udpout:127.0.0.1:{rtr.get_extra_info('sockname')[1]}",
+                speedup=K,
+                default_speed_mps=20.0,
+                latency_min_s=3.0,
+                latency_factor=1.0,
+                latency_margin_s=0.5,
+                position_timeout_s=5.0,
+                heartbeat_timeout_s=10.0,
+                mode_switch_timeout_s=10.0,
+            ),
+            planner="companion.baselines:plan_dubins",
+            notifier=SdNotifier(None),
+        )
         gcs = GcsClient()
         try:
             await svc.start()
@@ -72,8 +82,11 @@ async def test_a_lost_do_set_mode_is_resent_and_control_is_taken() -> None:
             await gcs.set_param("COM_OF_LOSS_T", 5.0, peers=fl.sim)
             await takeoff(fl, altitude_m=40.0)
             assert await request_orbit(fl, (0.0, TARGET_EAST_M), R_M, direction="cw") == 0
-            await _until(lambda: svc.core.state is not ControlState.PLANNING and
-                         svc.core.state is not ControlState.STARTING, 30.0, "the mode change")
+            await _until(
+                lambda: svc.core.state is not ControlState.PLANNING and svc.core.state is not ControlState.STARTING,
+                30.0,
+                "the mode change",
+            )
             assert svc.core.state is ControlState.ACTIVE, [e.text for e in svc.events[-8:]]
             t_stop = svc.now_s()
             assert await gcs.command(191, 193, (0.0,), peers=fl.comp) == 0  # companion stop

@@ -85,8 +85,11 @@ async def test_companion_sequence_seen_by_the_simulator_over_loopback() -> None:
     cfg = AutopilotConfig(flavor="px4", vehicle=VehicleConfig(kind="plane", limits=default_limits("plane")))
     async with Simulator(cfg, ["udpin:127.0.0.1:0"], clock=ScaledClock(20.0)) as sim:
         port = sim.bound_ports[0]
-        svc = CompanionService(ServiceConfig(endpoint=f"udpout:127.0.0.1:{port}", speedup=20.0),
-                               planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
+        svc = CompanionService(
+            ServiceConfig(endpoint=f"udpout:127.0.0.1:{port}", speedup=20.0),
+            planner="companion.baselines:plan_dubins",
+            notifier=SdNotifier(None),
+        )
         gcs = GcsClient()
         await svc.start()
         comp = ("127.0.0.1", svc.transport.local_port)  # type: ignore[attr-defined]
@@ -97,8 +100,12 @@ async def test_companion_sequence_seen_by_the_simulator_over_loopback() -> None:
             deadline = asyncio.get_running_loop().time() + 10.0
             while asyncio.get_running_loop().time() < deadline:
                 comps = {k: v for rx in sim.link_stats().values() for k, v in rx.components.items()}
-                if comps.get((1, 191)) and comps[(1, 191)].received >= 40 and comps.get((255, 190)) and \
-                        comps[(255, 190)].received >= 20:
+                if (
+                    comps.get((1, 191))
+                    and comps[(1, 191)].received >= 40
+                    and comps.get((255, 190))
+                    and comps[(255, 190)].received >= 20
+                ):
                     break
                 await asyncio.sleep(0.05)
         finally:

@@ -57,7 +57,7 @@ def test_signature_is_the_specs_sha256_and_checks_pass_for_a_good_frame() -> Non
     assert frame[2] & 1  # MAVLINK_IFLAG_SIGNED
     assert hashlib.sha256(KEY + frame[:-6]).digest()[:6] == frame[-6:]
     codec = MavlinkCodec(system_id=1, component_id=191, signing=Signing(KEY, wall_ticks=10**12))
-    (ev, meta), = _decode(codec, codec.new_parser(), frame)
+    ((ev, meta),) = _decode(codec, codec.new_parser(), frame)
     assert isinstance(ev, CommandRequest) and meta.signed  # type: ignore[attr-defined]
 
 
@@ -66,8 +66,11 @@ def test_unsigned_wrongly_signed_and_replayed_frames_are_not_signed_and_counted(
     signing = Signing(KEY, wall_ticks=t0)
     codec = MavlinkCodec(system_id=1, component_id=191, signing=signing)
     a, b = codec.new_parser(), codec.new_parser()  # two peers share one replay table
-    unsigned = bytes(mavlink.MAVLink_command_long_message(1, 191, 193, 0, 0, 0, 0, 0, 0, 0, 0)
-                     .pack(mavlink.MAVLink(None, srcSystem=255, srcComponent=190)))
+    unsigned = bytes(
+        mavlink.MAVLink_command_long_message(1, 191, 193, 0, 0, 0, 0, 0, 0, 0, 0).pack(
+            mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        )
+    )
     good = _signed_frame(KEY, t0 + 5)
     results = [_decode(codec, a, f)[0][1].signed for f in (unsigned, _signed_frame(OTHER_KEY, t0 + 1), good)]  # type: ignore[attr-defined]
     assert results == [False, False, True]
@@ -136,13 +139,27 @@ def test_key_file_rules(tmp_path: Path) -> None:
 
 def test_keygen_cli_and_a_refused_key_file_exit_2(tmp_path: Path) -> None:
     path = tmp_path / "signing.key"
-    r = subprocess.run([sys.executable, "-m", "companion", "keygen", str(path)], capture_output=True, text=True,
-                       timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "companion", "keygen", str(path)], capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 0, r.stderr
     assert os.stat(path).st_mode & 0o777 == 0o600 and len(path.read_text().strip()) == 64
     os.chmod(path, 0o644)
-    r = subprocess.run([sys.executable, "-m", "companion", "stop", "--endpoint", "udpout:127.0.0.1:9",
-                        "--signing-key-file", str(path)], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "companion",
+            "stop",
+            "--endpoint",
+            "udpout:127.0.0.1:9",
+            "--signing-key-file",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "0600 or stricter" in r.stderr and "Traceback" not in r.stderr
 
 
@@ -174,21 +191,43 @@ async def test_signed_orbit_end_to_end_against_a_simulator_that_requires_signing
         before = svc.link_counters()
         # the attack of the table: DO_ORBIT, FOLLOW_TARGET and stop claiming system id 255, unsigned
         atk = await asyncio.create_subprocess_exec(
-            sys.executable, str(Path(__file__).with_name("_attacker.py")), "claim255", "127.0.0.1",
-            str(fl.comp[0][1]), "1.0", stdout=asyncio.subprocess.PIPE)
+            sys.executable,
+            str(Path(__file__).with_name("_attacker.py")),
+            "claim255",
+            "127.0.0.1",
+            str(fl.comp[0][1]),
+            "1.0",
+            stdout=asyncio.subprocess.PIPE,
+        )
         said, _ = await atk.communicate()
         assert b"received=0" in said  # never answered
         assert svc.link_counters()["unsigned_dropped"] >= before["unsigned_dropped"] + 50
         assert core.request is None
-        cli = [sys.executable, "-m", "companion", "orbit", "--endpoint", f"udpout:127.0.0.1:{fl.comp[0][1]}",
-               "--local", f"0,{TARGET_EAST_M}", "--radius", str(R_M), "--direction", "cw", "--timeout", "2"]
-        r = await asyncio.create_subprocess_exec(*cli, "--signing-key-file", str(wrong),
-                                                 stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+        cli = [
+            sys.executable,
+            "-m",
+            "companion",
+            "orbit",
+            "--endpoint",
+            f"udpout:127.0.0.1:{fl.comp[0][1]}",
+            "--local",
+            f"0,{TARGET_EAST_M}",
+            "--radius",
+            str(R_M),
+            "--direction",
+            "cw",
+            "--timeout",
+            "2",
+        ]
+        r = await asyncio.create_subprocess_exec(
+            *cli, "--signing-key-file", str(wrong), stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE
+        )
         _, err = await r.communicate()
         assert r.returncode == 1 and b"no answer" in err and core.request is None
         assert svc.link_counters()["signed_bad"] > before.get("signed_bad", 0)
-        r = await asyncio.create_subprocess_exec(*cli, "--signing-key-file", str(key),
-                                                 stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+        r = await asyncio.create_subprocess_exec(
+            *cli, "--signing-key-file", str(key), stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE
+        )
         out, err = await r.communicate()
         assert r.returncode == 0 and b"ACCEPTED" in out, (out, err)
         try:
@@ -225,19 +264,46 @@ async def _signed_flight(key_file: str, tmp: Path):  # type: ignore[no-untyped-d
     lim = tmp / "limits.json"
     lim.write_text(json.dumps(DEFAULT_THESIS_LIMITS.to_dict()))
     proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "sitl_bridge", "sim", "--flavor", "px4", "--vehicle", "plane", "--speedup", str(k),
-        "--limits", str(lim), "--endpoint", "udpin:127.0.0.1:0", "--signing-key-file", key_file,
-        "--require-signing", stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+        sys.executable,
+        "-m",
+        "sitl_bridge",
+        "sim",
+        "--flavor",
+        "px4",
+        "--vehicle",
+        "plane",
+        "--speedup",
+        str(k),
+        "--limits",
+        str(lim),
+        "--endpoint",
+        "udpin:127.0.0.1:0",
+        "--signing-key-file",
+        key_file,
+        "--require-signing",
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
+    )
     assert proc.stdout is not None
     line = (await asyncio.wait_for(proc.stdout.readline(), 20.0)).decode()
     m = re.search(r"local_ports=(\d+)", line)
     assert m and "signing=required" in line, line
     port = int(m.group(1))
-    cfg = ServiceConfig(endpoint=f"udpout:127.0.0.1:{port}", speedup=k, limits=DEFAULT_THESIS_LIMITS,
-                        default_speed_mps=SPEED, latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
-                        position_timeout_s=5.0, heartbeat_timeout_s=10.0, mode_switch_timeout_s=10.0,
-                        signing_key_file=key_file,
-                        require_signed=True, timestamp_file=str(tmp / "ts"))
+    cfg = ServiceConfig(
+        endpoint=f"udpout:127.0.0.1:{port}",
+        speedup=k,
+        limits=DEFAULT_THESIS_LIMITS,
+        default_speed_mps=SPEED,
+        latency_min_s=3.0,
+        latency_factor=1.5,
+        latency_margin_s=1.0,
+        position_timeout_s=5.0,
+        heartbeat_timeout_s=10.0,
+        mode_switch_timeout_s=10.0,
+        signing_key_file=key_file,
+        require_signed=True,
+        timestamp_file=str(tmp / "ts"),
+    )
     service = CompanionService(cfg, planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
     gcs = GcsClient(signing=Signing(load_key(key_file), link_id=1))
     try:

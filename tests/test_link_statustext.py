@@ -75,11 +75,12 @@ async def test_a_long_refusal_reaches_the_simulator_and_a_gcs_whole() -> None:
             while svc.peer_table.pinned is None or len(svc.peer_table.broadcast_addresses()) < 2:
                 assert loop.time() < deadline, "no autopilot and GCS on the link"
                 await asyncio.sleep(0.05)
-            text = LONG[len("companion: "):]
+            text = LONG[len("companion: ") :]
             svc._apply(svc.core._say(4, "warn", "plan", text), svc.now_s())
             for _ in range(100):  # a second at most
-                if any(t == LONG for *_, t in sim.autopilot.codec.statustexts_in) and \
-                        any(t == LONG for *_, t in gcs.tm.statustexts):
+                if any(t == LONG for *_, t in sim.autopilot.codec.statustexts_in) and any(
+                    t == LONG for *_, t in gcs.tm.statustexts
+                ):
                     break
                 await asyncio.sleep(0.01)
         finally:

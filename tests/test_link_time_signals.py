@@ -49,12 +49,27 @@ def test_the_track_is_in_vehicle_time_and_order_whatever_the_arrival_order() -> 
     assert svc.core.vehicle.reports_dropped == 3
 
 
-@pytest.mark.parametrize(("sig", "said"), [(signal.SIGHUP, "SIGHUP: stopping"),
-                                           (signal.SIGINT, "SIGINT (Ctrl-C): stopping")])
+@pytest.mark.parametrize(
+    ("sig", "said"), [(signal.SIGHUP, "SIGHUP: stopping"), (signal.SIGINT, "SIGINT (Ctrl-C): stopping")]
+)
 def test_sighup_and_sigint_take_the_graceful_path(sig: int, said: str) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "companion", "run", "--endpoint", "udpin:127.0.0.1:0",
-                             "--planner", "companion.baselines:plan_dubins", "--record", ""],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "companion",
+            "run",
+            "--endpoint",
+            "udpin:127.0.0.1:0",
+            "--planner",
+            "companion.baselines:plan_dubins",
+            "--record",
+            "",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert proc.stderr is not None
         deadline = time.monotonic() + 30.0

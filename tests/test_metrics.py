@@ -21,15 +21,27 @@ def _track(offset_m: float = 0.0, dt: float = 0.1) -> dict:  # type: ignore[type
     t2 = np.arange(50.0, 250.0 + dt / 2, dt)
     phi = 20.0 / 500.0 * (t2 - 50.0)
     r = 500.0 + offset_m
-    return {"t": np.concatenate([t1, t2]), "n": np.concatenate([n1, r * np.cos(phi)]),
-            "e": np.concatenate([e1, r * np.sin(phi)])}
+    return {
+        "t": np.concatenate([t1, t2]),
+        "n": np.concatenate([n1, r * np.cos(phi)]),
+        "e": np.concatenate([e1, r * np.sin(phi)]),
+    }
 
 
 def test_known_lengths_and_radius_errors() -> None:
     tr = _track(offset_m=3.0)
-    s = flight_summary(track_t_s=tr["t"], track_north_m=tr["n"], track_east_m=tr["e"], t_plan_start_s=0.0,
-                       t_arrival_s=50.0, circle_centre_ne_m=(0.0, 0.0), circle_radius_m=500.0, planned_length_m=1000.0,
-                       setpoint_t_s=np.arange(0, 10, 0.05), solve_time_ms=12.0)
+    s = flight_summary(
+        track_t_s=tr["t"],
+        track_north_m=tr["n"],
+        track_east_m=tr["e"],
+        t_plan_start_s=0.0,
+        t_arrival_s=50.0,
+        circle_centre_ne_m=(0.0, 0.0),
+        circle_radius_m=500.0,
+        planned_length_m=1000.0,
+        setpoint_t_s=np.arange(0, 10, 0.05),
+        solve_time_ms=12.0,
+    )
     assert s["flown_length_m"] == pytest.approx(1000.0 + math.hypot(3.0, 2.0) - 2.0, abs=1e-6)  # the 3 m step out
     # the first sample after arrival jumps 3 m out: the error is 3 m over the whole lap
     assert s["arrival_radius_error_m"] == pytest.approx(3.0, abs=1e-6)
@@ -42,8 +54,16 @@ def test_known_lengths_and_radius_errors() -> None:
 
 def test_exact_track_has_no_errors() -> None:
     tr = _track()
-    s = flight_summary(track_t_s=tr["t"], track_north_m=tr["n"], track_east_m=tr["e"], t_plan_start_s=0.0,
-                       t_arrival_s=50.0, circle_centre_ne_m=(0.0, 0.0), circle_radius_m=500.0, planned_length_m=1000.0)
+    s = flight_summary(
+        track_t_s=tr["t"],
+        track_north_m=tr["n"],
+        track_east_m=tr["e"],
+        t_plan_start_s=0.0,
+        t_arrival_s=50.0,
+        circle_centre_ne_m=(0.0, 0.0),
+        circle_radius_m=500.0,
+        planned_length_m=1000.0,
+    )
     assert s["flown_length_m"] == pytest.approx(1000.0, abs=1e-6)
     assert s["length_error_pct"] == pytest.approx(0.0, abs=1e-6)
     assert s["arrival_radius_error_m"] == pytest.approx(0.0, abs=0.01)  # chords sit inside the circle by < 1 cm
@@ -51,8 +71,15 @@ def test_exact_track_has_no_errors() -> None:
 
 def test_incomplete_data_gives_none_not_a_guess() -> None:
     tr = _track()
-    s = flight_summary(track_t_s=tr["t"][:100], track_north_m=tr["n"][:100], track_east_m=tr["e"][:100],
-                       t_plan_start_s=0.0, t_arrival_s=50.0, circle_centre_ne_m=(0.0, 0.0), circle_radius_m=500.0)
+    s = flight_summary(
+        track_t_s=tr["t"][:100],
+        track_north_m=tr["n"][:100],
+        track_east_m=tr["e"][:100],
+        t_plan_start_s=0.0,
+        t_arrival_s=50.0,
+        circle_centre_ne_m=(0.0, 0.0),
+        circle_radius_m=500.0,
+    )
     assert s["flown_length_m"] is None and s["arrival_radius_error_m"] is None and s["planned_length_m"] is None
     assert s["lap_completed"] is False
     assert s["setpoint_interval_ms"] == {"p50": None, "p99": None, "max": None, "n": 0}
@@ -60,9 +87,17 @@ def test_incomplete_data_gives_none_not_a_guess() -> None:
 
 def test_intervals_only_within_a_session() -> None:
     t = [0.0, 0.05, 0.10, 5.0, 5.05]
-    s = flight_summary(track_t_s=[0, 1], track_north_m=[0, 0], track_east_m=[0, 1], t_plan_start_s=0,
-                       t_arrival_s=1, circle_centre_ne_m=(0, 0), circle_radius_m=1.0, setpoint_t_s=t,
-                       setpoint_session=[1, 1, 1, 2, 2])
+    s = flight_summary(
+        track_t_s=[0, 1],
+        track_north_m=[0, 0],
+        track_east_m=[0, 1],
+        t_plan_start_s=0,
+        t_arrival_s=1,
+        circle_centre_ne_m=(0, 0),
+        circle_radius_m=1.0,
+        setpoint_t_s=t,
+        setpoint_session=[1, 1, 1, 2, 2],
+    )
     assert s["setpoint_interval_ms"]["max"] == pytest.approx(50.0)
     assert s["setpoint_interval_ms"]["n"] == 3
 
@@ -88,9 +123,19 @@ def _lagged(tr: dict, lag_s: float) -> dict:  # type: ignore[type-arg]
 
 
 def _summary(track: dict, ref: dict) -> dict:  # type: ignore[type-arg]
-    return flight_summary(track_t_s=track["t"], track_north_m=track["n"], track_east_m=track["e"],
-                          t_plan_start_s=0.0, t_arrival_s=50.0, circle_centre_ne_m=(0.0, 0.0), circle_radius_m=500.0,
-                          planned_length_m=1000.0, ref_t_s=ref["t"], ref_north_m=ref["n"], ref_east_m=ref["e"])
+    return flight_summary(
+        track_t_s=track["t"],
+        track_north_m=track["n"],
+        track_east_m=track["e"],
+        t_plan_start_s=0.0,
+        t_arrival_s=50.0,
+        circle_centre_ne_m=(0.0, 0.0),
+        circle_radius_m=500.0,
+        planned_length_m=1000.0,
+        ref_t_s=ref["t"],
+        ref_north_m=ref["n"],
+        ref_east_m=ref["e"],
+    )
 
 
 def test_a_vehicle_one_second_behind_is_on_the_path_and_passes() -> None:

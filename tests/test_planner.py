@@ -146,7 +146,9 @@ def test_asymmetric_lateral_box_bound_uses_the_easier_side() -> None:
     # right turns (cw, body +y) are tighter than left ones: the bound must use the tighter radius
     from companion.dynamics import VehicleLimits
 
-    lim = VehicleLimits(v_min_mps=13.0, v_max_mps=26.0, accel_body_x_mps2=(-2.0, 2.0), accel_body_y_mps2=(-1.5, 2.0), r_min_m=100.0)
+    lim = VehicleLimits(
+        v_min_mps=13.0, v_max_mps=26.0, accel_body_x_mps2=(-2.0, 2.0), accel_body_y_mps2=(-1.5, 2.0), r_min_m=100.0
+    )
     assert lim.bound_turn_radius_m == pytest.approx(100.0)
     assert lim.turn_radius_for_m("ccw") == pytest.approx(13.0**2 / 1.5)
     sc = Scenario(
@@ -160,7 +162,12 @@ def test_asymmetric_lateral_box_bound_uses_the_easier_side() -> None:
     tight = dataclasses.replace(sc, circle=dataclasses.replace(sc.circle, radius_m=105.0))
     refused = plan_transfer(tight)
     assert refused.status == "infeasible" and "ccw" in refused.message
-    assert plan_transfer(dataclasses.replace(tight, circle=dataclasses.replace(tight.circle, direction="either"))).arrival_direction == "cw"
+    assert (
+        plan_transfer(
+            dataclasses.replace(tight, circle=dataclasses.replace(tight.circle, direction="either"))
+        ).arrival_direction
+        == "cw"
+    )
 
 
 def test_looping_transfer_is_found() -> None:
@@ -192,7 +199,9 @@ def test_touching_circles_reach_the_bound() -> None:
 
 
 @pytest.mark.parametrize("exit_deg", [-60, 0, 45])
-def test_time_plan_never_slower_than_distance_plan(thesis_plans: dict[int, tuple[Scenario, Plan]], exit_deg: int) -> None:
+def test_time_plan_never_slower_than_distance_plan(
+    thesis_plans: dict[int, tuple[Scenario, Plan]], exit_deg: int
+) -> None:
     sc, dist = thesis_plans[exit_deg]
     fast = plan_transfer(dataclasses.replace(sc, cost="time"))
     assert_sound(fast, sc)
@@ -242,7 +251,9 @@ def test_check_catches_a_broken_plan(thesis_plans: dict[int, tuple[Scenario, Pla
     problems = check_samples(broken, sc)
     assert any("dynamics" in p for p in problems)
     assert any("acceleration" in p for p in problems)
-    wrong_way = dataclasses.replace(sc, circle=dataclasses.replace(sc.circle, direction="ccw" if plan.arrival_direction == "cw" else "cw"))
+    wrong_way = dataclasses.replace(
+        sc, circle=dataclasses.replace(sc.circle, direction="ccw" if plan.arrival_direction == "cw" else "cw")
+    )
     assert any("arrives" in p for p in check_samples(smp, wrong_way))
     moved = dataclasses.replace(sc, circle=dataclasses.replace(sc.circle, radius_m=sc.circle.radius_m + 2.0))
     assert any("off the circle" in p for p in check_samples(smp, moved))
@@ -281,7 +292,9 @@ def test_the_reason_a_bound_is_loose(ay_box: tuple[float, float], start_speed_mp
 
     r_min = 161.0 if ay_box[1] == 2.16 else 500.0
     v_min = 24.2 if ay_box[1] == 2.16 else 20.0
-    lim = VehicleLimits(v_min_mps=v_min, v_max_mps=2 * v_min, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=ay_box, r_min_m=r_min)
+    lim = VehicleLimits(
+        v_min_mps=v_min, v_max_mps=2 * v_min, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=ay_box, r_min_m=r_min
+    )
     sc = Scenario(
         start=StartState(north_m=0.0, east_m=0.0, v_north_mps=start_speed_mps, v_east_mps=0.0),
         circle=TargetCircle(north_m=3000.0, east_m=0.0, radius_m=600.0),
@@ -292,4 +305,6 @@ def test_the_reason_a_bound_is_loose(ay_box: tuple[float, float], start_speed_mp
         assert why == ""
     else:
         assert all(reason in why for reason in expected.split("+")) and "not tight here" in why
-        assert ("lateral box" in why) == ("lateral box" in expected) and ("start speed" in why) == ("start speed" in expected)
+        assert ("lateral box" in why) == ("lateral box" in expected) and ("start speed" in why) == (
+            "start speed" in expected
+        )

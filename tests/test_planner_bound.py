@@ -22,7 +22,8 @@ def flown_transfers(draw: st.DrawFn) -> tuple[Scenario, float]:
     v_min = 0.0 if hover else draw(st.floats(8.0, 25.0))
     v_max = (v_min if not hover else 4.0) * draw(st.floats(1.2, 2.0)) + (0.0 if not hover else 4.0)
     limits = VehicleLimits(
-        v_min_mps=v_min, v_max_mps=v_max,
+        v_min_mps=v_min,
+        v_max_mps=v_max,
         accel_body_x_mps2=(-draw(st.floats(1.5, 5.0)), draw(st.floats(1.5, 5.0))),
         accel_body_y_mps2=(-draw(st.floats(1.5, 5.0)), draw(st.floats(1.5, 5.0))),
         r_min_m=draw(st.floats(0.0, 300.0)) if not hover else draw(st.sampled_from([0.0, 20.0])),
@@ -75,7 +76,9 @@ def flown_transfers(draw: st.DrawFn) -> tuple[Scenario, float]:
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(flown_transfers())
-def test_the_bound_never_exceeds_the_length_of_a_path_flown_with_feasible_controls(case: tuple[Scenario, float]) -> None:
+def test_the_bound_never_exceeds_the_length_of_a_path_flown_with_feasible_controls(
+    case: tuple[Scenario, float],
+) -> None:
     sc, flown_m = case
     bound = lower_bound_m(sc, [sc.circle.direction])  # type: ignore[list-item]
     assert bound <= flown_m * (1 + 1e-6) + 1e-6, (bound, flown_m)
@@ -95,7 +98,9 @@ def test_plans_are_never_shorter_than_the_bound_beyond_the_between_sample_allowa
 
 def test_a_start_on_the_circle_along_it_has_a_zero_bound() -> None:
     # hand computation: at the circle's west point flying north is cw (seen from above): already arrived
-    lim = VehicleLimits(v_min_mps=20.0, v_max_mps=30.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=500.0)
+    lim = VehicleLimits(
+        v_min_mps=20.0, v_max_mps=30.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=500.0
+    )
     sc = Scenario(
         start=StartState(north_m=0.0, east_m=0.0, v_north_mps=20.0, v_east_mps=0.0),
         circle=TargetCircle(north_m=0.0, east_m=600.0, radius_m=600.0, direction="cw"),

@@ -13,7 +13,9 @@ from companion.dynamics import VehicleLimits
 from companion.planner import Scenario, StartState, TargetCircle, plan_transfer
 from companion.planner.check import check_samples
 
-COPTER = VehicleLimits(v_min_mps=5.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=50.0)
+COPTER = VehicleLimits(
+    v_min_mps=5.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=50.0
+)
 
 
 def dense_extremes(sc: Scenario, plan_samples: object, n: int = 400) -> tuple[float, float]:
@@ -60,7 +62,11 @@ def copter_scenarios(draw: st.DrawFn) -> Scenario:
     ax = (-draw(st.floats(2.0, 4.0)), draw(st.floats(2.0, 4.0)))
     ay = (-draw(st.floats(2.0, 4.0)), draw(st.floats(2.0, 4.0)))
     limits = VehicleLimits(
-        v_min_mps=v_min, v_max_mps=v_max, accel_body_x_mps2=ax, accel_body_y_mps2=ay, r_min_m=draw(st.floats(20.0, 80.0))
+        v_min_mps=v_min,
+        v_max_mps=v_max,
+        accel_body_x_mps2=ax,
+        accel_body_y_mps2=ay,
+        r_min_m=draw(st.floats(20.0, 80.0)),
     )
     radius = limits.turn_radius_m * draw(st.floats(1.2, 2.5))
     dist = draw(st.floats(0.5, 5.0)) * radius
@@ -68,9 +74,13 @@ def copter_scenarios(draw: st.DrawFn) -> Scenario:
     speed = draw(st.floats(v_min, v_max))
     heading = draw(st.floats(-math.pi, math.pi))
     return Scenario(
-        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)),
+        start=StartState(
+            north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)
+        ),
         circle=TargetCircle(
-            north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius,
+            north_m=dist * math.cos(bearing),
+            east_m=dist * math.sin(bearing),
+            radius_m=radius,
             direction=draw(st.sampled_from(["cw", "ccw", "either"])),
         ),
         limits=limits,

@@ -19,14 +19,23 @@ HOVER_SPEED_MPS = 0.5  # PX4/ArduCopter hover: below it the interface gives the 
 
 
 def copter(r_min_m: float = 0.0) -> VehicleLimits:
-    return VehicleLimits(v_min_mps=0.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=r_min_m)
+    return VehicleLimits(
+        v_min_mps=0.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=r_min_m
+    )
 
 
 def copter_dict(**overrides: object) -> dict[str, object]:
     base = {
-        "limits.v_min_mps": 0.0, "limits.v_max_mps": 12.0, "limits.r_min_m": 0.0,
-        "start.north_m": 0.0, "start.east_m": 0.0, "start.v_north_mps": 0.0, "start.v_east_mps": 0.0,
-        "circle.north_m": 300.0, "circle.east_m": 150.0, "circle.radius_m": 100.0,
+        "limits.v_min_mps": 0.0,
+        "limits.v_max_mps": 12.0,
+        "limits.r_min_m": 0.0,
+        "start.north_m": 0.0,
+        "start.east_m": 0.0,
+        "start.v_north_mps": 0.0,
+        "start.v_east_mps": 0.0,
+        "circle.north_m": 300.0,
+        "circle.east_m": 150.0,
+        "circle.radius_m": 100.0,
     }
     return scenario_dict(**{**base, **overrides})
 
@@ -125,9 +134,13 @@ def hover_scenarios(draw: st.DrawFn) -> Scenario:
         a_min = min(-ax[0], ax[1], -ay[0], ay[1])
         assume(abs(dist - radius) >= speed**2 / a_min + 20.0)
     return Scenario(
-        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)),
+        start=StartState(
+            north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)
+        ),
         circle=TargetCircle(
-            north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius,
+            north_m=dist * math.cos(bearing),
+            east_m=dist * math.sin(bearing),
+            radius_m=radius,
             direction=draw(st.sampled_from(["cw", "ccw", "either"])),
         ),
         limits=limits,

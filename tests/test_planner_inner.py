@@ -15,8 +15,16 @@ def test_jacobians_match_finite_differences(cost: str) -> None:
     rng = np.random.default_rng(3)
     lim = SolverLimits(20.0, 30.0, -3.0, 2.5, -2.0, 3.0, 500.0, 2.0)
     prob = InnerProblem(
-        p0_ne=np.array([10.0, -20.0]), v0_ne=np.array([15.0, 15.0]), centre_ne=np.array([800.0, 900.0]),
-        radius_m=500.0, dir_sign=-1.0, limits=lim, n_steps=12, t_f_s=20.0, cost=cost, length_ref_m=700.0,
+        p0_ne=np.array([10.0, -20.0]),
+        v0_ne=np.array([15.0, 15.0]),
+        centre_ne=np.array([800.0, 900.0]),
+        radius_m=500.0,
+        dir_sign=-1.0,
+        limits=lim,
+        n_steps=12,
+        t_f_s=20.0,
+        cost=cost,
+        length_ref_m=700.0,
     )
     x = 0.3 * rng.standard_normal(24)
     f, g = prob.fun(x)

@@ -9,9 +9,25 @@ import companion.planner
 def test_planner_public_names() -> None:
     assert sorted(companion.planner.__all__) == sorted(
         [
-            "DEFAULT_PLANNER_OPTIONS", "CheckOptions", "Direction", "MovingTarget", "OuterPoint", "Plan", "PlanSamples",
-            "PlannerOptions", "Scenario", "StartState", "Status", "TargetCircle", "check_samples", "error_plan",
-            "path_length_m", "plan_json_line", "plan_transfer", "plan_transfer_in_flight", "scenario_from_dict",
+            "DEFAULT_PLANNER_OPTIONS",
+            "CheckOptions",
+            "Direction",
+            "MovingTarget",
+            "OuterPoint",
+            "Plan",
+            "PlanSamples",
+            "PlannerOptions",
+            "Scenario",
+            "StartState",
+            "Status",
+            "TargetCircle",
+            "check_samples",
+            "error_plan",
+            "path_length_m",
+            "plan_json_line",
+            "plan_transfer",
+            "plan_transfer_in_flight",
+            "scenario_from_dict",
             "validate_scenario",
         ]
     )
@@ -27,7 +43,8 @@ def test_no_other_package_imports_the_planners_private_types() -> None:
     offenders = [
         str(p.relative_to(root))
         for p in root.rglob("*.py")
-        if "planner" not in p.relative_to(root).parts[:1] and "companion.planner._types" in p.read_text(encoding="utf-8")
+        if "planner" not in p.relative_to(root).parts[:1]
+        and "companion.planner._types" in p.read_text(encoding="utf-8")
     ]
     assert offenders == []
 
@@ -45,8 +62,20 @@ def test_plan_json_has_the_interface_keys() -> None:
     from companion.planner.scenarios import thesis_scenario
 
     d = plan_transfer(thesis_scenario(-75)).to_json_dict()
-    for key in ("id", "status", "cost", "cost_kind", "length_m", "duration_s", "lower_bound_m", "gap",
-                "arrival_direction", "solve_time_ms", "message", "samples"):
+    for key in (
+        "id",
+        "status",
+        "cost",
+        "cost_kind",
+        "length_m",
+        "duration_s",
+        "lower_bound_m",
+        "gap",
+        "arrival_direction",
+        "solve_time_ms",
+        "message",
+        "samples",
+    ):
         assert key in d
     assert set(d["samples"]) == {"t_s", "north_m", "east_m", "v_north_mps", "v_east_mps", "a_north_mps2", "a_east_mps2"}
     n = len(d["samples"]["t_s"])

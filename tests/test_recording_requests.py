@@ -56,11 +56,28 @@ def _reference() -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[float, 
 def _plan(i: int, t: np.ndarray, p: np.ndarray, v: np.ndarray, t0: float) -> Plan:
     sel = (t >= t0 - 1e-9) & (t <= t0 + 20.0 + 1e-9)
     rel = t[sel] - t0
-    samples = PlanSamples(t_s=rel, north_m=p[sel, 0], east_m=p[sel, 1], v_north_mps=v[sel, 0],
-                          v_east_mps=v[sel, 1], a_north_mps2=np.zeros(rel.size), a_east_mps2=np.zeros(rel.size))
-    return Plan(id=f"req-{i}", status="optimal", cost_kind="distance", cost=200.0, length_m=200.0,
-                duration_s=float(rel[-1]), lower_bound_m=200.0, gap=0.0, arrival_direction="cw",
-                solve_time_ms=5.0, samples=samples)
+    samples = PlanSamples(
+        t_s=rel,
+        north_m=p[sel, 0],
+        east_m=p[sel, 1],
+        v_north_mps=v[sel, 0],
+        v_east_mps=v[sel, 1],
+        a_north_mps2=np.zeros(rel.size),
+        a_east_mps2=np.zeros(rel.size),
+    )
+    return Plan(
+        id=f"req-{i}",
+        status="optimal",
+        cost_kind="distance",
+        cost=200.0,
+        length_m=200.0,
+        duration_s=float(rel[-1]),
+        lower_bound_m=200.0,
+        gap=0.0,
+        arrival_direction="cw",
+        solve_time_ms=5.0,
+        samples=samples,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -73,15 +90,27 @@ def two_requests(tmp_path_factory: pytest.TempPathFactory) -> dict:  # type: ign
         for j in range(j0, t.size if i == 1 else round(100.0 / DT)):
             if j == j0:
                 rec.log_circle(t_vehicle_s=t0, name="target", centre_ne_m=centre, radius_m=R, direction="cw")
-                rec.log_plan(t_vehicle_s=t0, plan=_plan(i, t, p, v, t0), plan_index=i + 1, t_start_vehicle_s=t0,
-                             reason="request", altitude_m=50.0)
+                rec.log_plan(
+                    t_vehicle_s=t0,
+                    plan=_plan(i, t, p, v, t0),
+                    plan_index=i + 1,
+                    t_start_vehicle_s=t0,
+                    reason="request",
+                    altitude_m=50.0,
+                )
                 rec.log_circle(t_vehicle_s=t0, name="target", centre_ne_m=centre, radius_m=R, direction="cw")
             pos = (float(p[j, 0]), float(p[j, 1]), -50.0)
             vel = (float(v[j, 0]), float(v[j, 1]), 0.0)
-            rec.log_vehicle(t_vehicle_s=float(t[j]), position_ned_m=pos, velocity_ned_mps=vel, mode="OFFBOARD",
-                            armed=True)
-            rec.log_setpoint(t_vehicle_s=float(t[j]), position_ned_m=pos, velocity_ned_mps=vel,
-                             accel_ned_mps2=(0.0, 0.0, 0.0), session=1)
+            rec.log_vehicle(
+                t_vehicle_s=float(t[j]), position_ned_m=pos, velocity_ned_mps=vel, mode="OFFBOARD", armed=True
+            )
+            rec.log_setpoint(
+                t_vehicle_s=float(t[j]),
+                position_ned_m=pos,
+                velocity_ned_mps=vel,
+                accel_ned_mps2=(0.0, 0.0, 0.0),
+                session=1,
+            )
     rec.close(timeout_s=90.0)  # (generous: the recorder thread competes with the whole machine)
     assert rec.status.startswith("stopped: closed"), rec.status
     assert rec.dropped == 0 and rec.item_errors == 0

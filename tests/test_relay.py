@@ -324,7 +324,9 @@ def test_endpoint_spellings(text, expected):
     assert parse_endpoint(text) == Endpoint(*expected)
 
 
-@pytest.mark.parametrize("text", ["udpin:127.0.0.1", "serial:/dev/ttyS0:57600", "udpout:h:0", "tcp:h:x", "udpout::1"])  # an empty host only for listeners
+@pytest.mark.parametrize(
+    "text", ["udpin:127.0.0.1", "serial:/dev/ttyS0:57600", "udpout:h:0", "tcp:h:x", "udpout::1"]
+)  # an empty host only for listeners
 def test_bad_endpoints_raise_config_error_naming_the_field(text):
     from companion.errors import ConfigError
     from sitl_bridge.relay import parse_endpoint

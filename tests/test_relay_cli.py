@@ -181,7 +181,9 @@ def test_cli_between_two_pymavlink_mavutil_endpoints_with_faults():
     vehicle = gcs = None
     got: dict[str, list] = {"vehicle": [], "gcs": []}
     try:
-        m = re.fullmatch(r"sitl-bridge: ready relay a=udpin:[\d.]+:(\d+) b=udpin:[\d.]+:(\d+) seed=9\n", read_line(proc, 20))
+        m = re.fullmatch(
+            r"sitl-bridge: ready relay a=udpin:[\d.]+:(\d+) b=udpin:[\d.]+:(\d+) seed=9\n", read_line(proc, 20)
+        )
         assert m
         vehicle = mavutil.mavlink_connection(f"udpout:{LOOPBACK}:{m.group(1)}", source_system=1, source_component=1)
         gcs = mavutil.mavlink_connection(f"udpout:{LOOPBACK}:{m.group(2)}", source_system=255, source_component=190)

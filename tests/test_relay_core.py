@@ -148,7 +148,9 @@ def test_bad_fault_config_names_the_field(kwargs, field):
     assert err.value.field == field
 
 
-@pytest.mark.parametrize(("start_s", "length_s", "field"), [(-1.0, 1.0, "outage.start_s"), (1.0, 0.0, "outage.length_s")])
+@pytest.mark.parametrize(
+    ("start_s", "length_s", "field"), [(-1.0, 1.0, "outage.start_s"), (1.0, 0.0, "outage.length_s")]
+)
 def test_bad_outage_names_the_field(start_s, length_s, field):
     with pytest.raises(ConfigError) as err:
         Outage(start_s, length_s)

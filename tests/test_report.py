@@ -124,8 +124,9 @@ def test_review_keeps_rerun_servers_on_loopback_unless_asked(recorded) -> None:
 def test_review_on_a_headless_machine_says_to_use_web(recorded) -> None:
     path, _ = recorded
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")}
-    done = subprocess.run([sys.executable, "-m", "companion", "review", str(path)], capture_output=True, text=True,
-                          timeout=120, env=env)
+    done = subprocess.run(
+        [sys.executable, "-m", "companion", "review", str(path)], capture_output=True, text=True, timeout=120, env=env
+    )
     assert done.returncode == 2
     assert "no display" in done.stderr and "--web" in done.stderr
     assert "winit" not in done.stderr and "Traceback" not in done.stderr

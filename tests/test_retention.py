@@ -31,8 +31,10 @@ def test_either_limit_deletes() -> None:
     assert sorted(select_expired(files, keep_count=1, keep_days=7, now_s=now)) == ["a.rrd", "b.rrd"]
 
 
-@given(st.lists(st.tuples(st.integers(0, 50), st.floats(0, 1e6)), max_size=30, unique_by=lambda t: t[0]),
-       st.integers(0, 10))
+@given(
+    st.lists(st.tuples(st.integers(0, 50), st.floats(0, 1e6)), max_size=30, unique_by=lambda t: t[0]),
+    st.integers(0, 10),
+)
 def test_never_more_than_keep_count_survive_and_the_newest_survive(entries, keep) -> None:  # type: ignore[no-untyped-def]
     files = [RecordingFile(f"r{n}.rrd", t) for n, t in entries]
     doomed = set(select_expired(files, keep_count=keep, keep_days=0, now_s=2e6))
@@ -60,8 +62,12 @@ def test_prune_touches_only_matching_files_and_never_the_new_one(tmp_path: Path)
     res = prune(str(tmp_path / "flight-{time}.rrd"), keep_count=2, keep_days=0, now_s=2000.0, exclude=str(new))
     assert sorted(res.deleted) == ["flight-20261200.rrd", "flight-20261201.rrd", "flight-20261202.rrd"]
     assert res.freed_bytes == 1 + 2 + 3 and res.errors == ()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["flight-20261203.rrd", "flight-20261216.rrd", "notes.txt",
-                                                           "other.rrd"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "flight-20261203.rrd",
+        "flight-20261216.rrd",
+        "notes.txt",
+        "other.rrd",
+    ]
 
 
 def test_prune_off_by_default_and_for_fixed_names(tmp_path: Path) -> None:
@@ -91,10 +97,16 @@ def test_companion_run_prunes_old_recordings_and_says_where_it_records(tmp_path:
         p.write_bytes(b"x")
         os.utime(p, (1000.0 + i, 1000.0 + i))
     cfg = tmp_path / "c.toml"
-    cfg.write_text(f'[link]\nendpoint = "udpin:127.0.0.1:0"\n[recording]\npath = "{tmp_path}/flight-{{time}}.rrd"\n'
-                   "keep_count = 2\n")
-    proc = subprocess.Popen([sys.executable, "-m", "companion", "run", "--config", str(cfg)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cfg.write_text(
+        f'[link]\nendpoint = "udpin:127.0.0.1:0"\n[recording]\npath = "{tmp_path}/flight-{{time}}.rrd"\n'
+        "keep_count = 2\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "companion", "run", "--config", str(cfg)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and len(list(tmp_path.glob("flight-2026010*.rrd"))) > 1:

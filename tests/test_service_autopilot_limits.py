@@ -27,15 +27,18 @@ from companion.service._core import Log
 from companion.service._events import ParamValue, SendParamRequestRead
 
 #: (v_min 1 m/s, not 0: these tests are about the parameters, not about planning from a hover)
-COPTER_TOML = VehicleLimits(v_min_mps=1.0, v_max_mps=8.0, accel_body_x_mps2=(-2.0, 2.0),
-                            accel_body_y_mps2=(-2.0, 2.0), r_min_m=0.0)
-PLANE_TOML = VehicleLimits(v_min_mps=12.0, v_max_mps=25.0, accel_body_x_mps2=(-3.0, 3.0),
-                           accel_body_y_mps2=(-3.0, 3.0), r_min_m=0.0)
+COPTER_TOML = VehicleLimits(
+    v_min_mps=1.0, v_max_mps=8.0, accel_body_x_mps2=(-2.0, 2.0), accel_body_y_mps2=(-2.0, 2.0), r_min_m=0.0
+)
+PLANE_TOML = VehicleLimits(
+    v_min_mps=12.0, v_max_mps=25.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=0.0
+)
 
 
 def test_arducopter_wpnav_in_centimetres() -> None:
-    lim, src, warnings = limits_from_params("ardupilot", "copter", {"WPNAV_SPEED": 1000.0, "WPNAV_ACCEL": 250.0},
-                                            COPTER_TOML)
+    lim, src, warnings = limits_from_params(
+        "ardupilot", "copter", {"WPNAV_SPEED": 1000.0, "WPNAV_ACCEL": 250.0}, COPTER_TOML
+    )
     assert lim.v_max_mps == pytest.approx(10.0)
     assert lim.accel_body_x_mps2 == pytest.approx((-2.5, 2.5)) and lim.accel_body_y_mps2 == pytest.approx((-2.5, 2.5))
     assert lim.v_min_mps == 1.0 and warnings == []  # no autopilot parameter: the TOML's
@@ -48,20 +51,26 @@ def test_px4_multicopter_defaults() -> None:
 
 
 def test_px4_fixed_wing_bank_limit_is_a_lateral_acceleration() -> None:
-    lim, _, _ = limits_from_params("px4", "plane", {"FW_AIRSPD_MIN": 10.0, "FW_AIRSPD_MAX": 20.0, "FW_R_LIM": 50.0,
-                                                    "NAV_LOITER_RAD": 80.0}, PLANE_TOML)
+    lim, _, _ = limits_from_params(
+        "px4",
+        "plane",
+        {"FW_AIRSPD_MIN": 10.0, "FW_AIRSPD_MAX": 20.0, "FW_R_LIM": 50.0, "NAV_LOITER_RAD": 80.0},
+        PLANE_TOML,
+    )
     assert (lim.v_min_mps, lim.v_max_mps) == (10.0, 20.0)
     assert lim.accel_body_y_mps2[1] == pytest.approx(11.687, abs=1e-3)
     assert lim.accel_body_x_mps2 == (-3.0, 3.0)  # no autopilot parameter: the TOML's
 
 
 def test_arduplane_older_names_in_centidegrees() -> None:
-    lim, src, _ = limits_from_params("ardupilot", "plane", {"ARSPD_FBW_MIN": 9.0, "ARSPD_FBW_MAX": 22.0,
-                                                            "LIM_ROLL_CD": 4500.0}, PLANE_TOML)
+    lim, src, _ = limits_from_params(
+        "ardupilot", "plane", {"ARSPD_FBW_MIN": 9.0, "ARSPD_FBW_MAX": 22.0, "LIM_ROLL_CD": 4500.0}, PLANE_TOML
+    )
     assert (lim.v_min_mps, lim.v_max_mps) == (9.0, 22.0)
     assert lim.accel_body_y_mps2[1] == pytest.approx(9.80665, abs=1e-4)  # g tan 45 deg
     assert "AIRSPEED_MIN" in parameter_names("ardupilot", "plane") and "ROLL_LIMIT_DEG" in parameter_names(
-        "ardupilot", "plane")
+        "ardupilot", "plane"
+    )
     assert any("LIM_ROLL_CD = 4500" in s.source for s in src)
 
 
@@ -72,8 +81,9 @@ def test_a_missing_parameter_falls_back_to_the_toml_with_a_warning() -> None:
 
 
 def test_configured_limits_beyond_the_caps_are_named() -> None:
-    toml = VehicleLimits(v_min_mps=0.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-2.0, 2.0),
-                         r_min_m=0.0)
+    toml = VehicleLimits(
+        v_min_mps=0.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-2.0, 2.0), r_min_m=0.0
+    )
     problems = cap_violations(toml, "ardupilot", "copter", {"WPNAV_SPEED": 1000.0, "WPNAV_ACCEL": 250.0})
     assert len(problems) == 2
     assert "limits.v_max_mps 12 m/s" in problems[0] and "WPNAV_SPEED = 1000" in problems[0] and "10 m/s" in problems[0]
@@ -106,8 +116,7 @@ def _asked(rig: Rig) -> list[str]:
 
 
 def test_autopilot_sourced_limits_are_read_then_requests_are_taken() -> None:
-    rig = Rig(flavor="ardupilot", kind="copter", limits=COPTER_TOML, limits_source="autopilot",
-              default_speed_mps=5.0)
+    rig = Rig(flavor="ardupilot", kind="copter", limits=COPTER_TOML, limits_source="autopilot", default_speed_mps=5.0)
     (ack,) = acks(rig.orbit(radius=100.0, speed=5.0))
     assert ack.result == 1  # TEMPORARILY_REJECTED: the limits are being read
     rig.run(0.1)
@@ -136,12 +145,12 @@ def test_unanswered_parameters_are_asked_three_times_then_the_toml_is_used() -> 
 
 
 def test_a_configured_limit_beyond_the_cap_refuses_requests_naming_the_parameter() -> None:
-    lim = VehicleLimits(v_min_mps=20.0, v_max_mps=30.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0),
-                        r_min_m=500.0)
+    lim = VehicleLimits(
+        v_min_mps=20.0, v_max_mps=30.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=500.0
+    )
     rig = Rig(limits=lim)  # PX4 plane, limits.source = "config"
     rig.run(0.1)
-    for name, value in (("FW_AIRSPD_MIN", 15.0), ("FW_AIRSPD_MAX", 25.0), ("FW_R_LIM", 50.0),
-                        ("NAV_LOITER_RAD", 80.0)):
+    for name, value in (("FW_AIRSPD_MIN", 15.0), ("FW_AIRSPD_MAX", 25.0), ("FW_R_LIM", 50.0), ("NAV_LOITER_RAD", 80.0)):
         rig.feed(ParamValue(1, name, value, 9))
     rig.run(1.1)
     assert rig.core.limit_problems and "FW_AIRSPD_MAX = 25" in rig.core.limit_problems[0]
@@ -168,8 +177,9 @@ def test_codec_round_trip_of_the_parameter_messages() -> None:
 
 
 def test_autopilot_sourced_multicopter_speed_keeps_a_margin_below_the_cap() -> None:
-    lim, src, _ = limits_from_params("px4", "copter", {"MPC_XY_VEL_MAX": 12.0, "MPC_ACC_HOR": 3.0}, COPTER_TOML,
-                                     speed_margin=0.1)
+    lim, src, _ = limits_from_params(
+        "px4", "copter", {"MPC_XY_VEL_MAX": 12.0, "MPC_ACC_HOR": 3.0}, COPTER_TOML, speed_margin=0.1
+    )
     assert lim.v_max_mps == pytest.approx(10.8)  # 12 * 0.9
     assert any("MPC_XY_VEL_MAX = 12" in s.source and "10 %" in s.source for s in src)
     plane, _, _ = limits_from_params("px4", "plane", {"FW_AIRSPD_MAX": 20.0}, PLANE_TOML, speed_margin=0.1)
@@ -191,8 +201,9 @@ def test_why_the_margin_px4_constrain_xy_keeps_a_vehicle_at_the_cap_behind() -> 
 def test_a_configured_speed_inside_the_margin_is_warned_about() -> None:
     from companion.service._autopilot_limits import cap_warnings
 
-    at_cap = VehicleLimits(v_min_mps=1.0, v_max_mps=10.0, accel_body_x_mps2=(-2.5, 2.5),
-                           accel_body_y_mps2=(-2.5, 2.5), r_min_m=0.0)
+    at_cap = VehicleLimits(
+        v_min_mps=1.0, v_max_mps=10.0, accel_body_x_mps2=(-2.5, 2.5), accel_body_y_mps2=(-2.5, 2.5), r_min_m=0.0
+    )
     (w,) = cap_warnings(at_cap, "ardupilot", "copter", {"WPNAV_SPEED": 1000.0}, speed_margin=0.1)
     assert "WPNAV_SPEED = 1000" in w and "catch up" in w
     assert cap_warnings(COPTER_TOML, "ardupilot", "copter", {"WPNAV_SPEED": 1000.0}, speed_margin=0.1) == []

@@ -29,13 +29,16 @@ GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
 
 
 def frames() -> bytes:
-    return b"".join([
-        VEHICLE.heartbeat_encode(1, 12, 129, 6 << 16, 4).pack(VEHICLE),
-        VEHICLE.local_position_ned_encode(1234, 10.0, -20.0, -100.0, 1.0, 2.0, 0.0).pack(VEHICLE),
-        GCS.command_int_encode(1, 191, 1, 34, 0, 0, 500.0, 20.0, 0.0, -1.0, 0, 15_000_000, -100.0).pack(GCS),
-        GCS.follow_target_encode(5, 2, 515_000_000, -1_000_000, 120.0, [1.0, 2.0, 0.0], [0, 0, 0],
-                                 [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], 0).pack(GCS),
-    ])
+    return b"".join(
+        [
+            VEHICLE.heartbeat_encode(1, 12, 129, 6 << 16, 4).pack(VEHICLE),
+            VEHICLE.local_position_ned_encode(1234, 10.0, -20.0, -100.0, 1.0, 2.0, 0.0).pack(VEHICLE),
+            GCS.command_int_encode(1, 191, 1, 34, 0, 0, 500.0, 20.0, 0.0, -1.0, 0, 15_000_000, -100.0).pack(GCS),
+            GCS.follow_target_encode(
+                5, 2, 515_000_000, -1_000_000, 120.0, [1.0, 2.0, 0.0], [0, 0, 0], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], 0
+            ).pack(GCS),
+        ]
+    )
 
 
 def kinds(events: list) -> list[str]:  # type: ignore[type-arg]
@@ -84,12 +87,27 @@ def test_encoded_commands_parse_back() -> None:
     codec = MavlinkCodec(system_id=7, component_id=191)
     rx = mavlink.MAVLink(None)
     sp = SendSetpoint(1000, 7, 1, 0x0C00, (1.0, 2.0, -50.0), (20.0, 0.0, 0.0), (0.0, 0.8, 0.0))
-    data = b"".join(codec.encode(c) for c in (
-        SendHeartbeat(4), sp, SendCommand(7, 1, 176, (129.0, 6.0, 0, 0, 0, 0, 0)), SendCommandAck(34, 2, 255, 190),
-        SendStatusText(4, "companion: " + "x" * 80), SendTimesync(0, 123)))
+    data = b"".join(
+        codec.encode(c)
+        for c in (
+            SendHeartbeat(4),
+            sp,
+            SendCommand(7, 1, 176, (129.0, 6.0, 0, 0, 0, 0, 0)),
+            SendCommandAck(34, 2, 255, 190),
+            SendStatusText(4, "companion: " + "x" * 80),
+            SendTimesync(0, 123),
+        )
+    )
     msgs = rx.parse_buffer(data)
-    assert [m.get_type() for m in msgs] == ["HEARTBEAT", "SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG",
-                                            "COMMAND_ACK", "STATUSTEXT", "STATUSTEXT", "TIMESYNC"]
+    assert [m.get_type() for m in msgs] == [
+        "HEARTBEAT",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "COMMAND_LONG",
+        "COMMAND_ACK",
+        "STATUSTEXT",
+        "STATUSTEXT",
+        "TIMESYNC",
+    ]
     hb, spm, cmd, ack, text, text2, ts = msgs  # 91 characters: two MAVLink 2 chunks (issue 10 row 3)
     assert (text.id, text.chunk_seq, text2.id, text2.chunk_seq) == (1, 0, 1, 1)
     assert text.text + text2.text == "companion: " + "x" * 80

@@ -46,8 +46,9 @@ def plan_dubins(scenario):  # type: ignore[no-untyped-def]
 class Rig:
     """A vehicle flying a ccw circle of 500 m about the origin at 20 m/s, and a core watching it."""
 
-    def __init__(self, *, flavor: str = "px4", kind: str = "plane", armed: bool = True, landed: int = 2,
-                 **cfg: object) -> None:
+    def __init__(
+        self, *, flavor: str = "px4", kind: str = "plane", armed: bool = True, landed: int = 2, **cfg: object
+    ) -> None:
         base = dict(limits=DEFAULT_THESIS_LIMITS, speedup=1.0, latency_min_s=2.0, expected_solve_s=0.1)
         base.update(cfg)
         self.core = CompanionCore(ServiceConfig(**base))  # type: ignore[arg-type]
@@ -96,8 +97,18 @@ class Rig:
             self.out += step
         return got
 
-    def orbit(self, *, radius: float = 500.0, speed: float = 20.0, source: int = 255, frame: int | None = 1,
-              x: int = 0, y: int = 15_000_000, either: bool = True, target_component: int = 191) -> list:  # type: ignore[type-arg]
+    def orbit(
+        self,
+        *,
+        radius: float = 500.0,
+        speed: float = 20.0,
+        source: int = 255,
+        frame: int | None = 1,
+        x: int = 0,
+        y: int = 15_000_000,
+        either: bool = True,
+        target_component: int = 191,
+    ) -> list:  # type: ignore[type-arg]
         params = (radius, speed, 0.0, -1.0 if either else 0.0, float(x), float(y), -100.0)
         return self.feed(CommandRequest(source, 190, 1, target_component, 34, params, frame=frame, x=x, y=y))
 
@@ -409,9 +420,14 @@ _floats = st.floats(allow_nan=True, allow_infinity=True, width=32)
 
 
 @settings(max_examples=150, deadline=None)
-@given(params=st.tuples(*([_floats] * 7)), frame=st.one_of(st.none(), st.integers(0, 20)),
-       x=st.integers(-(2**31), 2**31 - 1), y=st.integers(-(2**31), 2**31 - 1), source=st.integers(0, 255),
-       command=st.sampled_from([34, 193, 176, 400, 0, 65535]))
+@given(
+    params=st.tuples(*([_floats] * 7)),
+    frame=st.one_of(st.none(), st.integers(0, 20)),
+    x=st.integers(-(2**31), 2**31 - 1),
+    y=st.integers(-(2**31), 2**31 - 1),
+    source=st.integers(0, 255),
+    command=st.sampled_from([34, 193, 176, 400, 0, 65535]),
+)
 def test_no_request_crashes_the_core_and_every_one_is_answered(params, frame, x, y, source, command) -> None:  # type: ignore[no-untyped-def]
     r = Rig()
     out = r.feed(CommandRequest(source, 190, 1, 191, command, params, frame=frame, x=x, y=y))
@@ -424,8 +440,13 @@ def test_no_request_crashes_the_core_and_every_one_is_answered(params, frame, x,
 
 
 @settings(max_examples=60, deadline=None)
-@given(pos=st.tuples(*([_floats] * 3)), vel=st.tuples(*([_floats] * 3)), mode=st.integers(0, 2**32 - 1),
-       base=st.integers(0, 255), landed=st.integers(0, 255))
+@given(
+    pos=st.tuples(*([_floats] * 3)),
+    vel=st.tuples(*([_floats] * 3)),
+    mode=st.integers(0, 2**32 - 1),
+    base=st.integers(0, 255),
+    landed=st.integers(0, 255),
+)
 def test_no_vehicle_message_crashes_the_core(pos, vel, mode, base, landed) -> None:  # type: ignore[no-untyped-def]
     r = Rig()
     r.take_control()

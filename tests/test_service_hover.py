@@ -20,8 +20,13 @@ from companion.service._config import config_from_dict
 from companion.service._core import StartPlanning
 
 #: ArduCopter's defaults (WPNAV_SPEED 10 m/s, WPNAV_ACCEL 2.5 m/s^2), no minimum speed, no minimum turn radius
-COPTER = {"v_min_mps": 0.0, "v_max_mps": 10.0, "accel_body_x_mps2": [-2.5, 2.5], "accel_body_y_mps2": [-2.5, 2.5],
-          "r_min_m": 0.0}
+COPTER = {
+    "v_min_mps": 0.0,
+    "v_max_mps": 10.0,
+    "accel_body_x_mps2": [-2.5, 2.5],
+    "accel_body_y_mps2": [-2.5, 2.5],
+    "r_min_m": 0.0,
+}
 
 
 class HoverRig(Rig):
@@ -61,8 +66,9 @@ def test_a_start_the_planner_refuses_is_denied_before_accepted() -> None:
     # a copter flying 20 m/s with limits of 5..12 m/s: the planner would refuse the start, so the request is
     # DENIED with its reason instead of ACCEPTED and then a planner refusal (a plane is planned at its cruise
     # speed by the fixed-wing executors, so its start speed is never the problem)
-    lim = VehicleLimits(v_min_mps=5.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0),
-                        r_min_m=50.0)
+    lim = VehicleLimits(
+        v_min_mps=5.0, v_max_mps=12.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=50.0
+    )
     rig = Rig(kind="copter", limits=lim, default_speed_mps=8.0)
     (ack,) = acks(rig.orbit(radius=100.0, speed=8.0))
     assert ack.result == 2

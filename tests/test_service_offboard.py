@@ -14,8 +14,7 @@ import pytest
 from companion.service import TRANSITIONS, ControlEvent, ControlState, TransitionError, next_state
 
 S, E = ControlState, ControlEvent
-LOSS_OF_CONTROL = (E.MODE_LOST, E.LINK_LOST, E.STOP, E.UNSAFE, E.NOT_FLYING, E.DIVERGED, E.MODE_TIMEOUT,
-                   E.PLAN_FAILED)
+LOSS_OF_CONTROL = (E.MODE_LOST, E.LINK_LOST, E.STOP, E.UNSAFE, E.NOT_FLYING, E.DIVERGED, E.MODE_TIMEOUT, E.PLAN_FAILED)
 
 
 def test_only_a_request_leaves_idle() -> None:
@@ -52,8 +51,9 @@ def test_the_mode_can_be_lost_only_once_it_was_asked_for() -> None:
     assert {s for (s, e) in TRANSITIONS if e is E.MODE_LOST} == {S.STARTING, S.ACTIVE}
 
 
-@pytest.mark.parametrize("pair", [p for p in itertools.product(S, E) if p not in TRANSITIONS],
-                         ids=lambda p: f"{p[0].name}-{p[1].name}")
+@pytest.mark.parametrize(
+    "pair", [p for p in itertools.product(S, E) if p not in TRANSITIONS], ids=lambda p: f"{p[0].name}-{p[1].name}"
+)
 def test_events_outside_the_table_raise(pair: tuple[ControlState, ControlEvent]) -> None:
     with pytest.raises(TransitionError) as err:
         next_state(*pair)

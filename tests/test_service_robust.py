@@ -24,9 +24,13 @@ def _free_udp_port() -> int:
 
 def test_junk_and_bad_requests_do_not_crash_the_service() -> None:
     port = _free_udp_port()
-    proc = subprocess.Popen([str(COMPANION), "run", "--endpoint", f"udpin:127.0.0.1:{port}", "--recording", ""],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    proc = subprocess.Popen(
+        [str(COMPANION), "run", "--endpoint", f"udpin:127.0.0.1:{port}", "--recording", ""],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.settimeout(0.2)
     gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)

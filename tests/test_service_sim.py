@@ -57,8 +57,15 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
     async with flight(flavor="px4", vehicle="plane", speedup=K) as fl:
         calib = await _calibrate(fl, -60.0)
         await takeoff(fl)
-        await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED,
-                                x=0, y=0, peers=fl.sim)
+        await fl.gcs.command_ok(
+            1,
+            MAV_CMD_DO_ORBIT,
+            (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M),
+            frame=MAV_FRAME_LOCAL_NED,
+            x=0,
+            y=0,
+            peers=fl.sim,
+        )
         await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
         await calib
         await request_at_exit_angle(fl, -60.0, (0.0, TARGET_EAST_M))
@@ -108,8 +115,11 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
             assert "stale" in " ".join(e.text for e in svc.events[-5:])
         finally:
             os.kill(fl.proc.pid, signal.SIGCONT)
-        await _until(lambda: fl.tm.position_ned_m is not None and core.vehicle.position_age_s(svc.now_s()) < 0.5,
-                     5.0, "the link back")
+        await _until(
+            lambda: fl.tm.position_ned_m is not None and core.vehicle.position_age_s(svc.now_s()) < 0.5,
+            5.0,
+            "the link back",
+        )
         await asyncio.sleep(3.0 / K)
         assert core.state is ControlState.IDLE and len(svc.setpoint_times_s) == n  # no resume without a request
         assert max(t for _, t in svc.setpoint_times_s) <= t_idle
@@ -125,8 +135,9 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
     planner-geometry flight uses the simulator's ideal tracker (``--response ideal``)."""
     from companion.dynamics import DEFAULT_THESIS_LIMITS
 
-    async with flight(flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS,
-                      sim_response="ideal") as fl:
+    async with flight(
+        flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS, sim_response="ideal"
+    ) as fl:
         assert fl.tm.flavor == "ardupilot"
         fl.service.keep_setpoints = bool(os.environ.get("COMPANION_TEST_DUMP"))
         calib = await _calibrate(fl, 0.0)
@@ -138,8 +149,12 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
 
         async def north() -> None:
             while fl.core.state in (ControlState.IDLE, ControlState.PLANNING):
-                gcs.send(mav.set_position_target_local_ned_encode(0, 1, 1, 1, 0x0DC3, 0, 0, -ALTITUDE_M, SPEED, 0, 0,
-                                                                  0, 0, 0, 0, 0), fl.sim)
+                gcs.send(
+                    mav.set_position_target_local_ned_encode(
+                        0, 1, 1, 1, 0x0DC3, 0, 0, -ALTITUDE_M, SPEED, 0, 0, 0, 0, 0, 0, 0
+                    ),
+                    fl.sim,
+                )
                 await asyncio.sleep(0.1 / K)
 
         streamer = asyncio.create_task(north())
@@ -159,10 +174,13 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
         if os.environ.get("COMPANION_TEST_DUMP"):
             import numpy as np
 
-            np.savez(os.environ["COMPANION_TEST_DUMP"], track=np.array(list(fl.service.track)),
-                     setpoints=np.array(fl.service.setpoint_log),
-                     t_start=fl.core.vehicle_time_s(fl.core.active_plan_start_s),
-                     t_arr=fl.core.vehicle_time_s(fl.core.arrival_s))
+            np.savez(
+                os.environ["COMPANION_TEST_DUMP"],
+                track=np.array(list(fl.service.track)),
+                setpoints=np.array(fl.service.setpoint_log),
+                t_start=fl.core.vehicle_time_s(fl.core.active_plan_start_s),
+                t_arr=fl.core.vehicle_time_s(fl.core.arrival_s),
+            )
         assert fl.tm.mode == "GUIDED"
         assert check(m) is None, m
         assert m["actual_exit_angle_deg"] == pytest.approx(0.0, abs=5.0)

@@ -42,8 +42,17 @@ def test_unit_verifies_clean(tmp_path: Path) -> None:
 
 def test_unit_has_the_required_settings() -> None:
     text = UNIT.read_text()
-    for line in ("Type=notify", "WatchdogSec=", "Restart=on-failure", "User=companion", "SupplementaryGroups=dialout",
-                 "StateDirectory=companion", "NoNewPrivileges=yes", "ProtectSystem=strict", "RestartPreventExitStatus=2"):
+    for line in (
+        "Type=notify",
+        "WatchdogSec=",
+        "Restart=on-failure",
+        "User=companion",
+        "SupplementaryGroups=dialout",
+        "StateDirectory=companion",
+        "NoNewPrivileges=yes",
+        "ProtectSystem=strict",
+        "RestartPreventExitStatus=2",
+    ):
         assert line in text, line
 
 
@@ -74,9 +83,22 @@ def test_sdnotifier_sends_datagrams_and_never_raises(tmp_path: Path) -> None:
 def test_run_notifies_ready_and_watchdog_then_sigterm_exits_0_quickly(tmp_path: Path) -> None:
     sock, path = _fake_notify_socket(tmp_path)
     env = dict(os.environ, NOTIFY_SOCKET=path, WATCHDOG_USEC="400000")
-    proc = subprocess.Popen([str(COMPANION), "run", "--config", str(ROOT / "deploy" / "companion.toml"),
-                             "--endpoint", "udpin:127.0.0.1:0", "--recording", ""],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            str(COMPANION),
+            "run",
+            "--config",
+            str(ROOT / "deploy" / "companion.toml"),
+            "--endpoint",
+            "udpin:127.0.0.1:0",
+            "--recording",
+            "",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         with sock:
             got: list[str] = []

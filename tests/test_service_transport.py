@@ -12,8 +12,9 @@ from companion.service import make_transport, memory_pair, parse_endpoint
 from companion.service._transport import TcpTransport, UdpTransport
 
 
-@pytest.mark.parametrize("text", ["udp:1.2.3.4", "udpin:host:99999", "tcp::5760", "serial:/dev/x", "/dev/ttyS0:abc",
-                                  "udpout:127.0.0.1:0"])
+@pytest.mark.parametrize(
+    "text", ["udp:1.2.3.4", "udpin:host:99999", "tcp::5760", "serial:/dev/x", "/dev/ttyS0:abc", "udpout:127.0.0.1:0"]
+)
 def test_bad_endpoints_are_config_errors(text: str) -> None:
     with pytest.raises(ConfigError):
         parse_endpoint(text)

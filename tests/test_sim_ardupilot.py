@@ -74,7 +74,8 @@ class Client:
 
     def setpoint(self, mask: int, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)) -> None:
         self.conn.mav.set_position_target_local_ned_send(
-            int(self.t_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *pos, *vel, 0, 0, 0, 0, 0)
+            int(self.t_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *pos, *vel, 0, 0, 0, 0, 0
+        )
 
 
 POS_ONLY = 0b110111111000
@@ -86,8 +87,11 @@ def test_arducopter_guided_takeoff_guid_timeout_and_persistent_position_target()
         c = Client(sim.udpout_url)
         try:
             hb = c.heartbeat()
-            assert (hb.autopilot, hb.type, hb.custom_mode) == (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                                               mavlink.MAV_TYPE_QUADROTOR, 0)  # STABILIZE
+            assert (hb.autopilot, hb.type, hb.custom_mode) == (
+                mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                mavlink.MAV_TYPE_QUADROTOR,
+                0,
+            )  # STABILIZE
             c.conn.mav.param_request_read_send(1, 1, b"GUID_TIMEOUT", -1)
             assert c.recv(["PARAM_VALUE"]).param_value == 3.0
             assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4) == mavlink.MAV_RESULT_ACCEPTED

@@ -220,7 +220,8 @@ def test_ardupilot_plane_ignores_local_ned_setpoints_and_says_so_once():
     assert pair.ap.ignored_setpoints >= 50
     # SET_POSITION_TARGET_GLOBAL_INT: altitude only
     msg = mavlink.MAVLink_set_position_target_global_int_message(
-        0, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b110111111000, 0, 0, 80.0, 0, 0, 0, 0, 0, 0, 0, 0)
+        0, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b110111111000, 0, 0, 80.0, 0, 0, 0, 0, 0, 0, 0, 0
+    )
     pair.send(msg)
     pair.run(30.0)
     assert pair.ap.state.altitude_m == pytest.approx(80.0, abs=1.0)
@@ -233,9 +234,23 @@ def test_ardupilot_plane_reposition_loiters_about_the_point():
     pair.run(60.0)
     home = pair.ap.home
     lat = home.lat_deg + math.degrees(2000.0 / 6378137.0)
-    new = pair.send(mavlink.MAVLink_command_int_message(
-        1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 650.0, 0,
-        round(lat * 1e7), round(home.lon_deg * 1e7), 70.0))
+    new = pair.send(
+        mavlink.MAVLink_command_int_message(
+            1,
+            1,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            mavlink.MAV_CMD_DO_REPOSITION,
+            0,
+            0,
+            -1,
+            0,
+            650.0,
+            0,
+            round(lat * 1e7),
+            round(home.lon_deg * 1e7),
+            70.0,
+        )
+    )
     assert [m.result for m in new if m.get_type() == "COMMAND_ACK"] == [ACCEPTED]
     assert pair.ap.mode == "GUIDED"
     # the thesis plane banks at most 7.3 deg: L1 needs about 300 s to capture a 650 m loiter from LOITER's own
@@ -243,8 +258,11 @@ def test_ardupilot_plane_reposition_loiters_about_the_point():
     errs = []
     # ArduPlane's L1 loiters radius * EAS2TAS^2 (AP_L1_Control::loiter_radius; ISA density at 70 m above home)
     radius = 650.0 / (1.0 - 2.25577e-5 * (home.alt_m + 70.0)) ** 4.2559
-    pair.run(150.0, every_s=0.5,
-             each=lambda t: errs.append(abs(math.dist(pair.ap.state.position_ned_m[:2], (2000.0, 0.0)) - radius)))
+    pair.run(
+        150.0,
+        every_s=0.5,
+        each=lambda t: errs.append(abs(math.dist(pair.ap.state.position_ned_m[:2], (2000.0, 0.0)) - radius)),
+    )
     assert max(errs) < 5.0
     assert pair.ap.state.altitude_m == pytest.approx(70.0, abs=1.0)
 
@@ -252,9 +270,23 @@ def test_ardupilot_plane_reposition_loiters_about_the_point():
 def test_orbit_by_command_int_in_the_local_frame():
     pair = Pair("px4", "copter")
     pair.px4_airborne(20.0)
-    new = pair.send(mavlink.MAVLink_command_int_message(
-        1, 1, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_DO_ORBIT, 0, 0, 30.0, 4.0, 0, 1,
-        round(100.0 * 1e4), round(-50.0 * 1e4), -25.0))  # centre (100, -50) m, 25 m up, radius 30 m cw
+    new = pair.send(
+        mavlink.MAVLink_command_int_message(
+            1,
+            1,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            mavlink.MAV_CMD_DO_ORBIT,
+            0,
+            0,
+            30.0,
+            4.0,
+            0,
+            1,
+            round(100.0 * 1e4),
+            round(-50.0 * 1e4),
+            -25.0,
+        )
+    )  # centre (100, -50) m, 25 m up, radius 30 m cw
     assert [m.result for m in new if m.get_type() == "COMMAND_ACK"] == [ACCEPTED]
     assert pair.ap.mode == "POSCTL.ORBIT"
     pair.run(90.0, every_s=0.5)
@@ -271,10 +303,13 @@ def test_orbit_by_command_int_in_the_local_frame():
     assert pair.ap.state.altitude_m == pytest.approx(25.0, abs=0.3)
 
 
-@pytest.mark.parametrize(("flavor", "start_takeoff"), [
-    ("px4", lambda p: p.result(TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, p.ap.home.alt_m + 60.0)),
-    ("ardupilot", lambda p: p.result(SET_MODE, 1, 13)),  # ArduPlane TAKEOFF mode (number 13)
-])
+@pytest.mark.parametrize(
+    ("flavor", "start_takeoff"),
+    [
+        ("px4", lambda p: p.result(TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, p.ap.home.alt_m + 60.0)),
+        ("ardupilot", lambda p: p.result(SET_MODE, 1, 13)),  # ArduPlane TAKEOFF mode (number 13)
+    ],
+)
 def test_plane_climbing_out_after_take_off_reports_landed_state_takeoff(flavor, start_takeoff):
     # issue 10 row 7: PX4 (EXTENDED_SYS_STATE.hpp) and ArduPlane (GCS_MAVLINK_Plane::landed_state) report TAKEOFF
     # while airborne in the take-off; ON_GROUND before it, IN_AIR once it is done

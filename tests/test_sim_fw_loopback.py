@@ -20,8 +20,9 @@ from sim_helpers import running_sim
 from companion.dynamics import VehicleLimits
 
 # like ArduPlane SITL's default plane (and PX4's SIH plane): agile, bank limited by the autopilot's roll limit
-AGILE = VehicleLimits(v_min_mps=12.0, v_max_mps=30.0, accel_body_x_mps2=(-3.0, 3.0),
-                      accel_body_y_mps2=(-15.0, 15.0), r_min_m=0.0)
+AGILE = VehicleLimits(
+    v_min_mps=12.0, v_max_mps=30.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-15.0, 15.0), r_min_m=0.0
+)
 G = 9.80665
 
 
@@ -109,8 +110,20 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
         # the safe point: 1200 m east, loiter 300 m; GUIDED
         n0, e0 = c.pos[0], c.pos[1]
         sx, sy = _global(home.lat_deg, home.lon_deg, n0, e0 + 1200.0)
-        c.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 300.0, 0, 0, 0, 60.0, as_int=True,
-                  frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=sx, y=sy)
+        c.command(
+            mavlink.MAV_CMD_DO_REPOSITION,
+            -1,
+            1,
+            300.0,
+            0,
+            0,
+            0,
+            60.0,
+            as_int=True,
+            frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            x=sx,
+            y=sy,
+        )
         assert c.ack_of(mavlink.MAV_CMD_DO_REPOSITION) == mavlink.MAV_RESULT_ACCEPTED
         # course-hold on a 250 m clockwise circle whose centre is 400 m north of here
         cn, ce, radius = n0 + 400.0, e0, 250.0
@@ -131,12 +144,20 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
             lead = math.degrees(bank) / 50.0  # GUIDED_P 5000 cd/rad: 50 deg of bank per rad of course error
             course = tangent + math.atan((r - radius) / 60.0) + lead
             last_sent.update(t=cl.t_s, course=course)
-            cl.command(mavlink.MAV_CMD_GUIDED_CHANGE_HEADING, 0, math.degrees(course) % 360.0, 9.0,
-                       as_int=True, frame=mavlink.MAV_FRAME_GLOBAL)
+            cl.command(
+                mavlink.MAV_CMD_GUIDED_CHANGE_HEADING,
+                0,
+                math.degrees(course) % 360.0,
+                9.0,
+                as_int=True,
+                frame=mavlink.MAV_FRAME_GLOBAL,
+            )
 
         c.run_until(t_start + 180.0, each=course_hold)
-        print(f"ArduPlane CHANGE_HEADING course-hold, 250 m circle: cross-track max {max(abs(e) for e in xte):.1f} m, "
-              f"mean {sum(abs(e) for e in xte) / len(xte):.1f} m")
+        print(
+            f"ArduPlane CHANGE_HEADING course-hold, 250 m circle: cross-track max {max(abs(e) for e in xte):.1f} m, "
+            f"mean {sum(abs(e) for e in xte) / len(xte):.1f} m"
+        )
         assert max(abs(e) for e in xte) < 10.7  # real ArduPlane SITL, circle: 10.7 m max, 8.4 m mean
         assert sum(abs(e) for e in xte) / len(xte) < 8.4
         assert c.mode == 15  # GUIDED throughout
@@ -149,13 +170,29 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
         assert math.hypot(c.pos[0] - cn, c.pos[1] - ce) > radius + 400.0
 
         # DO_REPOSITION ends heading mode: it loiters round the safe point
-        c.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 300.0, 0, 0, 0, 60.0, as_int=True,
-                  frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=sx, y=sy)
+        c.command(
+            mavlink.MAV_CMD_DO_REPOSITION,
+            -1,
+            1,
+            300.0,
+            0,
+            0,
+            0,
+            60.0,
+            as_int=True,
+            frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            x=sx,
+            y=sy,
+        )
         assert c.ack_of(mavlink.MAV_CMD_DO_REPOSITION) == mavlink.MAV_RESULT_ACCEPTED
         t_rep = c.t_s
         radii: list[float] = []
-        c.run_until(t_rep + 200.0, each=lambda cl: radii.append(
-            math.hypot(cl.pos[0] - n0, cl.pos[1] - e0 - 1200.0)) if cl.t_s > t_rep + 140.0 else None)
+        c.run_until(
+            t_rep + 200.0,
+            each=lambda cl: (
+                radii.append(math.hypot(cl.pos[0] - n0, cl.pos[1] - e0 - 1200.0)) if cl.t_s > t_rep + 140.0 else None
+            ),
+        )
         # L1 loiters radius * EAS2TAS^2 (ISA at 60 m above the sim's home, 488 m AMSL): 300 / 0.9484 = 316.3 m
         expected = 300.0 / (1.0 - 2.25577e-5 * (home.alt_m + 60.0)) ** 4.2559
         print(f"ArduPlane DO_REPOSITION 300 m: loiter radius {min(radii):.1f}..{max(radii):.1f} m (L1: {expected:.1f})")
@@ -192,10 +229,26 @@ def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request)
                 return
             last["t"] = cl.t_s
             v = 20.0  # the stream's speed: PX4 ignores it and flies FW_AIRSPD_TRIM
-            cl.send(mavlink.MAVLink_set_position_target_local_ned_message(
-                int(cl.t_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110000000000,
-                cn + radius * un, ce + radius * ue, d0, -v * ue, v * un, 0.0,
-                -v * v / radius * un, -v * v / radius * ue, 0.0, 0.0, 0.0))
+            cl.send(
+                mavlink.MAVLink_set_position_target_local_ned_message(
+                    int(cl.t_s * 1000),
+                    1,
+                    1,
+                    mavlink.MAV_FRAME_LOCAL_NED,
+                    0b110000000000,
+                    cn + radius * un,
+                    ce + radius * ue,
+                    d0,
+                    -v * ue,
+                    v * un,
+                    0.0,
+                    -v * v / radius * un,
+                    -v * v / radius * ue,
+                    0.0,
+                    0.0,
+                    0.0,
+                )
+            )
 
         t0 = c.t_s
         c.run_until(t0 + 2.0, each=probe)
@@ -204,7 +257,9 @@ def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request)
         assert c.ack_of(mavlink.MAV_CMD_DO_SET_MODE) == mavlink.MAV_RESULT_ACCEPTED
         c.run_until(t0 + 200.0, each=probe)
         assert c.mode == 6 << 16  # OFFBOARD
-        print(f"PX4 nearest-point probe, 200 m circle: radius error mean {sum(errs) / len(errs):+.1f} m, "
-              f"max {max(abs(e) for e in errs):.1f} m, speed {sum(speeds) / len(speeds):.1f} m/s")
+        print(
+            f"PX4 nearest-point probe, 200 m circle: radius error mean {sum(errs) / len(errs):+.1f} m, "
+            f"max {max(abs(e) for e in errs):.1f} m, speed {sum(speeds) / len(speeds):.1f} m/s"
+        )
         assert max(abs(e) for e in errs) < 8.0  # issue 12, real PX4: 8.0 m max
         assert sum(speeds) / len(speeds) == pytest.approx(15.0, abs=0.3)  # FW_AIRSPD_TRIM, not the 20 streamed

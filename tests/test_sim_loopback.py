@@ -111,7 +111,8 @@ def _junk_frames(mav) -> list[bytes]:
     good = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav)
     unknown = bytes([0xFD, 3, 0, 0, 0, 255, 190, 0xEE, 0xEE, 0x0E, 1, 2, 3, 0, 0])
     nan_sp = mavlink.MAVLink_set_position_target_local_ned_message(
-        0, 1, 1, 1, 0b110111111000, float("nan"), 0.0, -10.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(mav)
+        0, 1, 1, 1, 0b110111111000, float("nan"), 0.0, -10.0, 0, 0, 0, 0, 0, 0, 0, 0
+    ).pack(mav)
     other_sys = mavlink.MAVLink_command_long_message(42, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav)
     flush = b"\x00" * 300  # ends whatever half-frame came before (the parser is a byte stream, like PX4's)
     frames = [bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 400))) for _ in range(200)]
@@ -171,24 +172,33 @@ def test_sigint_stops_it_cleanly_too():
         assert sim.proc.wait(timeout=5) == 0
 
 
-@pytest.mark.parametrize(("args", "field"), [
-    (["--endpoint", "tcp:127.0.0.1:5760"], "endpoint"),
-    (["--speedup", "0"], "speedup"),
-    (["--home", "91,0,0"], "home"),
-    (["--wind", "1,x"], "wind"),
-    (["--limits", "/nonexistent/limits.json"], "limits"),
-    (["--vehicle", "plane", "--limits", "LIMITS_ZERO_VMIN"], "limits.v_min_mps"),
-    (["--limits", "LIMITS_BAD_KEY"], "limits.top_speed"),
-])
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["--endpoint", "tcp:127.0.0.1:5760"], "endpoint"),
+        (["--speedup", "0"], "speedup"),
+        (["--home", "91,0,0"], "home"),
+        (["--wind", "1,x"], "wind"),
+        (["--limits", "/nonexistent/limits.json"], "limits"),
+        (["--vehicle", "plane", "--limits", "LIMITS_ZERO_VMIN"], "limits.v_min_mps"),
+        (["--limits", "LIMITS_BAD_KEY"], "limits.top_speed"),
+    ],
+)
 def test_bad_arguments_give_one_line_and_exit_2(args, field, tmp_path):
     zero = tmp_path / "zero.json"
-    zero.write_text('{"v_min_mps": 0, "v_max_mps": 30, "accel_body_x_mps2": [-3, 3], '
-                    '"accel_body_y_mps2": [-3, 3], "r_min_m": 500}')
+    zero.write_text(
+        '{"v_min_mps": 0, "v_max_mps": 30, "accel_body_x_mps2": [-3, 3], "accel_body_y_mps2": [-3, 3], "r_min_m": 500}'
+    )
     badkey = tmp_path / "bad.json"
     badkey.write_text('{"top_speed": 3}')
     args = [str(zero) if a == "LIMITS_ZERO_VMIN" else str(badkey) if a == "LIMITS_BAD_KEY" else a for a in args]
-    proc = subprocess.run([sys.executable, "-m", "sitl_bridge", "sim", *args], capture_output=True, text=True,
-                          timeout=20, env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl_bridge", "sim", *args],
+        capture_output=True,
+        text=True,
+        timeout=20,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr
@@ -196,8 +206,13 @@ def test_bad_arguments_give_one_line_and_exit_2(args, field, tmp_path):
 
 
 def test_limits_file_is_used_and_exposed_as_parameters(tmp_path):
-    limits = {"v_min_mps": 18.0, "v_max_mps": 28.0, "accel_body_x_mps2": [-2.0, 2.5],
-              "accel_body_y_mps2": [-3.0, 3.0], "r_min_m": 300.0}
+    limits = {
+        "v_min_mps": 18.0,
+        "v_max_mps": 28.0,
+        "accel_body_x_mps2": [-2.0, 2.5],
+        "accel_body_y_mps2": [-3.0, 3.0],
+        "r_min_m": 300.0,
+    }
     with running_sim(flavor="px4", vehicle="plane", speedup=5.0, limits=limits) as sim:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.settimeout(0.5)
@@ -224,8 +239,9 @@ async def test_ardupilot_flavour_acks_reach_every_client_of_the_channel():
     async with sim:
         a, b = await _client(), await _client()
         for c in (a, b):
-            c.transport.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(c.mav),
-                               ("127.0.0.1", sim.bound_ports[0]))
+            c.transport.sendto(
+                mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(c.mav), ("127.0.0.1", sim.bound_ports[0])
+            )
         await asyncio.sleep(0.05)
         cmd = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
         a.transport.sendto(cmd.pack(a.mav), ("127.0.0.1", sim.bound_ports[0]))

@@ -38,8 +38,12 @@ SPEEDUP = 10.0
 LOG: list[str] = []
 mavsdk.logging.log_subscribe(lambda level, msg, *rest: (LOG.append(msg), True)[1])
 
-MODE_NAMES = {"AUTO.LOITER": FlightMode.HOLD, "AUTO.TAKEOFF": FlightMode.TAKEOFF, "OFFBOARD": FlightMode.OFFBOARD,
-              "AUTO.LAND": FlightMode.LAND}
+MODE_NAMES = {
+    "AUTO.LOITER": FlightMode.HOLD,
+    "AUTO.TAKEOFF": FlightMode.TAKEOFF,
+    "OFFBOARD": FlightMode.OFFBOARD,
+    "AUTO.LAND": FlightMode.LAND,
+}
 
 
 async def _wait_for(predicate, timeout_s: float, what: str, every_s: float = 0.05):
@@ -66,6 +70,7 @@ async def _healthy(tel: TelemetryAsync):
     async def ok():
         h = await tel.health()
         return h.is_armable and h.is_global_position_ok and h.is_local_position_ok and h.is_home_position_ok
+
     await _wait_for(ok, 10.0, "healthy")
 
 
@@ -76,19 +81,22 @@ async def _take_off(tel, act, par, alt_m: float):
 
     async def armed():
         return await tel.armed()
+
     await _wait_for(armed, 5.0, "armed")
     await act.takeoff()
 
     async def up():
         return (await tel.position()).relative_altitude_m > alt_m - 1.0 and (await tel.flight_mode()) == FlightMode.HOLD
+
     await _wait_for(up, 20.0, "take-off to hold")
 
 
 async def test_mavsdk_telemetry_matches_the_simulator_truth():
     port = free_udp_port()
     vcfg = VehicleConfig(kind="copter", limits=default_limits("copter"))
-    sim = Simulator(AutopilotConfig(flavor="px4", vehicle=vcfg), [f"udpout:127.0.0.1:{port}"],
-                    clock=ScaledClock(SPEEDUP))
+    sim = Simulator(
+        AutopilotConfig(flavor="px4", vehicle=vcfg), [f"udpout:127.0.0.1:{port}"], clock=ScaledClock(SPEEDUP)
+    )
     async with sim, mavsdk_client(port) as system:
         tel, act, off, par = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system), ParamAsync(system)
         await _healthy(tel)
@@ -100,10 +108,12 @@ async def test_mavsdk_telemetry_matches_the_simulator_truth():
 
         async def offboard():
             return (await tel.flight_mode()) == FlightMode.OFFBOARD
+
         await _wait_for(offboard, 3.0, "OFFBOARD in telemetry")
         assert sim.mode == "OFFBOARD"
-        await off.set_position_velocity_ned(PositionNedYaw(300.0, 100.0, -25.0, 0.0),
-                                            VelocityNedYaw(6.0, 2.0, -0.5, 0.0))
+        await off.set_position_velocity_ned(
+            PositionNedYaw(300.0, 100.0, -25.0, 0.0), VelocityNedYaw(6.0, 2.0, -0.5, 0.0)
+        )
         # Truth history: every state the simulator reported from (streams go out at the end of each advance).
         # On a loaded machine MAVSDK's cache can be a few hundred ms old, so each reading must equal one of the
         # truth states of the last 3 s, to the codec's rounding, rather than "now".
@@ -129,19 +139,23 @@ async def test_mavsdk_telemetry_matches_the_simulator_truth():
                 assert math.dist(p, best.position_ned_m) < 0.01  # float32 on the wire
                 v = (pv.velocity.north_m_s, pv.velocity.east_m_s, pv.velocity.down_m_s)
                 assert math.dist(v, best.velocity_ned_mps) < 0.01
-                assert min(math.dist((vel.north_m_s, vel.east_m_s, vel.down_m_s), st.velocity_ned_mps)
-                           for st in recent) < 0.02  # cm/s on the wire
+                assert (
+                    min(math.dist((vel.north_m_s, vel.east_m_s, vel.down_m_s), st.velocity_ned_mps) for st in recent)
+                    < 0.02
+                )  # cm/s on the wire
                 assert min(abs(gpos.relative_altitude_m - st.altitude_m) for st in recent) < 0.002  # mm
                 moving += math.hypot(*best.velocity_ned_mps) > 2.0
         finally:
             sim.autopilot.advance = advance  # type: ignore[method-assign]
         assert moving >= 5  # most readings were taken while it flew
         # at rest the match is exact, with no allowance for lag at all
-        await off.set_position_velocity_ned(PositionNedYaw(*sim.state.position_ned_m[:2], -25.0, 0.0),
-                                            VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+        await off.set_position_velocity_ned(
+            PositionNedYaw(*sim.state.position_ned_m[:2], -25.0, 0.0), VelocityNedYaw(0.0, 0.0, 0.0, 0.0)
+        )
 
         async def still():
             return math.hypot(*sim.state.velocity_ned_mps) < 0.01
+
         await _wait_for(still, 10.0, "standing still")
         await asyncio.sleep(0.3)
         pv = await tel.position_velocity_ned()
@@ -151,6 +165,7 @@ async def test_mavsdk_telemetry_matches_the_simulator_truth():
 
         async def held():
             return (await tel.flight_mode()) == FlightMode.HOLD
+
         await _wait_for(held, 3.0, "HOLD")
         assert sim.mode == "AUTO.LOITER"
 
@@ -164,8 +179,9 @@ async def test_mavsdk_usual_flow_set_setpoint_then_start_at_once_enters_offboard
     """
     port = free_udp_port()
     vcfg = VehicleConfig(kind="copter", limits=default_limits("copter"))
-    sim = Simulator(AutopilotConfig(flavor="px4", vehicle=vcfg), [f"udpout:127.0.0.1:{port}"],
-                    clock=ScaledClock(SPEEDUP))
+    sim = Simulator(
+        AutopilotConfig(flavor="px4", vehicle=vcfg), [f"udpout:127.0.0.1:{port}"], clock=ScaledClock(SPEEDUP)
+    )
     async with sim, mavsdk_client(port) as system:
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
         await _healthy(tel)
@@ -180,6 +196,7 @@ async def test_mavsdk_usual_flow_set_setpoint_then_start_at_once_enters_offboard
             if (await tel.landed_state()) == LandedState.TAKING_OFF and sim.state.altitude_m > 2.0:
                 climbing.append(sim.state.altitude_m)
             return (await tel.position()).relative_altitude_m > 24.0 and (await tel.flight_mode()) == FlightMode.HOLD
+
         await _wait_for(climbing_out, 20.0, "take-off to hold", every_s=0.02)
         assert climbing, "no TAKEOFF landed state during the climb"
         await _wait_for(lambda: _is(tel.landed_state(), LandedState.IN_AIR), 5.0, "IN_AIR after the take-off")
@@ -251,6 +268,7 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
 
             async def offboard():
                 return (await tel.flight_mode()) == FlightMode.OFFBOARD
+
             await _wait_for(offboard, 3.0, "OFFBOARD")
 
             for (n0, e0), (n1, e1) in _square_legs(side):
@@ -260,7 +278,8 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
                     s_m, v = _trapezoid((time.monotonic() - t0) * SPEEDUP, side, speed, 2.5)
                     await off.set_position_velocity_ned(
                         PositionNedYaw(n0 + dn * s_m, e0 + de * s_m, -alt, 0.0),
-                        VelocityNedYaw(dn * v, de * v, 0.0, 0.0))
+                        VelocityNedYaw(dn * v, de * v, 0.0, 0.0),
+                    )
                     pv = await tel.position_velocity_ned()
                     pn, pe = pv.position.north_m, pv.position.east_m
                     track_errors.append(_distance_to_square(pn, pe, side))
@@ -275,12 +294,17 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
 
             async def held():
                 return (await tel.flight_mode()) == FlightMode.HOLD
+
             await _wait_for(held, 3.0, "HOLD after stop()")
             here = await tel.position_velocity_ned()
             await asyncio.sleep(0.5)
             there = await tel.position_velocity_ned()
-            assert math.dist((here.position.north_m, here.position.east_m),
-                             (there.position.north_m, there.position.east_m)) < 1.0
+            assert (
+                math.dist(
+                    (here.position.north_m, here.position.east_m), (there.position.north_m, there.position.east_m)
+                )
+                < 1.0
+            )
             # back into offboard, then MAVSDK goes away: its setpoints stop
             await off.set_position_velocity_ned(PositionNedYaw(0.0, 0.0, -alt, 0.0), VelocityNedYaw(0, 0, 0, 0))
             await asyncio.sleep(0.3)

@@ -39,8 +39,12 @@ def fly(flavor, ref, duration_s, *, rate_hz=20.0, response="autopilot", params=N
         if state.t_s >= next_sp - 1e-9:
             sp, next_sp = ref(state.t_s), next_sp + 1.0 / rate_hz
         guidance = Track(setpoint=sp)
-        out = mod.respond(ResponseInput(guidance=guidance, state=state, cfg=COPTER, params=prm,
-                                        dt_s=COPTER.physics_dt_s, mode=MODE[flavor]), ctrl)
+        out = mod.respond(
+            ResponseInput(
+                guidance=guidance, state=state, cfg=COPTER, params=prm, dt_s=COPTER.physics_dt_s, mode=MODE[flavor]
+            ),
+            ctrl,
+        )
         ctrl = out.ctrl
         state = step(state, guidance, COPTER, accel_cmd_ned_mps2=out.accel_ned_mps2)
         states.append(state)
@@ -57,9 +61,13 @@ def circle(radius_m, v_mps, *, accel=True):
 
     def ref(t):
         th = w * t
-        return Setpoint(position_ne_m=(radius_m * math.sin(th), radius_m * (1.0 - math.cos(th))), down_m=-20.0,
-                        velocity_ne_mps=(v_mps * math.cos(th), v_mps * math.sin(th)),
-                        accel_ne_mps2=(-v_mps * w * math.sin(th), v_mps * w * math.cos(th)) if accel else None)
+        return Setpoint(
+            position_ne_m=(radius_m * math.sin(th), radius_m * (1.0 - math.cos(th))),
+            down_m=-20.0,
+            velocity_ne_mps=(v_mps * math.cos(th), v_mps * math.sin(th)),
+            accel_ne_mps2=(-v_mps * w * math.sin(th), v_mps * w * math.cos(th)) if accel else None,
+        )
+
     return ref
 
 
@@ -116,10 +124,13 @@ def far_target(t):
     return Setpoint(position_ne_m=(500.0, 0.0), down_m=-20.0)
 
 
-@pytest.mark.parametrize(("flavor", "name", "value", "cap_mps"), [
-    ("px4", "MPC_XY_VEL_MAX", 5.0, 5.0),
-    ("ardupilot", "WPNAV_SPEED", 500.0, 5.0),  # cm/s
-])
+@pytest.mark.parametrize(
+    ("flavor", "name", "value", "cap_mps"),
+    [
+        ("px4", "MPC_XY_VEL_MAX", 5.0, 5.0),
+        ("ardupilot", "WPNAV_SPEED", 500.0, 5.0),  # cm/s
+    ],
+)
 def test_the_speed_parameter_caps_a_far_position_target(flavor, name, value, cap_mps):
     default_peak = max(s.airspeed_mps for s in fly(flavor, far_target, 40.0))
     capped_peak = max(s.airspeed_mps for s in fly(flavor, far_target, 40.0, params={name: value}))
@@ -157,18 +168,24 @@ def fly_line_on_sitl_airframe(flavor, v_mps, duration_s):
     from sitl_bridge.vehicle import SITL_COPTER_DRAG
 
     k_lin, c_quad = SITL_COPTER_DRAG[flavor]
-    cfg = VehicleConfig(kind="copter", limits=DEFAULT_COPTER_LIMITS, drag_linear_per_s=k_lin,
-                        drag_quadratic_per_m=c_quad)
+    cfg = VehicleConfig(
+        kind="copter", limits=DEFAULT_COPTER_LIMITS, drag_linear_per_s=k_lin, drag_quadratic_per_m=c_quad
+    )
     mod = response_for(flavor, "copter")
     prm = {p.name: p.default for p in mod.PARAMS}
     state = VehicleState(position_ned_m=(0.0, 0.0, -20.0), velocity_air_ned_mps=(v_mps, 0.0, 0.0), landed=False)
     ctrl, lags, speeds = None, [], []
     for _ in range(round(duration_s / cfg.physics_dt_s)):
-        sp = Setpoint(position_ne_m=(v_mps * state.t_s, 0.0), down_m=-20.0, velocity_ne_mps=(v_mps, 0.0),
-                      accel_ne_mps2=(0.0, 0.0))
+        sp = Setpoint(
+            position_ne_m=(v_mps * state.t_s, 0.0), down_m=-20.0, velocity_ne_mps=(v_mps, 0.0), accel_ne_mps2=(0.0, 0.0)
+        )
         guidance = Track(setpoint=sp)
-        out = mod.respond(ResponseInput(guidance=guidance, state=state, cfg=cfg, params=prm,
-                                        dt_s=cfg.physics_dt_s, mode=MODE[flavor]), ctrl)
+        out = mod.respond(
+            ResponseInput(
+                guidance=guidance, state=state, cfg=cfg, params=prm, dt_s=cfg.physics_dt_s, mode=MODE[flavor]
+            ),
+            ctrl,
+        )
         ctrl = out.ctrl
         state = step(state, guidance, cfg, accel_cmd_ned_mps2=out.accel_ned_mps2)
         lags.append(v_mps * state.t_s - state.position_ned_m[0])
@@ -206,8 +223,12 @@ def test_mpc_acc_hor_caps_px4s_auto_modes_but_not_offboard():
     for mode in ("AUTO.LOITER", "OFFBOARD"):
         ctrl, accels = None, []
         for _ in range(100):  # 2 s
-            out = mod.respond(ResponseInput(guidance=guidance, state=state, cfg=COPTER, params=prm,
-                                            dt_s=COPTER.physics_dt_s, mode=mode), ctrl)
+            out = mod.respond(
+                ResponseInput(
+                    guidance=guidance, state=state, cfg=COPTER, params=prm, dt_s=COPTER.physics_dt_s, mode=mode
+                ),
+                ctrl,
+            )
             ctrl = out.ctrl
             accels.append(math.hypot(*out.accel_ned_mps2[:2]))
         peak[mode] = max(accels)

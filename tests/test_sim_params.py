@@ -36,23 +36,34 @@ def write(pair: Pair, name: str, value: float) -> float:
     return float([m for m in new if m.get_type() == "PARAM_VALUE" and m.param_id == name][-1].param_value)
 
 
-@pytest.mark.parametrize(("flavor", "name", "value"), [
-    ("px4", "MPC_XY_VEL_MAX", 12.0),  # m/s
-    ("px4", "MPC_ACC_HOR", 3.0),  # m/s^2
-    ("ardupilot", "WPNAV_SPEED", 1000.0),  # cm/s
-    ("ardupilot", "WPNAV_ACCEL", 250.0),  # cm/s/s
-])
+@pytest.mark.parametrize(
+    ("flavor", "name", "value"),
+    [
+        ("px4", "MPC_XY_VEL_MAX", 12.0),  # m/s
+        ("px4", "MPC_ACC_HOR", 3.0),  # m/s^2
+        ("ardupilot", "WPNAV_SPEED", 1000.0),  # cm/s
+        ("ardupilot", "WPNAV_ACCEL", 250.0),  # cm/s/s
+    ],
+)
 def test_multicopter_caps_have_the_autopilots_defaults_and_units(flavor, name, value):
     assert read(Pair(flavor, "copter"), name) == pytest.approx(value)
 
 
-@pytest.mark.parametrize(("flavor", "name", "value"), [
-    ("px4", "FW_AIRSPD_MIN", 20.0), ("px4", "FW_AIRSPD_MAX", 30.0), ("px4", "NAV_LOITER_RAD", 600.0),
-    ("ardupilot", "AIRSPEED_MIN", 20.0), ("ardupilot", "AIRSPEED_MAX", 30.0),
-    ("ardupilot", "AIRSPEED_CRUISE", 25.0), ("ardupilot", "WP_LOITER_RAD", 600.0),
-    # a bank limit of atan(3 / g) = 17.0 deg gives the thesis plane's 3 m/s^2
-    ("px4", "FW_R_LIM", 17.0), ("ardupilot", "ROLL_LIMIT_DEG", 17.0),
-])
+@pytest.mark.parametrize(
+    ("flavor", "name", "value"),
+    [
+        ("px4", "FW_AIRSPD_MIN", 20.0),
+        ("px4", "FW_AIRSPD_MAX", 30.0),
+        ("px4", "NAV_LOITER_RAD", 600.0),
+        ("ardupilot", "AIRSPEED_MIN", 20.0),
+        ("ardupilot", "AIRSPEED_MAX", 30.0),
+        ("ardupilot", "AIRSPEED_CRUISE", 25.0),
+        ("ardupilot", "WP_LOITER_RAD", 600.0),
+        # a bank limit of atan(3 / g) = 17.0 deg gives the thesis plane's 3 m/s^2
+        ("px4", "FW_R_LIM", 17.0),
+        ("ardupilot", "ROLL_LIMIT_DEG", 17.0),
+    ],
+)
 def test_plane_limits_are_served_under_the_autopilots_names(flavor, name, value):
     assert name in Pair(flavor, "plane").ap.params  # whoever serves it
     # the airframe's value, from the limit table (the ideal response defines no parameter of its own)
@@ -73,10 +84,13 @@ def copter_in_position_mode(flavor: str) -> Pair:
     return pair
 
 
-@pytest.mark.parametrize(("flavor", "name", "value", "cap_mps"), [
-    ("px4", "MPC_XY_VEL_MAX", 4.0, 4.0),
-    ("ardupilot", "WPNAV_SPEED", 400.0, 4.0),
-])
+@pytest.mark.parametrize(
+    ("flavor", "name", "value", "cap_mps"),
+    [
+        ("px4", "MPC_XY_VEL_MAX", 4.0, 4.0),
+        ("ardupilot", "WPNAV_SPEED", 400.0, 4.0),
+    ],
+)
 def test_setting_the_speed_cap_changes_how_fast_the_copter_flies(flavor, name, value, cap_mps):
     peaks = []
     for setting in (None, value):
@@ -88,6 +102,7 @@ def test_setting_the_speed_cap_changes_how_fast_the_copter_flies(flavor, name, v
         def go(t, pair=pair, speeds=speeds):
             pair.setpoint(pos=(400.0, 0.0, -20.0))
             speeds.append(pair.ap.state.airspeed_mps)
+
         pair.run(40.0, every_s=0.1, each=go)
         peaks.append(max(speeds))
     default_peak, capped_peak = peaks

@@ -65,8 +65,17 @@ def test_streams_and_what_they_say():
     pair = Pair("px4", "copter")
     start = len(pair.received)
     pair.run(2.0)
-    counts = {k: len(pair.since(start, k)) for k in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE",
-                                                     "SYS_STATUS", "EXTENDED_SYS_STATE", "HOME_POSITION")}
+    counts = {
+        k: len(pair.since(start, k))
+        for k in (
+            "LOCAL_POSITION_NED",
+            "GLOBAL_POSITION_INT",
+            "ATTITUDE",
+            "SYS_STATUS",
+            "EXTENDED_SYS_STATE",
+            "HOME_POSITION",
+        )
+    }
     assert counts["LOCAL_POSITION_NED"] >= 20 and counts["GLOBAL_POSITION_INT"] >= 20 and counts["ATTITUDE"] >= 20
     assert counts["SYS_STATUS"] >= 2 and counts["EXTENDED_SYS_STATE"] >= 2 and counts["HOME_POSITION"] >= 1
     sys_status = pair.since(start, "SYS_STATUS")[-1]
@@ -224,7 +233,12 @@ def test_type_mask_combinations_map_to_the_setpoint():
     pair.setpoint(pos=(1.0, 2.0, -3.0), vel=(4.0, 5.0, 0.0), acc=(0.125, 0.25, 0.0), yaw=1.0)
     sp = pair.ap._sp
     assert (sp.position_ne_m, sp.down_m, sp.velocity_ne_mps, sp.accel_ne_mps2, sp.yaw_rad) == (
-        (1.0, 2.0), -3.0, (4.0, 5.0), (0.125, 0.25), 1.0)
+        (1.0, 2.0),
+        -3.0,
+        (4.0, 5.0),
+        (0.125, 0.25),
+        1.0,
+    )
     pair.setpoint(acc=(0.5, 0.0, 0.0))
     assert pair.ap._sp.accel_ne_mps2 == (0.5, 0.0) and pair.ap._sp.velocity_ne_mps is None
     # a frame we do not fly is refused, not misread

@@ -34,8 +34,12 @@ ALL = (("px4", "copter"), ("px4", "plane"), ("ardupilot", "copter"), ("ardupilot
 PX4_MODES = ("AUTO.LOITER", "OFFBOARD", "AUTO.TAKEOFF", "AUTO.LAND")
 ARDUCOPTER_MODES = ("STABILIZE", "ALT_HOLD", "GUIDED", "LOITER", "LAND", "BRAKE")
 ARDUPLANE_MODES = ("MANUAL", "FBWA", "CIRCLE", "LOITER", "GUIDED", "TAKEOFF")
-SELECTABLE = {("px4", "copter"): PX4_MODES, ("px4", "plane"): PX4_MODES,
-              ("ardupilot", "copter"): ARDUCOPTER_MODES, ("ardupilot", "plane"): ARDUPLANE_MODES}
+SELECTABLE = {
+    ("px4", "copter"): PX4_MODES,
+    ("px4", "plane"): PX4_MODES,
+    ("ardupilot", "copter"): ARDUCOPTER_MODES,
+    ("ardupilot", "plane"): ARDUPLANE_MODES,
+}
 
 
 def after(flavor, vehicle, mode, armed, event, cond, target=None):
@@ -93,8 +97,9 @@ def test_px4_enters_offboard_only_while_setpoints_arrive(vehicle):
     streaming = Conditions(landed=False, setpoints_ready=True)
     silent = Conditions(landed=False, setpoints_ready=False)
     for armed in (True, False):
-        assert after("px4", vehicle, "AUTO.LOITER", armed, Event.SET_MODE, streaming, "OFFBOARD") == \
-            FlightState("OFFBOARD", armed)
+        assert after("px4", vehicle, "AUTO.LOITER", armed, Event.SET_MODE, streaming, "OFFBOARD") == FlightState(
+            "OFFBOARD", armed
+        )
         assert "setpoint" in refused("px4", vehicle, "AUTO.LOITER", armed, Event.SET_MODE, silent, "OFFBOARD")
 
 
@@ -113,8 +118,9 @@ def test_px4_takeoff_needs_an_armed_vehicle_and_ends_in_hold(vehicle):
     assert after("px4", vehicle, "AUTO.TAKEOFF", True, Event.TAKEOFF_DONE, AIR) == FlightState("AUTO.LOITER", True)
     refused("px4", vehicle, "OFFBOARD", True, Event.TAKEOFF_DONE, AIR)
     # the mode request too
-    assert after("px4", vehicle, "AUTO.LOITER", True, Event.SET_MODE, GROUND, "AUTO.TAKEOFF") == \
-        FlightState("AUTO.TAKEOFF", True)
+    assert after("px4", vehicle, "AUTO.LOITER", True, Event.SET_MODE, GROUND, "AUTO.TAKEOFF") == FlightState(
+        "AUTO.TAKEOFF", True
+    )
     refused("px4", vehicle, "AUTO.LOITER", False, Event.SET_MODE, GROUND, "AUTO.TAKEOFF")
 
 

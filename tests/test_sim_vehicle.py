@@ -32,9 +32,12 @@ COPTER = VehicleConfig(kind="copter", limits=DEFAULT_COPTER_LIMITS)
 
 
 def flying_plane(speed=25.0, heading=0.0, down=-100.0):
-    return VehicleState(position_ned_m=(0.0, 0.0, down), landed=False,
-                        velocity_air_ned_mps=(speed * math.cos(heading), speed * math.sin(heading), 0.0),
-                        yaw_rad=heading)
+    return VehicleState(
+        position_ned_m=(0.0, 0.0, down),
+        landed=False,
+        velocity_air_ned_mps=(speed * math.cos(heading), speed * math.sin(heading), 0.0),
+        yaw_rad=heading,
+    )
 
 
 def fly(state, guidance, cfg, duration_s, rng=None):
@@ -50,8 +53,16 @@ small = st.floats(min_value=-40.0, max_value=40.0, allow_nan=False)
 
 
 @settings(max_examples=15, deadline=None)
-@given(pn=finite, pe=finite, vn=small, ve=small, an=small, ae=small, heading=st.floats(-3.2, 3.2),
-       speed=st.floats(20.0, 30.0))
+@given(
+    pn=finite,
+    pe=finite,
+    vn=small,
+    ve=small,
+    an=small,
+    ae=small,
+    heading=st.floats(-3.2, 3.2),
+    speed=st.floats(20.0, 30.0),
+)
 def test_plane_stays_within_its_limits_whatever_it_is_asked(pn, pe, vn, ve, an, ae, heading, speed):
     lim = PLANE.limits
     sp = Setpoint(position_ne_m=(pn, pe), velocity_ne_mps=(vn, ve), accel_ne_mps2=(an, ae), down_m=-100.0)
@@ -99,8 +110,9 @@ def test_plane_turns_round_for_a_target_behind_it():
 def test_circle_direction_is_as_seen_from_above():
     for direction, sign in (("cw", 1.0), ("ccw", -1.0)):
         c = Circle(centre_ne_m=(0.0, 0.0), radius_m=600.0, direction=direction, speed_mps=25.0, down_m=-100.0)
-        start = VehicleState(position_ned_m=(600.0, 0.0, -100.0), landed=False,
-                             velocity_air_ned_mps=(0.0, sign * 25.0, 0.0))
+        start = VehicleState(
+            position_ned_m=(600.0, 0.0, -100.0), landed=False, velocity_air_ned_mps=(0.0, sign * 25.0, 0.0)
+        )
         s = fly(start, c, PLANE, 60.0)[-1]
         r = s.position_ned_m[:2]
         v = s.velocity_ned_mps[:2]
@@ -110,9 +122,11 @@ def test_circle_direction_is_as_seen_from_above():
 def _circle_reference(radius_m, speed_mps, t_s):
     w = speed_mps / radius_m
     th = w * t_s
-    return ((radius_m * math.cos(th), radius_m * math.sin(th)),
-            (-speed_mps * math.sin(th), speed_mps * math.cos(th)),
-            (-speed_mps * w * math.cos(th), -speed_mps * w * math.sin(th)))
+    return (
+        (radius_m * math.cos(th), radius_m * math.sin(th)),
+        (-speed_mps * math.sin(th), speed_mps * math.cos(th)),
+        (-speed_mps * w * math.cos(th), -speed_mps * w * math.sin(th)),
+    )
 
 
 @pytest.mark.parametrize("speed_mps", [20.0, 25.0, 29.0])
@@ -120,8 +134,9 @@ def test_plane_tracks_a_500m_circle_fed_at_20hz(speed_mps):
     """Issue 3 item 6 in the pure core: thesis limits, pos+vel+acc at 20 Hz, one lap, no wind."""
     radius = 500.0
     p0, v0, _ = _circle_reference(radius, speed_mps, 0.0)
-    state = VehicleState(position_ned_m=(p0[0] + 5.0, p0[1], -100.0), landed=False,
-                         velocity_air_ned_mps=(v0[0], v0[1], 0.0))
+    state = VehicleState(
+        position_ned_m=(p0[0] + 5.0, p0[1], -100.0), landed=False, velocity_air_ned_mps=(v0[0], v0[1], 0.0)
+    )
     lap_s = 2 * math.pi * radius / speed_mps
     errors, flown, prev = [], 0.0, state.position_ned_m
     while state.t_s < lap_s:
@@ -162,8 +177,9 @@ def test_copter_lands_and_stops():
 
 
 def test_wind_drifts_and_gusts_are_seeded():
-    cfg = VehicleConfig(kind="copter", limits=DEFAULT_COPTER_LIMITS,
-                        wind=WindModel(north_mps=2.0, east_mps=0.0, gust_std_mps=1.0))
+    cfg = VehicleConfig(
+        kind="copter", limits=DEFAULT_COPTER_LIMITS, wind=WindModel(north_mps=2.0, east_mps=0.0, gust_std_mps=1.0)
+    )
     start = VehicleState(position_ned_m=(0.0, 0.0, -20.0), landed=False)
     sp = Setpoint(velocity_ne_mps=(0.0, 0.0), down_m=-20.0)  # a velocity target holds airspeed, not position
     a = fly(start, Track(setpoint=sp), cfg, 10.0, np.random.default_rng(1))[-1]
@@ -187,12 +203,15 @@ def test_measurement_noise_is_seeded_and_truth_is_untouched():
     assert measure(s, PLANE, np.random.default_rng(5)).position_ned_m == s.position_ned_m
 
 
-@pytest.mark.parametrize(("kwargs", "field"), [
-    (dict(kind="boat"), "vehicle"),
-    (dict(physics_dt_s=0.0), "physics_dt_s"),
-    (dict(position_noise_std_m=-1.0), "position_noise_std_m"),
-    (dict(wind=WindModel(north_mps=math.nan)), "wind.north_mps"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        (dict(kind="boat"), "vehicle"),
+        (dict(physics_dt_s=0.0), "physics_dt_s"),
+        (dict(position_noise_std_m=-1.0), "position_noise_std_m"),
+        (dict(wind=WindModel(north_mps=math.nan)), "wind.north_mps"),
+    ],
+)
 def test_bad_vehicle_config_names_the_field(kwargs, field):
     args = dict(kind="plane", limits=DEFAULT_THESIS_LIMITS) | kwargs
     with pytest.raises(ConfigError) as info:
@@ -222,13 +241,18 @@ def test_plane_tracks_a_planner_transfer_fed_at_20hz(exit_angle_deg):
         tau = t_s - s.t_s[k]
         a = (s.a_north_mps2[k], s.a_east_mps2[k])
         v = (s.v_north_mps[k] + a[0] * tau, s.v_east_mps[k] + a[1] * tau)
-        p = (s.north_m[k] + s.v_north_mps[k] * tau + 0.5 * a[0] * tau * tau,
-             s.east_m[k] + s.v_east_mps[k] * tau + 0.5 * a[1] * tau * tau)
+        p = (
+            s.north_m[k] + s.v_north_mps[k] * tau + 0.5 * a[0] * tau * tau,
+            s.east_m[k] + s.v_east_mps[k] * tau + 0.5 * a[1] * tau * tau,
+        )
         return p, v, a
 
     st0 = scenario.start
-    state = VehicleState(position_ned_m=(st0.north_m, st0.east_m, -100.0), landed=False,
-                         velocity_air_ned_mps=(st0.v_north_mps, st0.v_east_mps, 0.0))
+    state = VehicleState(
+        position_ned_m=(st0.north_m, st0.east_m, -100.0),
+        landed=False,
+        velocity_air_ned_mps=(st0.v_north_mps, st0.v_east_mps, 0.0),
+    )
     errors, flown, prev = [], 0.0, state.position_ned_m
     while state.t_s < s.t_s[-1]:
         p, v, a = reference(math.floor(state.t_s * 20.0 + 1e-9) / 20.0)

@@ -39,8 +39,17 @@ def test_flat_means_the_last_third_is_not_above_the_first() -> None:
 
 
 def test_report_writes_markdown_and_json(tmp_path: Path) -> None:
-    rows = [{"cell": "clean", "outcome": "completed", "radius_error_m": 0.07, "length_error_pct": -2.0,
-             "longest_setpoint_gap_s": 0.05, "failsafe": "none", "next_request_ok": True}]
+    rows = [
+        {
+            "cell": "clean",
+            "outcome": "completed",
+            "radius_error_m": 0.07,
+            "length_error_pct": -2.0,
+            "longest_setpoint_gap_s": 0.05,
+            "failsafe": "none",
+            "next_request_ok": True,
+        }
+    ]
     md = write_report(tmp_path, rows)
     assert "| clean | completed | 0.07 | -2.0 | 0.05 | none | ok |" in md.read_text()
     assert (tmp_path / "soak.json").exists()
@@ -48,8 +57,9 @@ def test_report_writes_markdown_and_json(tmp_path: Path) -> None:
 
 
 def test_a_bad_duration_is_one_line_and_exit_2() -> None:
-    p = subprocess.run([str(COMPANION), "soak", "--duration", "soon", "--out", "x"], capture_output=True, text=True,
-                       timeout=60)
+    p = subprocess.run(
+        [str(COMPANION), "soak", "--duration", "soon", "--out", "x"], capture_output=True, text=True, timeout=60
+    )
     assert p.returncode == 2
     assert "--duration" in p.stderr and len(p.stderr.strip().splitlines()) == 1
 

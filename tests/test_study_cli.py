@@ -30,8 +30,13 @@ SHORT = ["--duration-s", "20", "--start-distance-m", "700", "900", "--seed", "5"
 
 
 def study(out: Path, runs: int, *extra: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*COMPANION, "study", "tracking", "--runs", str(runs), "--out", str(out), *SHORT, *extra],
-                          capture_output=True, text=True, timeout=timeout, env=ENV)
+    return subprocess.run(
+        [*COMPANION, "study", "tracking", "--runs", str(runs), "--out", str(out), *SHORT, *extra],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=ENV,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +88,14 @@ def test_one_worker_gives_the_same_bytes(reference: Path, tmp_path: Path) -> Non
 @pytest.fixture(scope="module")
 def dask_scheduler() -> Iterator[str]:
     distributed = pytest.importorskip("distributed")  # the 'study' extra, which the 'test' extra installs
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address=None, worker_dashboard_address=None)
+    cluster = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        worker_dashboard_address=None,
+    )
     try:
         yield cluster.scheduler_address
     finally:
@@ -107,7 +118,13 @@ def test_plan_batch_on_the_dask_cluster_matches_in_process(tmp_path: Path, dask_
     f.write_text("\n".join(lines) + "\n")
     outs = []
     for extra in ([], ["--scheduler", dask_scheduler], ["--workers", "2"]):
-        proc = subprocess.run([*COMPANION, "plan", "--batch", str(f), "--no-samples", *extra], capture_output=True, text=True, timeout=600, env=ENV)
+        proc = subprocess.run(
+            [*COMPANION, "plan", "--batch", str(f), "--no-samples", *extra],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env=ENV,
+        )
         assert proc.returncode == 2, proc.stderr  # the bad line
         plans = [json.loads(x) for x in proc.stdout.splitlines()]
         for p in plans:
@@ -128,8 +145,11 @@ def _wait_rows(path: Path, n: int, proc: subprocess.Popen[bytes], timeout_s: flo
     raise AssertionError(f"{path} never reached {n} rows")
 
 
-@pytest.mark.parametrize(("sig", "workers"), [(signal.SIGINT, "1"), (signal.SIGTERM, "2"), (signal.SIGKILL, "2")],
-                         ids=["SIGINT", "SIGTERM", "SIGKILL"])
+@pytest.mark.parametrize(
+    ("sig", "workers"),
+    [(signal.SIGINT, "1"), (signal.SIGTERM, "2"), (signal.SIGKILL, "2")],
+    ids=["SIGINT", "SIGTERM", "SIGKILL"],
+)
 def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal.Signals, workers: str) -> None:
     runs = 8
     cmd = [*COMPANION, "study", "tracking", "--runs", str(runs), "--out", str(tmp_path), *SHORT, "--workers", workers]
@@ -164,8 +184,29 @@ def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal
 def test_resume_refuses_another_seed(reference: Path, tmp_path: Path) -> None:
     for name in ("runs.csv", "solve_times.csv", "study.json"):
         (tmp_path / name).write_bytes((reference / name).read_bytes())
-    proc = subprocess.run([*COMPANION, "study", "tracking", "--runs", "20", "--out", str(tmp_path), "--duration-s", "20",
-                           "--start-distance-m", "700", "900", "--seed", "6", "--resume"], capture_output=True, text=True, timeout=600, env=ENV)
+    proc = subprocess.run(
+        [
+            *COMPANION,
+            "study",
+            "tracking",
+            "--runs",
+            "20",
+            "--out",
+            str(tmp_path),
+            "--duration-s",
+            "20",
+            "--start-distance-m",
+            "700",
+            "900",
+            "--seed",
+            "6",
+            "--resume",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=ENV,
+    )
     assert proc.returncode == 2 and "another seed" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
 
@@ -183,8 +224,14 @@ def test_unreachable_scheduler_is_one_line_and_leaves_no_study(tmp_path: Path) -
     assert not (out / "runs.csv").exists()
 
 
-@pytest.mark.parametrize(("args", "field"), [(["--workers", "0"], "--workers"), (["--runs", "0"], "--runs"),
-                                             (["--camera-half-angle-deg", "90"], "--camera-half-angle-deg")])
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["--workers", "0"], "--workers"),
+        (["--runs", "0"], "--runs"),
+        (["--camera-half-angle-deg", "90"], "--camera-half-angle-deg"),
+    ],
+)
 def test_bad_arguments_are_one_line(tmp_path: Path, args: list[str], field: str) -> None:
     cmd = [*COMPANION, "study", "tracking", "--out", str(tmp_path / "x"), "--runs", "2", *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=ENV)

@@ -22,8 +22,13 @@ def box(n0: float, e0: float, n1: float, e1: float) -> np.ndarray:
     return np.array([[n0, e0], [n1, e0], [n1, e1], [n0, e1]], dtype=float)
 
 
-def blocked(uav_ne: tuple[float, float], target_ne: tuple[float, float], footprint: np.ndarray, height_m: float,
-            uav_alt_m: float = 200.0) -> bool:
+def blocked(
+    uav_ne: tuple[float, float],
+    target_ne: tuple[float, float],
+    footprint: np.ndarray,
+    height_m: float,
+    uav_alt_m: float = 200.0,
+) -> bool:
     pieces = convex_pieces([footprint], [height_m])
     return bool(segments_blocked(np.array(uav_ne), uav_alt_m, np.array(target_ne), 0.0, pieces)[0])
 
@@ -87,7 +92,10 @@ def test_many_segments_at_once_match_one_by_one() -> None:
     t = rng.uniform(-300, 300, (200, 2))
     together = segments_blocked(u, 200.0, t, 0.0, pieces)
     for k in range(200):
-        alone = any(bool(segments_blocked(u[k], 200.0, t[k], 0.0, convex_pieces([fp], [h]))[0]) for fp, h in zip(fps, hs, strict=True))
+        alone = any(
+            bool(segments_blocked(u[k], 200.0, t[k], 0.0, convex_pieces([fp], [h]))[0])
+            for fp, h in zip(fps, hs, strict=True)
+        )
         assert together[k] == alone
 
 
@@ -98,8 +106,17 @@ def test_circle_moves_away_from_a_wall_that_hides_the_target() -> None:
     south only those with -200 + 500 cos(theta) > ~100 (about 5 of 16): a centre to the south wins. The 75 deg
     cone (746 m at 200 m) keeps every candidate's points in view, so the wall alone decides."""
     fld = UrbanField((Building(box(60, -2000, 80, 2000), 150.0),))
-    choice = choose_circle(np.random.default_rng(0), fld, np.zeros(2), 20.0, config=CircleConfig(), limits=DEFAULT_THESIS_LIMITS,
-                           uav_alt_m=200.0, target_alt_m=0.0, camera_half_angle_rad=math.radians(75.0))
+    choice = choose_circle(
+        np.random.default_rng(0),
+        fld,
+        np.zeros(2),
+        20.0,
+        config=CircleConfig(),
+        limits=DEFAULT_THESIS_LIMITS,
+        uav_alt_m=200.0,
+        target_alt_m=0.0,
+        camera_half_angle_rad=math.radians(75.0),
+    )
     assert choice.radius_m == 500.0
     assert choice.centre_ne[0] < 0 and choice.score > choice.scores[0]
     assert 7 / 16 <= 1 - choice.scores[0] <= 8 / 16  # the target-centred circle loses about 7 of 16 points
@@ -108,22 +125,48 @@ def test_circle_moves_away_from_a_wall_that_hides_the_target() -> None:
 def test_open_ground_circle_sees_everything_and_stays_on_the_target() -> None:
     # no buildings; target samples within 50 m of the centre; circle points 500 m out: at most 550 m away,
     # inside a 72 deg cone (200 tan 72 = 615.5 m): every pair sees, and the tie goes to the target's position
-    choice = choose_circle(np.random.default_rng(1), UrbanField(()), np.array([10.0, -20.0]), 50.0, config=CircleConfig(),
-                           limits=DEFAULT_THESIS_LIMITS, uav_alt_m=200.0, target_alt_m=0.0, camera_half_angle_rad=math.radians(72.0))
+    choice = choose_circle(
+        np.random.default_rng(1),
+        UrbanField(()),
+        np.array([10.0, -20.0]),
+        50.0,
+        config=CircleConfig(),
+        limits=DEFAULT_THESIS_LIMITS,
+        uav_alt_m=200.0,
+        target_alt_m=0.0,
+        camera_half_angle_rad=math.radians(72.0),
+    )
     assert choice.score == 1.0 and np.array_equal(choice.centre_ne, [10.0, -20.0])
 
 
 def test_geojson_local_and_wgs84() -> None:
-    fc = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"height_m": 30}, "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [10, 0], [10, 20], [0, 20], [0, 0]]]}},
-    ]}
+    fc = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"height_m": 30},
+                "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [10, 0], [10, 20], [0, 20], [0, 0]]]},
+            },
+        ],
+    }
     fld = field_from_geojson(fc)
     fp = fld.buildings[0].footprint_ne  # GeoJSON [x, y] = [east, north]
     assert fp[:, 0].max() == 20 and fp[:, 1].max() == 10 and fld.buildings[0].height_m == 30
     # 0.001 deg of latitude = 6371008.8 * pi / 180 * 0.001 = 111.195 m; of longitude at 60 deg, half that
-    deg = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"height_m": 12.5}, "geometry": {"type": "MultiPolygon", "coordinates": [[[[10.0, 60.0], [10.001, 60.0], [10.001, 60.001], [10.0, 60.001]]]]}},
-    ]}
+    deg = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"height_m": 12.5},
+                "geometry": {
+                    "type": "MultiPolygon",
+                    "coordinates": [[[[10.0, 60.0], [10.001, 60.0], [10.001, 60.001], [10.0, 60.001]]]],
+                },
+            },
+        ],
+    }
     fp = field_from_geojson(deg, units="wgs84", origin_lat_lon_deg=(60.0, 10.0)).buildings[0].footprint_ne
     assert fp[:, 0].max() == pytest.approx(111.195, abs=1e-3)
     assert fp[:, 1].max() == pytest.approx(111.195 / 2, abs=1e-3)
@@ -132,9 +175,30 @@ def test_geojson_local_and_wgs84() -> None:
 @pytest.mark.parametrize(
     ("features", "field"),
     [
-        ([{"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1]]]}}], "features[0].properties.height_m"),
-        ([{"type": "Feature", "properties": {"height_m": 5}, "geometry": {"type": "Point", "coordinates": [0, 0]}}], "features[0].geometry.type"),
-        ([{"type": "Feature", "properties": {"height_m": 5}, "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, "x"]]]}}], "features[0].geometry.coordinates"),
+        (
+            [
+                {
+                    "type": "Feature",
+                    "properties": {},
+                    "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1]]]},
+                }
+            ],
+            "features[0].properties.height_m",
+        ),
+        (
+            [{"type": "Feature", "properties": {"height_m": 5}, "geometry": {"type": "Point", "coordinates": [0, 0]}}],
+            "features[0].geometry.type",
+        ),
+        (
+            [
+                {
+                    "type": "Feature",
+                    "properties": {"height_m": 5},
+                    "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, "x"]]]},
+                }
+            ],
+            "features[0].geometry.coordinates",
+        ),
     ],
 )
 def test_geojson_errors_name_the_feature(features: list[object], field: str) -> None:

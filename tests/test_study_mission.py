@@ -20,7 +20,12 @@ def test_a_run_depends_only_on_seed_and_index() -> None:
     b = run_pair(SHORT, 7, 3)
     for m in ("distance", "switching"):
         ra, rb = a.results[m], b.results[m]
-        assert (ra.rho_uav, ra.rho_target, ra.cost_kinds, ra.statuses) == (rb.rho_uav, rb.rho_target, rb.cost_kinds, rb.statuses)
+        assert (ra.rho_uav, ra.rho_target, ra.cost_kinds, ra.statuses) == (
+            rb.rho_uav,
+            rb.rho_target,
+            rb.cost_kinds,
+            rb.statuses,
+        )
     d1, d2 = draw_run(SHORT, 7, 3), draw_run(SHORT, 7, 4)
     assert not np.array_equal(d1.start_pos_ne, d2.start_pos_ne)
 
@@ -41,7 +46,9 @@ def test_both_methods_fly_the_same_draws_and_plan_every_update() -> None:
 def test_open_ground_and_a_wide_cone_sees_every_second() -> None:
     """No buildings, and a cone of 80 deg (200 tan 80 = 1134 m) wider than the UAV ever gets from the target
     (it starts 500 m away and joins a 500 m circle): rho_vis^UAV = 1. A 1 deg cone (3.5 m) never sees: 0."""
-    cfg = replace(SHORT, start_distance_m=(500.0, 500.0), camera_half_angle_rad=math.radians(80.0), target_detection_range_m=1e4)
+    cfg = replace(
+        SHORT, start_distance_m=(500.0, 500.0), camera_half_angle_rad=math.radians(80.0), target_detection_range_m=1e4
+    )
     fld = UrbanField(())
     draws = draw_run(cfg, 3, 0, fld)
     res = fly_mission(cfg, draws, "distance", trace=True)
@@ -88,8 +95,12 @@ def test_street_walk_stays_on_the_streets() -> None:
 
 
 def test_free_walk_never_enters_a_building() -> None:
-    blocks = tuple(Building(np.array([[n, e], [n + 30, e], [n + 30, e + 30], [n, e + 30]], dtype=float), 20.0)
-                   for n in range(-200, 200, 50) for e in range(-200, 200, 50) if (n, e) != (0, 0))
+    blocks = tuple(
+        Building(np.array([[n, e], [n + 30, e], [n + 30, e + 30], [n, e + 30]], dtype=float), 20.0)
+        for n in range(-200, 200, 50)
+        for e in range(-200, 200, 50)
+        if (n, e) != (0, 0)
+    )
     fld = UrbanField(blocks)  # no street pitch: free-space walk from a clear start
     path = walk_target(np.random.default_rng(3), fld, TargetWalk(), 300.0, start_ne=np.array([40.0, 40.0]))
     assert not fld.inside_building(path.pos_ne).any()

@@ -50,6 +50,13 @@ async def test_tcpin_with_nobody_connected_counts_the_send() -> None:
 
 
 def test_the_service_accepts_every_spelling_it_can_open() -> None:
-    for text in ("udpin://0.0.0.0:14540", "udp://:14540", "udpout://127.0.0.1:14540", "tcp://127.0.0.1:5760",
-                 "tcpin://0.0.0.0:5760", "/dev/ttyAMA0,921600", "serial:///dev/ttyUSB0:57600"):
+    for text in (
+        "udpin://0.0.0.0:14540",
+        "udp://:14540",
+        "udpout://127.0.0.1:14540",
+        "tcp://127.0.0.1:5760",
+        "tcpin://0.0.0.0:5760",
+        "/dev/ttyAMA0,921600",
+        "serial:///dev/ttyUSB0:57600",
+    ):
         parse_endpoint(text, field="link.endpoint")

@@ -92,11 +92,16 @@ def main(argv: list[str]) -> int:
         for trial in range(4):
             s = -sign if (trial % 2 and sc.circle.direction == "either") else sign
             name = "random" if s == sign else "random-other-way"
-            runs.append((name, solve(sc, s, n, plan.duration_s * rng.uniform(0.7, 2.0), rng.normal(0, 1.0, size=(2, n)))))
+            runs.append(
+                (name, solve(sc, s, n, plan.duration_s * rng.uniform(0.7, 2.0), rng.normal(0, 1.0, size=(2, n))))
+            )
         found = [length for _, length in runs if length is not None]
         best = f"{min(found) / plan.length_m - 1:+.4%}" if found else "none converged"
         shown = " ".join(f"{name}:{'nan' if length is None else f'{length:.2f}'}" for name, length in runs)
-        print(f"{sc.id} ours={plan.length_m:.2f} N={n} bound={plan.lower_bound_m:.2f} {shown} best_vs_ours={best}", flush=True)
+        print(
+            f"{sc.id} ours={plan.length_m:.2f} N={n} bound={plan.lower_bound_m:.2f} {shown} best_vs_ours={best}",
+            flush=True,
+        )
     return 0
 
 

@@ -42,10 +42,15 @@ ALT_M = 20.0
 
 
 def plan(v_max: float):
-    limits = VehicleLimits(v_min_mps=5.0, v_max_mps=v_max, accel_body_x_mps2=(-3.0, 3.0),
-                           accel_body_y_mps2=(-3.0, 3.0), r_min_m=50.0)
-    sc = Scenario(start=StartState(north_m=0.0, east_m=0.0, v_north_mps=6.0, v_east_mps=0.0),
-                  circle=TargetCircle(north_m=300.0, east_m=150.0, radius_m=100.0), limits=limits, id="copter")
+    limits = VehicleLimits(
+        v_min_mps=5.0, v_max_mps=v_max, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-3.0, 3.0), r_min_m=50.0
+    )
+    sc = Scenario(
+        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=6.0, v_east_mps=0.0),
+        circle=TargetCircle(north_m=300.0, east_m=150.0, radius_m=100.0),
+        limits=limits,
+        id="copter",
+    )
     p = plan_transfer(sc)
     if p.samples is None:
         raise SystemExit(f"planner: {p.status} {p.message}")
@@ -116,19 +121,26 @@ def setpoint_at(t: float, s, sc, accel: bool) -> Setpoint:
         p = np.array([c.north_m, c.east_m]) + c.radius_m * u
         v = sign * speed * np.array([-u[1], u[0]])
         a = -speed * speed / c.radius_m * u
-    return Setpoint(position_ne_m=(float(p[0]), float(p[1])), down_m=-ALT_M,
-                    velocity_ne_mps=(float(v[0]), float(v[1])),
-                    accel_ne_mps2=(float(a[0]), float(a[1])) if accel else None)
+    return Setpoint(
+        position_ne_m=(float(p[0]), float(p[1])),
+        down_m=-ALT_M,
+        velocity_ne_mps=(float(v[0]), float(v[1])),
+        accel_ne_mps2=(float(a[0]), float(a[1])) if accel else None,
+    )
 
 
 def fly(flavor: Flavor, response: ResponseKind, sc, s, accel: bool):
     drag = SITL_COPTER_DRAG[flavor] if response == "autopilot" else (0.0, 0.0)
-    cfg = VehicleConfig(kind="copter", limits=DEFAULT_COPTER_LIMITS, drag_linear_per_s=drag[0],
-                        drag_quadratic_per_m=drag[1])
+    cfg = VehicleConfig(
+        kind="copter", limits=DEFAULT_COPTER_LIMITS, drag_linear_per_s=drag[0], drag_quadratic_per_m=drag[1]
+    )
     mod = response_for(flavor, "copter", response)
     prm = {p.name: p.default for p in mod.PARAMS}
-    state = VehicleState(position_ned_m=(0.0, 0.0, -ALT_M), landed=False,
-                         velocity_air_ned_mps=(sc.start.v_north_mps, sc.start.v_east_mps, 0.0))
+    state = VehicleState(
+        position_ned_m=(0.0, 0.0, -ALT_M),
+        landed=False,
+        velocity_air_ned_mps=(sc.start.v_north_mps, sc.start.v_east_mps, 0.0),
+    )
     ctrl, next_sp, out = None, 0.0, []
     sp = setpoint_at(0.0, s, sc, accel)
     t_end = float(s.t_s[-1]) + 60.0
@@ -137,8 +149,9 @@ def fly(flavor: Flavor, response: ResponseKind, sc, s, accel: bool):
         if state.t_s >= next_sp - 1e-9:
             sp, next_sp = setpoint_at(state.t_s, s, sc, accel), next_sp + 0.05
         g = Track(setpoint=sp)
-        r = mod.respond(ResponseInput(guidance=g, state=state, cfg=cfg, params=prm, dt_s=cfg.physics_dt_s,
-                                      mode=mode), ctrl)
+        r = mod.respond(
+            ResponseInput(guidance=g, state=state, cfg=cfg, params=prm, dt_s=cfg.physics_dt_s, mode=mode), ctrl
+        )
         ctrl = r.ctrl
         state = step(state, g, cfg, accel_cmd_ned_mps2=r.accel_ned_mps2)
         out.append(state)
@@ -160,8 +173,13 @@ def measure(states, s, sc, accel: bool) -> dict[str, float]:
             dist.append(float(np.hypot(*(sp - p))))
         elif st.t_s > s.t_s[-1] + 20.0:
             rad.append(abs(math.dist(p, (sc.circle.north_m, sc.circle.east_m)) - sc.circle.radius_m))
-    return {"xt_mean_m": np.mean(xt), "xt_max_m": np.max(xt), "lag_mean_s": np.mean(lag),
-            "dist_to_timed_mean_m": np.mean(dist), "circle_radius_err_mean_m": np.mean(rad)}
+    return {
+        "xt_mean_m": np.mean(xt),
+        "xt_max_m": np.max(xt),
+        "lag_mean_s": np.mean(lag),
+        "dist_to_timed_mean_m": np.mean(dist),
+        "circle_radius_err_mean_m": np.mean(rad),
+    }
 
 
 def main() -> int:
@@ -181,16 +199,22 @@ def main() -> int:
         sc, p = reference(args.top_speed)
     s = p.samples
     accel = not args.no_accel
-    print(f"plan: {p.length_m:.0f} m in {p.duration_s:.1f} s, top speed "
-          f"{float(np.max(np.hypot(s.v_north_mps, s.v_east_mps))):.1f} m/s; setpoints pos+vel{'+acc' if accel else ''}"
-          " at 20 Hz")
+    print(
+        f"plan: {p.length_m:.0f} m in {p.duration_s:.1f} s, top speed "
+        f"{float(np.max(np.hypot(s.v_north_mps, s.v_east_mps))):.1f} m/s; setpoints pos+vel{'+acc' if accel else ''}"
+        " at 20 Hz"
+    )
     runs: tuple[tuple[Flavor, ResponseKind], ...] = (("px4", "autopilot"), ("ardupilot", "autopilot"), ("px4", "ideal"))
     for flavor, response in runs:
         m = measure(fly(flavor, response, sc, s, accel), s, sc, accel)
-        name = "ideal" if response == "ideal" else {"px4": "PX4 mc_pos_control", "ardupilot": "ArduCopter GUIDED"}[flavor]
-        print(f"{name:20s} cross-track mean {m['xt_mean_m']:.2f} m max {m['xt_max_m']:.2f} m, along-track lag "
-              f"{m['lag_mean_s']:.2f} s, distance to the timed setpoint {m['dist_to_timed_mean_m']:.2f} m, "
-              f"circle radius error {m['circle_radius_err_mean_m']:.2f} m")
+        name = (
+            "ideal" if response == "ideal" else {"px4": "PX4 mc_pos_control", "ardupilot": "ArduCopter GUIDED"}[flavor]
+        )
+        print(
+            f"{name:20s} cross-track mean {m['xt_mean_m']:.2f} m max {m['xt_max_m']:.2f} m, along-track lag "
+            f"{m['lag_mean_s']:.2f} s, distance to the timed setpoint {m['dist_to_timed_mean_m']:.2f} m, "
+            f"circle radius error {m['circle_radius_err_mean_m']:.2f} m"
+        )
     return 0
 
 

@@ -69,8 +69,12 @@ def mutants() -> Iterator[Mutant]:
         modes = table_modes(key)
         for i, row in enumerate(rows):
             for req in row.requires:
-                yield Mutant(key, i, f"delete requirement {req!r}",
-                             replace(row, requires=tuple(r for r in row.requires if r != req)))
+                yield Mutant(
+                    key,
+                    i,
+                    f"delete requirement {req!r}",
+                    replace(row, requires=tuple(r for r in row.requires if r != req)),
+                )
             for target in (None, *modes):
                 if target == row.to_mode:
                     continue
@@ -79,8 +83,13 @@ def mutants() -> Iterator[Mutant]:
             only_armed = bool({"armed", "in_air"} & set(row.requires)) or row.event is T.Event.TAKEOFF_DONE
             for armed in (None, True, False):
                 if armed != row.armed_after:
-                    yield Mutant(key, i, f"armed_after {row.armed_after!r} -> {armed!r}",
-                                 replace(row, armed_after=armed), bool(row.armed_after is None and armed and only_armed))
+                    yield Mutant(
+                        key,
+                        i,
+                        f"armed_after {row.armed_after!r} -> {armed!r}",
+                        replace(row, armed_after=armed),
+                        bool(row.armed_after is None and armed and only_armed),
+                    )
 
 
 def run_tests(tests: tuple[str, ...]) -> int:
@@ -124,8 +133,10 @@ def main(argv: list[str] | None = None) -> int:
     for m in equivalent:
         print(f"equivalent (not counted): {m}")
     total = killed + len(survived)
-    print(f"mutation score: {killed}/{total} killed ({100.0 * killed / total:.1f} %), "
-          f"{len(equivalent)} equivalent mutants left out")
+    print(
+        f"mutation score: {killed}/{total} killed ({100.0 * killed / total:.1f} %), "
+        f"{len(equivalent)} equivalent mutants left out"
+    )
     return 1 if survived else 0
 
 

@@ -66,8 +66,13 @@ def add_verbosity(parser: argparse.ArgumentParser, *, default: str = "warning") 
     group = parser.add_argument_group("logging")
     group.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
     group.add_argument("-q", "--quiet", action="store_true", help="errors only")
-    group.add_argument("--log-level", choices=LOG_LEVELS, default=None, metavar="LEVEL",
-                       help=f"one of {', '.join(LOG_LEVELS)} (default: {default}; overrides -v/-q)")
+    group.add_argument(
+        "--log-level",
+        choices=LOG_LEVELS,
+        default=None,
+        metavar="LEVEL",
+        help=f"one of {', '.join(LOG_LEVELS)} (default: {default}; overrides -v/-q)",
+    )
     parser.set_defaults(_default_log_level=default)
 
 
@@ -86,7 +91,9 @@ def log_level(args: argparse.Namespace) -> str:
     return str(getattr(args, "_default_log_level", "warning"))
 
 
-def configure_logging(args: argparse.Namespace, *, fmt: str = "%(asctime)s %(levelname)s %(name)s: %(message)s") -> None:
+def configure_logging(
+    args: argparse.Namespace, *, fmt: str = "%(asctime)s %(levelname)s %(name)s: %(message)s"
+) -> None:
     """Root logger to stderr at :func:`log_level`; the resolved level is stored back as ``args.log_level``."""
     level = log_level(args)
     args.log_level = level
@@ -113,4 +120,6 @@ def require_module(module: str, *, extra: str, command: str) -> None:
     except (ImportError, ValueError):  # a broken install counts as missing
         found = False
     if not found:
-        raise ConfigError(command, f"needs {module}, which this installation lacks: pip install 'companion-guidance[{extra}]'")
+        raise ConfigError(
+            command, f"needs {module}, which this installation lacks: pip install 'companion-guidance[{extra}]'"
+        )

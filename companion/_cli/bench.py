@@ -39,7 +39,10 @@ def run(args: argparse.Namespace) -> int:
     if args.random < 0:
         raise ConfigError("--random", f"must be >= 0, got {args.random}")
     plan_transfer(thesis_scenario(-30, args.cost))  # warm-up: imports and first-call costs, not timed
-    sets = {"thesis": thesis_scenarios(args.cost), f"random({args.random}, seed {args.seed})": random_scenarios(args.random, args.seed, args.cost)}
+    sets = {
+        "thesis": thesis_scenarios(args.cost),
+        f"random({args.random}, seed {args.seed})": random_scenarios(args.random, args.seed, args.cost),
+    }
     report: dict[str, dict[str, float]] = {}
     print(f"companion bench: cost {args.cost}, one cold solve per scenario", file=sys.stderr)
     failures = 0
@@ -79,7 +82,9 @@ def run(args: argparse.Namespace) -> int:
             "certified_1pct_share": certified / max(1, len(times)),
             **{f"status_{k}": float(v) for k, v in statuses.items()},
         }
-    print(f"{'set':<26} {'n':>4} {'p50 ms':>8} {'p95 ms':>8} {'max ms':>8} {'gap min%':>9} {'gap p50%':>9} {'gap max%':>9} {'cert<=1%':>8}  statuses")
+    print(
+        f"{'set':<26} {'n':>4} {'p50 ms':>8} {'p95 ms':>8} {'max ms':>8} {'gap min%':>9} {'gap p50%':>9} {'gap max%':>9} {'cert<=1%':>8}  statuses"
+    )
     for name, r in report.items():
         st = ", ".join(f"{k[7:]} {int(v)}" for k, v in r.items() if k.startswith("status_"))
         print(

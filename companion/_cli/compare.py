@@ -21,21 +21,39 @@ from typing import Any
 
 from companion.errors import ConfigError
 
-HELP = "compare the shooting planner with the thesis' Dubins and receding-horizon baselines (tables, figures, run times)"
+HELP = (
+    "compare the shooting planner with the thesis' Dubins and receding-horizon baselines (tables, figures, run times)"
+)
 
 THESIS_ANGLES = (-90, -75, -60, -45, -30, -15, 0, 15, 30, 45, 60)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--thesis", action="store_true", help="the thesis' 11 exit angles (the default when --random is not given)")
-    parser.add_argument("--random", type=int, default=0, metavar="N", help="also N random transfers for the thesis' vehicle")
+    parser.add_argument(
+        "--thesis", action="store_true", help="the thesis' 11 exit angles (the default when --random is not given)"
+    )
+    parser.add_argument(
+        "--random", type=int, default=0, metavar="N", help="also N random transfers for the thesis' vehicle"
+    )
     parser.add_argument("--seed", type=int, default=1, help="seed of the random transfers (default 1)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
-    parser.add_argument("--angles", default=None, metavar="LIST", help="only these thesis exit angles, comma separated (write --angles=-90,-45)")
-    parser.add_argument("--quick", action="store_true", help="a 6-run receding-horizon sweep instead of the full 64-run one")
+    parser.add_argument(
+        "--angles",
+        default=None,
+        metavar="LIST",
+        help="only these thesis exit angles, comma separated (write --angles=-90,-45)",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="a 6-run receding-horizon sweep instead of the full 64-run one"
+    )
     parser.add_argument("--no-shooting", action="store_true", help="skip the shooting planner (baselines only)")
     parser.add_argument("--workers", type=int, default=1, help="worker processes for the shooting planner (default 1)")
-    parser.add_argument("--rh-cost-to-go", choices=("completion", "dubins", "euclidean"), default="completion", help="receding-horizon cost-to-go (default completion)")
+    parser.add_argument(
+        "--rh-cost-to-go",
+        choices=("completion", "dubins", "euclidean"),
+        default="completion",
+        help="receding-horizon cost-to-go (default completion)",
+    )
 
 
 def _parse_angles(text: str | None) -> tuple[int, ...]:
@@ -44,7 +62,9 @@ def _parse_angles(text: str | None) -> tuple[int, ...]:
     try:
         angles = tuple(int(x) for x in text.split(",") if x.strip())
     except ValueError:
-        raise ConfigError("--angles", f"must be comma-separated integers from {list(THESIS_ANGLES)}, got {text!r}") from None
+        raise ConfigError(
+            "--angles", f"must be comma-separated integers from {list(THESIS_ANGLES)}, got {text!r}"
+        ) from None
     bad = [a for a in angles if a not in THESIS_ANGLES]
     if bad or not angles:
         raise ConfigError("--angles", f"must be thesis exit angles from {list(THESIS_ANGLES)}, got {text!r}")
@@ -120,9 +140,17 @@ def run(args: argparse.Namespace) -> int:
 
     cases = (thesis_cases(angles) if use_thesis else []) + random_cases(args.random, args.seed)
     grid = rh_grid(quick=args.quick)
-    _progress(f"{len(cases)} cases, receding-horizon sweep of {len(grid)} (T, dt) pairs, shooting {'off' if args.no_shooting else f'on ({args.workers} worker(s))'}")
+    _progress(
+        f"{len(cases)} cases, receding-horizon sweep of {len(grid)} (T, dt) pairs, shooting {'off' if args.no_shooting else f'on ({args.workers} worker(s))'}"
+    )
 
-    times: dict[str, list[float]] = {"shooting": [], "dubins-thesis": [], "dubins": [], "receding-horizon (one run)": [], "receding-horizon (sweep)": []}
+    times: dict[str, list[float]] = {
+        "shooting": [],
+        "dubins-thesis": [],
+        "dubins": [],
+        "receding-horizon (one run)": [],
+        "receding-horizon (sweep)": [],
+    }
     pool = None if args.no_shooting else ProcessPoolExecutor(max_workers=args.workers)
     futures = {} if pool is None else {c.id: pool.submit(_shoot, c.scenario) for c in cases}
     rows: list[dict[str, object]] = []
@@ -140,10 +168,24 @@ def run(args: argparse.Namespace) -> int:
             runs = []
             t_sweep = time.perf_counter()
             for j, (t_s, dt_s) in enumerate(grid, 1):
-                r, ms = _timed(run_receding_horizon, case.scenario, horizon_s=t_s, step_s=dt_s, cost_to_go=args.rh_cost_to_go)
+                r, ms = _timed(
+                    run_receding_horizon, case.scenario, horizon_s=t_s, step_s=dt_s, cost_to_go=args.rh_cost_to_go
+                )
                 times["receding-horizon (one run)"].append(ms)
                 runs.append(r)
-                rh_records.append({"case": case.id, "T_s": t_s, "dt_s": dt_s, "n_steps": r.n_steps, "length_m": r.length_m if math.isfinite(r.length_m) else None, "status": r.plan.status, "n_horizons": r.n_horizons, "n_nodes_costed": r.n_nodes_costed, "time_ms": ms})
+                rh_records.append(
+                    {
+                        "case": case.id,
+                        "T_s": t_s,
+                        "dt_s": dt_s,
+                        "n_steps": r.n_steps,
+                        "length_m": r.length_m if math.isfinite(r.length_m) else None,
+                        "status": r.plan.status,
+                        "n_horizons": r.n_horizons,
+                        "n_nodes_costed": r.n_nodes_costed,
+                        "time_ms": ms,
+                    }
+                )
                 if j % 8 == 0 or j == len(grid):
                     _progress(f"{tag}: receding horizon {j}/{len(grid)}")
             times["receding-horizon (sweep)"].append((time.perf_counter() - t_sweep) * 1e3)
@@ -152,7 +194,9 @@ def run(args: argparse.Namespace) -> int:
             rh_at_thesis = None
             if case.exit_angle_deg is not None:
                 t_dt = th.TABLE_4_3_RH_BEST_T_DT_S[case.exit_angle_deg]
-                rh_at_thesis = run_receding_horizon(case.scenario, horizon_s=t_dt[0], step_s=t_dt[1], cost_to_go=args.rh_cost_to_go)
+                rh_at_thesis = run_receding_horizon(
+                    case.scenario, horizon_s=t_dt[0], step_s=t_dt[1], cost_to_go=args.rh_cost_to_go
+                )
             shooting = None
             if pool is not None:
                 shooting, ms, err = futures[case.id].result()
@@ -163,10 +207,21 @@ def run(args: argparse.Namespace) -> int:
                 elif not shooting.ok:
                     notes.append(f"{case.id}: the shooting planner returned {shooting.status}: {shooting.message}")
                 _progress(f"{tag}: shooting {'failed' if shooting is None else shooting.status} in {ms / 1e3:.1f} s")
-            row = table_row(case, shooting=shooting, dubins_thesis=d_thesis, dubins_forward=d_forward, dubins=dub, rh_best=rh_best, rh_at_thesis=rh_at_thesis, rh_runs=runs)
+            row = table_row(
+                case,
+                shooting=shooting,
+                dubins_thesis=d_thesis,
+                dubins_forward=d_forward,
+                dubins=dub,
+                rh_best=rh_best,
+                rh_at_thesis=rh_at_thesis,
+                rh_runs=runs,
+            )
             rows.append(row)
             if row["rh_not_better_than_ours"] is False:
-                notes.append(f"{case.id}: the receding horizon ({row['rh_m']:.1f} m) beat the shooting planner ({row['ours_m']:.1f} m)")
+                notes.append(
+                    f"{case.id}: the receding horizon ({row['rh_m']:.1f} m) beat the shooting planner ({row['ours_m']:.1f} m)"
+                )
             plans = {"dubins-thesis": d_thesis, "dubins": dub}
             if rh_best is not None:
                 plans["receding-horizon"] = rh_best.plan
@@ -178,7 +233,9 @@ def run(args: argparse.Namespace) -> int:
                 _save(outer_search_figure(case, shooting, dub.length_m), fig_dir / f"outer_search_{case.id}.png")
             t_best = th.TABLE_4_3_RH_BEST_T_DT_S.get(case.exit_angle_deg) if case.exit_angle_deg is not None else None
             _save(rh_contour_figure(case, runs, t_best), fig_dir / f"rh_contours_{case.id}.png")
-            _progress(f"{tag}: done (dubins-thesis {_fmt(row['dubins_thesis_m'])} m, dubins {_fmt(row['true_dubins_m'])} m, rh {_fmt(row['rh_m'])} m, ours {_fmt(row['ours_m'])} m)")
+            _progress(
+                f"{tag}: done (dubins-thesis {_fmt(row['dubins_thesis_m'])} m, dubins {_fmt(row['true_dubins_m'])} m, rh {_fmt(row['rh_m'])} m, ours {_fmt(row['ours_m'])} m)"
+            )
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -187,9 +244,23 @@ def run(args: argparse.Namespace) -> int:
     runtime = {name: percentiles_ms(t) for name, t in times.items() if t}
     _write_csv(out / "compare.csv", rows)
     _write_runtimes(out / "runtimes.csv", runtime)
-    (out / "compare.json").write_text(json.dumps({"rows": rows, "runtimes_ms": runtime, "rh_runs": rh_records, "notes": notes, "rh_cost_to_go": args.rh_cost_to_go, "quick": args.quick}, indent=1))
+    (out / "compare.json").write_text(
+        json.dumps(
+            {
+                "rows": rows,
+                "runtimes_ms": runtime,
+                "rh_runs": rh_records,
+                "notes": notes,
+                "rh_cost_to_go": args.rh_cost_to_go,
+                "quick": args.quick,
+            },
+            indent=1,
+        )
+    )
     (out / "compare.md").write_text(_markdown(rows, runtime, notes, grid_size=len(grid), cost_to_go=args.rh_cost_to_go))
-    _progress(f"wrote {out / 'compare.md'}, {out / 'compare.csv'}, {out / 'compare.json'} and {len(list(fig_dir.glob('*.png')))} figures in {fig_dir}")
+    _progress(
+        f"wrote {out / 'compare.md'}, {out / 'compare.csv'}, {out / 'compare.json'} and {len(list(fig_dir.glob('*.png')))} figures in {fig_dir}"
+    )
     return 1 if failed else 0
 
 
@@ -213,7 +284,14 @@ def _write_runtimes(path: Path, runtime: dict[str, dict[str, float]]) -> None:
             w.writerow([name, p["n"], f"{p['p50']:.2f}", f"{p['p95']:.2f}", f"{p['max']:.2f}"])
 
 
-def _markdown(rows: list[dict[str, object]], runtime: dict[str, dict[str, float]], notes: list[str], *, grid_size: int, cost_to_go: str) -> str:
+def _markdown(
+    rows: list[dict[str, object]],
+    runtime: dict[str, dict[str, float]],
+    notes: list[str],
+    *,
+    grid_size: int,
+    cost_to_go: str,
+) -> str:
     f = _fmt
     lines = [
         "# Chapter 4 reproduced: shooting vs Dubins vs receding horizon",
@@ -229,7 +307,11 @@ def _markdown(rows: list[dict[str, object]], runtime: dict[str, dict[str, float]
         angle = f"{r['exit_angle_deg']:+d}°" if r["exit_angle_deg"] is not None else str(r["case"])
         dub = f(r["dubins_thesis_m"], 2) + ("" if r["dubins_thesis_flyable"] else "\\*")
         rh = f"{f(r['rh_m'])} ({f(r['rh_T_s'])}, {f(r['rh_dt_s'])})" if r["rh_m"] is not None else "–"
-        trh = f"{f(r['thesis_rh_min_m'], 0)} ({f(r['thesis_rh_T_s'])}, {f(r['thesis_rh_dt_s'])})" if r["thesis_rh_min_m"] is not None else "–"
+        trh = (
+            f"{f(r['thesis_rh_min_m'], 0)} ({f(r['thesis_rh_T_s'])}, {f(r['thesis_rh_dt_s'])})"
+            if r["thesis_rh_min_m"] is not None
+            else "–"
+        )
         gap = f"{f(r['our_gap_pct'], 2)}%" if r["our_gap_pct"] is not None else "–"
         lines.append(
             f"| {angle} | {f(r['thesis_shooting_m'], 2)} | {f(r['ours_m'], 2)} | {f(r['lower_bound_m'], 1)} | {gap} | {f(r['thesis_dubins_m'], 2)} | {dub} | {f(r['true_dubins_m'], 1)} | {rh} | {trh} | "
@@ -248,7 +330,9 @@ def _markdown(rows: list[dict[str, object]], runtime: dict[str, dict[str, float]
         if r["thesis_shooting_m"] is not None and r["lower_bound_m"] is not None:
             t_vs_lb = (float(r["thesis_shooting_m"]) - float(r["lower_bound_m"])) / float(r["lower_bound_m"]) * 100.0  # type: ignore[arg-type]
         pct = [f"{f(x, 2)}%" if x is not None else "–" for x in (r["ours_vs_thesis_pct"], t_vs_lb, r["our_gap_pct"])]
-        lines.append(f"| {angle} | {f(r['thesis_shooting_m'], 2)} | {f(r['ours_m'], 2)} | {pct[0]} | {f(r['lower_bound_m'], 1)} | {pct[1]} | {pct[2]} |")
+        lines.append(
+            f"| {angle} | {f(r['thesis_shooting_m'], 2)} | {f(r['ours_m'], 2)} | {pct[0]} | {f(r['lower_bound_m'], 1)} | {pct[1]} | {pct[2]} |"
+        )
     lines += [
         "",
         "## Receding horizon: best, at the thesis' (T, dt), and the sweep average (Tables 4.2 and 4.3)",
@@ -259,7 +343,9 @@ def _markdown(rows: list[dict[str, object]], runtime: dict[str, dict[str, float]
     for r in rows:
         angle = f"{r['exit_angle_deg']:+d}°" if r["exit_angle_deg"] is not None else str(r["case"])
         rh = f"{f(r['rh_m'])} ({f(r['rh_T_s'])}, {f(r['rh_dt_s'])})" if r["rh_m"] is not None else "–"
-        lines.append(f"| {angle} | {rh} | {f(r['rh_at_thesis_T_dt_m'])} | {f(r['rh_average_m'])} ({r['rh_not_arrived']}) | {f(r['thesis_rh_min_m'], 0)} | {f(r['thesis_rh_average_m'], 2)} |")
+        lines.append(
+            f"| {angle} | {rh} | {f(r['rh_at_thesis_T_dt_m'])} | {f(r['rh_average_m'])} ({r['rh_not_arrived']}) | {f(r['thesis_rh_min_m'], 0)} | {f(r['thesis_rh_average_m'], 2)} |"
+        )
     lines += [
         "",
         "\\* the thesis' accounting for this angle flies the arc back to the -90° departure point against the initial",
@@ -274,5 +360,9 @@ def _markdown(rows: list[dict[str, object]], runtime: dict[str, dict[str, float]
         lines.append(f"| {name} | {p['n']} | {p['p50']:.1f} | {p['p95']:.1f} | {p['max']:.1f} |")
     if notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
-    lines += ["", "Figures: `figures/summary.png`, and per case `paths_`, `histories_`, `outer_search_`, `rh_contours_<case>.png`.", ""]
+    lines += [
+        "",
+        "Figures: `figures/summary.png`, and per case `paths_`, `histories_`, `outer_search_`, `rh_contours_<case>.png`.",
+        "",
+    ]
     return "\n".join(lines)

@@ -24,10 +24,15 @@ DEFAULT_CONFIG_DIR = "/etc/companion"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--write", metavar="DIR", help="write the unit into DIR (and the example configuration into "
-                        "--config-dir unless a configuration is already there) instead of printing it")
-    parser.add_argument("--config-dir", metavar="DIR", default=DEFAULT_CONFIG_DIR,
-                        help="where the unit reads its configuration")
+    parser.add_argument(
+        "--write",
+        metavar="DIR",
+        help="write the unit into DIR (and the example configuration into "
+        "--config-dir unless a configuration is already there) instead of printing it",
+    )
+    parser.add_argument(
+        "--config-dir", metavar="DIR", default=DEFAULT_CONFIG_DIR, help="where the unit reads its configuration"
+    )
     parser.add_argument("--force", action="store_true", help="overwrite an existing unit")
 
 
@@ -35,8 +40,7 @@ def deploy_dir() -> Path:
     """Where the packaged unit and example configuration are (ConfigError if this installation has none)."""
     from companion.errors import ConfigError
 
-    candidates = [Path(sys.prefix) / "share" / "companion" / "deploy",
-                  Path(__file__).resolve().parents[2] / "deploy"]
+    candidates = [Path(sys.prefix) / "share" / "companion" / "deploy", Path(__file__).resolve().parents[2] / "deploy"]
     for d in candidates:
         if (d / UNIT).is_file() and (d / CONFIG).is_file():
             return d
@@ -90,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
         config_dir.mkdir(parents=True, exist_ok=True)
         config.write_text((src / CONFIG).read_text(encoding="utf-8"), encoding="utf-8")
         print(f"wrote {config} (the example configuration: edit [link] and [limits] for your vehicle)")
-    print("next: useradd --system --home /var/lib/companion companion; systemctl daemon-reload; "
-          "systemctl enable --now companion")
+    print(
+        "next: useradd --system --home /var/lib/companion companion; systemctl daemon-reload; "
+        "systemctl enable --now companion"
+    )
     return 0

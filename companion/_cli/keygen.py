@@ -18,6 +18,8 @@ def run(args: argparse.Namespace) -> int:
     from companion.service._signing import generate_key_file
 
     generate_key_file(args.file)
-    print(f"companion keygen: wrote a new key to {args.file} (mode 0600); give the autopilot the same key "
-          "(docs/security.md)")
+    print(
+        f"companion keygen: wrote a new key to {args.file} (mode 0600); give the autopilot the same key "
+        "(docs/security.md)"
+    )
     return 0

@@ -10,26 +10,38 @@ HELP = "ask the companion to transfer to a circle and orbit it (MAV_CMD_DO_ORBIT
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--endpoint", default="udpout:127.0.0.1:14540", metavar="ENDPOINT",
-                        help="where the companion (or the router in front of it) listens: udpout:HOST:PORT "
-                             "or udpout://HOST:PORT")
+    parser.add_argument(
+        "--endpoint",
+        default="udpout:127.0.0.1:14540",
+        metavar="ENDPOINT",
+        help="where the companion (or the router in front of it) listens: udpout:HOST:PORT or udpout://HOST:PORT",
+    )
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--local", metavar="NORTH,EAST", help="centre in local NED metres from home")
     where.add_argument("--global", dest="glob", metavar="LAT,LON", help="centre in degrees")
     parser.add_argument("--radius", type=float, required=True, metavar="M", help="radius, m (> 0)")
-    parser.add_argument("--direction", choices=("cw", "ccw", "either"), default="either",
-                        help="direction of travel seen from above (default: either, the planner picks)")
-    parser.add_argument("--speed", type=float, default=math.nan, metavar="MPS",
-                        help="speed on the circle, m/s (default: v_min)")
+    parser.add_argument(
+        "--direction",
+        choices=("cw", "ccw", "either"),
+        default="either",
+        help="direction of travel seen from above (default: either, the planner picks)",
+    )
+    parser.add_argument(
+        "--speed", type=float, default=math.nan, metavar="MPS", help="speed on the circle, m/s (default: v_min)"
+    )
     parser.add_argument("--sysid", type=int, default=1, metavar="ID", help="the vehicle's system id")
     parser.add_argument("--timeout", type=float, default=3.0, metavar="S", help="seconds to wait for the COMMAND_ACK")
     add_signing_argument(parser)
 
 
 def add_signing_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--signing-key-file", default=None, metavar="FILE",
-                        help="sign the command with this MAVLink 2 key (64 hex characters, mode 0600; see "
-                             "`companion keygen`), as a companion with [security] signing_key_file requires")
+    parser.add_argument(
+        "--signing-key-file",
+        default=None,
+        metavar="FILE",
+        help="sign the command with this MAVLink 2 key (64 hex characters, mode 0600; see "
+        "`companion keygen`), as a companion with [security] signing_key_file requires",
+    )
 
 
 def _pair(text: str, field: str) -> tuple[float, float]:
@@ -76,14 +88,35 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--global", f"latitude/longitude out of range: {args.glob}")
         frame, x, y = 6, round(lat * 1e7), round(lon * 1e7)  # MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
     params = (radius, args.speed, 0.0, either, 0.0, 0.0, math.nan)
-    return asyncio.run(send_to_companion(addr, 34, params, frame=frame, x=x, y=y, sysid=args.sysid,
-                                         timeout_s=args.timeout, what="orbit",
-                                         signing_key_file=args.signing_key_file))
+    return asyncio.run(
+        send_to_companion(
+            addr,
+            34,
+            params,
+            frame=frame,
+            x=x,
+            y=y,
+            sysid=args.sysid,
+            timeout_s=args.timeout,
+            what="orbit",
+            signing_key_file=args.signing_key_file,
+        )
+    )
 
 
-async def send_to_companion(addr: tuple[str, int], command: int, params: tuple[float, ...], *, frame: int | None,
-                            x: int, y: int, sysid: int, timeout_s: float, what: str,
-                            signing_key_file: str | None = None) -> int:
+async def send_to_companion(
+    addr: tuple[str, int],
+    command: int,
+    params: tuple[float, ...],
+    *,
+    frame: int | None,
+    x: int,
+    y: int,
+    sysid: int,
+    timeout_s: float,
+    what: str,
+    signing_key_file: str | None = None,
+) -> int:
     import asyncio
 
     from companion.errors import LinkTimeout
@@ -94,8 +127,9 @@ async def send_to_companion(addr: tuple[str, int], command: int, params: tuple[f
     gcs = GcsClient(signing=signing)
     await gcs.start([addr])
     try:
-        result = await gcs.command(191, command, params, frame=frame, x=x, y=y, target_system=sysid,
-                                   timeout_s=timeout_s)
+        result = await gcs.command(
+            191, command, params, frame=frame, x=x, y=y, target_system=sysid, timeout_s=timeout_s
+        )
         await asyncio.sleep(0.05)  # the STATUSTEXT that explains a refusal follows the ACK
     except LinkTimeout:
         err = gcs.last_send_error
@@ -103,8 +137,11 @@ async def send_to_companion(addr: tuple[str, int], command: int, params: tuple[f
             why = getattr(err, "strerror", None) or str(err)
             print(f"companion {what}: error: cannot send to {addr[0]}:{addr[1]}: {why}", file=sys.stderr)
         else:
-            print(f"companion {what}: error: no answer from the companion at {addr[0]}:{addr[1]}"
-                  + (" (is it set up for signing with the same key?)" if signing is None else ""), file=sys.stderr)
+            print(
+                f"companion {what}: error: no answer from the companion at {addr[0]}:{addr[1]}"
+                + (" (is it set up for signing with the same key?)" if signing is None else ""),
+                file=sys.stderr,
+            )
         return 1
     finally:
         await gcs.close()

@@ -25,15 +25,30 @@ def configure(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--scenario", metavar="FILE.json", help="one scenario (JSON object); '-' reads stdin")
     src.add_argument("--batch", metavar="FILE.jsonl", help="one scenario per line; '-' reads stdin")
-    src.add_argument("--thesis", action="store_true", help="the thesis' eleven exit angles (thesis x = east, y = north)")
-    parser.add_argument("--cost", choices=("distance", "time", "speed", "switching"), default="distance",
-                        help="cost for --thesis (default distance)")
+    src.add_argument(
+        "--thesis", action="store_true", help="the thesis' eleven exit angles (thesis x = east, y = north)"
+    )
+    parser.add_argument(
+        "--cost",
+        choices=("distance", "time", "speed", "switching"),
+        default="distance",
+        help="cost for --thesis (default distance)",
+    )
     parser.add_argument("--no-samples", action="store_true", help="leave the trajectory samples out of the output")
-    parser.add_argument("--progress", action="store_true", help="print a line per plan on stderr (default: when stderr is a terminal)")
-    parser.add_argument("--workers", type=int, metavar="N",
-                        help="--batch: plan in a local pool of N processes (default: in this process; 0 also means that)")
-    parser.add_argument("--scheduler", metavar="tcp://HOST:8786",
-                        help="--batch: plan on this Dask distributed scheduler (needs companion-guidance[study])")
+    parser.add_argument(
+        "--progress", action="store_true", help="print a line per plan on stderr (default: when stderr is a terminal)"
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="--batch: plan in a local pool of N processes (default: in this process; 0 also means that)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:8786",
+        help="--batch: plan on this Dask distributed scheduler (needs companion-guidance[study])",
+    )
 
 
 def _open(path: str) -> BinaryIO:

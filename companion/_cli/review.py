@@ -29,10 +29,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dry-run", action="store_true", help="print the viewer command and exit")
     parser.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead")
     parser.add_argument("--web-viewer-port", type=int, default=9090, metavar="PORT", help="port of the web viewer")
-    parser.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
-                        help="address the viewer's servers listen on (0.0.0.0: every interface)")
-    parser.add_argument("--blueprint-out", metavar="FILE.rbl",
-                        help="keep the blueprint here (default: a temporary file, removed afterwards)")
+    parser.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        metavar="ADDR",
+        help="address the viewer's servers listen on (0.0.0.0: every interface)",
+    )
+    parser.add_argument(
+        "--blueprint-out",
+        metavar="FILE.rbl",
+        help="keep the blueprint here (default: a temporary file, removed afterwards)",
+    )
 
 
 def rerun_executable() -> str:
@@ -46,8 +53,9 @@ def rerun_executable() -> str:
     return found
 
 
-def viewer_command(recording: str, blueprint: str, *, web: bool = False, web_viewer_port: int = 9090,
-                   bind: str = "127.0.0.1") -> list[str]:
+def viewer_command(
+    recording: str, blueprint: str, *, web: bool = False, web_viewer_port: int = 9090, bind: str = "127.0.0.1"
+) -> list[str]:
     cmd = [rerun_executable(), "--bind", bind]
     if web:
         cmd += ["--serve-web", "--web-viewer-port", str(web_viewer_port)]
@@ -69,22 +77,27 @@ def run(args: argparse.Namespace) -> int:
 
     rec = read_recording(args.recording)  # a bad FILE raises ConfigError -> exit 2
     if not args.web and not args.dry_run and not has_display():
-        print("companion review: no display here (DISPLAY/WAYLAND_DISPLAY unset), so the native viewer cannot open; "
-              f"use `companion review {shlex.quote(args.recording)} --web` and open http://127.0.0.1:"
-              f"{args.web_viewer_port} in a browser (over ssh: ssh -L {args.web_viewer_port}:127.0.0.1:"
-              f"{args.web_viewer_port} ...)", file=sys.stderr)
+        print(
+            "companion review: no display here (DISPLAY/WAYLAND_DISPLAY unset), so the native viewer cannot open; "
+            f"use `companion review {shlex.quote(args.recording)} --web` and open http://127.0.0.1:"
+            f"{args.web_viewer_port} in a browser (over ssh: ssh -L {args.web_viewer_port}:127.0.0.1:"
+            f"{args.web_viewer_port} ...)",
+            file=sys.stderr,
+        )
         return 2
     arrays = arrays_from_recording(rec)
     down_m = float(arrays.vehicle_pos_ned_m[:, 2].mean()) if len(arrays.vehicle_pos_ned_m) else 0.0
     with tempfile.TemporaryDirectory(prefix="companion-review-") as tmp:
         # a dry run prints a command for later: its blueprint must outlive this process
-        keep = args.blueprint_out or (os.path.join(tempfile.mkdtemp(prefix="companion-review-"), "companion.rbl")
-                                      if args.dry_run else None)
+        keep = args.blueprint_out or (
+            os.path.join(tempfile.mkdtemp(prefix="companion-review-"), "companion.rbl") if args.dry_run else None
+        )
         out = keep or os.path.join(tmp, "companion.rbl")
         save_blueprint(out, app_id=rec.application_id, bounds_ned_m=_bounds(arrays), down_m=down_m)
         try:
-            cmd = viewer_command(args.recording, out, web=args.web, web_viewer_port=args.web_viewer_port,
-                                 bind=args.bind)
+            cmd = viewer_command(
+                args.recording, out, web=args.web, web_viewer_port=args.web_viewer_port, bind=args.bind
+            )
         except FileNotFoundError as exc:
             print(f"companion review: {exc}", file=sys.stderr)
             return 1

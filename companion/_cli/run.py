@@ -19,7 +19,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--endpoint", help="override link.endpoint (udpin:HOST:PORT, udpout:, tcp:, /dev/X:BAUD)")
     parser.add_argument("--speedup", type=float, help="override rates.speedup (for simulators only)")
     parser.add_argument("--record", "--recording", dest="recording", metavar="FILE.rrd", help="override recording.path")
-    parser.add_argument("--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT")
+    parser.add_argument(
+        "--rerun-connect", metavar="ADDR", help="also stream the recording live to a Rerun viewer at HOST:PORT"
+    )
     parser.add_argument("--planner", default=None, help=argparse.SUPPRESS)  # module:function, for tests
 
 
@@ -58,11 +60,21 @@ def _prune_recordings(cfg: Any, path: str, log: logging.Logger) -> None:
 
     from companion.service._retention import prune
 
-    res = prune(cfg.recording_path, keep_count=cfg.recording_keep_count, keep_days=cfg.recording_keep_days,
-                now_s=time.time(), exclude=path)
+    res = prune(
+        cfg.recording_path,
+        keep_count=cfg.recording_keep_count,
+        keep_days=cfg.recording_keep_days,
+        now_s=time.time(),
+        exclude=path,
+    )
     if res.deleted:
-        log.info("recording retention: deleted %d old recording(s), %.1f MB (keep_count %d, keep_days %g)",
-                 len(res.deleted), res.freed_bytes / 1e6, cfg.recording_keep_count, cfg.recording_keep_days)
+        log.info(
+            "recording retention: deleted %d old recording(s), %.1f MB (keep_count %d, keep_days %g)",
+            len(res.deleted),
+            res.freed_bytes / 1e6,
+            cfg.recording_keep_count,
+            cfg.recording_keep_days,
+        )
     for err in res.errors:
         log.warning("recording retention: %s", err)
 
@@ -73,8 +85,7 @@ async def _main(args: argparse.Namespace, cfg, path: str | None) -> int:
     from companion.service._worker import DEFAULT_PLANNER
 
     log = logging.getLogger("companion.service")
-    rec = open_recorder(path, connect_addr=args.rerun_connect,
-                        on_status=lambda s: log.warning("recorder: %s", s))
+    rec = open_recorder(path, connect_addr=args.rerun_connect, on_status=lambda s: log.warning("recorder: %s", s))
     service = CompanionService(cfg, planner=args.planner or DEFAULT_PLANNER, recorder=rec)
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()

@@ -31,8 +31,12 @@ def _duration_s(text: str) -> float:
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="where soak.md and soak.json go")
     parser.add_argument("--quick", action="store_true", help="three cells only (clean, 30 %% loss, an outage)")
-    parser.add_argument("--duration", default=None, metavar="T",
-                        help="a long moving-target soak of T (e.g. 30m) of vehicle time instead of the matrix")
+    parser.add_argument(
+        "--duration",
+        default=None,
+        metavar="T",
+        help="a long moving-target soak of T (e.g. 30m) of vehicle time instead of the matrix",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -34,27 +34,60 @@ EXAMPLES = """examples:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="study", required=True, metavar="STUDY")
-    p = sub.add_parser("tracking", help="paired runs of the target-tracking mission, distance vs switching cost",
-                       description="paired runs of the target-tracking mission (thesis Section 5.3), distance vs switching cost")
+    p = sub.add_parser(
+        "tracking",
+        help="paired runs of the target-tracking mission, distance vs switching cost",
+        description="paired runs of the target-tracking mission (thesis Section 5.3), distance vs switching cost",
+    )
     p.add_argument("--runs", type=int, default=1000, help="paired runs (default 1000)")
     p.add_argument("--seed", type=int, default=1, help="study seed; run i is drawn from (seed, i) (default 1)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (runs.csv, summary, figures)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per CPU)")
-    g.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask distributed scheduler (needs companion-guidance[study])")
+    g.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:8786",
+        help="run on this Dask distributed scheduler (needs companion-guidance[study])",
+    )
     p.add_argument("--resume", action="store_true", help="continue the study already in DIR")
-    p.add_argument("--geojson", metavar="FILE", help="buildings from a GeoJSON FeatureCollection (height_m) instead of the generated city")
-    p.add_argument("--units", choices=("local_m", "wgs84"), default="local_m", help="--geojson coordinates (default local_m)")
+    p.add_argument(
+        "--geojson",
+        metavar="FILE",
+        help="buildings from a GeoJSON FeatureCollection (height_m) instead of the generated city",
+    )
+    p.add_argument(
+        "--units", choices=("local_m", "wgs84"), default="local_m", help="--geojson coordinates (default local_m)"
+    )
     p.add_argument("--duration-s", type=float, default=100.0, help="length of a run (default 100)")
     p.add_argument("--update-s", type=float, default=10.0, help="new circle and replan every (default 10)")
     p.add_argument("--uav-alt-m", type=float, default=200.0, help="UAV height above the ground (default 200)")
     p.add_argument("--camera-half-angle-deg", type=float, default=75.0, help="camera cone half-angle (default 75)")
-    p.add_argument("--detection-range-m", type=float, default=600.0, help="range at which the target sees the UAV (default 600)")
-    p.add_argument("--target-speed-mps", type=float, nargs=2, default=(2.0, 5.0), metavar=("LO", "HI"), help="target speed range (default 2 5)")
-    p.add_argument("--start-distance-m", type=float, nargs=2, default=(800.0, 1500.0), metavar=("LO", "HI"),
-                   help="the UAV starts this far from the target (default 800 1500)")
-    p.add_argument("--example-run", type=int, default=-1, metavar="I",
-                   help="run drawn in example_run.png (default: the run where the methods' rho_vis^UAV differ most)")
+    p.add_argument(
+        "--detection-range-m", type=float, default=600.0, help="range at which the target sees the UAV (default 600)"
+    )
+    p.add_argument(
+        "--target-speed-mps",
+        type=float,
+        nargs=2,
+        default=(2.0, 5.0),
+        metavar=("LO", "HI"),
+        help="target speed range (default 2 5)",
+    )
+    p.add_argument(
+        "--start-distance-m",
+        type=float,
+        nargs=2,
+        default=(800.0, 1500.0),
+        metavar=("LO", "HI"),
+        help="the UAV starts this far from the target (default 800 1500)",
+    )
+    p.add_argument(
+        "--example-run",
+        type=int,
+        default=-1,
+        metavar="I",
+        help="run drawn in example_run.png (default: the run where the methods' rho_vis^UAV differ most)",
+    )
 
 
 def _config(args: argparse.Namespace) -> Any:
@@ -70,10 +103,16 @@ def _config(args: argparse.Namespace) -> Any:
     if not (math.isfinite(deg) and 0 < deg < 90):
         raise ConfigError("--camera-half-angle-deg", f"must be in (0, 90), got {deg}")
     base = MissionConfig()
-    cfg = replace(base, duration_s=args.duration_s, update_period_s=args.update_s, uav_alt_m=args.uav_alt_m,
-                  camera_half_angle_rad=math.radians(deg), target_detection_range_m=args.detection_range_m,
-                  walk=replace(TargetWalk(), speed_range_mps=tuple(args.target_speed_mps)),
-                  start_distance_m=tuple(args.start_distance_m))
+    cfg = replace(
+        base,
+        duration_s=args.duration_s,
+        update_period_s=args.update_s,
+        uav_alt_m=args.uav_alt_m,
+        camera_half_angle_rad=math.radians(deg),
+        target_detection_range_m=args.detection_range_m,
+        walk=replace(TargetWalk(), speed_range_mps=tuple(args.target_speed_mps)),
+        start_distance_m=tuple(args.start_distance_m),
+    )
     cfg.check()
     return cfg
 
@@ -171,19 +210,27 @@ def run(args: argparse.Namespace) -> int:
     fp = config_fingerprint(cfg, args.seed, geo_sha)
     if runs_path.exists():
         if not args.resume:
-            raise ConfigError("--out", f"{out} already holds a study (runs.csv): add --resume to continue it, or choose another DIR")
+            raise ConfigError(
+                "--out", f"{out} already holds a study (runs.csv): add --resume to continue it, or choose another DIR"
+            )
         try:
             stored = json.loads(manifest.read_text())
         except (OSError, ValueError):
             raise ConfigError("--resume", f"{manifest} is missing or unreadable") from None
         for key in ("seed", "config_sha256", "geojson_sha256"):
             if stored.get(key) != fp[key]:
-                raise ConfigError("--resume", f"{out} was started with another {key.replace('_sha256', ' (parameters)')}: {stored.get(key)!r}")
+                raise ConfigError(
+                    "--resume",
+                    f"{out} was started with another {key.replace('_sha256', ' (parameters)')}: {stored.get(key)!r}",
+                )
         done = _recover(runs_path, times_path)
     else:
         done = 0
     where = args.scheduler or f"{args.workers or os.cpu_count() or 1} local worker(s)"
-    print(f"companion study: tracking, runs {done}..{args.runs - 1} of {args.runs}, seed {args.seed}, on {where}, to {out}", file=sys.stderr)
+    print(
+        f"companion study: tracking, runs {done}..{args.runs - 1} of {args.runs}, seed {args.seed}, on {where}, to {out}",
+        file=sys.stderr,
+    )
     t0 = time.monotonic()
     written = 0
     signal.signal(signal.SIGTERM, _terminate)  # `kill` stops like Ctrl-C: rows kept, workers ended
@@ -192,32 +239,44 @@ def run(args: argparse.Namespace) -> int:
             jobs = ((cfg, args.seed, i, fld) for i in range(done, args.runs))
             progress = _Progress(args.runs, done, sys.stderr)
             with open_executor(args.workers, args.scheduler) as (executor, n):
-                if not runs_path.exists():  # a fresh study: its files once the executor is there (a bad --scheduler leaves none)
+                if (
+                    not runs_path.exists()
+                ):  # a fresh study: its files once the executor is there (a bad --scheduler leaves none)
                     out.mkdir(parents=True, exist_ok=True)
                     manifest.write_text(json.dumps(fp, indent=2) + "\n")
                     times_path.write_text(",".join(TIMING_COLUMNS) + "\n")
                     runs_path.write_text(",".join(RUN_COLUMNS) + "\n")
                 with runs_path.open("a") as fr, times_path.open("a") as ft:
-                    for _idx, row, timing in ordered_results(executor, run_job, jobs, window=4 * n, on_done=progress.tick):
+                    for _idx, row, timing in ordered_results(
+                        executor, run_job, jobs, window=4 * n, on_done=progress.tick
+                    ):
                         ft.write(timing)
                         ft.flush()
                         fr.write(row)
                         fr.flush()
                         written += 1
     except KeyboardInterrupt:
-        print(f"\ncompanion study: interrupted; {done + written} runs are in {runs_path}: continue with --resume", file=sys.stderr)
+        print(
+            f"\ncompanion study: interrupted; {done + written} runs are in {runs_path}: continue with --resume",
+            file=sys.stderr,
+        )
         return 130
     except ConfigError:
         raise
     except (BrokenProcessPool, OSError, Exception) as exc:  # a lost worker or cluster: keep what was written
-        print(f"companion study: stopped ({type(exc).__name__}: {str(exc)[:200]}); {done + written} runs are in {runs_path}: "
-              "continue with --resume", file=sys.stderr)
+        print(
+            f"companion study: stopped ({type(exc).__name__}: {str(exc)[:200]}); {done + written} runs are in {runs_path}: "
+            "continue with --resume",
+            file=sys.stderr,
+        )
         return 1
     wall_s = time.monotonic() - t0
     return _finish(args, cfg, fld, out, done, written, wall_s, where)
 
 
-def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, written: int, wall_s: float, where: str) -> int:
+def _finish(
+    args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, written: int, wall_s: float, where: str
+) -> int:
     import numpy as np
 
     from companion.study._mission import run_pair
@@ -226,12 +285,22 @@ def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, 
     plans = written * 2 * math.ceil(cfg.duration_s / cfg.update_period_s - 1e-9)
     load = os.getloadavg()
     meta = {
-        "seed": args.seed, "runs": args.runs, "executed_now": written, "resumed_from": done, "executor": where,
-        "wall_s": round(wall_s, 1), "runs_per_s": round(written / wall_s, 3) if wall_s > 0 and written else None,
-        "plans_per_s": round(plans / wall_s, 2) if wall_s > 0 and written else None, "load_average": [round(x, 2) for x in load],
+        "seed": args.seed,
+        "runs": args.runs,
+        "executed_now": written,
+        "resumed_from": done,
+        "executor": where,
+        "wall_s": round(wall_s, 1),
+        "runs_per_s": round(written / wall_s, 3) if wall_s > 0 and written else None,
+        "plans_per_s": round(plans / wall_s, 2) if wall_s > 0 and written else None,
+        "load_average": [round(x, 2) for x in load],
         "cpus": os.cpu_count(),
-        "note": (f"this invocation ran {written} runs in {wall_s:.0f} s on {where} ({plans / wall_s:.1f} plans/s, "
-                 f"load average {load[0]:.1f})" if written and wall_s > 0 else "summary of runs already written"),
+        "note": (
+            f"this invocation ran {written} runs in {wall_s:.0f} s on {where} ({plans / wall_s:.1f} plans/s, "
+            f"load average {load[0]:.1f})"
+            if written and wall_s > 0
+            else "summary of runs already written"
+        ),
     }
     example_index = args.example_run
     if example_index < 0:
@@ -242,7 +311,10 @@ def _finish(args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, 
     example = run_pair(cfg, args.seed, min(example_index, args.runs - 1), fld=fld, trace=True)
     s = write_outputs(out, meta, example)
     d = s["paired"]["rho_uav"]
-    print(f"companion study: {s['runs']} runs; rho_vis^UAV distance {100 * s['methods']['distance']['rho_uav']['mean']:.1f} %, "
-          f"switching {100 * s['methods']['switching']['rho_uav']['mean']:.1f} % (difference {100 * d['difference']['mean']:+.2f} pp, "
-          f"Wilcoxon p {d['wilcoxon_p']:.3g}, t-test p {d['t_p']:.3g}); {meta['note']}; summary in {out / 'summary.md'}", file=sys.stderr)
+    print(
+        f"companion study: {s['runs']} runs; rho_vis^UAV distance {100 * s['methods']['distance']['rho_uav']['mean']:.1f} %, "
+        f"switching {100 * s['methods']['switching']['rho_uav']['mean']:.1f} % (difference {100 * d['difference']['mean']:+.2f} pp, "
+        f"Wilcoxon p {d['wilcoxon_p']:.3g}, t-test p {d['t_p']:.3g}); {meta['note']}; summary in {out / 'summary.md'}",
+        file=sys.stderr,
+    )
     return 0

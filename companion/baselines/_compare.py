@@ -60,13 +60,25 @@ def random_cases(n: int, seed: int) -> list[Case]:
         dist = float(rng.uniform(2.0 * lim.turn_radius_m + radius + 200.0, 4500.0))
         bearing = float(rng.uniform(0.0, 2.0 * math.pi))
         direction = str(rng.choice(["cw", "ccw", "either"]))
-        circle = TargetCircle(north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius, direction=direction)  # type: ignore[arg-type]
+        circle = TargetCircle(
+            north_m=dist * math.cos(bearing),
+            east_m=dist * math.sin(bearing),
+            radius_m=radius,
+            direction=direction,  # type: ignore[arg-type]
+        )
         scenario = Scenario(start=start, circle=circle, limits=lim, cost="distance", id=f"random{i}")
         init = initial_circle_of(scenario, "ccw" if rng.uniform() < 0.5 else "cw")
         # move the whole problem so the initial circle's centre is the origin (figures read better)
         shift = init.centre_ne
-        start = StartState(north_m=-shift[0], east_m=-shift[1], v_north_mps=start.v_north_mps, v_east_mps=start.v_east_mps)
-        circle = TargetCircle(north_m=circle.north_m - shift[0], east_m=circle.east_m - shift[1], radius_m=radius, direction=circle.direction)
+        start = StartState(
+            north_m=-shift[0], east_m=-shift[1], v_north_mps=start.v_north_mps, v_east_mps=start.v_east_mps
+        )
+        circle = TargetCircle(
+            north_m=circle.north_m - shift[0],
+            east_m=circle.east_m - shift[1],
+            radius_m=radius,
+            direction=circle.direction,
+        )
         scenario = Scenario(start=start, circle=circle, limits=lim, cost="distance", id=f"random{i}")
         init = TargetCircle(north_m=0.0, east_m=0.0, radius_m=init.radius_m, direction=init.direction)
         out.append(Case(f"random{i}", scenario, init))
@@ -75,7 +87,12 @@ def random_cases(n: int, seed: int) -> list[Case]:
 
 def efficiency_pct(other_m: float | None, shooting_m: float | None) -> float | None:
     """The thesis' efficiency of the shooting planner against another's cost: ``(X - shooting) / X * 100``."""
-    if other_m is None or shooting_m is None or not (math.isfinite(other_m) and math.isfinite(shooting_m)) or other_m <= 0:
+    if (
+        other_m is None
+        or shooting_m is None
+        or not (math.isfinite(other_m) and math.isfinite(shooting_m))
+        or other_m <= 0
+    ):
         return None
     return (other_m - shooting_m) / other_m * 100.0
 
@@ -146,4 +163,9 @@ def percentiles_ms(times_ms: list[float]) -> dict[str, float]:
     if not times_ms:
         return {"n": 0, "p50": math.nan, "p95": math.nan, "max": math.nan}
     t = np.asarray(times_ms, dtype=float)
-    return {"n": int(t.size), "p50": float(np.percentile(t, 50)), "p95": float(np.percentile(t, 95)), "max": float(t.max())}
+    return {
+        "n": int(t.size),
+        "p50": float(np.percentile(t, 50)),
+        "p95": float(np.percentile(t, 95)),
+        "max": float(t.max()),
+    }

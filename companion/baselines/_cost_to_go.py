@@ -93,7 +93,9 @@ def _min_over_arrival(d_r: FloatArray, beta: FloatArray, rc_r: float, ccw: bool)
 
 
 @lru_cache(maxsize=16)
-def dubins_table(turn_radius_m: float, circle_radius_m: float, directions: tuple[str, ...], d_max_m: float) -> DubinsTable:
+def dubins_table(
+    turn_radius_m: float, circle_radius_m: float, directions: tuple[str, ...], d_max_m: float
+) -> DubinsTable:
     """Tabulate the shortest path to the circle for ``directions`` (``("cw",)``, ``("ccw",)`` or both).
 
     Grid: 10 m steps in distance up to ``circle_radius + 3 turn_radius``, then 25 m steps up to ``d_max_m``; 2 deg
@@ -101,7 +103,9 @@ def dubins_table(turn_radius_m: float, circle_radius_m: float, directions: tuple
     """
     r = float(turn_radius_m)
     near = circle_radius_m + 3.0 * r
-    d_m = np.unique(np.concatenate([np.arange(0.0, near, 20.0), np.arange(near, max(d_max_m, near + 100.0) + 50.0, 50.0)]))
+    d_m = np.unique(
+        np.concatenate([np.arange(0.0, near, 20.0), np.arange(near, max(d_max_m, near + 100.0) + 50.0, 50.0)])
+    )
     beta = np.arange(N_BETA) * (TWO_PI / N_BETA)
     dd, bb = np.meshgrid(d_m, beta, indexing="ij")
     flat_d = dd.ravel() / r
@@ -124,7 +128,12 @@ def dubins_table(turn_radius_m: float, circle_radius_m: float, directions: tuple
 
 
 def completion_cost_to_go(
-    pos_ne: FloatArray, psi_rad: FloatArray, centre_ne: FloatArray, radius_m: float, directions: tuple[str, ...], turn_radius_m: float
+    pos_ne: FloatArray,
+    psi_rad: FloatArray,
+    centre_ne: FloatArray,
+    radius_m: float,
+    directions: tuple[str, ...],
+    turn_radius_m: float,
 ) -> FloatArray:
     """Length of the shortest turn-then-tangent completion from each pose onto the circle, m (inf if none).
 

@@ -23,7 +23,9 @@ _CURVATURE_SIGN = {"L": -1.0, "R": 1.0, "S": 0.0}
 
 def pieces_of(path: DubinsPath) -> tuple[Piece, ...]:
     """A Dubins path's segments as signed-curvature pieces (``R`` = right = +1/turn radius)."""
-    return tuple(Piece(_CURVATURE_SIGN[s.kind] / path.turn_radius_m, s.length_m) for s in path.segments if s.length_m > 0.0)
+    return tuple(
+        Piece(_CURVATURE_SIGN[s.kind] / path.turn_radius_m, s.length_m) for s in path.segments if s.length_m > 0.0
+    )
 
 
 def dubins_to_circle(scenario: Scenario) -> DubinsToCircle:
@@ -55,7 +57,9 @@ def plan_dubins(scenario: Scenario, *, sample_dt_s: float = 1.0, speed_mps: floa
     check_baseline_scenario(scenario)
     lim = scenario.limits
     if speed_mps is not None and not lim.v_min_mps <= speed_mps <= lim.v_max_mps:
-        raise ScenarioError("speed_mps", f"must be within [v_min, v_max] = [{lim.v_min_mps}, {lim.v_max_mps}], got {speed_mps}")
+        raise ScenarioError(
+            "speed_mps", f"must be within [v_min, v_max] = [{lim.v_min_mps}, {lim.v_max_mps}], got {speed_mps}"
+        )
     best = dubins_to_circle(scenario)
     p = best.path
     path = PiecewisePath(p.start_ne, p.start_heading_rad, pieces_of(p))

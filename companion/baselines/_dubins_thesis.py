@@ -115,7 +115,9 @@ def plan_dubins_thesis(
     radial = p - c0
     dist = float(np.hypot(*radial))
     if abs(dist - init.radius_m) > 1e-3 * init.radius_m + 1e-6:
-        raise ScenarioError("start", f"must lie on the initial circle (distance to its centre {dist:.3f} m, radius {init.radius_m} m)")
+        raise ScenarioError(
+            "start", f"must lie on the initial circle (distance to its centre {dist:.3f} m, radius {init.radius_m} m)"
+        )
     u_start = radial / dist
     c1 = scenario.circle.centre_ne
     options: dict[str, tuple[Direction, np.ndarray, float]] = {}
@@ -124,7 +126,9 @@ def plan_dubins_thesis(
         if t is not None:
             options["outer" if SENSE[arrival] == s0 else "inner"] = (arrival, t[0], t[1])
     if not options:
-        return infeasible_plan(scenario, planner=PLANNER, message="no tangent line joins the initial circle to the target circle")
+        return infeasible_plan(
+            scenario, planner=PLANNER, message="no tangent line joins the initial circle to the target circle"
+        )
 
     r0 = init.radius_m
     reverse = False
@@ -154,7 +158,9 @@ def plan_dubins_thesis(
     if not reverse:
         path = PiecewisePath(p_start, heading_of(v_dir), (Piece(s0 / r0, r0 * arc), Piece(0.0, line_m)))
         message = f"{math.degrees(arc):.2f} deg round the initial circle, then the tangent line ({line_m:.2f} m)"
-        return plan_from_path(scenario, path, planner=PLANNER, arrival_direction=arrival, message=message, sample_dt_s=sample_dt_s)
+        return plan_from_path(
+            scenario, path, planner=PLANNER, arrival_direction=arrival, message=message, sample_dt_s=sample_dt_s
+        )
     # the thesis' accounting: the arc back to the departure point (flown against the circle's direction), a cusp,
     # then the tangent line. Not flyable: returned as "infeasible", with its geometry for the figures.
     back = PiecewisePath(p_start, heading_of(-v_dir), (Piece(-s0 / r0, r0 * arc),))
@@ -164,5 +170,7 @@ def plan_dubins_thesis(
         f"thesis accounting: {math.degrees(arc):.2f} deg of the initial circle flown against its direction, a cusp, "
         f"then the tangent line ({line_m:.2f} m); not flyable from this start (accounting='forward' is)"
     )
-    plan = plan_from_path(scenario, (back, line), planner=PLANNER, arrival_direction=arrival, message=message, sample_dt_s=sample_dt_s)
+    plan = plan_from_path(
+        scenario, (back, line), planner=PLANNER, arrival_direction=arrival, message=message, sample_dt_s=sample_dt_s
+    )
     return dataclasses.replace(plan, status="infeasible")

@@ -39,9 +39,16 @@ def paths_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     """All paths for one case: initial and target circles, start pose, every planner's path (Appendix B)."""
     fig = Figure(figsize=(7.5, 6.5), layout="constrained")
     ax = fig.add_subplot()
-    _circle(ax, case.initial_circle, color="0.6", ls="--", lw=1.0, label=f"initial circle ({case.initial_circle.direction})")
+    _circle(
+        ax, case.initial_circle, color="0.6", ls="--", lw=1.0, label=f"initial circle ({case.initial_circle.direction})"
+    )
     _circle(ax, case.scenario.circle, color="k", lw=1.0, label=f"target circle ({case.scenario.circle.direction})")
-    for name in ("dubins-thesis", "receding-horizon", "shooting", "dubins"):  # dashed bound drawn over the shooting path
+    for name in (
+        "dubins-thesis",
+        "receding-horizon",
+        "shooting",
+        "dubins",
+    ):  # dashed bound drawn over the shooting path
         plan = plans.get(name)
         if plan is None or plan.samples is None:
             continue
@@ -52,7 +59,12 @@ def paths_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     st0 = case.scenario.start
     ax.plot(st0.east_m, st0.north_m, "k^", ms=8, label="start")
     scale = 150.0 / max(st0.speed_mps, 1e-9)
-    ax.annotate("", xy=(st0.east_m + scale * st0.v_east_mps, st0.north_m + scale * st0.v_north_mps), xytext=(st0.east_m, st0.north_m), arrowprops={"arrowstyle": "->", "color": "k"})
+    ax.annotate(
+        "",
+        xy=(st0.east_m + scale * st0.v_east_mps, st0.north_m + scale * st0.v_north_mps),
+        xytext=(st0.east_m, st0.north_m),
+        arrowprops={"arrowstyle": "->", "color": "k"},
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
@@ -80,16 +92,28 @@ def histories_figure(case: Case, plans: dict[str, Plan]) -> Figure:
         along, right = body_from_ned(s.velocity_ne[:-1], s.accel_ne[:-1])
         if name == "shooting":
             ax_a.step(s.t_s[:-1], along, where="post", color="tab:blue", lw=1.5, label="shooting: along-track a_x")
-            ax_a.step(s.t_s[:-1], right, where="post", color="tab:purple", lw=1.5, label="shooting: lateral a_y (right +)")
+            ax_a.step(
+                s.t_s[:-1], right, where="post", color="tab:purple", lw=1.5, label="shooting: lateral a_y (right +)"
+            )
         else:
-            ax_a.step(s.t_s[:-1], right, where="post", color=st["color"], ls=st["ls"], lw=1.0, label=f"{st['label']}: lateral a_y")
+            ax_a.step(
+                s.t_s[:-1],
+                right,
+                where="post",
+                color=st["color"],
+                ls=st["ls"],
+                lw=1.0,
+                label=f"{st['label']}: lateral a_y",
+            )
         kappa = curvature_per_m(s.velocity_ne[:-1], s.accel_ne[:-1]) * 1000.0
         ax_k.step(s.t_s[:-1], kappa, where="post", color=st["color"], ls=st["ls"], lw=1.5, label=str(st["label"]))
     for v, lab in ((lim.v_min_mps, "v_min"), (lim.v_max_mps, "v_max")):
         ax_v.axhline(v, color="r", lw=0.8, ls="--")
         ax_v.text(0.0, v, f" {lab}", color="r", va="bottom", fontsize=8)
     same = tuple(lim.accel_body_x_mps2) == tuple(lim.accel_body_y_mps2)
-    boxes = [(lim.accel_body_x_mps2, "a_x, a_y limits" if same else "a_x limits")] + ([] if same else [(lim.accel_body_y_mps2, "a_y limits")])
+    boxes = [(lim.accel_body_x_mps2, "a_x, a_y limits" if same else "a_x limits")] + (
+        [] if same else [(lim.accel_body_y_mps2, "a_y limits")]
+    )
     for lo_hi, lab in boxes:
         for x in lo_hi:
             ax_a.axhline(x, color="r", lw=0.8, ls="--")
@@ -97,7 +121,14 @@ def histories_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     k_max = 1000.0 / lim.turn_radius_m
     for x in (-k_max, k_max):
         ax_k.axhline(x, color="r", lw=0.8, ls="--")
-    ax_k.text(0.0, k_max, f" 1/turn radius ({lim.turn_radius_m:.0f} m); right turns positive", color="r", va="bottom", fontsize=8)
+    ax_k.text(
+        0.0,
+        k_max,
+        f" 1/turn radius ({lim.turn_radius_m:.0f} m); right turns positive",
+        color="r",
+        va="bottom",
+        fontsize=8,
+    )
     ax_v.set_ylabel("speed (m/s)")
     ax_a.set_ylabel("body acceleration (m/s²)")
     ax_k.set_ylabel("curvature (1/km)")
@@ -118,13 +149,32 @@ def outer_search_figure(case: Case, shooting: Plan, lower_bound_m: float | None)
     ok = [p for p in pts if p.feasible and math.isfinite(p.cost)]
     bad = [p for p in pts if not p.feasible and math.isfinite(p.cost)]
     if ok:
-        ax.plot([p.t_f_s for p in ok], [p.cost for p in ok], "o-", color="tab:blue", ms=9, label="feasible inner optimum J*(t_f)")
+        ax.plot(
+            [p.t_f_s for p in ok],
+            [p.cost for p in ok],
+            "o-",
+            color="tab:blue",
+            ms=9,
+            label="feasible inner optimum J*(t_f)",
+        )
     if bad:
-        ax.plot([p.t_f_s for p in bad], [p.cost for p in bad], "x", color="tab:red", ms=8, label="infeasible inner solve")
+        ax.plot(
+            [p.t_f_s for p in bad], [p.cost for p in bad], "x", color="tab:red", ms=8, label="infeasible inner solve"
+        )
     if shooting.ok and shooting.duration_s is not None and shooting.cost is not None:
-        ax.plot([shooting.duration_s], [shooting.cost], "*", color="gold", mec="k", ms=14, label=f"chosen t_f = {shooting.duration_s:.1f} s")
+        ax.plot(
+            [shooting.duration_s],
+            [shooting.cost],
+            "*",
+            color="gold",
+            mec="k",
+            ms=14,
+            label=f"chosen t_f = {shooting.duration_s:.1f} s",
+        )
     if lower_bound_m is not None:
-        ax.axhline(lower_bound_m, color="tab:green", ls="--", lw=1.0, label=f"continuous lower bound {lower_bound_m:.1f} m")
+        ax.axhline(
+            lower_bound_m, color="tab:green", ls="--", lw=1.0, label=f"continuous lower bound {lower_bound_m:.1f} m"
+        )
     ax.ticklabel_format(useOffset=False)
     ax.set_xlabel("final time t_f (s)")
     ax.set_ylabel(f"cost J* ({shooting.cost_kind or 'distance'}; m for distance)")
@@ -137,7 +187,9 @@ def outer_search_figure(case: Case, shooting: Plan, lower_bound_m: float | None)
     return fig
 
 
-def rh_contour_figure(case: Case, runs: Sequence[RecedingHorizonRun], thesis_best: tuple[float, float] | None) -> Figure:
+def rh_contour_figure(
+    case: Case, runs: Sequence[RecedingHorizonRun], thesis_best: tuple[float, float] | None
+) -> Figure:
     """ln(cost) of the receding horizon over horizon length T and step dt (thesis Figure 4.4 / Appendix C)."""
     fig = Figure(figsize=(7.0, 5.0), layout="constrained")
     ax = fig.add_subplot()
@@ -154,9 +206,27 @@ def rh_contour_figure(case: Case, runs: Sequence[RecedingHorizonRun], thesis_bes
         ax.scatter(t[~ok], dt[~ok], marker="x", c="r", s=30, zorder=3, label="did not arrive")
     if ok.any():
         b = int(np.argmin(np.where(ok, cost, np.inf)))
-        ax.scatter([t[b]], [dt[b]], marker="D", c="tab:blue", edgecolors="w", s=90, zorder=4, label=f"minimum {cost[b]:.0f} m (T={t[b]:g} s, dt={dt[b]:g} s)")
+        ax.scatter(
+            [t[b]],
+            [dt[b]],
+            marker="D",
+            c="tab:blue",
+            edgecolors="w",
+            s=90,
+            zorder=4,
+            label=f"minimum {cost[b]:.0f} m (T={t[b]:g} s, dt={dt[b]:g} s)",
+        )
     if thesis_best is not None:
-        ax.scatter([thesis_best[0]], [thesis_best[1]], marker="*", c="gold", edgecolors="k", s=160, zorder=4, label=f"thesis' best (T={thesis_best[0]:g} s, dt={thesis_best[1]:g} s)")
+        ax.scatter(
+            [thesis_best[0]],
+            [thesis_best[1]],
+            marker="*",
+            c="gold",
+            edgecolors="k",
+            s=160,
+            zorder=4,
+            label=f"thesis' best (T={thesis_best[0]:g} s, dt={thesis_best[1]:g} s)",
+        )
     ax.set_xlabel("horizon length T (s)")
     ax.set_ylabel("step dt (s)")
     title = case.id if case.exit_angle_deg is None else f"exit angle {case.exit_angle_deg:+d}°"
@@ -180,7 +250,15 @@ def summary_figure(rows: Sequence[dict[str, object]]) -> Figure:
 
     ax.plot(a, col("thesis_dubins_m"), "s", color="tab:red", mfc="none", ms=9, label="thesis: Dubins (Table 4.1)")
     ax.plot(a, col("dubins_thesis_m"), "-", color="tab:red", lw=1.0, label="ours: thesis-style Dubins")
-    ax.plot(a, col("thesis_rh_min_m"), "^", color="tab:orange", mfc="none", ms=9, label="thesis: receding horizon (Table 4.3)")
+    ax.plot(
+        a,
+        col("thesis_rh_min_m"),
+        "^",
+        color="tab:orange",
+        mfc="none",
+        ms=9,
+        label="thesis: receding horizon (Table 4.3)",
+    )
     ax.plot(a, col("rh_m"), "-", color="tab:orange", lw=1.0, label="ours: receding horizon (best T, dt)")
     ax.plot(a, col("thesis_shooting_m"), "o", color="tab:blue", mfc="none", ms=9, label="thesis: shooting (Table 4.1)")
     ax.plot(a, col("ours_m"), "-", color="tab:blue", lw=2.0, label="ours: shooting (plan_transfer)")

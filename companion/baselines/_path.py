@@ -79,7 +79,9 @@ class PiecewisePath:
         return pos[0], float(heading[0])
 
 
-def advance(p_ne: ArrayLike, psi_rad: ArrayLike, curvature_per_m: ArrayLike, ds_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
+def advance(
+    p_ne: ArrayLike, psi_rad: ArrayLike, curvature_per_m: ArrayLike, ds_m: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
     """Pose after flying ``ds_m`` at constant signed curvature from ``(p_ne, psi_rad)``; all arguments broadcast.
 
     ``p_ne`` has a trailing axis of 2 (north, east). Exact arc (or straight line where the curvature is 0).
@@ -117,7 +119,10 @@ def perp(u: FloatArray) -> FloatArray:
 def check_baseline_scenario(scenario: Scenario) -> None:
     """The baselines fly at constant ``v_min``: they need a vehicle that cannot hover and a positive radius."""
     if scenario.limits.v_min_mps <= 0.0:
-        raise ScenarioError("limits.v_min_mps", f"the baselines fly at constant v_min and need v_min > 0, got {scenario.limits.v_min_mps}")
+        raise ScenarioError(
+            "limits.v_min_mps",
+            f"the baselines fly at constant v_min and need v_min > 0, got {scenario.limits.v_min_mps}",
+        )
     if not scenario.circle.radius_m > 0.0:
         raise ScenarioError("circle.radius_m", f"must be > 0, got {scenario.circle.radius_m}")
     if scenario.start.speed_mps <= 0.0:

@@ -174,7 +174,9 @@ def run_receding_horizon(
     n_steps = math.floor(horizon_s / step_s + 1e-9)
     n_nodes = (3 ** (n_steps + 1) - 3) // 2
     if n_nodes > max_nodes:
-        raise ScenarioError("horizon_s", f"{n_steps} steps per horizon means {n_nodes} nodes, more than the limit {max_nodes}")
+        raise ScenarioError(
+            "horizon_s", f"{n_steps} steps per horizon means {n_nodes} nodes, more than the limit {max_nodes}"
+        )
 
     lim = scenario.limits
     v = lim.v_min_mps
@@ -215,7 +217,9 @@ def run_receding_horizon(
     tail = arrived(p, psi)
     while tail is None and steps < max_steps:
         c, s = math.cos(psi), math.sin(psi)
-        nodes_p = p + np.stack([c * tree.rel_ne[:, 0] - s * tree.rel_ne[:, 1], s * tree.rel_ne[:, 0] + c * tree.rel_ne[:, 1]], axis=-1)
+        nodes_p = p + np.stack(
+            [c * tree.rel_ne[:, 0] - s * tree.rel_ne[:, 1], s * tree.rel_ne[:, 0] + c * tree.rel_ne[:, 1]], axis=-1
+        )
         nodes_psi = psi + tree.rel_psi
         if table is not None:
             h = table.lookup(nodes_p, nodes_psi, centre)
@@ -245,7 +249,11 @@ def run_receding_horizon(
                 break
 
     if tail is None:
-        plan = infeasible_plan(scenario, planner=PLANNER, message=f"did not arrive on the circle within {max_flight_s:.0f} s (T={horizon_s:g} s, dt={step_s:g} s)")
+        plan = infeasible_plan(
+            scenario,
+            planner=PLANNER,
+            message=f"did not arrive on the circle within {max_flight_s:.0f} s (T={horizon_s:g} s, dt={step_s:g} s)",
+        )
     else:
         rest, arrival = tail
         path = PiecewisePath((float(start_p[0]), float(start_p[1])), start_psi, tuple(_merge(pieces + rest)))
@@ -325,7 +333,9 @@ def sweep_receding_horizon(
 ) -> RecedingHorizonSweep:
     """Run :func:`run_receding_horizon` for every ``(horizon_s, step_s)`` in ``grid``; the best is the shortest arrival."""
     runs = tuple(
-        run_receding_horizon(scenario, horizon_s=t, step_s=dt, cost_to_go=cost_to_go, fly=fly, select=select, sample_dt_s=sample_dt_s)
+        run_receding_horizon(
+            scenario, horizon_s=t, step_s=dt, cost_to_go=cost_to_go, fly=fly, select=select, sample_dt_s=sample_dt_s
+        )
         for t, dt in grid
     )
     arrived = [r for r in runs if r.plan.ok]

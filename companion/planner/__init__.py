@@ -59,7 +59,13 @@ __all__ = [
 
 # The solver's names import scipy (~0.4 s); load them on first use so that code needing only the types (the
 # service's core, the small CLIs) starts fast.
-_SOLVER_NAMES = ("DEFAULT_PLANNER_OPTIONS", "PlannerOptions", "path_length_m", "plan_transfer", "plan_transfer_in_flight")
+_SOLVER_NAMES = (
+    "DEFAULT_PLANNER_OPTIONS",
+    "PlannerOptions",
+    "path_length_m",
+    "plan_transfer",
+    "plan_transfer_in_flight",
+)
 
 
 def __getattr__(name: str) -> object:

@@ -40,7 +40,10 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
         return distance_to_circle_m(scenario)
     s0, c = scenario.start, scenario.circle
     r = scenario.limits.bound_turn_radius_m
-    return min(shortest_path_to_circle(s0.position_ne, s0.heading_rad, c.centre_ne, c.radius_m, d, r).length_m for d in directions)
+    return min(
+        shortest_path_to_circle(s0.position_ne, s0.heading_rad, c.centre_ne, c.radius_m, d, r).length_m
+        for d in directions
+    )
 
 
 def min_time_s(length_m: float, v0_mps: float, v_max_mps: float, accel_mps2: float) -> float:

@@ -34,7 +34,14 @@ from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits
 from companion.planner._types import Direction, PlanSamples, Scenario
 from companion.planner.dubins import shortest_path_to_circle
 
-__all__ = ["ON_CIRCLE_M", "distance_to_circle_m", "hover_bound_note", "on_circle_samples", "warm_heading_rad", "warm_turn_radius_m"]
+__all__ = [
+    "ON_CIRCLE_M",
+    "distance_to_circle_m",
+    "hover_bound_note",
+    "on_circle_samples",
+    "warm_heading_rad",
+    "warm_turn_radius_m",
+]
 
 _REST_HEADINGS = 16  #: headings tried for the warm start from rest
 
@@ -81,7 +88,9 @@ def warm_heading_rad(scenario: Scenario, directions: list[Direction], turn_radiu
         headings = [s0.heading_rad, s0.heading_rad + math.pi]
     best = (math.inf, 0.0)
     for heading in headings:
-        db = shortest_path_to_circle(s0.position_ne, float(heading), c.centre_ne, c.radius_m, asked, turn_radius_m, n_sweep=180)
+        db = shortest_path_to_circle(
+            s0.position_ne, float(heading), c.centre_ne, c.radius_m, asked, turn_radius_m, n_sweep=180
+        )
         best = min(best, (db.length_m, float(heading)))
     return best[1]
 
@@ -118,4 +127,6 @@ def on_circle_samples(scenario: Scenario, direction: Direction, *, tangent_tol_r
     p1 = s0.position_ne + 0.5 * h * (v0 + v1)
     r1 = p1 - c.centre_ne
     a_last = -r1 / float(np.hypot(*r1)) * float(v1 @ v1) / c.radius_m
-    return PlanSamples.from_arrays(np.array([0.0, h]), np.stack([s0.position_ne, p1]), np.stack([v0, v1]), np.stack([a, a_last]))
+    return PlanSamples.from_arrays(
+        np.array([0.0, h]), np.stack([s0.position_ne, p1]), np.stack([v0, v1]), np.stack([a, a_last])
+    )

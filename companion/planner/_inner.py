@@ -77,7 +77,9 @@ class SolverLimits:
     ay_hi: float
     r_min_m: float
     a_lat_max_mps2: float
-    between_slack: float = 0.0025  #: allowed excess of speed/curvature limits between samples (the interface allows 2 %)
+    between_slack: float = (
+        0.0025  #: allowed excess of speed/curvature limits between samples (the interface allows 2 %)
+    )
     #: ... at the slowest point of each step, where both are worst (held exactly there, so well inside the 2 %)
     slowest_slack: float = 0.01
     #: > 0 for a vehicle that can hover (v_min 0): the norm bound on a hover start's first control, m/s^2
@@ -260,7 +262,7 @@ class InnerProblem:
             r_slowest = r / (1.0 + lim.slowest_slack)
             for w, w_da, rr_w in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between), (wl, tau, r_slowest)):
                 wn2 = np.maximum(np.einsum("ij,ij->i", w, w), 1e-18)
-                wn3 = wn2 ** 1.5
+                wn3 = wn2**1.5
                 rho = rr_w * c / wn3
                 common = (3.0 * rr_w * c / (wn3 * wn2))[:, None] * w
                 drho_dv = rr_w * dc_dv / wn3[:, None] - common
@@ -307,7 +309,11 @@ class InnerProblem:
 
         # objective
         if self.cost == "speed":
-            f_k = h * np.einsum("ij,ij->i", v, v) + h * h * np.einsum("ij,ij->i", v, a) + h**3 / 3.0 * np.einsum("ij,ij->i", a, a)
+            f_k = (
+                h * np.einsum("ij,ij->i", v, v)
+                + h * h * np.einsum("ij,ij->i", v, a)
+                + h**3 / 3.0 * np.einsum("ij,ij->i", a, a)
+            )
             df_dv = 2.0 * h * v + h * h * a
             df_da = h * h * v + 2.0 * h**3 / 3.0 * a
             scale = self.L_ref * self.v_ref
@@ -404,7 +410,6 @@ class InnerProblem:
             if time.perf_counter() > deadline:
                 raise StopIteration
 
-
         for _ in range(4):
             rows = np.flatnonzero(active)
             last["x"], last["nit"] = x, 0
@@ -416,8 +421,11 @@ class InnerProblem:
                 method="SLSQP",
                 constraints=[
                     {"type": "eq", "fun": self.eq, "jac": self.jeq},
-                    {"type": "ineq", "fun": lambda z, r=rows: self._evaluate(z)[4][r],
-                     "jac": lambda z, r=rows: self.jineq_rows(z, r)},
+                    {
+                        "type": "ineq",
+                        "fun": lambda z, r=rows: self._evaluate(z)[4][r],
+                        "jac": lambda z, r=rows: self.jineq_rows(z, r),
+                    },
                 ],
                 options={"maxiter": max(1, max_iter - nit), "ftol": ftol},
                 callback=stop_at_deadline,

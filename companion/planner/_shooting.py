@@ -64,7 +64,13 @@ from companion.planner.dubins import (
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["DEFAULT_PLANNER_OPTIONS", "IN_FLIGHT_PLANNER_OPTIONS", "PlannerOptions", "plan_transfer", "plan_transfer_in_flight"]
+__all__ = [
+    "DEFAULT_PLANNER_OPTIONS",
+    "IN_FLIGHT_PLANNER_OPTIONS",
+    "PlannerOptions",
+    "plan_transfer",
+    "plan_transfer_in_flight",
+]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -90,12 +96,16 @@ class PlannerOptions:
     outer_rel_tol: float = 0.03  #: resolution of the outer search on t_f
     warm_radius_inflation: tuple[float, ...] = (1.0, 1.01, 1.05, 1.2)  #: warm-start turn radii (x r_turn) to try
     both_directions_within: float = 0.03  #: for "either", also solve the other direction if its bound is this close
-    other_words_above: float = 0.02  #: a distance plan this far above the bound (and above a word) is also searched from that word
+    other_words_above: float = (
+        0.02  #: a distance plan this far above the bound (and above a word) is also searched from that word
+    )
     other_words_max: int = 1  #: ... at most this many, shortest first (see ``_other_words``)
     other_words_iter_budget: int = 60  #: SLSQP iterations of its own each such search may spend (a good word needs ~50)
     refine_below_steps: int = 24  #: an uncertified distance plan of fewer steps is solved again on a grid twice as fine
     refine_max_iter: int = 30  #: ... in one solve of at most this many iterations (those that help take 2-26)
-    refine_max_gap: float = 0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
+    refine_max_gap: float = (
+        0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
+    )
     time_rel_tol: float = 0.01  #: resolution of the ``time`` search on t_f
     time_probe_iter: int = 20  #: SLSQP iterations of one ``time`` probe (a feasible one converges in 2-15)
 
@@ -111,7 +121,9 @@ def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
     fraction of its largest bound (the solver's acceleration rows are scaled by it, so a row's tolerance is an
     absolute amount of acceleration, and a small bound of the box needs the same absolute margin as a large one)."""
     m = margin
-    box = m * max(abs(lim.accel_body_x_mps2[0]), lim.accel_body_x_mps2[1], abs(lim.accel_body_y_mps2[0]), lim.accel_body_y_mps2[1])
+    box = m * max(
+        abs(lim.accel_body_x_mps2[0]), lim.accel_body_x_mps2[1], abs(lim.accel_body_y_mps2[0]), lim.accel_body_y_mps2[1]
+    )
     return SolverLimits(
         # a vehicle that can hover is kept above the hover speed once it moves (it has no heading below it)
         v_min_mps=HOVER_SPEED_MPS * (1 + m) if lim.can_hover else lim.v_min_mps * (1 + m),
@@ -214,7 +226,13 @@ class _DirectionSearch:
         return prob.variables(a)
 
     def evaluate(
-        self, t_f: float, profile: str = "fast", *, max_iter: int | None = None, fresh: bool = False, x0: FloatArray | None = None
+        self,
+        t_f: float,
+        profile: str = "fast",
+        *,
+        max_iter: int | None = None,
+        fresh: bool = False,
+        x0: FloatArray | None = None,
     ) -> tuple[InnerResult, bool]:
         key = round(t_f, 9)
         if key in self.results:
@@ -225,11 +243,19 @@ class _DirectionSearch:
         if x0 is None:
             x0 = self.last_x if reuse and self.last_x is not None else self.warm_x(prob, profile)
         iters = max_iter or self.opt.inner_max_iter
-        res = prob.solve(x0, max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
+        res = prob.solve(
+            x0, max_iter=iters, ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline
+        )
         self.budget.spend(res.n_iter)
         ok = prob.max_violation(res.x) <= self.opt.feas_tol
         if not ok and reuse and max_iter is None:  # the last optimum can mislead: retry from the profile, briefly
-            res2 = prob.solve(self.warm_x(prob, profile), max_iter=max(10, iters // 2), ftol=self.opt.inner_ftol, feas_tol=self.opt.feas_tol, deadline=self.deadline)
+            res2 = prob.solve(
+                self.warm_x(prob, profile),
+                max_iter=max(10, iters // 2),
+                ftol=self.opt.inner_ftol,
+                feas_tol=self.opt.feas_tol,
+                deadline=self.deadline,
+            )
             self.budget.spend(res2.n_iter)
             ok2 = prob.max_violation(res2.x) <= self.opt.feas_tol
             if ok2 or not ok:
@@ -552,7 +578,11 @@ def _refined(
         if budget.exhausted:
             break
         fine = _split_and_polish(cand, scenario, options, lower_bound_m, budget)
-        if fine is not None and fine.result.cost < cand.result.cost and (best_fine is None or fine.result.cost < best_fine.result.cost):
+        if (
+            fine is not None
+            and fine.result.cost < cand.result.cost
+            and (best_fine is None or fine.result.cost < best_fine.result.cost)
+        ):
             best_fine = fine
     return best_fine
 
@@ -573,7 +603,9 @@ def _split_and_polish(
     s0 = scenario.start
     radius = warm_turn_radius_m(lim, scenario.circle.radius_m)
     heading = warm_heading_rad(scenario, [cand.direction], radius)
-    db = shortest_path_to_circle(s0.position_ne, heading, scenario.circle.centre_ne, scenario.circle.radius_m, cand.direction, radius)
+    db = shortest_path_to_circle(
+        s0.position_ne, heading, scenario.circle.centre_ne, scenario.circle.radius_m, cand.direction, radius
+    )
     fine_opts = replace(options, min_steps=2 * n, max_steps=max(options.max_steps, 2 * n))
     search = _DirectionSearch(scenario, db, cand.problem.cost, fine_opts, lower_bound_m=lower_bound_m, budget=budget)  # type: ignore[arg-type]
     t_f = cand.problem.T
@@ -651,7 +683,13 @@ def speed_squared_integral(samples: PlanSamples) -> float:
     h = np.diff(samples.t_s)
     v = samples.velocity_ne[:-1]
     a = samples.accel_ne[:-1]
-    return float(np.sum(h * np.einsum("ij,ij->i", v, v) + h * h * np.einsum("ij,ij->i", v, a) + h**3 / 3 * np.einsum("ij,ij->i", a, a)))
+    return float(
+        np.sum(
+            h * np.einsum("ij,ij->i", v, v)
+            + h * h * np.einsum("ij,ij->i", v, a)
+            + h**3 / 3 * np.einsum("ij,ij->i", a, a)
+        )
+    )
 
 
 def plan_transfer(scenario: Scenario, *, options: PlannerOptions = DEFAULT_PLANNER_OPTIONS) -> Plan:
@@ -712,9 +750,21 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
 
     def warm_paths(radius_m: float) -> list[DubinsToCircle]:
         if len(directions) == 1:
-            return [shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, directions[0], radius_m)]  # type: ignore[arg-type]
+            return [
+                shortest_path_to_circle(
+                    s0.position_ne,
+                    heading,
+                    circle.centre_ne,
+                    circle.radius_m,
+                    directions[0],  # type: ignore[arg-type]
+                    radius_m,
+                )
+            ]
         both = sorted(
-            (shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, d, radius_m) for d in ("cw", "ccw")),
+            (
+                shortest_path_to_circle(s0.position_ne, heading, circle.centre_ne, circle.radius_m, d, radius_m)
+                for d in ("cw", "ccw")
+            ),
             key=lambda d: d.length_m,
         )
         if both[1].length_m <= both[0].length_m * (1 + options.both_directions_within) + 1.0:
@@ -727,7 +777,9 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     candidates: list[_Candidate] = []  # plans for ``cost``
     distance_candidates: list[_Candidate] = []  # the distance searches' plans (``distance`` and ``time`` costs)
     # SLSQP iterations and wall-clock time this plan may spend, shared by every search
-    budget = Budget(options.outer_iter_budget, t0 + options.time_budget_s if options.time_budget_s is not None else math.inf)
+    budget = Budget(
+        options.outer_iter_budget, t0 + options.time_budget_s if options.time_budget_s is not None else math.inf
+    )
     # A zero-order-hold path cannot follow an arc of exactly the minimum radius while keeping speed and curvature
     # between samples, so where the analytic path only just touches the circle its discrete twin misses it. If
     # no final time is feasible, warm-start again from the analytic path for a slightly wider turn radius.
@@ -753,7 +805,9 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         if candidates or distance_candidates:
             break
     if distance_candidates:
-        shortest, more = _other_words(scenario, directions, options, cost, lower_bound, distance_candidates, bounds, budget)
+        shortest, more = _other_words(
+            scenario, directions, options, cost, lower_bound, distance_candidates, bounds, budget
+        )
         distance_candidates += shortest
         searches += more
     if cost == "distance":
@@ -859,7 +913,9 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     )
 
 
-def _on_circle_plan(scenario: Scenario, directions: list[Direction], cost: CostKind, why: str, t0: float) -> Plan | None:
+def _on_circle_plan(
+    scenario: Scenario, directions: list[Direction], cost: CostKind, why: str, t0: float
+) -> Plan | None:
     """The one-step plan of a hover start already on the circle (:func:`companion.planner._hover.on_circle_samples`),
     if it passes the independent check; None otherwise (the shooting solve then plans it)."""
     for direction in directions:

@@ -54,5 +54,8 @@ def choose_cost(scenario: Scenario) -> tuple[CostKind, str]:
         return "time", f"switching: {d_m:.1f} m from the circle centre < r_min {r_min:g} m (eq. 5.9) -> time"
     cond = heading_condition_rad(scenario)
     if not math.isnan(cond) and cond <= PSI_RAD:
-        return "speed", f"switching: target heading towards the vehicle ({math.degrees(cond):.1f} deg <= 22.5 deg, eq. 5.12) -> speed"
+        return (
+            "speed",
+            f"switching: target heading towards the vehicle ({math.degrees(cond):.1f} deg <= 22.5 deg, eq. 5.12) -> speed",
+        )
     return "distance", "switching: far from the circle and target not heading towards the vehicle -> distance"

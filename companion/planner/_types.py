@@ -106,7 +106,11 @@ class PlanSamples:
 
     @classmethod
     def from_arrays(
-        cls, t_s: NDArray[np.float64], pos_ne: NDArray[np.float64], vel_ne: NDArray[np.float64], acc_ne: NDArray[np.float64]
+        cls,
+        t_s: NDArray[np.float64],
+        pos_ne: NDArray[np.float64],
+        vel_ne: NDArray[np.float64],
+        acc_ne: NDArray[np.float64],
     ) -> PlanSamples:
         """From (N+1,) times and (N+1, 2) NED positions, velocities and accelerations."""
         return cls(

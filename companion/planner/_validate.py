@@ -84,19 +84,30 @@ def _check_bounds(sc: Scenario) -> None:
     for obj, prefix, names in objs:
         for name in names:
             if abs(getattr(obj, name)) > MAX_COORD_M:
-                raise ScenarioError(f"{prefix}.{name}", f"|{getattr(obj, name):g}| m exceeds {MAX_COORD_M:g} m (MAX_COORD_M)")
+                raise ScenarioError(
+                    f"{prefix}.{name}", f"|{getattr(obj, name):g}| m exceeds {MAX_COORD_M:g} m (MAX_COORD_M)"
+                )
     lim = sc.limits
     for name in ("v_min_mps", "v_max_mps"):
         if getattr(lim, name) > MAX_SPEED_MPS:
-            raise ScenarioError(f"limits.{name}", f"{getattr(lim, name):g} m/s exceeds {MAX_SPEED_MPS:g} m/s (MAX_SPEED_MPS)")
+            raise ScenarioError(
+                f"limits.{name}", f"{getattr(lim, name):g} m/s exceeds {MAX_SPEED_MPS:g} m/s (MAX_SPEED_MPS)"
+            )
     if sc.target is not None:
         for name in ("v_north_mps", "v_east_mps"):
             if abs(getattr(sc.target, name)) > MAX_SPEED_MPS:
-                raise ScenarioError(f"target.{name}", f"|{getattr(sc.target, name):g}| m/s exceeds {MAX_SPEED_MPS:g} m/s (MAX_SPEED_MPS)")
+                raise ScenarioError(
+                    f"target.{name}",
+                    f"|{getattr(sc.target, name):g}| m/s exceeds {MAX_SPEED_MPS:g} m/s (MAX_SPEED_MPS)",
+                )
     for name in ("accel_body_x_mps2", "accel_body_y_mps2"):
         if max(abs(x) for x in getattr(lim, name)) > MAX_ACCEL_MPS2:
-            raise ScenarioError(f"limits.{name}", f"{list(getattr(lim, name))} exceeds +-{MAX_ACCEL_MPS2:g} m/s^2 (MAX_ACCEL_MPS2)")
-    gap_m = abs(math.hypot(sc.circle.north_m - sc.start.north_m, sc.circle.east_m - sc.start.east_m) - sc.circle.radius_m)
+            raise ScenarioError(
+                f"limits.{name}", f"{list(getattr(lim, name))} exceeds +-{MAX_ACCEL_MPS2:g} m/s^2 (MAX_ACCEL_MPS2)"
+            )
+    gap_m = abs(
+        math.hypot(sc.circle.north_m - sc.start.north_m, sc.circle.east_m - sc.start.east_m) - sc.circle.radius_m
+    )
     turn_s = 2.0 * math.pi * lim.bound_turn_radius_m / lim.v_min_mps if lim.v_min_mps > 0 else 0.0
     need_s = gap_m / lim.v_max_mps + turn_s
     if need_s > MAX_TRANSFER_S:

@@ -92,9 +92,7 @@ def speed_profile(
     return SpeedProfile(s, v, t)
 
 
-def sample_profile(
-    path: DubinsPath, prof: SpeedProfile, t_f_s: float, n_steps: int
-) -> tuple[FloatArray, FloatArray]:
+def sample_profile(path: DubinsPath, prof: SpeedProfile, t_f_s: float, n_steps: int) -> tuple[FloatArray, FloatArray]:
     """Continuous positions and velocities (N+1, 2) at the shooting grid, the profile stretched to ``t_f_s``."""
     scale = prof.duration_s / t_f_s
     tk = np.linspace(0.0, t_f_s, n_steps + 1) * scale
@@ -105,9 +103,7 @@ def sample_profile(
     return pos, vel
 
 
-def fit_controls(
-    p0: FloatArray, v0: FloatArray, pos_ref: FloatArray, vel_ref: FloatArray, t_f_s: float
-) -> FloatArray:
+def fit_controls(p0: FloatArray, v0: FloatArray, pos_ref: FloatArray, vel_ref: FloatArray, t_f_s: float) -> FloatArray:
     """Zero-order-hold controls (N, 2) whose discrete states best match ``pos_ref``/``vel_ref`` (least squares).
 
     Velocity errors are weighted by the step so that both terms are in metres; a small smoothness term keeps

@@ -123,8 +123,16 @@ def _advance(x0: float, y0: float, th0: float, seg: DubinsSegment, r: float) -> 
     if seg.kind == "S":
         return x0 + d * math.cos(th0), y0 + d * math.sin(th0), th0
     if seg.kind == "L":
-        return x0 + r * (math.sin(th0 + d / r) - math.sin(th0)), y0 - r * (math.cos(th0 + d / r) - math.cos(th0)), th0 + d / r
-    return x0 - r * (math.sin(th0 - d / r) - math.sin(th0)), y0 + r * (math.cos(th0 - d / r) - math.cos(th0)), th0 - d / r
+        return (
+            x0 + r * (math.sin(th0 + d / r) - math.sin(th0)),
+            y0 - r * (math.cos(th0 + d / r) - math.cos(th0)),
+            th0 + d / r,
+        )
+    return (
+        x0 - r * (math.sin(th0 - d / r) - math.sin(th0)),
+        y0 + r * (math.cos(th0 - d / r) - math.cos(th0)),
+        th0 - d / r,
+    )
 
 
 def _mod2pi(a: FloatArray) -> FloatArray:
@@ -267,14 +275,18 @@ class DubinsToCircle:
         return self.path.length_m
 
 
-def _circle_goals(centre_xy: FloatArray, radius_m: float, phi: FloatArray, direction: str) -> tuple[FloatArray, FloatArray]:
+def _circle_goals(
+    centre_xy: FloatArray, radius_m: float, phi: FloatArray, direction: str
+) -> tuple[FloatArray, FloatArray]:
     goal = np.stack([centre_xy[0] + radius_m * np.cos(phi), centre_xy[1] + radius_m * np.sin(phi)], axis=-1)
     # ccw (seen from above) = counter-clockwise in x=east, y=north
     th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
     return goal, th1
 
 
-def _to_xy(start_ne: ArrayLike, heading_rad: float, centre_ne: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+def _to_xy(
+    start_ne: ArrayLike, heading_rad: float, centre_ne: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray, float]:
     """The start (NED), and the start, circle centre and heading in the internal x = east, y = north frame."""
     s = np.asarray(start_ne, dtype=float)
     c = np.asarray(centre_ne, dtype=float)
@@ -384,5 +396,11 @@ def shortest_path_to_circle_per_word(
             if not np.all(np.isfinite(segs)):
                 continue
             path = _word_path(s, heading_rad, r, int(w), segs)
-            out.append(DubinsToCircle(path=path, arrival_direction=dirn, arrival_angle_rad=_bearing_ned(float(centres[w]))))  # type: ignore[arg-type]
+            out.append(
+                DubinsToCircle(
+                    path=path,
+                    arrival_direction=dirn,  # type: ignore[arg-type]
+                    arrival_angle_rad=_bearing_ned(float(centres[w])),
+                )
+            )
     return sorted(out, key=lambda p: p.length_m)

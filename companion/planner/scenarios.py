@@ -57,7 +57,9 @@ def thesis_start(exit_angle_deg: float) -> StartState:
 def thesis_scenario(exit_angle_deg: float, cost: CostRequest = "distance") -> Scenario:
     ref = thesis_reference()
     tc = ref["target_circle"]
-    circle = TargetCircle(north_m=tc["centre_m"][1], east_m=tc["centre_m"][0], radius_m=tc["radius_m"], direction="either")
+    circle = TargetCircle(
+        north_m=tc["centre_m"][1], east_m=tc["centre_m"][0], radius_m=tc["radius_m"], direction="either"
+    )
     target = MovingTarget(north_m=circle.north_m, east_m=circle.east_m) if cost == "switching" else None
     return Scenario(
         start=thesis_start(exit_angle_deg),
@@ -88,7 +90,9 @@ def random_scenarios(n: int, seed: int = 0, cost: CostRequest = "distance") -> l
         ax = (-float(rng.uniform(2.0, 5.0)), float(rng.uniform(2.0, 5.0)))
         ay = (-float(rng.uniform(2.0, 5.0)), float(rng.uniform(2.0, 5.0)))
         r_min = float(rng.uniform(150.0, 700.0))
-        limits = VehicleLimits(v_min_mps=v_min, v_max_mps=v_max, accel_body_x_mps2=ax, accel_body_y_mps2=ay, r_min_m=r_min)
+        limits = VehicleLimits(
+            v_min_mps=v_min, v_max_mps=v_max, accel_body_x_mps2=ax, accel_body_y_mps2=ay, r_min_m=r_min
+        )
         turn = limits.turn_radius_m
         radius = float(turn * rng.uniform(1.0, 2.5))
         dist = float(turn * rng.uniform(0.5, 6.0))
@@ -99,13 +103,22 @@ def random_scenarios(n: int, seed: int = 0, cost: CostRequest = "distance") -> l
         target = None
         if cost == "switching":
             target = MovingTarget(
-                north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing),
-                v_north_mps=float(rng.uniform(-10, 10)), v_east_mps=float(rng.uniform(-10, 10)),
+                north_m=dist * math.cos(bearing),
+                east_m=dist * math.sin(bearing),
+                v_north_mps=float(rng.uniform(-10, 10)),
+                v_east_mps=float(rng.uniform(-10, 10)),
             )
         out.append(
             Scenario(
-                start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)),
-                circle=TargetCircle(north_m=dist * math.cos(bearing), east_m=dist * math.sin(bearing), radius_m=radius, direction=direction),  # type: ignore[arg-type]
+                start=StartState(
+                    north_m=0.0, east_m=0.0, v_north_mps=speed * math.cos(heading), v_east_mps=speed * math.sin(heading)
+                ),
+                circle=TargetCircle(
+                    north_m=dist * math.cos(bearing),
+                    east_m=dist * math.sin(bearing),
+                    radius_m=radius,
+                    direction=direction,  # type: ignore[arg-type]
+                ),
                 limits=limits,
                 cost=cost,
                 target=target,

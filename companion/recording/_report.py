@@ -192,10 +192,14 @@ def _requests_table(reqs: list[dict[str, Any]]) -> list[str]:
     """One row per request (each with its own plans and circle); nothing for a single-request flight."""
     if len(reqs) < 2:
         return []
-    lines = ["", f"### {len(reqs)} requests, each on its own", "",
-             "| request | plans (replans) | circle centre / radius | planned / flown along path | "
-             "cross-track mean / p95 | lag mean | arrival radius error | lap completed |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "",
+        f"### {len(reqs)} requests, each on its own",
+        "",
+        "| request | plans (replans) | circle centre / radius | planned / flown along path | "
+        "cross-track mean / p95 | lag mean | arrival radius error | lap completed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in reqs:
         c = r.get("circle_centre_ne_m")
         circle = f"({_fmt(c[0])}, {_fmt(c[1])}) / {_fmt(r.get('circle_radius_m'))} m" if c else "n/a"
@@ -205,7 +209,8 @@ def _requests_table(reqs: list[dict[str, Any]]) -> list[str]:
             f"| {r['request']} | {r['plans']} ({r['replans']}) | {circle} | {_fmt(r.get('planned_length_m'))} / "
             f"{_fmt(r.get('flown_length_path_m'))} m | {_fmt(xt.get('mean'))} / {_fmt(xt.get('p95'))} m | "
             f"{_fmt(lag.get('mean'))} s | {_fmt(r.get('arrival_radius_error_m'))} m | "
-            f"{_fmt(r.get('lap_completed'))} |")
+            f"{_fmt(r.get('lap_completed'))} |"
+        )
     return lines
 
 

@@ -127,14 +127,20 @@ def arrays_from_recording(rec: Recording) -> FlightArrays:
         radius = float(c.last("radius_m"))
         rows = c.rows_with("centre_north_m")
         for j in range(len(rows)):
+
             def one(name: str, j: int = j, col: dict[str, Any] = rows.columns) -> Any:
                 v = col.get(name, [None])[j]
                 return v[0] if isinstance(v, list) and len(v) == 1 else v
 
             if rows.t_vehicle_s.size > j and one("centre_north_m") is not None:
-                circles.append(CircleRecord(t_vehicle_s=float(rows.t_vehicle_s[j]),
-                                            centre_ne_m=(float(one("centre_north_m")), float(one("centre_east_m"))),
-                                            radius_m=float(one("radius_m")), direction=str(one("direction"))))
+                circles.append(
+                    CircleRecord(
+                        t_vehicle_s=float(rows.t_vehicle_s[j]),
+                        centre_ne_m=(float(one("centre_north_m")), float(one("centre_east_m"))),
+                        radius_m=float(one("radius_m")),
+                        direction=str(one("direction")),
+                    )
+                )
         circles.sort(key=lambda x: x.t_vehicle_s)
     kinds: tuple[str, ...] = ()
     levels: tuple[str, ...] = ()
@@ -178,13 +184,21 @@ def _circle_for(a: FlightArrays, plan: PlanRecord) -> tuple[tuple[float, float],
         if c.t_vehicle_s <= plan.t_vehicle_s + 1e-6:
             chosen = c
     if chosen is None:
-        return (a.target_centre_ne_m, a.target_radius_m) if a.target_centre_ne_m is not None and \
-            a.target_radius_m is not None else None
+        return (
+            (a.target_centre_ne_m, a.target_radius_m)
+            if a.target_centre_ne_m is not None and a.target_radius_m is not None
+            else None
+        )
     return chosen.centre_ne_m, chosen.radius_m
 
 
-def _shared(a: FlightArrays, group: list[PlanRecord], circle: tuple[tuple[float, float], float],
-            t_end_s: float, sessions: list[int] | None) -> dict[str, Any]:
+def _shared(
+    a: FlightArrays,
+    group: list[PlanRecord],
+    circle: tuple[tuple[float, float], float],
+    t_end_s: float,
+    sessions: list[int] | None,
+) -> dict[str, Any]:
     """``flight_summary`` of one request: its last plan, its circle, the track and setpoints before t_end_s."""
     from companion.metrics import flight_summary
 
@@ -264,11 +278,15 @@ def summary_from_arrays(a: FlightArrays) -> dict[str, Any]:
     for k, group in enumerate(groups):
         circle = _circle_for(a, group[-1])
         t_end = groups[k + 1][0].t_start_vehicle_s if k + 1 < len(groups) else math.inf
-        entry: dict[str, Any] = {"request": k + 1, "plans": len(group), "replans": len(group) - 1,
-                                 "transfer_start_s": group[0].t_start_vehicle_s,
-                                 "arrival_s": group[-1].t_start_vehicle_s + group[-1].duration_s,
-                                 "circle_centre_ne_m": list(circle[0]) if circle else None,
-                                 "circle_radius_m": circle[1] if circle else None}
+        entry: dict[str, Any] = {
+            "request": k + 1,
+            "plans": len(group),
+            "replans": len(group) - 1,
+            "transfer_start_s": group[0].t_start_vehicle_s,
+            "arrival_s": group[-1].t_start_vehicle_s + group[-1].duration_s,
+            "circle_centre_ne_m": list(circle[0]) if circle else None,
+            "circle_radius_m": circle[1] if circle else None,
+        }
         if circle is not None:
             try:
                 entry.update(_shared(a, group, circle, t_end, sessions))
@@ -287,8 +305,20 @@ def summary_from_arrays(a: FlightArrays) -> dict[str, Any]:
     if "shared_summary_error" in mine:
         out["shared_summary_error"] = mine["shared_summary_error"]
     else:
-        shared = {k: v for k, v in mine.items() if k not in ("request", "plans", "replans", "transfer_start_s",
-                                                             "arrival_s", "circle_centre_ne_m", "circle_radius_m")}
+        shared = {
+            k: v
+            for k, v in mine.items()
+            if k
+            not in (
+                "request",
+                "plans",
+                "replans",
+                "transfer_start_s",
+                "arrival_s",
+                "circle_centre_ne_m",
+                "circle_radius_m",
+            )
+        }
         out.update(shared)
     dist = np.hypot(pos[:, 0] - circle[0][0], pos[:, 1] - circle[0][1]) - circle[1]
     on = (t >= t_arrive) & (np.abs(dist) <= ON_CIRCLE_TOLERANCE_M)

@@ -55,8 +55,16 @@ from dataclasses import dataclass
 
 from companion.dynamics import VehicleLimits
 
-__all__ = ["G_MPS2", "PARAMETERS", "LimitSource", "cap_violations", "cap_warnings", "decode_param_value", "limits_from_params",
-           "parameter_names"]
+__all__ = [
+    "G_MPS2",
+    "PARAMETERS",
+    "LimitSource",
+    "cap_violations",
+    "cap_warnings",
+    "decode_param_value",
+    "limits_from_params",
+    "parameter_names",
+]
 
 G_MPS2 = 9.80665
 MAV_PARAM_TYPE_INT32 = 6
@@ -147,8 +155,9 @@ def _caps(flavor: str, kind: str, values: dict[str, float]) -> dict[str, tuple[f
     return caps
 
 
-def limits_from_params(flavor: str, kind: str, values: dict[str, float], fallback: VehicleLimits,
-                       *, speed_margin: float = 0.0) -> tuple[VehicleLimits, list[LimitSource], list[str]]:
+def limits_from_params(
+    flavor: str, kind: str, values: dict[str, float], fallback: VehicleLimits, *, speed_margin: float = 0.0
+) -> tuple[VehicleLimits, list[LimitSource], list[str]]:
     """``limits.source = "autopilot"``: the limits the parameters give, the rest from ``fallback`` (the TOML).
 
     ``speed_margin`` (fraction): a multicopter's ``v_max_mps`` is the cap times ``1 - speed_margin``.
@@ -168,8 +177,10 @@ def limits_from_params(flavor: str, kind: str, values: dict[str, float], fallbac
             src.append(LimitSource(field, value, how + note))
         else:
             names = [n for p in PARAMETERS.get((flavor, kind), ()) for n, _ in p.names if _cap_of(p.field) == cap]
-            warnings.append(f"limits.{field}: autopilot parameter {'/'.join(names) or '?'} not read: "
-                            f"the configured {_show(kw[field])} is used")
+            warnings.append(
+                f"limits.{field}: autopilot parameter {'/'.join(names) or '?'} not read: "
+                f"the configured {_show(kw[field])} is used"
+            )
             src.append(LimitSource(field, float("nan"), "config (parameter missing)"))
 
     if kind == "plane":
@@ -177,8 +188,12 @@ def limits_from_params(flavor: str, kind: str, values: dict[str, float], fallbac
         take("v_max_mps", "v_max_mps")
         take("accel_body_y_mps2", "accel_lat_mps2", lambda a: [-a, a])
     else:
-        take("v_max_mps", "v_max_mps", lambda v: v * (1.0 - speed_margin),
-             f" less {100 * speed_margin:g} % for the position loop to catch up" if speed_margin > 0 else "")
+        take(
+            "v_max_mps",
+            "v_max_mps",
+            lambda v: v * (1.0 - speed_margin),
+            f" less {100 * speed_margin:g} % for the position loop to catch up" if speed_margin > 0 else "",
+        )
         take("accel_body_x_mps2", "accel_mps2", lambda a: [-a, a])
         take("accel_body_y_mps2", "accel_mps2", lambda a: [-a, a])
     limits = VehicleLimits(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in kw.items()})  # type: ignore[arg-type]
@@ -188,30 +203,39 @@ def limits_from_params(flavor: str, kind: str, values: dict[str, float], fallbac
     return limits, src, warnings
 
 
-def cap_warnings(limits: VehicleLimits, flavor: str, kind: str, values: dict[str, float],
-                 *, speed_margin: float) -> list[str]:
+def cap_warnings(
+    limits: VehicleLimits, flavor: str, kind: str, values: dict[str, float], *, speed_margin: float
+) -> list[str]:
     """A multicopter ``v_max_mps`` within ``speed_margin`` of the velocity cap (allowed, but said)."""
     caps = _caps(flavor, kind, values)
     if kind == "plane" or "v_max_mps" not in caps or speed_margin <= 0.0:
         return []
     cap, how = caps["v_max_mps"]
     if cap * (1.0 - speed_margin) < limits.v_max_mps <= cap * (1 + 1e-6):
-        return [f"limits.v_max_mps {limits.v_max_mps:g} m/s leaves the autopilot's {how} ({cap:g} m/s) less than "
-                f"{100 * speed_margin:g} % to catch up with: a vehicle that falls behind stays behind"]
+        return [
+            f"limits.v_max_mps {limits.v_max_mps:g} m/s leaves the autopilot's {how} ({cap:g} m/s) less than "
+            f"{100 * speed_margin:g} % to catch up with: a vehicle that falls behind stays behind"
+        ]
     return []
 
 
 def _cap_of(param_field: str) -> str:
-    return {"v_min": "v_min_mps", "v_max": "v_max_mps", "accel": "accel_mps2", "roll_deg": "accel_lat_mps2",
-            "loiter_radius": "loiter_radius_m"}[param_field]
+    return {
+        "v_min": "v_min_mps",
+        "v_max": "v_max_mps",
+        "accel": "accel_mps2",
+        "roll_deg": "accel_lat_mps2",
+        "loiter_radius": "loiter_radius_m",
+    }[param_field]
 
 
 def _show(x: object) -> str:
     return ", ".join(f"{v:g}" for v in x) if isinstance(x, list | tuple) else f"{x:g}"
 
 
-def cap_violations(limits: VehicleLimits, flavor: str, kind: str, values: dict[str, float],
-                   *, tolerance: float = 1e-6) -> list[str]:
+def cap_violations(
+    limits: VehicleLimits, flavor: str, kind: str, values: dict[str, float], *, tolerance: float = 1e-6
+) -> list[str]:
     """Every configured limit beyond the autopilot's cap, as one line naming the key, the value and the
     parameter (empty when all are within, or nothing answered)."""
     caps = _caps(flavor, kind, values)

@@ -66,7 +66,6 @@ log = logging.getLogger("companion.service")
 _SOLVE_POKE_WALL_S = 0.01
 
 
-
 # ---------------------------------------------------------------- clocks
 
 
@@ -132,8 +131,9 @@ class LockstepFollower:
 
     lockstep = True
 
-    def __init__(self, *, system_id: int = 1, component_id: int = 191, yields: int = 3,
-                 fallback_wall_s: float = 0.5) -> None:
+    def __init__(
+        self, *, system_id: int = 1, component_id: int = 191, yields: int = 3, fallback_wall_s: float = 0.5
+    ) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._t_us = 0
         self._sleepers: list[tuple[float, int, asyncio.Future[None]]] = []
@@ -220,8 +220,15 @@ class LockstepFollower:
         now = self.now_s()
         hold = None if leaving else self.hold_s()
         self._reported_next_s = self.next_due_s()
-        self._transport.send_raw(encode_ack(self._mav, self._t_us, next_in_s=self._reported_next_s - now,
-                                            hold_in_s=None if hold is None else hold - now, leaving=leaving))
+        self._transport.send_raw(
+            encode_ack(
+                self._mav,
+                self._t_us,
+                next_in_s=self._reported_next_s - now,
+                hold_in_s=None if hold is None else hold - now,
+                leaving=leaving,
+            )
+        )
         if hold is not None and self._poke_handle is None and any(s.wall_s is None for s in self._solves):
             # a solve is running: its hold moves with wall time, so tell the simulator again shortly
             def again() -> None:

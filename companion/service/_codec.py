@@ -51,7 +51,14 @@ __all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
 
 #: Everything pymavlink's parser and message constructors are known to raise.
 FOREIGN_DECODE_ERRORS: tuple[type[BaseException], ...] = (
-    mavlink.MAVError, struct.error, ValueError, TypeError, IndexError, KeyError, AttributeError, OverflowError,
+    mavlink.MAVError,
+    struct.error,
+    ValueError,
+    TypeError,
+    IndexError,
+    KeyError,
+    AttributeError,
+    OverflowError,
 )
 FOREIGN_ENCODE_ERRORS: tuple[type[BaseException], ...] = FOREIGN_DECODE_ERRORS
 
@@ -101,8 +108,9 @@ class MavlinkCodec:
             if isinstance(ev, BadFrame):
                 out.append((ev, Meta(0, 0)))
                 continue
-            out.append((ev, Meta(int(msg.get_srcSystem()), int(msg.get_srcComponent()),
-                                 bool(getattr(msg, "_signed", False)))))
+            out.append(
+                (ev, Meta(int(msg.get_srcSystem()), int(msg.get_srcComponent()), bool(getattr(msg, "_signed", False))))
+            )
         return out
 
     @property
@@ -141,33 +149,57 @@ class MavlinkCodec:
         self.frames_in += 1
         src = msg.get_srcSystem()
         if name == "HEARTBEAT":
-            return Heartbeat(src, msg.get_srcComponent(), msg.type, msg.autopilot, msg.base_mode, msg.custom_mode,
-                             msg.system_status)
+            return Heartbeat(
+                src, msg.get_srcComponent(), msg.type, msg.autopilot, msg.base_mode, msg.custom_mode, msg.system_status
+            )
         if name == "LOCAL_POSITION_NED":
-            return LocalPosition(src, int(msg.time_boot_ms), (float(msg.x), float(msg.y), float(msg.z)),
-                                 (float(msg.vx), float(msg.vy), float(msg.vz)))
+            return LocalPosition(
+                src,
+                int(msg.time_boot_ms),
+                (float(msg.x), float(msg.y), float(msg.z)),
+                (float(msg.vx), float(msg.vy), float(msg.vz)),
+            )
         if name == "HOME_POSITION":
             return HomePosition(src, msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
         if name == "EXTENDED_SYS_STATE":
             return ExtendedSysState(src, int(msg.landed_state))
         if name == "COMMAND_LONG":
             p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-            return CommandRequest(src, msg.get_srcComponent(), msg.target_system, msg.target_component,
-                                  int(msg.command), tuple(float(x) for x in p))  # type: ignore[arg-type]
+            return CommandRequest(
+                src,
+                msg.get_srcComponent(),
+                msg.target_system,
+                msg.target_component,
+                int(msg.command),
+                tuple(float(x) for x in p),  # type: ignore[arg-type]
+            )
         if name == "COMMAND_INT":
             p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-            return CommandRequest(src, msg.get_srcComponent(), msg.target_system, msg.target_component,
-                                  int(msg.command), tuple(float(x) for x in p),  # type: ignore[arg-type]
-                                  frame=int(msg.frame), x=int(msg.x), y=int(msg.y))
+            return CommandRequest(
+                src,
+                msg.get_srcComponent(),
+                msg.target_system,
+                msg.target_component,
+                int(msg.command),
+                tuple(float(x) for x in p),  # type: ignore[arg-type]
+                frame=int(msg.frame),
+                x=int(msg.x),
+                y=int(msg.y),
+            )
         if name == "COMMAND_ACK":
-            return CommandAckIn(src, int(msg.command), int(msg.result), msg.get_srcComponent(),
-                                int(msg.target_system), int(msg.target_component))
+            return CommandAckIn(
+                src,
+                int(msg.command),
+                int(msg.result),
+                msg.get_srcComponent(),
+                int(msg.target_system),
+                int(msg.target_component),
+            )
         if name == "FOLLOW_TARGET":
             vel = tuple(float(v) for v in msg.vel)
             if not msg.est_capabilities & 2:  # bit 1: velocity valid
                 vel = (math.nan, math.nan, math.nan)
-            return FollowTarget(src, int(msg.timestamp), msg.lat * 1e-7, msg.lon * 1e-7, float(msg.alt),
-                                vel)  # type: ignore[arg-type]
+            return FollowTarget(src, int(msg.timestamp), msg.lat * 1e-7, msg.lon * 1e-7, float(msg.alt), vel)  # type: ignore[arg-type]
         if name == "TIMESYNC":
             return TimesyncIn(src, int(msg.tc1), int(msg.ts1))
         if name == "PARAM_VALUE":  # (flight branch: limits read from the autopilot)
@@ -211,13 +243,29 @@ class MavlinkCodec:
         if isinstance(cmd, SendSetpoint):
             (x, y, z), (vx, vy, vz), (ax, ay, az) = cmd.position_ned_m, cmd.velocity_ned_mps, cmd.accel_ned_mps2
             return m.set_position_target_local_ned_encode(
-                cmd.time_boot_ms, cmd.target_system, cmd.target_component, MAV_FRAME_LOCAL_NED, cmd.type_mask,
-                x, y, z, vx, vy, vz, ax, ay, az, 0.0, 0.0)
+                cmd.time_boot_ms,
+                cmd.target_system,
+                cmd.target_component,
+                MAV_FRAME_LOCAL_NED,
+                cmd.type_mask,
+                x,
+                y,
+                z,
+                vx,
+                vy,
+                vz,
+                ax,
+                ay,
+                az,
+                0.0,
+                0.0,
+            )
         if isinstance(cmd, SendCommand):
             return m.command_long_encode(cmd.target_system, cmd.target_component, cmd.command, 0, *cmd.params)
         if isinstance(cmd, SendCommandInt):
-            return m.command_int_encode(cmd.target_system, cmd.target_component, cmd.frame, cmd.command, 0, 0,
-                                        *cmd.params, cmd.x, cmd.y, cmd.z)
+            return m.command_int_encode(
+                cmd.target_system, cmd.target_component, cmd.frame, cmd.command, 0, 0, *cmd.params, cmd.x, cmd.y, cmd.z
+            )
         if isinstance(cmd, SendCommandAck):
             return m.command_ack_encode(cmd.command, cmd.result, 0, 0, cmd.target_system, cmd.target_component)
         if isinstance(cmd, SendStatusText):  # one chunk here; encode() sends long texts in several
@@ -225,6 +273,7 @@ class MavlinkCodec:
         if isinstance(cmd, SendTimesync):
             return m.timesync_encode(cmd.tc1, cmd.ts1)
         if isinstance(cmd, SendParamRequestRead):
-            return m.param_request_read_encode(cmd.target_system, cmd.target_component,
-                                               cmd.param_id.encode("ascii")[:16], -1)
+            return m.param_request_read_encode(
+                cmd.target_system, cmd.target_component, cmd.param_id.encode("ascii")[:16], -1
+            )
         raise TypeError(f"not an outgoing command: {cmd!r}")

@@ -108,9 +108,19 @@ class KeySpec:
         return ", ".join(parts)
 
 
-def _key(default: Any, dotted: str, doc: str, *, kind: str = "number", lo: float | None = None,
-         hi: float | None = None, lo_open: bool = False, choices: tuple[str, ...] = (),
-         example: Any = None, factory: Callable[[], Any] | None = None) -> Any:
+def _key(
+    default: Any,
+    dotted: str,
+    doc: str,
+    *,
+    kind: str = "number",
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    choices: tuple[str, ...] = (),
+    example: Any = None,
+    factory: Callable[[], Any] | None = None,
+) -> Any:
     section, _, name = dotted.partition(".")
     spec = KeySpec(section, name, kind, doc, lo, hi, lo_open, choices, example)
     if factory is not None:
@@ -122,88 +132,239 @@ def _key(default: Any, dotted: str, doc: str, *, kind: str = "number", lo: float
 class ServiceConfig:
     """Validated configuration. Every field is one TOML key (see its metadata, or ``docs/service.md``)."""
 
-    endpoint: str = _key(DEFAULT_ENDPOINT, "link.endpoint", "where the autopilot is (udpin:HOST:PORT, udpout:, tcp:, "
-                         "tcpin:, /dev/X:BAUD or MAVSDK's udpin://, serial://...)", kind="endpoint")
-    flavor: Literal["auto", "px4", "ardupilot"] = _key("auto", "link.flavor", "autopilot (auto: learnt from its HEARTBEAT)", kind="choice",
-                       choices=("auto", "px4", "ardupilot"))
-    vehicle: Literal["auto", "plane", "copter"] = _key("auto", "link.vehicle", "vehicle kind (auto: learnt from HEARTBEAT.type)", kind="choice",
-                        choices=("auto", "plane", "copter"))
-    system_id: int = _key(0, "link.system_id", "the autopilot's system id (0: the first autopilot heard; the "
-                          "companion takes the same)", kind="integer", lo=0, hi=255)
-    component_id: int = _key(DEFAULT_COMPONENT_ID, "link.component_id", "our component id "
-                             "(191 = MAV_COMP_ID_ONBOARD_COMPUTER)", kind="integer", lo=1, hi=255)
-    target_component: int = _key(1, "link.target_component", "the autopilot's component id", kind="integer",
-                                 lo=0, hi=255)
-    allowed_gcs_ids: tuple[int, ...] = _key(DEFAULT_GCS_IDS, "gcs.allowed_system_ids", "system ids that may send "
-                                            "DO_ORBIT / FOLLOW_TARGET / stop to the companion", kind="ids")
-    setpoint_hz: float = _key(DEFAULT_SETPOINT_HZ, "rates.setpoint_hz", "setpoint stream rate (PX4 drops offboard "
-                              "below 2 Hz)", lo=2.0, hi=100.0)
-    heartbeat_hz: float = _key(DEFAULT_HEARTBEAT_HZ, "rates.heartbeat_hz", "our HEARTBEAT rate", lo=0.0,
-                               lo_open=True, hi=10.0)
-    position_hz: float = _key(DEFAULT_POSITION_HZ, "rates.position_hz", "position rate asked of the autopilot "
-                              "(SET_MESSAGE_INTERVAL)", lo=0.0, lo_open=True, hi=100.0)
-    speedup: float = _key(1.0, "rates.speedup", "clock multiplier: only for simulators run faster than real time",
-                          lo=0.0, lo_open=True, hi=100.0)
-    heartbeat_timeout_s: float = _key(DEFAULT_HEARTBEAT_TIMEOUT_S, "failsafe.heartbeat_timeout_s",
-                                      "no autopilot HEARTBEAT this long: stop streaming", lo=0.0, lo_open=True,
-                                      hi=60.0)
-    position_timeout_s: float = _key(DEFAULT_POSITION_TIMEOUT_S, "failsafe.position_timeout_s",
-                                     "no position report this long: stop streaming", lo=0.0, lo_open=True, hi=60.0)
-    mode_switch_timeout_s: float = _key(DEFAULT_MODE_SWITCH_TIMEOUT_S, "failsafe.mode_switch_timeout_s",
-                                        "OFFBOARD/GUIDED not shown by the HEARTBEAT this long after asking: give up",
-                                        lo=0.0, lo_open=True, hi=60.0)
-    stream_warmup_s: float = _key(DEFAULT_STREAM_WARMUP_S, "failsafe.stream_warmup_s",
-                                  "stream this long before asking for OFFBOARD/GUIDED", lo=0.0, lo_open=True, hi=60.0)
-    geofence_radius_m: float = _key(DEFAULT_GEOFENCE_RADIUS_M, "failsafe.geofence_radius_m",
-                                    "no setpoint or circle further than this from home", lo=0.0, lo_open=True)
+    endpoint: str = _key(
+        DEFAULT_ENDPOINT,
+        "link.endpoint",
+        "where the autopilot is (udpin:HOST:PORT, udpout:, tcp:, "
+        "tcpin:, /dev/X:BAUD or MAVSDK's udpin://, serial://...)",
+        kind="endpoint",
+    )
+    flavor: Literal["auto", "px4", "ardupilot"] = _key(
+        "auto",
+        "link.flavor",
+        "autopilot (auto: learnt from its HEARTBEAT)",
+        kind="choice",
+        choices=("auto", "px4", "ardupilot"),
+    )
+    vehicle: Literal["auto", "plane", "copter"] = _key(
+        "auto",
+        "link.vehicle",
+        "vehicle kind (auto: learnt from HEARTBEAT.type)",
+        kind="choice",
+        choices=("auto", "plane", "copter"),
+    )
+    system_id: int = _key(
+        0,
+        "link.system_id",
+        "the autopilot's system id (0: the first autopilot heard; the companion takes the same)",
+        kind="integer",
+        lo=0,
+        hi=255,
+    )
+    component_id: int = _key(
+        DEFAULT_COMPONENT_ID,
+        "link.component_id",
+        "our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)",
+        kind="integer",
+        lo=1,
+        hi=255,
+    )
+    target_component: int = _key(
+        1, "link.target_component", "the autopilot's component id", kind="integer", lo=0, hi=255
+    )
+    allowed_gcs_ids: tuple[int, ...] = _key(
+        DEFAULT_GCS_IDS,
+        "gcs.allowed_system_ids",
+        "system ids that may send DO_ORBIT / FOLLOW_TARGET / stop to the companion",
+        kind="ids",
+    )
+    setpoint_hz: float = _key(
+        DEFAULT_SETPOINT_HZ,
+        "rates.setpoint_hz",
+        "setpoint stream rate (PX4 drops offboard below 2 Hz)",
+        lo=2.0,
+        hi=100.0,
+    )
+    heartbeat_hz: float = _key(
+        DEFAULT_HEARTBEAT_HZ, "rates.heartbeat_hz", "our HEARTBEAT rate", lo=0.0, lo_open=True, hi=10.0
+    )
+    position_hz: float = _key(
+        DEFAULT_POSITION_HZ,
+        "rates.position_hz",
+        "position rate asked of the autopilot (SET_MESSAGE_INTERVAL)",
+        lo=0.0,
+        lo_open=True,
+        hi=100.0,
+    )
+    speedup: float = _key(
+        1.0,
+        "rates.speedup",
+        "clock multiplier: only for simulators run faster than real time",
+        lo=0.0,
+        lo_open=True,
+        hi=100.0,
+    )
+    heartbeat_timeout_s: float = _key(
+        DEFAULT_HEARTBEAT_TIMEOUT_S,
+        "failsafe.heartbeat_timeout_s",
+        "no autopilot HEARTBEAT this long: stop streaming",
+        lo=0.0,
+        lo_open=True,
+        hi=60.0,
+    )
+    position_timeout_s: float = _key(
+        DEFAULT_POSITION_TIMEOUT_S,
+        "failsafe.position_timeout_s",
+        "no position report this long: stop streaming",
+        lo=0.0,
+        lo_open=True,
+        hi=60.0,
+    )
+    mode_switch_timeout_s: float = _key(
+        DEFAULT_MODE_SWITCH_TIMEOUT_S,
+        "failsafe.mode_switch_timeout_s",
+        "OFFBOARD/GUIDED not shown by the HEARTBEAT this long after asking: give up",
+        lo=0.0,
+        lo_open=True,
+        hi=60.0,
+    )
+    stream_warmup_s: float = _key(
+        DEFAULT_STREAM_WARMUP_S,
+        "failsafe.stream_warmup_s",
+        "stream this long before asking for OFFBOARD/GUIDED",
+        lo=0.0,
+        lo_open=True,
+        hi=60.0,
+    )
+    geofence_radius_m: float = _key(
+        DEFAULT_GEOFENCE_RADIUS_M,
+        "failsafe.geofence_radius_m",
+        "no setpoint or circle further than this from home",
+        lo=0.0,
+        lo_open=True,
+    )
     altitude_min_m: float = _key(5.0, "failsafe.altitude_min_m", "lowest setpoint altitude above home", lo=0.0)
     altitude_max_m: float = _key(1000.0, "failsafe.altitude_max_m", "highest setpoint altitude above home", lo=0.0)
-    cross_track_max_m: float = _key(DEFAULT_CROSS_TRACK_MAX_M, "failsafe.cross_track_max_m",
-                                    "divergence failsafe: further than this from the streamed path ...", lo=0.0,
-                                    lo_open=True)
-    altitude_error_max_m: float = _key(DEFAULT_ALTITUDE_ERROR_MAX_M, "failsafe.altitude_error_max_m",
-                                       "... or this far above/below its altitude ...", lo=0.0, lo_open=True)
-    divergence_time_s: float = _key(DEFAULT_DIVERGENCE_TIME_S, "failsafe.divergence_time_s",
-                                    "... for this long while in control: ask the autopilot to hold, go idle",
-                                    lo=0.0, hi=600.0)
-    arrival_tolerance_m: float = _key(DEFAULT_ARRIVAL_TOLERANCE_M, "failsafe.arrival_tolerance_m",
-                                      '"arrived on the circle" only when this close to it', lo=0.0, lo_open=True)
-    limits: VehicleLimits = _key(None, "limits.*", "the vehicle's limits (below)", kind="limits",
-                                 factory=lambda: DEFAULT_THESIS_LIMITS)
-    limits_source: Literal["config", "autopilot"] = _key("config", "limits.source", "config: these limits, checked against the autopilot's "
-                              "caps; autopilot: read from its parameters at start, these as the fallback",
-                              kind="choice", choices=("config", "autopilot"))
-    autopilot_speed_margin: float = _key(0.1, "limits.autopilot_speed_margin", "with source = autopilot, a "
-                                         "multicopter plans this fraction below its velocity cap (room for its "
-                                         "position loop to catch up)", lo=0.0, hi=0.5)
-    default_speed_mps: float = _key(0.0, "orbit.default_speed_mps", "speed on the circle when a request gives none "
-                                    "(0 = v_min)", lo=0.0)
-    hold_accel_mps2: float = _key(0.5, "orbit.hold_accel_mps2", "along-track acceleration used to reach the asked "
-                                  "speed on the circle", lo=0.0, lo_open=True)
-    replan_period_s: float = _key(DEFAULT_REPLAN_PERIOD_S, "replan.period_s", "replan this often while "
-                                  "FOLLOW_TARGET moves the circle", lo=1.0)
-    centre_moved_m: float = _key(DEFAULT_CENTRE_MOVED_M, "replan.centre_moved_m", "... or as soon as the centre "
-                                 "moved this far", lo=0.0, lo_open=True)
-    latency_min_s: float = _key(2.0, "planning.latency_min_s", "a plan takes effect at least this long after it is "
-                                "asked for", lo=0.0, lo_open=True, hi=120.0)
-    latency_factor: float = _key(2.0, "planning.latency_factor", "... and at least factor * expected solve time "
-                                 "(+ margin)", lo=1.0, hi=10.0)
+    cross_track_max_m: float = _key(
+        DEFAULT_CROSS_TRACK_MAX_M,
+        "failsafe.cross_track_max_m",
+        "divergence failsafe: further than this from the streamed path ...",
+        lo=0.0,
+        lo_open=True,
+    )
+    altitude_error_max_m: float = _key(
+        DEFAULT_ALTITUDE_ERROR_MAX_M,
+        "failsafe.altitude_error_max_m",
+        "... or this far above/below its altitude ...",
+        lo=0.0,
+        lo_open=True,
+    )
+    divergence_time_s: float = _key(
+        DEFAULT_DIVERGENCE_TIME_S,
+        "failsafe.divergence_time_s",
+        "... for this long while in control: ask the autopilot to hold, go idle",
+        lo=0.0,
+        hi=600.0,
+    )
+    arrival_tolerance_m: float = _key(
+        DEFAULT_ARRIVAL_TOLERANCE_M,
+        "failsafe.arrival_tolerance_m",
+        '"arrived on the circle" only when this close to it',
+        lo=0.0,
+        lo_open=True,
+    )
+    limits: VehicleLimits = _key(
+        None, "limits.*", "the vehicle's limits (below)", kind="limits", factory=lambda: DEFAULT_THESIS_LIMITS
+    )
+    limits_source: Literal["config", "autopilot"] = _key(
+        "config",
+        "limits.source",
+        "config: these limits, checked against the autopilot's "
+        "caps; autopilot: read from its parameters at start, these as the fallback",
+        kind="choice",
+        choices=("config", "autopilot"),
+    )
+    autopilot_speed_margin: float = _key(
+        0.1,
+        "limits.autopilot_speed_margin",
+        "with source = autopilot, a "
+        "multicopter plans this fraction below its velocity cap (room for its "
+        "position loop to catch up)",
+        lo=0.0,
+        hi=0.5,
+    )
+    default_speed_mps: float = _key(
+        0.0, "orbit.default_speed_mps", "speed on the circle when a request gives none (0 = v_min)", lo=0.0
+    )
+    hold_accel_mps2: float = _key(
+        0.5,
+        "orbit.hold_accel_mps2",
+        "along-track acceleration used to reach the asked speed on the circle",
+        lo=0.0,
+        lo_open=True,
+    )
+    replan_period_s: float = _key(
+        DEFAULT_REPLAN_PERIOD_S, "replan.period_s", "replan this often while FOLLOW_TARGET moves the circle", lo=1.0
+    )
+    centre_moved_m: float = _key(
+        DEFAULT_CENTRE_MOVED_M,
+        "replan.centre_moved_m",
+        "... or as soon as the centre moved this far",
+        lo=0.0,
+        lo_open=True,
+    )
+    latency_min_s: float = _key(
+        2.0,
+        "planning.latency_min_s",
+        "a plan takes effect at least this long after it is asked for",
+        lo=0.0,
+        lo_open=True,
+        hi=120.0,
+    )
+    latency_factor: float = _key(
+        2.0, "planning.latency_factor", "... and at least factor * expected solve time (+ margin)", lo=1.0, hi=10.0
+    )
     latency_margin_s: float = _key(0.5, "planning.latency_margin_s", "wall seconds", lo=0.0, hi=60.0)
-    expected_solve_s: float = _key(1.0, "planning.expected_solve_s", "wall seconds, first guess; learnt from every "
-                                   "solve", lo=0.0, lo_open=True, hi=60.0)
+    expected_solve_s: float = _key(
+        1.0,
+        "planning.expected_solve_s",
+        "wall seconds, first guess; learnt from every solve",
+        lo=0.0,
+        lo_open=True,
+        hi=60.0,
+    )
     workers: int = _key(1, "planning.workers", "planner worker processes", kind="integer", lo=1, hi=8)
-    recording_path: str = _key("", "recording.path", '"" = no recording; {time} = UTC time stamp', kind="string",
-                               example="/var/lib/companion/flight-{time}.rrd")
-    recording_keep_count: int = _key(0, "recording.keep_count", "keep the newest N recordings of this path "
-                                     "(0 = all)", kind="integer", lo=0, hi=1_000_000, example=50)
-    recording_keep_days: float = _key(0.0, "recording.keep_days", "delete recordings older than this, days "
-                                      "(0 = never)", lo=0.0, example=30.0)
-    signing_key_file: str = _key("", "security.signing_key_file", '"" = no signing; else 64 hex characters, '
-                                 "mode 0600 or stricter", kind="string")
-    require_signed: bool = _key(False, "security.require_signed", "the autopilot's own messages must be signed too",
-                                kind="bool")
-    timestamp_file: str = _key(DEFAULT_TIMESTAMP_FILE, "security.timestamp_file", "the last signing timestamp "
-                               "reserved, so a restart never reuses one", kind="string")
+    recording_path: str = _key(
+        "",
+        "recording.path",
+        '"" = no recording; {time} = UTC time stamp',
+        kind="string",
+        example="/var/lib/companion/flight-{time}.rrd",
+    )
+    recording_keep_count: int = _key(
+        0,
+        "recording.keep_count",
+        "keep the newest N recordings of this path (0 = all)",
+        kind="integer",
+        lo=0,
+        hi=1_000_000,
+        example=50,
+    )
+    recording_keep_days: float = _key(
+        0.0, "recording.keep_days", "delete recordings older than this, days (0 = never)", lo=0.0, example=30.0
+    )
+    signing_key_file: str = _key(
+        "", "security.signing_key_file", '"" = no signing; else 64 hex characters, mode 0600 or stricter', kind="string"
+    )
+    require_signed: bool = _key(
+        False, "security.require_signed", "the autopilot's own messages must be signed too", kind="bool"
+    )
+    timestamp_file: str = _key(
+        DEFAULT_TIMESTAMP_FILE,
+        "security.timestamp_file",
+        "the last signing timestamp reserved, so a restart never reuses one",
+        kind="string",
+    )
 
     @property
     def setpoint_period_s(self) -> float:
@@ -231,8 +392,11 @@ def keys() -> list[tuple[str, KeySpec]]:
 def _check(spec: KeySpec, value: Any) -> Any:
     name = spec.dotted
     if spec.kind in ("number", "integer"):
-        if isinstance(value, bool) or not isinstance(value, int | float) or \
-                (spec.kind == "integer" and not isinstance(value, int)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or (spec.kind == "integer" and not isinstance(value, int))
+        ):
             raise ConfigError(name, f"must be {'an integer' if spec.kind == 'integer' else 'a number'}, got {value!r}")
         x = float(value)
         if not math.isfinite(x):
@@ -294,9 +458,12 @@ def check_plannable(limits: VehicleLimits) -> None:
 
     r = max(limits.turn_radius_m, limits.bound_turn_radius_m, 1.0)
     speed = limits.v_min_mps if limits.v_min_mps > 0 else 0.0
-    probe = Scenario(start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed, v_east_mps=0.0),
-                     circle=TargetCircle(north_m=0.0, east_m=10.0 * r, radius_m=r, direction="cw"),
-                     limits=limits, id="config-check")
+    probe = Scenario(
+        start=StartState(north_m=0.0, east_m=0.0, v_north_mps=speed, v_east_mps=0.0),
+        circle=TargetCircle(north_m=0.0, east_m=10.0 * r, radius_m=r, direction="cw"),
+        limits=limits,
+        id="config-check",
+    )
     try:
         validate_scenario(probe)
     except ScenarioError as exc:
@@ -307,14 +474,17 @@ def check_plannable(limits: VehicleLimits) -> None:
 def _default_speed_in_limits(c: ServiceConfig) -> None:
     v, lim = c.default_speed_mps, c.limits
     if v and not lim.v_min_mps <= v <= lim.v_max_mps:
-        raise ConfigError("orbit.default_speed_mps",
-                          f"must be 0 (= v_min) or in [{lim.v_min_mps:g}, {lim.v_max_mps:g}], got {v:g}")
+        raise ConfigError(
+            "orbit.default_speed_mps", f"must be 0 (= v_min) or in [{lim.v_min_mps:g}, {lim.v_max_mps:g}], got {v:g}"
+        )
 
 
 def _hold_accel_in_box(c: ServiceConfig) -> None:
     if c.hold_accel_mps2 > c.limits.accel_body_x_mps2[1]:
-        raise ConfigError("orbit.hold_accel_mps2", f"must be <= {c.limits.accel_body_x_mps2[1]:g} "
-                          f"(limits.accel_body_x_mps2), got {c.hold_accel_mps2:g}")
+        raise ConfigError(
+            "orbit.hold_accel_mps2",
+            f"must be <= {c.limits.accel_body_x_mps2[1]:g} (limits.accel_body_x_mps2), got {c.hold_accel_mps2:g}",
+        )
 
 
 def _altitudes_ordered(c: ServiceConfig) -> None:
@@ -334,7 +504,10 @@ def _signed_needs_a_key(c: ServiceConfig) -> None:
 
 #: Checks that involve more than one key, run on the assembled configuration.
 _CROSS_CHECKS: tuple[Callable[[ServiceConfig], None], ...] = (
-    _altitudes_ordered, _arrival_inside_divergence, _default_speed_in_limits, _hold_accel_in_box,
+    _altitudes_ordered,
+    _arrival_inside_divergence,
+    _default_speed_in_limits,
+    _hold_accel_in_box,
     _signed_needs_a_key,
 )
 
@@ -345,7 +518,7 @@ def config_from_dict(data: dict[str, Any]) -> ServiceConfig:
         raise ConfigError("config", "must be a TOML table")
     by_key = {(spec.section, spec.name): (attr, spec) for attr, spec in keys() if spec.kind != "limits"}
     known: dict[str, list[str]] = {s: [] for s in SECTIONS}
-    for (section, name) in by_key:
+    for section, name in by_key:
         known[section].append(name)
     known["limits"] += [k for k, _d, _kind in LIMIT_KEYS]
     kw: dict[str, Any] = {}
@@ -422,9 +595,11 @@ def _rows() -> list[tuple[str, str, Any, str, str]]:
 
 def example_toml() -> str:
     """The example configuration file (``deploy/companion.toml``), generated from the declaration."""
-    lines = ["# companion service configuration (validated at start: a bad value exits 2 naming the key).",
-             "# All times are seconds of the vehicle's clock unless they say \"wall\". Generated from",
-             "# companion/service/_config.py (the one declaration of every key); docs/service.md has the table."]
+    lines = [
+        "# companion service configuration (validated at start: a bad value exits 2 naming the key).",
+        '# All times are seconds of the vehicle\'s clock unless they say "wall". Generated from',
+        "# companion/service/_config.py (the one declaration of every key); docs/service.md has the table.",
+    ]
     current = None
     for section, name, value, _limit, doc in _rows():
         if section != current:

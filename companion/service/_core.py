@@ -280,7 +280,9 @@ class CompanionCore:
         self._intervals_requested_s = -math.inf
         self._replan_holdoff_until_s = -math.inf
         self.last_refusal: str = ""
-        self.cruise_mps: float | None = None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
+        self.cruise_mps: float | None = (
+            None  # a fixed-wing's cruise/trim airspeed read from the autopilot (FW_AIRSPD_TRIM)
+        )
         self.plan_speed_mps: float | None = None  # the speed the last plan assumed (fixed-wing), m/s
         self.progress: Progress | None = None  # the executor's last word on where along the plan the vehicle is
         self.reference: Setpoint | None = None  # the point of the plan its last commands aimed at (local NED)
@@ -318,8 +320,14 @@ class CompanionCore:
             first = v.heartbeat_s is None
             self.vehicle = on_heartbeat(v, event, now_s, flavor=self.cfg.flavor, vehicle=self.cfg.vehicle)
             if first:
-                out.append(Log("info", "link", f"vehicle {event.system_id}: {self.vehicle.flavor} "
-                                               f"{self.vehicle.kind}, mode {self.vehicle.mode}"))
+                out.append(
+                    Log(
+                        "info",
+                        "link",
+                        f"vehicle {event.system_id}: {self.vehicle.flavor} "
+                        f"{self.vehicle.kind}, mode {self.vehicle.mode}",
+                    )
+                )
             if v.mode != self.vehicle.mode and not first:
                 out.append(Log("info", "mode", f"vehicle mode {v.mode} -> {self.vehicle.mode}"))
             out += self._check_mode(now_s)
@@ -339,8 +347,12 @@ class CompanionCore:
         elif isinstance(event, TimesyncIn):
             out += self._on_timesync(event, now_s)
         elif isinstance(event, ParamValue):
-            if not self.limits_read and v.flavor is not None and v.kind is not None and \
-                    event.param_id in parameter_names(v.flavor, v.kind):
+            if (
+                not self.limits_read
+                and v.flavor is not None
+                and v.kind is not None
+                and event.param_id in parameter_names(v.flavor, v.kind)
+            ):
                 self.params[event.param_id] = decode_param_value(v.flavor or "", event.value, event.param_type)
             out += self._on_param(event)
         elif isinstance(event, CommandAckIn):
@@ -380,13 +392,24 @@ class CompanionCore:
             self._timesync_outliers.clear()
             return []
         self._timesync_outliers.append(offset)
-        out: list[Output] = [Log("debug", "link", f"TIMESYNC answer {offset - self._clock_offset_s:+.3f} s off the "
-                                                 "vehicle clock estimate: ignored")]
+        out: list[Output] = [
+            Log(
+                "debug",
+                "link",
+                f"TIMESYNC answer {offset - self._clock_offset_s:+.3f} s off the vehicle clock estimate: ignored",
+            )
+        ]
         recent = self._timesync_outliers[-_TIMESYNC_JUMP_COUNT:]
         if len(recent) == _TIMESYNC_JUMP_COUNT and max(recent) - min(recent) <= 2 * _TIMESYNC_TOLERANCE_S:
             new = sorted(recent)[len(recent) // 2]
-            out = [Log("warn", "link", f"vehicle clock jumped by {new - self._clock_offset_s:+.3f} s "
-                                       f"({_TIMESYNC_JUMP_COUNT} TIMESYNC answers agree): re-synchronised")]
+            out = [
+                Log(
+                    "warn",
+                    "link",
+                    f"vehicle clock jumped by {new - self._clock_offset_s:+.3f} s "
+                    f"({_TIMESYNC_JUMP_COUNT} TIMESYNC answers agree): re-synchronised",
+                )
+            ]
             self._clock_offset_s = new
             self._timesync_outliers.clear()
         del self._timesync_outliers[:-_TIMESYNC_JUMP_COUNT]
@@ -397,12 +420,18 @@ class CompanionCore:
         someone else's mode-changing command means the pilot or a GCS has taken over: let go at once (stopping
         is always safe), without waiting up to a heartbeat period for the HEARTBEAT to say so."""
         ours = ack.target_system == (self.vehicle.system_id or 0) and ack.target_component == self.cfg.component_id
-        if ours or ack.source_component != 1 or ack.result != MAV_RESULT_ACCEPTED or \
-                ack.command not in _MODE_CHANGING_COMMANDS or self.state not in STREAMING_STATES:
+        if (
+            ours
+            or ack.source_component != 1
+            or ack.result != MAV_RESULT_ACCEPTED
+            or ack.command not in _MODE_CHANGING_COMMANDS
+            or self.state not in STREAMING_STATES
+        ):
             return []
         self.stats.mode_losses += 1
         return self._fire(ControlEvent.MODE_LOST, now_s) + self._say(
-            SEV_WARNING, "warn", "control", f"command {ack.command} from {ack.target_system}: companion idle")
+            SEV_WARNING, "warn", "control", f"command {ack.command} from {ack.target_system}: companion idle"
+        )
 
     def _check_mode(self, now_s: float) -> list[Output]:
         v = self.vehicle
@@ -415,8 +444,9 @@ class CompanionCore:
             out = self._fire(ControlEvent.MODE_LOST, now_s)
             return out + self._say(SEV_WARNING, "warn", "control", f"mode changed to {v.mode}: companion idle")
         if self.streaming and not v.armed:
-            return self._fire(ControlEvent.NOT_FLYING, now_s) + self._say(SEV_WARNING, "warn", "control",
-                                                                          "vehicle disarmed: companion idle")
+            return self._fire(ControlEvent.NOT_FLYING, now_s) + self._say(
+                SEV_WARNING, "warn", "control", "vehicle disarmed: companion idle"
+            )
         return []
 
     # ------------------------------------------------------------------ requests
@@ -427,27 +457,38 @@ class CompanionCore:
             return []
         again = self.recent.answered(cmd, now_s)
         if again is not None:  # a resend whose ACK was lost: the same answer, not a second start
-            return [SendCommandAck(cmd.command, again, cmd.source_system, cmd.source_component),
-                    Log("info", "request", f"command {cmd.command} resent by {cmd.source_system}: answered {again} "
-                                           "again")]
+            return [
+                SendCommandAck(cmd.command, again, cmd.source_system, cmd.source_component),
+                Log("info", "request", f"command {cmd.command} resent by {cmd.source_system}: answered {again} again"),
+            ]
         try:
-            req = parse_request(cmd, vehicle=self.vehicle, limits=self.cfg.limits,
-                                allowed_gcs=self.cfg.allowed_gcs_ids, fence_radius_m=self.cfg.geofence_radius_m,
-                                configured_speed_mps=self.cfg.default_speed_mps,
-                                altitude_min_m=self.cfg.altitude_min_m, now_s=now_s,
-                                position_timeout_s=self.cfg.position_timeout_s)
+            req = parse_request(
+                cmd,
+                vehicle=self.vehicle,
+                limits=self.cfg.limits,
+                allowed_gcs=self.cfg.allowed_gcs_ids,
+                fence_radius_m=self.cfg.geofence_radius_m,
+                configured_speed_mps=self.cfg.default_speed_mps,
+                altitude_min_m=self.cfg.altitude_min_m,
+                now_s=now_s,
+                position_timeout_s=self.cfg.position_timeout_s,
+            )
         except RequestRefused as exc:
             self.stats.requests_denied += 1
             self.last_refusal = exc.reason
-            return [SendCommandAck(cmd.command, exc.result, cmd.source_system, cmd.source_component),
-                    *self._say(SEV_WARNING, "warn", "request", f"refused: {exc.reason}")]
+            return [
+                SendCommandAck(cmd.command, exc.result, cmd.source_system, cmd.source_component),
+                *self._say(SEV_WARNING, "warn", "request", f"refused: {exc.reason}"),
+            ]
         if isinstance(req, OrbitRequest) and (self.limit_problems or not self.limits_ready):
             why = self.limit_problems[0] if self.limit_problems else "reading the autopilot's limits"
             result = MAV_RESULT_DENIED if self.limit_problems else MAV_RESULT_TEMPORARILY_REJECTED
             self.stats.requests_denied += 1
             self.last_refusal = why
-            return [SendCommandAck(cmd.command, result, cmd.source_system, cmd.source_component),
-                    *self._say(SEV_WARNING, "warn", "request", f"refused: {why}")]
+            return [
+                SendCommandAck(cmd.command, result, cmd.source_system, cmd.source_component),
+                *self._say(SEV_WARNING, "warn", "request", f"refused: {why}"),
+            ]
         if isinstance(req, OrbitRequest):
             # the planner's own check of the very problem it will get, before ACCEPTED: a request is never
             # accepted and then refused by the planner for its input (a solve that finds no plan still can)
@@ -457,9 +498,16 @@ class CompanionCore:
             except ScenarioError as exc:
                 self.stats.requests_denied += 1
                 self.last_refusal = f"not plannable: {exc}"
-                return [SendCommandAck(cmd.command, MAV_RESULT_DENIED, cmd.source_system, cmd.source_component),
-                        *self._say(SEV_WARNING, "warn", "request", f"refused: {exc}"[:200],
-                                   log_text=f"refused: not plannable: {exc}")]
+                return [
+                    SendCommandAck(cmd.command, MAV_RESULT_DENIED, cmd.source_system, cmd.source_component),
+                    *self._say(
+                        SEV_WARNING,
+                        "warn",
+                        "request",
+                        f"refused: {exc}"[:200],
+                        log_text=f"refused: not plannable: {exc}",
+                    ),
+                ]
             finally:
                 self.target = target
         ack = SendCommandAck(cmd.command, MAV_RESULT_ACCEPTED, cmd.source_system, cmd.source_component)
@@ -468,11 +516,15 @@ class CompanionCore:
             return [ack, *self.stop(now_s, "stop requested")]
         self.request = req
         self.target = None
-        text = (f"orbit accepted: r {req.radius_m:.0f} m {'either' if req.either_direction else req.direction} "
-                f"{req.speed_mps:.0f} m/s")
-        out: list[Output] = [ack, *self._say(SEV_INFO, "info", "request", text),
-                             CircleSet("target", req.centre_ne_m, req.radius_m,
-                                       "either" if req.either_direction else req.direction)]
+        text = (
+            f"orbit accepted: r {req.radius_m:.0f} m {'either' if req.either_direction else req.direction} "
+            f"{req.speed_mps:.0f} m/s"
+        )
+        out: list[Output] = [
+            ack,
+            *self._say(SEV_INFO, "info", "request", text),
+            CircleSet("target", req.centre_ne_m, req.radius_m, "either" if req.either_direction else req.direction),
+        ]
         return out + self._begin_planning(now_s, "request", req.centre_ne_m)
 
     def _on_follow_target(self, ev: FollowTarget, now_s: float) -> list[Output]:
@@ -500,12 +552,13 @@ class CompanionCore:
         wall_s = self.cfg.latency_factor * self._expected_solve_wall_s + self.cfg.latency_margin_s
         return max(self.cfg.latency_min_s, wall_s * self.cfg.speedup)
 
-    def _scenario(self, now_s: float, req: OrbitRequest, centre_ne_m: tuple[float, float],
-                  retries: int) -> tuple[Scenario, float, ArcSegment | None, tuple[float, float]]:
+    def _scenario(
+        self, now_s: float, req: OrbitRequest, centre_ne_m: tuple[float, float], retries: int
+    ) -> tuple[Scenario, float, ArcSegment | None, tuple[float, float]]:
         """The planning problem for ``req`` asked at ``now_s``: the start predicted at the moment the plan takes
         effect (the vehicle's own arc, or our schedule when we fly it), the circle (moved with the target).
         Returns (scenario, t_effect_s, pre_arc, centre_ne_m). Pure: changes nothing."""
-        t_eff = now_s + self._latency_s() * (1.5 ** retries)
+        t_eff = now_s + self._latency_s() * (1.5**retries)
         if self.state is ControlState.ACTIVE:  # a path-indexed executor predicts from where the aircraft is
             own = getattr(self.executor, "replan_start", None)
             ahead = own(self._exec_input(now_s), self._exec_state, t_eff) if own is not None else None
@@ -514,27 +567,49 @@ class CompanionCore:
         else:
             pre_arc = predict_arc(self.vehicle)
             start = pre_arc.at(t_eff)
-        limits, v_plan = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
-                                         cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)
+        limits, v_plan = planning_limits(
+            self.cfg.limits,
+            flavor=self.vehicle.flavor,
+            kind=self.vehicle.kind,
+            cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None,
+        )
         start = _speed_into_limits(start, limits) if v_plan is None else _at_speed(start, v_plan)
         target = self.target
         moving = None
         if target is not None:
-            centre_ne_m = (target.north_m + target.v_north_mps * (t_eff - target.t_s),
-                           target.east_m + target.v_east_mps * (t_eff - target.t_s))
-            moving = MovingTarget(north_m=centre_ne_m[0], east_m=centre_ne_m[1], v_north_mps=target.v_north_mps,
-                                  v_east_mps=target.v_east_mps)
+            centre_ne_m = (
+                target.north_m + target.v_north_mps * (t_eff - target.t_s),
+                target.east_m + target.v_east_mps * (t_eff - target.t_s),
+            )
+            moving = MovingTarget(
+                north_m=centre_ne_m[0],
+                east_m=centre_ne_m[1],
+                v_north_mps=target.v_north_mps,
+                v_east_mps=target.v_east_mps,
+            )
         direction = "either" if req.either_direction else req.direction
         scenario = Scenario(
-            start=StartState(north_m=start.position_ned_m[0], east_m=start.position_ned_m[1],
-                             v_north_mps=start.velocity_ned_mps[0], v_east_mps=start.velocity_ned_mps[1]),
-            circle=TargetCircle(north_m=centre_ne_m[0], east_m=centre_ne_m[1], radius_m=req.radius_m,
-                                direction=direction),  # type: ignore[arg-type]
-            limits=limits, target=moving, id=f"plan-{self._plan_ids + 1}")
+            start=StartState(
+                north_m=start.position_ned_m[0],
+                east_m=start.position_ned_m[1],
+                v_north_mps=start.velocity_ned_mps[0],
+                v_east_mps=start.velocity_ned_mps[1],
+            ),
+            circle=TargetCircle(
+                north_m=centre_ne_m[0],
+                east_m=centre_ne_m[1],
+                radius_m=req.radius_m,
+                direction=direction,  # type: ignore[arg-type]
+            ),
+            limits=limits,
+            target=moving,
+            id=f"plan-{self._plan_ids + 1}",
+        )
         return scenario, t_eff, pre_arc, centre_ne_m
 
-    def _begin_planning(self, now_s: float, reason: str, centre_ne_m: tuple[float, float],
-                        retries: int = 0) -> list[Output]:
+    def _begin_planning(
+        self, now_s: float, reason: str, centre_ne_m: tuple[float, float], retries: int = 0
+    ) -> list[Output]:
         req = self.request
         assert req is not None
         scenario, t_eff, pre_arc, centre_ne_m = self._scenario(now_s, req, centre_ne_m, retries)
@@ -559,9 +634,12 @@ class CompanionCore:
             if p.retries + 1 >= _MAX_LATE_RETRIES:
                 return self._plan_failed(now_s, f"plan late {_MAX_LATE_RETRIES} times (solve {solve_wall_s} s)")
             self.pending = None
-            return [Log("warn", "plan", f"plan {plan_id} arrived {now_s - p.t_effect_s:.1f} s late: replanning"),
-                    *self._begin_planning(now_s, p.reason, self.request.centre_ne_m if self.request else
-                                          p.centre_ne_m, retries=p.retries + 1)]
+            return [
+                Log("warn", "plan", f"plan {plan_id} arrived {now_s - p.t_effect_s:.1f} s late: replanning"),
+                *self._begin_planning(
+                    now_s, p.reason, self.request.centre_ne_m if self.request else p.centre_ne_m, retries=p.retries + 1
+                ),
+            ]
         if p.pre_arc is not None and self.vehicle.position_age_s(now_s) > self.cfg.position_timeout_s:
             return self._plan_failed(now_s, "vehicle position stale when the plan arrived")
         if p.pre_arc is not None and self.vehicle.position_ned_m is not None:
@@ -570,15 +648,23 @@ class CompanionCore:
             dev = math.hypot(expected[0] - actual[0], expected[1] - actual[1])
             if dev > _MAX_TAKEOVER_DEVIATION_M:
                 self.pending = None
-                return [Log("warn", "plan", f"vehicle {dev:.0f} m off its predicted path: replanning"),
-                        *self._begin_planning(now_s, p.reason, p.centre_ne_m, retries=p.retries)]
+                return [
+                    Log("warn", "plan", f"vehicle {dev:.0f} m off its predicted path: replanning"),
+                    *self._begin_planning(now_s, p.reason, p.centre_ne_m, retries=p.retries),
+                ]
         req = self.request
         assert req is not None and plan.samples is not None
         down = p.pre_arc.down_m if p.pre_arc is not None else self.schedule.setpoint_at(p.t_effect_s).position_ned_m[2]
         seg = PlanSegment.from_samples(plan.samples, t0_s=p.t_effect_s, down_m=down)
         direction = plan.arrival_direction or req.direction
-        hold = hold_after_plan(seg, centre_ne_m=p.centre_ne_m, radius_m=req.radius_m, direction=direction,
-                               speed_mps=req.speed_mps, accel_mps2=self.cfg.hold_accel_mps2)
+        hold = hold_after_plan(
+            seg,
+            centre_ne_m=p.centre_ne_m,
+            radius_m=req.radius_m,
+            direction=direction,
+            speed_mps=req.speed_mps,
+            accel_mps2=self.cfg.hold_accel_mps2,
+        )
         self.pending = None
         self.stats.plans_ok += 1
         self.plan_index += 1
@@ -590,8 +676,12 @@ class CompanionCore:
         self._arrival_miss_logged = False
         self._planned_centre = p.centre_ne_m
         self._exec_state = None
-        self.plan_speed_mps = planning_limits(self.cfg.limits, flavor=self.vehicle.flavor, kind=self.vehicle.kind,
-                                              cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None)[1]
+        self.plan_speed_mps = planning_limits(
+            self.cfg.limits,
+            flavor=self.vehicle.flavor,
+            kind=self.vehicle.kind,
+            cruise_mps=self.cruise_mps or self.cfg.default_speed_mps or None,
+        )[1]
         out: list[Output] = []
         if self.state is ControlState.PLANNING:
             assert p.pre_arc is not None
@@ -601,13 +691,16 @@ class CompanionCore:
             out += self._fire(ControlEvent.PLAN_READY, now_s)
         else:
             self.stats.replans += 1
-            self.schedule = self.schedule.drop_before(now_s).splice(p.t_effect_s, (p.t_effect_s, seg),
-                                                                     (seg.t_end_s, hold))
+            self.schedule = self.schedule.drop_before(now_s).splice(
+                p.t_effect_s, (p.t_effect_s, seg), (seg.t_end_s, hold)
+            )
             out += self._fire(ControlEvent.PLAN_READY, now_s)
         out.append(PlanStarted(plan, self.plan_index, p.t_effect_s, p.reason, -down))
         out.append(CircleSet("target", p.centre_ne_m, req.radius_m, direction))
-        text = (f"plan {self.plan_index}: {plan.length_m or 0:.0f} m, {plan.duration_s or 0:.0f} s, "
-                f"arrive {direction}" + ("" if self.plan_speed_mps is None else f", at {self.plan_speed_mps:.1f} m/s"))
+        text = (
+            f"plan {self.plan_index}: {plan.length_m or 0:.0f} m, {plan.duration_s or 0:.0f} s, "
+            f"arrive {direction}" + ("" if self.plan_speed_mps is None else f", at {self.plan_speed_mps:.1f} m/s")
+        )
         return out + self._say(SEV_INFO, "info", "plan", text)
 
     def plan_error(self, plan_id: int, reason: str, now_s: float) -> list[Output]:
@@ -637,19 +730,26 @@ class CompanionCore:
             stale_pos = self.streaming and v.position_age_s(now_s) > self.cfg.position_timeout_s
             if stale_hb or stale_pos:
                 self.stats.link_losses += 1
-                what, age = ("heartbeat", v.heartbeat_age_s(now_s)) if stale_hb else \
-                    ("position", v.position_age_s(now_s))
+                what, age = (
+                    ("heartbeat", v.heartbeat_age_s(now_s)) if stale_hb else ("position", v.position_age_s(now_s))
+                )
                 return self._fire(ControlEvent.LINK_LOST, now_s) + self._say(
-                    SEV_ERROR, "error", "link", f"vehicle {what} stale: stopped streaming",
-                    log_text=f"vehicle {what} stale ({age:.2f} s): stopped streaming")
+                    SEV_ERROR,
+                    "error",
+                    "link",
+                    f"vehicle {what} stale: stopped streaming",
+                    log_text=f"vehicle {what} stale ({age:.2f} s): stopped streaming",
+                )
             if not v.armed or not v.airborne(altitude_min_m=self.cfg.altitude_min_m):
                 return self._fire(ControlEvent.NOT_FLYING, now_s) + self._say(
-                    SEV_WARNING, "warn", "control", "vehicle not flying: companion idle")
+                    SEV_WARNING, "warn", "control", "vehicle not flying: companion idle"
+                )
         if self.state is ControlState.STARTING:
             assert self._stream_start_s is not None
             if self._mode_requested_s is not None and now_s - self._mode_requested_s > self.cfg.mode_switch_timeout_s:
                 return self._fire(ControlEvent.MODE_TIMEOUT, now_s) + self._say(
-                    SEV_ERROR, "error", "control", f"autopilot did not enter {OFFBOARD_MODE[v.flavor or 'px4']}")
+                    SEV_ERROR, "error", "control", f"autopilot did not enter {OFFBOARD_MODE[v.flavor or 'px4']}"
+                )
             if self._mode_requested_s is None and now_s - self._stream_start_s >= self.cfg.stream_warmup_s:
                 self._mode_requested_s = now_s
                 self._start_resend("offboard", self._mode_command(offboard=True, now_s=now_s), now_s)
@@ -683,16 +783,21 @@ class CompanionCore:
         if t_eff is None or t_req is None or t_req <= t_eff or len(segs) != 3:
             return []
         pre, seg, hold = segs
-        if not isinstance(pre, ArcSegment) or math.hypot(*pre.v0_ne_mps) > 0.0 or \
-                not isinstance(seg, PlanSegment):
+        if not isinstance(pre, ArcSegment) or math.hypot(*pre.v0_ne_mps) > 0.0 or not isinstance(seg, PlanSegment):
             return []
         dt = t_req - t_eff
         seg2, hold2 = replace(seg, t0_s=seg.t0_s + dt), replace(hold, t0_s=hold.t0_s + dt)
         self.schedule = Schedule((self.schedule.starts_s[0], seg2.t0_s, hold2.t0_s), (pre, seg2, hold2))
         self.active_plan_start_s = seg2.t0_s
         self.arrival_s = seg2.t_end_s
-        return [Log("info", "plan", f"plan from the hover moved {dt:.2f} s later, to the mode request: the "
-                                    "vehicle was still hovering at its start")]
+        return [
+            Log(
+                "info",
+                "plan",
+                f"plan from the hover moved {dt:.2f} s later, to the mode request: the "
+                "vehicle was still hovering at its start",
+            )
+        ]
 
     # ------------------------------------------------------------------ limits from the autopilot
     def _param_tick(self, now_s: float) -> list[Output]:
@@ -724,13 +829,15 @@ class CompanionCore:
         out.append(Log("info", "limits", f"autopilot parameters: {got}"))
         if self.cfg.limits_source == "autopilot":
             try:
-                limits, sources, warnings = limits_from_params(v.flavor, v.kind, self.params, self.cfg.limits,
-                                                               speed_margin=self.cfg.autopilot_speed_margin)
+                limits, sources, warnings = limits_from_params(
+                    v.flavor, v.kind, self.params, self.cfg.limits, speed_margin=self.cfg.autopilot_speed_margin
+                )
                 check_plannable(limits)
             except ConfigError as exc:
                 self.limit_problems = [f"limits from the autopilot refused: {exc}"]
-                return out + self._say(SEV_ERROR, "error", "limits", "autopilot limits unusable",
-                                       log_text=self.limit_problems[0])
+                return out + self._say(
+                    SEV_ERROR, "error", "limits", "autopilot limits unusable", log_text=self.limit_problems[0]
+                )
             for w in warnings:
                 out.append(Log("warn", "limits", w))
             for src in sources:
@@ -741,22 +848,32 @@ class CompanionCore:
             self.limits_ready = True
             return out
         problems = cap_violations(self.cfg.limits, v.flavor, v.kind, self.params)
-        for w in cap_warnings(self.cfg.limits, v.flavor, v.kind, self.params,
-                              speed_margin=self.cfg.autopilot_speed_margin):
+        for w in cap_warnings(
+            self.cfg.limits, v.flavor, v.kind, self.params, speed_margin=self.cfg.autopilot_speed_margin
+        ):
             out.append(Log("warn", "limits", w))
         if not self.params and self._param_names:
-            out.append(Log("warn", "limits", "the autopilot answered none of "
-                                             f"{', '.join(self._param_names)}: configured limits not checked"))
+            out.append(
+                Log(
+                    "warn",
+                    "limits",
+                    f"the autopilot answered none of {', '.join(self._param_names)}: configured limits not checked",
+                )
+            )
         if problems:
             self.limit_problems = problems
             for pr in problems:
-                out += self._say(SEV_ERROR, "error", "limits", "limit above the autopilot's cap",
-                                 log_text=f"{pr}: requests refused until [limits] is fixed (or source = "
-                                          "\"autopilot\")")
+                out += self._say(
+                    SEV_ERROR,
+                    "error",
+                    "limits",
+                    "limit above the autopilot's cap",
+                    log_text=f'{pr}: requests refused until [limits] is fixed (or source = "autopilot")',
+                )
         return out
 
     def _arrival(self, now_s: float) -> list[Output]:
-        """"Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
+        """ "Arrived on the circle" once the plan has ended *and* the vehicle is within arrival_tolerance_m of
         the circle; a plan whose clock ran out with the vehicle elsewhere is said so, once."""
         # a time-indexed stream ends with the plan's clock; a path-indexed one (fixed-wing) by arc length
         progress = self.progress
@@ -774,14 +891,23 @@ class CompanionCore:
             self._arrived_logged = True
             self.arrived_s = now_s
             late = now_s - self.arrival_s
-            return self._say(SEV_INFO, "info", "plan", "arrived on the circle: holding it",
-                             log_text=f"arrived on the circle ({off:.1f} m off it, {late:.1f} s after the plan's end)"
-                                      ": holding it")
+            return self._say(
+                SEV_INFO,
+                "info",
+                "plan",
+                "arrived on the circle: holding it",
+                log_text=f"arrived on the circle ({off:.1f} m off it, {late:.1f} s after the plan's end): holding it",
+            )
         if not self._arrival_miss_logged:
             self._arrival_miss_logged = True
-            return self._say(SEV_WARNING, "warn", "plan", f"plan ended {off:.0f} m off the circle",
-                             log_text=f"plan ended with the vehicle {off:.1f} m off the circle "
-                                      f"(tolerance {self.cfg.arrival_tolerance_m:g} m): not arrived yet")
+            return self._say(
+                SEV_WARNING,
+                "warn",
+                "plan",
+                f"plan ended {off:.0f} m off the circle",
+                log_text=f"plan ended with the vehicle {off:.1f} m off the circle "
+                f"(tolerance {self.cfg.arrival_tolerance_m:g} m): not arrived yet",
+            )
         return []
 
     def _path_near(self, now_s: float) -> np.ndarray:
@@ -794,7 +920,7 @@ class CompanionCore:
             c = self._path_cache = (self.schedule, t, pts)
         t, pts = c[1], c[2]
         i0, i1 = np.searchsorted(t, t0, side="left"), np.searchsorted(t, t1, side="right")
-        return pts[max(i0 - 1, 0):i1 + 1]
+        return pts[max(i0 - 1, 0) : i1 + 1]
 
     def _divergence(self, now_s: float) -> list[Output]:
         """The divergence failsafe: cross-track (distance to the streamed path) or altitude error beyond the
@@ -828,8 +954,12 @@ class CompanionCore:
             short = f"altitude {d_alt:.0f} m off"
             long = f"vehicle altitude {d_alt:.1f} m off the setpoint's (limit {cfg.altitude_error_max_m:g} m)"
         return self._fire(ControlEvent.DIVERGED, now_s) + self._say(
-            SEV_ERROR, "error", "failsafe", f"{short}: hold", log_text=f"{long} for {held:.1f} s: hold requested, "
-                                                                       "companion idle")
+            SEV_ERROR,
+            "error",
+            "failsafe",
+            f"{short}: hold",
+            log_text=f"{long} for {held:.1f} s: hold requested, companion idle",
+        )
 
     def _replan_policy(self, now_s: float) -> list[Output]:
         t = self.target
@@ -869,43 +999,65 @@ class CompanionCore:
 
     def _exec_input(self, now_s: float) -> ExecInput:
         ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
-        return ExecInput(now_s + self.link_delay_s, self.schedule, self.vehicle,
-                         LinkTarget(self.vehicle.system_id or 1, self.cfg.target_component, ms),
-                         active=self.state is ControlState.ACTIVE,
-                         arrival_tolerance_m=getattr(self.cfg, "arrival_tolerance_m", 10.0))
+        return ExecInput(
+            now_s + self.link_delay_s,
+            self.schedule,
+            self.vehicle,
+            LinkTarget(self.vehicle.system_id or 1, self.cfg.target_component, ms),
+            active=self.state is ControlState.ACTIVE,
+            arrival_tolerance_m=getattr(self.cfg, "arrival_tolerance_m", 10.0),
+        )
 
     def _emit_setpoint(self, now_s: float) -> list[Output]:
         step = self.executor.step(self._exec_input(now_s), self._exec_state)
         self._exec_state, self.progress, self.reference = step.state, step.progress, step.reference
         sp = step.reference
-        why = check_setpoint(sp, self.cfg.limits, fence_radius_m=self.cfg.geofence_radius_m,
-                             altitude_min_m=self.cfg.altitude_min_m, altitude_max_m=self.cfg.altitude_max_m,
-                             can_hover=self.vehicle.kind == "copter")
+        why = check_setpoint(
+            sp,
+            self.cfg.limits,
+            fence_radius_m=self.cfg.geofence_radius_m,
+            altitude_min_m=self.cfg.altitude_min_m,
+            altitude_max_m=self.cfg.altitude_max_m,
+            can_hover=self.vehicle.kind == "copter",
+        )
         if why is not None:
             self.stats.setpoints_refused += 1
-            return self._fire(ControlEvent.UNSAFE, now_s) + self._say(SEV_ERROR, "error", "setpoint",
-                                                                      f"{why}: holding")
+            return self._fire(ControlEvent.UNSAFE, now_s) + self._say(SEV_ERROR, "error", "setpoint", f"{why}: holding")
         self.stats.setpoints_sent += 1 if step.commands else 0
         return list(step.commands)
 
     def setpoint_command(self, sp: Setpoint, now_s: float) -> SendSetpoint:
         ms = int(self.vehicle_time_s(now_s) * 1000) & 0xFFFFFFFF
-        return SendSetpoint(ms, self.vehicle.system_id or 1, self.cfg.target_component,
-                            TYPE_MASK[self.vehicle.flavor or "px4"], sp.position_ned_m, sp.velocity_ned_mps,
-                            sp.accel_ned_mps2)
+        return SendSetpoint(
+            ms,
+            self.vehicle.system_id or 1,
+            self.cfg.target_component,
+            TYPE_MASK[self.vehicle.flavor or "px4"],
+            sp.position_ned_m,
+            sp.velocity_ned_mps,
+            sp.accel_ned_mps2,
+        )
 
     def on_heartbeat_timer(self, now_s: float) -> list[Output]:
         """Every heartbeat period: our HEARTBEAT, a TIMESYNC probe, and stream-rate requests when needed."""
-        out: list[Output] = [SendHeartbeat(MAV_STATE_ACTIVE if self.streaming else MAV_STATE_STANDBY),
-                             SendTimesync(0, int(now_s * 1e9))]
+        out: list[Output] = [
+            SendHeartbeat(MAV_STATE_ACTIVE if self.streaming else MAV_STATE_STANDBY),
+            SendTimesync(0, int(now_s * 1e9)),
+        ]
         v = self.vehicle
-        if v.system_id is not None and v.heartbeat_s is not None and now_s - self._intervals_requested_s >= 5.0 \
-                and (v.position_age_s(now_s) > 0.5 or v.home is None or self._intervals_requested_s < 0):
+        if (
+            v.system_id is not None
+            and v.heartbeat_s is not None
+            and now_s - self._intervals_requested_s >= 5.0
+            and (v.position_age_s(now_s) > 0.5 or v.home is None or self._intervals_requested_s < 0)
+        ):
             self._intervals_requested_s = now_s
             sysid, comp = v.system_id, self.cfg.target_component
             us = 1e6 / self.cfg.position_hz
-            out += [SendCommand(sysid, comp, MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_LOCAL_POSITION_NED, us, 0, 0, 0, 0, 0)),
-                    SendCommand(sysid, comp, MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_EXTENDED_SYS_STATE, 5e5, 0, 0, 0, 0, 0))]
+            out += [
+                SendCommand(sysid, comp, MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_LOCAL_POSITION_NED, us, 0, 0, 0, 0, 0)),
+                SendCommand(sysid, comp, MAV_CMD_SET_MESSAGE_INTERVAL, (MSG_EXTENDED_SYS_STATE, 5e5, 0, 0, 0, 0, 0)),
+            ]
             if v.home is None:
                 out.append(SendCommand(sysid, comp, MAV_CMD_REQUEST_MESSAGE, (MSG_HOME_POSITION, 0, 0, 0, 0, 0, 0)))
         name = cruise_param(v.flavor, v.kind)
@@ -944,8 +1096,9 @@ class CompanionCore:
                 out += self._start_hold(now_s)
         if self.state is ControlState.STARTING and old is not ControlState.STARTING:
             self.stream_session += 1
-        if (self._resend_kind == "offboard" and self.state is not ControlState.STARTING) or \
-                (self._resend_kind == "hold" and self.state is not ControlState.IDLE):
+        if (self._resend_kind == "offboard" and self.state is not ControlState.STARTING) or (
+            self._resend_kind == "hold" and self.state is not ControlState.IDLE
+        ):
             self.resend, self._resend_kind = None, ""  # confirmed, given up, or a new request: stop repeating
         if old is not self.state:
             out.append(Log("info", "state", f"{old.name} -> {self.state.name} on {event.name}"))
@@ -974,8 +1127,14 @@ class CompanionCore:
             return [Log("info", "control", f"hold confirmed by HEARTBEAT ({v.mode}) after {r.sent} command(s)")]
         if r.expired(now_s):
             self.resend, self._resend_kind = None, ""
-            return [Log("warn", "control", f"vehicle still {v.mode} after {r.sent} hold command(s): the autopilot's "
-                                           "offboard-loss failsafe takes over")]
+            return [
+                Log(
+                    "warn",
+                    "control",
+                    f"vehicle still {v.mode} after {r.sent} hold command(s): the autopilot's "
+                    "offboard-loss failsafe takes over",
+                )
+            ]
         again = r.due(now_s)
         return [again] if again is not None else []
 

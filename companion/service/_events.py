@@ -115,8 +115,19 @@ class BadFrame:
     reason: str
 
 
-InEvent = (Heartbeat | LocalPosition | HomePosition | ExtendedSysState | CommandRequest | CommandAckIn
-           | FollowTarget | TimesyncIn | ParamValue | Ignored | BadFrame)
+InEvent = (
+    Heartbeat
+    | LocalPosition
+    | HomePosition
+    | ExtendedSysState
+    | CommandRequest
+    | CommandAckIn
+    | FollowTarget
+    | TimesyncIn
+    | ParamValue
+    | Ignored
+    | BadFrame
+)
 
 # ---------------------------------------------------------------- out (to the link)
 
@@ -193,5 +204,13 @@ class SendParamRequestRead:
     param_id: str
 
 
-OutCommand = (SendHeartbeat | SendSetpoint | SendCommand | SendCommandInt | SendCommandAck | SendStatusText
-              | SendTimesync | SendParamRequestRead)
+OutCommand = (
+    SendHeartbeat
+    | SendSetpoint
+    | SendCommand
+    | SendCommandInt
+    | SendCommandAck
+    | SendStatusText
+    | SendTimesync
+    | SendParamRequestRead
+)

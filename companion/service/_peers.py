@@ -100,8 +100,14 @@ class Counters:
     extra: dict[str, int] = field(default_factory=dict)
 
     def total(self) -> int:
-        return (self.peers_refused + self.input_dropped + self.spoofed_state + self.unsigned_dropped
-                + self.junk_datagrams + sum(self.extra.values()))
+        return (
+            self.peers_refused
+            + self.input_dropped
+            + self.spoofed_state
+            + self.unsigned_dropped
+            + self.junk_datagrams
+            + sum(self.extra.values())
+        )
 
 
 def is_autopilot_heartbeat(hb: Heartbeat) -> bool:
@@ -111,10 +117,17 @@ def is_autopilot_heartbeat(hb: Heartbeat) -> bool:
 class PeerTable:
     """The pinned autopilot plus at most ``max_peers`` other peers, each with its own parser."""
 
-    def __init__(self, make_parser: Callable[[], Any], *, max_peers: int = DEFAULT_MAX_PEERS,
-                 idle_s: float = DEFAULT_IDLE_S, input_rate_per_s: float = DEFAULT_INPUT_RATE_PER_S,
-                 input_burst: float = DEFAULT_INPUT_BURST, counters: Counters | None = None,
-                 on_forget: Callable[[Addr], None] | None = None) -> None:
+    def __init__(
+        self,
+        make_parser: Callable[[], Any],
+        *,
+        max_peers: int = DEFAULT_MAX_PEERS,
+        idle_s: float = DEFAULT_IDLE_S,
+        input_rate_per_s: float = DEFAULT_INPUT_RATE_PER_S,
+        input_burst: float = DEFAULT_INPUT_BURST,
+        counters: Counters | None = None,
+        on_forget: Callable[[Addr], None] | None = None,
+    ) -> None:
         self._make_parser = make_parser
         self.max_peers = max_peers
         self.idle_s = idle_s
@@ -132,8 +145,9 @@ class PeerTable:
             if len(self.peers) - (self.pinned is not None) >= self.max_peers and not self._evict_one(now_s):
                 self.counters.peers_refused += 1
                 return None
-            peer = self.peers[address] = Peer(address, self._make_parser(), now_s,
-                                              TokenBucket(self.input_rate_per_s, self.input_burst))
+            peer = self.peers[address] = Peer(
+                address, self._make_parser(), now_s, TokenBucket(self.input_rate_per_s, self.input_burst)
+            )
         peer.last_heard_s = now_s
         if address != self.pinned and not peer.budget.take(now_s):
             self.counters.input_dropped += 1
@@ -142,8 +156,11 @@ class PeerTable:
         return peer
 
     def _evict_one(self, now_s: float) -> bool:
-        idle = [p for a, p in self.peers.items()
-                if a != self.pinned and not p.authenticated and now_s - p.last_heard_s >= self.idle_s]
+        idle = [
+            p
+            for a, p in self.peers.items()
+            if a != self.pinned and not p.authenticated and now_s - p.last_heard_s >= self.idle_s
+        ]
         if not idle:
             return False
         victim = min(idle, key=lambda p: p.last_heard_s)
@@ -172,8 +189,14 @@ class PeerTable:
 class LinkGuard:
     """Decides, per decoded event, whether the core may see it (pure; counts what it refuses)."""
 
-    def __init__(self, *, system_id: int = 0, signing: bool = False, require_signed: bool = False,
-                 counters: Counters | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        system_id: int = 0,
+        signing: bool = False,
+        require_signed: bool = False,
+        counters: Counters | None = None,
+    ) -> None:
         self.system_id = system_id
         self.signing = signing
         self.require_signed = require_signed
@@ -191,8 +214,7 @@ class LinkGuard:
             return None
         pin = self.pin
         if pin is None:
-            if isinstance(event, Heartbeat) and is_autopilot_heartbeat(event) and \
-                    self.system_id in (0, meta.system_id):
+            if isinstance(event, Heartbeat) and is_autopilot_heartbeat(event) and self.system_id in (0, meta.system_id):
                 if self.require_signed and not meta.signed:
                     self.counters.unsigned_dropped += 1
                     return "unsigned autopilot heartbeat"

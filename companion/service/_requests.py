@@ -23,8 +23,14 @@ from companion.errors import CompanionError
 from companion.service._events import CommandRequest
 from companion.service._vehicle import VehicleState, local_from_global
 
-__all__ = ["MAV_CMD_DO_ORBIT", "MAV_CMD_DO_PAUSE_CONTINUE", "OrbitRequest", "RequestRefused", "StopRequest",
-           "parse_request"]
+__all__ = [
+    "MAV_CMD_DO_ORBIT",
+    "MAV_CMD_DO_PAUSE_CONTINUE",
+    "OrbitRequest",
+    "RequestRefused",
+    "StopRequest",
+    "parse_request",
+]
 
 MAV_CMD_DO_ORBIT = 34
 MAV_CMD_DO_PAUSE_CONTINUE = 193
@@ -72,9 +78,18 @@ def default_speed_mps(limits: VehicleLimits, radius_m: float, configured_mps: fl
     return 0.5 * limits.max_turn_speed_mps(radius_m)
 
 
-def parse_request(cmd: CommandRequest, *, vehicle: VehicleState, limits: VehicleLimits, allowed_gcs: tuple[int, ...],
-                  fence_radius_m: float, configured_speed_mps: float, altitude_min_m: float,
-                  now_s: float, position_timeout_s: float) -> OrbitRequest | StopRequest:
+def parse_request(
+    cmd: CommandRequest,
+    *,
+    vehicle: VehicleState,
+    limits: VehicleLimits,
+    allowed_gcs: tuple[int, ...],
+    fence_radius_m: float,
+    configured_speed_mps: float,
+    altitude_min_m: float,
+    now_s: float,
+    position_timeout_s: float,
+) -> OrbitRequest | StopRequest:
     """Validate ``cmd`` (already known to be addressed to us). Raises :class:`RequestRefused`."""
     if cmd.source_system not in allowed_gcs:
         raise RequestRefused(MAV_RESULT_DENIED, f"sender {cmd.source_system} not allowed")
@@ -101,12 +116,17 @@ def parse_request(cmd: CommandRequest, *, vehicle: VehicleState, limits: Vehicle
         raise RequestRefused(MAV_RESULT_DENIED, f"orbit speed must be finite and >= 0, got {speed}")
     v_hi = limits.max_turn_speed_mps(abs(radius))
     if not limits.v_min_mps <= speed <= v_hi + 1e-9:
-        raise RequestRefused(MAV_RESULT_DENIED,
-                             f"speed {speed:.1f} m/s outside [{limits.v_min_mps:g}, {v_hi:.1f}] m/s")
+        raise RequestRefused(MAV_RESULT_DENIED, f"speed {speed:.1f} m/s outside [{limits.v_min_mps:g}, {v_hi:.1f}] m/s")
     _check_vehicle(vehicle, altitude_min_m=altitude_min_m, now_s=now_s, position_timeout_s=position_timeout_s)
-    return OrbitRequest(centre_ne_m=centre, radius_m=abs(radius), direction="cw" if radius > 0 else "ccw",
-                        either_direction=p[3] == _DIRECTION_EITHER_PARAM4, speed_mps=float(speed),
-                        source_system=cmd.source_system, source_component=cmd.source_component)
+    return OrbitRequest(
+        centre_ne_m=centre,
+        radius_m=abs(radius),
+        direction="cw" if radius > 0 else "ccw",
+        either_direction=p[3] == _DIRECTION_EITHER_PARAM4,
+        speed_mps=float(speed),
+        source_system=cmd.source_system,
+        source_component=cmd.source_component,
+    )
 
 
 def _centre(cmd: CommandRequest, vehicle: VehicleState) -> tuple[float, float]:
@@ -139,8 +159,9 @@ def _check_vehicle(v: VehicleState, *, altitude_min_m: float, now_s: float, posi
     if not v.airborne(altitude_min_m=altitude_min_m):
         if v.landed_state in (3, 4):  # MAV_LANDED_STATE_TAKEOFF, _LANDING: in the air, but near the ground
             what = "taking off" if v.landed_state == 3 else "landing"
-            raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED,
-                                 f"vehicle {what} at {v.altitude_m:.0f} m, below {altitude_min_m:g} m")
+            raise RequestRefused(
+                MAV_RESULT_TEMPORARILY_REJECTED, f"vehicle {what} at {v.altitude_m:.0f} m, below {altitude_min_m:g} m"
+            )
         raise RequestRefused(MAV_RESULT_DENIED, "vehicle landed (not airborne)")
     if v.position_age_s(now_s) > position_timeout_s:
         raise RequestRefused(MAV_RESULT_TEMPORARILY_REJECTED, "no fresh position")

@@ -56,8 +56,17 @@ class Resend:
 def request_key(cmd: CommandRequest) -> Hashable:
     """What makes two commands the same request (NaN parameters compare equal here)."""
     params = tuple("nan" if math.isnan(p) else p for p in cmd.params)
-    return (cmd.source_system, cmd.source_component, cmd.target_system, cmd.target_component, cmd.command,
-            params, cmd.frame, cmd.x, cmd.y)
+    return (
+        cmd.source_system,
+        cmd.source_component,
+        cmd.target_system,
+        cmd.target_component,
+        cmd.command,
+        params,
+        cmd.frame,
+        cmd.x,
+        cmd.y,
+    )
 
 
 @dataclass(slots=True)

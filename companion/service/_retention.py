@@ -37,8 +37,9 @@ class PruneResult:
     errors: tuple[str, ...]
 
 
-def select_expired(files: Sequence[RecordingFile], *, keep_count: int | None, keep_days: float,
-                   now_s: float) -> list[str]:
+def select_expired(
+    files: Sequence[RecordingFile], *, keep_count: int | None, keep_days: float, now_s: float
+) -> list[str]:
     """Names to delete: all but the ``keep_count`` newest (None = keep any number; 0 = none), and any older than
     ``keep_days`` (0 = any age). Newest first by modification time, ties broken by name so the choice repeats."""
     if (keep_count is not None and keep_count < 0) or keep_days < 0:

@@ -23,13 +23,24 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from companion.dynamics import VehicleLimits
 
-__all__ = ["ArcSegment", "CircleHold", "PlanSegment", "Schedule", "Segment", "Setpoint", "check_setpoint",
-           "distance_to_path_m", "hold_after_plan", "sample_path"]
+__all__ = [
+    "ArcSegment",
+    "CircleHold",
+    "PlanSegment",
+    "Schedule",
+    "Segment",
+    "Setpoint",
+    "check_setpoint",
+    "distance_to_path_m",
+    "hold_after_plan",
+    "sample_path",
+]
 
 Vec3 = tuple[float, float, float]
 
@@ -59,9 +70,15 @@ class PlanSegment:
 
     @classmethod
     def from_samples(cls, samples: object, *, t0_s: float, down_m: float) -> PlanSegment:
-        s = samples
-        return cls(t0_s, np.asarray(s.t_s, float), np.asarray(s.position_ne, float),  # type: ignore[attr-defined]
-                   np.asarray(s.velocity_ne, float), np.asarray(s.accel_ne, float), down_m)  # type: ignore[attr-defined]
+        s: Any = samples
+        return cls(
+            t0_s,
+            np.asarray(s.t_s, float),
+            np.asarray(s.position_ne, float),
+            np.asarray(s.velocity_ne, float),
+            np.asarray(s.accel_ne, float),
+            down_m,
+        )
 
     @property
     def duration_s(self) -> float:
@@ -79,9 +96,10 @@ class PlanSegment:
         p, v, a = self.p_ne_m[k], self.v_ne_mps[k], self.a_ne_mps2[k]
         pn, pe = p + v * dt + 0.5 * a * dt * dt
         vn, ve = v + a * dt
-        an, ae = (a if tau < self.duration_s else self.a_ne_mps2[-1])
-        return Setpoint(t_s, (float(pn), float(pe), self.down_m), (float(vn), float(ve), 0.0),
-                        (float(an), float(ae), 0.0))
+        an, ae = a if tau < self.duration_s else self.a_ne_mps2[-1]
+        return Setpoint(
+            t_s, (float(pn), float(pe), self.down_m), (float(vn), float(ve), 0.0), (float(an), float(ae), 0.0)
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,8 +120,11 @@ class CircleHold:
         sgn = 1.0 if dv >= 0 else -1.0
         t_ramp = abs(dv) / self.accel_mps2 if self.accel_mps2 > 0 else 0.0
         if tau < t_ramp:
-            return self.speed0_mps * tau + 0.5 * sgn * self.accel_mps2 * tau * tau, \
-                self.speed0_mps + sgn * self.accel_mps2 * tau, sgn * self.accel_mps2
+            return (
+                self.speed0_mps * tau + 0.5 * sgn * self.accel_mps2 * tau * tau,
+                self.speed0_mps + sgn * self.accel_mps2 * tau,
+                sgn * self.accel_mps2,
+            )
         s_ramp = self.speed0_mps * t_ramp + 0.5 * sgn * self.accel_mps2 * t_ramp * t_ramp
         return s_ramp + self.speed_mps * (tau - t_ramp), self.speed_mps, 0.0
 
@@ -147,8 +168,9 @@ class ArcSegment:
             pn = self.p0_ne_m[0] + speed / w * (math.sin(psi) - math.sin(psi0))
             pe = self.p0_ne_m[1] - speed / w * (math.cos(psi) - math.cos(psi0))
         vn, ve = speed * math.cos(psi), speed * math.sin(psi)
-        return Setpoint(t_s, (pn, pe, self.down_m), (vn, ve, 0.0), (-speed * w * math.sin(psi),
-                                                                    speed * w * math.cos(psi), 0.0))
+        return Setpoint(
+            t_s, (pn, pe, self.down_m), (vn, ve, 0.0), (-speed * w * math.sin(psi), speed * w * math.cos(psi), 0.0)
+        )
 
 
 Segment = PlanSegment | CircleHold | ArcSegment
@@ -186,13 +208,21 @@ class Schedule:
         return Schedule(self.starts_s[i:], self.segments[i:])
 
 
-def hold_after_plan(seg: PlanSegment, *, centre_ne_m: tuple[float, float], radius_m: float, direction: str,
-                    speed_mps: float, accel_mps2: float) -> CircleHold:
+def hold_after_plan(
+    seg: PlanSegment,
+    *,
+    centre_ne_m: tuple[float, float],
+    radius_m: float,
+    direction: str,
+    speed_mps: float,
+    accel_mps2: float,
+) -> CircleHold:
     """The circle hold that takes over at the plan's end, from the plan's arrival phase and speed."""
     end = seg.at(seg.t_end_s)
     phase = math.atan2(end.position_ned_m[1] - centre_ne_m[1], end.position_ned_m[0] - centre_ne_m[0])
-    return CircleHold(seg.t_end_s, centre_ne_m, radius_m, direction, phase, end.speed_mps, speed_mps, accel_mps2,
-                      seg.down_m)
+    return CircleHold(
+        seg.t_end_s, centre_ne_m, radius_m, direction, phase, end.speed_mps, speed_mps, accel_mps2, seg.down_m
+    )
 
 
 def sample_path(schedule: Schedule, t0_s: float, t1_s: float, step_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -217,8 +247,16 @@ def distance_to_path_m(path_ne_m: np.ndarray, point_ne_m: tuple[float, float]) -
     return float(np.sqrt(np.min(np.einsum("ij,ij->i", d, d))))
 
 
-def check_setpoint(sp: Setpoint, limits: VehicleLimits, *, fence_radius_m: float, altitude_min_m: float,
-                   altitude_max_m: float, can_hover: bool, tolerance: float = 0.05) -> str | None:
+def check_setpoint(
+    sp: Setpoint,
+    limits: VehicleLimits,
+    *,
+    fence_radius_m: float,
+    altitude_min_m: float,
+    altitude_max_m: float,
+    can_hover: bool,
+    tolerance: float = 0.05,
+) -> str | None:
     """Why ``sp`` must not be sent, or None if it is finite and inside the limits and the fence."""
     values = sp.position_ned_m + sp.velocity_ned_mps + sp.accel_ned_mps2
     if not all(math.isfinite(x) for x in values):
@@ -234,8 +272,10 @@ def check_setpoint(sp: Setpoint, limits: VehicleLimits, *, fence_radius_m: float
     if not can_hover and speed < limits.v_min_mps * (1 - 2 * tolerance):
         return f"setpoint speed {speed:.1f} m/s below v_min {limits.v_min_mps:g}"
     a = math.hypot(sp.accel_ned_mps2[0], sp.accel_ned_mps2[1])
-    a_max = math.hypot(max(-limits.accel_body_x_mps2[0], limits.accel_body_x_mps2[1]),
-                       max(-limits.accel_body_y_mps2[0], limits.accel_body_y_mps2[1]))
+    a_max = math.hypot(
+        max(-limits.accel_body_x_mps2[0], limits.accel_body_x_mps2[1]),
+        max(-limits.accel_body_y_mps2[0], limits.accel_body_y_mps2[1]),
+    )
     if a > a_max * (1 + tolerance):
         return f"setpoint acceleration {a:.2f} m/s^2 above {a_max:.2f}"
     return None

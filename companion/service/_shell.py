@@ -55,6 +55,7 @@ def _addr(peer: Any) -> str:
 def _is_refusal(outs: list[Output]) -> bool:
     return any(isinstance(o, SendCommandAck) and o.result != 0 for o in outs)
 
+
 log = logging.getLogger("companion.service")
 _TRACK_MAX = 200_000
 
@@ -62,10 +63,17 @@ _TRACK_MAX = 200_000
 class CompanionService:
     """Run with ``await service.run(stop_event)``; returns the exit code (0 on a clean stop)."""
 
-    def __init__(self, config: ServiceConfig, *, transport: Transport | None = None,
-                 planner: str = _worker.DEFAULT_PLANNER, recorder: Any = None,
-                 notifier: SdNotifier | None = None, signing: Signing | None = None,
-                 clock: Clock | None = None) -> None:
+    def __init__(
+        self,
+        config: ServiceConfig,
+        *,
+        transport: Transport | None = None,
+        planner: str = _worker.DEFAULT_PLANNER,
+        recorder: Any = None,
+        notifier: SdNotifier | None = None,
+        signing: Signing | None = None,
+        clock: Clock | None = None,
+    ) -> None:
         self.cfg = config
         self.core = CompanionCore(config)
         if signing is None and config.signing_key_file:
@@ -74,8 +82,12 @@ class CompanionService:
         self.codec = MavlinkCodec(system_id=config.system_id or 1, component_id=config.component_id, signing=signing)
         self.link_stats = Counters()
         self.peer_table = PeerTable(self.codec.new_parser, counters=self.link_stats, on_forget=self._forget_peer)
-        self.guard = LinkGuard(system_id=config.system_id, signing=signing is not None,
-                               require_signed=signing is not None and config.require_signed, counters=self.link_stats)
+        self.guard = LinkGuard(
+            system_id=config.system_id,
+            signing=signing is not None,
+            require_signed=signing is not None and config.require_signed,
+            counters=self.link_stats,
+        )
         self.refusals: PerSender[Any] = PerSender()
         self.log_limit: PerSender[Any] = PerSender()
         # the clock: monotonic on an aircraft; the simulator's, in lockstep, in simulated flights (_clock.py)
@@ -130,8 +142,14 @@ class CompanionService:
             if self.guard.pin is not None and self.peer_table.pinned is None:
                 self.peer_table.pin(self.guard.pin.address)
                 self._authenticate(p)
-                self._log(Log("info", "link", f"autopilot {self.guard.pin.system_id}/{self.guard.pin.component_id} "
-                                              f"pinned at {_addr(peer)}"), now)
+                self._log(
+                    Log(
+                        "info",
+                        "link",
+                        f"autopilot {self.guard.pin.system_id}/{self.guard.pin.component_id} pinned at {_addr(peer)}",
+                    ),
+                    now,
+                )
             try:
                 outs = self.core.handle(ev, now)
             except CompanionError as exc:  # a bug in the core must not take the link down
@@ -141,13 +159,22 @@ class CompanionService:
                 outs = [o for o in outs if not isinstance(o, SendCommandAck | SendStatusText | Log)]
             self._apply(outs, now, reply_to=peer)
             v = self.core.vehicle
-            if isinstance(ev, LocalPosition) and ev.system_id == v.system_id and v.position_s == now and \
-                    v.time_boot_ms == ev.time_boot_ms:  # taken (older and repeated reports are dropped)
+            if (
+                isinstance(ev, LocalPosition)
+                and ev.system_id == v.system_id
+                and v.position_s == now
+                and v.time_boot_ms == ev.time_boot_ms
+            ):  # taken (older and repeated reports are dropped)
                 t_v = ev.time_boot_ms * 1e-3  # the autopilot's own clock: the order it measured in
                 self.track.append((t_v, *ev.position_ned_m[:2], ev.position_ned_m[2]))
                 v = self.core.vehicle
-                self.recorder.log_vehicle(t_vehicle_s=t_v, position_ned_m=ev.position_ned_m,
-                                          velocity_ned_mps=ev.velocity_ned_mps, mode=v.mode, armed=v.armed)
+                self.recorder.log_vehicle(
+                    t_vehicle_s=t_v,
+                    position_ned_m=ev.position_ned_m,
+                    velocity_ned_mps=ev.velocity_ned_mps,
+                    mode=v.mode,
+                    armed=v.armed,
+                )
         if self.core.vehicle.system_id is not None and self.codec.system_id != self.core.vehicle.system_id:
             self.codec.system_id = self.core.vehicle.system_id
 
@@ -170,10 +197,18 @@ class CompanionService:
     def link_counters(self) -> dict[str, int]:
         """What the link refused since start (peer table, guard, rate limits, signatures)."""
         c = self.link_stats
-        out = {"peers_refused": c.peers_refused, "peers_evicted": c.peers_evicted, "input_dropped": c.input_dropped,
-               "spoofed_state": c.spoofed_state, "unpinned_state": c.unpinned_state,
-               "unsigned_dropped": c.unsigned_dropped, "junk_datagrams": c.junk_datagrams, "refusals_dropped": self.refusals.dropped,
-               "log_lines_dropped": self.log_limit.dropped, "bad_frames": self.codec.bad_frames}
+        out = {
+            "peers_refused": c.peers_refused,
+            "peers_evicted": c.peers_evicted,
+            "input_dropped": c.input_dropped,
+            "spoofed_state": c.spoofed_state,
+            "unpinned_state": c.unpinned_state,
+            "unsigned_dropped": c.unsigned_dropped,
+            "junk_datagrams": c.junk_datagrams,
+            "refusals_dropped": self.refusals.dropped,
+            "log_lines_dropped": self.log_limit.dropped,
+            "bad_frames": self.codec.bad_frames,
+        }
         if self.codec.signing is not None:
             sc = self.codec.signing.counters()
             out.update(signed_good=sc.good, signed_bad=sc.bad)
@@ -187,12 +222,22 @@ class CompanionService:
                 self._log(o, now)
             elif isinstance(o, PlanStarted):
                 self.plans.append(o)
-                self.recorder.log_plan(t_vehicle_s=self.core.vehicle_time_s(now), plan=o.plan,
-                                       plan_index=o.plan_index, t_start_vehicle_s=self.core.vehicle_time_s(o.t_start_s),
-                                       reason=o.reason, altitude_m=o.altitude_m)
+                self.recorder.log_plan(
+                    t_vehicle_s=self.core.vehicle_time_s(now),
+                    plan=o.plan,
+                    plan_index=o.plan_index,
+                    t_start_vehicle_s=self.core.vehicle_time_s(o.t_start_s),
+                    reason=o.reason,
+                    altitude_m=o.altitude_m,
+                )
             elif isinstance(o, CircleSet):
-                self.recorder.log_circle(t_vehicle_s=self.core.vehicle_time_s(now), name=o.name,
-                                         centre_ne_m=o.centre_ne_m, radius_m=o.radius_m, direction=o.direction)
+                self.recorder.log_circle(
+                    t_vehicle_s=self.core.vehicle_time_s(now),
+                    name=o.name,
+                    centre_ne_m=o.centre_ne_m,
+                    radius_m=o.radius_m,
+                    direction=o.direction,
+                )
             else:
                 try:
                     self._route(o, reply_to)
@@ -202,11 +247,16 @@ class CompanionService:
                 if isinstance(o, SendSetpoint):
                     self.setpoint_times_s.append((self.core.stream_session, now))
                     if self.keep_setpoints:
-                        self.setpoint_log.append((self.core.vehicle_time_s(now), *o.position_ned_m[:2],
-                                                  *o.velocity_ned_mps[:2]))
-                    self.recorder.log_setpoint(t_vehicle_s=self.core.vehicle_time_s(now),
-                                               position_ned_m=o.position_ned_m, velocity_ned_mps=o.velocity_ned_mps,
-                                               accel_ned_mps2=o.accel_ned_mps2, session=self.core.stream_session)
+                        self.setpoint_log.append(
+                            (self.core.vehicle_time_s(now), *o.position_ned_m[:2], *o.velocity_ned_mps[:2])
+                        )
+                    self.recorder.log_setpoint(
+                        t_vehicle_s=self.core.vehicle_time_s(now),
+                        position_ned_m=o.position_ned_m,
+                        velocity_ned_mps=o.velocity_ned_mps,
+                        accel_ned_mps2=o.accel_ned_mps2,
+                        session=self.core.stream_session,
+                    )
 
     def _route(self, o: Any, reply_to: Any) -> None:
         """Setpoints and commands to the pinned autopilot only; an ACK to the command's sender; the rest to the
@@ -225,8 +275,7 @@ class CompanionService:
             return
         self.transport.send(self.codec.encode(o))
         peers = getattr(self.transport, "peers", None)
-        if isinstance(o, SendStatusText) and reply_to is not None and isinstance(peers, dict) and \
-                reply_to not in peers:
+        if isinstance(o, SendStatusText) and reply_to is not None and isinstance(peers, dict) and reply_to not in peers:
             self.transport.send_to(self.codec.encode(o, side=True), reply_to)
 
     def _log(self, entry: Log, now: float | None = None) -> None:
@@ -320,12 +369,21 @@ class CompanionService:
         outs = self.core.on_setpoint_timer(now)
         ex = self.core.executor
         ref = self.core.reference
-        if self.keep_setpoints and self.core.streaming and ref is not None and \
-                not any(isinstance(o, SendSetpoint) for o in outs):  # (ArduPlane: headings; log what they aim at)
-            self.setpoint_log.append((self.core.vehicle_time_s(now), *ref.position_ned_m[:2], *ref.velocity_ned_mps[:2]))
+        if (
+            self.keep_setpoints
+            and self.core.streaming
+            and ref is not None
+            and not any(isinstance(o, SendSetpoint) for o in outs)
+        ):  # (ArduPlane: headings; log what they aim at)
+            self.setpoint_log.append(
+                (self.core.vehicle_time_s(now), *ref.position_ned_m[:2], *ref.velocity_ned_mps[:2])
+            )
         wanted = self.core.streaming and getattr(ex, "needs_deadman", False)
-        frames = b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now))) if wanted and \
-            not self.deadman.armed else b""
+        frames = (
+            b"".join(self.codec.encode(c) for c in ex.release(self.core._exec_input(now)))
+            if wanted and not self.deadman.armed
+            else b""
+        )
         pinned = self.peer_table.pinned  # the autopilot (UDP: its address)
         peers = (pinned,) if isinstance(pinned, tuple) else tuple(getattr(self.transport, "peers", {}) or ())
         self.deadman.update(wanted=wanted, frames=frames, peers=peers)

@@ -37,8 +37,15 @@ from typing import Any
 
 from companion.errors import ConfigError
 
-__all__ = ["EPOCH_2015_UNIX_S", "Signing", "TimestampStore", "check_signature", "generate_key_file", "load_key",
-           "wall_timestamp"]
+__all__ = [
+    "EPOCH_2015_UNIX_S",
+    "Signing",
+    "TimestampStore",
+    "check_signature",
+    "generate_key_file",
+    "load_key",
+    "wall_timestamp",
+]
 
 EPOCH_2015_UNIX_S = 1_420_070_400
 TICKS_PER_S = 100_000  # 10 us units
@@ -63,8 +70,9 @@ def load_key(path: str, *, field: str = "security.signing_key_file") -> bytes:
     except UnicodeDecodeError:
         raise ConfigError(field, f"{path} must hold 64 hex characters") from None
     if st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise ConfigError(field, f"{path} is mode {stat.S_IMODE(st.st_mode):04o}: must be 0600 or stricter "
-                                 f"(chmod 600 {path})")
+        raise ConfigError(
+            field, f"{path} is mode {stat.S_IMODE(st.st_mode):04o}: must be 0600 or stricter (chmod 600 {path})"
+        )
     hexkey = text.strip()
     if len(hexkey) != 64:
         raise ConfigError(field, f"{path} must hold 64 hex characters (32 bytes), got {len(hexkey)} characters")
@@ -171,8 +179,9 @@ class SigningCounters:
 class Signing:
     """The signing state shared by our packer and every parser: one secret, one timestamp, one stream table."""
 
-    def __init__(self, key: bytes, *, link_id: int = 0, store: TimestampStore | None = None,
-                 wall_ticks: int | None = None) -> None:
+    def __init__(
+        self, key: bytes, *, link_id: int = 0, store: TimestampStore | None = None, wall_ticks: int | None = None
+    ) -> None:
         from pymavlink.dialects.v20 import common as mavlink
 
         if len(key) != 32:
@@ -207,5 +216,6 @@ class Signing:
         s = self.state
         # pymavlink counts a frame that failed its check in badsig_count and (accepted by our callback, to be
         # classified by msg._signed) in unsigned_count as well
-        return SigningCounters(good=int(s.goodsig_count), bad=int(s.badsig_count),
-                               unsigned=int(s.unsigned_count) - int(s.badsig_count))
+        return SigningCounters(
+            good=int(s.goodsig_count), bad=int(s.badsig_count), unsigned=int(s.unsigned_count) - int(s.badsig_count)
+        )

@@ -32,8 +32,19 @@ from companion.endpoints import Endpoint, EndpointKind
 from companion.endpoints import parse_endpoint as _parse_endpoint
 from companion.errors import LinkError
 
-__all__ = ["SERVICE_KINDS", "Endpoint", "MemoryTransport", "SerialTransport", "TcpServerTransport", "TcpTransport",
-           "Transport", "UdpTransport", "make_transport", "memory_pair", "parse_endpoint"]
+__all__ = [
+    "SERVICE_KINDS",
+    "Endpoint",
+    "MemoryTransport",
+    "SerialTransport",
+    "TcpServerTransport",
+    "TcpTransport",
+    "Transport",
+    "UdpTransport",
+    "make_transport",
+    "memory_pair",
+    "parse_endpoint",
+]
 
 OnBytes = Callable[..., None]
 #: Receive buffer asked for on UDP sockets, bytes (the kernel caps it at net.core.rmem_max): a burst of junk
@@ -289,8 +300,9 @@ class TcpServerTransport:
         try:
             self._server = await asyncio.start_server(spawn, self.endpoint.host, self.endpoint.port)
         except OSError as exc:
-            raise LinkError(f"cannot listen on tcpin:{self.endpoint.host}:{self.endpoint.port}: "
-                            f"{exc.strerror or exc}") from None
+            raise LinkError(
+                f"cannot listen on tcpin:{self.endpoint.host}:{self.endpoint.port}: {exc.strerror or exc}"
+            ) from None
 
     def _write(self, name: str, writer: asyncio.StreamWriter, data: bytes) -> None:
         transport = writer.transport

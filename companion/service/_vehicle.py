@@ -14,8 +14,16 @@ from companion.modes import MAV_MODE_FLAG_SAFETY_ARMED, Flavor, VehicleKind, fla
 from companion.service._events import ExtendedSysState, Heartbeat, HomePosition, LocalPosition
 from companion.service._schedule import ArcSegment
 
-__all__ = ["MAV_LANDED_STATE_IN_AIR", "VehicleState", "local_from_global", "on_extended_state", "on_heartbeat",
-           "on_home", "on_position", "predict_arc"]
+__all__ = [
+    "MAV_LANDED_STATE_IN_AIR",
+    "VehicleState",
+    "local_from_global",
+    "on_extended_state",
+    "on_heartbeat",
+    "on_home",
+    "on_position",
+    "predict_arc",
+]
 
 MAV_LANDED_STATE_UNDEFINED = 0
 MAV_LANDED_STATE_ON_GROUND = 1
@@ -80,24 +88,36 @@ class VehicleState:
         return math.inf if self.position_s is None else now_s - self.position_s
 
 
-def on_heartbeat(state: VehicleState, hb: Heartbeat, now_s: float, *, flavor: str = "auto",
-                 vehicle: str = "auto") -> VehicleState:
+def on_heartbeat(
+    state: VehicleState, hb: Heartbeat, now_s: float, *, flavor: str = "auto", vehicle: str = "auto"
+) -> VehicleState:
     """Update from an autopilot HEARTBEAT (the caller filters: component 1 of the vehicle's system)."""
     fl: Flavor | None = flavor_from_autopilot(hb.autopilot) if flavor == "auto" else flavor  # type: ignore[assignment]
-    kind: VehicleKind = ("plane" if hb.mav_type in _FIXED_WING_TYPES else "copter") if vehicle == "auto" \
-        else vehicle  # type: ignore[assignment]
+    kind: VehicleKind = ("plane" if hb.mav_type in _FIXED_WING_TYPES else "copter") if vehicle == "auto" else vehicle  # type: ignore[assignment]
     mode = mode_name(fl, kind, hb.custom_mode) if fl else f"UNKNOWN({hb.custom_mode})"
-    return replace(state, system_id=hb.system_id, flavor=fl, kind=kind, autopilot=hb.autopilot, mav_type=hb.mav_type,
-                   custom_mode=hb.custom_mode, mode=mode, armed=bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
-                   heartbeat_s=now_s)
+    return replace(
+        state,
+        system_id=hb.system_id,
+        flavor=fl,
+        kind=kind,
+        autopilot=hb.autopilot,
+        mav_type=hb.mav_type,
+        custom_mode=hb.custom_mode,
+        mode=mode,
+        armed=bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
+        heartbeat_s=now_s,
+    )
 
 
 def on_position(state: VehicleState, msg: LocalPosition, now_s: float) -> VehicleState:
     """A LOCAL_POSITION_NED, in the autopilot's time order: a report not newer (``time_boot_ms``) than the last
     one taken is a duplicate or was reordered by the link, and is dropped (counted in ``reports_dropped``);
     a jump back of more than :data:`REBOOT_JUMP_MS` is the autopilot rebooting and is taken."""
-    if state.position_s is not None and msg.time_boot_ms <= state.time_boot_ms and \
-            state.time_boot_ms - msg.time_boot_ms < REBOOT_JUMP_MS:
+    if (
+        state.position_s is not None
+        and msg.time_boot_ms <= state.time_boot_ms
+        and state.time_boot_ms - msg.time_boot_ms < REBOOT_JUMP_MS
+    ):
         return replace(state, reports_dropped=state.reports_dropped + 1)
     vn, ve, _ = msg.velocity_ned_mps
     values = msg.position_ned_m + msg.velocity_ned_mps
@@ -116,9 +136,16 @@ def on_position(state: VehicleState, msg: LocalPosition, now_s: float) -> Vehicl
         else:
             rate = 0.0
         ref, ref_s = (vn, ve), now_s
-    return replace(state, position_ned_m=msg.position_ned_m, velocity_ned_mps=msg.velocity_ned_mps,
-                   position_s=now_s, time_boot_ms=msg.time_boot_ms, turn_rate_rps=rate, _ref_velocity=ref,
-                   _ref_s=ref_s)
+    return replace(
+        state,
+        position_ned_m=msg.position_ned_m,
+        velocity_ned_mps=msg.velocity_ned_mps,
+        position_s=now_s,
+        time_boot_ms=msg.time_boot_ms,
+        turn_rate_rps=rate,
+        _ref_velocity=ref,
+        _ref_s=ref_s,
+    )
 
 
 def on_extended_state(state: VehicleState, msg: ExtendedSysState) -> VehicleState:

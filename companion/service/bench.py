@@ -71,8 +71,9 @@ class StandInAutopilot(asyncio.DatagramProtocol):
                 if m.command == 176:
                     self.mode = (int(m.param2) << 16) | (int(m.param3) << 24)
                 elif m.command == 512 and int(m.param1) == 242:
-                    self.send(self.mav.home_position_encode(473_977_420, 85_455_940, 488_000, 0, 0, 0,
-                                                            [1, 0, 0, 0], 0, 0, 0))
+                    self.send(
+                        self.mav.home_position_encode(473_977_420, 85_455_940, 488_000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
+                    )
                 self.send(self.mav.command_ack_encode(m.command, 0, 0, 0, m.get_srcSystem(), m.get_srcComponent()))
 
     async def run(self) -> None:
@@ -82,8 +83,9 @@ class StandInAutopilot(asyncio.DatagramProtocol):
             if k % 20 == 0:
                 self.send(self.mav.heartbeat_encode(1, 12, 1 | 128, self.mode, 4))
                 self.send(self.mav.extended_sys_state_encode(0, 2))
-                self.send(self.mav.home_position_encode(473_977_420, 85_455_940, 488_000, 0, 0, 0, [1, 0, 0, 0],
-                                                        0, 0, 0))
+                self.send(
+                    self.mav.home_position_encode(473_977_420, 85_455_940, 488_000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
+                )
             if self.mode != px4_custom_mode("OFFBOARD"):  # fly a ccw circle of 500 m by itself
                 phi = -20.0 / 500.0 * self.now()
                 self.pos = (500.0 * math.cos(phi), 500.0 * math.sin(phi), -100.0)
@@ -120,8 +122,7 @@ async def bench(*, seconds: float, planner: str, replan_every_s: float) -> dict[
                 first = False
                 c = centres[i % 2]
                 i += 1
-                await gcs.command(191, 34, (500.0, 20.0, 0, -1.0, 0, 0, -100.0), frame=1, x=0,
-                                  y=round(c[1] * 1e4))
+                await gcs.command(191, 34, (500.0, 20.0, 0, -1.0, 0, 0, -100.0), frame=1, x=0, y=round(c[1] * 1e4))
                 next_req = now + replan_every_s
             pending = service.core.pending is not None
             if pending and busy_since is None:
@@ -166,10 +167,18 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(r, indent=2))
     else:
         w, a = r["while_planning_ms"], r["all_ms"]
-        print(f"setpoint interval while planning: p50 {w['p50']:.1f} ms, p99 {w['p99']:.1f} ms, max {w['max']:.1f} ms "
-              f"(n={w['n']}, nominal {r['nominal_ms']:.0f} ms)" if w["n"] else "no setpoints while planning")
-        print(f"setpoint interval overall:        p50 {a['p50']:.1f} ms, p99 {a['p99']:.1f} ms, max {a['max']:.1f} ms "
-              f"(n={a['n']})" if a["n"] else "no setpoints at all")
+        print(
+            f"setpoint interval while planning: p50 {w['p50']:.1f} ms, p99 {w['p99']:.1f} ms, max {w['max']:.1f} ms "
+            f"(n={w['n']}, nominal {r['nominal_ms']:.0f} ms)"
+            if w["n"]
+            else "no setpoints while planning"
+        )
+        print(
+            f"setpoint interval overall:        p50 {a['p50']:.1f} ms, p99 {a['p99']:.1f} ms, max {a['max']:.1f} ms "
+            f"(n={a['n']})"
+            if a["n"]
+            else "no setpoints at all"
+        )
         print(f"plans: {r['plans_ok']} ok, {r['plans_failed']} failed; solve wall s {r['solve_wall_s']}")
     ok = r["while_planning_ms"]["n"] > 0 and r["final_state"] != ControlState.IDLE.value
     return 0 if ok else 1

@@ -62,8 +62,14 @@ def local_bind_address(peers: list[tuple[str, int]]) -> tuple[str, int]:
 
 
 class GcsClient:
-    def __init__(self, *, system_id: int = GCS_SYSTEM_ID, component_id: int = GCS_COMPONENT_ID,
-                 vehicle: str = "plane", signing: Signing | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        system_id: int = GCS_SYSTEM_ID,
+        component_id: int = GCS_COMPONENT_ID,
+        vehicle: str = "plane",
+        signing: Signing | None = None,
+    ) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
         if signing is not None:
@@ -85,8 +91,9 @@ class GcsClient:
         self.peers = list(peers)
         loop = asyncio.get_running_loop()
         try:
-            self._tr, _ = await loop.create_datagram_endpoint(lambda: _Proto(self),
-                                                              local_addr=local_bind_address(self.peers))
+            self._tr, _ = await loop.create_datagram_endpoint(
+                lambda: _Proto(self), local_addr=local_bind_address(self.peers)
+            )
         except OSError as exc:
             raise LinkError(f"cannot open a UDP socket: {exc.strerror or exc}") from None
         self._hb_task = asyncio.create_task(self._heartbeats(heartbeat_period_s))
@@ -158,9 +165,20 @@ class GcsClient:
                 if fut is not None and not fut.done():
                     fut.set_result(int(m.result))
 
-    async def command(self, target_component: int, command: int, params: tuple[float, ...], *,
-                      frame: int | None = None, x: int = 0, y: int = 0, target_system: int = 1,
-                      timeout_s: float = 3.0, peers: list[tuple[str, int]] | None = None, retries: int = 2) -> int:
+    async def command(
+        self,
+        target_component: int,
+        command: int,
+        params: tuple[float, ...],
+        *,
+        frame: int | None = None,
+        x: int = 0,
+        y: int = 0,
+        target_system: int = 1,
+        timeout_s: float = 3.0,
+        peers: list[tuple[str, int]] | None = None,
+        retries: int = 2,
+    ) -> int:
         """Send COMMAND_LONG (or COMMAND_INT with ``frame``) and wait for the ACK; returns the MAV_RESULT."""
         p = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
         fut: asyncio.Future[int] = asyncio.get_running_loop().create_future()
@@ -170,8 +188,9 @@ class GcsClient:
                 if frame is None:  # a resend says so: confirmation counts up (MAVLink command protocol)
                     msg = self.mav.command_long_encode(target_system, target_component, command, attempt, *p)
                 else:
-                    msg = self.mav.command_int_encode(target_system, target_component, frame, command, 0, 0,
-                                                      p[0], p[1], p[2], p[3], x, y, p[6])
+                    msg = self.mav.command_int_encode(
+                        target_system, target_component, frame, command, 0, 0, p[0], p[1], p[2], p[3], x, y, p[6]
+                    )
                 self.send(msg, peers)
                 try:
                     return await asyncio.wait_for(asyncio.shield(fut), timeout_s / (retries + 1))
@@ -187,26 +206,49 @@ class GcsClient:
             texts = [t for s, c, t in self.tm.statustexts[-3:] if c == target_component]
             raise CommandRejected(command, result, texts[-1] if texts else "")
 
-    def follow_target(self, north_m: float, east_m: float, v_north_mps: float, v_east_mps: float, *,
-                      timestamp_ms: int, peers: list[tuple[str, int]] | None = None) -> None:
+    def follow_target(
+        self,
+        north_m: float,
+        east_m: float,
+        v_north_mps: float,
+        v_east_mps: float,
+        *,
+        timestamp_ms: int,
+        peers: list[tuple[str, int]] | None = None,
+    ) -> None:
         """FOLLOW_TARGET at a local NED point (converted with the vehicle's home; flat earth)."""
         assert self.tm.home_lat_lon_deg is not None and self.tm.home_alt_m is not None
         lat0, lon0 = self.tm.home_lat_lon_deg
         lat = lat0 + math.degrees(north_m / 6_378_137.0)
         lon = lon0 + math.degrees(east_m / (6_378_137.0 * math.cos(math.radians(lat0))))
-        self.send(self.mav.follow_target_encode(timestamp_ms, 1 | 2, round(lat * 1e7), round(lon * 1e7),
-                                                self.tm.home_alt_m, [v_north_mps, v_east_mps, 0.0], [0, 0, 0],
-                                                [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], 0), peers)
+        self.send(
+            self.mav.follow_target_encode(
+                timestamp_ms,
+                1 | 2,
+                round(lat * 1e7),
+                round(lon * 1e7),
+                self.tm.home_alt_m,
+                [v_north_mps, v_east_mps, 0.0],
+                [0, 0, 0],
+                [1, 0, 0, 0],
+                [0, 0, 0],
+                [0, 0, 0],
+                0,
+            ),
+            peers,
+        )
 
-    async def set_param(self, name: str, value: float, *, timeout_s: float = 3.0,
-                        peers: list[tuple[str, int]] | None = None) -> None:
+    async def set_param(
+        self, name: str, value: float, *, timeout_s: float = 3.0, peers: list[tuple[str, int]] | None = None
+    ) -> None:
         """PARAM_SET on the autopilot and wait for the PARAM_VALUE echo."""
         self.tm.params.pop(name, None)
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout_s
         while loop.time() < deadline:
-            self.send(self.mav.param_set_encode(1, 1, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32),
-                      peers)
+            self.send(
+                self.mav.param_set_encode(1, 1, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32), peers
+            )
             for _ in range(20):
                 await asyncio.sleep(0.01)
                 if name in self.tm.params:

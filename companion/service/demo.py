@@ -36,8 +36,20 @@ from companion.service._shell import CompanionService
 from companion.service._worker import DEFAULT_PLANNER
 from companion.service.client import GcsClient, phase_rad
 
-__all__ = ["Flight", "check", "flight", "fly", "fly_transfer", "request_at_exit_angle", "request_orbit", "start_sim",
-           "summarise", "takeoff", "thesis_start", "wait_on_circle"]
+__all__ = [
+    "Flight",
+    "check",
+    "flight",
+    "fly",
+    "fly_transfer",
+    "request_at_exit_angle",
+    "request_orbit",
+    "start_sim",
+    "summarise",
+    "takeoff",
+    "thesis_start",
+    "wait_on_circle",
+]
 
 _READY = re.compile(r"^sitl-bridge: ready .*local_ports=(\S+)")
 MAV_FRAME_LOCAL_NED = 1
@@ -64,12 +76,24 @@ def thesis_start(exit_angle_deg: float, radius_m: float, speed_mps: float) -> St
     """The thesis' start state at exit angle theta on the initial circle (ccw about (0, 0)), in local NED."""
     th = math.radians(exit_angle_deg)
     # thesis x = east, y = north: position r (cos th, sin th), velocity v (-sin th, cos th)
-    return StartState(north_m=radius_m * math.sin(th), east_m=radius_m * math.cos(th),
-                      v_north_mps=speed_mps * math.cos(th), v_east_mps=-speed_mps * math.sin(th))
+    return StartState(
+        north_m=radius_m * math.sin(th),
+        east_m=radius_m * math.cos(th),
+        v_north_mps=speed_mps * math.cos(th),
+        v_east_mps=-speed_mps * math.sin(th),
+    )
 
 
-async def start_sim(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits,
-                    tmpdir: str, response: str = "autopilot", lockstep: bool = False) -> tuple[asyncio.subprocess.Process, int]:
+async def start_sim(
+    *,
+    flavor: str,
+    vehicle: str,
+    speedup: float,
+    limits: VehicleLimits,
+    tmpdir: str,
+    response: str = "autopilot",
+    lockstep: bool = False,
+) -> tuple[asyncio.subprocess.Process, int]:
     """``sitl-bridge sim`` with one udpin endpoint on a free port; returns the process and the port.
 
     ``response``: ``"autopilot"`` (the flavour's own position control) or ``"ideal"`` (a perfect tracker).
@@ -78,11 +102,28 @@ async def start_sim(*, flavor: str, vehicle: str, speedup: float, limits: Vehicl
     lim_path = Path(tmpdir) / "limits.json"
     lim_path.write_text(json.dumps(limits.to_dict()))
     proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "sitl_bridge", "sim", "--flavor", flavor, "--vehicle", vehicle, "--speedup",
-        repr(float(speedup)), "--limits", str(lim_path), "--endpoint", "udpin:127.0.0.1:0", "--response", response,
+        sys.executable,
+        "-m",
+        "sitl_bridge",
+        "sim",
+        "--flavor",
+        flavor,
+        "--vehicle",
+        vehicle,
+        "--speedup",
+        repr(float(speedup)),
+        "--limits",
+        str(lim_path),
+        "--endpoint",
+        "udpin:127.0.0.1:0",
+        "--response",
+        response,
         *(["--lockstep"] if lockstep else []),
-        stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
-        env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        stdin=asyncio.subprocess.DEVNULL,
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
     assert proc.stdout is not None
     try:
         while True:
@@ -157,8 +198,9 @@ def divergence_limit_m(speedup: float) -> float:
 class Flight:
     """A running simulator, the companion service on its link, and a scripted ground station (255/190)."""
 
-    def __init__(self, proc: asyncio.subprocess.Process, port: int, service: CompanionService, gcs: GcsClient,
-                 speedup: float) -> None:
+    def __init__(
+        self, proc: asyncio.subprocess.Process, port: int, service: CompanionService, gcs: GcsClient, speedup: float
+    ) -> None:
         self.proc, self.port, self.service, self.gcs, self.k = proc, port, service, gcs, speedup
         self.progress: asyncio.Task[None] | None = None  # the progress printer (``--progress``), if any
         self.sim = [("127.0.0.1", port)]
@@ -199,10 +241,20 @@ async def report_progress(fl: Flight, out: Any, period_wall_s: float = 2.0) -> N
 
 
 @contextlib.asynccontextmanager
-async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
-                 planner: str | None = None, recorder: Any = None, sim_response: str = "autopilot",
-                 service_limits: VehicleLimits | None = None, lockstep: bool = False, via: Any = None,
-                 **cfg: Any) -> Any:
+async def flight(
+    *,
+    flavor: str,
+    vehicle: str,
+    speedup: float,
+    limits: VehicleLimits = DEFAULT_THESIS_LIMITS,
+    planner: str | None = None,
+    recorder: Any = None,
+    sim_response: str = "autopilot",
+    service_limits: VehicleLimits | None = None,
+    lockstep: bool = False,
+    via: Any = None,
+    **cfg: Any,
+) -> Any:
     """Start the simulator and the service, yield a :class:`Flight`, and stop everything (hold first).
 
     ``limits`` are the simulated airframe's and, unless ``service_limits`` is given, the service's too.
@@ -213,8 +265,15 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
     after the service has left. ``via``: an async callable given the simulator's port that returns the service's
     endpoint (a relay in front of the simulator: the soak); by default the service talks to it directly."""
     with tempfile.TemporaryDirectory(prefix="companion-demo-") as tmp:
-        proc, port = await start_sim(flavor=flavor, vehicle=vehicle, speedup=speedup, limits=limits, tmpdir=tmp,
-                                     response=sim_response, lockstep=lockstep)
+        proc, port = await start_sim(
+            flavor=flavor,
+            vehicle=vehicle,
+            speedup=speedup,
+            limits=limits,
+            tmpdir=tmp,
+            response=sim_response,
+            lockstep=lockstep,
+        )
         clock = None
         if lockstep:
             from companion.service._clock import LockstepFollower
@@ -223,23 +282,35 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
             speedup = 1.0  # service seconds are vehicle seconds; budgets in real seconds
         stale_s = stale_timeout_s(speedup)
         endpoint = await via(port) if via is not None else f"udpout:127.0.0.1:{port}"
-        base: dict[str, Any] = dict(endpoint=endpoint, speedup=speedup,
-                                    limits=service_limits or limits,
-                                    allowed_gcs_ids=(255,), default_speed_mps=SPEED, altitude_min_m=5.0,
-                                    latency_min_s=3.0, latency_factor=1.5, latency_margin_s=1.0,
-                                    position_timeout_s=max(0.5, stale_s), heartbeat_timeout_s=max(3.0, 2 * stale_s),
-                                    # the mode command is resent every 0.5 s until the HEARTBEAT shows it: give
-                                    # it the same wall margin (3 s of vehicle time is 0.25 s wall at speed-up 12)
-                                    mode_switch_timeout_s=max(3.0, 2 * stale_s),
-                                    cross_track_max_m=divergence_limit_m(speedup))
+        base: dict[str, Any] = dict(
+            endpoint=endpoint,
+            speedup=speedup,
+            limits=service_limits or limits,
+            allowed_gcs_ids=(255,),
+            default_speed_mps=SPEED,
+            altitude_min_m=5.0,
+            latency_min_s=3.0,
+            latency_factor=1.5,
+            latency_margin_s=1.0,
+            position_timeout_s=max(0.5, stale_s),
+            heartbeat_timeout_s=max(3.0, 2 * stale_s),
+            # the mode command is resent every 0.5 s until the HEARTBEAT shows it: give
+            # it the same wall margin (3 s of vehicle time is 0.25 s wall at speed-up 12)
+            mode_switch_timeout_s=max(3.0, 2 * stale_s),
+            cross_track_max_m=divergence_limit_m(speedup),
+        )
         if lockstep:  # the real defaults: a busy host cannot make anything stale in lockstep
             from companion.service._config import DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_POSITION_TIMEOUT_S
 
             base.update(position_timeout_s=DEFAULT_POSITION_TIMEOUT_S, heartbeat_timeout_s=DEFAULT_HEARTBEAT_TIMEOUT_S)
         base.update(cfg)
-        service = CompanionService(ServiceConfig(**base), planner=planner or DEFAULT_PLANNER,
-                                   recorder=recorder if recorder is not None else open_recorder(None),
-                                   notifier=SdNotifier(None), clock=clock)
+        service = CompanionService(
+            ServiceConfig(**base),
+            planner=planner or DEFAULT_PLANNER,
+            recorder=recorder if recorder is not None else open_recorder(None),
+            notifier=SdNotifier(None),
+            clock=clock,
+        )
         gcs = GcsClient(vehicle=vehicle)
         fl: Flight | None = None
         try:
@@ -247,8 +318,11 @@ async def flight(*, flavor: str, vehicle: str, speedup: float, limits: VehicleLi
             fl = Flight(proc, port, service, gcs, LOCKSTEP_WALL_RATE if lockstep else speedup)
             await gcs.start(fl.sim + fl.comp, heartbeat_period_s=max(1.0 / speedup, 0.05))
             # (lockstep: the simulator's time starts when the service's first ack is in, after its start-up)
-            await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None,
-                         60.0 if lockstep else 15.0, "the vehicle's heartbeat")
+            await _until(
+                lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None,
+                60.0 if lockstep else 15.0,
+                "the vehicle's heartbeat",
+            )
             if gcs.tm.flavor == "px4" and stale_s > 1.0:
                 await gcs.set_param("COM_OF_LOSS_T", stale_s, peers=fl.sim)
             yield fl
@@ -277,8 +351,9 @@ async def takeoff(fl: Flight, altitude_m: float = ALTITUDE_M) -> None:
         await gcs.command_ok(1, MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), peers=fl.sim)
         alt_param = tm.home_alt_m + altitude_m
     await gcs.command_ok(1, MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, alt_param), peers=fl.sim)
-    await _until(lambda: tm.landed_state == 2 and -tm.position_ned_m[2] > altitude_m - 5.0,
-                 fl.wall(300.0) + 10.0, "the take-off")
+    await _until(
+        lambda: tm.landed_state == 2 and -tm.position_ned_m[2] > altitude_m - 5.0, fl.wall(300.0) + 10.0, "the take-off"
+    )
     log.info("airborne at %.0f m", -tm.position_ned_m[2])
 
 
@@ -311,16 +386,38 @@ async def initial_circle(fl: Flight, radius_m: float = R_M, speed_mps: float = S
     if fl.tm.flavor == "ardupilot" and getattr(fl.gcs, "vehicle", "copter") == "plane":
         await fl.gcs.set_param("AIRSPEED_CRUISE", speed_mps, peers=fl.sim)
         lat, lon = fl.tm.home_lat_lon_deg
-        await fl.gcs.command_ok(1, MAV_CMD_DO_REPOSITION, (-1.0, 1.0, radius_m, 1.0, 0, 0, ALTITUDE_M), frame=6,
-                                x=round(lat * 1e7), y=round(lon * 1e7), peers=fl.sim)
+        await fl.gcs.command_ok(
+            1,
+            MAV_CMD_DO_REPOSITION,
+            (-1.0, 1.0, radius_m, 1.0, 0, 0, ALTITUDE_M),
+            frame=6,
+            x=round(lat * 1e7),
+            y=round(lon * 1e7),
+            peers=fl.sim,
+        )
         return
-    await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-radius_m, speed_mps, 0, 0, 0, 0, -ALTITUDE_M),
-                            frame=MAV_FRAME_LOCAL_NED, x=0, y=0, peers=fl.sim)
+    await fl.gcs.command_ok(
+        1,
+        MAV_CMD_DO_ORBIT,
+        (-radius_m, speed_mps, 0, 0, 0, 0, -ALTITUDE_M),
+        frame=MAV_FRAME_LOCAL_NED,
+        x=0,
+        y=0,
+        peers=fl.sim,
+    )
 
 
-async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: float, speed_mps: float,
-                         *, steady_s: float = 3.0, timeout_s: float = 600.0, tol_m: float = 5.0,
-                         speed_tol_mps: float = 1.0) -> None:
+async def wait_on_circle(
+    fl: Flight,
+    centre_ne: tuple[float, float],
+    radius_m: float,
+    speed_mps: float,
+    *,
+    steady_s: float = 3.0,
+    timeout_s: float = 600.0,
+    tol_m: float = 5.0,
+    speed_tol_mps: float = 1.0,
+) -> None:
     """Until the vehicle has been within ``tol_m`` of the circle at +-``speed_tol_mps`` of ``speed_mps`` for
     ``steady_s``."""
     tm = fl.tm
@@ -328,8 +425,10 @@ async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: f
 
     def on_circle() -> bool:
         p, v = tm.position_ned_m, tm.velocity_ned_mps
-        good = abs(math.hypot(p[0] - centre_ne[0], p[1] - centre_ne[1]) - radius_m) < tol_m and \
-            abs(math.hypot(v[0], v[1]) - speed_mps) < speed_tol_mps
+        good = (
+            abs(math.hypot(p[0] - centre_ne[0], p[1] - centre_ne[1]) - radius_m) < tol_m
+            and abs(math.hypot(v[0], v[1]) - speed_mps) < speed_tol_mps
+        )
         t = tm.time_boot_ms * 1e-3
         if not good:
             steady["since"] = None
@@ -341,18 +440,31 @@ async def wait_on_circle(fl: Flight, centre_ne: tuple[float, float], radius_m: f
     await _until(on_circle, fl.wall(timeout_s) + 10.0, f"the vehicle to settle on the circle r {radius_m:.0f} m")
 
 
-async def request_orbit(fl: Flight, centre_ne: tuple[float, float], radius_m: float, *, direction: str = "either",
-                        speed_mps: float = SPEED) -> int:
+async def request_orbit(
+    fl: Flight, centre_ne: tuple[float, float], radius_m: float, *, direction: str = "either", speed_mps: float = SPEED
+) -> int:
     """DO_ORBIT (COMMAND_INT, MAV_FRAME_LOCAL_NED) to the companion; returns the MAV_RESULT."""
     signed = -radius_m if direction == "ccw" else radius_m
     either = -1.0 if direction == "either" else 0.0
-    return await fl.gcs.command(COMPANION, MAV_CMD_DO_ORBIT, (signed, speed_mps, 0, either, 0, 0, -ALTITUDE_M),
-                                frame=MAV_FRAME_LOCAL_NED, x=round(centre_ne[0] * 1e4), y=round(centre_ne[1] * 1e4),
-                                peers=fl.comp)
+    return await fl.gcs.command(
+        COMPANION,
+        MAV_CMD_DO_ORBIT,
+        (signed, speed_mps, 0, either, 0, 0, -ALTITUDE_M),
+        frame=MAV_FRAME_LOCAL_NED,
+        x=round(centre_ne[0] * 1e4),
+        y=round(centre_ne[1] * 1e4),
+        peers=fl.comp,
+    )
 
 
-async def request_at_exit_angle(fl: Flight, exit_angle_deg: float, target_centre_ne: tuple[float, float],
-                                *, initial_radius_m: float = R_M, target_radius_m: float = R_M) -> float:
+async def request_at_exit_angle(
+    fl: Flight,
+    exit_angle_deg: float,
+    target_centre_ne: tuple[float, float],
+    *,
+    initial_radius_m: float = R_M,
+    target_radius_m: float = R_M,
+) -> float:
     """Wait until a request now takes effect at the thesis exit angle on the initial (ccw) circle, then send it.
 
     Returns the latency budget used (vehicle s). Works whether the autopilot or the companion flies the circle.
@@ -379,15 +491,22 @@ async def request_at_exit_angle(fl: Flight, exit_angle_deg: float, target_centre
     return latency_s
 
 
-async def fly_transfer(fl: Flight, *, laps: float = 1.0, radius_m: float = R_M,
-                       plans_before: int | None = None) -> dict[str, Any]:
+async def fly_transfer(
+    fl: Flight, *, laps: float = 1.0, radius_m: float = R_M, plans_before: int | None = None
+) -> dict[str, Any]:
     """After a request: wait for control, the arrival and ``laps`` laps; returns the flight summary of that plan.
     ``plans_before``: the plan count when the request was sent (default: now)."""
     core, service = fl.core, fl.service
     n_plans = core.plan_index if plans_before is None else plans_before
-    await _until(lambda: core.plan_index > n_plans or core.state is ControlState.IDLE
-                 or (core.stats.plans_failed > 0 and core.pending is None),
-                 fl.wall(core.latency_s() * 4 + 300.0) + 30.0, "the plan")
+    await _until(
+        lambda: (
+            core.plan_index > n_plans
+            or core.state is ControlState.IDLE
+            or (core.stats.plans_failed > 0 and core.pending is None)
+        ),
+        fl.wall(core.latency_s() * 4 + 300.0) + 30.0,
+        "the plan",
+    )
     await _until(lambda: core.state in (ControlState.ACTIVE, ControlState.IDLE), fl.wall(60.0) + 10.0, "control")
     if core.state is not ControlState.ACTIVE or core.plan_index == n_plans:
         raise DemoFailed(f"companion did not take control: {last_error(service)}")
@@ -422,13 +541,22 @@ def summarise(fl: Flight) -> dict[str, Any]:
     st = [t for _, t in service.setpoint_times_s]
     req = core.request
     ref = service.setpoint_log  # (t_vehicle, north, east, v_north, v_east) of every setpoint sent
-    m = flight_summary(track_t_s=[p[0] for p in track], track_north_m=[p[1] for p in track],
-                       track_east_m=[p[2] for p in track], t_plan_start_s=t_start, t_arrival_s=t_arr,
-                       circle_centre_ne_m=req.centre_ne_m, circle_radius_m=req.radius_m,
-                       planned_length_m=plan.length_m, setpoint_t_s=st, setpoint_session=sess,
-                       solve_time_ms=plan.solve_time_ms,
-                       ref_t_s=[r[0] for r in ref] if ref else None, ref_north_m=[r[1] for r in ref] if ref else None,
-                       ref_east_m=[r[2] for r in ref] if ref else None)
+    m = flight_summary(
+        track_t_s=[p[0] for p in track],
+        track_north_m=[p[1] for p in track],
+        track_east_m=[p[2] for p in track],
+        t_plan_start_s=t_start,
+        t_arrival_s=t_arr,
+        circle_centre_ne_m=req.centre_ne_m,
+        circle_radius_m=req.radius_m,
+        planned_length_m=plan.length_m,
+        setpoint_t_s=st,
+        setpoint_session=sess,
+        solve_time_ms=plan.solve_time_ms,
+        ref_t_s=[r[0] for r in ref] if ref else None,
+        ref_north_m=[r[1] for r in ref] if ref else None,
+        ref_east_m=[r[2] for r in ref] if ref else None,
+    )
     s0 = plan.samples
     m["actual_exit_angle_deg"] = math.degrees(math.atan2(float(s0.north_m[0]), float(s0.east_m[0])))
     m["lower_bound_m"] = plan.lower_bound_m
@@ -478,11 +606,13 @@ def check(m: dict[str, Any]) -> str | None:
 #: 150 m east at 5 m/s, planned from the hover. The limits come from the autopilot's own parameters
 #: (limits.source = "autopilot": PX4 MPC_XY_VEL_MAX / MPC_ACC_HOR, ArduCopter WPNAV_SPEED / WPNAV_ACCEL); these
 #: are the fallback for any that do not answer (no minimum speed, no minimum turn radius).
-COPTER_LIMITS = VehicleLimits(v_min_mps=0.0, v_max_mps=8.0, accel_body_x_mps2=(-2.0, 2.0),
-                              accel_body_y_mps2=(-2.0, 2.0), r_min_m=0.0)
+COPTER_LIMITS = VehicleLimits(
+    v_min_mps=0.0, v_max_mps=8.0, accel_body_x_mps2=(-2.0, 2.0), accel_body_y_mps2=(-2.0, 2.0), r_min_m=0.0
+)
 #: The simulated airframe: what the vehicle could do beyond its autopilot's caps.
-COPTER_AIRFRAME = VehicleLimits(v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-5.0, 5.0),
-                                accel_body_y_mps2=(-5.0, 5.0), r_min_m=0.0)
+COPTER_AIRFRAME = VehicleLimits(
+    v_min_mps=0.0, v_max_mps=15.0, accel_body_x_mps2=(-5.0, 5.0), accel_body_y_mps2=(-5.0, 5.0), r_min_m=0.0
+)
 #: The demo plans half the autopilot's velocity cap (6 of PX4's 12 m/s, 5 of ArduCopter's 10): the SITL airframes
 #: the simulator flies cannot use the caps while accelerating. PX4's SIH quad has linear drag SIH_KDV / SIH_MASS
 #: = 1 /s and MPC_TILTMAX_AIR 45 deg, so at speed v only g tan 45 - v = 9.8 - v m/s^2 is left to accelerate and
@@ -497,8 +627,9 @@ COPTER_SPEED_MPS = 5.0
 COPTER_MOVING_V_MIN_MPS = 1.0
 
 
-async def wait_hover(fl: Flight, *, steady_s: float = 2.0, max_speed_mps: float = 0.3,
-                     timeout_s: float = 120.0) -> None:
+async def wait_hover(
+    fl: Flight, *, steady_s: float = 2.0, max_speed_mps: float = 0.3, timeout_s: float = 120.0
+) -> None:
     """Until the vehicle has been slower than ``max_speed_mps`` for ``steady_s`` (vehicle time)."""
     tm = fl.tm
     steady: dict[str, float | None] = {"since": None}
@@ -523,8 +654,23 @@ async def _guided_cruise(fl: Flight, speed_mps: float) -> None:
 
     while True:
         msg = mavlink.MAVLink_set_position_target_local_ned_message(
-            fl.tm.time_boot_ms, 1, 1, MAV_FRAME_LOCAL_NED, 0xDC7, 0.0, 0.0, 0.0, speed_mps, 0.0, 0.0, 0.0, 0.0, 0.0,
-            0.0, 0.0)
+            fl.tm.time_boot_ms,
+            1,
+            1,
+            MAV_FRAME_LOCAL_NED,
+            0xDC7,
+            0.0,
+            0.0,
+            0.0,
+            speed_mps,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        )
         fl.gcs.send(msg, peers=fl.sim)
         await asyncio.sleep(fl.wall(0.1))
 
@@ -537,17 +683,33 @@ async def fly_copter(args: Any) -> dict[str, Any]:
     wall0_s = time.monotonic()
     start = getattr(args, "copter_start", "hover")
     fallback = COPTER_LIMITS if start == "hover" else replace(COPTER_LIMITS, v_min_mps=COPTER_MOVING_V_MIN_MPS)
-    summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": "copter", "exit_angle_deg": None,
-                               "speedup": None if lockstep else k, "lockstep": lockstep, "ok": False, "failure": None, "start": start,
-                               "circle": {"centre_ne_m": list(COPTER_CENTRE_NE_M), "radius_m": COPTER_RADIUS_M,
-                                          "speed_mps": COPTER_SPEED_MPS}}
+    summary: dict[str, Any] = {
+        "flavor": args.flavor,
+        "vehicle": "copter",
+        "exit_angle_deg": None,
+        "speedup": None if lockstep else k,
+        "lockstep": lockstep,
+        "ok": False,
+        "failure": None,
+        "start": start,
+        "circle": {"centre_ne_m": list(COPTER_CENTRE_NE_M), "radius_m": COPTER_RADIUS_M, "speed_mps": COPTER_SPEED_MPS},
+    }
     rec_path = args.record or None
     rec = open_recorder(rec_path, connect_addr=getattr(args, "rerun_connect", None))
     try:
-        async with flight(flavor=args.flavor, vehicle="copter", speedup=k, recorder=rec, limits=COPTER_AIRFRAME,
-                          service_limits=fallback, planner=getattr(args, "planner", None),
-                          limits_source="autopilot", autopilot_speed_margin=COPTER_SPEED_MARGIN,
-                          default_speed_mps=COPTER_SPEED_MPS, lockstep=lockstep) as fl:
+        async with flight(
+            flavor=args.flavor,
+            vehicle="copter",
+            speedup=k,
+            recorder=rec,
+            limits=COPTER_AIRFRAME,
+            service_limits=fallback,
+            planner=getattr(args, "planner", None),
+            limits_source="autopilot",
+            autopilot_speed_margin=COPTER_SPEED_MARGIN,
+            default_speed_mps=COPTER_SPEED_MPS,
+            lockstep=lockstep,
+        ) as fl:
             fl.service.keep_setpoints = True
             if getattr(args, "progress", False):
                 fl.progress = asyncio.create_task(report_progress(fl, sys.stderr))
@@ -556,15 +718,24 @@ async def fly_copter(args: Any) -> dict[str, Any]:
                 await fl.gcs.command_ok(1, MAV_CMD_DO_SET_MODE, (1.0, 5.0), peers=fl.sim)
             cruise: asyncio.Task[None] | None = None
             if start == "orbit" and fl.tm.flavor == "px4":  # PX4's own orbit about home: a moving start
-                await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-COPTER_RADIUS_M, COPTER_SPEED_MPS, 0, 0, 0, 0,
-                                                              -COPTER_ALTITUDE_M), frame=MAV_FRAME_LOCAL_NED, x=0, y=0,
-                                        peers=fl.sim)
+                await fl.gcs.command_ok(
+                    1,
+                    MAV_CMD_DO_ORBIT,
+                    (-COPTER_RADIUS_M, COPTER_SPEED_MPS, 0, 0, 0, 0, -COPTER_ALTITUDE_M),
+                    frame=MAV_FRAME_LOCAL_NED,
+                    x=0,
+                    y=0,
+                    peers=fl.sim,
+                )
                 # (PX4 orbits a copter at its own speed: 3 m/s in the simulator whatever param2 asks)
                 await wait_on_circle(fl, (0.0, 0.0), COPTER_RADIUS_M, COPTER_SPEED_MPS, tol_m=5.0, speed_tol_mps=4.0)
             elif start == "orbit":  # ArduCopter has no DO_ORBIT: the ground station flies it north in GUIDED
                 cruise = asyncio.create_task(_guided_cruise(fl, COPTER_SPEED_MPS))
-                await _until(lambda: abs(fl.tm.velocity_ned_mps[0] - COPTER_SPEED_MPS) < 0.2,
-                             fl.wall(60.0) + 10.0, "the vehicle to cruise")
+                await _until(
+                    lambda: abs(fl.tm.velocity_ned_mps[0] - COPTER_SPEED_MPS) < 0.2,
+                    fl.wall(60.0) + 10.0,
+                    "the vehicle to cruise",
+                )
                 await asyncio.sleep(fl.wall(3.0))
             else:
                 await wait_hover(fl)
@@ -576,15 +747,24 @@ async def fly_copter(args: Any) -> dict[str, Any]:
             rec.log_limits(lim)
             p = fl.tm.position_ned_m
             summary["start_ne_m"] = [p[0], p[1]]
-            log.info("hovering at (%.1f, %.1f) %.0f m; limits v_max %.1f m/s, accel %.1f m/s^2 (from the autopilot)",
-                     p[0], p[1], -p[2], lim.v_max_mps, lim.accel_body_x_mps2[1])
+            log.info(
+                "hovering at (%.1f, %.1f) %.0f m; limits v_max %.1f m/s, accel %.1f m/s^2 (from the autopilot)",
+                p[0],
+                p[1],
+                -p[2],
+                lim.v_max_mps,
+                lim.accel_body_x_mps2[1],
+            )
             plans_before = fl.core.plan_index
             result = await request_orbit(fl, COPTER_CENTRE_NE_M, COPTER_RADIUS_M, speed_mps=COPTER_SPEED_MPS)
             if result != 0:
                 raise DemoFailed(f"companion refused the orbit (MAV_RESULT {result}): {fl.core.last_refusal}")
             if cruise is not None:  # the companion's stream takes over from the ground station's
-                await _until(lambda: fl.core.streaming or fl.core.state is ControlState.IDLE, fl.wall(60.0) + 10.0,
-                             "the companion's stream")
+                await _until(
+                    lambda: fl.core.streaming or fl.core.state is ControlState.IDLE,
+                    fl.wall(60.0) + 10.0,
+                    "the companion's stream",
+                )
                 cruise.cancel()
             m = await fly_transfer(fl, laps=args.laps, radius_m=COPTER_RADIUS_M, plans_before=plans_before)
             summary.update(m)
@@ -606,27 +786,47 @@ async def fly(args: Any) -> dict[str, Any]:
         return await fly_copter(args)
     lockstep = args.speedup is None  # (the default: the simulator's time, as fast as lockstep allows)
     k = LOCKSTEP_PACE if lockstep else float(args.speedup)
-    summary: dict[str, Any] = {"flavor": args.flavor, "vehicle": args.vehicle, "exit_angle_deg": args.exit_angle,
-                               "speedup": None if lockstep else k, "lockstep": lockstep, "ok": False,
-                               "failure": None}
+    summary: dict[str, Any] = {
+        "flavor": args.flavor,
+        "vehicle": args.vehicle,
+        "exit_angle_deg": args.exit_angle,
+        "speedup": None if lockstep else k,
+        "lockstep": lockstep,
+        "ok": False,
+        "failure": None,
+    }
     wall0_s = time.monotonic()
     rec_path = args.record or None  # (made absolute by the CLI)
     rec = open_recorder(rec_path, connect_addr=getattr(args, "rerun_connect", None))
     try:
-        async with flight(flavor=args.flavor, vehicle=args.vehicle, speedup=k, recorder=rec,
-                          planner=getattr(args, "planner", None),
-                          limits=plane_airframe(args.vehicle) or DEFAULT_THESIS_LIMITS,
-                          service_limits=DEFAULT_THESIS_LIMITS, lockstep=lockstep) as fl:
+        async with flight(
+            flavor=args.flavor,
+            vehicle=args.vehicle,
+            speedup=k,
+            recorder=rec,
+            planner=getattr(args, "planner", None),
+            limits=plane_airframe(args.vehicle) or DEFAULT_THESIS_LIMITS,
+            service_limits=DEFAULT_THESIS_LIMITS,
+            lockstep=lockstep,
+        ) as fl:
             fl.service.keep_setpoints = True  # the tracking numbers judge the vehicle against them
             if getattr(args, "progress", False):
                 fl.progress = asyncio.create_task(report_progress(fl, sys.stderr))
             rec.log_limits(fl.service.cfg.limits)
             start = thesis_start(args.exit_angle, R_M, SPEED)
             target = TargetCircle(north_m=0.0, east_m=TARGET_EAST_M, radius_m=R_M, direction="either")
-            calib = asyncio.create_task(fl.service.calibrate(
-                Scenario(start=start, circle=target, limits=fl.service.cfg.limits, id="calibration")))
-            rec.log_circle(t_vehicle_s=fl.core.vehicle_time_s(fl.service.now_s()), name="initial",
-                           centre_ne_m=(0.0, 0.0), radius_m=R_M, direction="ccw")
+            calib = asyncio.create_task(
+                fl.service.calibrate(
+                    Scenario(start=start, circle=target, limits=fl.service.cfg.limits, id="calibration")
+                )
+            )
+            rec.log_circle(
+                t_vehicle_s=fl.core.vehicle_time_s(fl.service.now_s()),
+                name="initial",
+                centre_ne_m=(0.0, 0.0),
+                radius_m=R_M,
+                direction="ccw",
+            )
             if args.flavor == "px4" and args.vehicle == "plane":  # the airframe's trim: the thesis' speed
                 await fl.gcs.set_param("FW_AIRSPD_TRIM", SPEED, peers=fl.sim)  # (the service reads it)
             await takeoff(fl)
@@ -643,9 +843,13 @@ async def fly(args: Any) -> dict[str, Any]:
             if getattr(args, "dump", None):
                 import numpy as np
 
-                np.savez(args.dump, track=np.array(list(fl.service.track)), setpoints=np.array(fl.service.setpoint_log),
-                         t_start=fl.core.vehicle_time_s(fl.core.active_plan_start_s),
-                         t_arr=fl.core.vehicle_time_s(fl.core.arrival_s))
+                np.savez(
+                    args.dump,
+                    track=np.array(list(fl.service.track)),
+                    setpoints=np.array(fl.service.setpoint_log),
+                    t_start=fl.core.vehicle_time_s(fl.core.active_plan_start_s),
+                    t_arr=fl.core.vehicle_time_s(fl.core.arrival_s),
+                )
             summary["failure"] = check(m)
             summary["ok"] = summary["failure"] is None
             summary["recording"] = rec_path

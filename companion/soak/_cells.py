@@ -106,13 +106,22 @@ async def fly_cell(cell: Cell, *, log: Callable[[str], None] = lambda text: None
         wait_on_circle,
     )
 
-    row: dict[str, Any] = {"cell": cell.name, "faults": _faults_text(cell), "outcome": "failed",
-                           "completed": False, "safely_held": False, "radius_error_m": None,
-                           "longest_setpoint_gap_s": None, "failsafe": "none", "next_request_ok": False,
-                           "detail": ""}
+    row: dict[str, Any] = {
+        "cell": cell.name,
+        "faults": _faults_text(cell),
+        "outcome": "failed",
+        "completed": False,
+        "safely_held": False,
+        "radius_error_m": None,
+        "longest_setpoint_gap_s": None,
+        "failsafe": "none",
+        "next_request_ok": False,
+        "detail": "",
+    }
     moving = COPTER_LIMITS  # (v_min 0: the next request may start from the hover a failsafe left)
     relays: list[Relay] = []
     async with contextlib.AsyncExitStack() as stack:
+
         async def via(port: int) -> str:
             relay = Relay("udpin:127.0.0.1:0", f"udpout:127.0.0.1:{port}", cell.faults, lockstep=True)
             relay.watch_msgids = frozenset({MSG_SET_POSITION_TARGET_LOCAL_NED})
@@ -121,12 +130,27 @@ async def fly_cell(cell: Cell, *, log: Callable[[str], None] = lambda text: None
             return f"udpout:127.0.0.1:{relay.local_address('a')[1]}"
 
         try:
-            async with flight(flavor="px4", vehicle="copter", speedup=20.0, lockstep=True, via=via,
-                              limits=COPTER_AIRFRAME, service_limits=moving, default_speed_mps=SPEED_MPS) as fl:
+            async with flight(
+                flavor="px4",
+                vehicle="copter",
+                speedup=20.0,
+                lockstep=True,
+                via=via,
+                limits=COPTER_AIRFRAME,
+                service_limits=moving,
+                default_speed_mps=SPEED_MPS,
+            ) as fl:
                 relay, core, svc = relays[0], fl.core, fl.service
                 await takeoff(fl, ALTITUDE_M)
-                await fl.gcs.command_ok(1, MAV_CMD_DO_ORBIT, (-RADIUS_M, SPEED_MPS, 0, 0, 0, 0, -ALTITUDE_M),
-                                        frame=MAV_FRAME_LOCAL_NED, x=0, y=0, peers=fl.sim)
+                await fl.gcs.command_ok(
+                    1,
+                    MAV_CMD_DO_ORBIT,
+                    (-RADIUS_M, SPEED_MPS, 0, 0, 0, 0, -ALTITUDE_M),
+                    frame=MAV_FRAME_LOCAL_NED,
+                    x=0,
+                    y=0,
+                    peers=fl.sim,
+                )
                 await _vehicle_wait(fl, 20.0)  # PX4's own orbit flies at the speed it can (3 m/s here)
                 v = fl.tm.velocity_ned_mps
                 await wait_on_circle(fl, (0.0, 0.0), RADIUS_M, max(1.0, math.hypot(v[0], v[1])), tol_m=3.0)
@@ -158,19 +182,29 @@ async def fly_cell(cell: Cell, *, log: Callable[[str], None] = lambda text: None
                     await _vehicle_wait(fl, 3.0)  # let the autopilot's own failsafe act and say so
                     mode = fl.tm.mode
                     row["vehicle_mode"] = mode
-                    row["safely_held"] = (core.state is ControlState.IDLE and mode in HOLD_MODES
-                                          and -fl.tm.position_ned_m[2] > 5.0)
+                    row["safely_held"] = (
+                        core.state is ControlState.IDLE and mode in HOLD_MODES and -fl.tm.position_ned_m[2] > 5.0
+                    )
                 # the next request, once the link is back: onto the circle about home
                 with contextlib.suppress(DemoFailed):
-                    await _until(lambda: core.vehicle.position_age_s(svc.now_s()) < 0.25 and
-                                 core.vehicle.heartbeat_age_s(svc.now_s()) < 1.5, 60.0, "the link back")
+                    await _until(
+                        lambda: (
+                            core.vehicle.position_age_s(svc.now_s()) < 0.25
+                            and core.vehicle.heartbeat_age_s(svc.now_s()) < 1.5
+                        ),
+                        60.0,
+                        "the link back",
+                    )
                 await _vehicle_wait(fl, 2.0)
                 plans_before = core.plan_index
                 result = await request_orbit(fl, (0.0, 0.0), RADIUS_M, direction="either", speed_mps=SPEED_MPS)
                 if result == 0:
                     with contextlib.suppress(DemoFailed):
-                        await _until(lambda: core.plan_index > plans_before and core.state is ControlState.ACTIVE,
-                                     120.0, "control again")
+                        await _until(
+                            lambda: core.plan_index > plans_before and core.state is ControlState.ACTIVE,
+                            120.0,
+                            "control again",
+                        )
                     row["next_request_ok"] = core.state is ControlState.ACTIVE and core.plan_index > plans_before
                 if not row["next_request_ok"]:
                     row["detail"] += f"; next request: MAV_RESULT {result}, {last_error(svc)}"
@@ -184,8 +218,11 @@ async def fly_cell(cell: Cell, *, log: Callable[[str], None] = lambda text: None
 
 
 def _failsafe(svc: Any, core: Any) -> str:
-    said = [e.text for e in svc.events if (e.kind == "failsafe" or (e.kind == "link" and "stale" in e.text))
-            and e.level in ("warn", "error")]
+    said = [
+        e.text
+        for e in svc.events
+        if (e.kind == "failsafe" or (e.kind == "link" and "stale" in e.text)) and e.level in ("warn", "error")
+    ]
     if said:
         return said[-1]
     if core.stats.link_losses:
@@ -200,10 +237,15 @@ def _lane_counts(stats: Any) -> dict[str, int]:
 
 def _faults_text(cell: Cell) -> str:
     f = cell.faults
-    parts = [f"loss {f.loss_p:g}" if f.loss_p else "", f"delay {f.delay_ms:g} ms" if f.delay_ms else "",
-             f"jitter {f.jitter_ms:g} ms" if f.jitter_ms else "", f"dup {f.dup_p:g}" if f.dup_p else "",
-             f"reorder {f.reorder_p:g}" if f.reorder_p else "", f"corrupt {f.corrupt_p:g}" if f.corrupt_p else "",
-             f"outage {cell.outage_s:g} s at +{cell.outage_after_s:g} s" if cell.outage_after_s is not None else ""]
+    parts = [
+        f"loss {f.loss_p:g}" if f.loss_p else "",
+        f"delay {f.delay_ms:g} ms" if f.delay_ms else "",
+        f"jitter {f.jitter_ms:g} ms" if f.jitter_ms else "",
+        f"dup {f.dup_p:g}" if f.dup_p else "",
+        f"reorder {f.reorder_p:g}" if f.reorder_p else "",
+        f"corrupt {f.corrupt_p:g}" if f.corrupt_p else "",
+        f"outage {cell.outage_s:g} s at +{cell.outage_after_s:g} s" if cell.outage_after_s is not None else "",
+    ]
     return ", ".join(p for p in parts if p) or "none"
 
 

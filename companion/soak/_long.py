@@ -52,7 +52,9 @@ def _flat(values: list[float], tol_rel: float = 0.1, tol_abs: float = 0.0) -> bo
     return b <= a * (1 + tol_rel) + tol_abs
 
 
-async def long_soak(duration_s: float, out_dir: str, *, log: Callable[[str], None] = lambda text: None) -> dict[str, Any]:
+async def long_soak(
+    duration_s: float, out_dir: str, *, log: Callable[[str], None] = lambda text: None
+) -> dict[str, Any]:
     from companion.service import ControlState
     from companion.service.demo import (
         COPTER_AIRFRAME,
@@ -70,9 +72,17 @@ async def long_soak(duration_s: float, out_dir: str, *, log: Callable[[str], Non
     result: dict[str, Any] = {"duration_s": duration_s, "ok": False, "failure": None}
     wall0 = time.monotonic()
     try:
-        async with flight(flavor="px4", vehicle="copter", speedup=20.0, lockstep=True, limits=COPTER_AIRFRAME,
-                          service_limits=moving, default_speed_mps=SPEED_MPS, replan_period_s=10.0,
-                          centre_moved_m=10.0) as fl:
+        async with flight(
+            flavor="px4",
+            vehicle="copter",
+            speedup=20.0,
+            lockstep=True,
+            limits=COPTER_AIRFRAME,
+            service_limits=moving,
+            default_speed_mps=SPEED_MPS,
+            replan_period_s=10.0,
+            centre_moved_m=10.0,
+        ) as fl:
             svc, core = fl.service, fl.core
             await takeoff(fl, ALTITUDE_M)
             n, e, vn, ve = _target_ne(0.0)
@@ -88,14 +98,24 @@ async def long_soak(duration_s: float, out_dir: str, *, log: Callable[[str], Non
                 n, e, vn, ve = _target_ne(t)
                 fl.gcs.follow_target(n, e, vn, ve, timestamp_ms=int(svc.now_s() * 1000), peers=fl.comp)
                 if svc.now_s() >= next_sample:
-                    samples.append({"t_s": t, "rss_kib": _rss_kib(), "sim_rss_kib": _rss_kib(fl.proc.pid),
-                                    "tasks": len(asyncio.all_tasks()), "fds": len(os.listdir("/proc/self/fd")),
-                                    "plans": core.plan_index, "state": core.state.value})
+                    samples.append(
+                        {
+                            "t_s": t,
+                            "rss_kib": _rss_kib(),
+                            "sim_rss_kib": _rss_kib(fl.proc.pid),
+                            "tasks": len(asyncio.all_tasks()),
+                            "fds": len(os.listdir("/proc/self/fd")),
+                            "plans": core.plan_index,
+                            "state": core.state.value,
+                        }
+                    )
                     next_sample += SAMPLE_EVERY_S
                 if svc.now_s() >= next_progress:
                     s = samples[-1]
-                    log(f"t {t:.0f}/{duration_s:.0f} s: rss {s['rss_kib']} KiB, tasks {s['tasks']}, fds {s['fds']}, "
-                        f"plans {core.plan_index}, {core.state.value}")
+                    log(
+                        f"t {t:.0f}/{duration_s:.0f} s: rss {s['rss_kib']} KiB, tasks {s['tasks']}, fds {s['fds']}, "
+                        f"plans {core.plan_index}, {core.state.value}"
+                    )
                     next_progress += 60.0
                 if core.state is not ControlState.ACTIVE:
                     raise DemoFailed(f"control lost at t {t:.0f} s: {[x.text for x in svc.events[-3:]]}")
@@ -106,8 +126,10 @@ async def long_soak(duration_s: float, out_dir: str, *, log: Callable[[str], Non
         result["failure"] = f"{type(exc).__name__}: {exc}"
     result["wall_s"] = time.monotonic() - wall0
     result["samples"] = samples
-    flat = {k: _flat([s[k] for s in samples], *((0.1, 0.0) if "rss" in k else (0.0, 2.0)))
-            for k in ("rss_kib", "sim_rss_kib", "tasks", "fds")}
+    flat = {
+        k: _flat([s[k] for s in samples], *((0.1, 0.0) if "rss" in k else (0.0, 2.0)))
+        for k in ("rss_kib", "sim_rss_kib", "tasks", "fds")
+    }
     result["flat"] = flat
     result["ok"] = result["failure"] is None and not result.get("n_errors") and all(flat.values())
     first, last = (samples[0], samples[-1]) if samples else ({}, {})
@@ -117,7 +139,8 @@ async def long_soak(duration_s: float, out_dir: str, *, log: Callable[[str], Non
         f"rss {first.get('rss_kib')} -> {last.get('rss_kib')} KiB, tasks {first.get('tasks')} -> {last.get('tasks')}, "
         f"fds {first.get('fds')} -> {last.get('fds')}, simulator rss {first.get('sim_rss_kib')} -> "
         f"{last.get('sim_rss_kib')} KiB; flat: {all(flat.values())}"
-        + (f"; FAILED: {result['failure']}" if result["failure"] else ""))
+        + (f"; FAILED: {result['failure']}" if result["failure"] else "")
+    )
     await asyncio.to_thread(_write, Path(out_dir), result)
     return result
 
@@ -125,5 +148,3 @@ async def long_soak(duration_s: float, out_dir: str, *, log: Callable[[str], Non
 def _write(out: Path, result: dict[str, Any]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "soak-long.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
-
-

@@ -15,14 +15,18 @@ def _num(x: Any, fmt: str) -> str:
 
 def markdown_table(rows: list[dict[str, Any]]) -> str:
     """One line per cell: outcome, radius error, longest setpoint gap at the vehicle, failsafe, next request."""
-    head = ("| cell | outcome | radius error (m) | flown vs plan (%) | longest setpoint gap at the vehicle (s) "
-            "| failsafe | next request |\n|---|---|---|---|---|---|---|\n")
+    head = (
+        "| cell | outcome | radius error (m) | flown vs plan (%) | longest setpoint gap at the vehicle (s) "
+        "| failsafe | next request |\n|---|---|---|---|---|---|---|\n"
+    )
     lines = []
     for r in rows:
         fs = str(r.get("failsafe") or "none").replace("|", "/")
-        lines.append(f"| {r['cell']} | {r['outcome']} | {_num(r.get('radius_error_m'), '.2f')} | "
-                     f"{_num(r.get('length_error_pct'), '+.1f')} | {_num(r.get('longest_setpoint_gap_s'), '.2f')} | "
-                     f"{fs} | {'ok' if r.get('next_request_ok') else 'FAILED'} |")
+        lines.append(
+            f"| {r['cell']} | {r['outcome']} | {_num(r.get('radius_error_m'), '.2f')} | "
+            f"{_num(r.get('length_error_pct'), '+.1f')} | {_num(r.get('longest_setpoint_gap_s'), '.2f')} | "
+            f"{fs} | {'ok' if r.get('next_request_ok') else 'FAILED'} |"
+        )
     return head + "\n".join(lines) + "\n"
 
 

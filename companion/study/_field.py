@@ -68,7 +68,9 @@ class UrbanField:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "pieces", convex_pieces([b.footprint_ne for b in self.buildings], [b.height_m for b in self.buildings])
+            self,
+            "pieces",
+            convex_pieces([b.footprint_ne for b in self.buildings], [b.height_m for b in self.buildings]),
         )
 
     def inside_building(self, points_ne: NDArray[np.float64], clearance_m: float = 0.0) -> NDArray[np.bool_]:

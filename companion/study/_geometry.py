@@ -206,6 +206,8 @@ def horizontal_distance_m(a_ne: FloatArray, b_ne: FloatArray) -> FloatArray:
     return np.asarray(np.hypot(d[..., 0], d[..., 1]), dtype=np.float64)
 
 
-def camera_sees(horizontal_m: FloatArray | float, height_above_m: FloatArray | float, half_angle_rad: float) -> NDArray[np.bool_]:
+def camera_sees(
+    horizontal_m: FloatArray | float, height_above_m: FloatArray | float, half_angle_rad: float
+) -> NDArray[np.bool_]:
     """Whether a ground point this far horizontally from the UAV is inside a nadir camera's cone."""
     return np.asarray(horizontal_m) <= np.asarray(height_above_m) * math.tan(half_angle_rad)

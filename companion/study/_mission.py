@@ -125,7 +125,9 @@ def draw_run(config: MissionConfig, seed: int, run_index: int, fld: UrbanField |
     ss_field, ss_target, ss_circle, ss_start = np.random.SeedSequence([seed, run_index]).spawn(4)
     if fld is None:
         fld = generate_field(np.random.default_rng(ss_field), config.city)
-    target = walk_target(np.random.default_rng(ss_target), fld, config.walk, config.duration_s, config.visibility_period_s)
+    target = walk_target(
+        np.random.default_rng(ss_target), fld, config.walk, config.duration_s, config.visibility_period_s
+    )
     n_updates = math.ceil(config.duration_s / config.update_period_s - 1e-9)
     times = tuple(k * config.update_period_s for k in range(n_updates))
     rng_c = np.random.default_rng(ss_circle)
@@ -134,9 +136,17 @@ def draw_run(config: MissionConfig, seed: int, run_index: int, fld: UrbanField |
     for t in times:
         k = round(t / config.visibility_period_s)
         circles.append(
-            choose_circle(rng_c, fld, target.pos_ne[k], reach, config=config.circle, limits=config.limits,
-                          uav_alt_m=config.uav_alt_m, target_alt_m=config.target_alt_m,
-                          camera_half_angle_rad=config.camera_half_angle_rad)
+            choose_circle(
+                rng_c,
+                fld,
+                target.pos_ne[k],
+                reach,
+                config=config.circle,
+                limits=config.limits,
+                uav_alt_m=config.uav_alt_m,
+                target_alt_m=config.target_alt_m,
+                camera_half_angle_rad=config.camera_half_angle_rad,
+            )
         )
     rng_s = np.random.default_rng(ss_start)
     d = rng_s.uniform(*config.start_distance_m)
@@ -150,8 +160,15 @@ def draw_run(config: MissionConfig, seed: int, run_index: int, fld: UrbanField |
 class _Reference:
     """What the vehicle follows: a plan's samples from ``t0_s``, then (or without a plan) its circle."""
 
-    def __init__(self, t0_s: float, plan: Plan | None, centre_ne: NDArray[np.float64] | None, radius_m: float,
-                 direction: str, speed_mps: float) -> None:
+    def __init__(
+        self,
+        t0_s: float,
+        plan: Plan | None,
+        centre_ne: NDArray[np.float64] | None,
+        radius_m: float,
+        direction: str,
+        speed_mps: float,
+    ) -> None:
         self.t0_s = t0_s
         self.samples = plan.samples if plan is not None else None
         self.centre = centre_ne
@@ -159,7 +176,9 @@ class _Reference:
         self.sign = 1.0 if direction == "cw" else -1.0
         self.speed = speed_mps
 
-    def at(self, t_s: float, p: NDArray[np.float64], v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def at(
+        self, t_s: float, p: NDArray[np.float64], v: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Reference position, velocity and acceleration (NED) at time ``t_s`` for a vehicle at ``p``."""
         s = self.samples
         tau = t_s - self.t0_s
@@ -210,11 +229,17 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
             k = round(t / config.visibility_period_s)
             tp, tv = draws.target.pos_ne[k], draws.target.vel_ne[k]
             sc = Scenario(
-                start=StartState(north_m=float(p[0]), east_m=float(p[1]), v_north_mps=float(v[0]), v_east_mps=float(v[1])),
-                circle=TargetCircle(north_m=float(circle.centre_ne[0]), east_m=float(circle.centre_ne[1]), radius_m=circle.radius_m),
+                start=StartState(
+                    north_m=float(p[0]), east_m=float(p[1]), v_north_mps=float(v[0]), v_east_mps=float(v[1])
+                ),
+                circle=TargetCircle(
+                    north_m=float(circle.centre_ne[0]), east_m=float(circle.centre_ne[1]), radius_m=circle.radius_m
+                ),
                 limits=lim,
                 cost=method,  # type: ignore[arg-type]
-                target=MovingTarget(north_m=float(tp[0]), east_m=float(tp[1]), v_north_mps=float(tv[0]), v_east_mps=float(tv[1])),
+                target=MovingTarget(
+                    north_m=float(tp[0]), east_m=float(tp[1]), v_north_mps=float(tv[0]), v_east_mps=float(tv[1])
+                ),
                 id=f"t{t:.0f}",
             )
             plan = plan_transfer(sc)
@@ -259,7 +284,9 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
     )
 
 
-def run_pair(config: MissionConfig, seed: int, run_index: int, *, fld: UrbanField | None = None, trace: bool = False) -> PairResult:
+def run_pair(
+    config: MissionConfig, seed: int, run_index: int, *, fld: UrbanField | None = None, trace: bool = False
+) -> PairResult:
     """Both methods on run ``run_index``'s draws (paired; see the module header)."""
     draws = draw_run(config, seed, run_index, fld)
     results = {m: fly_mission(config, draws, m, trace=trace) for m in METHODS}

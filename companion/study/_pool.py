@@ -72,7 +72,9 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
     try:
         from distributed import Client
     except ImportError:
-        raise ConfigError("--scheduler", "needs the 'distributed' package: pip install 'companion-guidance[study]'") from None
+        raise ConfigError(
+            "--scheduler", "needs the 'distributed' package: pip install 'companion-guidance[study]'"
+        ) from None
     try:
         client = Client(scheduler, timeout="10s", set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:

@@ -48,7 +48,12 @@ def read_solve_times(path: Path) -> dict[str, list[float]]:
 
 def solve_time_percentiles(times: dict[str, list[float]]) -> dict[str, dict[str, float]]:
     return {
-        kind: {"n": len(v), **{f"p{q}": float(np.percentile(v, q)) for q in PERCENTILES}, "max": float(max(v)), "mean": float(np.mean(v))}
+        kind: {
+            "n": len(v),
+            **{f"p{q}": float(np.percentile(v, q)) for q in PERCENTILES},
+            "max": float(max(v)),
+            "mean": float(np.mean(v)),
+        }
         for kind, v in sorted(times.items())
         if v
     }
@@ -81,24 +86,54 @@ def _markdown(s: dict[str, Any], meta: dict[str, Any], pct: dict[str, dict[str, 
             f"| {_fmt(t['mean'])} [{_fmt(t['ci95_lo'])}, {_fmt(t['ci95_hi'])}] "
             f"| {_fmt(a['share'])} ({a['runs']}) [{_fmt(a['ci95_lo'])}, {_fmt(a['ci95_hi'])}] | {r['plans']} | {r['failed_plans']} |"
         )
-    lines += ["", "Paired difference, switching minus distance (per run, then averaged):", "",
-              "| index | mean difference [95 % CI] | paired t-test p | Wilcoxon signed-rank p | runs that differ |", "|---|---|---|---|---:|"]
+    lines += [
+        "",
+        "Paired difference, switching minus distance (per run, then averaged):",
+        "",
+        "| index | mean difference [95 % CI] | paired t-test p | Wilcoxon signed-rank p | runs that differ |",
+        "|---|---|---|---|---:|",
+    ]
     for idx, p in s["paired"].items():
         d = p["difference"]
-        lines.append(f"| {idx} | {100 * d['mean']:+.2f} pp [{100 * d['ci95_lo']:+.2f}, {100 * d['ci95_hi']:+.2f}] | {_p(p['t_p'])} | {_p(p['wilcoxon_p'])} | {p['n_nonzero']} |")
-    lines += ["", "Switching branches (cost each of the switching method's plans was solved with, eq. 5.13):", "",
-              "| branch | plans | share | runs where it fired |", "|---|---:|---:|---:|"]
+        lines.append(
+            f"| {idx} | {100 * d['mean']:+.2f} pp [{100 * d['ci95_lo']:+.2f}, {100 * d['ci95_hi']:+.2f}] | {_p(p['t_p'])} | {_p(p['wilcoxon_p'])} | {p['n_nonzero']} |"
+        )
+    lines += [
+        "",
+        "Switching branches (cost each of the switching method's plans was solved with, eq. 5.13):",
+        "",
+        "| branch | plans | share | runs where it fired |",
+        "|---|---:|---:|---:|",
+    ]
     for k, b in s["branches"].items():
         lines.append(f"| {k} | {b['plans']} | {_fmt(b['share'])} | {b['runs_with_it']} |")
     if pct:
-        lines += ["", "Solve times per cost (ms, wall clock):", "", "| cost | n | p50 | p90 | p95 | p99 | max |", "|---|---:|---:|---:|---:|---:|---:|"]
+        lines += [
+            "",
+            "Solve times per cost (ms, wall clock):",
+            "",
+            "| cost | n | p50 | p90 | p95 | p99 | max |",
+            "|---|---:|---:|---:|---:|---:|---:|",
+        ]
         for k, v in pct.items():
-            lines.append(f"| {k} | {v['n']} | {v['p50']:.0f} | {v['p90']:.0f} | {v['p95']:.0f} | {v['p99']:.0f} | {v['max']:.0f} |")
-    lines += ["", "Figures: `fig5_5_indices.png`, `fig5_6_hist_distance.png`, `fig5_7_hist_switching.png`, `example_run.png`, `solve_times.png`.", ""]
+            lines.append(
+                f"| {k} | {v['n']} | {v['p50']:.0f} | {v['p90']:.0f} | {v['p95']:.0f} | {v['p99']:.0f} | {v['max']:.0f} |"
+            )
+    lines += [
+        "",
+        "Figures: `fig5_5_indices.png`, `fig5_6_hist_distance.png`, `fig5_7_hist_switching.png`, `example_run.png`, `solve_times.png`.",
+        "",
+    ]
     return "\n".join(lines)
 
 
-def _figures(out: Path, cols: dict[str, NDArray[np.float64]], s: dict[str, Any], pct: dict[str, dict[str, float]], example: PairResult | None) -> None:
+def _figures(
+    out: Path,
+    cols: dict[str, NDArray[np.float64]],
+    s: dict[str, Any],
+    pct: dict[str, dict[str, float]],
+    example: PairResult | None,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -108,8 +143,10 @@ def _figures(out: Path, cols: dict[str, NDArray[np.float64]], s: dict[str, Any],
     width = 0.38
     for j, m in enumerate(METHODS):
         means = [s["methods"][m][i]["mean"] for i in ("rho_uav", "rho_target")]
-        err = [[means[k] - s["methods"][m][i]["ci95_lo"] for k, i in enumerate(("rho_uav", "rho_target"))],
-               [s["methods"][m][i]["ci95_hi"] - means[k] for k, i in enumerate(("rho_uav", "rho_target"))]]
+        err = [
+            [means[k] - s["methods"][m][i]["ci95_lo"] for k, i in enumerate(("rho_uav", "rho_target"))],
+            [s["methods"][m][i]["ci95_hi"] - means[k] for k, i in enumerate(("rho_uav", "rho_target"))],
+        ]
         ax.bar(np.arange(2) + (j - 0.5) * width, means, width, yerr=err, capsize=4, label=LABEL[m])
     ax.set_xticks(range(2), ["$\\rho_{vis}^{UAV}$ (UAV sees target)", "$\\rho_{vis}^{target}$ (target sees UAV)"])
     ax.set_ylabel("mean over runs (95 % CI)")
@@ -120,9 +157,17 @@ def _figures(out: Path, cols: dict[str, NDArray[np.float64]], s: dict[str, Any],
     fig.savefig(out / "fig5_5_indices.png", dpi=110)
     plt.close(fig)
 
-    for m, name, num in (("distance", "fig5_6_hist_distance.png", "5.6"), ("switching", "fig5_7_hist_switching.png", "5.7")):
+    for m, name, num in (
+        ("distance", "fig5_6_hist_distance.png", "5.6"),
+        ("switching", "fig5_7_hist_switching.png", "5.7"),
+    ):
         fig, ax = plt.subplots(figsize=(6.0, 3.8))
-        ax.hist(cols[f"{m}_rho_uav"], bins=[k / 20 for k in range(21)], color="C0" if m == "distance" else "C1", edgecolor="k")
+        ax.hist(
+            cols[f"{m}_rho_uav"],
+            bins=[k / 20 for k in range(21)],
+            color="C0" if m == "distance" else "C1",
+            edgecolor="k",
+        )
         ax.axvline(THRESHOLD, color="k", ls="--")
         a = s["methods"][m]["share_rho_uav_above_60pct"]
         ax.set_title(f"Fig. {num} equivalent: $\\rho_{{vis}}^{{UAV}}$, {m} ({a['runs']} of {s['runs']} runs > 60 %)")
@@ -136,7 +181,12 @@ def _figures(out: Path, cols: dict[str, NDArray[np.float64]], s: dict[str, Any],
         fig, ax = plt.subplots(figsize=(6.0, 3.8))
         keys = [*(f"p{q}" for q in PERCENTILES), "max"]
         for j, (kind, v) in enumerate(pct.items()):
-            ax.bar(np.arange(len(keys)) + (j - (len(pct) - 1) / 2) * 0.25, [v[k] for k in keys], 0.25, label=f"{kind} (n={v['n']})")
+            ax.bar(
+                np.arange(len(keys)) + (j - (len(pct) - 1) / 2) * 0.25,
+                [v[k] for k in keys],
+                0.25,
+                label=f"{kind} (n={v['n']})",
+            )
         ax.set_xticks(range(len(keys)), keys)
         ax.set_yscale("log")
         ax.set_ylabel("solve time (ms)")
@@ -161,7 +211,9 @@ def _example_figure(path: Path, ex: PairResult, plt: Any) -> None:
     for ax, m in zip(axes, METHODS, strict=True):
         r = ex.results[m]
         for b in draws.city.buildings:  # plot x = east, y = north (a map)
-            ax.add_patch(Polygon(b.footprint_ne[:, ::-1], closed=True, color=plt.cm.Greys(0.25 + 0.6 * b.height_m / hmax), lw=0))
+            ax.add_patch(
+                Polygon(b.footprint_ne[:, ::-1], closed=True, color=plt.cm.Greys(0.25 + 0.6 * b.height_m / hmax), lw=0)
+            )
         for c in draws.circles:
             ax.add_patch(Circle((c.centre_ne[1], c.centre_ne[0]), c.radius_m, fill=False, ls=":", color="C2", lw=0.8))
         tp = draws.target.pos_ne
@@ -174,12 +226,17 @@ def _example_figure(path: Path, ex: PairResult, plt: Any) -> None:
                     u, t = r.path_ne[(k + 1) * steps], tp[min(k + 1, len(tp) - 1)]
                     ax.plot([u[1], t[1]], [u[0], t[0]], color="g" if seen else "m", lw=0.4, alpha=0.5)
         costs = ", ".join(f"{r.cost_kinds.count(k)} {k}" for k in ("distance", "time", "speed") if k in r.cost_kinds)
-        ax.set_title(f"{m}: rho_UAV {100 * r.rho_uav:.0f} %, rho_target {100 * r.rho_target:.0f} %\nplans: {costs}", fontsize=9)
+        ax.set_title(
+            f"{m}: rho_UAV {100 * r.rho_uav:.0f} %, rho_target {100 * r.rho_target:.0f} %\nplans: {costs}", fontsize=9
+        )
         ax.set_aspect("equal")
         ax.set_xlabel("east (m)")
         ax.legend(loc="lower left", fontsize=7)
     axes[0].set_ylabel("north (m)")
-    fig.suptitle(f"Run {ex.run_index}: buildings (darker = taller), circles (dotted), lines of sight each second (green seen, magenta not)", fontsize=9)
+    fig.suptitle(
+        f"Run {ex.run_index}: buildings (darker = taller), circles (dotted), lines of sight each second (green seen, magenta not)",
+        fontsize=9,
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)

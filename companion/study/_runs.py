@@ -47,7 +47,9 @@ def run_job(config: MissionConfig, seed: int, run_index: int, fld: UrbanField | 
     timing = "".join(
         f"{run_index},{m},{k},{kind},{status},{ms:.2f}\n"
         for m in METHODS
-        for k, (kind, status, ms) in enumerate(zip(pair.results[m].cost_kinds, pair.results[m].statuses, pair.results[m].solve_ms, strict=True))
+        for k, (kind, status, ms) in enumerate(
+            zip(pair.results[m].cost_kinds, pair.results[m].statuses, pair.results[m].solve_ms, strict=True)
+        )
     )
     return run_index, row, timing
 

@@ -76,7 +76,12 @@ def summarise(columns: dict[str, NDArray[np.float64]]) -> dict[str, Any]:
         lo, hi = _wilson(above, n)
         out["methods"][m] = {
             **{idx: _mean_ci(columns[f"{m}_{idx}"]) for idx in INDICES},
-            "share_rho_uav_above_60pct": {"share": above / n if n else math.nan, "runs": above, "ci95_lo": lo, "ci95_hi": hi},
+            "share_rho_uav_above_60pct": {
+                "share": above / n if n else math.nan,
+                "runs": above,
+                "ci95_lo": lo,
+                "ci95_hi": hi,
+            },
             "plans": int(columns[f"{m}_plans"].sum()),
             "failed_plans": int(columns[f"{m}_failed"].sum()),
             "circle_err_m": _mean_ci(columns[f"{m}_circle_err_m"]),
@@ -86,6 +91,9 @@ def summarise(columns: dict[str, NDArray[np.float64]]) -> dict[str, Any]:
     total = sum(int(columns[f"switching_n_{k}"].sum()) for k in KINDS)
     for k in KINDS:
         c = int(columns[f"switching_n_{k}"].sum())
-        out["branches"][k] = {"plans": c, "share": c / total if total else math.nan,
-                              "runs_with_it": int(np.count_nonzero(columns[f"switching_n_{k}"]))}
+        out["branches"][k] = {
+            "plans": c,
+            "share": c / total if total else math.nan,
+            "runs_with_it": int(np.count_nonzero(columns[f"switching_n_{k}"])),
+        }
     return out

@@ -71,7 +71,9 @@ def _street_walk(rng: np.random.Generator, walk: TargetWalk, pitch_m: float, n: 
     return TargetPath(np.arange(n + 1, dtype=float) * dt_s, ps, vs)
 
 
-def _free_walk(rng: np.random.Generator, walk: TargetWalk, fld: UrbanField, start_ne: NDArray[np.float64], n: int, dt_s: float) -> TargetPath:
+def _free_walk(
+    rng: np.random.Generator, walk: TargetWalk, fld: UrbanField, start_ne: NDArray[np.float64], n: int, dt_s: float
+) -> TargetPath:
     lo, hi = walk.speed_range_mps
     pos = np.asarray(start_ne, dtype=float).copy()
     heading = float(rng.uniform(-math.pi, math.pi))
@@ -98,7 +100,11 @@ def _free_walk(rng: np.random.Generator, walk: TargetWalk, fld: UrbanField, star
 
 
 def walk_target(
-    rng: np.random.Generator, fld: UrbanField, walk: TargetWalk, duration_s: float, dt_s: float = 1.0,
+    rng: np.random.Generator,
+    fld: UrbanField,
+    walk: TargetWalk,
+    duration_s: float,
+    dt_s: float = 1.0,
     start_ne: NDArray[np.float64] | None = None,
 ) -> TargetPath:
     """The target's path over ``[0, duration_s]`` (see the module header)."""

@@ -47,9 +47,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="drop everything from START_S for LEN_S seconds after start (repeatable)",
     )
     parser.add_argument("--seed", metavar="S", default="0", help="random seed (integer, default 0)")
-    parser.add_argument("--lockstep", action="store_true",
-                        help="a lockstep simulator on one side: delays and outages in simulation time; its ticks and "
-                             "acks pass untouched")
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="a lockstep simulator on one side: delays and outages in simulation time; its ticks and "
+        "acks pass untouched",
+    )
 
 
 def _number(flag: str, text: str) -> float:

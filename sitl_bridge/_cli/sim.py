@@ -25,26 +25,46 @@ _LIMIT_KEYS = ("v_min_mps", "v_max_mps", "accel_body_x_mps2", "accel_body_y_mps2
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4", help="autopilot to imitate")
     parser.add_argument("--vehicle", choices=("plane", "copter"), default="plane", help="vehicle kind")
-    parser.add_argument("--endpoint", action="append", default=[], metavar="udpout:HOST:PORT|udpin:HOST:PORT",
-                        help="MAVLink endpoint (repeatable); default udpout:127.0.0.1:14540")
+    parser.add_argument(
+        "--endpoint",
+        action="append",
+        default=[],
+        metavar="udpout:HOST:PORT|udpin:HOST:PORT",
+        help="MAVLink endpoint (repeatable); default udpout:127.0.0.1:14540",
+    )
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT", help="home, degrees and metres AMSL")
     parser.add_argument("--limits", default=None, metavar="FILE.json", help="VehicleLimits as a JSON object")
     parser.add_argument("--wind", default=None, metavar="N,E", help="constant wind, m/s, local NED")
     parser.add_argument("--gust-std", type=float, default=0.0, metavar="MPS", help="gust standard deviation")
-    parser.add_argument("--position-noise", type=float, default=0.0, metavar="M",
-                        help="standard deviation of the reported position")
+    parser.add_argument(
+        "--position-noise", type=float, default=0.0, metavar="M", help="standard deviation of the reported position"
+    )
     parser.add_argument("--speedup", type=float, default=1.0, metavar="K", help="run K times faster than real time")
     parser.add_argument("--seed", type=int, default=0, help="seed for wind gusts and sensor noise")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
-    parser.add_argument("--signing-key-file", default=None, metavar="FILE",
-                        help="MAVLink 2 signing key (64 hex characters, mode 0600): sign everything sent")
-    parser.add_argument("--require-signing", action="store_true",
-                        help="with --signing-key-file: refuse unsigned input, as an autopilot set up for signing")
-    parser.add_argument("--response", choices=("autopilot", "ideal"), default="autopilot",
-                        help="autopilot: the flavour's own position control (default); ideal: a perfect tracker")
-    parser.add_argument("--lockstep", action="store_true",
-                        help="be the time master: time moves only when every lockstep follower (the companion in a "
-                             "simulated flight) has caught up; --speedup K is the pace once they have left")
+    parser.add_argument(
+        "--signing-key-file",
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing key (64 hex characters, mode 0600): sign everything sent",
+    )
+    parser.add_argument(
+        "--require-signing",
+        action="store_true",
+        help="with --signing-key-file: refuse unsigned input, as an autopilot set up for signing",
+    )
+    parser.add_argument(
+        "--response",
+        choices=("autopilot", "ideal"),
+        default="autopilot",
+        help="autopilot: the flavour's own position control (default); ideal: a perfect tracker",
+    )
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="be the time master: time moves only when every lockstep follower (the companion in a "
+        "simulated flight) has caught up; --speedup K is the pace once they have left",
+    )
 
 
 def _floats(text: str, n: int, field: str, what: str) -> tuple[float, ...]:
@@ -102,18 +122,24 @@ def build(args: argparse.Namespace) -> Simulator:
     wind_n, wind_e = _floats(args.wind, 2, "wind", "N,E in m/s") if args.wind is not None else (0.0, 0.0)
     limits = load_limits(args.limits) if args.limits is not None else default_limits(args.vehicle)
     vcfg = VehicleConfig(
-        kind=args.vehicle, limits=limits, wind=WindModel(north_mps=wind_n, east_mps=wind_e, gust_std_mps=args.gust_std),
+        kind=args.vehicle,
+        limits=limits,
+        wind=WindModel(north_mps=wind_n, east_mps=wind_e, gust_std_mps=args.gust_std),
         position_noise_std_m=args.position_noise,
     )
-    config = AutopilotConfig(flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed,
-                             response=args.response)
+    config = AutopilotConfig(
+        flavor=args.flavor, vehicle=vcfg, home=home, system_id=args.sysid, seed=args.seed, response=args.response
+    )
     signing = None
     if args.signing_key_file is not None:
         from companion.service._signing import load_key
         from sitl_bridge.protocol import SimSigning
 
-        signing = SimSigning(load_key(args.signing_key_file, field="--signing-key-file"), flavor=args.flavor,
-                             require=args.require_signing)
+        signing = SimSigning(
+            load_key(args.signing_key_file, field="--signing-key-file"),
+            flavor=args.flavor,
+            require=args.require_signing,
+        )
     elif args.require_signing:
         raise ConfigError("--require-signing", "needs --signing-key-file")
     if getattr(args, "lockstep", False):
@@ -138,21 +164,30 @@ async def _serve(args: argparse.Namespace) -> int:
         for ep, port in zip(sim.endpoints, sim.bound_ports, strict=True)
     )
     local = ",".join(str(p) for p in sim.bound_ports)
-    print(f"sitl-bridge: ready flavor={args.flavor} vehicle={args.vehicle} endpoints={shown} local_ports={local} "
-          f"speedup={args.speedup:g} sysid={args.sysid}"
-          + (" lockstep=1" if args.lockstep else "")
-          + (f" signing={'required' if args.require_signing else 'on'}" if args.signing_key_file else ""), flush=True)
+    print(
+        f"sitl-bridge: ready flavor={args.flavor} vehicle={args.vehicle} endpoints={shown} local_ports={local} "
+        f"speedup={args.speedup:g} sysid={args.sysid}"
+        + (" lockstep=1" if args.lockstep else "")
+        + (f" signing={'required' if args.require_signing else 'on'}" if args.signing_key_file else ""),
+        flush=True,
+    )
     try:
         await stop.wait()
     finally:
         await sim.stop()
         for (host, port), rx in sim.link_stats().items():  # as PX4's `mavlink status` shows them
             for (sysid, compid), c in rx.components.items():
-                print(f"sitl-bridge: link {host}:{port} from {sysid}/{compid}: received {c.received}, lost {c.lost}",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"sitl-bridge: link {host}:{port} from {sysid}/{compid}: received {c.received}, lost {c.lost}",
+                    file=sys.stderr,
+                    flush=True,
+                )
         if sim.autopilot.codec.signing is not None:
-            print(f"sitl-bridge: unsigned frames refused: {sim.autopilot.codec.signing.rejected}", file=sys.stderr,
-                  flush=True)
+            print(
+                f"sitl-bridge: unsigned frames refused: {sim.autopilot.codec.signing.rejected}",
+                file=sys.stderr,
+                flush=True,
+            )
     return 0
 
 

@@ -25,8 +25,20 @@ from companion.service._executors._base import ExecInput, ExecStep, Executor, Li
 from companion.service._executors._px4_fw import Px4FixedWingExecutor
 from companion.service._executors._time import TimeExecutor
 
-__all__ = ["ArduPlaneHeadingExecutor", "ExecInput", "ExecStep", "Executor", "LinkTarget", "Progress",
-           "Px4FixedWingExecutor", "TimeExecutor", "cruise_param", "executor_for", "plan_parts", "planning_limits"]
+__all__ = [
+    "ArduPlaneHeadingExecutor",
+    "ExecInput",
+    "ExecStep",
+    "Executor",
+    "LinkTarget",
+    "Progress",
+    "Px4FixedWingExecutor",
+    "TimeExecutor",
+    "cruise_param",
+    "executor_for",
+    "plan_parts",
+    "planning_limits",
+]
 
 #: half-width of the speed band a fixed-wing plan is made in around the speed it will fly, m/s
 PLANNING_SPEED_BAND_MPS = 0.5
@@ -55,8 +67,9 @@ def cruise_param(flavor: str | None, kind: str | None) -> str | None:
     return "FW_AIRSPD_TRIM" if flavor == "px4" and kind == "plane" else None
 
 
-def planning_limits(limits: VehicleLimits, *, flavor: str | None, kind: str | None,
-                    cruise_mps: float | None) -> tuple[VehicleLimits, float | None]:
+def planning_limits(
+    limits: VehicleLimits, *, flavor: str | None, kind: str | None, cruise_mps: float | None
+) -> tuple[VehicleLimits, float | None]:
     """The limits to plan with, and the speed assumed (None: the limits as they are).
 
     For a fixed-wing the plan is made in a narrow band (+- :data:`PLANNING_SPEED_BAND_MPS`) around the speed the
@@ -72,6 +85,11 @@ def planning_limits(limits: VehicleLimits, *, flavor: str | None, kind: str | No
     hi = min(limits.v_max_mps, v + PLANNING_SPEED_BAND_MPS)
     if hi <= lo:  # (v_max - v_min below the band: nothing to narrow)
         return limits, v
-    lim = VehicleLimits(v_min_mps=lo, v_max_mps=hi, accel_body_x_mps2=limits.accel_body_x_mps2,
-                        accel_body_y_mps2=limits.accel_body_y_mps2, r_min_m=limits.r_min_m)
+    lim = VehicleLimits(
+        v_min_mps=lo,
+        v_max_mps=hi,
+        accel_body_x_mps2=limits.accel_body_x_mps2,
+        accel_body_y_mps2=limits.accel_body_y_mps2,
+        r_min_m=limits.r_min_m,
+    )
     return lim, v

@@ -44,8 +44,16 @@ from companion.service._executors._path import PathPoint
 from companion.service._schedule import Setpoint
 from companion.service._vehicle import VehicleState
 
-__all__ = ["GUIDED_P_RAD_PER_RAD", "ArduPlaneHeadingExecutor", "clear_heading_command", "course_command_rad",
-           "global_from_local", "heading_command", "reposition_command", "speed_command"]
+__all__ = [
+    "GUIDED_P_RAD_PER_RAD",
+    "ArduPlaneHeadingExecutor",
+    "clear_heading_command",
+    "course_command_rad",
+    "global_from_local",
+    "heading_command",
+    "reposition_command",
+    "speed_command",
+]
 
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_DO_REPOSITION = 192
@@ -65,8 +73,9 @@ GRAVITY_MPS2 = 9.80665
 _EARTH_RADIUS_M = 6_378_137.0
 
 
-def course_command_rad(pt: PathPoint, *, speed_mps: float, lookahead_m: float,
-                       guided_p_rad_per_rad: float = GUIDED_P_RAD_PER_RAD) -> float:
+def course_command_rad(
+    pt: PathPoint, *, speed_mps: float, lookahead_m: float, guided_p_rad_per_rad: float = GUIDED_P_RAD_PER_RAD
+) -> float:
     """Course over ground to command, rad in [0, 2 pi), from north towards east.
 
     The path's course at the projection ``pt``, ``- atan(cross_track / lookahead)`` back towards the path (the
@@ -91,29 +100,54 @@ def heading_command(sysid: int, compid: int, course_rad: float, accel_limit_mps2
     deg = math.degrees(course_rad) % 360.0
     if deg >= 360.0:  # (a -0.0 rounding)
         deg = 0.0
-    return SendCommandInt(sysid, compid, MAV_CMD_GUIDED_CHANGE_HEADING, MAV_FRAME_GLOBAL,
-                          (float(HEADING_TYPE_COURSE_OVER_GROUND), deg, float(accel_limit_mps2), 0.0))
+    return SendCommandInt(
+        sysid,
+        compid,
+        MAV_CMD_GUIDED_CHANGE_HEADING,
+        MAV_FRAME_GLOBAL,
+        (float(HEADING_TYPE_COURSE_OVER_GROUND), deg, float(accel_limit_mps2), 0.0),
+    )
 
 
 def clear_heading_command(sysid: int, compid: int) -> SendCommandInt:
     """Heading type 2: back to GUIDED's own loiter round the guided point (param2 0 passes the range check)."""
-    return SendCommandInt(sysid, compid, MAV_CMD_GUIDED_CHANGE_HEADING, MAV_FRAME_GLOBAL,
-                          (float(HEADING_TYPE_DEFAULT), 0.0, 0.0, 0.0))
+    return SendCommandInt(
+        sysid, compid, MAV_CMD_GUIDED_CHANGE_HEADING, MAV_FRAME_GLOBAL, (float(HEADING_TYPE_DEFAULT), 0.0, 0.0, 0.0)
+    )
 
 
 def speed_command(sysid: int, compid: int, airspeed_mps: float) -> SendCommandInt:
-    return SendCommandInt(sysid, compid, MAV_CMD_GUIDED_CHANGE_SPEED, MAV_FRAME_GLOBAL,
-                          (float(SPEED_TYPE_AIRSPEED), float(airspeed_mps), 0.0, 0.0))
+    return SendCommandInt(
+        sysid,
+        compid,
+        MAV_CMD_GUIDED_CHANGE_SPEED,
+        MAV_FRAME_GLOBAL,
+        (float(SPEED_TYPE_AIRSPEED), float(airspeed_mps), 0.0, 0.0),
+    )
 
 
-def reposition_command(sysid: int, compid: int, home: tuple[float, float, float], centre_ne_m: tuple[float, float],
-                       altitude_m: float, radius_m: float, direction: str) -> SendCommandInt:
+def reposition_command(
+    sysid: int,
+    compid: int,
+    home: tuple[float, float, float],
+    centre_ne_m: tuple[float, float],
+    altitude_m: float,
+    radius_m: float,
+    direction: str,
+) -> SendCommandInt:
     """DO_REPOSITION to loiter round ``centre_ne_m`` (local NED) at ``altitude_m`` above home, entering GUIDED."""
     lat, lon = global_from_local(home, *centre_ne_m)
     ccw = 1.0 if direction == "ccw" else 0.0
-    return SendCommandInt(sysid, compid, MAV_CMD_DO_REPOSITION, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                          (-1.0, float(MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), float(radius_m), ccw),
-                          round(lat * 1e7), round(lon * 1e7), float(altitude_m))
+    return SendCommandInt(
+        sysid,
+        compid,
+        MAV_CMD_DO_REPOSITION,
+        MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        (-1.0, float(MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), float(radius_m), ccw),
+        round(lat * 1e7),
+        round(lon * 1e7),
+        float(altitude_m),
+    )
 
 
 def _set_mode(v: VehicleState, sysid: int, compid: int, mode: int) -> SendCommand:
@@ -129,7 +163,7 @@ def _point_of(sp: Setpoint, v: VehicleState) -> PathPoint | None:
         return None
     tn, te = vn / speed, ve / speed
     an, ae, _ = sp.accel_ned_mps2
-    kappa = (vn * ae - ve * an) / speed ** 3
+    kappa = (vn * ae - ve * an) / speed**3
     dn, de = v.position_ned_m[0] - sp.position_ned_m[0], v.position_ned_m[1] - sp.position_ned_m[1]
     return PathPoint(0.0, (sp.position_ned_m[0], sp.position_ned_m[1]), (tn, te), kappa, speed, tn * de - te * dn)
 
@@ -184,10 +218,17 @@ class ArduPlaneHeadingExecutor:
                 cmds.append(speed_command(sysid, comp, speed))
                 st = replace(st, speed_sent_mps=speed)
             if inp.now_s - st.last_heading_s >= self.heading_period_s * 0.999:
-                lead = ahead_point(f, pt, self.curvature_lead_s * ground) if self.curvature_lead_s > 0 and \
-                    f.point is not None else pt
-                chi = course_command_rad(replace(pt, kappa_inv_m=lead.kappa_inv_m), speed_mps=ground, lookahead_m=self.lookahead_m(ground),
-                                         guided_p_rad_per_rad=self.guided_p_rad_per_rad)
+                lead = (
+                    ahead_point(f, pt, self.curvature_lead_s * ground)
+                    if self.curvature_lead_s > 0 and f.point is not None
+                    else pt
+                )
+                chi = course_command_rad(
+                    replace(pt, kappa_inv_m=lead.kappa_inv_m),
+                    speed_mps=ground,
+                    lookahead_m=self.lookahead_m(ground),
+                    guided_p_rad_per_rad=self.guided_p_rad_per_rad,
+                )
                 cmds.append(heading_command(sysid, comp, chi, self.accel_limit_mps2))
                 st = replace(st, last_heading_s=inp.now_s)
         return ExecStep(tuple(cmds), ref, f.progress, st)

@@ -125,9 +125,18 @@ class Deadman:
             self.proc = subprocess.Popen(
                 # -c, not -m: the package imports this module, and runpy warns when a module runs as __main__
                 # after its package already imported it
-                [sys.executable, "-c", "import sys; from companion.service._executors._deadman import main; "
-                 "sys.exit(main(sys.argv[1:]))", "--timeout", repr(self.timeout_s)],
-                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=None, text=True)
+                [
+                    sys.executable,
+                    "-c",
+                    "import sys; from companion.service._executors._deadman import main; sys.exit(main(sys.argv[1:]))",
+                    "--timeout",
+                    repr(self.timeout_s),
+                ],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                stderr=None,
+                text=True,
+            )
         try:
             assert self.proc.stdin is not None
             self.proc.stdin.write(line + "\n")

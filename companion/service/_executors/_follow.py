@@ -78,8 +78,9 @@ def reference_setpoint(pt: PathPoint, down_m: float, t_s: float, *, speed_mps: f
     v = pt.speed_mps if speed_mps is None else speed_mps
     tn, te = pt.tangent_ne
     a_n = pt.kappa_inv_m * v * v
-    return Setpoint(t_s, (pt.position_ne_m[0], pt.position_ne_m[1], down_m), (v * tn, v * te, 0.0),
-                    (-a_n * te, a_n * tn, 0.0))
+    return Setpoint(
+        t_s, (pt.position_ne_m[0], pt.position_ne_m[1], down_m), (v * tn, v * te, 0.0), (-a_n * te, a_n * tn, 0.0)
+    )
 
 
 def ahead_point(f: Following, pt: PathPoint, dist_m: float) -> PathPoint:

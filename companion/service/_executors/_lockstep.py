@@ -37,8 +37,9 @@ from companion.service._schedule import PlanSegment
 __all__ = ["TEST_AIRFRAME", "FlightResult", "fly"]
 
 #: A small fixed-wing for quick, deterministic runs: 14..26 m/s, +-4 m/s^2, 150 m turn radius.
-TEST_AIRFRAME = VehicleLimits(v_min_mps=14.0, v_max_mps=26.0, accel_body_x_mps2=(-3.0, 3.0),
-                              accel_body_y_mps2=(-4.0, 4.0), r_min_m=150.0)
+TEST_AIRFRAME = VehicleLimits(
+    v_min_mps=14.0, v_max_mps=26.0, accel_body_x_mps2=(-3.0, 3.0), accel_body_y_mps2=(-4.0, 4.0), r_min_m=150.0
+)
 DT_S = 0.05
 ALTITUDE_M = 100.0
 GCS = (255, 190)
@@ -80,8 +81,9 @@ class _Gcs:
         p = (list(params) + [0.0] * 7)[:7]
         return bytes(self.mav.command_long_encode(1, target_comp, command, 0, *p).pack(self.mav))
 
-    def int_(self, target_comp: int, command: int, frame: int, params: tuple[float, ...], x: int, y: int,
-             z: float) -> bytes:
+    def int_(
+        self, target_comp: int, command: int, frame: int, params: tuple[float, ...], x: int, y: int, z: float
+    ) -> bytes:
         p = (list(params) + [0.0] * 4)[:4]
         return bytes(self.mav.command_int_encode(1, target_comp, frame, command, 0, 0, *p, x, y, z).pack(self.mav))
 
@@ -92,16 +94,29 @@ class _Gcs:
 class _Loop:
     """The companion and the autopilot wired together, one clock."""
 
-    def __init__(self, flavor: str, limits: VehicleLimits, planner: Callable[[Scenario], Plan],
-                 executor: Executor | None, airframe: VehicleLimits | None = None, **cfg: Any) -> None:
+    def __init__(
+        self,
+        flavor: str,
+        limits: VehicleLimits,
+        planner: Callable[[Scenario], Plan],
+        executor: Executor | None,
+        airframe: VehicleLimits | None = None,
+        **cfg: Any,
+    ) -> None:
         from companion.service._codec import MavlinkCodec
         from sitl_bridge.autopilot import Autopilot, AutopilotConfig
         from sitl_bridge.vehicle import VehicleConfig
 
         vcfg = VehicleConfig(kind="plane", limits=airframe or limits)
         self.ap = Autopilot(AutopilotConfig(flavor=flavor, vehicle=vcfg))  # type: ignore[arg-type]
-        base: dict[str, Any] = dict(limits=limits, speedup=1.0, allowed_gcs_ids=(GCS[0],), latency_min_s=2.0,
-                                    expected_solve_s=0.1, altitude_min_m=5.0)
+        base: dict[str, Any] = dict(
+            limits=limits,
+            speedup=1.0,
+            allowed_gcs_ids=(GCS[0],),
+            latency_min_s=2.0,
+            expected_solve_s=0.1,
+            altitude_min_m=5.0,
+        )
         base.update(cfg)
         self.core = CompanionCore(ServiceConfig(**base))
         if executor is not None:  # pin the executor (the old time-indexed stream, for comparison)
@@ -180,8 +195,9 @@ def _takeoff_and_circle(lp: _Loop, flavor: str, initial_radius_m: float) -> None
         from sitl_bridge.protocol import global_from_local
 
         lat, lon, _ = global_from_local(ap.home, 0.0, 0.0, 0.0)
-        lp.to_autopilot(lp.gcs.int_(1, 192, 6, (-1.0, 1.0, initial_radius_m, 1.0), round(lat * 1e7),
-                                    round(lon * 1e7), ALTITUDE_M))
+        lp.to_autopilot(
+            lp.gcs.int_(1, 192, 6, (-1.0, 1.0, initial_radius_m, 1.0), round(lat * 1e7), round(lon * 1e7), ALTITUDE_M)
+        )
 
     def on_circle() -> bool:
         n, e, _ = ap.state.position_ned_m
@@ -191,12 +207,25 @@ def _takeoff_and_circle(lp: _Loop, flavor: str, initial_radius_m: float) -> None
     lp.run(20.0)
 
 
-def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = None,
-        limits: VehicleLimits = TEST_AIRFRAME, trim_mps: float = 20.0, planned_mps: float | None = None,
-        executor: Executor | None = None, initial_radius_m: float = 200.0,
-        target_centre_ne_m: tuple[float, float] = (0.0, 700.0), target_radius_m: float = 200.0,
-        direction: str = "either", laps: float = 1.0, keep_track: bool = False, die_after_s: float | None = None,
-        deadman: bool = True, after_death_s: float = 240.0, airframe: VehicleLimits | None = None) -> FlightResult:
+def fly(
+    *,
+    flavor: str = "px4",
+    planner: Callable[[Scenario], Plan] | None = None,
+    limits: VehicleLimits = TEST_AIRFRAME,
+    trim_mps: float = 20.0,
+    planned_mps: float | None = None,
+    executor: Executor | None = None,
+    initial_radius_m: float = 200.0,
+    target_centre_ne_m: tuple[float, float] = (0.0, 700.0),
+    target_radius_m: float = 200.0,
+    direction: str = "either",
+    laps: float = 1.0,
+    keep_track: bool = False,
+    die_after_s: float | None = None,
+    deadman: bool = True,
+    after_death_s: float = 240.0,
+    airframe: VehicleLimits | None = None,
+) -> FlightResult:
     """Fly one transfer; ``trim_mps`` is what the aircraft flies, ``planned_mps`` what the companion plans at
     (default: the trim). PX4: the service reads FW_AIRSPD_TRIM = ``planned_mps`` from the autopilot, then the
     simulated aircraft's trim is moved to ``trim_mps`` behind its back (wind, a miscalibrated airspeed sensor).
@@ -226,8 +255,17 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
         lp.ap.params["AIRSPEED_CRUISE"] = trim_mps
         lp.ap.params["AIRSPEED_MIN" if planned < trim_mps else "AIRSPEED_MAX"] = 0.5 * (planned + trim_mps)
     signed = -target_radius_m if direction == "ccw" else target_radius_m
-    lp.to_companion(lp.gcs.int_(COMPANION, 34, 1, (signed, planned, 0, -1.0 if direction == "either" else 0.0),
-                                round(target_centre_ne_m[0] * 1e4), round(target_centre_ne_m[1] * 1e4), -ALTITUDE_M))
+    lp.to_companion(
+        lp.gcs.int_(
+            COMPANION,
+            34,
+            1,
+            (signed, planned, 0, -1.0 if direction == "either" else 0.0),
+            round(target_centre_ne_m[0] * 1e4),
+            round(target_centre_ne_m[1] * 1e4),
+            -ALTITUDE_M,
+        )
+    )
     lp.run_until(lambda: core.active_plan is not None and core.state.name == "ACTIVE", 60.0, "control")
     seg = next(s for s in core.schedule.segments if isinstance(s, PlanSegment))
     path = sample_segment(seg)
@@ -282,8 +320,9 @@ def fly(*, flavor: str = "px4", planner: Callable[[Scenario], Plan] | None = Non
     return res
 
 
-def _die(lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: float, *, deadman: bool,
-         after_s: float) -> None:
+def _die(
+    lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: float, *, deadman: bool, after_s: float
+) -> None:
     from companion.service._executors._deadman import DEFAULT_TIMEOUT_S
 
     core = lp.core
@@ -313,7 +352,7 @@ def _die(lp: _Loop, res: FlightResult, centre: tuple[float, float], radius_m: fl
     if len(lap) > 10:  # the circle through the last lap (least squares: x^2 + y^2 = 2 a x + 2 b y + c)
         pts = np.array(lap)
         m = np.column_stack([2 * pts[:, 0], 2 * pts[:, 1], np.ones(len(pts))])
-        (a, b, c0), *_ = np.linalg.lstsq(m, (pts ** 2).sum(axis=1), rcond=None)
+        (a, b, c0), *_ = np.linalg.lstsq(m, (pts**2).sum(axis=1), rcond=None)
         res.loiter_centre_error_m = float(math.hypot(a - centre[0], b - centre[1]))
         res.loiter_radius_m = float(math.sqrt(c0 + a * a + b * b))
     res.max_distance_from_centre_m = far
@@ -339,30 +378,37 @@ def _executor_named(name: str, limits: VehicleLimits) -> Executor | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m companion.service._executors._lockstep",
-                                 description="cross-track figures of each executor in the simulator's models")
+    ap = argparse.ArgumentParser(
+        prog="python -m companion.service._executors._lockstep",
+        description="cross-track figures of each executor in the simulator's models",
+    )
     ap.add_argument("--flavor", choices=("px4", "ardupilot"), nargs="+", default=["px4", "ardupilot"])
     ap.add_argument("--trim", type=float, default=20.0, help="the speed the aircraft flies, m/s")
-    ap.add_argument("--planned", type=float, nargs="+", default=[17.0, 20.0, 23.0],
-                    help="speeds the companion plans at, m/s")
+    ap.add_argument(
+        "--planned", type=float, nargs="+", default=[17.0, 20.0, 23.0], help="speeds the companion plans at, m/s"
+    )
     args = ap.parse_args(argv)
     print("flavor     executor            planned flown  transfer max/mean  circle max/mean  length flown/plan")
     for flavor in args.flavor:
         names = ("time", "lookahead", "default") if flavor == "px4" else ("default",)
         for name in names:
             for planned in args.planned:
-                r = fly(flavor=flavor, trim_mps=args.trim, planned_mps=planned,
-                        executor=_executor_named(name, TEST_AIRFRAME))
-                print(f"{flavor:10s} {r.executor:18s} {planned:7.1f} {r.flown_speed_mps:5.1f}  "
-                      f"{r.transfer_max_m:7.1f} / {r.transfer_mean_m:5.1f}    {r.circle_max_m:6.1f} / "
-                      f"{r.circle_mean_m:5.1f}   {r.flown_length_m:6.0f} / {r.planned_length_m:4.0f}"
-                      + ("" if r.arrived else "  (no arrival)") + (f"  {r.events[0]}" if r.events and
-                                                                   "lost" in r.events[0] else ""))
+                r = fly(
+                    flavor=flavor,
+                    trim_mps=args.trim,
+                    planned_mps=planned,
+                    executor=_executor_named(name, TEST_AIRFRAME),
+                )
+                print(
+                    f"{flavor:10s} {r.executor:18s} {planned:7.1f} {r.flown_speed_mps:5.1f}  "
+                    f"{r.transfer_max_m:7.1f} / {r.transfer_mean_m:5.1f}    {r.circle_max_m:6.1f} / "
+                    f"{r.circle_mean_m:5.1f}   {r.flown_length_m:6.0f} / {r.planned_length_m:4.0f}"
+                    + ("" if r.arrived else "  (no arrival)")
+                    + (f"  {r.events[0]}" if r.events and "lost" in r.events[0] else "")
+                )
                 sys.stdout.flush()
     return 0
 
 
 if __name__ == "__main__":
     raise SystemExit(main())
-
-

@@ -95,7 +95,7 @@ def sample_segment(seg: PlanSegment, *, substeps: int = _DEFAULT_SUBSTEPS) -> Sa
     speed = np.hypot(v[:, 0], v[:, 1])
     safe = np.where(speed > 1e-9, speed, 1.0)
     tangent = v / safe[:, None]
-    kappa = np.where(speed > 1e-9, (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / safe ** 3, 0.0)
+    kappa = np.where(speed > 1e-9, (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / safe**3, 0.0)
     chord = np.hypot(*np.diff(p, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(chord)])
     return SampledPath(p, s, tangent, kappa, speed, t_all + seg.t0_s)
@@ -112,12 +112,19 @@ def _interp(path: SampledPath, i: int, u: float, cross_track_m: float) -> PathPo
     speed = float(path.speed_mps[i] + u * (path.speed_mps[i + 1] - path.speed_mps[i]))
     t = float(path.t_s[i] + u * (path.t_s[i + 1] - path.t_s[i]))
     s = float(path.s_m[i] + u * (path.s_m[i + 1] - path.s_m[i]))
-    return PathPoint(s, (float(p[0]), float(p[1])), (float(tv[0]) / norm, float(tv[1]) / norm), kappa, speed,
-                     cross_track_m, t)
+    return PathPoint(
+        s, (float(p[0]), float(p[1])), (float(tv[0]) / norm, float(tv[1]) / norm), kappa, speed, cross_track_m, t
+    )
 
 
-def project(path: SampledPath, point_ne_m: tuple[float, float], *, s_hint_m: float = 0.0,
-            back_m: float = 50.0, ahead_m: float = 400.0) -> PathPoint:
+def project(
+    path: SampledPath,
+    point_ne_m: tuple[float, float],
+    *,
+    s_hint_m: float = 0.0,
+    back_m: float = 50.0,
+    ahead_m: float = 400.0,
+) -> PathPoint:
     """The point of ``path`` nearest to ``point_ne_m`` with arc length in ``[s_hint - back, s_hint + ahead]``.
 
     Returns it with the signed cross-track error of ``point_ne_m`` (> 0 right of the path). Before the start or
@@ -131,7 +138,7 @@ def project(path: SampledPath, point_ne_m: tuple[float, float], *, s_hint_m: flo
         hi = min(lo + 1, len(s) - 1)
         lo = hi - 1
     a = path.p_ne_m[lo:hi]
-    b = path.p_ne_m[lo + 1:hi + 1]
+    b = path.p_ne_m[lo + 1 : hi + 1]
     q = np.asarray(point_ne_m, float)
     ab = b - a
     den = np.einsum("ij,ij->i", ab, ab)
@@ -144,8 +151,14 @@ def project(path: SampledPath, point_ne_m: tuple[float, float], *, s_hint_m: flo
     return PathPoint(pt.s_m, pt.position_ne_m, pt.tangent_ne, pt.kappa_inv_m, pt.speed_mps, cross, pt.t_s)
 
 
-def project_circle(centre_ne_m: tuple[float, float], radius_m: float, direction: str, point_ne_m: tuple[float, float],
-                   *, speed_mps: float) -> PathPoint:
+def project_circle(
+    centre_ne_m: tuple[float, float],
+    radius_m: float,
+    direction: str,
+    point_ne_m: tuple[float, float],
+    *,
+    speed_mps: float,
+) -> PathPoint:
     """The point of the circle nearest to ``point_ne_m``: tangent in ``direction``, curvature +-1/R (+ for cw).
 
     ``s_m`` is the phase (rad, from north towards east) times the radius; the cross-track error is > 0 right of

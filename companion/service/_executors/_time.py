@@ -29,8 +29,15 @@ TYPE_MASK_POSITION = 0x0DF8
 
 
 def setpoint_message(sp: Setpoint, link: LinkTarget, type_mask: int = TYPE_MASK_POS_VEL_ACC) -> SendSetpoint:
-    return SendSetpoint(link.time_boot_ms, link.system_id, link.component_id, type_mask, sp.position_ned_m,
-                        sp.velocity_ned_mps, sp.accel_ned_mps2)
+    return SendSetpoint(
+        link.time_boot_ms,
+        link.system_id,
+        link.component_id,
+        type_mask,
+        sp.position_ned_m,
+        sp.velocity_ned_mps,
+        sp.accel_ned_mps2,
+    )
 
 
 @dataclass(frozen=True, slots=True)
