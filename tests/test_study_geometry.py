@@ -91,12 +91,13 @@ def test_many_segments_at_once_match_one_by_one() -> None:
     u = rng.uniform(-600, 600, (200, 2))
     t = rng.uniform(-300, 300, (200, 2))
     together = segments_blocked(u, 200.0, t, 0.0, pieces)
-    for k in range(200):
-        alone = any(
-            bool(segments_blocked(u[k], 200.0, t[k], 0.0, convex_pieces([fp], [h]))[0])
-            for fp, h in zip(fps, hs, strict=True)
-        )
-        assert together[k] == alone
+    singles = [convex_pieces([fp], [h]) for fp, h in zip(fps, hs, strict=True)]
+    for k in range(0, 200, 4):  # one segment against one building at a time
+        assert together[k] == any(bool(segments_blocked(u[k], 200.0, t[k], 0.0, p)[0]) for p in singles)
+    alone = np.zeros(200, dtype=bool)
+    for p in singles:  # every segment, one building at a time
+        alone |= segments_blocked(u, 200.0, t, 0.0, p)
+    assert np.array_equal(together, alone) and 0 < together.sum() < 200
 
 
 def test_circle_moves_away_from_a_wall_that_hides_the_target() -> None:
@@ -205,3 +206,22 @@ def test_geojson_errors_name_the_feature(features: list[object], field: str) -> 
     with pytest.raises(ConfigError) as exc:
         field_from_geojson({"type": "FeatureCollection", "features": features})
     assert exc.value.field == field
+
+
+def test_grid_index_finds_every_blocking_building_of_a_city() -> None:
+    """The grid index (cells about sqrt(P) a side) must not lose a piece: a generated city's segments, some
+    from far outside the city, some along its streets and some ending inside a building, against each
+    building on its own (one piece, one cell: no index to get wrong)."""
+    from companion.study._field import generate_field
+
+    fld = generate_field(np.random.default_rng(3))
+    rng = np.random.default_rng(4)
+    u = np.concatenate([rng.uniform(-1500, 1500, (150, 2)), np.array([[0.0, -2000.0], [-2000.0, 0.0]])])
+    t = np.concatenate([rng.uniform(-900, 900, (150, 2)), np.array([[0.0, 2000.0], [2000.0, 0.0]])])
+    alt = rng.uniform(20.0, 300.0, len(u))
+    together = segments_blocked(u, alt, t, 0.0, fld.pieces)
+    alone = np.zeros(len(u), dtype=bool)
+    for b in fld.buildings:
+        alone |= segments_blocked(u, alt, t, 0.0, convex_pieces([b.footprint_ne], [b.height_m]))
+    assert np.array_equal(together, alone)
+    assert 10 < together.sum() < len(u) - 10  # both outcomes occur

@@ -107,7 +107,7 @@ class ConvexPieces:
     have a zero normal and never constrain. ``height_m[p]`` is the roof, ``box[p]`` = (n_lo, e_lo, n_hi, e_hi).
     """
 
-    __slots__ = ("box", "height_m", "normal", "owner", "vertex")
+    __slots__ = ("box", "height_m", "n_east", "n_north", "n_offset", "normal", "owner", "vertex")
 
     def __init__(self, pieces: list[FloatArray], heights_m: list[float], owners: list[int]) -> None:
         n_edges = max((len(p) for p in pieces), default=3)
@@ -115,33 +115,110 @@ class ConvexPieces:
         self.vertex = np.zeros((n, n_edges, 2))
         self.normal = np.zeros((n, n_edges, 2))
         self.box = np.zeros((n, 4))
+        by_size: dict[int, list[int]] = {}
         for i, p in enumerate(pieces):
-            d = np.roll(p, -1, axis=0) - p
-            self.vertex[i, : len(p)] = p
-            self.normal[i, : len(p), 0] = d[:, 1]
-            self.normal[i, : len(p), 1] = -d[:, 0]
-            self.box[i] = (p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max())
+            by_size.setdefault(len(p), []).append(i)
+        for k, idx in by_size.items():  # one vectorised pass per vertex count
+            v = np.stack([pieces[i] for i in idx])
+            d = np.roll(v, -1, axis=1) - v
+            self.vertex[idx, :k] = v
+            self.normal[idx, :k, 0] = d[:, :, 1]
+            self.normal[idx, :k, 1] = -d[:, :, 0]
+            self.box[idx] = np.concatenate([v.min(axis=1), v.max(axis=1)], axis=1)
         self.height_m = np.asarray(heights_m, dtype=float)
         self.owner = np.asarray(owners, dtype=int)
+        # each edge's half-plane n . x <= n . v as three contiguous (P, K) tables for the clip
+        self.n_north = np.ascontiguousarray(self.normal[:, :, 0])
+        self.n_east = np.ascontiguousarray(self.normal[:, :, 1])
+        self.n_offset = self.n_north * self.vertex[:, :, 0] + self.n_east * self.vertex[:, :, 1]
 
     def __len__(self) -> int:
         return len(self.height_m)
 
 
+def _simple_convex(v: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
+    """For B polygons of K vertices each (B, K, 2): which are already clean (no repeated vertex, so nothing for
+    :func:`_clean` to drop) and convex once oriented counter-clockwise, and those oriented so (vectorised
+    :func:`_clean` + :func:`_is_convex` for the common case, a city of boxes)."""
+    nxt = np.roll(v, -1, axis=1)
+    area2 = np.sum(v[:, :, 0] * nxt[:, :, 1] - nxt[:, :, 0] * v[:, :, 1], axis=1)
+    clean = np.all(np.any(nxt != v, axis=2), axis=1) & (area2 != 0.0)
+    ccw = np.where((area2 < 0)[:, None, None], v[:, ::-1], v)
+    d = np.roll(ccw, -1, axis=1) - ccw
+    d1 = np.roll(d, -1, axis=1)
+    cross = d[:, :, 0] * d1[:, :, 1] - d[:, :, 1] * d1[:, :, 0]
+    return clean & np.all(cross >= 0, axis=1), ccw
+
+
 def convex_pieces(footprints_ne: list[FloatArray], heights_m: list[float]) -> ConvexPieces:
     """Split each footprint into convex pieces (see the module header)."""
+    parts_of: list[list[FloatArray]] = [[] for _ in footprints_ne]
+    by_size: dict[int, list[int]] = {}
+    for i, fp in enumerate(footprints_ne):
+        a = np.asarray(fp, dtype=float)
+        if a.ndim == 2 and a.shape[1] == 2 and len(a) >= 3:
+            by_size.setdefault(len(a), []).append(i)
+    done = np.zeros(len(footprints_ne), dtype=bool)
+    for idx in by_size.values():  # clean convex footprints of one vertex count at once
+        ok, ccw = _simple_convex(np.stack([np.asarray(footprints_ne[i], dtype=float) for i in idx]))
+        for k in np.flatnonzero(ok):
+            parts_of[idx[k]] = [ccw[k]]
+            done[idx[k]] = True
+    for i, fp in enumerate(footprints_ne):
+        if not done[i]:  # anything else: one by one
+            p = _clean(fp)
+            parts_of[i] = [part for part in ([p] if _is_convex(p) else _ear_clip(p)) if abs(_signed_area(part)) > 0]
     pieces: list[FloatArray] = []
     heights: list[float] = []
     owners: list[int] = []
-    for i, (fp, h) in enumerate(zip(footprints_ne, heights_m, strict=True)):
-        p = _clean(fp)
-        parts = [p] if _is_convex(p) else _ear_clip(p)
+    for i, (parts, h) in enumerate(zip(parts_of, heights_m, strict=True)):
         for part in parts:
-            if abs(_signed_area(part)) > 0:
-                pieces.append(part)
-                heights.append(float(h))
-                owners.append(i)
+            pieces.append(part)
+            heights.append(float(h))
+            owners.append(i)
     return ConvexPieces(pieces, heights, owners)
+
+
+#: Segments are grouped by where they end (the target), in tiles this size, for the bounding-box pre-filter.
+TILE_M = 100.0
+
+
+def _box_pairs(
+    lo: FloatArray, hi: FloatArray, t: FloatArray, pieces: ConvexPieces, target_alt_m: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Pairs (segment, piece) whose boxes overlap: the low part ``lo``..``hi`` of a segment and a piece taller
+    than the target. The segments are taken in groups ending in one ``TILE_M`` tile; each group is tested only
+    against the pieces that overlap the union of its boxes (the low parts end at the target, so they are close
+    together: a few dozen pieces instead of all)."""
+    b = pieces.box
+    tall = pieces.height_m > target_alt_m
+    tile = np.floor(t / TILE_M)
+    key = tile[:, 0] * 1e6 + tile[:, 1]
+    order = np.argsort(key, kind="stable")
+    starts = np.flatnonzero(np.r_[True, key[order][1:] != key[order][:-1]])
+    ends = np.r_[starts[1:], len(order)]
+    seg_parts: list[NDArray[np.intp]] = []
+    piece_parts: list[NDArray[np.intp]] = []
+    for s0, s1 in zip(starts, ends, strict=True):
+        idx = order[s0:s1]
+        glo, ghi = lo[idx].min(axis=0), hi[idx].max(axis=0)
+        sel = np.flatnonzero((glo[0] < b[:, 2]) & (ghi[0] > b[:, 0]) & (glo[1] < b[:, 3]) & (ghi[1] > b[:, 1]) & tall)
+        if sel.size == 0:
+            continue
+        bs = b[sel]
+        lg, hg = lo[idx], hi[idx]
+        cand = (
+            (lg[:, None, 0] < bs[None, :, 2])
+            & (hg[:, None, 0] > bs[None, :, 0])
+            & (lg[:, None, 1] < bs[None, :, 3])
+            & (hg[:, None, 1] > bs[None, :, 1])
+        )
+        k, j = np.nonzero(cand)
+        seg_parts.append(idx[k])
+        piece_parts.append(sel[j])
+    if not seg_parts:
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+    return np.concatenate(seg_parts), np.concatenate(piece_parts)
 
 
 def segments_blocked(
@@ -172,30 +249,29 @@ def segments_blocked(
     low_start = u + th_max[:, None] * (t - u)
     lo = np.minimum(low_start, t)
     hi = np.maximum(low_start, t)
-    b = pieces.box
-    cand = (
-        (lo[:, None, 0] < b[None, :, 2])
-        & (hi[:, None, 0] > b[None, :, 0])
-        & (lo[:, None, 1] < b[None, :, 3])
-        & (hi[:, None, 1] > b[None, :, 1])
-        & (pieces.height_m[None, :] > target_alt_m)
-    )
-    si, pi = np.nonzero(cand)
+    si, pi = _box_pairs(lo, hi, t, pieces, target_alt_m)
     if si.size == 0:
         return out
     h = pieces.height_m[pi]
     th = np.clip((zu[si] - h) / (zu[si] - target_alt_m), 0.0, 1.0)
-    a = u[si] + th[:, None] * (t[si] - u[si])
-    d = t[si] - a
-    nrm = pieces.normal[pi]
-    num = np.einsum("kej,kej->ke", nrm, pieces.vertex[pi] - a[:, None, :])
-    den = np.einsum("kej,kj->ke", nrm, d)
-    pad = np.all(nrm == 0.0, axis=2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = num / den
-    lower = np.max(np.where(den < 0, ratio, 0.0), axis=1, initial=0.0)
-    upper = np.min(np.where(den > 0, ratio, 1.0), axis=1, initial=1.0)
-    parallel_out = np.any((den == 0) & (num <= 0) & ~pad, axis=1)
+    us, ts = u[si], t[si]
+    a_n = us[:, 0] + th * (ts[:, 0] - us[:, 0])
+    a_e = us[:, 1] + th * (ts[:, 1] - us[:, 1])
+    d_n, d_e = ts[:, 0] - a_n, ts[:, 1] - a_e
+    lower = np.zeros(len(si))
+    upper = np.ones(len(si))
+    parallel_out = np.zeros(len(si), dtype=bool)
+    # edge by edge (a reduction over the short edge axis is slow in numpy): for outward normal n through v,
+    # n . (A + s (T - A) - v) < 0  <=>  s * den < num, with num = n . v - n . A and den = n . (T - A)
+    for k in range(pieces.n_north.shape[1]):
+        nn, ne = pieces.n_north[pi, k], pieces.n_east[pi, k]
+        num = pieces.n_offset[pi, k] - (nn * a_n + ne * a_e)
+        den = nn * d_n + ne * d_e
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = num / den
+        np.maximum(lower, ratio, out=lower, where=den < 0)
+        np.minimum(upper, ratio, out=upper, where=den > 0)
+        parallel_out |= (den == 0) & (num <= 0) & ((nn != 0.0) | (ne != 0.0))  # a padding edge never constrains
     hit = (upper - lower > GRAZE_EPS) & ~parallel_out
     out[si[hit]] = True
     return out

@@ -25,6 +25,7 @@ solve-time measurement, which is returned separately and never feeds back into t
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -158,7 +159,11 @@ def draw_run(config: MissionConfig, seed: int, run_index: int, fld: UrbanField |
 
 
 class _Reference:
-    """What the vehicle follows: a plan's samples from ``t0_s``, then (or without a plan) its circle."""
+    """What the vehicle follows: a plan's samples from ``t0_s``, then (or without a plan) its circle.
+
+    The plan's samples are kept as Python lists and ``at`` works on floats: it runs every simulation step, where
+    numpy's per-call overhead on 2-vectors would cost more than the arithmetic.
+    """
 
     def __init__(
         self,
@@ -170,32 +175,73 @@ class _Reference:
         speed_mps: float,
     ) -> None:
         self.t0_s = t0_s
-        self.samples = plan.samples if plan is not None else None
-        self.centre = centre_ne
+        s = plan.samples if plan is not None else None
+        self.t_s: list[float] = s.t_s.tolist() if s is not None else []
+        self.end_s = self.t_s[-1] if self.t_s else -math.inf
+        if s is not None:
+            self.rows = list(
+                zip(
+                    s.north_m.tolist(),
+                    s.east_m.tolist(),
+                    s.v_north_mps.tolist(),
+                    s.v_east_mps.tolist(),
+                    s.a_north_mps2.tolist(),
+                    s.a_east_mps2.tolist(),
+                    strict=True,
+                )
+            )
+        self.centre = None if centre_ne is None else (float(centre_ne[0]), float(centre_ne[1]))
         self.radius = radius_m
         self.sign = 1.0 if direction == "cw" else -1.0
         self.speed = speed_mps
 
     def at(
         self, t_s: float, p: NDArray[np.float64], v: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    ) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
         """Reference position, velocity and acceleration (NED) at time ``t_s`` for a vehicle at ``p``."""
-        s = self.samples
         tau = t_s - self.t0_s
-        if s is not None and tau < s.t_s[-1]:
-            k = max(0, int(np.searchsorted(s.t_s, tau, side="right")) - 1)
-            dt = tau - s.t_s[k]
-            a = np.array([s.a_north_mps2[k], s.a_east_mps2[k]])
-            v0 = np.array([s.v_north_mps[k], s.v_east_mps[k]])
-            p0 = np.array([s.north_m[k], s.east_m[k]])
-            return p0 + v0 * dt + 0.5 * a * dt * dt, v0 + a * dt, a
+        if tau < self.end_s:
+            k = max(0, bisect.bisect_right(self.t_s, tau) - 1)
+            dt = tau - self.t_s[k]
+            pn, pe, vn, ve, an, ae = self.rows[k]
+            return (
+                (pn + vn * dt + 0.5 * an * dt * dt, pe + ve * dt + 0.5 * ae * dt * dt),
+                (vn + an * dt, ve + ae * dt),
+                (an, ae),
+            )
         if self.centre is None:  # no plan yet and no circle: hold the velocity
-            return p, v, np.zeros(2)
-        rel = p - self.centre
-        th = math.atan2(rel[1], rel[0])
-        radial = np.array([math.cos(th), math.sin(th)])
-        tangent = self.sign * np.array([-math.sin(th), math.cos(th)])  # cw: north -> east seen from above
-        return self.centre + self.radius * radial, self.speed * tangent, -(self.speed**2 / self.radius) * radial
+            return (float(p[0]), float(p[1])), (float(v[0]), float(v[1])), (0.0, 0.0)
+        cn, ce = self.centre
+        th = math.atan2(float(p[1]) - ce, float(p[0]) - cn)
+        c, s = math.cos(th), math.sin(th)
+        centripetal = -(self.speed**2 / self.radius)
+        # tangent: cw is north -> east seen from above
+        return (
+            (cn + self.radius * c, ce + self.radius * s),
+            (-self.sign * self.speed * s, self.sign * self.speed * c),
+            (centripetal * c, centripetal * s),
+        )
+
+
+def _visibility(
+    config: MissionConfig, draws: RunDraws, uav_ne: NDArray[np.float64], circle_index: NDArray[np.int64]
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64]]:
+    """Who sees whom at each visibility sample ``k`` = 1, 2, ... (the UAV at ``uav_ne[k - 1]``, the target at
+    its sample ``k``), and the distance from the circle flown then (only once there is one), in one batch."""
+    tgt = draws.target.pos_ne
+    k = np.minimum(np.arange(1, len(uav_ne) + 1), len(tgt) - 1)
+    tp = tgt[k]
+    clear = ~segments_blocked(uav_ne, config.uav_alt_m, tp, config.target_alt_m, draws.city.pieces)
+    horiz = horizontal_distance_m(uav_ne, tp)
+    dz = config.uav_alt_m - config.target_alt_m
+    uav_sees = clear & camera_sees(horiz, dz, config.camera_half_angle_rad)
+    tgt_sees = clear & (np.hypot(horiz, dz) <= config.target_detection_range_m)
+    flown = circle_index >= 0
+    centres = np.array([c.centre_ne for c in draws.circles]).reshape(-1, 2)
+    radii = np.array([c.radius_m for c in draws.circles])
+    ci = circle_index[flown]
+    err = np.abs(horizontal_distance_m(uav_ne[flown], centres[ci]) - radii[ci])
+    return uav_sees, tgt_sees, err
 
 
 def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: bool = False) -> MissionResult:
@@ -216,11 +262,11 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
     statuses: list[str] = []
     solve_ms: list[float] = []
     iters: list[int] = []
-    uav_sees: list[bool] = []
-    tgt_sees: list[bool] = []
-    circle_err: list[float] = []
+    vis_pos: list[NDArray[np.float64]] = []  #: the UAV at each visibility sample, tested all at once at the end
+    vis_circle: list[int] = []  #: which circle was flown then (-1: none yet)
     path: list[NDArray[np.float64]] = [p.copy()] if trace else []
-    circle: CircleChoice | None = None
+    u = -1
+    kp, kd = config.kp_per_s2, config.kd_per_s
     for step in range(n_steps):
         t = step * dt
         if step % steps_per_update == 0 and step // steps_per_update < len(draws.circles):
@@ -250,36 +296,30 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
             if plan.ok and plan.samples is not None:
                 end_v = float(math.hypot(plan.samples.v_north_mps[-1], plan.samples.v_east_mps[-1]))
                 ref = _Reference(t, plan, circle.centre_ne, circle.radius_m, plan.arrival_direction or "cw", end_v)
-        p_ref, v_ref, a_ref = ref.at(t, p, v)
-        a_cmd = a_ref + config.kp_per_s2 * (p_ref - p) + config.kd_per_s * (v_ref - v)
+        (prn, pre), (vrn, vre), (arn, are) = ref.at(t, p, v)
+        a_cmd = np.array([arn + kp * (prn - p[0]) + kd * (vrn - v[0]), are + kp * (pre - p[1]) + kd * (vre - v[1])])
         a = saturate_accel(v, a_cmd, lim, dt)
         p, v = zoh_step(p, v, a, dt)
         if trace:
-            path.append(p.copy())
+            path.append(p)
         if (step + 1) % steps_per_vis == 0:
-            k = (step + 1) // steps_per_vis
-            tp = draws.target.pos_ne[min(k, len(draws.target.pos_ne) - 1)]
-            clear = not bool(segments_blocked(p, config.uav_alt_m, tp, config.target_alt_m, draws.city.pieces)[0])
-            horiz = float(horizontal_distance_m(p, tp))
-            dz = config.uav_alt_m - config.target_alt_m
-            uav_sees.append(clear and bool(camera_sees(horiz, dz, config.camera_half_angle_rad)))
-            tgt_sees.append(clear and math.hypot(horiz, dz) <= config.target_detection_range_m)
-            if circle is not None:
-                circle_err.append(abs(float(np.hypot(*(p - circle.centre_ne))) - circle.radius_m))
+            vis_pos.append(p)
+            vis_circle.append(u)
+    uav_sees, tgt_sees, circle_err = _visibility(config, draws, np.array(vis_pos), np.array(vis_circle))
     n_vis = len(uav_sees)
     return MissionResult(
         method=method,
-        rho_uav=sum(uav_sees) / n_vis,
-        rho_target=sum(tgt_sees) / n_vis,
+        rho_uav=int(np.count_nonzero(uav_sees)) / n_vis,
+        rho_target=int(np.count_nonzero(tgt_sees)) / n_vis,
         n_plans=len(statuses),
         n_failed=sum(s not in ("optimal", "feasible") for s in statuses),
         cost_kinds=tuple(kinds),
         statuses=tuple(statuses),
         solve_ms=tuple(solve_ms),
         outer_evals=tuple(iters),
-        mean_circle_error_m=float(np.mean(circle_err)) if circle_err else math.nan,
-        uav_sees=np.array(uav_sees) if trace else None,
-        target_sees=np.array(tgt_sees) if trace else None,
+        mean_circle_error_m=float(np.mean(circle_err)) if len(circle_err) else math.nan,
+        uav_sees=uav_sees if trace else None,
+        target_sees=tgt_sees if trace else None,
         path_ne=np.array(path) if trace else None,
     )
 
