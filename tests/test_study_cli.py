@@ -80,9 +80,12 @@ def test_twenty_run_study_writes_every_output(reference: Path) -> None:
 
 
 def test_one_worker_gives_the_same_bytes(reference: Path, tmp_path: Path) -> None:
-    proc = study(tmp_path, 6, "--workers", "1")
+    proc = study(tmp_path, 6, "--workers", "1", "--no-figures")
     assert proc.returncode == 0, proc.stderr
     assert rows(tmp_path / "runs.csv") == rows(reference / "runs.csv")[:7]
+    # --no-figures: the summary, no figure and no example run
+    assert json.loads((tmp_path / "summary.json").read_text())["runs"] == 6
+    assert not list(tmp_path.glob("*.png")) and "not drawn" in (tmp_path / "summary.md").read_text()
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +107,7 @@ def dask_scheduler() -> Iterator[str]:
 
 def test_dask_local_cluster_gives_the_same_bytes(reference: Path, tmp_path: Path, dask_scheduler: str) -> None:
     assert dask_scheduler.startswith("tcp://127.0.0.1:")
-    proc = study(tmp_path, 6, "--scheduler", dask_scheduler)
+    proc = study(tmp_path, 6, "--scheduler", dask_scheduler, "--no-figures")
     assert proc.returncode == 0, proc.stderr
     assert rows(tmp_path / "runs.csv") == rows(reference / "runs.csv")[:7]
 
@@ -171,9 +174,12 @@ def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal
         assert proc.returncode == 130
     kept = rows(tmp_path / "runs.csv")
     assert 3 <= len(kept) <= runs + 1
-    again = study(tmp_path, runs)  # no --resume: refused, nothing touched
-    assert again.returncode == 2 and "--resume" in again.stderr
-    resumed = study(tmp_path, runs, "--resume", "--workers", "2")
+    if sig == signal.SIGINT:  # once is enough: without --resume the directory is refused, nothing touched
+        before = (tmp_path / "runs.csv").read_bytes()
+        again = study(tmp_path, runs)
+        assert again.returncode == 2 and "--resume" in again.stderr
+        assert (tmp_path / "runs.csv").read_bytes() == before
+    resumed = study(tmp_path, runs, "--resume", "--workers", "2", "--no-figures")
     assert resumed.returncode == 0, resumed.stderr
     assert rows(tmp_path / "runs.csv") == rows(reference / "runs.csv")[: runs + 1]
     with (tmp_path / "solve_times.csv").open() as f:

@@ -82,6 +82,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="the UAV starts this far from the target (default 800 1500)",
     )
     p.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="write runs.csv and the summary only: no figures, no example run (needs no matplotlib)",
+    )
+    p.add_argument(
         "--example-run",
         type=int,
         default=-1,
@@ -163,21 +168,24 @@ def _terminate(signum: int, frame: object) -> None:
 
 
 class _Progress:
-    """A bar on a terminal (runs done, runs/s, ETA), plain lines (every 5 %) otherwise."""
+    """A bar on a terminal (runs done, runs/s, ETA), plain lines otherwise (every 5 % or every minute)."""
 
     def __init__(self, total: int, done: int, stream: TextIO) -> None:
         self.total, self.start_done, self.done = total, done, done
         self.stream = stream
         self.tty = stream.isatty()
         self.t0 = time.monotonic()
+        self.last_line = self.t0
         self.every = max(1, (total - done) // 20)
 
     def tick(self) -> None:
         self.done += 1
         fresh = self.done - self.start_done
-        if not self.tty and fresh % self.every and self.done != self.total:
+        now = time.monotonic()
+        if not self.tty and fresh % self.every and self.done != self.total and now - self.last_line < 60.0:
             return
-        dt = max(time.monotonic() - self.t0, 1e-9)
+        self.last_line = now
+        dt = max(now - self.t0, 1e-9)
         rate = fresh / dt
         eta = (self.total - self.done) / rate if rate > 0 else math.inf
         eta_s = "?" if not math.isfinite(eta) else f"{int(eta // 60)}m{int(eta % 60):02d}s"
@@ -200,7 +208,8 @@ def run(args: argparse.Namespace) -> int:
     from companion.study._pool import open_executor, ordered_results
     from companion.study._runs import RUN_COLUMNS, TIMING_COLUMNS, config_fingerprint, run_job
 
-    require_module("matplotlib", extra="report", command="study")
+    if not args.no_figures:
+        require_module("matplotlib", extra="report", command="study")
     if args.scheduler:
         require_module("distributed", extra="study", command="study")
     cfg = _config(args)
@@ -295,6 +304,7 @@ def _finish(
         "plans_per_s": round(plans / wall_s, 2) if wall_s > 0 and written else None,
         "load_average": [round(x, 2) for x in load],
         "cpus": os.cpu_count(),
+        "figures": not args.no_figures,
         "note": (
             f"this invocation ran {written} runs in {wall_s:.0f} s on {where} ({plans / wall_s:.1f} plans/s, "
             f"load average {load[0]:.1f})"
@@ -302,14 +312,17 @@ def _finish(
             else "summary of runs already written"
         ),
     }
-    example_index = args.example_run
-    if example_index < 0:
-        from companion.study._report import read_runs
+    example = None
+    if not args.no_figures:
+        example_index = args.example_run
+        if example_index < 0:
+            from companion.study._report import read_runs
 
-        cols = read_runs(out / "runs.csv")
-        example_index = int(cols["run"][int(np.argmax(np.abs(cols["switching_rho_uav"] - cols["distance_rho_uav"])))])
-    example = run_pair(cfg, args.seed, min(example_index, args.runs - 1), fld=fld, trace=True)
-    s = write_outputs(out, meta, example)
+            cols = read_runs(out / "runs.csv")
+            diff = np.abs(cols["switching_rho_uav"] - cols["distance_rho_uav"])
+            example_index = int(cols["run"][int(np.argmax(diff))])
+        example = run_pair(cfg, args.seed, min(example_index, args.runs - 1), fld=fld, trace=True)
+    s = write_outputs(out, meta, example, figures=not args.no_figures)
     d = s["paired"]["rho_uav"]
     print(
         f"companion study: {s['runs']} runs; rho_vis^UAV distance {100 * s['methods']['distance']['rho_uav']['mean']:.1f} %, "

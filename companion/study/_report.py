@@ -119,11 +119,12 @@ def _markdown(s: dict[str, Any], meta: dict[str, Any], pct: dict[str, dict[str, 
             lines.append(
                 f"| {k} | {v['n']} | {v['p50']:.0f} | {v['p90']:.0f} | {v['p95']:.0f} | {v['p99']:.0f} | {v['max']:.0f} |"
             )
-    lines += [
-        "",
-        "Figures: `fig5_5_indices.png`, `fig5_6_hist_distance.png`, `fig5_7_hist_switching.png`, `example_run.png`, `solve_times.png`.",
-        "",
-    ]
+    figures = (
+        "Figures: `fig5_5_indices.png`, `fig5_6_hist_distance.png`, `fig5_7_hist_switching.png`, `example_run.png`, `solve_times.png`."
+        if meta.get("figures", True)
+        else "Figures: not drawn (`--no-figures`)."
+    )
+    lines += ["", figures, ""]
     return "\n".join(lines)
 
 
@@ -201,30 +202,32 @@ def _figures(
 
 
 def _example_figure(path: Path, ex: PairResult, plt: Any) -> None:
-    from matplotlib.patches import Circle, Polygon
+    from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.patches import Circle
 
     draws = ex.draws
     assert draws is not None
     fig, axes = plt.subplots(1, 2, figsize=(12, 6), sharex=True, sharey=True)
-    heights = [b.height_m for b in draws.city.buildings] or [1.0]
-    hmax = max(heights)
+    heights = np.array([b.height_m for b in draws.city.buildings] or [1.0])
+    shade = plt.cm.Greys(0.25 + 0.6 * heights / heights.max())
+    footprints = [b.footprint_ne[:, ::-1] for b in draws.city.buildings]  # plot x = east, y = north (a map)
+    tp = draws.target.pos_ne
     for ax, m in zip(axes, METHODS, strict=True):
         r = ex.results[m]
-        for b in draws.city.buildings:  # plot x = east, y = north (a map)
-            ax.add_patch(
-                Polygon(b.footprint_ne[:, ::-1], closed=True, color=plt.cm.Greys(0.25 + 0.6 * b.height_m / hmax), lw=0)
-            )
+        # one collection each for the buildings and the lines of sight: a patch or a line per item is slow
+        ax.add_collection(PolyCollection(footprints, facecolors=shade[: len(footprints)], linewidths=0))
         for c in draws.circles:
             ax.add_patch(Circle((c.centre_ne[1], c.centre_ne[0]), c.radius_m, fill=False, ls=":", color="C2", lw=0.8))
-        tp = draws.target.pos_ne
         ax.plot(tp[:, 1], tp[:, 0], "r-", lw=2, label="target")
         if r.path_ne is not None:
             ax.plot(r.path_ne[:, 1], r.path_ne[:, 0], "C0-", lw=1.2, label="UAV")
             if r.uav_sees is not None:
                 steps = max(1, (len(r.path_ne) - 1) // len(r.uav_sees))
-                for k, seen in enumerate(r.uav_sees):
-                    u, t = r.path_ne[(k + 1) * steps], tp[min(k + 1, len(tp) - 1)]
-                    ax.plot([u[1], t[1]], [u[0], t[0]], color="g" if seen else "m", lw=0.4, alpha=0.5)
+                k = np.arange(1, len(r.uav_sees) + 1)
+                uav = r.path_ne[k * steps][:, ::-1]
+                tgt = tp[np.minimum(k, len(tp) - 1)][:, ::-1]
+                colours = np.where(r.uav_sees[:, None], [[0.0, 0.5, 0.0, 0.5]], [[0.75, 0.0, 0.75, 0.5]])
+                ax.add_collection(LineCollection(np.stack([uav, tgt], axis=1), colors=colours, linewidths=0.4))
         costs = ", ".join(f"{r.cost_kinds.count(k)} {k}" for k in ("distance", "time", "speed") if k in r.cost_kinds)
         ax.set_title(
             f"{m}: rho_UAV {100 * r.rho_uav:.0f} %, rho_target {100 * r.rho_target:.0f} %\nplans: {costs}", fontsize=9
@@ -242,8 +245,10 @@ def _example_figure(path: Path, ex: PairResult, plt: Any) -> None:
     plt.close(fig)
 
 
-def write_outputs(out: Path, meta: dict[str, Any], example: PairResult | None) -> dict[str, Any]:
-    """Read ``runs.csv`` / ``solve_times.csv`` in ``out`` and write the summary and figures beside them."""
+def write_outputs(
+    out: Path, meta: dict[str, Any], example: PairResult | None, *, figures: bool = True
+) -> dict[str, Any]:
+    """Read ``runs.csv`` / ``solve_times.csv`` in ``out`` and write the summary (and the figures) beside them."""
     cols = read_runs(out / "runs.csv")
     assert tuple(cols) == RUN_COLUMNS, "runs.csv header"
     s = summarise(cols)
@@ -252,5 +257,6 @@ def write_outputs(out: Path, meta: dict[str, Any], example: PairResult | None) -
     s["meta"] = meta
     (out / "summary.json").write_text(json.dumps(s, indent=2, allow_nan=True) + "\n")
     (out / "summary.md").write_text(_markdown(s, meta, pct))
-    _figures(out, cols, s, pct, example)
+    if figures:
+        _figures(out, cols, s, pct, example)
     return s
