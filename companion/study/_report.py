@@ -227,7 +227,8 @@ def _example_figure(path: Path, ex: PairResult, plt: Any) -> None:
                 uav = r.path_ne[k * steps][:, ::-1]
                 tgt = tp[np.minimum(k, len(tp) - 1)][:, ::-1]
                 colours = np.where(r.uav_sees[:, None], [[0.0, 0.5, 0.0, 0.5]], [[0.75, 0.0, 0.75, 0.5]])
-                ax.add_collection(LineCollection(np.stack([uav, tgt], axis=1), colors=colours, linewidths=0.4))
+                sight = list(np.stack([uav, tgt], axis=1))  # one (2, 2) line per second
+                ax.add_collection(LineCollection(sight, colors=colours, linewidths=0.4))
         costs = ", ".join(f"{r.cost_kinds.count(k)} {k}" for k in ("distance", "time", "speed") if k in r.cost_kinds)
         ax.set_title(
             f"{m}: rho_UAV {100 * r.rho_uav:.0f} %, rho_target {100 * r.rho_target:.0f} %\nplans: {costs}", fontsize=9
