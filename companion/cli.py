@@ -33,6 +33,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "install-service",
     "study",
     "soak",
+    "fuzz",
 )
 
 #: ``--help`` examples of the subcommands that do not carry their own ``EXAMPLES``.
