@@ -149,6 +149,10 @@ def on_position(state: VehicleState, msg: LocalPosition, now_s: float) -> Vehicl
 
 
 def on_extended_state(state: VehicleState, msg: ExtendedSysState) -> VehicleState:
+    """Take the landed state; one outside MAV_LANDED_STATE (common.xml: 0-4) says nothing and is ignored
+    (``companion fuzz`` found a landed state of 5-255 read as "on the ground": the companion let go mid-air)."""
+    if not MAV_LANDED_STATE_UNDEFINED <= msg.landed_state <= MAV_LANDED_STATE_LANDING:
+        return state
     return replace(state, landed_state=msg.landed_state)
 
 
