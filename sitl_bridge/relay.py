@@ -322,6 +322,9 @@ class Relay:
         #: vehicle sees (SET_POSITION_TARGET_LOCAL_NED); at most ``MAX_WATCHED_TIMES`` each, oldest dropped
         self.watch_msgids: frozenset[int] = frozenset()
         self.delivered_times: dict[tuple[Lane, int], list[float]] = {}
+        #: called with (lane, frame, relay clock s) for every delivered frame of a watched id (``companion fuzz``
+        #: reads the setpoints the vehicle got)
+        self.on_delivered: Callable[[Lane, bytes, float], None] | None = None
         self._transports: dict[Side, _Transport] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
         self._t0 = 0.0
@@ -458,6 +461,13 @@ class Relay:
             times.append(now_s)
             if len(times) > MAX_WATCHED_TIMES:
                 del times[: len(times) - MAX_WATCHED_TIMES]
+            if self.on_delivered is not None:
+                self.on_delivered(lane, data, now_s)
+
+    def inject(self, side: Side, data: bytes) -> bool:
+        """Send ``data`` out of ``side``'s socket as it is, past the fault model (``companion fuzz``: frames
+        that reach the companion from the autopilot's own address). False if that side has no peer yet."""
+        return self._transports[side].send(data)
 
     def add_outage(self, start_s: float, length_s: float) -> None:
         """Take the link down from ``start_s`` (relay clock) for ``length_s`` as well (e.g. mid-transfer)."""

@@ -176,6 +176,11 @@ async def _serve(args: argparse.Namespace) -> int:
     finally:
         await sim.stop()
         for (host, port), rx in sim.link_stats().items():  # as PX4's `mavlink status` shows them
+            print(  # (the link's totals: what `companion fuzz` counts)
+                f"sitl-bridge: link {host}:{port}: frames {rx.received}, parse errors {rx.parse_errors}",
+                file=sys.stderr,
+                flush=True,
+            )
             for (sysid, compid), c in rx.components.items():
                 print(
                     f"sitl-bridge: link {host}:{port} from {sysid}/{compid}: received {c.received}, lost {c.lost}",
