@@ -147,6 +147,7 @@ class LockstepFollower:
         self._poke_handle: asyncio.TimerHandle | None = None
         self.ticks = 0
         self.bad_ticks = 0
+        self.foreign_ticks = 0  # lockstep frames from another address than the simulator's: not ticks
         self.would_be_late = 0
         self._transport: _LockstepTransport | None = None
 
@@ -266,6 +267,7 @@ class _LockstepTransport:
         self._on_bytes: Callable[..., None] = lambda data, *peer: None
         self._queue: asyncio.Queue[tuple[int, bytes, tuple[Any, ...]]] = asyncio.Queue()
         self._pump: asyncio.Task[None] | None = None
+        self._simulator: Any = None  # (udpin: the address of the first tick)
 
     def __getattr__(self, name: str) -> Any:  # peer, local_port, peers, send_errors ... of the real transport
         return getattr(self.inner, name)
@@ -278,7 +280,25 @@ class _LockstepTransport:
         # simulator never steps past a timer it has not been told about)
 
     def _received(self, data: bytes, *peer: Any) -> None:
-        self._queue.put_nowait((0 if lockstep_msgid(data) is None else 1, data, peer))
+        lockstep = lockstep_msgid(data) is not None
+        if lockstep and not self._from_simulator(peer):
+            # a tick from anyone else is an ordinary frame (the peer table, the guard and the codec deal with
+            # it): found by ``companion fuzz``, a HIL_SENSOR from any port moved the vehicle clock to its time
+            lockstep = False
+            self.clock.foreign_ticks += 1
+        self._queue.put_nowait((1 if lockstep else 0, data, peer))
+
+    def _from_simulator(self, peer: tuple[Any, ...]) -> bool:
+        """Whether ``peer`` is the simulator: the endpoint the link sends to (``udpout``), else the first that
+        sent a tick; a transport that names no peer (serial, memory) has only the one."""
+        if not peer:
+            return True
+        fixed = getattr(self.inner, "fixed", None)
+        if fixed is not None:
+            return bool(peer[0] == fixed)
+        if self._simulator is None:
+            self._simulator = peer[0]
+        return bool(peer[0] == self._simulator)
 
     async def _run(self) -> None:
         buffered: list[tuple[bytes, tuple[Any, ...]]] = []
