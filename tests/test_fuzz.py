@@ -266,3 +266,49 @@ def test_simulator_takes_hostile_values_in_every_command_it_implements(command):
             pair.ap.advance(pair.t)
     s = pair.ap.state
     assert all(math.isfinite(x) for x in (*s.position_ned_m, *s.velocity_ned_mps))
+
+
+class _FakeUdp:
+    """The inner transport a lockstep follower wraps: ``fixed`` is the address it sends to (the simulator)."""
+
+    fixed = ("127.0.0.1", 5000)
+
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+        self.on_bytes = None
+
+    async def start(self, on_bytes, **kwargs) -> None:
+        self.on_bytes = on_bytes
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(data)
+
+    async def close(self) -> None:
+        pass
+
+
+async def test_a_lockstep_tick_from_another_port_is_not_a_tick():
+    """Found by `companion fuzz`: a HIL_SENSOR frame from any port moved the service's vehicle clock to its
+    time_usec (an hour ahead: every staleness check fires). Only the simulator's ticks count."""
+    import asyncio
+
+    from companion.service._clock import LockstepFollower
+    from sitl_bridge._lockstep import encode_tick
+
+    clock = LockstepFollower(fallback_wall_s=0.05)
+    inner = _FakeUdp()
+    transport = clock.wrap(inner)
+    got: list[bytes] = []
+    await transport.start(lambda data, *peer: got.append(data), peer_aware=True)
+    sim = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    forged = encode_tick(sim, 3_600_000_000)
+    inner.on_bytes(forged, ("127.0.0.1", 6000))
+    inner.on_bytes(encode_tick(sim, 20_000), inner.fixed)
+    for _ in range(50):
+        await asyncio.sleep(0.01)
+        if got:
+            break
+    assert clock.now_s() == pytest.approx(0.02)
+    assert clock.foreign_ticks == 1
+    assert got == [forged]  # handed on as an ordinary frame (the peer table and the codec decide)
+    await transport.close()

@@ -34,8 +34,9 @@ Each item is one of these kinds (:data:`KINDS`); a datagram carries several item
   with random values.
 
 What is never generated: the lockstep coupling of simulated flights (HIL_SENSOR ticks, HIL_ACTUATOR_CONTROLS
-acks; :mod:`sitl_bridge._lockstep`), which is not radio traffic, and valid commands from the allowed ground
-station (without signing anyone claiming 255 is obeyed: ``docs/security.md``). For the simulator, frames
+acks; :mod:`sitl_bridge._lockstep`) at the simulator or from its address, which is the simulation's own
+channel, not radio traffic (the service gets them from other ports: it must not take them as ticks), and valid
+commands from the allowed ground station (without signing anyone claiming 255 is obeyed: ``docs/security.md``). For the simulator, frames
 addressed to its own system carry only non-finite floats (the simulator, as PX4, obeys a valid command or
 setpoint from anyone; it must refuse these), SET_MODE and SET_POSITION_TARGET_GLOBAL_INT (obeyed from anyone when
 their integers are in range) go to other systems, and an addressed command has an id the simulator does not
@@ -88,7 +89,9 @@ _INT_RANGES = {
 }
 _ENUM_VALUES = {name: tuple(entries) for name, entries in mavlink.enums.items() if entries}
 _MAX_ENUM = {name: max(entries) for name, entries in _ENUM_VALUES.items()}
-MESSAGE_IDS = tuple(sorted(i for i in mavlink.mavlink_map if i not in EXCLUDED_IDS))
+MESSAGE_IDS = tuple(sorted(mavlink.mavlink_map))
+#: what goes to the simulator or comes from its address (the lockstep coupling left out)
+NO_LOCKSTEP_IDS = tuple(i for i in MESSAGE_IDS if i not in EXCLUDED_IDS)
 #: Commands the companion answers (``companion/service/_requests.py``) or the simulator acts on.
 SERVICE_COMMANDS = (34, 193, 176)
 #: Messages the simulator (as PX4) obeys from anyone when their integers are in range (a mode, a global
@@ -182,7 +185,8 @@ class FrameMaker:
     ) -> mavlink.MAVLink_message:
         """A message of ``msgid`` (random if None) with :func:`hostile_value` fields (``overrides`` win)."""
         rng = self.rng
-        cls = mavlink.mavlink_map[msgid if msgid is not None else rng.choice(MESSAGE_IDS)]
+        ids = NO_LOCKSTEP_IDS if self.for_sim else MESSAGE_IDS
+        cls = mavlink.mavlink_map[msgid if msgid is not None else rng.choice(ids)]
         addressed = False
         args: list[object] = []
         target = None
@@ -356,7 +360,7 @@ class FrameMaker:
         """A random message of an id the companion does not read as the autopilot's state."""
         state_ids = {0, 32, 242, 245, 77, 111, 22}
         while True:
-            msgid = self.rng.choice(MESSAGE_IDS)
+            msgid = self.rng.choice(NO_LOCKSTEP_IDS)
             if msgid not in state_ids:
                 return self.random_message(msgid)
 

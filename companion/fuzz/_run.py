@@ -423,6 +423,7 @@ async def run_fuzz(cfg: FuzzConfig, *, log: Callable[[str], None] = lambda text:
                     "request": str(core.request),
                 }
                 report["service_counters"] = {k: counters1[k] - counters0.get(k, 0) for k in counters1}
+                report["service_counters"]["foreign_ticks"] = getattr(svc.clock, "foreign_ticks", 0)
                 report["service_admitted_datagrams"] = admitted
                 report["service_events"] = {
                     "errors": [e.text for e in svc.events if e.level == "error"][:10],
