@@ -158,6 +158,10 @@ class SimSigning:
 MAX_REMOTE_COMPONENTS = 16
 #: Links whose parser state and statistics are kept (the oldest is forgotten first).
 MAX_LINKS = 16
+#: Senders whose chunked STATUSTEXT is being reassembled: one per link and remote component, as PX4's
+#: MAX_REMOTE_COMPONENTS bounds what it keeps per sender (``companion fuzz`` found this table growing by one
+#: entry for every new system/component id that sent a STATUSTEXT).
+MAX_TEXT_SENDERS = MAX_LINKS * MAX_REMOTE_COMPONENTS
 
 
 class MavlinkCodec:
@@ -224,7 +228,11 @@ class MavlinkCodec:
     def _statustext(self, link: object, msg: Message) -> None:
         """Reassemble chunked STATUSTEXT per link and sender as PX4 does (see companion._statustext)."""
         src = (link, int(msg.get_srcSystem()), int(msg.get_srcComponent()))
-        asm = self._texts.setdefault(src, Reassembler())
+        asm = self._texts.get(src)
+        if asm is None:  # at most MAX_TEXT_SENDERS senders' partial texts (the oldest sender is forgotten)
+            while len(self._texts) >= MAX_TEXT_SENDERS:
+                del self._texts[next(iter(self._texts))]
+            asm = self._texts[src] = Reassembler()
         for severity, text in asm.feed(
             int(msg.severity), str(msg.text), int(getattr(msg, "id", 0)), int(getattr(msg, "chunk_seq", 0))
         ):

@@ -312,3 +312,17 @@ async def test_a_lockstep_tick_from_another_port_is_not_a_tick():
     assert clock.foreign_ticks == 1
     assert got == [forged]  # handed on as an ordinary frame (the peer table and the codec decide)
     await transport.close()
+
+
+def test_the_simulator_keeps_a_bounded_number_of_statustext_senders():
+    """Found by `companion fuzz` (the simulator's RSS grew ~1 MB over a million frames): one reassembly buffer
+    was kept for every (link, system, component) that ever sent a STATUSTEXT, without bound."""
+    from sitl_bridge.protocol import MAX_TEXT_SENDERS, MavlinkCodec
+
+    codec = MavlinkCodec()
+    mav = mavlink.MAVLink(None)
+    for sysid in range(2, 250):
+        for compid in range(0, 256, 16):
+            mav.srcSystem, mav.srcComponent = sysid, compid
+            codec.receive(mav.statustext_encode(6, b"hello", 7, 0).pack(mav), link="fuzzer")
+    assert len(codec._texts) <= MAX_TEXT_SENDERS == 256  # 16 links x PX4's 16 remote components
