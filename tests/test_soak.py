@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from companion.soak._cells import QUICK_MATRIX, Cell, fly_cell, longest_gap_s
-from companion.soak._long import _flat, _target_ne
+from companion.planner import MovingTarget, Scenario, StartState, TargetCircle, plan_transfer_in_flight
+from companion.service.demo import COPTER_LIMITS
+from companion.soak._cells import QUICK_MATRIX, SPEED_MPS, Cell, fly_cell, longest_gap_s
+from companion.soak._long import _flat, _tally, _target_ne, turn_radius_m
 from companion.soak._report import markdown_table, write_report
 from sitl_bridge.relay import FaultConfig
 
@@ -36,6 +40,47 @@ def test_flat_means_the_last_third_is_not_above_the_first() -> None:
     assert _flat([100, 101, 99, 100, 102, 100], 0.1)
     assert not _flat([100, 100, 120, 140, 160, 180], 0.1)
     assert _flat([7, 7, 8, 7, 9, 8], 0.0, 2.0) and not _flat([7, 7, 8, 12, 13, 14], 0.0, 2.0)
+
+
+def test_flat_memory_allows_ten_percent_by_default() -> None:
+    """The stated rule: the last third's median at most 10 % above the first third's (50000 KiB -> 55000)."""
+    assert _flat([50000, 50000, 50000, 51000, 55000, 55000])
+    assert not _flat([50000, 50000, 50000, 51000, 55001, 55001])
+
+
+def test_errors_are_counted_as_they_are_logged_not_from_the_last_1000_events() -> None:
+    logger = logging.getLogger("companion.service.soak_test")
+    with _tally() as tally:
+        logger.error("plan infeasible: first")
+        for _ in range(1500):
+            logger.info("plan n: fine")
+        logger.warning("plan arrived late")
+    logger.error("after the soak: not counted")
+    assert tally.counts["error"] == 1 and tally.texts["error"] == ["plan infeasible: first"]
+    assert tally.counts["warning"] == 1
+
+
+def test_the_soak_plans_with_the_turn_radius_of_its_orbit_speed() -> None:
+    """5 m/s on a 2 m/s^2 lateral box turns at 25 / 2 = 12.5 m."""
+    assert COPTER_LIMITS.accel_lat_max_mps2 == 2.0 and SPEED_MPS == 5.0
+    assert turn_radius_m(SPEED_MPS, COPTER_LIMITS.accel_lat_max_mps2) == pytest.approx(12.5)
+
+
+def test_a_replan_from_near_the_new_circle_plans_with_the_soaks_limits() -> None:
+    """A replan of the 5 min soak (plan 17): 9.9 m outside the target's new circle, 3 m/s almost along it. The
+    copter can fly it (brake, turn, join); with r_min 0 the shooting planner finds no feasible final time, with
+    the soak's r_min (12.5 m) it plans."""
+    limits = replace(COPTER_LIMITS, r_min_m=12.5)
+    scenario = Scenario(
+        start=StartState(north_m=-107.648, east_m=127.086, v_north_mps=-2.942, v_east_mps=0.455),
+        circle=TargetCircle(north_m=-99.998, east_m=186.501, radius_m=50.0, direction="either"),
+        limits=limits,
+        target=MovingTarget(north_m=-99.998, east_m=186.501, v_north_mps=0.0, v_east_mps=1.0),
+    )
+    plan = plan_transfer_in_flight(scenario)
+    assert plan.ok, plan.message
+    d = math.hypot(-107.648 + 99.998, 127.086 - 186.501) - 50.0
+    assert plan.length_m is not None and plan.length_m >= d
 
 
 def test_report_writes_markdown_and_json(tmp_path: Path) -> None:
