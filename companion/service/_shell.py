@@ -57,7 +57,12 @@ def _is_refusal(outs: list[Output]) -> bool:
 
 
 log = logging.getLogger("companion.service")
-_TRACK_MAX = 200_000
+#: Entries kept in each in-memory history (the vehicle's track, the times of the setpoints sent), 10 min at 20 Hz;
+#: and plans started kept. The demo's and the tests' flight summaries read them (a plan and a lap fit well
+#: within); ``companion run`` does not, and must not grow without end: unbounded, they grew the service by about
+#: 360 KiB a minute of FOLLOW_TARGET flight (the 30 min soak, issue 13).
+_HISTORY_MAX = 12_000
+_PLANS_MAX = 100
 
 
 class CompanionService:
@@ -103,10 +108,10 @@ class CompanionService:
         self._tasks: list[asyncio.Task[None]] = []
         self._landing: set[asyncio.Future[None]] = set()
         self._last_status = ""
-        #: (stream session, service time) of every setpoint sent; the service clock runs at the vehicle's rate
-        self.setpoint_times_s: list[tuple[int, float]] = []
-        self.track: collections.deque[tuple[float, float, float, float]] = collections.deque(maxlen=_TRACK_MAX)
-        self.plans: list[PlanStarted] = []
+        #: (stream session, service time) of the last setpoints sent; the service clock runs at the vehicle's rate
+        self.setpoint_times_s: collections.deque[tuple[int, float]] = collections.deque(maxlen=_HISTORY_MAX)
+        self.track: collections.deque[tuple[float, float, float, float]] = collections.deque(maxlen=_HISTORY_MAX)
+        self.plans: collections.deque[PlanStarted] = collections.deque(maxlen=_PLANS_MAX)
         self.keep_setpoints = False  # the demo's --dump keeps every setpoint sent
         self.setpoint_log: list[tuple[float, float, float, float, float]] = []
         self.events: list[Log] = []
