@@ -93,7 +93,14 @@ def run(args: argparse.Namespace) -> int:
             os.path.join(tempfile.mkdtemp(prefix="companion-review-"), "companion.rbl") if args.dry_run else None
         )
         out = keep or os.path.join(tmp, "companion.rbl")
-        save_blueprint(out, app_id=rec.application_id, bounds_ned_m=_bounds(arrays), down_m=down_m)
+        save_blueprint(
+            out,
+            app_id=rec.application_id,
+            bounds_ned_m=_bounds(arrays),
+            down_m=down_m,
+            limits=_limits(rec),
+            grid_m=_scale_m(rec),
+        )
         try:
             cmd = viewer_command(
                 args.recording, out, web=args.web, web_viewer_port=args.web_viewer_port, bind=args.bind
@@ -105,6 +112,23 @@ def run(args: argparse.Namespace) -> int:
             print(shlex.join(cmd))
             return 0
         return subprocess.call(cmd)
+
+
+def _limits(rec: object) -> dict[str, object] | None:
+    """The vehicle's limits as the recording stores them (``limits``), or None."""
+    if "limits" not in rec:  # type: ignore[operator]
+        return None
+    e = rec["limits"]  # type: ignore[index]
+    names = ("v_min_mps", "v_max_mps", "r_min_m", "accel_body_x_mps2", "accel_body_y_mps2")
+    return {k: v for k in names if (v := e.last(k)) is not None}
+
+
+def _scale_m(rec: object) -> float | None:
+    """The length of the map's scale bar (``world/scale``), so the grid has the same spacing; or None."""
+    if "world/scale" not in rec:  # type: ignore[operator]
+        return None
+    length = rec["world/scale"].last("length_m")  # type: ignore[index]
+    return float(length) if length is not None else None
 
 
 def _bounds(a: object) -> tuple[tuple[float, float], tuple[float, float]] | None:

@@ -2,6 +2,9 @@
 
 No pyplot and no files: each function returns a ``Figure``; the ``companion compare`` shell saves it. Plots use
 the thesis' picture frame: x = east (m), y = north (m), from local NED ``(north, east)``.
+
+One colour per planner in every figure (``STYLE``); legends sit outside the axes, so they never cover data;
+the limits' labels sit inside the axes, in a margin kept free for them.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import ConstrainedLayoutEngine
 
 from companion.baselines._compare import Case
 from companion.baselines._receding_horizon import RecedingHorizonRun
@@ -37,7 +41,7 @@ def _label(plan: Plan, base: str) -> str:
 
 def paths_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     """All paths for one case: initial and target circles, start pose, every planner's path (Appendix B)."""
-    fig = Figure(figsize=(7.5, 6.5), layout="constrained")
+    fig = Figure(figsize=(10.0, 6.5), layout="constrained")
     ax = fig.add_subplot()
     _circle(
         ax, case.initial_circle, color="0.6", ls="--", lw=1.0, label=f"initial circle ({case.initial_circle.direction})"
@@ -71,14 +75,14 @@ def paths_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     title = case.id if case.exit_angle_deg is None else f"exit angle {case.exit_angle_deg:+d}°"
     ax.set_title(f"All paths, {title}")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    fig.legend(loc="outside right upper", fontsize=8)
     return fig
 
 
 def histories_figure(case: Case, plans: dict[str, Plan]) -> Figure:
     """Speed, body-frame controls and curvature against time, with the vehicle's limits drawn (Appendix B)."""
     lim = case.scenario.limits
-    fig = Figure(figsize=(8.0, 8.5), layout="constrained")
+    fig = Figure(figsize=(10.5, 8.5), layout="constrained")
     ax_v, ax_a, ax_k = fig.subplots(3, 1, sharex=True)
     for name in ("shooting", "dubins", "receding-horizon"):
         plan = plans.get(name)
@@ -90,10 +94,12 @@ def histories_figure(case: Case, plans: dict[str, Plan]) -> Figure:
         ax_v.plot(s.t_s, speed, color=st["color"], ls=st["ls"], lw=1.5, label=str(st["label"]))
         # control k is held over [t_k, t_k+1): draw it as steps
         along, right = body_from_ned(s.velocity_ne[:-1], s.accel_ne[:-1])
-        if name == "shooting":
-            ax_a.step(s.t_s[:-1], along, where="post", color="tab:blue", lw=1.5, label="shooting: along-track a_x")
+        if name == "shooting":  # the planner's colour; a_x dash-dotted, a_y solid
             ax_a.step(
-                s.t_s[:-1], right, where="post", color="tab:purple", lw=1.5, label="shooting: lateral a_y (right +)"
+                s.t_s[:-1], along, where="post", color=st["color"], ls="-.", lw=1.2, label="shooting: along-track a_x"
+            )
+            ax_a.step(
+                s.t_s[:-1], right, where="post", color=st["color"], lw=1.5, label="shooting: lateral a_y (right +)"
             )
         else:
             ax_a.step(
@@ -107,43 +113,65 @@ def histories_figure(case: Case, plans: dict[str, Plan]) -> Figure:
             )
         kappa = curvature_per_m(s.velocity_ne[:-1], s.accel_ne[:-1]) * 1000.0
         ax_k.step(s.t_s[:-1], kappa, where="post", color=st["color"], ls=st["ls"], lw=1.5, label=str(st["label"]))
-    for v, lab in ((lim.v_min_mps, "v_min"), (lim.v_max_mps, "v_max")):
-        ax_v.axhline(v, color="r", lw=0.8, ls="--")
-        ax_v.text(0.0, v, f" {lab}", color="r", va="bottom", fontsize=8)
+    _limit_lines(ax_v, [(lim.v_min_mps, "v_min"), (lim.v_max_mps, "v_max")])
     same = tuple(lim.accel_body_x_mps2) == tuple(lim.accel_body_y_mps2)
-    boxes = [(lim.accel_body_x_mps2, "a_x, a_y limits" if same else "a_x limits")] + (
-        [] if same else [(lim.accel_body_y_mps2, "a_y limits")]
-    )
-    for lo_hi, lab in boxes:
-        for x in lo_hi:
-            ax_a.axhline(x, color="r", lw=0.8, ls="--")
-        ax_a.text(0.0, lo_hi[1], f" {lab}", color="r", va="bottom", fontsize=8)
+    a_lines = [(x, "a_x, a_y limit" if same else "a_x limit") for x in lim.accel_body_x_mps2]
+    if not same:
+        a_lines += [(x, "a_y limit") for x in lim.accel_body_y_mps2]
+    _limit_lines(ax_a, a_lines)
     k_max = 1000.0 / lim.turn_radius_m
-    for x in (-k_max, k_max):
-        ax_k.axhline(x, color="r", lw=0.8, ls="--")
-    ax_k.text(
-        0.0,
-        k_max,
-        f" 1/turn radius ({lim.turn_radius_m:.0f} m); right turns positive",
-        color="r",
-        va="bottom",
-        fontsize=8,
+    _limit_lines(
+        ax_k,
+        [
+            (-k_max, f"-1/turn radius ({lim.turn_radius_m:.0f} m)"),
+            (k_max, f"1/turn radius ({lim.turn_radius_m:.0f} m)"),
+        ],
     )
     ax_v.set_ylabel("speed (m/s)")
     ax_a.set_ylabel("body acceleration (m/s²)")
-    ax_k.set_ylabel("curvature (1/km)")
+    ax_k.set_ylabel("curvature (1/km, right turns +)")
     ax_k.set_xlabel("time (s)")
     title = case.id if case.exit_angle_deg is None else f"exit angle {case.exit_angle_deg:+d}°"
     ax_v.set_title(f"Speed, control and curvature histories, {title}")
     for ax in (ax_v, ax_a, ax_k):
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=7)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
     return fig
+
+
+def _limit_lines(ax, lines: Sequence[tuple[float, str]]) -> None:
+    """Red dashed lines at the limits, each labelled inside the axes: the upper ones just above the line, the
+    lower ones just below it, in a margin the y range keeps free for them (so no label is clipped)."""
+    if not lines:
+        return
+    values = [v for v, _ in lines]
+    lo_data, hi_data = ax.dataLim.y0, ax.dataLim.y1
+    if not (math.isfinite(lo_data) and math.isfinite(hi_data)) or ax.dataLim.height <= 0:
+        lo_data, hi_data = min(values), max(values)
+    lo, hi = min(lo_data, *values), max(hi_data, *values)
+    margin = 0.12 * max(hi - lo, 1e-9)
+    ax.set_ylim(lo - margin, hi + margin)
+    mid = 0.5 * (min(values) + max(values))
+    for v, lab in lines:
+        ax.axhline(v, color="r", lw=0.8, ls="--")
+        upper = v >= mid
+        ax.annotate(
+            lab,
+            xy=(0.0, v),
+            xycoords=("axes fraction", "data"),
+            xytext=(4, 2 if upper else -2),
+            textcoords="offset points",
+            va="bottom" if upper else "top",
+            ha="left",
+            color="r",
+            fontsize=8,
+        )
 
 
 def outer_search_figure(case: Case, shooting: Plan, lower_bound_m: float | None) -> Figure:
     """The outer search's cost curve J*(t_f) (thesis Figure 3.19): every inner solve, feasible or not."""
-    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
+    # constrained layout above the bottom tenth of the figure, where the caption goes
+    fig = Figure(figsize=(9.5, 5.0), layout=ConstrainedLayoutEngine(rect=(0.0, 0.1, 1.0, 0.9)))
     ax = fig.add_subplot()
     pts = sorted(shooting.outer_search, key=lambda p: p.t_f_s)
     ok = [p for p in pts if p.feasible and math.isfinite(p.cost)]
@@ -169,7 +197,7 @@ def outer_search_figure(case: Case, shooting: Plan, lower_bound_m: float | None)
             color="gold",
             mec="k",
             ms=14,
-            label=f"chosen t_f = {shooting.duration_s:.1f} s",
+            label=f"returned plan: t_f {shooting.duration_s:.1f} s, J* {shooting.cost:.2f}",
         )
     if lower_bound_m is not None:
         ax.axhline(
@@ -181,7 +209,19 @@ def outer_search_figure(case: Case, shooting: Plan, lower_bound_m: float | None)
     title = case.id if case.exit_angle_deg is None else f"exit angle {case.exit_angle_deg:+d}°"
     ax.set_title(f"Outer search over the final time, {title}")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    ax.margins(x=0.08, y=0.12)
+    fig.legend(loc="outside right upper", fontsize=8)
+    fig.text(
+        0.01,
+        0.01,
+        "★ = the plan the planner returned (its t_f and cost). It need not be the lowest dot: a plan certified close\n"
+        "to the lower bound ends the search, and ties go to the quicker t_f. Dots are every inner solve; limits are\n"
+        "held at the samples (with a small allowance between them), so a dot can lie a hair below the bound.",
+        fontsize=7.5,
+        va="bottom",
+        ha="left",
+        color="0.25",
+    )
     if not pts:
         ax.text(0.5, 0.5, "no outer-search record in this plan", transform=ax.transAxes, ha="center")
     return fig
@@ -212,7 +252,7 @@ def rh_contour_figure(
             marker="D",
             c="tab:blue",
             edgecolors="w",
-            s=90,
+            s=150,
             zorder=4,
             label=f"minimum {cost[b]:.0f} m (T={t[b]:g} s, dt={dt[b]:g} s)",
         )
@@ -223,22 +263,26 @@ def rh_contour_figure(
             marker="*",
             c="gold",
             edgecolors="k",
-            s=160,
-            zorder=4,
+            s=110,
+            zorder=5,
             label=f"thesis' best (T={thesis_best[0]:g} s, dt={thesis_best[1]:g} s)",
         )
     ax.set_xlabel("horizon length T (s)")
     ax.set_ylabel("step dt (s)")
     title = case.id if case.exit_angle_deg is None else f"exit angle {case.exit_angle_deg:+d}°"
     ax.set_title(f"Receding-horizon cost contours, {title}")
-    ax.legend(loc="upper right", fontsize=7)
+    if len(t):  # a margin round the sweep, so the markers on its edges stay whole (contourf has sticky edges)
+        for lim_set, v in ((ax.set_xlim, t), (ax.set_ylim, dt)):
+            pad = 0.06 * max(float(v.max() - v.min()), 1e-9)
+            lim_set(float(v.min()) - pad, float(v.max()) + pad)
+    fig.legend(loc="outside lower center", ncols=2, fontsize=7)
     return fig
 
 
 def summary_figure(rows: Sequence[dict[str, object]]) -> Figure:
     """Path length against exit angle for every planner, with the thesis' published values (thesis cases only)."""
     rows = [r for r in rows if r.get("exit_angle_deg") is not None]
-    fig = Figure(figsize=(8.5, 5.5), layout="constrained")
+    fig = Figure(figsize=(11.0, 5.5), layout="constrained")
     ax = fig.add_subplot()
     if not rows:
         ax.text(0.5, 0.5, "no thesis cases", transform=ax.transAxes, ha="center")
@@ -267,5 +311,5 @@ def summary_figure(rows: Sequence[dict[str, object]]) -> Figure:
     ax.set_ylabel("transfer path length (m)")
     ax.set_title("Transfer length by planner: thesis Chapter 4 reproduced")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8)
+    fig.legend(loc="outside right upper", fontsize=8)
     return fig

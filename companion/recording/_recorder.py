@@ -20,8 +20,10 @@ What is written (entity paths; frame local NED, view coordinates FRD = x north, 
 -----------------------------------------------------------------------------------------------
 ``world`` (view coordinates), ``world/vehicle`` (position + mode/armed/velocity), ``world/vehicle/velocity``
 (arrow), ``world/vehicle/path`` (flown path, decimated, re-logged whole), ``world/plans/<i>`` (each plan: strip
-plus its numbers and samples; dimmed when superseded), ``world/plans/active``, ``world/setpoints`` (+ velocity and
-acceleration), ``world/circles/initial`` and ``/target``, ``world/target``, ``metrics/*`` (see ``METRICS``),
+plus its numbers and samples; dimmed when superseded), ``world/plans/active``, ``world/markers/start`` and
+``/arrival`` (the active plan's ends, labelled), ``world/setpoints`` (+ velocity and acceleration),
+``world/circles/initial`` and ``/target``, ``world/scale`` (a scale bar, ``length_m``), ``world/target``,
+``metrics/*`` (see ``METRICS``; legends in ``_style.SERIES_LABELS``),
 ``events`` (``TextLog`` + ``kind``), ``limits`` and ``summary`` (static). Timelines: ``vehicle_time`` (duration,
 the vehicle's clock) and ``wall_time`` (timestamp, taken on the caller's thread when the call was made).
 """
@@ -45,6 +47,7 @@ import numpy as np
 
 from companion.metrics import TRACK_WINDOW_BEHIND_S, tracking_errors
 from companion.recording import _derive as d
+from companion.recording._style import BENEATH_M, COLOURS, RADII_UI, SERIES_LABELS, scale_bar_ned_m, series_colours
 
 if TYPE_CHECKING:
     from companion.dynamics import VehicleLimits
@@ -88,18 +91,7 @@ METRICS: dict[str, tuple[str, ...]] = {
     "metrics/gap": ("gap",),
 }
 
-_COLOURS = {
-    "vehicle": (255, 200, 40),
-    "path": (255, 140, 0),
-    "setpoint": (0, 200, 255),
-    "plan_active": (60, 220, 90),
-    "plan_old": (120, 120, 120, 140),
-    "initial": (160, 160, 255),
-    "target": (255, 80, 80),
-    "target_obj": (255, 0, 200),
-    "limit": (150, 150, 150),
-}
-_SERIES_COLOURS = [(255, 140, 0), (0, 200, 255), (150, 150, 150), (150, 150, 150)]
+_COLOURS = COLOURS
 
 
 def grpc_url(addr: str) -> str:
@@ -394,13 +386,21 @@ class _Writer:
             self.live_stream.connect_grpc(grpc_url(self.o.connect_addr), default_blueprint=blueprint)
             self.streams.append(self.live_stream)
         self.log_static("world", rr.ViewCoordinates.FRD)  # NED: x north (forward), y east (right), z down
-        for entity, names in METRICS.items():
-            colours = _SERIES_COLOURS[: len(names)] if len(names) > 1 else [(255, 140, 0)]
-            self.log_static(entity, rr.SeriesLines(names=list(names), colors=colours))
+        for entity in METRICS:
+            # one colour per quantity (vehicle, setpoint, plan, limit) in every plot; limits drawn thinner
+            labels = SERIES_LABELS[entity]
+            colours = series_colours(entity, labels)
+            widths = [1.0 if c == _COLOURS["limit"] else 2.0 for c in colours]
+            self.log_static(entity, rr.SeriesLines(names=list(labels), colors=colours, widths=widths))
         # styles are static; the high-rate rows carry only data
-        self.log_static("world/vehicle", rr.Points3D.from_fields(colors=[_COLOURS["vehicle"]], radii=[_ui(6.0)]))
+        self.log_static(
+            "world/vehicle", rr.Points3D.from_fields(colors=[_COLOURS["vehicle"]], radii=[_ui(RADII_UI["vehicle"])])
+        )
         self.log_static("world/vehicle/velocity", rr.Arrows3D.from_fields(colors=[_COLOURS["vehicle"]]))
-        self.log_static("world/setpoints", rr.Points3D.from_fields(colors=[_COLOURS["setpoint"]], radii=[_ui(3.0)]))
+        self.log_static(
+            "world/setpoints",
+            rr.Points3D.from_fields(colors=[_COLOURS["setpoint"]], radii=[_ui(RADII_UI["setpoint"])]),
+        )
         self.log_static(
             "recorder", rr.AnyValues(app_id=self.o.app_id, format="companion-recording/1", metrics=json.dumps(METRICS))
         )
@@ -570,11 +570,29 @@ class _Writer:
         rr = self.rr
         centre, radius_m, direction = self.circles[name]
         down_m = self.down_m if self.down_m is not None else 0.0
-        pts = d.circle_points_ned_m(centre, radius_m, down_m)
+        pts = d.circle_points_ned_m(centre, radius_m, down_m + BENEATH_M["circle"])  # drawn beneath the path
         self.log(
             f"world/circles/{name}",
-            rr.LineStrips3D([pts], colors=[_COLOURS[name]], radii=[_ui(1.5)], labels=[f"{name} ({direction})"]),
+            rr.LineStrips3D(
+                [pts], colors=[_COLOURS[name]], radii=[_ui(RADII_UI["circle"])], labels=[f"{name} circle ({direction})"]
+            ),
             rr.AnyValues(centre_north_m=centre[0], centre_east_m=centre[1], radius_m=radius_m, direction=direction),
+        )
+        self.log_scale_bar()
+
+    def log_scale_bar(self) -> None:
+        """The map's metre scale: a bar of a round length south-west of the circles, labelled with it."""
+        down_m = self.down_m if self.down_m is not None else 0.0
+        bar = scale_bar_ned_m(((c, r) for c, r, _ in self.circles.values()), down_m)
+        if bar is None:
+            return
+        length_m, pts = bar
+        self.log(
+            "world/scale",
+            self.rr.LineStrips3D(
+                [pts], colors=[_COLOURS["scale"]], radii=[_ui(RADII_UI["scale"])], labels=[f"{length_m:g} m"]
+            ),
+            self.rr.AnyValues(length_m=length_m),
         )
 
     def set_down(self, down_m: float) -> None:
@@ -660,7 +678,12 @@ class _Writer:
         self.path_logged_t_s = t_s
         pts = self.path.points(pos)
         if len(pts) >= 2:
-            self.log("world/vehicle/path", self.rr.LineStrips3D([pts], colors=[_COLOURS["path"]], radii=[_ui(2.0)]))
+            self.log(
+                "world/vehicle/path",
+                self.rr.LineStrips3D(
+                    [pts], colors=[_COLOURS["path"]], radii=[_ui(RADII_UI["path"])], labels=["flown"], show_labels=False
+                ),
+            )
 
     def on_setpoint(self, t_wall_s: float, p: tuple[Any, ...]) -> None:
         t_s, pos, vel, acc, session = p
@@ -727,29 +750,66 @@ class _Writer:
         entity = f"world/plans/{index}"
         s = plan.samples
         if s is not None and len(s.t_s) >= 2:
-            pts = [[float(n), float(e), down_m] for n, e in zip(s.north_m, s.east_m, strict=True)]
+            # drawn beneath the flown path (its numbers, in samples_*, are at the plan's altitude)
+            pts = [[float(n), float(e), down_m + BENEATH_M["plan"]] for n, e in zip(s.north_m, s.east_m, strict=True)]
             samples = {f"samples_{k}": [float(x) for x in v] for k, v in s.to_dict().items()}
             self.log(
                 entity,
-                rr.LineStrips3D([pts], colors=[_COLOURS["plan_active"]], radii=[_ui(2.0)], labels=[f"plan {index}"]),
+                rr.LineStrips3D(
+                    [pts],
+                    colors=[_COLOURS["plan_active"]],
+                    radii=[_ui(RADII_UI["plan"])],
+                    labels=[f"plan {index}"],
+                    show_labels=False,  # the active plan's strip carries the label
+                ),
                 rr.AnyValues(**info, **samples),
             )
             if self.active_plan is not None and self.active_plan != index:
                 old = f"world/plans/{self.active_plan}"
-                self.log(old, rr.LineStrips3D.from_fields(colors=[_COLOURS["plan_old"]], radii=[_ui(1.0)]))
+                self.log(
+                    old, rr.LineStrips3D.from_fields(colors=[_COLOURS["plan_old"]], radii=[_ui(RADII_UI["plan_old"])])
+                )
             self.active_plan = index
+            active = [[p[0], p[1], down_m + BENEATH_M["plan_active"]] for p in pts]
             self.log(
                 "world/plans/active",
                 rr.LineStrips3D(
-                    [pts], colors=[_COLOURS["plan_active"]], radii=[_ui(3.5)], labels=[f"active: plan {index}"]
+                    [active],
+                    colors=[_COLOURS["plan_active"]],
+                    radii=[_ui(RADII_UI["plan_active"])],
+                    labels=[f"plan {index} (active)"],
                 ),
                 rr.AnyValues(plan_index=index),
             )
+            self.log_markers(index, float(t_start_s), s, down_m)
         else:
             self.log(entity, rr.AnyValues(**info))
         self.scalars("metrics/solve_time", float(t_s), t_wall_s, float(plan.solve_time_ms))
         if plan.gap is not None and math.isfinite(plan.gap):
             self.scalars("metrics/gap", float(t_s), t_wall_s, float(plan.gap))
+
+    def log_markers(self, index: int, t_start_s: float, s: Any, down_m: float) -> None:
+        """The active plan's start and arrival as labelled points (at its altitude, over the lines)."""
+        rr = self.rr
+        t_end_s = t_start_s + float(s.t_s[-1] - s.t_s[0])
+        for name, i, text in (
+            ("start", 0, f"transfer start (plan {index}, t {t_start_s:.1f} s)"),
+            ("arrival", -1, f"arrival (plan {index}, t {t_end_s:.1f} s)"),
+        ):
+            north, east = float(s.north_m[i]), float(s.east_m[i])
+            self.log(
+                f"world/markers/{name}",
+                rr.Points3D(
+                    [[north, east, down_m]],
+                    colors=[_COLOURS[name]],
+                    radii=[_ui(RADII_UI["marker"])],
+                    labels=[text],
+                    show_labels=True,
+                ),
+                rr.AnyValues(
+                    plan_index=index, north_m=north, east_m=east, t_vehicle_s=t_start_s if i == 0 else t_end_s
+                ),
+            )
 
     def on_target(self, t_wall_s: float, p: tuple[Any, ...]) -> None:
         rr = self.rr

@@ -2,7 +2,8 @@
 
 ``write_report(recording_path, out_dir)`` writes ``map.png`` (planned vs flown path, circles, top-down NED with
 north up), ``limits.png`` (speed, body-frame accelerations and curvature against their limits),
-``solve_times.png`` (solve time and optimality gap per plan) and ``summary.md`` (the numbers, and a
+``solve_times.png`` (solve time and gap to the lower bound in percent per plan; one plan's numbers as text)
+and ``summary.md`` (the numbers, and a
 cross-check against the summary the flight stored with ``log_summary``).
 """
 
@@ -14,8 +15,6 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from companion.recording._reader import Recording, read_recording
 from companion.recording._summary import (
@@ -44,9 +43,8 @@ class Report:
 
 
 def write_report(recording: str | os.PathLike[str] | Recording, out_dir: str | os.PathLike[str]) -> Report:
-    import matplotlib
+    from companion.recording._figures import limits_figure, map_figure, planner_figure  # matplotlib: [report]
 
-    matplotlib.use("Agg")
     rec = recording if isinstance(recording, Recording) else read_recording(recording)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -55,9 +53,9 @@ def write_report(recording: str | os.PathLike[str] | Recording, out_dir: str | o
     stored = stored_summary(rec)
     checks = tuple(compare_summaries(summary, stored)) if stored else ()
     files = [
-        _plot_map(rec, arrays, out / "map.png"),
-        _plot_limits(rec, out / "limits.png"),
-        _plot_solve_times(arrays, out / "solve_times.png"),
+        _save(map_figure(rec, arrays), out / "map.png", dpi=100),
+        _save(limits_figure(rec, arrays), out / "limits.png", dpi=100),
+        _save(planner_figure(rec, arrays), out / "solve_times.png", dpi=100),
     ]
     md = out / "summary.md"
     md.write_text(_markdown(rec, summary, stored, checks))
@@ -66,109 +64,8 @@ def write_report(recording: str | os.PathLike[str] | Recording, out_dir: str | o
     return Report(out, tuple(files), summary, stored, checks)
 
 
-def _plot_map(rec: Recording, a: Any, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 8))
-    for name, colour in (("initial", "tab:blue"), ("target", "tab:red")):
-        entity = f"world/circles/{name}"
-        if entity in rec:
-            c = rec[entity]
-            cn, ce, r = (float(c.last(k)) for k in ("centre_north_m", "centre_east_m", "radius_m"))
-            th = np.linspace(0, 2 * math.pi, 361)
-            ax.plot(ce + r * np.sin(th), cn + r * np.cos(th), color=colour, lw=1, ls="--", label=f"{name} circle")
-    for p in a.plans:
-        if len(p.north_m):
-            last = p is a.plans[-1]
-            ax.plot(
-                p.east_m,
-                p.north_m,
-                color="tab:green" if last else "0.6",
-                lw=2.5 if last else 1,
-                label=f"plan {p.index} ({p.reason})" + (" active" if last else ""),
-            )
-    if len(a.vehicle_pos_ned_m):
-        ax.plot(a.vehicle_pos_ned_m[:, 1], a.vehicle_pos_ned_m[:, 0], color="tab:orange", lw=1.5, label="flown")
-        ax.plot(a.vehicle_pos_ned_m[0, 1], a.vehicle_pos_ned_m[0, 0], "o", color="tab:orange")
-    if "world/target" in rec:
-        t = rec["world/target"].rows_with("north_m")
-        if len(t):
-            ax.plot(t.array("east_m"), t.array("north_m"), "x", color="m", label="target")
-    ax.set_xlabel("east (m)")
-    ax.set_ylabel("north (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="best", fontsize=8)
-    ax.set_title("planned vs flown (local NED, north up)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def _series(rec: Recording, entity: str) -> tuple[np.ndarray, np.ndarray]:
-    if entity not in rec:
-        return np.empty(0), np.empty((0, 0))
-    e = rec[entity].temporal().rows_with("Scalars:scalars")
-    values = e.array("Scalars:scalars")
-    if values.ndim == 1:
-        values = values[:, None]
-    return e.t_vehicle_s, values
-
-
-def _plot_limits(rec: Recording, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    panels = (
-        ("metrics/speed", "horizontal speed (m/s)", ("vehicle", "setpoint"), (2, 3)),
-        ("metrics/accel_body_x", "body x accel (m/s²)", ("setpoint", "vehicle"), (2, 3)),
-        ("metrics/accel_body_y", "body y accel (m/s²)", ("setpoint", "vehicle"), (2, 3)),
-        ("metrics/curvature", "curvature (1/m)", ("setpoint", "vehicle"), (2, 3)),
-    )
-    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 10), sharex=True)
-    for ax, (entity, label, names, limit_cols) in zip(axes, panels, strict=True):
-        t, v = _series(rec, entity)
-        if len(t):
-            for col, name in enumerate(names):
-                ok = np.isfinite(v[:, col])
-                ax.plot(t[ok], v[ok, col], lw=1, label=name)
-            for col in limit_cols:
-                ok = np.isfinite(v[:, col])
-                if np.any(ok):
-                    ax.plot(t[ok], v[ok, col], color="k", lw=1, ls="--")
-            ax.plot([], [], color="k", ls="--", label="limit")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("vehicle time (s)")
-    fig.suptitle("values against their limits")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
-
-def _plot_solve_times(a: Any, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    idx = [p.index for p in a.plans]
-    ax1.bar(idx, [p.solve_time_ms if math.isfinite(p.solve_time_ms) else 0.0 for p in a.plans], color="tab:blue")
-    ax1.set_xlabel("plan")
-    ax1.set_ylabel("solve time (ms)")
-    ax1.set_xticks(idx)
-    ax2.bar(idx, [p.gap if math.isfinite(p.gap) else 0.0 for p in a.plans], color="tab:green")
-    ax2.set_xlabel("plan")
-    ax2.set_ylabel("optimality gap")
-    ax2.set_xticks(idx)
-    for ax in (ax1, ax2):
-        ax.grid(True, axis="y", alpha=0.3)
-    fig.suptitle("planner: solve time and gap per plan")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+def _save(fig: Any, path: Path, dpi: int) -> Path:
+    fig.savefig(path, dpi=dpi)
     return path
 
 
