@@ -245,3 +245,14 @@ def test_rh_contour_markers_on_the_sweep_edge_stay_inside(thesis_45: tuple[Any, 
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     # the thesis' best (14 s, 3.5 s) is on the sweep's corner; the axes reach past it
     assert x0 < 8.0 and x1 > 14.0 and y0 < 2.0 and y1 > 3.5
+
+
+def test_paths_legend_is_off_the_map(thesis_45: tuple[Any, Any]) -> None:
+    from companion.baselines._figures import paths_figure
+
+    case, dubins = thesis_45
+    fig = paths_figure(case, {"dubins": dubins})
+    renderer = _drawn(fig)
+    (legend,) = fig.legends
+    box = legend.get_window_extent(renderer)
+    assert _inside(box, fig.bbox) and not _overlaps(box, fig.axes[0].get_window_extent(renderer))

@@ -11,7 +11,9 @@
 # from `companion review`, framed top-down on this flight); (2) Chromium headless with SwiftShader WebGL
 # (`--enable-unsafe-swiftshader --use-angle=swiftshader`) driven over the DevTools protocol on a pipe; (3) open
 # the viewer URL, wait WAIT_S (default 30) seconds for the wasm viewer to load the recording, then capture
-# screenshots 5 s apart until two agree (it has finished loading); (4) fail unless the screenshot is a PNG with enough distinct colours (not the loading screen).
+# screenshots 5 s apart until two agree and the map is on screen (it has finished loading); (4) fail unless the
+# screenshot is a PNG with enough distinct colours and the map's dark background (not the loading or welcome
+# screen: on a busy machine the viewer can show its static welcome page for a while before the file arrives).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -130,13 +132,21 @@ try:
     call("Emulation.setDeviceMetricsOverride", session, width=1600, height=1000, deviceScaleFactor=1, mobile=False)
     call("Page.navigate", session, url=url)
     time.sleep(wait_s)
-    # the viewer streams the file in; on a busy machine it may still be loading: wait until two screenshots
-    # 5 s apart agree (up to 3 more minutes)
+    # the viewer streams the file in; on a busy machine it may still be loading (or still on its welcome page):
+    # wait until two screenshots 5 s apart agree and show the map (up to 5 more minutes)
+    import io
+
+    import matplotlib.image as mpimg
+
+    def map_shown(png):  # the companion map's background is dark (24, 26, 30); rerun's own pages are light
+        img = mpimg.imread(io.BytesIO(png), format="png")[..., :3]
+        return float((img.mean(axis=-1) < 0.2).mean()) > 0.10
+
     data = base64.b64decode(call("Page.captureScreenshot", session, format="png")["data"])
-    for _ in range(36):
+    for _ in range(60):
         time.sleep(5.0)
         again = base64.b64decode(call("Page.captureScreenshot", session, format="png")["data"])
-        if again == data:
+        if again == data and map_shown(again):
             break
         data = again
     with open(out, "wb") as f:
@@ -158,8 +168,11 @@ import matplotlib.image as mpimg
 import numpy as np
 img = mpimg.imread(sys.argv[1])[..., :3]
 colours = len(np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0))
-print(f"viewer_check: {img.shape[1]}x{img.shape[0]} px, {colours} distinct colours")
+dark = float((img.mean(axis=-1) < 0.2).mean())
+print(f"viewer_check: {img.shape[1]}x{img.shape[0]} px, {colours} distinct colours, {dark:.0%} dark (the map)")
 if colours < 200:
     sys.exit("viewer_check: FAILED: the screenshot looks like an empty or loading page")
+if dark < 0.10:
+    sys.exit("viewer_check: FAILED: no map on screen (rerun's loading or welcome page?); raise WAIT_S")
 print("viewer_check: OK")
 PY

@@ -263,7 +263,7 @@ def planner_figure(rec: Recording, a: Any) -> Figure:
 
 def _plan_card(rec: Recording, p: Any) -> Figure:
     """One plan: its numbers as text (a one-bar chart says nothing)."""
-    fig = Figure(figsize=(8, 2.0), layout="constrained")
+    fig = Figure(figsize=(8, 1.7), layout="constrained")
     ax = fig.add_subplot()
     ax.set_axis_off()
     if p is None:
