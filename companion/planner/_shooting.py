@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits
 from companion.planner._bound import lower_bound_m, min_time_s
 from companion.planner._budget import Budget
+from companion.planner._fixed_path import FixedPathProfile, fixed_path_profile
 from companion.planner._hover import (
     distance_to_circle_m,
     hover_bound_note,
@@ -106,8 +107,13 @@ class PlannerOptions:
     refine_max_gap: float = (
         0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
     )
-    time_rel_tol: float = 0.01  #: resolution of the ``time`` search on t_f
-    time_probe_iter: int = 20  #: SLSQP iterations of one ``time`` probe (a feasible one converges in 2-15)
+    #: the ``time`` plan's first solves: the quickest profile along the distance plan's path flown this much
+    #: slower (the zero-order hold needs some slack at the limits), the next one only if the first fails
+    time_profile_slack: tuple[float, ...] = (0.02, 0.05)
+    time_probe_iter: int = 20  #: SLSQP iterations of one such first ``time`` solve (a feasible one takes 2-17)
+    time_rel_tol: float = 0.01  #: then steps down in t_f of this much, each from the last optimum, ...
+    time_steps_down: int = 4  #: ... at most this many, while each stays feasible ...
+    time_step_iter: int = 6  #: ... in at most this many SLSQP iterations (those that succeed take 2-5)
 
 
 DEFAULT_PLANNER_OPTIONS = PlannerOptions()
@@ -146,6 +152,7 @@ class _Candidate:
     feasible: bool
     outer: list[OuterPoint]
     refined_from_steps: int = 0  #: the step count of the plan this one refines (0: not a refinement)
+    warm: DubinsToCircle | None = None  #: the analytic path its search was warm-started from
 
 
 class _DirectionSearch:
@@ -430,25 +437,42 @@ class _DirectionSearch:
             if not ok or res.cost >= j1:
                 return
 
-    def search_time(self, t_upper: float) -> float | None:
-        """The shortest feasible t_f at or below ``t_upper`` (the distance plan's), to within ``time_rel_tol``.
+    def search_time(self, profile: FixedPathProfile, shortest: _Candidate) -> list[float]:
+        """Final times of feasible plans quicker than ``shortest`` (the distance plan), quickest last.
 
-        It probes first at the duration of the fastest flyable profile along the warm path (rarely far from the
-        answer), then bisects between the probes. A probe that comes out infeasible is the expensive kind of
-        solve (it runs to its iteration limit), so probes get ``time_probe_iter`` iterations: one that needs
-        more counts as infeasible, which only moves the answer up, towards the distance plan's t_f.
+        The first solve flies ``profile`` (the quickest profile along the distance plan's path,
+        :mod:`companion.planner._fixed_path`) ``time_profile_slack`` slower, and if that fails with more slack.
+        From the first feasible plan (or, when none is, from the distance plan itself) it steps down in t_f by
+        ``time_rel_tol`` while the plans stay feasible, each from the last optimum in at most ``time_step_iter``
+        iterations. Every decision counts iterations, never wall time, so the plan does not depend on the load.
         """
-        _res, ok = self.evaluate(t_upper)
-        if not ok:
-            return self._shortest_feasible(t_upper, "fast")
-        tol, cap = self.opt.time_rel_tol, self.opt.time_probe_iter
-        lo = min(max(self.fast.duration_s, 0.5 * t_upper), t_upper * (1 - tol))
-        _, ok_lo = self.evaluate(lo, "fast", max_iter=cap)
-        if not ok_lo:
-            return self._bisect(lo, t_upper, tol, "fast", max_iter=cap)
-        below = lo * (1 - 2 * tol)
-        _, ok_below = self.evaluate(below, "fast", max_iter=cap)
-        return below if ok_below else self._bisect(below, lo, tol, "fast", max_iter=cap)
+        opt = self.opt
+        t_upper = shortest.result.t_f_s
+        found: list[float] = []
+        for slack in opt.time_profile_slack:
+            t_f = profile.duration_s * (1 + slack)
+            if t_f >= t_upper * (1 - opt.time_rel_tol) or self.exhausted:
+                break
+            prob = self._problem(t_f)
+            pos, vel = profile.sample(t_f, prob.N)
+            x0 = prob.variables(fit_controls(self.p0, self.v0, pos, vel, t_f))
+            _, ok = self.evaluate(t_f, max_iter=opt.time_probe_iter, x0=x0)
+            if ok:
+                found.append(t_f)
+                break
+        t_f = found[-1] if found else t_upper
+        if not found:  # step down from the distance plan, its controls retimed onto this search's grid
+            prob = self._problem(t_upper * (1 - opt.time_rel_tol))
+            self.last_x = prob.variables(self._retimed(shortest.result.accel_ne, t_upper, prob))
+        for _ in range(opt.time_steps_down):
+            if self.exhausted:
+                break
+            t_f *= 1 - opt.time_rel_tol
+            _, ok = self.evaluate(t_f, max_iter=opt.time_step_iter)  # from the last optimum (same grid)
+            if not ok:
+                break
+            found.append(t_f)
+        return found
 
     def search_speed(self) -> float | None:
         t0 = max(self.slow.duration_s, self.t_min_s)
@@ -466,7 +490,7 @@ class _DirectionSearch:
         if t_f is None:
             return None
         res, prob, ok = self.results[round(t_f, 9)]
-        return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer))
+        return _Candidate(self.db.arrival_direction, res, prob, ok, list(self.outer), warm=self.db)
 
 
 def _hover_warm_path(scenario: Scenario, db: DubinsToCircle) -> DubinsToCircle:
@@ -547,6 +571,28 @@ def _other_words(
         if best <= lower_bound_m * (1 + options.other_words_above):
             break
     return out_shortest, out_searches
+
+
+def _time_plans(
+    scenario: Scenario,
+    options: PlannerOptions,
+    lower_bound_m: float,
+    shortest: list[_Candidate],
+    budget: Budget,
+) -> list[_Candidate]:
+    """The ``time`` cost's plans: from the distance plan along which the quickest speed profile is quickest
+    (:mod:`companion.planner._fixed_path`), a search below its final time (:meth:`_DirectionSearch.search_time`)."""
+    if not shortest or budget.exhausted:
+        return []
+    lim = _solver_limits(scenario.limits, options.margin)
+    profiles = [
+        (fixed_path_profile(_samples(c, scenario), lim, scenario.circle.radius_m, c.direction), c) for c in shortest
+    ]
+    profile, base = min(profiles, key=lambda pc: (pc[0].duration_s, pc[1].result.t_f_s))
+    assert base.warm is not None
+    search = _DirectionSearch(scenario, base.warm, "time", options, lower_bound_m=lower_bound_m, budget=budget)
+    found = (search.candidate(t) for t in search.search_time(profile, base))
+    return [c for c in found if c is not None and c.feasible]
 
 
 def _first_turn(db: DubinsToCircle) -> str:
@@ -817,15 +863,8 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
             if fine is not None:
                 candidates.append(fine)
     elif cost == "time":
-        # every distance search ran before any time search, so both costs search the same shapes; the shortest
-        # plans are candidates too, so the quickest plan is never slower than the shortest one
-        for search, t_up in searches:
-            if budget.exhausted:
-                break
-            cand = search.candidate(search.search_time(t_up))
-            if cand is not None and cand.feasible:
-                candidates.append(cand)
-        candidates += distance_candidates
+        # the distance plans are candidates too, so the quickest plan is never slower than the shortest one
+        candidates = _time_plans(scenario, options, lower_bound, distance_candidates, budget) + distance_candidates
 
     def elapsed_ms() -> float:
         return (time.perf_counter() - t0) * 1e3

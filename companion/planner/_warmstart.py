@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,15 +67,10 @@ def speed_profile(
     if mode == "slow":
         cap = np.minimum(cap, v_slow)
     a_up, a_down = lim.ax_hi, -lim.ax_lo
-    v = np.empty_like(s)
-    v[0] = v0_mps
     up = np.full_like(s, a_up)
     if mode == "cruise" and not from_hover:
         up[turning] = 0.0
-    for i in range(n):  # forward: accelerate within the caps (braking handled by the backward pass)
-        v[i + 1] = min(cap[i + 1], math.sqrt(v[i] * v[i] + 2.0 * up[i] * ds))
-    for i in range(n - 1, 0, -1):  # backward: brake in time
-        v[i] = min(v[i], math.sqrt(v[i + 1] * v[i + 1] + 2.0 * a_down * ds))
+    v = np.sqrt(_brake_in_time(_accelerate_within(v0_mps**2, cap**2, 2.0 * up[:-1] * ds), 2.0 * a_down * ds))
     if mode == "slow":  # from v0 brake at the limit down to v_min
         v = np.maximum(np.minimum(v, np.sqrt(np.maximum(v0_mps**2 - 2.0 * a_down * s, 0.0))), v_slow)
         v[0] = v0_mps
@@ -92,6 +88,26 @@ def speed_profile(
     return SpeedProfile(s, v, t)
 
 
+def _accelerate_within(w0: float, cap2: FloatArray, gain: FloatArray) -> FloatArray:
+    """The forward pass in speed squared: ``w[0] = w0``, ``w[i+1] = min(cap2[i+1], w[i] + gain[i])``.
+
+    Unrolled, ``w[i] = G[i] + min(w0, min_{1<=j<=i} (cap2[j] - G[j]))`` with ``G`` the running sum of ``gain``
+    (accelerate from the last cap that binds), which is a running minimum instead of a Python loop."""
+    g = np.concatenate([[0.0], np.cumsum(gain)])
+    w: FloatArray = g + np.minimum.accumulate(np.concatenate([[w0], cap2[1:] - g[1:]]))
+    return w
+
+
+def _brake_in_time(w: FloatArray, gain: float | FloatArray) -> FloatArray:
+    """The backward pass in speed squared: ``w[i] = min(w[i], w[i+1] + gain[i])`` for i from the second last
+    down to 1 (the start and the end keep theirs): :func:`_accelerate_within` over the reversed array."""
+    steps = np.broadcast_to(np.asarray(gain, dtype=float), (len(w) - 1,))
+    out = w.copy()
+    rev = w[:0:-1]  # w[n], ..., w[1]
+    out[:0:-1] = _accelerate_within(float(rev[0]), rev, steps[:0:-1][: len(rev) - 1])
+    return out
+
+
 def sample_profile(path: DubinsPath, prof: SpeedProfile, t_f_s: float, n_steps: int) -> tuple[FloatArray, FloatArray]:
     """Continuous positions and velocities (N+1, 2) at the shooting grid, the profile stretched to ``t_f_s``."""
     scale = prof.duration_s / t_f_s
@@ -107,25 +123,33 @@ def fit_controls(p0: FloatArray, v0: FloatArray, pos_ref: FloatArray, vel_ref: F
     """Zero-order-hold controls (N, 2) whose discrete states best match ``pos_ref``/``vel_ref`` (least squares).
 
     Velocity errors are weighted by the step so that both terms are in metres; a small smoothness term keeps
-    the fit well posed.
+    the fit well posed. The least-squares matrix is ``h^2`` times one that depends on N alone, so its
+    pseudo-inverse is computed once per N (:func:`_fit_pinv`) and each fit is a matrix product.
     """
     n = len(pos_ref) - 1
     h = t_f_s / n
+    k = np.arange(1, n + 1)
+    b = np.concatenate(
+        [
+            pos_ref[1:] - p0[None, :] - (k * h)[:, None] * v0[None, :],
+            h * (vel_ref[1:] - v0[None, :]),
+            np.zeros((n - 1, 2)),
+        ]
+    )
+    out: FloatArray = _fit_pinv(n) @ b / (h * h)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _fit_pinv(n: int) -> FloatArray:
+    """Pseudo-inverse of :func:`fit_controls`' least-squares matrix divided by ``h^2`` (it depends on N only):
+    rows ``p_k - p_0 - k h v_0 = h^2 sum_j (k - j - 1/2) a_j``, ``h (v_k - v_0) = h^2 sum_{j<k} a_j`` and the
+    smoothness rows ``0.05 h^2 (a_j - a_{j+1})``."""
     k = np.arange(1, n + 1)[:, None]
     j = np.arange(n)[None, :]
-    mv = h * (j < k)  # v_k = v0 + sum_j mv[k, j] a_j
-    mp = h * h * np.clip(k - j - 0.5, 0.0, None) * (j < k)  # p_k = p0 + k h v0 + sum_j mp[k, j] a_j
-    w_v = h
-    smooth = 0.05 * h * h * (np.eye(n) - np.eye(n, k=1))[:-1]
-    A = np.vstack([mp, w_v * mv, smooth])
-    out = np.empty((n, 2))
-    for axis in range(2):
-        b = np.concatenate(
-            [
-                pos_ref[1:, axis] - p0[axis] - k[:, 0] * h * v0[axis],
-                w_v * (vel_ref[1:, axis] - v0[axis]),
-                np.zeros(n - 1),
-            ]
-        )
-        out[:, axis] = np.linalg.lstsq(A, b, rcond=None)[0]
-    return out
+    mv = 1.0 * (j < k)
+    mp = np.clip(k - j - 0.5, 0.0, None) * (j < k)
+    smooth = 0.05 * (np.eye(n) - np.eye(n, k=1))[:-1]
+    pinv: FloatArray = np.linalg.pinv(np.vstack([mp, mv, smooth]))
+    pinv.setflags(write=False)
+    return pinv
