@@ -96,7 +96,7 @@ def dask_scheduler() -> Iterator[str]:
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",  # None would still bind its HTTP routes to :8787, which may be taken
         worker_dashboard_address=None,
     )
     try:
