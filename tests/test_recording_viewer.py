@@ -132,6 +132,12 @@ def test_review_blueprint_takes_the_grid_from_the_scale_bar_and_the_ranges_from_
     assert bp[f"{views[map_name][0]}/LineGrid3D"]["LineGrid3D:spacing"] == pytest.approx(500.0)
     speed_id = next(vid for _, (vid, row) in views.items() if row["ViewBlueprint:space_origin"] == "metrics/speed")
     assert bp[f"{speed_id}/ScalarAxis"]["ScalarAxis:range"] == pytest.approx([17.5, 32.5])
+    # framed on everything drawn: the scale bar's south edge (north -700 - 3500/12 = -991.7, its west end east
+    # -1400), the initial circle and the target circle (north up to 2800, east up to 1600), looking straight down
+    eye = bp[f"{views[map_name][0]}/EyeControls3D"]
+    assert eye["EyeControls3D:look_target"][:2] == pytest.approx([(-700.0 - 3500.0 / 12.0 + 2800.0) / 2.0, 100.0])
+    assert eye["EyeControls3D:position"][:2] == pytest.approx(eye["EyeControls3D:look_target"][:2])
+    assert eye["EyeControls3D:eye_up"] == pytest.approx([1.0, 0.0, 0.0])  # north up on the screen
 
 
 def test_markers_scale_bar_and_layers_read_back_from_the_recording(recorded: Path) -> None:

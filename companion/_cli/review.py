@@ -20,6 +20,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+from collections.abc import Sequence
 
 HELP = "open a recorded flight (.rrd) in the Rerun viewer with the companion layout"
 
@@ -96,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         save_blueprint(
             out,
             app_id=rec.application_id,
-            bounds_ned_m=_bounds(arrays),
+            bounds_ned_m=_bounds(arrays, _drawn_extras(rec)),
             down_m=down_m,
             limits=_limits(rec),
             grid_m=_scale_m(rec),
@@ -112,6 +113,23 @@ def run(args: argparse.Namespace) -> int:
             print(shlex.join(cmd))
             return 0
         return subprocess.call(cmd)
+
+
+def _drawn_extras(rec: object) -> list[object]:
+    """North/east points of what else the map draws: the initial circle's box and the scale bar."""
+    import numpy as np
+
+    out: list[object] = []
+    if "world/circles/initial" in rec:  # type: ignore[operator]
+        c = rec["world/circles/initial"]  # type: ignore[index]
+        n, e, r = (c.last(k) for k in ("centre_north_m", "centre_east_m", "radius_m"))
+        if None not in (n, e, r):
+            out.append(np.array([[n - r, e - r], [n + r, e + r]], dtype=float))
+    if "world/scale" in rec:  # type: ignore[operator]
+        strip = rec["world/scale"].last("LineStrips3D:strips")  # type: ignore[index]
+        if strip:
+            out.append(np.asarray(strip, dtype=float).reshape(-1, 3)[:, :2])
+    return out
 
 
 def _limits(rec: object) -> dict[str, object] | None:
@@ -131,7 +149,8 @@ def _scale_m(rec: object) -> float | None:
     return float(length) if length is not None else None
 
 
-def _bounds(a: object) -> tuple[tuple[float, float], tuple[float, float]] | None:
+def _bounds(a: object, extra: Sequence[object] = ()) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """North/east bounds of the vehicle, the plans, the target circle and ``extra`` (n, 2) north/east points."""
     import numpy as np
 
     pts = [a.vehicle_pos_ned_m[:, :2]]  # type: ignore[attr-defined]
@@ -140,6 +159,7 @@ def _bounds(a: object) -> tuple[tuple[float, float], tuple[float, float]] | None
     c, r = a.target_centre_ne_m, a.target_radius_m  # type: ignore[attr-defined]
     if c is not None and r is not None:
         pts.append(np.array([[c[0] - r, c[1] - r], [c[0] + r, c[1] + r]]))
+    pts += list(extra)
     allp = np.concatenate([p for p in pts if len(p)]) if any(len(p) for p in pts) else None
     if allp is None:
         return None

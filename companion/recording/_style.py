@@ -33,7 +33,7 @@ COLOURS: dict[str, tuple[int, ...]] = {
     "plan_active": (60, 200, 90),
     "plan_old": (140, 140, 140, 150),
     "initial": (150, 150, 255),
-    "target": (255, 80, 80),
+    "target": (225, 30, 70),  # crimson: apart from the flown path's orange where it orbits
     "target_obj": (255, 0, 200),
     "limit": (150, 150, 150),
     "start": (255, 255, 255),
@@ -43,10 +43,10 @@ COLOURS: dict[str, tuple[int, ...]] = {
 }
 #: Line and point sizes on the map, in UI points (constant on the screen at any zoom).
 RADII_UI: dict[str, float] = {
-    "path": 1.0,
+    "path": 1.25,
     "plan_active": 4.0,
     "plan": 2.5,
-    "plan_old": 1.5,
+    "plan_old": 0.75,  # thinner than the flown path: where the vehicle flew it, the path covers it
     "circle": 2.0,
     "vehicle": 6.0,
     "setpoint": 2.5,
