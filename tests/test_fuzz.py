@@ -74,6 +74,8 @@ def test_fuzz_10000_frames_at_each_socket_nothing_breaks(tmp_path):
     # the frames reached the guard and the state machines, not only the parser
     c = report["service_counters"]
     assert c["spoofed_state"] > 0 and c["junk_datagrams"] > 0 and c["bad_frames"] > 0
+    # one frame a datagram: lone HIL_SENSOR frames from the fuzz ports, which must not tick the clock
+    assert c["foreign_ticks"] > 0
     assert sim["frames_decoded_by_simulator"] > 1000
     sp = report["setpoints"]
     assert sp["invalid"] == 0 and sp["checked"] >= 150  # baseline 5 s + fuzz + tail 2 s at 20 Hz
