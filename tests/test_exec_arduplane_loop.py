@@ -4,9 +4,13 @@ AIRSPEED_CRUISE, L1 loiter round the guided point), companion core and autopilot
 
 Issue 12, "What it must show" 2: the heading strategy's cross-track mean stays under 7 m on the transfer's arcs
 and on the circle (real ArduPlane SITL with heading commands: 6.7 m on a 300 m arc, 8.4 m on a 250 m circle), also
-when the plane does not fly the speed planned; and when the companion dies mid-transfer the aircraft loiters at
+when the plane does not fly the speed planned; here the PX4 bar is asked of it too (transfer max 10 m / mean 3 m,
+circle 5 m, 1-3 m/s slower or faster than planned). When the companion dies mid-transfer the aircraft loiters at
 the safe point (the target circle's centre and radius that the executor's DO_REPOSITION set), once the
 companion-side watchdog has cleared the heading mode; without it, it flies its last course away for ever.
+
+23 -> 26 m/s is not asked: the plan's 150 m turns need 26^2 / 150 = 4.51 m/s^2 at 26 m/s, above the 4 m/s^2 the
+executor allows CHANGE_HEADING (its acceleration limit is the planner's box).
 """
 
 from __future__ import annotations
@@ -18,12 +22,15 @@ from companion.service._executors._lockstep import fly
 pytestmark = pytest.mark.slow
 
 
-@pytest.mark.parametrize(("flown_mps", "planned_mps"), [(20.0, 20.0), (17.0, 20.0), (23.0, 20.0)])
-def test_heading_commands_hold_the_transfer_and_the_circle(flown_mps: float, planned_mps: float) -> None:
+@pytest.mark.parametrize(
+    ("planned_mps", "flown_mps"), [(20.0, 17.0), (20.0, 19.0), (20.0, 21.0), (20.0, 23.0), (23.0, 20.0)]
+)
+def test_heading_commands_hold_the_transfer_and_the_circle(planned_mps: float, flown_mps: float) -> None:
     r = fly(flavor="ardupilot", trim_mps=flown_mps, planned_mps=planned_mps)
     assert r.executor == "arduplane-heading"
-    assert r.transfer_mean_m < 7.0 and r.circle_mean_m < 7.0, r
-    assert r.transfer_max_m <= 10.0 and r.circle_max_m <= 10.0, r  # the issue's SITL: 9.2 and 10.7 m
+    assert r.transfer_mean_m < 7.0 and r.circle_mean_m < 7.0, r  # the issue's SITL: 6.7 and 8.4 m
+    assert r.transfer_max_m <= 10.0 and r.transfer_mean_m <= 3.0, r
+    assert r.circle_max_m <= 5.0, r
     assert r.flown_length_m == pytest.approx(r.planned_length_m, rel=0.03)
     assert r.arrived
 

@@ -184,7 +184,8 @@ class ArduPlaneHeadingExecutor:
     lookahead_s: float = 5.0
     lookahead_min_m: float = 40.0
     heading_period_s: float = 0.2
-    #: the curvature's bank is asked this far ahead (s of flight): the roll follows nav_roll with RLL2SRV_TCONST
+    #: the curvature's bank is asked this far ahead (s of flight): the roll follows nav_roll with RLL2SRV_TCONST;
+    #: a new plan is taken up that early too (its first turn's bank), see :func:`._follow.follow`
     curvature_lead_s: float = 0.5
     guided_p_rad_per_rad: float = GUIDED_P_RAD_PER_RAD
     name: str = "arduplane-heading"
@@ -197,7 +198,7 @@ class ArduPlaneHeadingExecutor:
 
     def step(self, inp: ExecInput, state: Any) -> ExecStep:
         st = state if isinstance(state, _HeadingState) else _HeadingState(None)
-        f = follow(inp, st.follow)
+        f = follow(inp, st.follow, lead_s=self.curvature_lead_s)
         if f.point is None:  # the plan is not in effect yet: hold the arc the vehicle was predicted to fly
             assert f.fallback is not None
             ref = f.fallback

@@ -8,7 +8,14 @@ stays on the circle). "Arrived" is on the circle and within the arrival toleranc
 splices a new segment in) starts the progress again from its own start.
 
 Before the first plan takes effect there is no transfer yet: the reference is the predicted arc the vehicle is
-flying by itself (time-indexed, as for every executor).
+flying by itself (time-indexed, as for every executor). ``lead_s`` takes a plan up that long *before* it takes
+effect: the aircraft is then a lead's flight short of the plan's start, on the arc that meets it there, and is
+given the plan's start (its tangent and first curvature) early. An autopilot whose bank follows its setpoint with
+a first-order lag of time constant ``tau`` (PX4 FW_R_TC, ArduPlane RLL2SRV_TCONST) reaches a curvature stepped at
+``t0 - tau`` with no heading lost: the heading lag of a step, ``V tau dkappa``, is what the early step cancels.
+Without it the plan's first turn (often the other way round from the loiter the plane was on: a bank reversal)
+starts ``V tau |dkappa|`` of heading late, which an aircraft turning at its airframe's limit cannot win back
+until the turn ends.
 """
 
 from __future__ import annotations
@@ -48,8 +55,9 @@ class Following:
     fallback: Setpoint | None
 
 
-def follow(inp: ExecInput, state: Any) -> Following:
-    seg, hold = plan_parts(inp.schedule, inp.now_s)
+def follow(inp: ExecInput, state: Any, *, lead_s: float = 0.0) -> Following:
+    """Where the vehicle is along the plan in effect at ``now_s + lead_s`` (see the module header)."""
+    seg, hold = plan_parts(inp.schedule, inp.now_s + max(lead_s, 0.0))
     pos = inp.vehicle.position_ned_m
     if seg is None or pos is None:
         sp, _ = arc_reference(inp.schedule, inp.now_s)

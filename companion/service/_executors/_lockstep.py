@@ -225,6 +225,7 @@ def fly(
     deadman: bool = True,
     after_death_s: float = 240.0,
     airframe: VehicleLimits | None = None,
+    params: dict[str, float] | None = None,
 ) -> FlightResult:
     """Fly one transfer; ``trim_mps`` is what the aircraft flies, ``planned_mps`` what the companion plans at
     (default: the trim). PX4: the service reads FW_AIRSPD_TRIM = ``planned_mps`` from the autopilot, then the
@@ -234,6 +235,7 @@ def fly(
     ``trim_mps`` and AIRSPEED_MIN/MAX exclude the planned speed (CHANGE_SPEED is then FAILED, as ArduPlane does).
 
     ``airframe``: the simulated aircraft's own limits when they differ from the planner's ``limits``.
+    ``params``: autopilot parameters the ground station sets (PARAM_SET) before take-off, e.g. NPFG_PERIOD.
 
     ``die_after_s``: the companion stops dead that long after the plan took effect (no more ticks, no release
     from it); with ``deadman`` its watchdog's release (the executor's, as the watchdog process holds it) reaches
@@ -244,6 +246,8 @@ def fly(
         planner = _dubins_at_start_speed
     planned = trim_mps if planned_mps is None else planned_mps
     lp = _Loop(flavor, limits, planner, executor, airframe, default_speed_mps=planned)
+    for name, value in (params or {}).items():
+        lp.to_autopilot(lp.gcs.param_set(name, value))
     if flavor == "px4":  # the service reads FW_AIRSPD_TRIM (the planned speed); the aircraft flies trim_mps
         lp.to_autopilot(lp.gcs.param_set("FW_AIRSPD_TRIM", planned))
     _takeoff_and_circle(lp, flavor, initial_radius_m)

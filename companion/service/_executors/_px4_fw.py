@@ -42,7 +42,8 @@ class Px4FixedWingExecutor:
     strategy: str = "project"
     lookahead_m: float = 60.0
     #: the curvature fed forward is the path's this far ahead, s of flight: PX4's roll follows its setpoint with
-    #: a first-order lag of FW_R_TC (0.4 s, fw_att_control_params.c), so a curvature change is asked that early
+    #: a first-order lag of FW_R_TC (0.4 s, fw_att_control_params.c), so a curvature change is asked that early;
+    #: and a new plan is taken up that early too (its first turn's bank), see :func:`._follow.follow`
     curvature_lead_s: float = 0.4
     path_indexed: bool = True
 
@@ -57,7 +58,7 @@ class Px4FixedWingExecutor:
             raise ValueError(f"lookahead_m must be > 0, got {self.lookahead_m}")
 
     def step(self, inp: ExecInput, state: Any) -> ExecStep:
-        f = follow(inp, state)
+        f = follow(inp, state, lead_s=self.curvature_lead_s if self.strategy == "project" else 0.0)
         if f.point is None:
             assert f.fallback is not None
             return ExecStep((setpoint_message(f.fallback, inp.link),), f.fallback, f.progress, f.state)
