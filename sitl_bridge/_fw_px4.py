@@ -1,47 +1,52 @@
 """PX4 fixed-wing in OFFBOARD (and its loiter/orbit/take-off): how PX4 really flies what a companion streams.
 
-Source read: PX4/PX4-Autopilot main (stored commits named below). Lines move between versions, so each behaviour
-is cited by file, function and a quoted line that can be searched for.
+Source read: PX4/PX4-Autopilot main (stored commits named below). Each behaviour is cited by file, function,
+``:LINE`` at the commit named and a quoted line, so that it can still be found once the lines have moved.
 
-**Offboard interpretation** (``src/modules/fw_mode_manager/FixedWingModeManager.cpp`` @000f5fd, ``Run()``, the
-block after ``if (_control_mode.flag_control_offboard_enabled)``): each SET_POSITION_TARGET_LOCAL_NED
+**Offboard interpretation** (``src/modules/fw_mode_manager/FixedWingModeManager.cpp`` @000f5fd, ``Run()`` :2012,
+the block after ``if (_control_mode.flag_control_offboard_enabled)`` :2110): each SET_POSITION_TARGET_LOCAL_NED
 (a ``trajectory_setpoint``) *replaces* the position setpoint, with
 
-- ``_pos_sp_triplet.current.cruising_speed = NAN; // ignored``: the streamed speed is never flown; TECS holds
-  the trim airspeed ``FW_AIRSPD_TRIM``;
+- ``_pos_sp_triplet.current.cruising_speed = NAN; // ignored`` (:2118): the streamed speed is never flown; TECS
+  holds the trim airspeed ``FW_AIRSPD_TRIM``;
 - position N/E finite -> a position setpoint at that point; velocity N/E finite too -> ``vx, vy`` kept and,
-  with a finite acceleration, ``loiter_radius = direction * |v|^2 / |a_normal|`` where ``a_normal`` is the
+  with a finite acceleration, ``loiter_radius = direction * |v|^2 / |a_normal|`` (:2154) where ``a_normal`` is the
   acceleration *minus its component along v* (``acceleration_normal = acceleration_sp_2d -
-  acceleration_sp_2d.dot(normalized_velocity_sp_2d) * normalized_velocity_sp_2d``): the along-track acceleration
-  is dropped, the speed is used only to turn the normal acceleration into a radius.
+  acceleration_sp_2d.dot(normalized_velocity_sp_2d) * normalized_velocity_sp_2d``, :2151): the along-track
+  acceleration is dropped, the speed is used only to turn the normal acceleration into a radius.
 
-``set_control_mode_current()``: position *and* velocity -> ``FW_POSCTRL_MODE_AUTO_PATH`` ("Offboard position
-with velocity setpoints"); position only -> ``FW_POSCTRL_MODE_AUTO`` (waypoint). ``control_auto_path()``:
-``navigatePathTangent(curr_pos_local, curr_wp_local, velocity_2d.normalized(), ground_speed, _wind_vel,
-curvature)`` with ``curvature = 1 / loiter_radius`` (0 when NaN): the path is the line through the setpoint
-along the velocity's direction, bent by that curvature; where the setpoint lies *along* that line is ignored.
-``control_auto_position()`` -> ``navigateWaypoint()``: the path is the line from the vehicle to the point (fly
-straight at it). A velocity without a position (``handle_setpoint_type``: velocity control) -> ``navigateBearing``
+``set_control_mode_current()`` (:374): position *and* velocity -> ``FW_POSCTRL_MODE_AUTO_PATH`` ("Offboard position
+with velocity setpoints", :392); position only -> ``FW_POSCTRL_MODE_AUTO`` (waypoint, "Offboard position setpoint
+only", :396). ``control_auto_path()`` (:1060): ``navigatePathTangent(curr_pos_local, curr_wp_local,
+velocity_2d.normalized(), ground_speed, _wind_vel, curvature)`` (:1073) with ``curvature = 1 / loiter_radius``
+(0 when NaN): the path is the line through the setpoint along the velocity's direction, bent by that curvature;
+where the setpoint lies *along* that line is ignored. ``control_auto_position()`` (:777) -> ``navigateWaypoint()``
+(:848): the path is the line from the vehicle to the point (fly straight at it). A velocity without a position
+(``handle_setpoint_type`` :726, velocity control :732) -> ``control_auto_velocity()`` (:859), ``navigateBearing``
 on the velocity's bearing. The altitude comes from the setpoint's z (``current.alt = _reference_altitude -
-trajectory_setpoint.position[2]``); a velocity z is a climb rate.
+trajectory_setpoint.position[2]``, :2164); a velocity z is a climb rate.
 
-**Lateral guidance** (``src/lib/npfg/DirectionalGuidance.cpp`` @8312e85, ``guideToPath``, ported whole, with
+**Lateral guidance** (``src/lib/npfg/DirectionalGuidance.cpp`` @8312e85, ``guideToPath`` :47, ported whole, with
 ``adaptPeriod``, ``trackErrorBound``, ``lookAheadAngle``, ``bearingVec``, ``bearingFeasibility`` and
 ``lateralAccelFF``): a course setpoint and a lateral-acceleration feed-forward for the curvature. The course
 becomes an air heading through the wind triangle (``CourseToAirspeedRefMapper``), and
-``AirspeedDirectionController::controlHeading`` (src/lib/npfg/AirspeedDirectionController.cpp @37b8ed8) turns the
-heading error into ``p_gain * (airspeed_vector x heading_sp_unit)``, with ``p_gain = 4 pi damping / period``
-(``setPGainFromPeriodAndDamping``, AirspeedDirectionController.hpp; its default 0.8885 is NPFG_PERIOD 10 s,
-NPFG_DAMPING 0.7) and the full ``p_gain * airspeed`` beyond 90 deg of error. ``FwLateralLongitudinalControl.cpp``:
+``AirspeedDirectionController::controlHeading`` (src/lib/npfg/AirspeedDirectionController.cpp @37b8ed8 :44) turns
+the heading error into ``p_gain * (airspeed_vector x heading_sp_unit)`` (``return p_gain_ * cross_air_vel_err;``
+:62), with ``p_gain = 4 pi damping / period`` (``setPGainFromPeriodAndDamping``, AirspeedDirectionController.hpp
+@6b5e2f9 :70; its default ``p_gain_{0.8885f}`` :74 is NPFG_PERIOD 10 s, NPFG_DAMPING 0.7) and the full
+``p_gain * airspeed`` beyond 90 deg of error (:56). ``FwLateralLongitudinalControl.cpp``:
 ``lateral_accel_sp = ... + _lat_control_sp.lateral_acceleration``, constrained to ``lateral_accel_max``, then
 ``roll_sp = mapLateralAccelerationToRollAngle(lateral_accel_sp)`` = ``atan(a / g)``.
 
 **Parameters** (defaults from ``src/modules/fw_mode_manager/fw_mode_manager_params.yaml`` @02a11ab, group
-"FW NPFG Control" and "FW General"): NPFG_PERIOD 10 s (longer for an airframe that cannot bank 50 deg, see :func:`vehicle_param_defaults`),
-NPFG_DAMPING 0.7, NPFG_LB_PERIOD 1, NPFG_UB_PERIOD 1,
-NPFG_ROLL_TC 0.5 s, NPFG_PERIOD_SF 1.5, FW_R_LIM 50 deg, FW_T_CLMB_R_SP 3 m/s, FW_T_SINK_R_SP 2 m/s; FW_R_TC
-0.4 s (fw_att_control); FW_AIRSPD_TRIM 15 m/s (the issue's SIH runs; the nearer bound of the airframe's speed
-range when the simulator's limits exclude it, as TECS constrains its setpoint to FW_AIRSPD_MIN..MAX).
+"FW NPFG Control" :509 and "FW General" :340, each at its definition's line): NPFG_PERIOD 10 s (:511, ``default:
+10.0`` :516; longer here for an airframe that cannot bank 50 deg, see :func:`vehicle_param_defaults`: the
+simulator's choice, not PX4's), NPFG_DAMPING 0.7 (:522), NPFG_LB_PERIOD 1 (:532), NPFG_UB_PERIOD 1 (:540),
+NPFG_ROLL_TC 0.5 s (:546), NPFG_PERIOD_SF 1.5 (:571), FW_R_LIM 50 deg (:364), FW_T_CLMB_R_SP 3 m/s (:440),
+FW_T_SINK_R_SP 2 m/s (:452); FW_R_TC 0.4 s (``src/modules/fw_att_control/fw_att_control_params.yaml`` @5ba4d99
+:5, ``default: 0.4`` :12; older trees: ``fw_att_control_params.c``); FW_AIRSPD_TRIM 15 m/s (the issue's SIH
+runs; the nearer bound of the airframe's speed range when the simulator's limits exclude it, as TECS constrains
+its setpoint to FW_AIRSPD_MIN..MAX).
 
 Not modelled: TECS as an energy controller (a first-order airspeed and altitude response stands in, see
 :mod:`sitl_bridge._fw_common`), NPFG's minimum ground speed / run-away prevention in strong wind, the altitude
@@ -109,7 +114,7 @@ PARAMS: tuple[ParamDef, ...] = (
         unit="s",
         lo=0.2,
         hi=1.0,
-        source="src/modules/fw_att_control/fw_att_control_params.c FW_R_TC",
+        source="src/modules/fw_att_control/fw_att_control_params.yaml FW_R_TC",
     ),
     ParamDef(name="FW_T_CLMB_R_SP", default=3.0, unit="m/s", lo=0.1, hi=20.0, source=f"{_SRC_MM} FW_T_CLMB_R_SP"),
     ParamDef(name="FW_T_SINK_R_SP", default=2.0, unit="m/s", lo=0.1, hi=20.0, source=f"{_SRC_MM} FW_T_SINK_R_SP"),
@@ -130,7 +135,11 @@ def vehicle_param_defaults(cfg: VehicleConfig) -> dict[str, float]:
     An airframe that cannot bank to FW_R_LIM (50 deg) at trim (the thesis plane, r_min 500 m: 4.7 deg at
     20 m/s) gets a longer NPFG period, as PX4's tuning guide asks of slow-turning aircraft ("increase the period
     if the vehicle oscillates"): scaled by sqrt(g tan(50 deg) / a_lat), so that the guidance's demand for a given
-    track error keeps the same share of the acceleration the airframe has (this scaling is the simulator's).
+    track error keeps the same share of the acceleration the airframe has (this scaling is the simulator's: PX4
+    itself defaults NPFG_PERIOD to 10 s, fw_mode_manager_params.yaml @02a11ab:516, and its SIH airplane,
+    ROMFS/px4fmu_common/init.d-posix/airframes/10041_sihsim_airplane, does not change it). The ratio is taken at
+    the default trim clamped into the speed range, not at a FW_AIRSPD_TRIM set later: 27.9 s for the lockstep
+    tests' airframe (150 m, +-4 m/s^2) whatever it then flies.
     """
     lim = cfg.limits
     # TECS constrains its airspeed setpoint to FW_AIRSPD_MIN..MAX: a 15 m/s trim outside the airframe's range is

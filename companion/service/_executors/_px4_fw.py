@@ -1,16 +1,19 @@
 """The path-indexed executor for PX4 fixed-wing offboard: the setpoint is chosen from where the aircraft is.
 
 What PX4 does with an offboard ``SET_POSITION_TARGET_LOCAL_NED`` on a fixed-wing (PX4-Autopilot main,
-``src/modules/fw_mode_manager/FixedWingModeManager.cpp``, the offboard branch that fills
-``_pos_sp_triplet.current`` from ``trajectory_setpoint``, and ``control_auto_path``):
+``src/modules/fw_mode_manager/FixedWingModeManager.cpp`` @000f5fd, the offboard branch of ``Run()`` that fills
+``_pos_sp_triplet.current`` from ``trajectory_setpoint`` (:2110), and ``control_auto_path`` (:1060); the model of
+it, with every line cited, is :mod:`sitl_bridge._fw_px4`):
 
 - with a finite velocity the setpoint is flown in *path mode*: ``navigatePathTangent(curr_pos, curr_wp,
-  velocity_2d.normalized(), ...)`` takes the position as the closest point of a path and the velocity's
+  velocity_2d.normalized(), ...)`` (:1073) takes the position as the closest point of a path and the velocity's
   *direction* as its tangent; the acceleration component normal to the velocity becomes a turn radius
-  (``loiter_radius = direction * |v|^2 / |a_normal|``), i.e. the path's curvature, fed forward to NPFG. Where the
-  point is along the path is ignored, and so is the commanded speed (``cruising_speed`` is NAN: TECS flies the
-  trim airspeed, FW_AIRSPD_TRIM) and the along-track acceleration;
-- with position only it flies straight at the point (*waypoint mode*, ``navigateWaypoints``).
+  (``loiter_radius = direction * |v|^2 / |a_normal|``, :2154), i.e. the path's curvature, fed forward to NPFG.
+  Where the point is along the path is ignored, and so is the commanded speed (``cruising_speed = NAN; //
+  ignored``, :2118: TECS flies the trim airspeed, FW_AIRSPD_TRIM) and the along-track acceleration;
+- with position only it flies straight at the point (*waypoint mode*, ``navigateWaypoint`` in
+  ``control_auto_position``, :848: the offboard block clears the triplet, :2115, so there is no previous waypoint
+  and not ``navigateWaypoints``).
 
 So a setpoint that moves with the clock drifts along the path whenever the aircraft's real speed differs from the
 plan's, and NPFG sees the along-track error as nothing at all while the tangent it is given belongs to another
@@ -42,8 +45,9 @@ class Px4FixedWingExecutor:
     strategy: str = "project"
     lookahead_m: float = 60.0
     #: the curvature fed forward is the path's this far ahead, s of flight: PX4's roll follows its setpoint with
-    #: a first-order lag of FW_R_TC (0.4 s, fw_att_control_params.c), so a curvature change is asked that early;
-    #: and a new plan is taken up that early too (its first turn's bank), see :func:`._follow.follow`
+    #: a first-order lag of FW_R_TC (0.4 s, src/modules/fw_att_control/fw_att_control_params.yaml @5ba4d99:12), so
+    #: a curvature change is asked that early; and a new plan is taken up that early too (its first turn's bank),
+    #: see :func:`._follow.follow`
     curvature_lead_s: float = 0.4
     path_indexed: bool = True
 
