@@ -1,7 +1,8 @@
 """ArduPlane GUIDED (and its LOITER/take-off) for the commands a companion can use: how ArduPlane really flies them.
 
-Source read: ArduPilot/ardupilot master (stored commits named below). Lines move between versions, so each
-behaviour is cited by file, function and a quoted line that can be searched for.
+Source read: ArduPilot/ardupilot master (stored commits named below). Each behaviour is cited by file, function
+and a quoted line that can be searched for once the lines have moved; ``:LINE`` where it was counted at the
+commit named (``mode_guided.cpp``; the others not yet).
 
 **What GUIDED takes** (``ArduPlane/GCS_MAVLink_Plane.cpp`` @000a54e):
 
@@ -14,7 +15,8 @@ behaviour is cited by file, function and a quoted line that can be searched for.
   negative param3 as counter-clockwise, as its earlier versions did).
 - ``handle_command_int_guided_slew_commands``: ``MAV_CMD_GUIDED_CHANGE_SPEED`` (43000: only in GUIDED, else
   FAILED; ``param1`` must be SPEED_TYPE_AIRSPEED (0), else DENIED; ``param2`` outside AIRSPEED_MIN..MAX is FAILED,
-  ``mode_guided.cpp: handle_change_airspeed``; ``param3`` the slew acceleration, 0 = at once),
+  ``mode_guided.cpp: handle_change_airspeed`` @04d54d3:123, the check :126; ``param3`` the slew acceleration, 0 =
+  at once),
   ``MAV_CMD_GUIDED_CHANGE_ALTITUDE`` (43001: z of -1 or 0 DENIED; ``param3`` the climb rate, 0 = as fast as TECS
   allows), ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002: ``param2`` in [0, 360) else DENIED; ``param1``
   HEADING_TYPE_COURSE_OVER_GROUND 0 / HEADING 1 / DEFAULT 2 = cancel; ``target_heading_accel_limit =
@@ -24,20 +26,21 @@ behaviour is cited by file, function and a quoted line that can be searched for.
 - ``ArduPlane/mode.cpp: Mode::enter``: every mode change clears them all (``last_forced_rpy_ms.zero()``,
   ``target_heading_type = GUIDED_HEADING_NONE``, ``target_airspeed_cm = -1``, ``target_alt_time_ms = 0``).
 
-**What GUIDED flies** (``ArduPlane/mode_guided.cpp`` @04d54d3, ``ModeGuided::update``), in this order:
+**What GUIDED flies** (``ArduPlane/mode_guided.cpp`` @04d54d3, ``ModeGuided::update`` :30), in this order:
 
-1. a forced roll younger than 3 s (``millis() - plane.guided_state.last_forced_rpy_ms.x < 3000``):
-   ``nav_roll_cd = constrain(forced, -roll_limit_cd, roll_limit_cd)``; the same for pitch and (if
-   ``throttle_cruise > 1``) throttle. Older than 3 s: back to the loiter below;
-2. a heading target (type COG or HEADING): ``error = wrap_PI(target_heading - course)``, ``bank_limit =
-   MIN(degrees(atanf(target_heading_accel_limit/GRAVITY_MSS)) * 1e2f, roll_limit_cd)``, ``nav_roll_cd =
-   constrain(g2.guidedHeading.update_error(error, delta), -bank_limit, bank_limit)``: a P loop on the course
-   error with the AC_PID ``GUIDED_`` gains (``Parameters.h``: ``AC_PID guidedHeading{5000.0, 0.0, 0.0, 0, 10.0,
+1. a forced roll younger than 3 s (``millis() - plane.guided_state.last_forced_rpy_ms.x < 3000`` :41):
+   ``nav_roll_cd = constrain(forced, -roll_limit_cd, roll_limit_cd)`` (:42); the same for pitch and (if
+   ``throttle_cruise > 1`` :90) throttle. Older than 3 s: back to the loiter below;
+2. a heading target (type COG or HEADING): ``error = wrap_PI(target_heading - course)`` (:58), ``bank_limit =
+   MIN(degrees(atanf(target_heading_accel_limit/GRAVITY_MSS)) * 1e2f, roll_limit_cd)`` (:61), ``nav_roll_cd =
+   constrain(g2.guidedHeading.update_error(error, delta), -bank_limit, bank_limit)`` (:65, :70): a P loop on the
+   course error with the AC_PID ``GUIDED_`` gains (``Parameters.h``: ``AC_PID guidedHeading{5000.0, 0.0, 0.0, 0, 10.0,
    5.0, 5.0, 5.0, 0.0}``: P 5000 cd/rad, error filter 5 Hz);
-3. else ``calc_nav_roll()``: the L1 loiter round the guided point (``ModeGuided::navigate``:
-   ``plane.update_loiter(active_radius_m)``; radius 0 = ``WP_LOITER_RAD``; ``_enter``: the guided point is where
-   the plane is when GUIDED is entered). ``libraries/AP_L1_Control/AP_L1_Control.cpp: update_loiter`` is ported
-   whole (capture vs circle tracking, ``Kx = omega^2``, ``Kv = 2 damping omega``, ``K_L1 = 4 damping^2``,
+3. else ``calc_nav_roll()`` (:75): the L1 loiter round the guided point (``ModeGuided::navigate`` :104:
+   ``plane.update_loiter(active_radius_m)`` :106; radius 0 = ``WP_LOITER_RAD``, ``active_radius_m = 0`` :24;
+   ``_enter`` :4: the guided point is where the plane is when GUIDED is entered).
+   ``libraries/AP_L1_Control/AP_L1_Control.cpp: update_loiter`` is ported whole (capture vs circle tracking,
+   ``Kx = omega^2``, ``Kv = 2 damping omega``, ``K_L1 = 4 damping^2``,
    ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed``, centripetal term
    ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()``:
    ``radius * eas2tas_sq`` (ISA density at the altitude AMSL; the loiter bank limit is unset in GUIDED);
@@ -100,7 +103,7 @@ __all__ = [
 ]
 
 Vec2 = tuple[float, float]
-#: A SET_ATTITUDE_TARGET axis is flown this long after it arrives (mode_guided.cpp: ``< 3000`` ms).
+#: A SET_ATTITUDE_TARGET axis is flown this long after it arrives (mode_guided.cpp @04d54d3:41: ``< 3000`` ms).
 ATTITUDE_HOLD_S = 3.0
 _P = "ArduPlane/Parameters.cpp"
 PARAMS: tuple[ParamDef, ...] = (
