@@ -2,25 +2,26 @@
 
 Source read: ArduPilot/ardupilot master (stored commits named below). Each behaviour is cited by file, function
 and a quoted line that can be searched for once the lines have moved; ``:LINE`` where it was counted at the
-commit named (``mode_guided.cpp``; the others not yet).
+commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp`` up to the slew commands; the others not yet).
 
 **What GUIDED takes** (``ArduPlane/GCS_MAVLink_Plane.cpp`` @000a54e):
 
 - ``handle_set_position_target_local_ned``: ``if (packet.coordinate_frame != MAV_FRAME_LOCAL_OFFSET_NED)
   return;`` then ``// just do altitude for now``; ``handle_set_position_target_global_int``: only the altitude
-  (``handle_change_alt_request``). The simulator's autopilot core does this already.
-- ``handle_command_int_do_reposition``: the guided point (``set_guided_WP``), ``target_heading_type =
-  GUIDED_HEADING_NONE`` (a DO_REPOSITION ends heading mode), ``param3 > 0``: the loiter radius
-  (``set_radius_and_direction``; direction from param4 != 0 = counter-clockwise; this simulator also takes a
-  negative param3 as counter-clockwise, as its earlier versions did).
-- ``handle_command_int_guided_slew_commands``: ``MAV_CMD_GUIDED_CHANGE_SPEED`` (43000: only in GUIDED, else
-  FAILED; ``param1`` must be SPEED_TYPE_AIRSPEED (0), else DENIED; ``param2`` outside AIRSPEED_MIN..MAX is FAILED,
+  (``handle_change_alt_request`` :473). The simulator's autopilot core does this already.
+- ``handle_command_int_do_reposition`` (:550): the guided point (``set_guided_WP`` :594), ``target_heading_type =
+  GUIDED_HEADING_NONE`` (:586: a DO_REPOSITION ends heading mode), ``param3 > 0`` (:597): the loiter radius
+  (``set_radius_and_direction`` :598; direction from param4 != 0 = counter-clockwise, :561; this simulator also
+  takes a negative param3 as counter-clockwise, as its earlier versions did).
+- ``handle_command_int_guided_slew_commands`` (:626): ``MAV_CMD_GUIDED_CHANGE_SPEED`` (43000, :629: only in
+  GUIDED, else FAILED, :631; ``param1`` must be SPEED_TYPE_AIRSPEED (0), else DENIED, :636; ``param2`` outside
+  AIRSPEED_MIN..MAX is FAILED,
   ``mode_guided.cpp: handle_change_airspeed`` @04d54d3:123, the check :126; ``param3`` the slew acceleration, 0 =
   at once),
-  ``MAV_CMD_GUIDED_CHANGE_ALTITUDE`` (43001: z of -1 or 0 DENIED; ``param3`` the climb rate, 0 = as fast as TECS
-  allows), ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002: ``param2`` in [0, 360) else DENIED; ``param1``
-  HEADING_TYPE_COURSE_OVER_GROUND 0 / HEADING 1 / DEFAULT 2 = cancel; ``target_heading_accel_limit =
-  MAX(packet.param3, 0.05f)``; ``guidedHeading.reset_I()``). Nothing times a heading out.
+  ``MAV_CMD_GUIDED_CHANGE_ALTITUDE`` (43001, :646: z of -1 or 0 DENIED, :653; ``param3`` the climb rate, 0 = as
+  fast as TECS allows), ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002, :679: ``param2`` in [0, 360) else DENIED, :687;
+  ``param1`` HEADING_TYPE_COURSE_OVER_GROUND 0 / HEADING 1 / DEFAULT 2 = cancel, :703; ``target_heading_accel_limit
+  = MAX(packet.param3, 0.05f)`` :714; ``guidedHeading.reset_I()`` :711). Nothing times a heading out.
 - ``handle_set_attitude_target``: only in GUIDED; roll / pitch from the quaternion, thrust as throttle %, each
   stamped ``last_forced_rpy_ms`` / ``last_forced_throttle_ms``.
 - ``ArduPlane/mode.cpp: Mode::enter``: every mode change clears them all (``last_forced_rpy_ms.zero()``,

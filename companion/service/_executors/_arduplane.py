@@ -1,23 +1,27 @@
 """The ArduPlane executor: GUIDED with course-over-ground commands from a path-following law on the companion.
 
-What ArduPlane does (ArduPilot master; ``ArduPlane/GCS_MAVLink_Plane.cpp`` and ``ArduPlane/mode_guided.cpp``):
+What ArduPlane does (ArduPilot master; ``ArduPlane/GCS_MAVLink_Plane.cpp`` @000a54e and
+``ArduPlane/mode_guided.cpp`` @04d54d3, lines below; the model of it is :mod:`sitl_bridge._fw_arduplane`):
 
 - ``SET_POSITION_TARGET_LOCAL_NED`` / ``GLOBAL_INT`` change only the altitude in GUIDED, so a plane cannot be
   flown by the setpoints a multicopter gets.
-- ``MAV_CMD_DO_REPOSITION`` (COMMAND_INT only, ``handle_command_int_do_reposition``): with param2 bit
+- ``MAV_CMD_DO_REPOSITION`` (COMMAND_INT only, ``handle_command_int_do_reposition`` :550): with param2 bit
   ``MAV_DO_REPOSITION_FLAGS_CHANGE_MODE`` (1), or already in GUIDED, it enters GUIDED, sets the guided waypoint
-  that GUIDED loiters round (``ModeGuided::navigate`` -> ``update_loiter(active_radius_m)``), takes param3 > 0 as
-  the loiter radius and param4 non-zero as counter-clockwise (``set_radius_and_direction``), and **clears the
-  heading mode** (``guided_state.target_heading_type = GUIDED_HEADING_NONE``).
-- ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002, COMMAND_INT, ``handle_command_int_guided_slew_commands``): only in
-  GUIDED (else FAILED); param2 must be in [0, 360) degrees (else DENIED, checked before param1); param1 0 =
-  course over ground, 1 = heading, 2 = back to the default (loiter round the guided waypoint); param3 is an
-  acceleration limit, at least 0.05 m/s^2, turned into a bank limit ``atan(param3 / g)`` (capped by
-  ROLL_LIMIT_DEG). ``ModeGuided::update`` then rolls ``nav_roll_cd = GUIDED_P * course error`` (AC_PID
-  ``guidedHeading``, Parameters.h: P = 5000 cdeg per radian, I = D = 0) and TECS holds altitude and airspeed.
-  The heading command has **no timeout**: it holds until DO_REPOSITION, heading type 2 or a mode change.
-- ``MAV_CMD_GUIDED_CHANGE_SPEED`` (43000): only in GUIDED, param1 must be 0 (airspeed), param2 the airspeed
-  (refused outside ARSPD_FBW_MIN..MAX), param3 the acceleration (0 = as fast as it can).
+  that GUIDED loiters round (``ModeGuided::navigate`` -> ``update_loiter(active_radius_m)``, mode_guided.cpp
+  :104), takes param3 > 0 as the loiter radius and param4 non-zero as counter-clockwise
+  (``set_radius_and_direction``, :598), and **clears the heading mode**
+  (``guided_state.target_heading_type = GUIDED_HEADING_NONE``, :586).
+- ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002, COMMAND_INT, ``handle_command_int_guided_slew_commands`` :626, the
+  case :679): only in GUIDED (else FAILED); param2 must be in [0, 360) degrees (else DENIED, checked before
+  param1, :687); param1 0 = course over ground, 1 = heading, 2 = back to the default (loiter round the guided
+  waypoint); param3 is an acceleration limit, at least 0.05 m/s^2 (:714), turned into a bank limit
+  ``atan(param3 / g)`` capped by ROLL_LIMIT_DEG (mode_guided.cpp :61). ``ModeGuided::update`` (mode_guided.cpp
+  :30) then rolls ``nav_roll_cd = GUIDED_P * course error`` (:65, :70; AC_PID ``guidedHeading``, Parameters.h:
+  P = 5000 cdeg per radian, I = D = 0) and TECS holds altitude and airspeed. The heading command has **no
+  timeout**: it holds until DO_REPOSITION, heading type 2 or a mode change.
+- ``MAV_CMD_GUIDED_CHANGE_SPEED`` (43000, :629): only in GUIDED, param1 must be 0 (airspeed), param2 the airspeed
+  (refused outside AIRSPEED_MIN..MAX, formerly ARSPD_FBW_MIN..MAX: ``handle_change_airspeed``, mode_guided.cpp
+  :126), param3 the acceleration (0 = as fast as it can).
 
 So the executor, once the HEARTBEAT shows GUIDED, sends every ``heading_period_s`` (5 Hz) the course that a
 path-following law asks for at the aircraft's projection on the plan (then the circle): the path's course,

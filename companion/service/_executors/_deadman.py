@@ -1,8 +1,8 @@
 """The companion-side watchdog for ArduPlane's heading mode, which has no timeout of its own.
 
 ArduPlane holds a GUIDED_CHANGE_HEADING course until DO_REPOSITION, heading type 2 or a mode change
-(``ArduPlane/mode_guided.cpp``, ``ModeGuided::update``: nothing ages ``target_heading_type``). A companion that
-dies mid-transfer would leave the aircraft flying its last course for ever. So while the service streams heading
+(``ArduPlane/mode_guided.cpp`` @04d54d3, ``ModeGuided::update`` :30: nothing ages ``target_heading_type``). A
+companion that dies mid-transfer would leave the aircraft flying its last course for ever. So while the service streams heading
 commands, a separate small process (this module, ``python -m companion.service._executors._deadman``) holds the
 bytes of the release (heading type 2, so GUIDED falls back to loitering round the safe point the executor's
 DO_REPOSITION set) and the addresses of the autopilot, and sends them when the service stops kicking it: its
