@@ -2,13 +2,13 @@
 
 Source read: ArduPilot/ardupilot master (stored commits named below). Each behaviour is cited by file, function
 and a quoted line that can be searched for once the lines have moved; ``:LINE`` where it was counted at the
-commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp`` up to the slew commands; the others not yet).
+commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet).
 
 **What GUIDED takes** (``ArduPlane/GCS_MAVLink_Plane.cpp`` @000a54e):
 
-- ``handle_set_position_target_local_ned``: ``if (packet.coordinate_frame != MAV_FRAME_LOCAL_OFFSET_NED)
-  return;`` then ``// just do altitude for now``; ``handle_set_position_target_global_int``: only the altitude
-  (``handle_change_alt_request`` :473). The simulator's autopilot core does this already.
+- ``handle_set_position_target_local_ned`` (:1069): ``if (packet.coordinate_frame != MAV_FRAME_LOCAL_OFFSET_NED)
+  return;`` (:1081) then ``// just do altitude for now`` (:1085); ``handle_set_position_target_global_int``
+  (:1091): only the altitude (``handle_change_alt_request`` :1125, defined :473). The simulator's autopilot core does this already.
 - ``handle_command_int_do_reposition`` (:550): the guided point (``set_guided_WP`` :594), ``target_heading_type =
   GUIDED_HEADING_NONE`` (:586: a DO_REPOSITION ends heading mode), ``param3 > 0`` (:597): the loiter radius
   (``set_radius_and_direction`` :598; direction from param4 != 0 = counter-clockwise, :561; this simulator also
@@ -22,8 +22,8 @@ commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp`` up to the slew comm
   fast as TECS allows), ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002, :679: ``param2`` in [0, 360) else DENIED, :687;
   ``param1`` HEADING_TYPE_COURSE_OVER_GROUND 0 / HEADING 1 / DEFAULT 2 = cancel, :703; ``target_heading_accel_limit
   = MAX(packet.param3, 0.05f)`` :714; ``guidedHeading.reset_I()`` :711). Nothing times a heading out.
-- ``handle_set_attitude_target``: only in GUIDED; roll / pitch from the quaternion, thrust as throttle %, each
-  stamped ``last_forced_rpy_ms`` / ``last_forced_throttle_ms``.
+- ``handle_set_attitude_target`` (:1001): only in GUIDED; roll / pitch from the quaternion, thrust as throttle %,
+  each stamped ``last_forced_rpy_ms`` / ``last_forced_throttle_ms`` (:1043, :1065).
 - ``ArduPlane/mode.cpp: Mode::enter``: every mode change clears them all (``last_forced_rpy_ms.zero()``,
   ``target_heading_type = GUIDED_HEADING_NONE``, ``target_airspeed_cm = -1``, ``target_alt_time_ms = 0``).
 
