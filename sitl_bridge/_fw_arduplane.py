@@ -8,7 +8,8 @@ commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet
 
 - ``handle_set_position_target_local_ned`` (:1069): ``if (packet.coordinate_frame != MAV_FRAME_LOCAL_OFFSET_NED)
   return;`` (:1081) then ``// just do altitude for now`` (:1085); ``handle_set_position_target_global_int``
-  (:1091): only the altitude (``handle_change_alt_request`` :1125, defined :473). The simulator's autopilot core does this already.
+  (:1091): only the altitude (``handle_change_alt_request`` :1125, defined :473). The simulator's autopilot core
+  does this already.
 - ``handle_command_int_do_reposition`` (:550): the guided point (``set_guided_WP`` :594), ``target_heading_type =
   GUIDED_HEADING_NONE`` (:586: a DO_REPOSITION ends heading mode), ``param3 > 0`` (:597): the loiter radius
   (``set_radius_and_direction`` :598; direction from param4 != 0 = counter-clockwise, :561; this simulator also
