@@ -51,7 +51,7 @@ commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet
 Pitch and throttle otherwise come from TECS (``calc_nav_pitch``, ``calc_throttle``), holding the guided altitude
 and ``AIRSPEED_CRUISE`` (or CHANGE_SPEED's target). The roll follows ``nav_roll`` with ``RLL2SRV_TCONST``
 (``libraries/APM_Control/AP_RollController.cpp`` @00199d1:33: ``AP_GROUPINFO("TCONST", 0, AP_RollController,
-gains.tau, 0.5f)`` in the group ArduPlane prefixes ``RLL2SRV_``, :28 "Time constant in seconds from demanded to
+gains.tau, 0.5f)``, the group prefix making it RLL2SRV_TCONST; :28 "Time constant in seconds from demanded to
 achieved roll angle"; the ``"2SRV_TCONST"`` spelling quoted here before is not in the stored source).
 
 **Parameters** (defaults): NAVL1_PERIOD 17 s (longer for an airframe that cannot bank 45 deg, see
