@@ -25,8 +25,10 @@ commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet
   = MAX(packet.param3, 0.05f)`` :714; ``guidedHeading.reset_I()`` :711). Nothing times a heading out.
 - ``handle_set_attitude_target`` (:1001): only in GUIDED; roll / pitch from the quaternion, thrust as throttle %,
   each stamped ``last_forced_rpy_ms`` / ``last_forced_throttle_ms`` (:1043, :1065).
-- ``ArduPlane/mode.cpp: Mode::enter``: every mode change clears them all (``last_forced_rpy_ms.zero()``,
-  ``target_heading_type = GUIDED_HEADING_NONE``, ``target_airspeed_cm = -1``, ``target_alt_time_ms = 0``).
+- ``ArduPlane/mode.cpp: Mode::enter`` (@0161f7b:25): every mode change clears them all
+  (``last_forced_rpy_ms.zero()`` :50, ``target_heading_type = GUIDED_HEADING_NONE`` :55, ``target_airspeed_cm =
+  -1`` :56, and the altitude target: ``target_alt = -1`` :57 in that stored tree, ``target_alt_time_ms = 0`` in
+  newer ones).
 
 **What GUIDED flies** (``ArduPlane/mode_guided.cpp`` @04d54d3, ``ModeGuided::update`` :30), in this order:
 
