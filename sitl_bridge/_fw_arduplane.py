@@ -27,8 +27,8 @@ commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet
   each stamped ``last_forced_rpy_ms`` / ``last_forced_throttle_ms`` (:1043, :1065).
 - ``ArduPlane/mode.cpp: Mode::enter`` (@0161f7b:25): every mode change clears them all
   (``last_forced_rpy_ms.zero()`` :50, ``target_heading_type = GUIDED_HEADING_NONE`` :55, ``target_airspeed_cm =
-  -1`` :56, and the altitude target: ``target_alt = -1`` :57 in that stored tree, ``target_alt_time_ms = 0`` in
-  newer ones).
+  -1`` :56, and the altitude target: ``target_alt = -1`` :57 in that stored tree; ``target_alt_time_ms = 0``, as
+  quoted here before, is not in it).
 
 **What GUIDED flies** (``ArduPlane/mode_guided.cpp`` @04d54d3, ``ModeGuided::update`` :30), in this order:
 
