@@ -43,11 +43,11 @@ commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet
 3. else ``calc_nav_roll()`` (:75): the L1 loiter round the guided point (``ModeGuided::navigate`` :104:
    ``plane.update_loiter(active_radius_m)`` :106; radius 0 = ``WP_LOITER_RAD``, ``active_radius_m = 0`` :24;
    ``_enter`` :4: the guided point is where the plane is when GUIDED is entered).
-   ``libraries/AP_L1_Control/AP_L1_Control.cpp: update_loiter`` is ported whole (capture vs circle tracking,
-   ``Kx = omega^2``, ``Kv = 2 damping omega``, ``K_L1 = 4 damping^2``,
-   ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed``, centripetal term
-   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()``:
-   ``radius * eas2tas_sq`` (ISA density at the altitude AMSL; the loiter bank limit is unset in GUIDED);
+   ``libraries/AP_L1_Control/AP_L1_Control.cpp`` @002d3f0: ``update_loiter`` (:333) is ported whole (capture vs
+   circle tracking, ``Kx = omega^2`` :343, ``Kv = 2 damping omega`` :344, ``K_L1 = 4 damping^2`` :347,
+   ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed`` :369, centripetal term
+   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()`` (:138,
+   called at :339): ``radius * eas2tas_sq`` (:158) (ISA density at the altitude AMSL; the loiter bank limit is unset in GUIDED);
    ``nav_roll_cd = atan(latAccDem / g)``.
 
 Pitch and throttle otherwise come from TECS (``calc_nav_pitch``, ``calc_throttle``), holding the guided altitude
@@ -56,9 +56,11 @@ and ``AIRSPEED_CRUISE`` (or CHANGE_SPEED's target). The roll follows ``nav_roll`
 gains.tau, 0.5f)``, the group prefix making it RLL2SRV_TCONST; :28 "Time constant in seconds from demanded to
 achieved roll angle"; the ``"2SRV_TCONST"`` spelling quoted here before is not in the stored source).
 
-**Parameters** (defaults): NAVL1_PERIOD 17 s (longer for an airframe that cannot bank 45 deg, see
-:func:`vehicle_param_defaults`), NAVL1_DAMPING 0.75, GUIDED_P 5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX
-5 m/s, TECS_SINK_MAX 5 m/s, TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25. AIRSPEED_CRUISE,
+**Parameters** (defaults): NAVL1_PERIOD 17 s (the stored AP_L1_Control.cpp @002d3f0:15 still has
+``AP_GROUPINFO("PERIOD", 0, AP_L1_Control, _L1_period, 20)``: 17 is current ArduPlane's, not checked here; longer
+for an airframe that cannot bank 45 deg, see :func:`vehicle_param_defaults`), NAVL1_DAMPING 0.75 (:23), GUIDED_P
+5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX 5 m/s, TECS_SINK_MAX 5 m/s,
+TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25. AIRSPEED_CRUISE,
 AIRSPEED_MIN/MAX, ROLL_LIMIT_DEG and WP_LOITER_RAD are the airframe's (:mod:`sitl_bridge._limit_params`); the
 model reads them from the parameter table.
 
