@@ -47,8 +47,8 @@ commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet
    circle tracking, ``Kx = omega^2`` :343, ``Kv = 2 damping omega`` :344, ``K_L1 = 4 damping^2`` :347,
    ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed`` :369, centripetal term
    ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()`` (:138,
-   called at :339): ``radius * eas2tas_sq`` (:158) (ISA density at the altitude AMSL; the loiter bank limit is unset in GUIDED);
-   ``nav_roll_cd = atan(latAccDem / g)``.
+   called at :339): ``radius * eas2tas_sq`` (:158; ISA density at the altitude AMSL; the loiter bank limit is unset
+   in GUIDED); ``nav_roll_cd = atan(latAccDem / g)`` (``nav_roll_cd`` :79).
 
 Pitch and throttle otherwise come from TECS (``calc_nav_pitch``, ``calc_throttle``), holding the guided altitude
 and ``AIRSPEED_CRUISE`` (or CHANGE_SPEED's target). The roll follows ``nav_roll`` with ``RLL2SRV_TCONST``
