@@ -135,8 +135,10 @@ def compose_accel(state: VehicleState, a_along_mps2: float, a_right_mps2: float,
 def course_to_heading(course_rad: float, wind_ne_mps: Vec2, airspeed_mps: float) -> float:
     """Air-relative heading whose wind triangle gives the ground course ``course_rad``.
 
-    PX4 ``CourseToAirspeedRefMapper::mapCourseSetpointToHeadingSetpoint`` (src/lib/npfg): the air velocity's
-    component across the course cancels the wind's; if the wind is too strong, head into it across the course.
+    PX4 ``CourseToAirspeedRefMapper::mapCourseSetpointToHeadingSetpoint`` (src/lib/npfg/CourseToAirspeedRefMapper.cpp
+    @2cce95f:38, the wind triangle ``solveWindTriangle``): the air velocity's component across the course cancels
+    the wind's; if the wind is too strong, head into it across the course. Not modelled: its minimum ground speed
+    (``refAirVelocity``, which sets the reference only when ``min_ground_speed > wind_dot_bearing``).
     """
     bn, be = math.cos(course_rad), math.sin(course_rad)
     w_cross = cross2(wind_ne_mps, (bn, be))  # wind across the course (to the left of it, positive)

@@ -29,7 +29,7 @@ trajectory_setpoint.position[2]``, :2164); a velocity z is a climb rate.
 **Lateral guidance** (``src/lib/npfg/DirectionalGuidance.cpp`` @8312e85, ``guideToPath`` :47, ported whole, with
 ``adaptPeriod``, ``trackErrorBound``, ``lookAheadAngle``, ``bearingVec``, ``bearingFeasibility`` and
 ``lateralAccelFF``): a course setpoint and a lateral-acceleration feed-forward for the curvature. The course
-becomes an air heading through the wind triangle (``CourseToAirspeedRefMapper``), and
+becomes an air heading through the wind triangle (``CourseToAirspeedRefMapper.cpp`` @2cce95f:38), and
 ``AirspeedDirectionController::controlHeading`` (src/lib/npfg/AirspeedDirectionController.cpp @37b8ed8 :44) turns
 the heading error into ``p_gain * (airspeed_vector x heading_sp_unit)`` (``return p_gain_ * cross_air_vel_err;``
 :62), with ``p_gain = 4 pi damping / period`` (``setPGainFromPeriodAndDamping``, AirspeedDirectionController.hpp
