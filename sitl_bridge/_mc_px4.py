@@ -6,24 +6,32 @@ named by commit; line numbers counted in those files):
 - No trajectory generator in between. The mavlink receiver publishes ``trajectory_setpoint`` directly and
   ``MulticopterPositionControl::Run`` hands it to ``PositionControl`` unchanged
   (``src/modules/mc_pos_control/MulticopterPositionControl.cpp`` @0148665: ``_trajectory_setpoint_sub.update(
-  &_setpoint)`` then ``_control.setInputSetpoint(_setpoint)``); the jerk-limited smoothing (``MPC_ACC_HOR``,
-  ``MPC_JERK_AUTO``) sits in ``GotoControl`` / the auto flight tasks, which offboard does not use
-  (``_goto_control.setParamMpcAccHor`` is the only consumer of ``MPC_ACC_HOR`` there). A setpoint is held until the
-  next one arrives: PX4 does not extrapolate it. Hence :data:`AUTO_MODES` only are limited to ``MPC_ACC_HOR``.
-- Position loop (``PositionControl.cpp`` @0e548f0, ``_positionControl``, lines 120-131):
+  &_setpoint)`` at ``:435``, then ``_control.setInputSetpoint(_setpoint)`` at ``:544``); the jerk-limited
+  smoothing (``MPC_ACC_HOR``, ``MPC_JERK_AUTO``) sits in ``GotoControl`` / the auto flight tasks, which offboard
+  does not use (``_goto_control.setParamMpcAccHor`` at ``:199`` is the only consumer of ``MPC_ACC_HOR`` there).
+  A setpoint is held until the next one arrives: PX4 does not extrapolate it. Hence :data:`AUTO_MODES` only are
+  limited to ``MPC_ACC_HOR``.
+- Position loop (``src/modules/mc_pos_control/PositionControl/PositionControl.cpp:120-131`` @0e548f0,
+  ``_positionControl``):
   ``vel_sp = vel_ff + MPC_XY_P * (pos_sp - pos)``, and the horizontal velocity is limited to ``MPC_XY_VEL_MAX`` by
-  ``ControlMath::constrainXY``, which keeps the position correction first and scales the feed-forward down.
-  ``MPC_XY_VEL_MAX`` comes from ``setVelocityLimits(max_speed_xy, ...)`` in ``MulticopterPositionControl::Run``.
-- Velocity loop (same file, ``_velocityControl``, lines 133-185): PID in acceleration units,
+  ``ControlMath::constrainXY`` (``:128``), which keeps the position correction first and scales the feed-forward
+  down.
+  ``MPC_XY_VEL_MAX`` comes from ``setVelocityLimits(max_speed_xy, ...)`` in ``MulticopterPositionControl::Run``
+  (``MulticopterPositionControl.cpp:533`` ``float max_speed_xy = _param_mpc_xy_vel_max.get();``, ``:539``).
+- Velocity loop (``PositionControl.cpp:133-182``, ``_velocityControl``): PID in acceleration units,
   ``acc = MPC_XY_VEL_P_ACC * vel_err + integral - MPC_XY_VEL_D_ACC * accel_estimate`` plus the acceleration
   feed-forward; the derivative uses the velocity derivative low-passed at ``MPC_VELD_LP`` (5 Hz)
-  (``set_vehicle_states``); tracking anti-windup ``vel_err -= (2 / P) * (unsaturated - saturated)``.
-- Acceleration to attitude (``_accelerationControl``, lines 187-197): the tilt is limited to
-  ``MPC_TILTMAX_AIR``, which bounds the horizontal acceleration to ``g tan(MPC_TILTMAX_AIR)`` (9.8 m/s^2 at 45 deg).
-- Defaults: ``multicopter_position_control_limits_params.yaml`` @0d67d76: ``MPC_XY_VEL_MAX`` 12 m/s (lines 5-12),
-  ``MPC_TILTMAX_AIR`` 45 deg (48-55); ``multicopter_position_control_gain_params.yaml`` @2c9fc03: ``MPC_XY_P`` 0.95
-  (15-20), ``MPC_XY_VEL_P_ACC`` 1.8 (35-40), ``MPC_XY_VEL_I_ACC`` 0.4 (55-62), ``MPC_XY_VEL_D_ACC`` 0.2 (77-82).
-  ``MPC_ACC_HOR`` 3 m/s^2 (``multicopter_autonomous_params.yaml``), ``MC_ROLL_P`` 6.5 /s (mc_att_control).
+  (``set_vehicle_states``, ``MulticopterPositionControl.cpp:337``); tracking anti-windup
+  ``vel_err -= (2 / P) * (unsaturated - saturated)`` (``PositionControl.cpp:173-174``).
+- Acceleration to attitude (``PositionControl.cpp:184-194``, ``_accelerationControl``): the tilt is limited to
+  ``MPC_TILTMAX_AIR`` (``ControlMath::limitTilt``, ``:188``), which bounds the horizontal acceleration to
+  ``g tan(MPC_TILTMAX_AIR)`` (9.8 m/s^2 at 45 deg).
+- Defaults: ``multicopter_position_control_limits_params.yaml`` @0d67d76: ``MPC_XY_VEL_MAX`` 12 m/s (``:5-12``),
+  ``MPC_TILTMAX_AIR`` 45 deg (``:48-55``); ``multicopter_position_control_gain_params.yaml`` @2c9fc03: ``MPC_XY_P``
+  0.95 (``:15-20``), ``MPC_XY_VEL_P_ACC`` 1.8 (``:35-40``), ``MPC_XY_VEL_I_ACC`` 0.4 (``:55-62``),
+  ``MPC_XY_VEL_D_ACC`` 0.2 (``:77-82``). ``MPC_ACC_HOR`` 3 m/s^2 (``multicopter_autonomous_params.yaml:103-109``
+  @27a05b2), ``MPC_VELD_LP`` 5 Hz (``multicopter_position_control_params.yaml:68-73`` @3f37953), ``MC_ROLL_P``
+  6.5 /s (``src/modules/mc_att_control/mc_att_control_params.c:54`` @03e7435).
 - Below the position controller the airframe tilts with the attitude loop's first-order response, time constant
   ``1 / MC_ROLL_P`` (0.15 s): the one piece of vehicle dynamics modelled here.
 
@@ -59,7 +67,7 @@ PARAMS: tuple[ParamDef, ...] = (
         unit="m/s^2",
         lo=2.0,
         hi=15.0,
-        source="src/modules/mc_pos_control/multicopter_autonomous_params.yaml (auto modes only)",
+        source="src/modules/mc_pos_control/multicopter_autonomous_params.yaml:103-109 (auto modes only)",
     ),
     ParamDef(name="MPC_XY_P", default=0.95, unit="1/s", lo=0.0, hi=2.0, source=f"{_GAIN}:15-20"),
     ParamDef(name="MPC_XY_VEL_P_ACC", default=1.8, unit="1/s", lo=1.2, hi=5.0, source=f"{_GAIN}:35-40"),
@@ -72,7 +80,7 @@ PARAMS: tuple[ParamDef, ...] = (
         unit="Hz",
         lo=0.0,
         hi=10.0,
-        source="src/modules/mc_pos_control/multicopter_position_control_params.yaml",
+        source="src/modules/mc_pos_control/multicopter_position_control_params.yaml:68-73",
     ),
     ParamDef(
         name="MC_ROLL_P",
@@ -80,7 +88,7 @@ PARAMS: tuple[ParamDef, ...] = (
         unit="1/s",
         lo=0.0,
         hi=12.0,
-        source="src/modules/mc_att_control/mc_att_control_params.c",
+        source="src/modules/mc_att_control/mc_att_control_params.c:54",
     ),
 )
 

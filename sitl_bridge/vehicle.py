@@ -89,12 +89,13 @@ class ControllerGains:
 #: Translational drag of the reference multicopters the real flights used (issue 10), as (linear 1/s,
 #: quadratic 1/m): ``a_drag = -(k v + c |v| v)`` on the air-relative velocity.
 #:
-#: - PX4 SIH quadcopter (``src/modules/simulation/simulator_sih/sih_params.yaml`` @0148665): ``D = -SIH_KDV * V``
-#:   with ``SIH_KDV`` 1.0 N/(m/s) and ``SIH_MASS`` 1.0 kg, so k = 1.0 /s; at PX4's 45 deg tilt limit
+#: - PX4 SIH quadcopter (``src/modules/simulation/simulator_sih/sih_params.yaml:151`` @0148665, "Drag force
+#:   function of velocity: D=-KDV*V."): ``D = -SIH_KDV * V`` with ``SIH_KDV`` 1.0 N/(m/s) (``:144-154``) and
+#:   ``SIH_MASS`` 1.0 kg (``:5-10``), so k = 1.0 /s; at PX4's 45 deg tilt limit
 #:   (9.8 m/s^2) it flies no faster than 9.8 m/s.
-#: - ArduPilot SITL quad (``libraries/SITL/SIM_Frame.h`` @07b1fa1, ``Model``: "the ref values are for a test at fixed
-#:   angle, used to estimate drag", ``refSpd`` 15.08 m/s at ``refAngle`` 45 deg): c = g tan 45 / 15.08^2 =
-#:   0.0431 /m; at ArduCopter's ANGLE_MAX 30 deg (5.66 m/s^2) that is a top speed of 11.5 m/s.
+#: - ArduPilot SITL quad (``libraries/SITL/SIM_Frame.h:91`` @07b1fa1, ``struct Model`` at ``:83``: "the ref values
+#:   are for a test at fixed angle, used to estimate drag", ``refSpd`` 15.08 m/s at ``refAngle`` 45 deg, ``:93-94``):
+#:   c = g tan 45 / 15.08^2 = 0.0431 /m; at ArduCopter's ANGLE_MAX 30 deg (5.66 m/s^2) that is a top speed of 11.5 m/s.
 SITL_COPTER_DRAG: dict[str, tuple[float, float]] = {
     "px4": (1.0 / 1.0, 0.0),
     "ardupilot": (0.0, 9.80665 * math.tan(math.radians(45.0)) / 15.08**2),

@@ -15,7 +15,7 @@ import pytest
 from companion.planner import MovingTarget, Scenario, StartState, TargetCircle, plan_transfer_in_flight
 from companion.service.demo import COPTER_LIMITS
 from companion.soak._cells import QUICK_MATRIX, SPEED_MPS, Cell, fly_cell, longest_gap_s
-from companion.soak._long import _flat, _tally, _target_ne, turn_radius_m
+from companion.soak._long import _figures, _flat, _tally, _target_ne, turn_radius_m
 from companion.soak._report import markdown_table, write_report
 from sitl_bridge.relay import FaultConfig
 
@@ -46,6 +46,13 @@ def test_flat_memory_allows_ten_percent_by_default() -> None:
     """The stated rule: the last third's median at most 10 % above the first third's (50000 KiB -> 55000)."""
     assert _flat([50000, 50000, 50000, 51000, 55000, 55000])
     assert not _flat([50000, 50000, 50000, 51000, 55001, 55001])
+
+
+def test_figures_give_start_end_max_and_the_last_thirds_rate_per_hour() -> None:
+    samples = [{"t_s": 30.0 * i, "rss_kib": v} for i, v in enumerate([100, 100, 100, 100, 110, 120])]
+    f = _figures(samples, "rss_kib")
+    assert (f["start"], f["end"], f["max"]) == (100, 120, 120)
+    assert f["last_third_per_h"] == pytest.approx(10 / 30 * 3600)  # 110 -> 120 KiB in 30 s
 
 
 def test_errors_are_counted_as_they_are_logged_not_from_the_last_1000_events() -> None:

@@ -119,10 +119,15 @@ def _tally(logger_name: str = "companion") -> Iterator[_LogTally]:
 
 
 def _figures(samples: list[dict[str, float]], key: str) -> dict[str, float | None]:
+    """Start, end and max of ``key``, and its rate of change over the last third of the samples, per hour of
+    vehicle time (a leak that the medians of :func:`_flat` do not yet show, shows here)."""
     vals = [s[key] for s in samples]
     if not vals:
-        return {"start": None, "end": None, "max": None}
-    return {"start": vals[0], "end": vals[-1], "max": max(vals)}
+        return {"start": None, "end": None, "max": None, "last_third_per_h": None}
+    last = samples[-max(2, len(samples) // 3) :] if len(samples) >= 2 else samples
+    dt_s = last[-1]["t_s"] - last[0]["t_s"]
+    rate = (last[-1][key] - last[0][key]) / dt_s * 3600.0 if dt_s > 0 else None
+    return {"start": vals[0], "end": vals[-1], "max": max(vals), "last_third_per_h": rate}
 
 
 async def long_soak(
@@ -232,7 +237,9 @@ async def long_soak(
     f = result["figures"]
 
     def fig(key: str) -> str:
-        return f"{f[key]['start']} -> {f[key]['end']} (max {f[key]['max']})"
+        rate = f[key]["last_third_per_h"]
+        per_h = "" if rate is None else f", {rate:+.0f}/h over the last third"
+        return f"{f[key]['start']} -> {f[key]['end']} (max {f[key]['max']}{per_h})"
 
     result["summary"] = (
         f"companion soak: {duration_s / 60:.0f} min of vehicle time in {result['wall_s'] / 60:.1f} min wall, "
