@@ -13,11 +13,11 @@ The value served is the simulated airframe's, as an airframe file sets them on a
 parameter           unit    default   defined in (PX4/PX4-Autopilot, ArduPilot/ardupilot)
 =================== ======= ========= ===================================================================
 PX4 plane
-``FW_AIRSPD_MIN``   m/s     10        ``src/lib/fw_performance_model/performance_model_params.yaml`` @0f10e56
-``FW_AIRSPD_MAX``   m/s     20        same file
-``FW_AIRSPD_TRIM``  m/s     15        same file
-``FW_R_LIM``        deg     50        ``src/modules/fw_mode_manager/fw_mode_manager_params.yaml`` (roll limit)
-``NAV_LOITER_RAD``  m       80        ``src/modules/navigator/navigator_params.yaml`` @0148665, lines 5-14
+``FW_AIRSPD_MIN``   m/s     10        ``src/lib/fw_performance_model/performance_model_params.yaml:145-157`` @0f10e56
+``FW_AIRSPD_MAX``   m/s     20        same file, ``:162-167``
+``FW_AIRSPD_TRIM``  m/s     15        same file, ``:119-127``
+``FW_R_LIM``        deg     50        ``src/modules/fw_mode_manager/fw_mode_manager_params.yaml:364-369`` @02a11ab
+``NAV_LOITER_RAD``  m       80        ``src/modules/navigator/navigator_params.yaml:5-14`` @0148665
 ArduPlane
 ``AIRSPEED_MIN``    m/s     9         ``ArduPlane/config.h`` ``AIRSPEED_FBW_MIN``
 ``AIRSPEED_MAX``    m/s     22        ``ArduPlane/config.h`` ``AIRSPEED_FBW_MAX``
@@ -25,6 +25,10 @@ ArduPlane
 ``ROLL_LIMIT_DEG``  deg     45        ``ArduPlane/Parameters.cpp`` ``ROLL_LIMIT_DEG`` (``roll_limit``)
 ``WP_LOITER_RAD``   m       60        ``ArduPlane/Parameters.cpp`` ``WP_LOITER_RAD`` (``loiter_radius``)
 =================== ======= ========= ===================================================================
+
+PX4 lines are counted in the stored versions named by commit. The ArduPlane rows name the macro or parameter
+but no line: the stored ``ArduPlane/config.h`` (01df18b) is a 2012 version (``AIRSPEED_FBW_MIN`` 6 there, not
+ArduPlane 4.x's 9), so the 4.x lines could not be checked here.
 
 The multicopter caps (PX4 ``MPC_XY_VEL_MAX`` 12 m/s, ``MPC_ACC_HOR`` 3 m/s^2; ArduCopter ``WPNAV_SPEED``
 1000 cm/s, ``WPNAV_ACCEL`` 250 cm/s/s) are the position controllers' own, not the airframe's: they are served
@@ -109,7 +113,7 @@ LIMIT_PARAMS: dict[tuple[str, str], tuple[LimitParam, ...]] = {
             name="FW_AIRSPD_MIN",
             unit="m/s",
             default=10.0,
-            source=_PX4_PERF,
+            source=f"{_PX4_PERF}:145-157",
             get=lambda c: c.limits.v_min_mps,
             set=_set_v_min,
         ),
@@ -117,16 +121,18 @@ LIMIT_PARAMS: dict[tuple[str, str], tuple[LimitParam, ...]] = {
             name="FW_AIRSPD_MAX",
             unit="m/s",
             default=20.0,
-            source=_PX4_PERF,
+            source=f"{_PX4_PERF}:162-167",
             get=lambda c: c.limits.v_max_mps,
             set=_set_v_max,
         ),
-        LimitParam(name="FW_AIRSPD_TRIM", unit="m/s", default=15.0, source=_PX4_PERF, get=_cruise, set=_set_cruise),
+        LimitParam(
+            name="FW_AIRSPD_TRIM", unit="m/s", default=15.0, source=f"{_PX4_PERF}:119-127", get=_cruise, set=_set_cruise
+        ),
         LimitParam(
             name="FW_R_LIM",
             unit="deg",
             default=50.0,
-            source="src/modules/fw_mode_manager/fw_mode_manager_params.yaml",
+            source="src/modules/fw_mode_manager/fw_mode_manager_params.yaml:364-369",
             get=_bank_deg,
             set=_set_bank_deg,
         ),

@@ -14,21 +14,28 @@ versions; function names are stable across the 4.5-4.7 series):
   (``update_pos_vel_accel_xy``), then its acceleration is shaped towards the input by ``shape_pos_vel_accel_xy``,
   and the *input* position/velocity is moved on too (``update_pos_vel_accel_xy(pos, vel, accel, dt)``): between two
   MAVLink setpoints ArduCopter extrapolates the last one along its velocity and acceleration.
-- ``shape_pos_vel_accel_xy`` (``libraries/AP_Math/control.cpp`` @00b6cbb): ``k_v = jerk_max / accel_max``; a
-  velocity correction ``sqrt_controller(pos_error, k_v, accel_max)`` limited to ``vel_max`` is added to the input
-  velocity (with ``limit_output = false`` only the correction is limited, not the total); the acceleration demand
-  ``(vel_target - vel) * k_v`` is limited to ``accel_max`` (``limit_accel_corner_xy``: braking first), the input
-  acceleration added, and the result approached at no more than ``jerk_max`` (``shape_accel_xy``).
-  ``sqrt_controller`` is linear (``p * error``) within ``accel / p^2`` of the target and ``sqrt(2 a (|e| - d/2))``
-  beyond.
+- ``shape_pos_vel_accel_xy`` (``libraries/AP_Math/control.cpp:346-412`` @00b6cbb): ``k_v = jerk_max / accel_max``
+  (``:358``); a velocity correction ``sqrt_controller(pos_error_length, k_v, accel_max, dt)`` (``:372``) limited to
+  ``vel_max`` is added to the input velocity (with ``limit_total = false`` only the correction is limited, not the
+  total, ``:381-394``); the acceleration demand ``(vel_target - vel) * k_v`` (``:397``) is limited to ``accel_max``
+  (``limit_accel_corner_xy``, ``:400``, defined at ``:481``: braking first), the input acceleration added, and the
+  result approached at no more than ``jerk_max`` (``shape_accel_xy``, ``:411``, defined at ``:138``).
+  ``sqrt_controller`` (``:544``) is linear (``p * error``) within ``accel / p^2`` of the target (``:561``) and
+  ``sqrt(2 a (|e| - d/2))`` beyond (``:564``). That stored version also adds ``sqrt_controller_accel(...) / k_v``
+  to the correction (``:375-378``, a closing-rate bias); the model here does not.
 - ``AC_PosControl::update_xy_controller``: ``vel = vel_desired + sqrt_controller(pos_target - pos, PSC_POSXY_P,
   accel_max)``; ``accel = accel_desired + PID(vel - measured)`` with ``PSC_VELXY_P/I/D``; limited to the lean angle
   ``ANGLE_MAX`` (``accel = g tan(angle)``). The attitude controller follows the lean angle with the input time
   constant ``ATC_INPUT_TC``.
-- Defaults: ``WPNAV_SPEED`` 1000 cm/s (``AC_WPNav.h`` ``WPNAV_WP_SPEED``), ``WPNAV_ACCEL`` 250 cm/s/s
-  (``AC_WPNav.h:16`` ``WPNAV_ACCELERATION``), ``PSC_JERK_XY`` 5 m/s^3 (``AC_PosControl.h:21`` ``POSCONTROL_JERK_XY``),
-  ``PSC_POSXY_P`` 1.0, ``PSC_VELXY_P`` 2.0, ``PSC_VELXY_I`` 1.0, ``PSC_VELXY_D`` 0.5 (``AC_PosControl.h``
-  ``POSCONTROL_POS_XY_P``, ``POSCONTROL_VEL_XY_P/I/D``), ``ANGLE_MAX`` 3000 cdeg, ``ATC_INPUT_TC`` 0.15 s.
+- Defaults: ``WPNAV_SPEED`` 1000 cm/s (``libraries/AC_WPNav/AC_WPNav.h:17`` ``WPNAV_WP_SPEED 1000.0f``),
+  ``WPNAV_ACCEL`` 250 cm/s/s (``AC_WPNav.h:16`` ``WPNAV_ACCELERATION 250.0f``), ``PSC_JERK_XY`` 5 m/s^3
+  (``libraries/AC_AttitudeControl/AC_PosControl.h:21`` ``POSCONTROL_JERK_XY 5.0f``), ``PSC_POSXY_P`` 1.0,
+  ``PSC_VELXY_P`` 2.0, ``PSC_VELXY_I`` 1.0, ``PSC_VELXY_D`` 0.5 (``AC_PosControl.h`` ``POSCONTROL_POS_XY_P``,
+  ``POSCONTROL_VEL_XY_P/I/D``), ``ANGLE_MAX`` 3000 cdeg, ``ATC_INPUT_TC`` 0.15 s. Those line numbers are the
+  4.x headers' (copies found by their text; no commit recorded): the stored ArduPilot/ardupilot versions are
+  older (``AC_WPNav.h`` @04d7dee: ``WPNAV_ACCELERATION 100.0f`` at ``:14``, ``WPNAV_WP_SPEED 500.0f`` at ``:17``;
+  ``AC_PosControl.h`` @02775e8 has no jerk limit), and current master has moved them (``AC_WPNav.h:15``
+  ``WPNAV_ACCELERATION_MS 2.5``, ``AC_WPNav.cpp:7`` ``WPNAV_WP_SPEED_CMS 1000.0f``).
 
 What this means for the service: the shaped target leaves the vehicle's state with at most ``WPNAV_ACCEL`` and
 ``PSC_JERK_XY``, so a setpoint stream that starts at speed, or asks for more than ``WPNAV_SPEED`` of *correction*,
@@ -60,7 +67,7 @@ PARAMS: tuple[ParamDef, ...] = (
         unit="cm/s",
         lo=20.0,
         hi=2000.0,
-        source="libraries/AC_WPNav/AC_WPNav.h WPNAV_WP_SPEED",
+        source="libraries/AC_WPNav/AC_WPNav.h:17 WPNAV_WP_SPEED (4.x)",
     ),
     ParamDef(
         name="WPNAV_ACCEL",
@@ -68,7 +75,7 @@ PARAMS: tuple[ParamDef, ...] = (
         unit="cm/s/s",
         lo=50.0,
         hi=500.0,
-        source="libraries/AC_WPNav/AC_WPNav.h:16 WPNAV_ACCELERATION",
+        source="libraries/AC_WPNav/AC_WPNav.h:16 WPNAV_ACCELERATION (4.x)",
     ),
     ParamDef(name="PSC_JERK_XY", default=5.0, unit="m/s/s/s", lo=1.0, hi=20.0, source=f"{_PSC}:21 POSCONTROL_JERK_XY"),
     ParamDef(name="PSC_POSXY_P", default=1.0, unit="1/s", lo=0.5, hi=2.0, source=f"{_PSC} POSCONTROL_POS_XY_P"),
@@ -111,7 +118,8 @@ class ArduCopterState:
 
 
 def sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -> float:
-    """``sqrt_controller`` of AP_Math/control.cpp: linear near zero, square root (constant deceleration) beyond."""
+    """``sqrt_controller`` of AP_Math/control.cpp (``:544`` @00b6cbb): linear near zero, square root (constant
+    deceleration) beyond."""
     if second_ord_lim <= 0.0:
         rate = error * p
     elif p == 0.0:

@@ -8,16 +8,19 @@ The state is a :class:`FlightState` (mode name + armed flag). Events are :class:
 - ``event`` is an :class:`Event`, or ``(Event.SET_MODE, target)`` for a mode request;
 - ``to_mode`` is the new mode, or ``None`` to keep the mode; ``armed_after`` the new armed flag or ``None``;
 - ``requires`` names conditions that must hold: ``armed``, ``disarmed``, ``landed``, ``in_air``,
-  ``setpoints_ready`` (PX4: setpoints have streamed for about 1 s) and ``prearm_ok``.
+  ``setpoints_ready`` (PX4: an offboard setpoint younger than ``COM_OF_LOSS_T``; one is enough, there is no
+  minimum stream time: ``src/modules/commander/HealthAndArmingChecks/checks/offboardCheck.cpp:46-66`` @0254017)
+  and ``prearm_ok``.
 
 :func:`transition` looks up the row (exact mode first, then ``"*"``) and raises :class:`TransitionDenied`,
 carrying a one-line reason a STATUSTEXT can show, when there is none or a requirement fails. What the vehicle does
 in a mode (hold, loiter, track setpoints) is not decided here but in :mod:`sitl_bridge.vehicle`.
 
-Real-autopilot behaviour copied here (see ENVIRONMENT.md): PX4 enters OFFBOARD only after setpoints have streamed
-and falls back to AUTO.LOITER when they stop (``SETPOINT_LOSS``); ArduCopter takes off only in GUIDED, armed and
-on the ground; ArduPlane treats take-off as a mode (TAKEOFF) and refuses MAV_CMD_NAV_TAKEOFF and NAV_LAND;
-ArduPilot's GUIDED timeout does not change the mode (the vehicle stops instead), so it has no row here.
+Real-autopilot behaviour copied here (see ENVIRONMENT.md): PX4 enters OFFBOARD only while a fresh setpoint is in
+(``offboardCheck.cpp:46-66``, above) and falls back to AUTO.LOITER when they stop (``SETPOINT_LOSS``); ArduCopter
+takes off only in GUIDED, armed and on the ground; ArduPlane treats take-off as a mode (TAKEOFF) and refuses
+MAV_CMD_NAV_TAKEOFF and NAV_LAND; ArduPilot's GUIDED timeout does not change the mode (the vehicle stops instead),
+so it has no row here.
 """
 
 from __future__ import annotations

@@ -65,7 +65,7 @@ __all__ = ["DEFAULT_STREAM_INTERVALS_S", "OFFBOARD_STREAM_MIN_S", "Autopilot", "
 #: How long setpoints must have streamed before PX4 accepts OFFBOARD, s: none. PX4's commander makes OFFBOARD
 #: available when the last ``offboard_control_mode`` (published by the mavlink receiver with every
 #: SET_POSITION_TARGET_*) is younger than ``COM_OF_LOSS_T`` and names a controlled quantity
-#: (``src/modules/commander/HealthAndArmingChecks/checks/offboardCheck.cpp`` @0254017, lines 46-66); there is no
+#: (``src/modules/commander/HealthAndArmingChecks/checks/offboardCheck.cpp:46-66`` @0254017); there is no
 #: minimum stream duration. MAVSDK's ``set_position_velocity_ned(...)`` then ``offboard.start()`` at once therefore
 #: works on real PX4 (issue 10 row 13), and so it does here.
 OFFBOARD_STREAM_MIN_S = 0.0
