@@ -122,10 +122,10 @@ class RxStats:
 
 
 #: Messages an autopilot configured for signing still takes unsigned. PX4-Autopilot
-#: ``src/modules/mavlink/mavlink_sign_control.cpp`` (commit 01819ec), ``unsigned_messages[]``: RADIO_STATUS,
-#: ADSB_VEHICLE, COLLISION; ArduPilot ``libraries/GCS_MAVLink/GCS_Signing.cpp``, ``accept_list[]`` of
-#: ``accept_unsigned_callback()``: RADIO_STATUS, RADIO (ArduPilot also takes everything on channel 0, USB, which
-#: the simulator does not have).
+#: ``src/modules/mavlink/mavlink_sign_control.cpp:46-50`` (commit 01819ec), ``unsigned_messages[]``: RADIO_STATUS,
+#: ADSB_VEHICLE, COLLISION; ArduPilot ``libraries/GCS_MAVLink/GCS_Signing.cpp:87-90`` (commit 006b972),
+#: ``accept_list[]`` of ``accept_unsigned_callback()`` (``:92``): RADIO_STATUS, RADIO (ArduPilot also takes
+#: everything on channel 0, USB, ``:94``, which the simulator does not have).
 UNSIGNED_ALLOWED: dict[str, frozenset[int]] = {"px4": frozenset({109, 246, 247}), "ardupilot": frozenset({109, 166})}
 
 

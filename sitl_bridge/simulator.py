@@ -9,9 +9,9 @@ Two things are routed rather than broadcast, as the real autopilots do:
 
 - **COMMAND_ACK goes only to the command's sender** with the PX4 flavour, as real PX4 was seen to do (issue 10
   row 10: a companion beside MAVSDK and MAVProxy never saw their DO_SET_MODE acks). In PX4-Autopilot the ack is
-  addressed to the sender (``MavlinkReceiver::acknowledge()`` in ``src/modules/mavlink/mavlink_receiver.cpp``
-  fills ``target_system``/``target_component`` with the command's source; commander and navigator do the same in
-  ``publish_vehicle_command_ack``) and each MAVLink instance's "send command ACK" block in ``mavlink_main.cpp``
+  addressed to the sender (``MavlinkReceiver::acknowledge()``, ``src/modules/mavlink/mavlink_receiver.cpp:91-102``
+  @00113a3, fills ``target_system``/``target_component`` with the command's source, ``:98-99``; commander and
+  navigator do the same in ``publish_vehicle_command_ack``) and each MAVLink instance's "send command ACK" block in ``mavlink_main.cpp``
   writes it to its own channel, whose UDP remote is the address that instance last heard from: the sender.
   ArduPilot answers on the channel the command came in on (``mavlink_msg_command_ack_send(chan, ...)`` in
   ``GCS_MAVLINK::handle_command_long_packet``, ``libraries/GCS_MAVLink/GCS_Common.cpp``) and every peer of that
