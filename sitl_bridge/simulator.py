@@ -11,11 +11,12 @@ Two things are routed rather than broadcast, as the real autopilots do:
   row 10: a companion beside MAVSDK and MAVProxy never saw their DO_SET_MODE acks). In PX4-Autopilot the ack is
   addressed to the sender (``MavlinkReceiver::acknowledge()``, ``src/modules/mavlink/mavlink_receiver.cpp:91-102``
   @00113a3, fills ``target_system``/``target_component`` with the command's source, ``:98-99``; commander and
-  navigator do the same in ``publish_vehicle_command_ack``) and each MAVLink instance's "send command ACK" block in ``mavlink_main.cpp``
-  writes it to its own channel, whose UDP remote is the address that instance last heard from: the sender.
-  ArduPilot answers on the channel the command came in on (``mavlink_msg_command_ack_send(chan, ...)`` in
-  ``GCS_MAVLINK::handle_command_long_packet``, ``libraries/GCS_MAVLink/GCS_Common.cpp``) and every peer of that
-  channel (a MAVProxy or mavlink-router output) may see it; the ArduPilot flavour keeps broadcasting.
+  navigator do the same in ``publish_vehicle_command_ack``) and each MAVLink instance's "send command ACK" block
+  in ``mavlink_main.cpp`` writes it to its own channel, whose UDP remote is the address that instance last heard
+  from: the sender. ArduPilot answers on the channel the command came in on
+  (``mavlink_msg_command_ack_send(chan, ...)`` in ``GCS_MAVLINK::handle_command_long_packet``,
+  ``libraries/GCS_MAVLink/GCS_Common.cpp``) and every peer of that channel (a MAVProxy or mavlink-router output)
+  may see it; the ArduPilot flavour keeps broadcasting.
 - Each remote address is its own **link**: its own parser and receive statistics (:class:`RxStats` in
   :mod:`sitl_bridge.protocol`, PX4's loss counting); :meth:`Simulator.link_stats` reads them.
 
