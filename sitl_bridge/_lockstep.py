@@ -47,7 +47,10 @@ __all__ = [
 
 TICK_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_SENSOR  # 107
 ACK_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS  # 93
-FLAG_LOCKSTEP = 1  # as PX4 sets it (ENABLE_LOCKSTEP_SCHEDULER)
+#: As PX4 sets it in its HIL_ACTUATOR_CONTROLS (``SimulatorMavlink::actuator_controls_from_outputs``,
+#: ``src/modules/simulation/simulator_mavlink/SimulatorMavlink.cpp:139-141`` @002cb24: ``#if
+#: defined(ENABLE_LOCKSTEP_SCHEDULER)`` ``msg->flags |= 1;``, with ``time_usec`` = PX4's clock at ``:125``).
+FLAG_LOCKSTEP = 1
 FLAG_LEAVING = 2  # ours: the follower stops following (shutdown); the simulator no longer waits for it
 #: The simulator's lockstep ticks come from this component (MAV_COMP_ID_SYSTEM_CONTROL would do as well; PX4's
 #: simulator link has no component of its own).
