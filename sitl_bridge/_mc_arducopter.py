@@ -1,7 +1,10 @@
 """ArduCopter GUIDED position control: AC_PosControl's kinematic shaping, then its P / PID loops.
 
 What ArduCopter does with a SET_POSITION_TARGET_LOCAL_NED in GUIDED (sources: ArduPilot/ardupilot, stored
-versions; function names are stable across the 4.5-4.7 series):
+versions; function names are stable across the 4.5-4.7 series). Lines are given where they were counted in a
+stored version; ``mode_guided.cpp``, ``AC_PosControl.cpp`` and ``Parameters.cpp`` are cited by function only
+(their functions sit 900+ lines in, not counted here), and the stored ``AC_AttitudeControl.cpp`` (@00f51f6)
+predates ``INPUT_TC``:
 
 - ``ArduCopter/mode_guided.cpp`` ``ModeGuided::posvelaccel_control_run`` passes the target to
   ``pos_control->input_pos_vel_accel_xy(guided_pos_target, guided_vel_target, guided_accel_target, false)``
