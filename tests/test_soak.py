@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.planner import MovingTarget, Scenario, StartState, TargetCircle, plan_transfer_in_flight
+from companion.planner import Scenario, StartState, TargetCircle, plan_transfer_in_flight
 from companion.service.demo import COPTER_LIMITS
 from companion.soak._cells import QUICK_MATRIX, SPEED_MPS, Cell, fly_cell, longest_gap_s
 from companion.soak._long import _figures, _flat, _tally, _target_ne, turn_radius_m
@@ -74,20 +74,18 @@ def test_the_soak_plans_with_the_turn_radius_of_its_orbit_speed() -> None:
 
 
 def test_a_replan_from_near_the_new_circle_plans_with_the_soaks_limits() -> None:
-    """A replan of the 5 min soak (plan 17): 9.9 m outside the target's new circle, 3 m/s almost along it. The
-    copter can fly it (brake, turn, join); with r_min 0 the shooting planner finds no feasible final time, with
-    the soak's r_min (12.5 m) it plans."""
+    """The soak's failing replans had this shape: 10 m outside the new circle, 5 m/s along it (due south at its
+    west point, the ccw tangent). The copter can fly it (turn in, join); with r_min 0 the shooting planner finds
+    no feasible transfer within its budget (docs/reliability.md), with the soak's r_min (12.5 m) it plans."""
     limits = replace(COPTER_LIMITS, r_min_m=12.5)
     scenario = Scenario(
-        start=StartState(north_m=-107.648, east_m=127.086, v_north_mps=-2.942, v_east_mps=0.455),
-        circle=TargetCircle(north_m=-99.998, east_m=186.501, radius_m=50.0, direction="either"),
+        start=StartState(north_m=0.0, east_m=-60.0, v_north_mps=-5.0, v_east_mps=0.0),
+        circle=TargetCircle(north_m=0.0, east_m=0.0, radius_m=50.0, direction="either"),
         limits=limits,
-        target=MovingTarget(north_m=-99.998, east_m=186.501, v_north_mps=0.0, v_east_mps=1.0),
     )
     plan = plan_transfer_in_flight(scenario)
     assert plan.ok, plan.message
-    d = math.hypot(-107.648 + 99.998, 127.086 - 186.501) - 50.0
-    assert plan.length_m is not None and plan.length_m >= d
+    assert plan.length_m is not None and plan.length_m >= 10.0  # no path is shorter than the gap to the circle
 
 
 def test_report_writes_markdown_and_json(tmp_path: Path) -> None:
