@@ -33,6 +33,7 @@ ArduPlane itself never times the heading out, a companion that dies cannot send 
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -98,7 +99,9 @@ def global_from_local(home: tuple[float, float, float], north_m: float, east_m: 
 
 def heading_command(sysid: int, compid: int, course_rad: float, accel_limit_mps2: float) -> SendCommandInt:
     deg = math.degrees(course_rad) % 360.0
-    if deg >= 360.0:  # (a -0.0 rounding)
+    # param2 travels as a float32: within 1.5e-5 deg below 360 it rounds to 360.0f, which ArduPlane DENIES
+    # (GCS_MAVLink_Plane.cpp handle_command_int_guided_slew_commands: param2 < 0 || param2 >= 360)
+    if struct.unpack("<f", struct.pack("<f", deg))[0] >= 360.0:
         deg = 0.0
     return SendCommandInt(
         sysid,
