@@ -22,7 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.modes import mode_name
 from companion.service._autopilot_limits import decode_param_value
 from companion.service._codec import MavlinkCodec
-from companion.service._events import Heartbeat, ParamValue, SendTimesync, TimesyncIn
+from companion.service._events import Heartbeat, HomePosition, ParamValue, SendTimesync, TimesyncIn
 
 
 def _frame(msg: mavlink.MAVLink_message, sysid: int = 1, compid: int = 1) -> bytes:
@@ -77,3 +77,32 @@ def test_timesync_request_is_answered_with_our_clock_and_their_stamp() -> None:
     assert answers == [SendTimesync(2_500_000_000, 123_456_789)]
     (msg,) = mavlink.MAVLink(None).parse_buffer(MavlinkCodec(system_id=1, component_id=191).encode(answers[0])) or []
     assert (msg.tc1, msg.ts1) == (2_500_000_000, 123_456_789)
+
+
+def test_px4_home_position_gives_the_local_origin() -> None:
+    """PX4 ``HOME_POSITION.hpp``: ``msg.x/y/z = home.x/y/z``, home's place in the local frame whose origin
+    LOCAL_POSITION_NED is measured from. A vehicle armed 300 m north and 40 m west of where the EKF started:
+    a DO_ORBIT centred on home's latitude/longitude is at local (300, -40), not (0, 0)."""
+    from companion.service._vehicle import local_from_global
+
+    data = _frame(
+        mavlink.MAVLink_home_position_message(
+            470_000_000, 80_000_000, 500_000, 300.0, -40.0, -2.0, [1, 0, 0, 0], 0, 0, 0
+        )
+    )
+    (ev,) = MavlinkCodec(system_id=1, component_id=191).decode(data)
+    assert isinstance(ev, HomePosition)
+    n, e = local_from_global((ev.lat_deg, ev.lon_deg, ev.alt_m), 47.0, 8.0)
+    assert n == pytest.approx(300.0, abs=0.05) and e == pytest.approx(-40.0, abs=0.05)
+    assert ev.alt_m == pytest.approx(498.0)  # the origin is 2 m below home (home z = -2, NED)
+
+
+def test_home_position_at_the_origin_is_unchanged() -> None:
+    """ArduPilot ``GCS_Common.cpp`` ``send_home_position`` sends x = y = z = 0 (and PX4 does when home is the
+    origin): home's own latitude/longitude/altitude."""
+    data = _frame(
+        mavlink.MAVLink_home_position_message(470_000_000, 80_000_000, 500_000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
+    )
+    (ev,) = MavlinkCodec(system_id=1, component_id=191).decode(data)
+    assert isinstance(ev, HomePosition)
+    assert (ev.lat_deg, ev.lon_deg, ev.alt_m) == pytest.approx((47.0, 8.0, 500.0))

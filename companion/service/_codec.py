@@ -49,6 +49,8 @@ from companion.service._signing import Signing
 
 __all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
 
+_EARTH_RADIUS_M = 6_378_137.0
+
 #: Everything pymavlink's parser and message constructors are known to raise.
 FOREIGN_DECODE_ERRORS: tuple[type[BaseException], ...] = (
     mavlink.MAVError,
@@ -160,7 +162,7 @@ class MavlinkCodec:
                 (float(msg.vx), float(msg.vy), float(msg.vz)),
             )
         if name == "HOME_POSITION":
-            return HomePosition(src, msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+            return _local_origin(src, msg)
         if name == "EXTENDED_SYS_STATE":
             return ExtendedSysState(src, int(msg.landed_state))
         if name == "COMMAND_LONG":
@@ -277,3 +279,26 @@ class MavlinkCodec:
                 cmd.target_system, cmd.target_component, cmd.param_id.encode("ascii")[:16], -1
             )
         raise TypeError(f"not an outgoing command: {cmd!r}")
+
+
+def _local_origin(src: int, msg: mavlink.MAVLink_message) -> HomePosition:
+    """HOME_POSITION as the latitude/longitude/altitude of the *local frame's origin*.
+
+    HOME_POSITION's x/y/z are home's position in the local NED frame: PX4 fills them from
+    ``home_position.x/y/z`` (``src/modules/mavlink/streams/HOME_POSITION.hpp``: ``msg.x = home.x``).
+    LOCAL_POSITION_NED and SET_POSITION_TARGET_LOCAL_NED are relative to the local origin (the EKF origin, set
+    at the first GPS fix), not to home (set at arming), and every conversion the service makes between
+    latitude/longitude and local metres (a DO_ORBIT or FOLLOW_TARGET centre, ArduPlane's DO_REPOSITION) needs
+    the origin. Home is shifted back by x/y (flat earth) and its altitude up by z (NED down); non-finite x/y/z
+    (a hostile or broken sender) are taken as 0. ArduPilot sends x/y/z = 0 whatever the offset
+    (``libraries/GCS_MAVLink/GCS_Common.cpp`` ``send_home_position``; its origin is in GPS_GLOBAL_ORIGIN,
+    which the service does not read yet), so there home is still taken as the origin.
+    """
+    lat, lon, alt = msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3
+    x, y, z = (float(v) for v in (msg.x, msg.y, msg.z))
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        x = y = z = 0.0
+    lat_o = lat - math.degrees(x / _EARTH_RADIUS_M)
+    cos_lat = math.cos(math.radians(lat))
+    lon_o = lon - math.degrees(y / (_EARTH_RADIUS_M * cos_lat)) if cos_lat > 1e-9 else lon
+    return HomePosition(src, lat_o, lon_o, alt + z)
