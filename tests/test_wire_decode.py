@@ -106,3 +106,13 @@ def test_home_position_at_the_origin_is_unchanged() -> None:
     (ev,) = MavlinkCodec(system_id=1, component_id=191).decode(data)
     assert isinstance(ev, HomePosition)
     assert (ev.lat_deg, ev.lon_deg, ev.alt_m) == pytest.approx((47.0, 8.0, 500.0))
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), 3.0e38, -2.0e6])
+def test_home_position_with_a_broken_offset_keeps_home(bad: float) -> None:
+    data = _frame(
+        mavlink.MAVLink_home_position_message(470_000_000, 80_000_000, 500_000, bad, 10.0, 0.0, [1, 0, 0, 0], 0, 0, 0)
+    )
+    (ev,) = MavlinkCodec(system_id=1, component_id=191).decode(data)
+    assert isinstance(ev, HomePosition)
+    assert (ev.lat_deg, ev.lon_deg, ev.alt_m) == pytest.approx((47.0, 8.0, 500.0))

@@ -50,6 +50,7 @@ from companion.service._signing import Signing
 __all__ = ["FOREIGN_DECODE_ERRORS", "FOREIGN_ENCODE_ERRORS", "MavlinkCodec"]
 
 _EARTH_RADIUS_M = 6_378_137.0
+_MAX_HOME_OFFSET_M = 1.0e6  # HOME_POSITION x/y/z beyond this are not a local frame (taken as 0)
 
 #: Everything pymavlink's parser and message constructors are known to raise.
 FOREIGN_DECODE_ERRORS: tuple[type[BaseException], ...] = (
@@ -290,13 +291,13 @@ def _local_origin(src: int, msg: mavlink.MAVLink_message) -> HomePosition:
     at the first GPS fix), not to home (set at arming), and every conversion the service makes between
     latitude/longitude and local metres (a DO_ORBIT or FOLLOW_TARGET centre, ArduPlane's DO_REPOSITION) needs
     the origin. Home is shifted back by x/y (flat earth) and its altitude up by z (NED down); non-finite x/y/z
-    (a hostile or broken sender) are taken as 0. ArduPilot sends x/y/z = 0 whatever the offset
+    or beyond 1000 km (a hostile or broken sender) are taken as 0. ArduPilot sends x/y/z = 0 whatever the offset
     (``libraries/GCS_MAVLink/GCS_Common.cpp`` ``send_home_position``; its origin is in GPS_GLOBAL_ORIGIN,
     which the service does not read yet), so there home is still taken as the origin.
     """
     lat, lon, alt = msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3
     x, y, z = (float(v) for v in (msg.x, msg.y, msg.z))
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+    if not all(math.isfinite(v) and abs(v) <= _MAX_HOME_OFFSET_M for v in (x, y, z)):
         x = y = z = 0.0
     lat_o = lat - math.degrees(x / _EARTH_RADIUS_M)
     cos_lat = math.cos(math.radians(lat))
