@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 
+from companion.planner._bound_start import fast_start_bound_m, min_length_to_circle
 from companion.planner._hover import distance_to_circle_m
 from companion.planner._types import Direction, Scenario
 from companion.planner.dubins import shortest_path_to_circle
@@ -38,12 +39,23 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
     """The length no feasible transfer arriving in one of ``directions`` can beat, m (module docstring)."""
     if scenario.limits.can_hover:
         return distance_to_circle_m(scenario)
-    s0, c = scenario.start, scenario.circle
-    r = scenario.limits.bound_turn_radius_m
-    return min(
-        shortest_path_to_circle(s0.position_ne, s0.heading_rad, c.centre_ne, c.radius_m, d, r).length_m
-        for d in directions
-    )
+    s0, c, lim = scenario.start, scenario.circle, scenario.limits
+    r = lim.bound_turn_radius_m
+    out = math.inf
+    for d in directions:
+        # the curvature-K_f bound from the start itself; the search that also samples the arrival points next to
+        # the start (min_length_to_circle) never misses the narrow basin of a start close to the circle
+        old = min(
+            shortest_path_to_circle(s0.position_ne, s0.heading_rad, c.centre_ne, c.radius_m, d, r).length_m,
+            min_length_to_circle(s0.position_ne[None, :], s0.heading_rad, c.centre_ne, c.radius_m, d, r),
+        )
+        out = min(
+            out,
+            fast_start_bound_m(
+                lim, s0.position_ne, s0.speed_mps, s0.heading_rad, c.centre_ne, c.radius_m, d, old_bound_m=old
+            ),
+        )
+    return out
 
 
 def min_time_s(length_m: float, v0_mps: float, v_max_mps: float, accel_mps2: float) -> float:
