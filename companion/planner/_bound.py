@@ -9,10 +9,14 @@ an arrival direction the vehicle can hold, and it is at least as long as the sho
 (:func:`companion.planner.dubins.shortest_path_to_circle`, Manyam et al., arXiv:1804.07238). The bound is tight
 when the vehicle can fly that path: a start at v_min with a symmetric lateral box (the thesis' set).
 
-It is loose where the start is faster than v_min (the vehicle turns no tighter than ``v^2 / a_y`` until it has
-braked) and where the lateral box is asymmetric (one side turns less tightly); the plan's message then says so.
-Issue 15 asks for a bound that accounts for both; see the report of the planner branch for why the obvious
-splitting arguments add nothing and what a proven version needs.
+**A start faster than v_min** turns with a curvature of at most ``min(1/r_min, max(|a_y,lo|, a_y,hi) / v^2)``,
+less than ``K_f``, until it has braked; the bound then adds what that costs (:mod:`companion.planner._bound_start`:
+a reparametrisation of any feasible path into a curvature-``K_f`` path that is ``W`` metres shorter from a start a
+little ahead, proved in that module's header). Where the start is at v_min, or the turn radius limit binds from
+the start, that term is zero and the bound is the one above.
+
+It stays loose where the lateral box is asymmetric (one side turns less tightly, at v_min or at the start speed):
+the bound turns at the easier side's radius both ways. The plan's message then says so.
 
 **A vehicle that can hover** (``v_min = 0``): no curvature bound holds, and the bound degenerates to the distance
 to the circle (:mod:`companion.planner._hover`).
