@@ -41,9 +41,10 @@ max Theta)), W]``, to the right ``y`` in ``[-int w sin(min(pi/2, Theta_L)), int 
 each integral bounded outwards by Riemann sums of its monotone factors. ``min_U D_f`` is taken over a grid of
 that rectangle (edges included) with :func:`min_length_to_circle`, which, like the old bound, minimises over the
 arrival point by a dense sweep and refinement of the best local minima; the minimum over the rectangle is
-numerical in the same sense (the rectangle is a few metres across). With ``v0 <= v_min``, or where ``K*`` is
-``K_f`` from the start (the turn radius limit binds even at v0), ``W = 0`` and the bound is the old one: the
-thesis' set (a start at v_min) is unchanged.
+numerical in the same sense (the rectangle is a few metres across, some tens for a start near 2 v_min; on the
+bench's three random sets a grid 15 times finer changed none of the 54 bounds with ``W > 0``). With
+``v0 <= v_min``, or where ``K*`` is ``K_f`` from the start (the turn radius limit binds even at v0), ``W = 0``
+and the bound is the old one: the thesis' set (a start at v_min) is unchanged.
 
 **Not covered.** A lateral box tighter on one side: ``K*`` takes the easier side, so the bound does not see that
 the other side turns less tightly (a per-side bound needs the optimal words of the asymmetric problem, which are
