@@ -212,3 +212,15 @@ def test_the_bound_never_exceeds_a_braking_path_flown_with_feasible_controls(cas
     sc, flown_m = case
     bound = lower_bound_m(sc, [sc.circle.direction])  # type: ignore[list-item]
     assert bound <= flown_m * (1 + 1e-6) + 1e-6, (bound, flown_m)
+
+
+def test_a_fast_start_next_to_the_circle_is_not_bounded_by_a_loop() -> None:
+    # found by the property test above: one braking step turning left, 5.4 m, onto a cw circle that the start is
+    # 0.2 m outside of; the bound for a transfer shorter than the braking distance (85 m), searching at the
+    # radius the start speed allows (294 m > the circle's 96 m), once found no such short join and claimed 10.6 m
+    lim = _limits(v_min_mps=12.0, v_max_mps=24.0, accel_body_x_mps2=(-2.0, 2.0), accel_body_y_mps2=(-1.5, 1.5))
+    p, v, flown, ok = _fly(lim, 22.0, 0.0, [(-1.0, -1.0, 1)], 0.25)
+    assert ok and 5.0 < flown < 5.6
+    start = StartState(north_m=0.0, east_m=0.0, v_north_mps=22.0, v_east_mps=0.0)
+    sc = Scenario(start=start, circle=_circle_at_end(lim, p, v, "cw", 1.0), limits=lim)
+    assert lower_bound_m(sc, ["cw"]) <= flown
