@@ -1,17 +1,28 @@
 """Integration over loopback UDP: the service flies ``sitl-bridge sim`` (a real subprocess) with the real planner.
 
-One session per flavour (take-off and joining the first circle are the expensive part), each run at a high
-speed-up: a thesis transfer from an exit angle ends on the circle (radius error < 10 m after one lap, flown
-length within 3 % of the plan); then, on the PX4 plane, a moving target (FOLLOW_TARGET) is followed with
-replans, a GCS mode change stops the stream within a heartbeat period (vehicle time), and a link loss stops it for good.
+Both sessions run in **lockstep** (issue 13): the simulator is the time master and the service follows its
+clock, with the real default timeouts (position 0.5 s, heartbeat 3 s, PX4's COM_OF_LOSS_T 1 s), so a busy
+host slows a session down but cannot bend it. Every wait below is in vehicle time
+(``service.clock.sleep_until``); the wall-clock bounds of ``_until`` only catch a hang.
+
+One session per flavour (take-off and joining the first circle are the expensive part): a thesis transfer from
+an exit angle ends on the circle (radius error < 10 m after one lap, flown length within 3 % of the plan); then,
+on the PX4 plane, a moving target (FOLLOW_TARGET) is followed with replans, a GCS mode change stops the stream
+within a heartbeat period, and a link loss stops it for good. The link loss is a 5 s outage of the
+fault-injecting relay (``sitl_bridge.relay``, ``--lockstep``: its outage window is in simulation time) between
+the service and the simulator: every frame both ways is dropped while the lockstep ticks pass, so the
+service's clock runs on and its position goes stale, as a radio dropout would (SIGSTOP of the simulator cannot
+do that in lockstep: it stops time for everyone, see ``test_lockstep_flight.py``).
 The demo test flies the thesis' default exit angle (-30 deg) as well.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
-import signal
+from collections.abc import AsyncIterator
+from typing import Any
 
 import pytest
 
@@ -31,20 +42,18 @@ from companion.service.demo import (
     fly_transfer,
     request_at_exit_angle,
     request_orbit,
-    stale_timeout_s,
     takeoff,
     thesis_start,
     wait_on_circle,
 )
+from sitl_bridge.relay import Relay
 
 pytestmark = pytest.mark.slow
-#: Speed-up of these sessions. At K, one second of vehicle time is 1/K s of wall time on a shared 2-core
-#: machine (with the planner busy on one core), so :func:`companion.service.demo.flight` raises the position
-#: timeout and the simulated PX4's offboard-loss timeout (COM_OF_LOSS_T) to half a wall second (6 s
-#: of vehicle time here) and the heartbeat timeout to twice that: a scheduling hiccup of the test machine is
-#: not what these tests are about (test_service_core.py tests the timeouts themselves).
-K = 12.0
-STALE_S = stale_timeout_s(K)
+#: The simulator's pace once the service has left (teardown only: in lockstep the service sets the pace).
+PACE = 20.0
+#: The relay's outage (vehicle s): ten position timeouts, more than PX4's offboard-loss timeout (COM_OF_LOSS_T
+#: 1 s) and the service's heartbeat timeout (3 s).
+OUTAGE_S = 5.0
 
 
 async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type: ignore[no-untyped-def]
@@ -53,8 +62,31 @@ async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type:
     return asyncio.create_task(fl.service.calibrate(Scenario(start=start, circle=target, limits=fl.service.cfg.limits)))
 
 
+async def _sleep(fl: Any, dt_s: float) -> None:
+    """``dt_s`` of vehicle time (the simulator steps to it: the follower reports the timer)."""
+    await fl.service.clock.sleep_until(fl.service.now_s() + dt_s)
+
+
+@contextlib.asynccontextmanager
+async def _relayed_flight(relays: list[Relay], **kw: Any) -> AsyncIterator[Any]:
+    """A lockstep :func:`flight` whose service reaches the simulator through a (fault-free) lockstep relay."""
+    async with contextlib.AsyncExitStack() as stack:
+
+        async def via(port: int) -> str:
+            relay = Relay("udpin:127.0.0.1:0", f"udpout:127.0.0.1:{port}", lockstep=True)
+            await stack.enter_async_context(relay)
+            relays.append(relay)
+            return f"udpout:127.0.0.1:{relay.local_address('a')[1]}"
+
+        async with flight(lockstep=True, speedup=PACE, via=via, **kw) as fl:
+            yield fl
+
+
 async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> None:
-    async with flight(flavor="px4", vehicle="plane", speedup=K) as fl:
+    relays: list[Relay] = []
+    async with _relayed_flight(relays, flavor="px4", vehicle="plane") as fl:
+        relay, core, svc = relays[0], fl.core, fl.service
+        assert svc.clock.lockstep and svc.cfg.position_timeout_s == 0.5 and svc.cfg.heartbeat_timeout_s == 3.0
         calib = await _calibrate(fl, -60.0)
         await takeoff(fl)
         await fl.gcs.command_ok(
@@ -75,16 +107,15 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         assert m["setpoint_interval_ms"]["p50"] == pytest.approx(50.0, rel=0.1)
 
         # --- a moving target: FOLLOW_TARGET drags the circle's centre east at 3 m/s for 240 s (vehicle time)
-        core, svc = fl.core, fl.service
         plans_before = core.plan_index
         t0 = svc.now_s()
         east = TARGET_EAST_M
         while svc.now_s() - t0 < 240.0:
             east = TARGET_EAST_M + 3.0 * (svc.now_s() - t0)
             fl.gcs.follow_target(0.0, east, 0.0, 3.0, timestamp_ms=int(svc.now_s() * 1000), peers=fl.comp)
-            await asyncio.sleep(0.2 / K)
+            await _sleep(fl, 0.2)
             assert core.state is ControlState.ACTIVE, svc.events[-5:]
-        # replanned as it moved (every 10 s or 50 m, as fast as the planner allows at this speed-up)
+        # replanned as it moved (every 10 s or 50 m)
         assert core.plan_index - plans_before >= 2, [e.text for e in svc.events[-10:]]
         assert core._planned_centre is not None
         # the circle moved with the target (each plan aims at the centre predicted for when it takes effect)
@@ -95,32 +126,34 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         t_cmd = svc.now_s()
         result = await fl.gcs.command(1, MAV_CMD_DO_SET_MODE, (129.0, 4.0, 3.0), peers=fl.sim)
         assert result == 0
-        await _until(lambda: core.state is ControlState.IDLE, 2.0, "idle after the mode change")
+        await _until(lambda: core.state is ControlState.IDLE, fl.wall(5.0) + 10.0, "idle after the mode change")
         last_sp = max(t for _, t in svc.setpoint_times_s)
         stop_latency_s = last_sp - t_cmd
         print(f"mode change -> last setpoint: {stop_latency_s * 1000:.0f} ms vehicle time")
         assert stop_latency_s < 1.2
         n = len(svc.setpoint_times_s)
-        await asyncio.sleep(2.0 / K)
+        await _sleep(fl, 2.0)
         assert len(svc.setpoint_times_s) == n  # and it stays stopped
 
-        # --- link loss: control again, then the autopilot goes silent (SIGSTOP) and comes back
+        # --- link loss: control again, then the relay drops everything both ways for OUTAGE_S (vehicle time)
         assert await request_orbit(fl, (0.0, TARGET_EAST_M), R_M, direction="cw") == 0
-        await _until(lambda: core.state is ControlState.ACTIVE, (core.latency_s() * 3 + 30) / K + 10, "control again")
-        os.kill(fl.proc.pid, signal.SIGSTOP)
-        try:
-            await _until(lambda: core.state is ControlState.IDLE, 2 * STALE_S / K + 2.0, "idle after the link loss")
-            t_idle = svc.now_s()
-            n = len(svc.setpoint_times_s)
-            assert "stale" in " ".join(e.text for e in svc.events[-5:])
-        finally:
-            os.kill(fl.proc.pid, signal.SIGCONT)
         await _until(
-            lambda: fl.tm.position_ned_m is not None and core.vehicle.position_age_s(svc.now_s()) < 0.5,
-            5.0,
-            "the link back",
+            lambda: core.state is ControlState.ACTIVE, fl.wall(core.latency_s() * 3 + 30) + 10, "control again"
         )
-        await asyncio.sleep(3.0 / K)
+        t_cut = relay.now_s
+        relay.add_outage(t_cut, OUTAGE_S)
+        losses = core.stats.link_losses
+        await _until(lambda: core.state is ControlState.IDLE, fl.wall(OUTAGE_S) + 10.0, "idle after the link loss")
+        t_idle = svc.now_s()
+        # the position timeout (0.5 s) fired, well inside the outage: not the heartbeat's (3 s)
+        assert core.stats.link_losses == losses + 1
+        assert "position stale" in " ".join(e.text for e in svc.events[-5:])
+        assert t_idle - t_cut < 0.5 + 0.3, (t_cut, t_idle)
+        n = len(svc.setpoint_times_s)
+        assert relay.stats.a_to_b.dropped_outage > 0 and relay.stats.b_to_a.dropped_outage > 0
+        await _until(lambda: relay.now_s > t_cut + OUTAGE_S, fl.wall(OUTAGE_S) + 10.0, "the end of the outage")
+        await _until(lambda: core.vehicle.position_age_s(svc.now_s()) < 0.5, fl.wall(5.0) + 10.0, "the link back")
+        await _sleep(fl, 3.0)
         assert core.state is ControlState.IDLE and len(svc.setpoint_times_s) == n  # no resume without a request
         assert max(t for _, t in svc.setpoint_times_s) <= t_idle
 
@@ -136,15 +169,20 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
     from companion.dynamics import DEFAULT_THESIS_LIMITS
 
     async with flight(
-        flavor="ardupilot", vehicle="copter", speedup=K, limits=DEFAULT_THESIS_LIMITS, sim_response="ideal"
+        flavor="ardupilot",
+        vehicle="copter",
+        speedup=PACE,
+        lockstep=True,
+        limits=DEFAULT_THESIS_LIMITS,
+        sim_response="ideal",
     ) as fl:
-        assert fl.tm.flavor == "ardupilot"
+        assert fl.tm.flavor == "ardupilot" and fl.service.clock.lockstep
         fl.service.keep_setpoints = bool(os.environ.get("COMPANION_TEST_DUMP"))
         calib = await _calibrate(fl, 0.0)
         await takeoff(fl)
         await calib
         # a copter with a 20 m/s minimum speed must be moving before anything can be planned: the GCS flies it
-        # north at 20 m/s (GUIDED velocity targets) until the companion starts streaming
+        # north at 20 m/s (GUIDED velocity targets, 10 Hz of vehicle time) until the companion starts streaming
         gcs, mav = fl.gcs, fl.gcs.mav
 
         async def north() -> None:
@@ -155,11 +193,11 @@ async def test_ardupilot_copter_transfer_in_guided() -> None:
                     ),
                     fl.sim,
                 )
-                await asyncio.sleep(0.1 / K)
+                await _sleep(fl, 0.1)
 
         streamer = asyncio.create_task(north())
-        await _until(lambda: fl.tm.velocity_ned_mps[0] > SPEED - 0.5, 60.0 / K + 5, "20 m/s north")
-        await asyncio.sleep(3.0 / K)  # a steady velocity to predict from
+        await _until(lambda: fl.tm.velocity_ned_mps[0] > SPEED - 0.5, fl.wall(60.0) + 5, "20 m/s north")
+        await _sleep(fl, 3.0)  # a steady velocity to predict from
         assert await request_orbit(fl, (0.0, 0.0), R_M, direction="ccw") == 0
         try:
             first = await fly_transfer(fl, laps=0.0)
