@@ -61,7 +61,8 @@ def test_demo_refuses_bad_arguments_in_one_line(args: list[str], key: str) -> No
 @pytest.mark.parametrize("flavor", ["px4", "ardupilot"])
 def test_copter_demo_is_judged_by_tracking(tmp_path: Path, flavor: str) -> None:
     """`companion demo --vehicle copter`: limits read from the autopilot, the transfer judged by cross-track error
-    and lag (issue 10 rows 2, 4, 5), taken from a hover (the planner plans from rest)."""
+    and lag (issue 10 rows 2, 4, 5), taken from a hover (the planner plans from rest). In lockstep (the demo's
+    default; it was ``--speedup 4``, wall-clock): the verdict cannot depend on the machine's load."""
     summary = tmp_path / "summary.json"
     proc = subprocess.run(
         [
@@ -71,8 +72,6 @@ def test_copter_demo_is_judged_by_tracking(tmp_path: Path, flavor: str) -> None:
             "copter",
             "--flavor",
             flavor,
-            "--speedup",
-            "4",
             "--summary-json",
             str(summary),
             "--record",

@@ -1,5 +1,8 @@
 """`companion demo --flavor px4|ardupilot --vehicle plane` as a real subprocess over loopback UDP: the thesis
-transfer flown by the fixed-wing executors on the simulator's PX4 fixed-wing and ArduPlane GUIDED models."""
+transfer flown by the fixed-wing executors on the simulator's PX4 fixed-wing and ArduPlane GUIDED models.
+
+In lockstep (the demo's default; it was ``--speedup 10``, wall-clock, and failed under load: a stale position
+after a 0.65 s host stall, a 130 m cross-track excursion), so the verdict cannot depend on the machine's load."""
 
 from __future__ import annotations
 
@@ -21,8 +24,6 @@ def test_plane_demo_flies_the_thesis_transfer(flavor: str, tmp_path: Path) -> No
         [
             str(COMPANION),
             "demo",
-            "--speedup",
-            "10",
             "--flavor",
             flavor,
             "--vehicle",

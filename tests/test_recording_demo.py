@@ -30,9 +30,9 @@ def _companion(*args: str, timeout_s: float) -> subprocess.CompletedProcess[str]
 def demo(tmp_path_factory: pytest.TempPathFactory):
     tmp = tmp_path_factory.mktemp("demo")
     rrd, summary_json = tmp / "demo.rrd", tmp / "summary.json"
-    done = _companion(
-        "demo", "--record", str(rrd), "--speedup", "10", "--summary-json", str(summary_json), timeout_s=400
-    )
+    # lockstep (the demo's default, not a wall-clock --speedup): faster when the machine is free, and the same
+    # flight when it is not
+    done = _companion("demo", "--record", str(rrd), "--summary-json", str(summary_json), timeout_s=400)
     # exit 1 is a transfer that flew but missed the demo's own bar (e.g. radius error >= 10 m): its recording
     # and summary are as good to check as a success's; anything else, or no plan flown, fails here
     assert done.returncode in (0, 1) and summary_json.exists(), f"the demo broke:\n{done.stdout}\n{done.stderr[-3000:]}"
