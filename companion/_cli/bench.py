@@ -6,6 +6,11 @@ scenarios, the solve time (p50, p95, max), the gap to the analytic lower bound (
 plans certified within 1 % of it (gap <= 1 %; for the ``distance`` cost the issue-15 target is >= 95 %; for the
 ``time`` cost the gap is in flight time). A scenario the planner refuses (``ScenarioError``, e.g. a transfer longer
 than its grid holds) is counted as ``refused`` and left out of the percentiles.
+
+The solve time is wall time (the plan's ``solve_time_ms``), which grows with whatever else loads the machine;
+``cpu p50``/``cpu p95`` are the same solves in this process's CPU time, which a busy machine inflates far less.
+Print ``uptime``'s load average next to any figure. The plans themselves do not depend on the load (the planner's
+searches stop on iteration budgets, not on wall time).
 """
 
 from __future__ import annotations
@@ -50,17 +55,20 @@ def run(args: argparse.Namespace) -> int:
         if not scenarios:
             continue
         times: list[float] = []
+        cpu_ms: list[float] = []
         gaps: list[float] = []
         certified = 0
         statuses: dict[str, int] = {}
         t_set = time.perf_counter()
         for i, sc in enumerate(scenarios, 1):
+            c0 = time.process_time()
             try:
                 plan = plan_transfer(sc)
             except ScenarioError:
                 # beyond what the planner accepts (e.g. a transfer longer than its grid holds): counted, not timed
                 statuses["refused"] = statuses.get("refused", 0) + 1
                 continue
+            cpu_ms.append((time.process_time() - c0) * 1e3)
             times.append(plan.solve_time_ms)
             statuses[plan.status] = statuses.get(plan.status, 0) + 1
             if plan.gap is not None:
@@ -76,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
             "solve_ms_p50": _pct(times, 50),
             "solve_ms_p95": _pct(times, 95),
             "solve_ms_max": max(times) if times else float("nan"),
+            "cpu_ms_p50": _pct(cpu_ms, 50),
+            "cpu_ms_p95": _pct(cpu_ms, 95),
             "gap_pct_min": min(gaps) if gaps else float("nan"),
             "gap_pct_p50": _pct(gaps, 50),
             "gap_pct_max": max(gaps) if gaps else float("nan"),
@@ -83,12 +93,14 @@ def run(args: argparse.Namespace) -> int:
             **{f"status_{k}": float(v) for k, v in statuses.items()},
         }
     print(
-        f"{'set':<26} {'n':>4} {'p50 ms':>8} {'p95 ms':>8} {'max ms':>8} {'gap min%':>9} {'gap p50%':>9} {'gap max%':>9} {'cert<=1%':>8}  statuses"
+        f"{'set':<26} {'n':>4} {'p50 ms':>8} {'p95 ms':>8} {'max ms':>8} {'cpu p50':>8} {'cpu p95':>8} "
+        f"{'gap min%':>9} {'gap p50%':>9} {'gap max%':>9} {'cert<=1%':>8}  statuses"
     )
     for name, r in report.items():
         st = ", ".join(f"{k[7:]} {int(v)}" for k, v in r.items() if k.startswith("status_"))
         print(
             f"{name:<26} {int(r['n']):>4} {r['solve_ms_p50']:>8.1f} {r['solve_ms_p95']:>8.1f} {r['solve_ms_max']:>8.1f} "
+            f"{r['cpu_ms_p50']:>8.1f} {r['cpu_ms_p95']:>8.1f} "
             f"{r['gap_pct_min']:>9.3f} {r['gap_pct_p50']:>9.3f} {r['gap_pct_max']:>9.3f} "
             f"{100 * r['certified_1pct_share']:>7.1f}%  {st}"
         )
