@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from companion.soak._cells import QUICK_MATRIX, Cell, fly_cell, longest_gap_s
-from companion.soak._long import _flat, _target_ne
+from companion.planner import Scenario, StartState, TargetCircle, plan_transfer_in_flight
+from companion.service.demo import COPTER_LIMITS
+from companion.soak._cells import QUICK_MATRIX, SPEED_MPS, Cell, fly_cell, longest_gap_s
+from companion.soak._long import _figures, _flat, _tally, _target_ne, turn_radius_m
 from companion.soak._report import markdown_table, write_report
 from sitl_bridge.relay import FaultConfig
 
@@ -36,6 +40,52 @@ def test_flat_means_the_last_third_is_not_above_the_first() -> None:
     assert _flat([100, 101, 99, 100, 102, 100], 0.1)
     assert not _flat([100, 100, 120, 140, 160, 180], 0.1)
     assert _flat([7, 7, 8, 7, 9, 8], 0.0, 2.0) and not _flat([7, 7, 8, 12, 13, 14], 0.0, 2.0)
+
+
+def test_flat_memory_allows_ten_percent_by_default() -> None:
+    """The stated rule: the last third's median at most 10 % above the first third's (50000 KiB -> 55000)."""
+    assert _flat([50000, 50000, 50000, 51000, 55000, 55000])
+    assert not _flat([50000, 50000, 50000, 51000, 55001, 55001])
+
+
+def test_figures_give_start_end_max_and_the_last_thirds_rate_per_hour() -> None:
+    samples = [{"t_s": 30.0 * i, "rss_kib": v} for i, v in enumerate([100, 100, 100, 100, 110, 120])]
+    f = _figures(samples, "rss_kib")
+    assert (f["start"], f["end"], f["max"]) == (100, 120, 120)
+    assert f["last_third_per_h"] == pytest.approx(10 / 30 * 3600)  # 110 -> 120 KiB in 30 s
+
+
+def test_errors_are_counted_as_they_are_logged_not_from_the_last_1000_events() -> None:
+    logger = logging.getLogger("companion.service.soak_test")
+    with _tally() as tally:
+        logger.error("plan infeasible: first")
+        for _ in range(1500):
+            logger.info("plan n: fine")
+        logger.warning("plan arrived late")
+    logger.error("after the soak: not counted")
+    assert tally.counts["error"] == 1 and tally.texts["error"] == ["plan infeasible: first"]
+    assert tally.counts["warning"] == 1
+
+
+def test_the_soak_plans_with_the_turn_radius_of_its_orbit_speed() -> None:
+    """5 m/s on a 2 m/s^2 lateral box turns at 25 / 2 = 12.5 m."""
+    assert COPTER_LIMITS.accel_lat_max_mps2 == 2.0 and SPEED_MPS == 5.0
+    assert turn_radius_m(SPEED_MPS, COPTER_LIMITS.accel_lat_max_mps2) == pytest.approx(12.5)
+
+
+def test_a_replan_from_near_the_new_circle_plans_with_the_soaks_limits() -> None:
+    """The soak's failing replans had this shape: 10 m outside the new circle, 5 m/s along it (due south at its
+    west point, the ccw tangent). The copter can fly it (turn in, join); with r_min 0 the shooting planner finds
+    no feasible transfer within its budget (docs/reliability.md), with the soak's r_min (12.5 m) it plans."""
+    limits = replace(COPTER_LIMITS, r_min_m=12.5)
+    scenario = Scenario(
+        start=StartState(north_m=0.0, east_m=-60.0, v_north_mps=-5.0, v_east_mps=0.0),
+        circle=TargetCircle(north_m=0.0, east_m=0.0, radius_m=50.0, direction="either"),
+        limits=limits,
+    )
+    plan = plan_transfer_in_flight(scenario)
+    assert plan.ok, plan.message
+    assert plan.length_m is not None and plan.length_m >= 10.0  # no path is shorter than the gap to the circle
 
 
 def test_report_writes_markdown_and_json(tmp_path: Path) -> None:
