@@ -39,6 +39,7 @@ __all__ = [
     "distance_to_circle_m",
     "hover_bound_note",
     "on_circle_samples",
+    "solver_turn_radius_m",
     "warm_heading_rad",
     "warm_turn_radius_m",
 ]
@@ -55,6 +56,26 @@ def warm_turn_radius_m(lim: VehicleLimits, circle_radius_m: float) -> float:
         return lim.bound_turn_radius_m
     v_warm = 0.5 * min(lim.v_max_mps, math.sqrt(lim.accel_lat_max_mps2 * circle_radius_m))
     return max(lim.r_min_m, v_warm**2 / lim.accel_lat_max_mps2, 4.0 * lim.accel_lat_max_mps2 * 1.0**2)
+
+
+def solver_turn_radius_m(lim: VehicleLimits, circle_radius_m: float, start_speed_mps: float) -> float:
+    """Turn radius the shooting solve holds once the vehicle moves, m: ``r_min``, or for a vehicle that can hover,
+    with ``r_min`` 0 and moving at the start (at least the hover speed), the warm-start radius
+    (:func:`warm_turn_radius_m`), at most half the circle's radius.
+
+    With ``r_min = 0`` the distance cost has no optimum a plan can reach: the shortest paths slow down towards
+    the speed floor to turn ever tighter, and SLSQP, pulled towards "fly straight to the circle, stop, turn on the
+    spot" (which the floor and the tangency forbid), ends infeasible. A start a few metres outside the circle
+    moving nearly along it (a copter following a target) failed 36 of 48 such starts so (the sweep in
+    ``tools/copter_follow_sweep.py``), and the plans that succeeded crawled at the start speed. Holding a radius
+    the vehicle turns at half its orbit speed makes the problem well posed (the fixed-wing's, with no speed
+    floor to brake to); it only widens turns the plan would have flown at walking pace. From rest the plan
+    needs no such radius (it flies straight at the circle and slows down to turn there, within 1 % of the
+    bound, ``tests/test_planner_hover.py``), so it keeps ``r_min``. Fixed-wings: ``r_min``.
+    """
+    if not lim.can_hover or lim.r_min_m > 0.0 or start_speed_mps < HOVER_SPEED_MPS:
+        return lim.r_min_m
+    return min(warm_turn_radius_m(lim, circle_radius_m), 0.5 * circle_radius_m)
 
 
 def distance_to_circle_m(scenario: Scenario) -> float:
