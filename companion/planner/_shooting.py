@@ -45,6 +45,7 @@ from companion.planner._hover import (
     distance_to_circle_m,
     hover_bound_note,
     on_circle_samples,
+    solver_turn_radius_m,
     warm_heading_rad,
     warm_turn_radius_m,
 )
@@ -122,7 +123,7 @@ DEFAULT_PLANNER_OPTIONS = PlannerOptions()
 IN_FLIGHT_PLANNER_OPTIONS = PlannerOptions(time_budget_s=8.0)
 
 
-def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
+def _solver_limits(lim: VehicleLimits, margin: float, turn_radius_m: float | None = None) -> SolverLimits:
     """The limits shrunk by ``margin``: relative for speed and turn radius, and for the acceleration box a
     fraction of its largest bound (the solver's acceleration rows are scaled by it, so a row's tolerance is an
     absolute amount of acceleration, and a small bound of the box needs the same absolute margin as a large one)."""
@@ -138,10 +139,15 @@ def _solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
         ax_hi=lim.accel_body_x_mps2[1] - box,
         ay_lo=lim.accel_body_y_mps2[0] + box,
         ay_hi=lim.accel_body_y_mps2[1] - box,
-        r_min_m=lim.r_min_m * (1 + m),
+        # a hover vehicle with r_min 0 holds a radius of its own (companion.planner._hover.solver_turn_radius_m)
+        r_min_m=(lim.r_min_m if turn_radius_m is None else turn_radius_m) * (1 + m),
         a_lat_max_mps2=lim.accel_lat_max_mps2 * (1 - m),
         hover_accel_mps2=lim.hover_accel_mps2 * (1 - m) if lim.can_hover else 0.0,
     )
+
+
+def _turn_radius(scenario: Scenario) -> float:
+    return solver_turn_radius_m(scenario.limits, scenario.circle.radius_m, scenario.start.speed_mps)
 
 
 @dataclass(slots=True)
@@ -172,7 +178,7 @@ class _DirectionSearch:
         self.db = db = _hover_warm_path(scenario, db)
         self.cost = cost
         self.opt = options
-        self.lim = _solver_limits(scenario.limits, options.margin)
+        self.lim = _solver_limits(scenario.limits, options.margin, _turn_radius(scenario))
         self.p0 = scenario.start.position_ne
         self.v0 = scenario.start.velocity_ne
         self.c = scenario.circle.centre_ne
@@ -584,7 +590,7 @@ def _time_plans(
     (:mod:`companion.planner._fixed_path`), a search below its final time (:meth:`_DirectionSearch.search_time`)."""
     if not shortest or budget.exhausted:
         return []
-    lim = _solver_limits(scenario.limits, options.margin)
+    lim = _solver_limits(scenario.limits, options.margin, _turn_radius(scenario))
     profiles = [
         (fixed_path_profile(_samples(c, scenario), lim, scenario.circle.radius_m, c.direction), c) for c in shortest
     ]
