@@ -128,9 +128,11 @@ def hover_scenarios(draw: st.DrawFn) -> Scenario:
     bearing = draw(st.floats(-math.pi, math.pi))
     speed = draw(st.sampled_from([0.0, draw(st.floats(0.0, 0.3)), draw(st.floats(0.0, v_max))]))
     heading = draw(st.floats(-math.pi, math.pi))
-    if speed > 0.3:
-        # known limitation: a copter that is already moving within a braking distance or so of the circle is a
-        # transfer of a few metres, on which SLSQP diverges (the plan then fails and says so); keep away from it
+    if speed > 0.3 and r_min > 0.0:
+        # known limitation: a copter with r_min that is already moving within a braking distance or so of the
+        # circle is a transfer of a few metres, on which SLSQP diverges (the plan then fails and says so); keep
+        # away from it. With r_min 0 the solve holds a radius of its own and plans these
+        # (tests/test_planner_copter_follow.py)
         a_min = min(-ax[0], ax[1], -ay[0], ay[1])
         assume(abs(dist - radius) >= speed**2 / a_min + 20.0)
     return Scenario(
@@ -153,7 +155,9 @@ def hover_scenarios(draw: st.DrawFn) -> Scenario:
 def test_hover_capable_plans_keep_every_limit_and_are_never_shorter_than_the_bound(sc: Scenario) -> None:
     plan = plan_transfer(sc)
     if not plan.ok:
-        # known limitation (README): some hover transfers fail to plan; the failure must say so, with no samples
+        # known limitation (README): some hover transfers with r_min fail to plan; the failure must say so, with no
+        # samples. With r_min 0 every one plans (the follow-target defect of the soak, tests/test_planner_copter_follow.py)
+        assert sc.limits.r_min_m > 0.0, plan.message
         assert plan.status == "infeasible" and plan.samples is None and plan.message
         return
     assert_hover_plan_sound(plan, sc)
