@@ -9,6 +9,11 @@ Prints one line per start and the infeasible count, solve time p50/p95 and the p
 Frame: local NED; the circle is centred at the origin, radius 50 m; the soak's limits (v_max 8 m/s, a 2 m/s^2
 body box). The 48 starts: 2, 5, 10, 15 m outside x 1, 3, 5 m/s x four headings (along the circle in either
 sense, and 15 deg into or out of it), at bearings spread by the golden angle.
+
+Measured 2026-12-16 (load average 14, 2 cores shared), distance cost, r_min 0: before the solve held a radius
+of its own (:func:`companion.planner._hover.solver_turn_radius_m`) 36 of 48 infeasible, solve p50 1.9 s p95
+3.1 s, the 12 planned at T/(L/v_max) 10-15 (crawling); after, 0 of 48, p50 0.09 s p95 0.37 s, T/(L/v_max) p50
+2.7, max 8.8 (the 1 m/s starts fly at about their start speed: the distance cost does not reward speed).
 """
 
 from __future__ import annotations
