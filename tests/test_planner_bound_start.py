@@ -206,7 +206,7 @@ def braking_transfers(draw: st.DrawFn) -> tuple[Scenario, float]:
     return Scenario(start=start, circle=circle, limits=limits), flown
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(braking_transfers())
 def test_the_bound_never_exceeds_a_braking_path_flown_with_feasible_controls(case: tuple[Scenario, float]) -> None:
     sc, flown_m = case

@@ -208,8 +208,8 @@ def fast_start_bound_m(
     ff, yy = np.meshgrid(np.linspace(f_lo, f_hi, _GRID[0]), np.linspace(y_lo, y_hi, _GRID[1]))
     starts = np.asarray(start_ne, dtype=float) + ff.ravel()[:, None] * e0 + yy.ravel()[:, None] * n0
     long_m = max(s_b, w_m + min_length_to_circle(starts, heading_rad, centre_ne, radius_m, direction, r_f))
-    if old_bound_m >= s_b:
-        return max(old_bound_m, long_m)  # no transfer is shorter than s_b
+    if old_bound_m >= s_b or long_m <= old_bound_m:
+        return max(old_bound_m, long_m)  # no transfer is shorter than s_b, or nothing to gain over the old bound
     # a transfer shorter than s_b: on [l_j, l_j+1) its curvature is at most K*(l_j+1)
     short_m = math.inf
     edges = np.linspace(0.0, s_b, _SHORT_BINS + 1)
