@@ -250,15 +250,20 @@ async def test_signed_orbit_end_to_end_against_a_simulator_that_requires_signing
 
 @contextlib.asynccontextmanager
 async def _signed_flight(key_file: str, tmp: Path):  # type: ignore[no-untyped-def]
-    """demo.flight's set-up with a key everywhere: the sim requires signing, the service require_signed."""
+    """demo.flight's set-up with a key everywhere: the sim requires signing, the service require_signed.
+
+    In lockstep (issue 13), as demo.flight(lockstep=True): the service follows the simulator's clock with the
+    real default timeouts. At a wall-clock --speedup 10 this flight failed under load ("autopilot did not enter
+    OFFBOARD": the 10 s mode timeout was 1 s of wall time)."""
     import json
     import re
 
     from companion.dynamics import DEFAULT_THESIS_LIMITS
     from companion.service import CompanionService, ServiceConfig
+    from companion.service._clock import LockstepFollower
     from companion.service._sdnotify import SdNotifier
     from companion.service.client import GcsClient
-    from companion.service.demo import SPEED, Flight, _stop_sim, _until
+    from companion.service.demo import COMPANION, LOCKSTEP_WALL_RATE, SPEED, Flight, _stop_sim, _until
 
     k = 10.0
     lim = tmp / "limits.json"
@@ -281,6 +286,7 @@ async def _signed_flight(key_file: str, tmp: Path):  # type: ignore[no-untyped-d
         "--signing-key-file",
         key_file,
         "--require-signing",
+        "--lockstep",
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.PIPE,
     )
@@ -291,26 +297,28 @@ async def _signed_flight(key_file: str, tmp: Path):  # type: ignore[no-untyped-d
     port = int(m.group(1))
     cfg = ServiceConfig(
         endpoint=f"udpout:127.0.0.1:{port}",
-        speedup=k,
+        speedup=1.0,  # (lockstep: service seconds are vehicle seconds; k is the sim's pace after we leave)
         limits=DEFAULT_THESIS_LIMITS,
         default_speed_mps=SPEED,
         latency_min_s=3.0,
         latency_factor=1.5,
         latency_margin_s=1.0,
-        position_timeout_s=5.0,
-        heartbeat_timeout_s=10.0,
-        mode_switch_timeout_s=10.0,
         signing_key_file=key_file,
         require_signed=True,
         timestamp_file=str(tmp / "ts"),
     )
-    service = CompanionService(cfg, planner="companion.baselines:plan_dubins", notifier=SdNotifier(None))
+    service = CompanionService(
+        cfg,
+        planner="companion.baselines:plan_dubins",
+        notifier=SdNotifier(None),
+        clock=LockstepFollower(system_id=1, component_id=COMPANION),
+    )
     gcs = GcsClient(signing=Signing(load_key(key_file), link_id=1))
     try:
         await service.start()
-        fl = Flight(proc, port, service, gcs, k)
+        fl = Flight(proc, port, service, gcs, LOCKSTEP_WALL_RATE)
         await gcs.start(fl.sim + fl.comp, heartbeat_period_s=0.1)
-        await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0, "heartbeat")
+        await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 60.0, "heartbeat")
         await gcs.set_param("COM_OF_LOSS_T", 5.0, peers=fl.sim)
         yield fl
     finally:
