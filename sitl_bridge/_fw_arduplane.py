@@ -1,56 +1,66 @@
 """ArduPlane GUIDED (and its LOITER/take-off) for the commands a companion can use: how ArduPlane really flies them.
 
-Source read: ArduPilot/ardupilot master (stored commits named below). Lines move between versions, so each
-behaviour is cited by file, function and a quoted line that can be searched for.
+Source read: ArduPilot/ardupilot master (stored commits named below). Each behaviour is cited by file, function
+and a quoted line that can be searched for once the lines have moved; ``:LINE`` where it was counted at the
+commit named (``mode_guided.cpp``, ``GCS_MAVLink_Plane.cpp``; the others not yet).
 
 **What GUIDED takes** (``ArduPlane/GCS_MAVLink_Plane.cpp`` @000a54e):
 
-- ``handle_set_position_target_local_ned``: ``if (packet.coordinate_frame != MAV_FRAME_LOCAL_OFFSET_NED)
-  return;`` then ``// just do altitude for now``; ``handle_set_position_target_global_int``: only the altitude
-  (``handle_change_alt_request``). The simulator's autopilot core does this already.
-- ``handle_command_int_do_reposition``: the guided point (``set_guided_WP``), ``target_heading_type =
-  GUIDED_HEADING_NONE`` (a DO_REPOSITION ends heading mode), ``param3 > 0``: the loiter radius
-  (``set_radius_and_direction``; direction from param4 != 0 = counter-clockwise; this simulator also takes a
-  negative param3 as counter-clockwise, as its earlier versions did).
-- ``handle_command_int_guided_slew_commands``: ``MAV_CMD_GUIDED_CHANGE_SPEED`` (43000: only in GUIDED, else
-  FAILED; ``param1`` must be SPEED_TYPE_AIRSPEED (0), else DENIED; ``param2`` outside AIRSPEED_MIN..MAX is FAILED,
-  ``mode_guided.cpp: handle_change_airspeed``; ``param3`` the slew acceleration, 0 = at once),
-  ``MAV_CMD_GUIDED_CHANGE_ALTITUDE`` (43001: z of -1 or 0 DENIED; ``param3`` the climb rate, 0 = as fast as TECS
-  allows), ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002: ``param2`` in [0, 360) else DENIED; ``param1``
-  HEADING_TYPE_COURSE_OVER_GROUND 0 / HEADING 1 / DEFAULT 2 = cancel; ``target_heading_accel_limit =
-  MAX(packet.param3, 0.05f)``; ``guidedHeading.reset_I()``). Nothing times a heading out.
-- ``handle_set_attitude_target``: only in GUIDED; roll / pitch from the quaternion, thrust as throttle %, each
-  stamped ``last_forced_rpy_ms`` / ``last_forced_throttle_ms``.
-- ``ArduPlane/mode.cpp: Mode::enter``: every mode change clears them all (``last_forced_rpy_ms.zero()``,
-  ``target_heading_type = GUIDED_HEADING_NONE``, ``target_airspeed_cm = -1``, ``target_alt_time_ms = 0``).
+- ``handle_set_position_target_local_ned`` (:1069): ``if (packet.coordinate_frame != MAV_FRAME_LOCAL_OFFSET_NED)
+  return;`` (:1081) then ``// just do altitude for now`` (:1085); ``handle_set_position_target_global_int``
+  (:1091): only the altitude (``handle_change_alt_request`` :1125, defined :473). The simulator's autopilot core
+  does this already.
+- ``handle_command_int_do_reposition`` (:550): the guided point (``set_guided_WP`` :594), ``target_heading_type =
+  GUIDED_HEADING_NONE`` (:586: a DO_REPOSITION ends heading mode), ``param3 > 0`` (:597): the loiter radius
+  (``set_radius_and_direction`` :598; direction from param4 != 0 = counter-clockwise, :561; this simulator also
+  takes a negative param3 as counter-clockwise, as its earlier versions did).
+- ``handle_command_int_guided_slew_commands`` (:626): ``MAV_CMD_GUIDED_CHANGE_SPEED`` (43000, :629: only in
+  GUIDED, else FAILED, :631; ``param1`` must be SPEED_TYPE_AIRSPEED (0), else DENIED, :636; ``param2`` outside
+  AIRSPEED_MIN..MAX is FAILED,
+  ``mode_guided.cpp: handle_change_airspeed`` @04d54d3:123, the check :126; ``param3`` the slew acceleration, 0 =
+  at once),
+  ``MAV_CMD_GUIDED_CHANGE_ALTITUDE`` (43001, :646: z of -1 or 0 DENIED, :653; ``param3`` the climb rate, 0 = as
+  fast as TECS allows), ``MAV_CMD_GUIDED_CHANGE_HEADING`` (43002, :679: ``param2`` in [0, 360) else DENIED, :687;
+  ``param1`` HEADING_TYPE_COURSE_OVER_GROUND 0 / HEADING 1 / DEFAULT 2 = cancel, :703; ``target_heading_accel_limit
+  = MAX(packet.param3, 0.05f)`` :714; ``guidedHeading.reset_I()`` :711). Nothing times a heading out.
+- ``handle_set_attitude_target`` (:1001): only in GUIDED; roll / pitch from the quaternion, thrust as throttle %,
+  each stamped ``last_forced_rpy_ms`` / ``last_forced_throttle_ms`` (:1043, :1065).
+- ``ArduPlane/mode.cpp: Mode::enter`` (@0161f7b:25): every mode change clears them all
+  (``last_forced_rpy_ms.zero()`` :50, ``target_heading_type = GUIDED_HEADING_NONE`` :55, ``target_airspeed_cm =
+  -1`` :56, and the altitude target: ``target_alt = -1`` :57 in that stored tree; ``target_alt_time_ms = 0``, as
+  quoted here before, is not in it).
 
-**What GUIDED flies** (``ArduPlane/mode_guided.cpp`` @04d54d3, ``ModeGuided::update``), in this order:
+**What GUIDED flies** (``ArduPlane/mode_guided.cpp`` @04d54d3, ``ModeGuided::update`` :30), in this order:
 
-1. a forced roll younger than 3 s (``millis() - plane.guided_state.last_forced_rpy_ms.x < 3000``):
-   ``nav_roll_cd = constrain(forced, -roll_limit_cd, roll_limit_cd)``; the same for pitch and (if
-   ``throttle_cruise > 1``) throttle. Older than 3 s: back to the loiter below;
-2. a heading target (type COG or HEADING): ``error = wrap_PI(target_heading - course)``, ``bank_limit =
-   MIN(degrees(atanf(target_heading_accel_limit/GRAVITY_MSS)) * 1e2f, roll_limit_cd)``, ``nav_roll_cd =
-   constrain(g2.guidedHeading.update_error(error, delta), -bank_limit, bank_limit)``: a P loop on the course
-   error with the AC_PID ``GUIDED_`` gains (``Parameters.h``: ``AC_PID guidedHeading{5000.0, 0.0, 0.0, 0, 10.0,
+1. a forced roll younger than 3 s (``millis() - plane.guided_state.last_forced_rpy_ms.x < 3000`` :41):
+   ``nav_roll_cd = constrain(forced, -roll_limit_cd, roll_limit_cd)`` (:42); the same for pitch and (if
+   ``throttle_cruise > 1`` :90) throttle. Older than 3 s: back to the loiter below;
+2. a heading target (type COG or HEADING): ``error = wrap_PI(target_heading - course)`` (:58), ``bank_limit =
+   MIN(degrees(atanf(target_heading_accel_limit/GRAVITY_MSS)) * 1e2f, roll_limit_cd)`` (:61), ``nav_roll_cd =
+   constrain(g2.guidedHeading.update_error(error, delta), -bank_limit, bank_limit)`` (:65, :70): a P loop on the
+   course error with the AC_PID ``GUIDED_`` gains (``Parameters.h``: ``AC_PID guidedHeading{5000.0, 0.0, 0.0, 0, 10.0,
    5.0, 5.0, 5.0, 0.0}``: P 5000 cd/rad, error filter 5 Hz);
-3. else ``calc_nav_roll()``: the L1 loiter round the guided point (``ModeGuided::navigate``:
-   ``plane.update_loiter(active_radius_m)``; radius 0 = ``WP_LOITER_RAD``; ``_enter``: the guided point is where
-   the plane is when GUIDED is entered). ``libraries/AP_L1_Control/AP_L1_Control.cpp: update_loiter`` is ported
-   whole (capture vs circle tracking, ``Kx = omega^2``, ``Kv = 2 damping omega``, ``K_L1 = 4 damping^2``,
-   ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed``, centripetal term
-   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()``:
-   ``radius * eas2tas_sq`` (ISA density at the altitude AMSL; the loiter bank limit is unset in GUIDED);
-   ``nav_roll_cd = atan(latAccDem / g)``.
+3. else ``calc_nav_roll()`` (:75): the L1 loiter round the guided point (``ModeGuided::navigate`` :104:
+   ``plane.update_loiter(active_radius_m)`` :106; radius 0 = ``WP_LOITER_RAD``, ``active_radius_m = 0`` :24;
+   ``_enter`` :4: the guided point is where the plane is when GUIDED is entered).
+   ``libraries/AP_L1_Control/AP_L1_Control.cpp`` @002d3f0: ``update_loiter`` (:333) is ported whole (capture vs
+   circle tracking, ``Kx = omega^2`` :343, ``Kv = 2 damping omega`` :344, ``K_L1 = 4 damping^2`` :347,
+   ``_L1_dist = 0.3183099f * _L1_damping * _L1_period * groundSpeed`` :369, centripetal term
+   ``velTangent^2 / MAX(0.5 radius, radius + xtrackErrCirc)``), the radius scaled by ``loiter_radius()`` (:138,
+   called at :339): ``radius * eas2tas_sq`` (:158; ISA density at the altitude AMSL; the loiter bank limit is unset
+   in GUIDED); ``nav_roll_cd = atan(latAccDem / g)`` (``nav_roll_cd`` :79).
 
 Pitch and throttle otherwise come from TECS (``calc_nav_pitch``, ``calc_throttle``), holding the guided altitude
 and ``AIRSPEED_CRUISE`` (or CHANGE_SPEED's target). The roll follows ``nav_roll`` with ``RLL2SRV_TCONST``
-(``libraries/APM_Control/AP_RollController.cpp``: ``AP_GROUPINFO("2SRV_TCONST", 0, AP_RollController,
-gains.tau, 0.5f)``, "time constant in seconds from demanded to achieved roll angle").
+(``libraries/APM_Control/AP_RollController.cpp`` @00199d1:33: ``AP_GROUPINFO("TCONST", 0, AP_RollController,
+gains.tau, 0.5f)``, the group prefix making it RLL2SRV_TCONST; :28 "Time constant in seconds from demanded to
+achieved roll angle"; the ``"2SRV_TCONST"`` spelling quoted here before is not in the stored source).
 
-**Parameters** (defaults): NAVL1_PERIOD 17 s (longer for an airframe that cannot bank 45 deg, see
-:func:`vehicle_param_defaults`), NAVL1_DAMPING 0.75, GUIDED_P 5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX
-5 m/s, TECS_SINK_MAX 5 m/s, TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25. AIRSPEED_CRUISE,
+**Parameters** (defaults): NAVL1_PERIOD 17 s (the stored AP_L1_Control.cpp @002d3f0:15 still has
+``AP_GROUPINFO("PERIOD", 0, AP_L1_Control, _L1_period, 20)``: 17 is current ArduPlane's, not checked here; longer
+for an airframe that cannot bank 45 deg, see :func:`vehicle_param_defaults`), NAVL1_DAMPING 0.75 (:23), GUIDED_P
+5000, GUIDED_I 0, GUIDED_IMAX 10, GUIDED_FLTE 5 Hz, RLL2SRV_TCONST 0.5 s, TECS_CLMB_MAX 5 m/s, TECS_SINK_MAX 5 m/s,
+TECS_TIME_CONST 5 s, TRIM_THROTTLE 45 %, PTCH_LIM_MAX_DEG 20, PTCH_LIM_MIN_DEG -25. AIRSPEED_CRUISE,
 AIRSPEED_MIN/MAX, ROLL_LIMIT_DEG and WP_LOITER_RAD are the airframe's (:mod:`sitl_bridge._limit_params`); the
 model reads them from the parameter table.
 
@@ -100,7 +110,7 @@ __all__ = [
 ]
 
 Vec2 = tuple[float, float]
-#: A SET_ATTITUDE_TARGET axis is flown this long after it arrives (mode_guided.cpp: ``< 3000`` ms).
+#: A SET_ATTITUDE_TARGET axis is flown this long after it arrives (mode_guided.cpp @04d54d3:41: ``< 3000`` ms).
 ATTITUDE_HOLD_S = 3.0
 _P = "ArduPlane/Parameters.cpp"
 PARAMS: tuple[ParamDef, ...] = (
