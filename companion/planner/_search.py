@@ -427,8 +427,12 @@ class DirectionSearch:
         return found
 
     def search_speed(self) -> float | None:
+        """Golden-section search on t_f over ``[0.9, 1.15]`` x the slowest profile's duration (or from the shortest
+        feasible t_f above it, when that duration is not feasible). A final time in the bracket that is not
+        feasible counts as infinitely costly, so the bracket's lower end need not be searched for first."""
         t0 = max(self.slow.duration_s, self.t_min_s)
-        t_feas = self._shortest_feasible(t0, "slow")
+        _, ok = self.evaluate(t0, "slow")
+        t_feas = t0 * 0.9 if ok else self._shortest_feasible(t0, "slow")
         if t_feas is None:
             return None
         lo = max(t_feas, t0 * 0.9)
