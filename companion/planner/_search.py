@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits
 from companion.planner._budget import Budget
 from companion.planner._fixed_path import FixedPathProfile
+from companion.planner._hover import solver_turn_radius_m
 from companion.planner._inner import InnerProblem, InnerResult, SolverLimits
 from companion.planner._options import PlannerOptions
 from companion.planner._types import CostKind, Direction, OuterPoint, PlanSamples, Scenario
@@ -55,12 +56,13 @@ __all__ = [
     "DirectionSearch",
     "candidate_samples",
     "path_length_m",
+    "scenario_turn_radius_m",
     "solver_limits",
     "speed_squared_integral",
 ]
 
 
-def solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
+def solver_limits(lim: VehicleLimits, margin: float, turn_radius_m: float | None = None) -> SolverLimits:
     """The limits shrunk by ``margin``: relative for speed and turn radius, and for the acceleration box a
     fraction of its largest bound (the solver's acceleration rows are scaled by it, so a row's tolerance is an
     absolute amount of acceleration, and a small bound of the box needs the same absolute margin as a large one)."""
@@ -76,10 +78,16 @@ def solver_limits(lim: VehicleLimits, margin: float) -> SolverLimits:
         ax_hi=lim.accel_body_x_mps2[1] - box,
         ay_lo=lim.accel_body_y_mps2[0] + box,
         ay_hi=lim.accel_body_y_mps2[1] - box,
-        r_min_m=lim.r_min_m * (1 + m),
+        # turn_radius_m: a moving hover vehicle with r_min 0 holds one (companion.planner._hover.solver_turn_radius_m)
+        r_min_m=(lim.r_min_m if turn_radius_m is None else turn_radius_m) * (1 + m),
         a_lat_max_mps2=lim.accel_lat_max_mps2 * (1 - m),
         hover_accel_mps2=lim.hover_accel_mps2 * (1 - m) if lim.can_hover else 0.0,
     )
+
+
+def scenario_turn_radius_m(scenario: Scenario) -> float:
+    """The turn radius the solve holds for ``scenario``, m (:func:`companion.planner._hover.solver_turn_radius_m`)."""
+    return solver_turn_radius_m(scenario.limits, scenario.circle.radius_m, scenario.start.speed_mps)
 
 
 @dataclass(slots=True)
@@ -110,7 +118,7 @@ class DirectionSearch:
         self.db = db = _hover_warm_path(scenario, db)
         self.cost = cost
         self.opt = options
-        self.lim = solver_limits(scenario.limits, options.margin)
+        self.lim = solver_limits(scenario.limits, options.margin, scenario_turn_radius_m(scenario))
         self.p0 = scenario.start.position_ne
         self.v0 = scenario.start.velocity_ne
         self.c = scenario.circle.centre_ne

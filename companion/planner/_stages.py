@@ -33,6 +33,7 @@ from companion.planner._search import (
     DirectionSearch,
     candidate_samples,
     path_length_m,
+    scenario_turn_radius_m,
     solver_limits,
 )
 from companion.planner._types import CostKind, Direction, PlanSamples, Scenario
@@ -208,7 +209,7 @@ def time_plans(ctx: PlanContext, shortest: list[Candidate]) -> list[Candidate]:
     scenario, options, budget = ctx.scenario, ctx.options, ctx.budget
     if not shortest or budget.exhausted:
         return []
-    lim = solver_limits(scenario.limits, options.margin)
+    lim = solver_limits(scenario.limits, options.margin, scenario_turn_radius_m(scenario))
     profiles = [
         (fixed_path_profile(candidate_samples(c, scenario), lim, scenario.circle.radius_m, c.direction), c)
         for c in shortest
