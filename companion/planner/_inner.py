@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -61,6 +60,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from scipy.optimize import OptimizeResult, minimize
 
 from companion.dynamics import zoh_propagate
+from companion.planner._budget import budget_clock
 
 FloatArray = NDArray[np.float64]
 
@@ -407,7 +407,7 @@ class InnerProblem:
 
         def stop_at_deadline(xk: FloatArray) -> None:
             last["x"], last["nit"] = np.array(xk, dtype=float), last["nit"] + 1
-            if time.perf_counter() > deadline:
+            if budget_clock() > deadline:
                 raise StopIteration
 
         for _ in range(4):
@@ -434,7 +434,7 @@ class InnerProblem:
             x = np.asarray(res.x, dtype=float)
             g = self._evaluate(x)[4]
             violated = (g < -feas_tol) & ~active
-            if not np.any(violated) or nit >= max_iter or time.perf_counter() > deadline:
+            if not np.any(violated) or nit >= max_iter or budget_clock() > deadline:
                 break
             active |= g <= screen
         assert res is not None

@@ -22,7 +22,7 @@ import math
 import time
 
 from companion.planner._bound import lower_bound_m, min_time_s
-from companion.planner._budget import Budget
+from companion.planner._budget import Budget, budget_clock
 from companion.planner._hover import distance_to_circle_m, hover_bound_note, on_circle_samples
 from companion.planner._options import DEFAULT_PLANNER_OPTIONS, IN_FLIGHT_PLANNER_OPTIONS, PlannerOptions
 from companion.planner._search import path_length_m, speed_squared_integral
@@ -98,7 +98,8 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
             return on_circle
     # SLSQP iterations and wall-clock time this plan may spend, shared by every stage
     budget = Budget(
-        options.outer_iter_budget, t0 + options.time_budget_s if options.time_budget_s is not None else math.inf
+        options.outer_iter_budget,
+        budget_clock() + options.time_budget_s if options.time_budget_s is not None else math.inf,
     )
     ctx = PlanContext(
         scenario=scenario,

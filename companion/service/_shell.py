@@ -298,7 +298,7 @@ class CompanionService:
     def _submit(self, job: StartPlanning, *, resubmitted: bool = False) -> None:
         assert self._executor is not None
         try:
-            fut = self._executor.submit(_worker.solve, self.planner, job.scenario)
+            fut = self._executor.submit(_worker.solve, self.planner, job.scenario, self.clock.lockstep)
         except RuntimeError as exc:  # BrokenProcessPool (or shut down)
             if not resubmitted and not self._closing:
                 self._replace_executor(f"planner pool unusable ({exc})")

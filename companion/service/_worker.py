@@ -26,14 +26,24 @@ def warm(path: str) -> float:
     return time.perf_counter() - t0
 
 
-def solve(path: str, scenario: Any) -> tuple[Any, float]:
+def solve(path: str, scenario: Any, cpu_deadline: bool = False) -> tuple[Any, float]:
     """Run the planner on ``scenario``; returns ``(plan, wall seconds)``. Exceptions travel back to the shell;
-    a hard crash of the interpreter prints its traceback to stderr (faulthandler) and the shell restarts us."""
+    a hard crash of the interpreter prints its traceback to stderr (faulthandler) and the shell restarts us.
+
+    ``cpu_deadline`` (simulated flights in lockstep): the planner's time budget is measured on this worker's
+    CPU time, not wall time, so a busy machine cannot cut a plan short (``companion.planner._budget``); the
+    returned solve time is still the wall time, which the simulated clock charges as the plan's latency."""
     if not faulthandler.is_enabled():
         faulthandler.enable(sys.stderr)
     t0 = time.perf_counter()
+    clock = contextlib.nullcontext()
+    if cpu_deadline:
+        from companion.planner._budget import cpu_clock
+
+        clock = cpu_clock()
     try:
-        plan = load_planner(path)(scenario)
+        with clock:
+            plan = load_planner(path)(scenario)
     except Exception as exc:  # mapped at the process boundary, see below
         # Sent back as plain text: the shell only logs and reports the failure, and a planner's own exception
         # types (or a third-party one that does not pickle) must never be able to break the pool on the way back.
