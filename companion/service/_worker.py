@@ -36,7 +36,7 @@ def solve(path: str, scenario: Any, cpu_deadline: bool = False) -> tuple[Any, fl
     if not faulthandler.is_enabled():
         faulthandler.enable(sys.stderr)
     t0 = time.perf_counter()
-    clock = contextlib.nullcontext()
+    clock: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
     if cpu_deadline:
         from companion.planner._budget import cpu_clock
 
