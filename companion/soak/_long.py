@@ -19,7 +19,8 @@ the whole flight is counted as it is logged (the service keeps only its last 100
 circle, moving almost along the new one, 0-20 m from it: with ``r_min = 0`` the shooting planner fails on most
 such starts ("no feasible transfer found within the solver's iteration or time budget", "the shooting solve
 found no feasible final time"; 7 of 34 plans in 5 min, reproducers in ``docs/reliability.md``), although each is
-a transfer the vehicle can fly. That is a planner defect (reported, not fixed here). With the turn radius the
+a transfer the vehicle can fly. That is a planner defect, since fixed for most such starts but not all
+(``docs/reliability.md``). With the turn radius the
 vehicle flies at its orbit's speed anyway, the same starts plan in 0.1-3 s, and the plans do not slow down to
 turn on the spot (with ``r_min = 0`` the distance cost crawled 10 m in 14-19 s at 0.5-1.5 m/s).
 """
