@@ -289,10 +289,20 @@ def test_a_plan_does_not_depend_on_how_long_its_solves_take(monkeypatch: pytest.
 
     sc = dataclasses.replace(random_scenarios(8, seed=1)[7], cost="time")
     quick = plan_transfer(sc)
+    from companion.planner import _budget
+
     clock = iter(range(0, 10**9, 10))
-    monkeypatch.setattr(time, "perf_counter", lambda: float(next(clock)))
+    reads: list[float] = []
+
+    def fake() -> float:
+        reads.append(float(next(clock)))
+        return reads[-1]
+
+    # the solve time reads time.perf_counter, the deadline _budget's clock: both run 10 s per reading
+    monkeypatch.setattr(time, "perf_counter", fake)
+    monkeypatch.setattr(_budget, "_clock", fake)
     slow = plan_transfer(sc)
-    assert slow.solve_time_ms > 1e4  # the fake clock was read
+    assert slow.solve_time_ms >= 1e4 and len(reads) > 2  # the fake clock was read, by the deadline checks too
     assert quick.samples is not None and slow.samples is not None
     assert (slow.duration_s, slow.length_m) == (quick.duration_s, quick.length_m)
     assert np.array_equal(slow.samples.a_north_mps2, quick.samples.a_north_mps2)
