@@ -29,8 +29,11 @@ _THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _init_worker() -> None:
-    """Local workers leave Ctrl-C to the parent, which stops the pool and keeps what was written."""
+    """Local workers leave Ctrl-C to the parent, which stops the pool and keeps what was written; a SIGTERM
+    (the parent ending the pool, or ``kill``/systemd signalling the whole group) ends a worker quietly, not with
+    the parent's handler's KeyboardInterrupt traceback (a forked worker inherits that handler)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for name in _THREAD_ENV:
         os.environ.setdefault(name, "1")
 
