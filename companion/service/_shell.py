@@ -499,6 +499,7 @@ class CompanionService:
         for p in procs:
             with contextlib.suppress(Exception):
                 p.join(0.3)
+        _forget_pool_thread(ex)
         self._executor = None
 
     def request_stop(self, sig: int, stop: asyncio.Event) -> None:
@@ -523,3 +524,19 @@ class CompanionService:
         """Intervals between successive setpoints of the same streaming session, ms of vehicle time."""
         t = self.setpoint_times_s
         return [1000.0 * (b[1] - a[1]) for a, b in itertools.pairwise(t) if a[0] == b[0]]
+
+
+def _forget_pool_thread(ex: ProcessPoolExecutor) -> None:
+    """After its workers were terminated, join the pool's manager thread and drop it from the interpreter's exit
+    hook. CPython 3.11's ``concurrent.futures.process._python_exit`` writes to every pool's wake-up pipe at exit,
+    and a pool whose workers died has already closed its pipe: the hook then prints an ``OSError: [Errno 9] Bad
+    file descriptor`` traceback after a clean SIGTERM (seen in CI, now and then). Later CPythons check first."""
+    import concurrent.futures.process as cfp
+
+    thread = getattr(ex, "_executor_manager_thread", None)
+    if thread is None:
+        return
+    thread.join(1.0)
+    if not thread.is_alive():
+        with contextlib.suppress(Exception):
+            cfp._threads_wakeups.pop(thread, None)  # type: ignore[attr-defined]
