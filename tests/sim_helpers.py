@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -304,3 +305,21 @@ class Pair:
                 break
         assert self.ap.mode == "AUTO.LOITER"
         assert abs(self.ap.state.altitude_m - alt_m) < 1.5
+
+
+async def loiter_round_home(fl: Any) -> None:
+    """Ask the simulated autopilot itself (system 1) for its DO_ORBIT round home, ccw at the demo's radius and
+    speed (centre and altitude local NED), and wait until the vehicle is on that circle: the set-up of the
+    lockstep flights before the companion is asked for a transfer."""
+    from companion.service.demo import ALTITUDE_M, R_M, SPEED, wait_on_circle
+
+    await fl.gcs.command_ok(
+        1,
+        mavlink.MAV_CMD_DO_ORBIT,
+        (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M),
+        frame=mavlink.MAV_FRAME_LOCAL_NED,
+        x=0,
+        y=0,
+        peers=fl.sim,
+    )
+    await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)

@@ -19,9 +19,6 @@ import pytest
 from companion.planner._types import Scenario, TargetCircle
 from companion.service import ControlState
 from companion.service.demo import (
-    ALTITUDE_M,
-    MAV_CMD_DO_ORBIT,
-    MAV_FRAME_LOCAL_NED,
     R_M,
     SPEED,
     TARGET_EAST_M,
@@ -32,8 +29,8 @@ from companion.service.demo import (
     request_at_exit_angle,
     takeoff,
     thesis_start,
-    wait_on_circle,
 )
+from tests.sim_helpers import loiter_round_home
 
 pytestmark = pytest.mark.slow
 
@@ -46,16 +43,7 @@ async def test_lockstep_transfer_survives_stalls_of_either_side_with_the_real_ti
         target = TargetCircle(north_m=0.0, east_m=TARGET_EAST_M, radius_m=R_M, direction="either")
         calib = asyncio.create_task(svc.calibrate(Scenario(start=start, circle=target, limits=svc.cfg.limits)))
         await takeoff(fl)
-        await fl.gcs.command_ok(
-            1,
-            MAV_CMD_DO_ORBIT,
-            (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M),
-            frame=MAV_FRAME_LOCAL_NED,
-            x=0,
-            y=0,
-            peers=fl.sim,
-        )
-        await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
+        await loiter_round_home(fl)
         await calib
         await request_at_exit_angle(fl, -30.0, (0.0, TARGET_EAST_M))
         transfer = asyncio.create_task(fly_transfer(fl))

@@ -30,9 +30,7 @@ from companion.planner import Scenario, TargetCircle
 from companion.service import ControlState
 from companion.service.demo import (
     ALTITUDE_M,
-    MAV_CMD_DO_ORBIT,
     MAV_CMD_DO_SET_MODE,
-    MAV_FRAME_LOCAL_NED,
     R_M,
     SPEED,
     TARGET_EAST_M,
@@ -47,6 +45,7 @@ from companion.service.demo import (
     wait_on_circle,
 )
 from sitl_bridge.relay import Relay
+from tests.sim_helpers import loiter_round_home
 
 pytestmark = pytest.mark.slow
 #: The simulator's pace once the service has left (teardown only: in lockstep the service sets the pace).
@@ -89,16 +88,7 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         assert svc.clock.lockstep and svc.cfg.position_timeout_s == 0.5 and svc.cfg.heartbeat_timeout_s == 3.0
         calib = await _calibrate(fl, -60.0)
         await takeoff(fl)
-        await fl.gcs.command_ok(
-            1,
-            MAV_CMD_DO_ORBIT,
-            (-R_M, SPEED, 0, 0, 0, 0, -ALTITUDE_M),
-            frame=MAV_FRAME_LOCAL_NED,
-            x=0,
-            y=0,
-            peers=fl.sim,
-        )
-        await wait_on_circle(fl, (0.0, 0.0), R_M, SPEED)
+        await loiter_round_home(fl)
         await calib
         await request_at_exit_angle(fl, -60.0, (0.0, TARGET_EAST_M))
         m = await fly_transfer(fl)
