@@ -15,8 +15,15 @@ a reparametrisation of any feasible path into a curvature-``K_f`` path that is `
 little ahead, proved in that module's header). Where the start is at v_min, or the turn radius limit binds from
 the start, that term is zero and the bound is the one above.
 
-It stays loose where the lateral box is asymmetric (one side turns less tightly, at v_min or at the start speed):
-the bound turns at the easier side's radius both ways. The plan's message then says so.
+**A lateral box tighter on one side even at v_min** (``r_L != r_R``): every feasible path is also a path with a
+curvature bound per side, and the bound is at least the shortest of those (:mod:`companion.planner._bound_side`,
+proved there from Pontryagin's principle: the six words with a radius per side, or ``pi (r_L + r_R)``), with the
+fast-start compression taken per side. The larger of this and the bound above is the bound.
+
+It stays loose where the box is asymmetric only at the start speed (one side limited by ``r_min`` from the first
+metre, the other by the box until the vehicle has braked): the compression cannot shorten a path whose strong
+side already turns at its v_min radius, so the bound turns at that radius both ways until s_b. The plan's message
+then says so.
 
 **A vehicle that can hover** (``v_min = 0``): no curvature bound holds, and the bound degenerates to the distance
 to the circle (:mod:`companion.planner._hover`).
@@ -31,6 +38,7 @@ from __future__ import annotations
 
 import math
 
+from companion.planner._bound_side import side_lengths_to_circle, side_radii_m
 from companion.planner._bound_start import fast_start_bound_m, min_length_to_circle
 from companion.planner._hover import distance_to_circle_m
 from companion.planner._types import Direction, Scenario
@@ -45,6 +53,7 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
         return distance_to_circle_m(scenario)
     s0, c, lim = scenario.start, scenario.circle, scenario.limits
     r = lim.bound_turn_radius_m
+    r_left, r_right = side_radii_m(lim.v_min_mps, lim.accel_body_y_mps2, lim.r_min_m)
     out = math.inf
     for d in directions:
         # the curvature-K_f bound from the start itself; the search that also samples the arrival points next to
@@ -53,12 +62,26 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
             shortest_path_to_circle(s0.position_ne, s0.heading_rad, c.centre_ne, c.radius_m, d, r).length_m,
             min_length_to_circle(s0.position_ne[None, :], s0.heading_rad, c.centre_ne, c.radius_m, d, r),
         )
-        out = min(
-            out,
-            fast_start_bound_m(
-                lim, s0.position_ne, s0.speed_mps, s0.heading_rad, c.centre_ne, c.radius_m, d, old_bound_m=old
-            ),
+        bound = fast_start_bound_m(
+            lim, s0.position_ne, s0.speed_mps, s0.heading_rad, c.centre_ne, c.radius_m, d, old_bound_m=old
         )
+        if r_left != r_right:  # a box tighter on one side even at v_min: the per-side words (_bound_side)
+            side = side_lengths_to_circle(
+                s0.position_ne[None, :], s0.heading_rad, c.centre_ne, c.radius_m, d, r_left, r_right
+            )
+            side = fast_start_bound_m(
+                lim,
+                s0.position_ne,
+                s0.speed_mps,
+                s0.heading_rad,
+                c.centre_ne,
+                c.radius_m,
+                d,
+                old_bound_m=max(old, side),
+                side_radii_m=(r_left, r_right),
+            )
+            bound = max(bound, side)
+        out = min(out, bound)
     return out
 
 

@@ -46,9 +46,17 @@ bench's three random sets a grid 15 times finer changed none of the 54 bounds wi
 ``v0 <= v_min``, or where ``K*`` is ``K_f`` from the start (the turn radius limit binds even at v0), ``W = 0``
 and the bound is the old one: the thesis' set (a start at v_min) is unchanged.
 
-**Not covered.** A lateral box tighter on one side: ``K*`` takes the easier side, so the bound does not see that
-the other side turns less tightly (a per-side bound needs the optimal words of the asymmetric problem, which are
-not proven here).
+**Per side.** Where the radii at v_min differ, ``tau' = max(K_L(s) / K_L(s_b), K_R(s) / K_R(s_b))`` (also
+non-decreasing, so ``w`` stays non-increasing and the rectangle's sums stay outward) makes ``g``'s curvature on
+either side at most that side's own v_min value (``|theta'| / tau' <= K_side(s) / (K_side(s) / K_side(s_b))``),
+so ``D_f`` becomes the per-side bound of :mod:`companion.planner._bound_side`; the proof is otherwise the same.
+
+**Not covered.** A box asymmetric only at the start speed (say the right side at ``r_min`` from the first metre,
+the left limited by the box until s_b): ``tau'`` is then 1 on the right side's account, ``W = 0``, and the bound
+does not see that the left side turns less tightly early on. Here the proof breaks: a compression that depends on
+which way the path turns has no fixed ``W`` (a path that does not turn the weak way early loses nothing), and the
+shortest path with curvature bounds that change along the arc length has no constant Hamiltonian, so the equal
+interior arcs of :mod:`companion.planner._bound_side` do not follow.
 """
 
 from __future__ import annotations
@@ -59,6 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from companion.dynamics import VehicleLimits
+from companion.planner._bound_side import side_lengths_to_circle
 from companion.planner.dubins import TWO_PI, word_lengths
 
 FloatArray = NDArray[np.float64]
@@ -87,11 +96,15 @@ def _curvatures(limits: VehicleLimits, v0_mps: float, s_m: FloatArray) -> tuple[
     return np.minimum(k_turn, -limits.accel_body_y_mps2[0] / v2), np.minimum(k_turn, limits.accel_body_y_mps2[1] / v2)
 
 
-def compression(limits: VehicleLimits, v0_mps: float) -> tuple[float, tuple[float, float], tuple[float, float]]:
+def compression(
+    limits: VehicleLimits, v0_mps: float, *, per_side: bool = False
+) -> tuple[float, tuple[float, float], tuple[float, float]]:
     """The theorem's ``W`` (a lower bound of it) and the rectangle enclosing ``U``, in the start's frame.
 
     Returns ``(W_m, (forward_lo_m, forward_hi_m), (right_lo_m, right_hi_m))``; all zero when the start turns as
-    tightly as it ever will.
+    tightly as it ever will. ``per_side``: compress by ``max(K_L(s) / K_L(s_b), K_R(s) / K_R(s_b))`` instead of
+    ``K*(s) / K_f``, so that the compressed path keeps each side's own curvature at v_min
+    (:mod:`companion.planner._bound_side`).
     """
     s_b = braking_distance_m(limits, v0_mps)
     zero = (0.0, (0.0, 0.0), (0.0, 0.0))
@@ -100,9 +113,12 @@ def compression(limits: VehicleLimits, v0_mps: float) -> tuple[float, tuple[floa
     s = np.linspace(0.0, s_b, _BINS + 1)
     ds = s_b / _BINS
     k_l, k_r = _curvatures(limits, v0_mps, s)
-    k_star = np.maximum(k_l, k_r)
-    k_f = float(k_star[-1])
-    w = np.clip(1.0 - k_star / k_f, 0.0, 1.0)  # non-increasing
+    if per_side:  # each side's own ratio; both are non-decreasing, so their maximum is too
+        ratio = np.maximum(k_l / float(k_l[-1]), k_r / float(k_r[-1]))
+    else:
+        k_star = np.maximum(k_l, k_r)
+        ratio = k_star / float(k_star[-1])
+    w = np.clip(1.0 - ratio, 0.0, 1.0)  # non-increasing
     if w[0] <= 0.0:
         return zero
     w_lo, w_hi = w[1:], w[:-1]  # the least and the most of w over each bin
@@ -194,10 +210,16 @@ def fast_start_bound_m(
     radius_m: float,
     direction: str,
     old_bound_m: float,
+    *,
+    side_radii_m: tuple[float, float] | None = None,
 ) -> float:
-    """The fast-start bound (module docstring) for one arrival direction, never below ``old_bound_m`` (the
-    curvature-``K_f`` shortest path from the start itself), m."""
-    w_m, (f_lo, f_hi), (y_lo, y_hi) = compression(limits, v0_mps)
+    """The fast-start bound (module docstring) for one arrival direction, never below ``old_bound_m`` (a bound
+    that holds for every path, e.g. the curvature-``K_f`` shortest path from the start itself), m.
+
+    ``side_radii_m``: ``(r_L, r_R)`` at v_min when they differ: the compression is per side and the compressed
+    path is bounded by the per-side words (:mod:`companion.planner._bound_side`) instead of radius ``1/K_f``.
+    """
+    w_m, (f_lo, f_hi), (y_lo, y_hi) = compression(limits, v0_mps, per_side=side_radii_m is not None)
     if w_m <= 0.0:
         return old_bound_m
     s_b = braking_distance_m(limits, v0_mps)
@@ -207,7 +229,11 @@ def fast_start_bound_m(
     n0 = np.array([-math.sin(heading_rad), math.cos(heading_rad)])  # to the right (NED)
     ff, yy = np.meshgrid(np.linspace(f_lo, f_hi, _GRID[0]), np.linspace(y_lo, y_hi, _GRID[1]))
     starts = np.asarray(start_ne, dtype=float) + ff.ravel()[:, None] * e0 + yy.ravel()[:, None] * n0
-    long_m = max(s_b, w_m + min_length_to_circle(starts, heading_rad, centre_ne, radius_m, direction, r_f))
+    if side_radii_m is None:
+        compressed_m = min_length_to_circle(starts, heading_rad, centre_ne, radius_m, direction, r_f)
+    else:
+        compressed_m = side_lengths_to_circle(starts, heading_rad, centre_ne, radius_m, direction, *side_radii_m)
+    long_m = max(s_b, w_m + compressed_m)
     if old_bound_m >= s_b or long_m <= old_bound_m:
         return max(old_bound_m, long_m)  # no transfer is shorter than s_b, or nothing to gain over the old bound
     # a transfer shorter than s_b: on [l_j, l_j+1) its curvature is at most K*(l_j+1)

@@ -1,0 +1,207 @@
+"""The lower bound for a lateral box tighter on one side: a curvature-bounded path with a radius per side.
+
+Frame: local NED, horizontal plane, headings from north towards east; internally (as in
+:mod:`companion.planner.dubins`) ``x = east, y = north`` with angles counter-clockwise from east, where a left
+(``L``, ccw) turn has radius ``r_L`` and a right (``R``, cw) turn ``r_R``.
+
+**The class.** A feasible path flies at ``v >= v_min``, so its curvature ``a_y / v^2`` lies in
+``[-K_L, K_R]`` (left negative, right positive, body +y to the right) with ``K_L = 1 / r_L``,
+``r_L = max(r_min, v_min^2 / |a_y,lo|)`` and ``K_R = 1 / r_R``, ``r_R = max(r_min, v_min^2 / a_y,hi)``. It is
+a path of that class from the start pose to a pose tangent to the circle in the arrival direction, so it is at
+least as long as the shortest such path. The symmetric bound (:mod:`companion.planner._bound`) relaxes the weak
+side to the strong side's radius; this one does not.
+
+**Theorem.** Let ``D_w`` be the least length over the six words ``LSL, RSR, LSR, RSL, LRL, RLR`` with a radius
+per side (each arc's angle in ``[0, 2 pi)``, both solutions of a ``CCC`` middle circle), over every arrival point.
+The shortest path of the class to the circle is at least ``min(D_w, pi (r_L + r_R))`` long.
+
+*Proof.* A path of the class no longer than some feasible one exists to the circle's (closed) set of tangent
+poses; the control (the curvature) enters linearly with a compact convex set of values, so a shortest path
+exists (Filippov's theorem). It is a shortest path to its own arrival pose, so Pontryagin's principle for the
+fixed end point holds: ``x' = cos th, y' = sin th, th' = u``, ``u`` in ``[-K_R, K_L]`` (ccw positive),
+``H = l0 + lx cos th + ly sin th + lth u`` minimised by ``u``, ``l0 >= 0``, ``(lx, ly)`` constant,
+``lth' = lx sin th - ly cos th``, so ``lth = lx y - ly x + c`` is an affine function of position, and the
+minimised ``H`` is zero everywhere (free length, autonomous). A full turn of ``2 pi`` can be cut out of any path
+(the same end pose, shorter), so the shortest path has none. Cases:
+
+1. ``(lx, ly) = 0``: ``lth = c`` is a non-zero constant (else ``l0 = 0`` too, a trivial multiplier), so ``u`` is
+   one extreme value throughout: a single arc, a degenerate ``CSC``.
+2. ``mu = |(lx, ly)| > 0``: ``lth`` is ``mu`` times the signed distance to a line ``l``; off ``l`` the control is
+   bang (``L`` on one side, ``R`` on the other). On ``l``, ``H = 0`` gives ``cos(th - psi) = -l0 / mu`` with
+   ``psi`` the direction of ``(lx, ly)``: one crossing angle for every point of the path on ``l``.
+
+   a. ``l0 = mu``: every point on ``l`` is a tangency (heading ``psi + pi``). An arc that leaves ``l`` tangentially
+      meets it again only after a full turn; a stretch on ``l`` is straight (``y`` constant along ``l`` forces a
+      constant heading). Without full turns: an arc, a straight on ``l``, an arc: ``CSC`` (any part may be empty).
+   b. ``l0 < mu``: every point on ``l`` is a transversal crossing, so there are finitely many, and the path is
+      bang arcs alternating sides. Put ``l`` on the x axis, the cw side above: an arc that crosses upward at
+      heading ``alpha`` (``cos alpha = -l0 / mu <= 0``, so ``alpha`` in ``[pi/2, pi)``) meets ``l`` again, by
+      the circle's mirror symmetry about the normal through its centre, at heading ``-alpha``, having turned
+      ``2 alpha``; the next arc (the other side, the other sense) turns from ``-alpha`` back to ``alpha``: also
+      ``2 alpha``. So every *interior* arc, of either side, turns the same ``gamma = 2 alpha >= pi``. With at
+      most one interior arc the path is ``CC`` (a degenerate ``CSC``) or ``CCC``; with two or more it has an
+      interior ``L`` and an interior ``R`` arc and is at least ``gamma (r_L + r_R) >= pi (r_L + r_R)`` long.
+
+Each ``CSC`` or ``CCC`` word between two given poses is fixed by the poses up to the choice of the ``CCC`` middle
+circle (two), and its arcs' angles are fixed modulo ``2 pi``; with no full turns they are the representatives in
+``[0, 2 pi)`` that :func:`side_word_lengths` computes. So the shortest path is one of the six words at its own
+arrival pose (at least ``D_w`` long) or at least ``pi (r_L + r_R)`` long. QED.
+
+With ``r_L = r_R`` the words are the classic Dubins words; the bound then adds nothing and is not used.
+
+**What is computed.** ``D_w`` is minimised over the arrival point by the same dense sweep and zooming refinement
+as :func:`companion.planner._bound_start.min_length_to_circle` (numerical in the same sense as the symmetric
+bound); the words' closed forms are below. A start faster than v_min is covered by the fast-start bound's own
+theorem applied to this class: the compression ``tau' = max(K_L(s) / K_L, K_R(s) / K_R)`` turns every
+feasible path into a path of this class (each side's curvature divided by at least its own ratio), and
+:func:`companion.planner._bound_start.fast_start_bound_m` takes the length function as a parameter.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from companion.planner.dubins import TWO_PI
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["side_lengths_to_circle", "side_radii_m", "side_word_lengths"]
+
+#: arrival angles searched on either side of the start's bearing from the centre, rad (1e-6 to 0.5, log-spaced)
+_NEAR_OFFSETS_RAD = np.logspace(-6.0, math.log10(0.5), 60)
+#: an arc this close to a full turn is taken as empty, rad (rounding; the bound may only err low)
+_ARC_EPS_RAD = 1e-9
+
+
+def side_radii_m(v_min_mps: float, accel_body_y_mps2: tuple[float, float], r_min_m: float) -> tuple[float, float]:
+    """``(r_L, r_R)``, m: the tightest left and right turn at any speed of at least ``v_min_mps``."""
+    v2 = v_min_mps * v_min_mps
+    return max(r_min_m, v2 / -accel_body_y_mps2[0]), max(r_min_m, v2 / accel_body_y_mps2[1])
+
+
+def _arc(a: FloatArray) -> FloatArray:
+    """An arc's angle in ``[0, 2 pi)``, rad; within 1e-9 rad of a full turn it counts as none (the rounding of
+    an arc that is exactly empty; a bound may only err low)."""
+    return np.maximum(np.mod(a + _ARC_EPS_RAD, TWO_PI) - _ARC_EPS_RAD, 0.0)
+
+
+def side_word_lengths(
+    x0: FloatArray, y0: FloatArray, th0: float, x1: FloatArray, y1: FloatArray, th1: FloatArray, r_l: float, r_r: float
+) -> FloatArray:
+    """Least length (m) of the six words with a radius per side between start ``(x0, y0, th0)`` and goals
+    ``(x1, y1, th1)`` (internal x = east, y = north, ccw angles; arrays broadcast together); inf where none
+    exists. The ``CCC`` words are tried with both middle circles."""
+    c0, s0 = math.cos(th0), math.sin(th0)
+    c1, s1 = np.cos(th1), np.sin(th1)
+    # left (ccw) centres lie to the left of the heading, right (cw) ones to its right
+    lx0, ly0 = x0 - r_l * s0, y0 + r_l * c0
+    rx0, ry0 = x0 + r_r * s0, y0 - r_r * c0
+    lx1, ly1 = x1 - r_l * s1, y1 + r_l * c1
+    rx1, ry1 = x1 + r_r * s1, y1 - r_r * c1
+    out = np.full(np.broadcast(x0, x1, th1).shape, np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # LSL and RSR: the outer tangent of two equal circles, parallel to the line of centres
+        for ax, ay, bx, by, r, sense in ((lx0, ly0, lx1, ly1, r_l, 1.0), (rx0, ry0, rx1, ry1, r_r, -1.0)):
+            dx, dy = bx - ax, by - ay
+            psi = np.arctan2(dy, dx)
+            arcs = _arc(sense * (psi - th0)) + _arc(sense * (th1 - psi))
+            out = np.minimum(out, r * arcs + np.hypot(dx, dy))
+            # one circle: the single arc (the tangent's direction above is then rounding)
+            same = np.hypot(dx, dy) <= 1e-9 * r
+            out = np.minimum(out, np.where(same, r * _arc(sense * (th1 - th0)), np.inf))
+        # LSR and RSL: the inner tangent; D = l e(psi) -/+ (r_L + r_R) e(psi + pi/2)
+        rr = r_l + r_r
+        for ax, ay, bx, by, r_a, r_b, sense in (
+            (lx0, ly0, rx1, ry1, r_l, r_r, 1.0),
+            (rx0, ry0, lx1, ly1, r_r, r_l, -1.0),
+        ):
+            dx, dy = bx - ax, by - ay
+            d2 = dx * dx + dy * dy
+            straight = np.sqrt(d2 - rr * rr)
+            psi = np.arctan2(dy, dx) + sense * np.arctan2(rr, straight)
+            length = r_a * _arc(sense * (psi - th0)) + straight + r_b * _arc(sense * (psi - th1))
+            out = np.minimum(out, np.where(d2 >= rr * rr, length, np.inf))
+        # LRL and RLR: a middle circle of the other side tangent to both end circles (two solutions)
+        for ax, ay, bx, by, r_o, r_m, sense in (
+            (lx0, ly0, lx1, ly1, r_l, r_r, 1.0),
+            (rx0, ry0, rx1, ry1, r_r, r_l, -1.0),
+        ):
+            dx, dy = bx - ax, by - ay
+            d = np.hypot(dx, dy)
+            h = np.sqrt((r_o + r_m) ** 2 - 0.25 * d * d)
+            ok = d <= 2.0 * (r_o + r_m)
+            ux, uy = dx / np.maximum(d, 1e-300), dy / np.maximum(d, 1e-300)
+            for side in (1.0, -1.0):
+                mx = ax + 0.5 * dx - side * h * uy
+                my = ay + 0.5 * dy + side * h * ux
+                a12 = np.arctan2(my - ay, mx - ax)  # first centre to the middle one
+                a23 = np.arctan2(by - my, bx - mx)  # middle centre to the last one
+                psi1 = a12 + sense * math.pi / 2.0  # heading at the first tangency
+                psi2 = a23 - sense * math.pi / 2.0  # heading at the second tangency
+                length = (
+                    r_o * _arc(sense * (psi1 - th0))
+                    + r_m * _arc(sense * (psi1 - psi2))
+                    + r_o * _arc(sense * (th1 - psi2))
+                )
+                out = np.minimum(out, np.where(ok, length, np.inf))
+    return np.asarray(np.nan_to_num(out, nan=np.inf), dtype=np.float64)
+
+
+def _lengths(
+    starts_xy: FloatArray, th0: float, centre_xy: FloatArray, radius_m: float, direction: str, r_l: float, r_r: float
+) -> Callable[[FloatArray], FloatArray]:
+    def f(phi: FloatArray) -> FloatArray:  # phi (k, m) -> (k, m)
+        gx = centre_xy[0] + radius_m * np.cos(phi)
+        gy = centre_xy[1] + radius_m * np.sin(phi)
+        th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
+        return side_word_lengths(starts_xy[:, 0, None], starts_xy[:, 1, None], th0, gx, gy, th1, r_l, r_r)
+
+    return f
+
+
+def side_lengths_to_circle(
+    starts_ne: FloatArray,
+    heading_rad: float,
+    centre_ne: FloatArray,
+    radius_m: float,
+    direction: str,
+    r_left_m: float,
+    r_right_m: float,
+    *,
+    n_sweep: int = 720,
+) -> float:
+    """The theorem's ``min(D_w, pi (r_L + r_R))`` (module docstring), least over the start positions
+    ``starts_ne`` (k, 2, local NED) with one heading, arriving ``cw``/``ccw``, m."""
+    starts_xy = np.asarray(starts_ne, dtype=float).reshape(-1, 2)[:, ::-1]
+    centre_xy = np.asarray(centre_ne, dtype=float)[::-1]
+    th0 = math.pi / 2.0 - heading_rad
+    f = _lengths(starts_xy, th0, centre_xy, radius_m, direction, r_left_m, r_right_m)
+    bearing = np.arctan2(starts_xy[:, 1] - centre_xy[1], starts_xy[:, 0] - centre_xy[0])
+    near = np.concatenate([-_NEAR_OFFSETS_RAD[::-1], [0.0], _NEAR_OFFSETS_RAD])
+    uniform = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
+    phi = np.sort(
+        np.mod(
+            np.concatenate([np.broadcast_to(uniform, (len(bearing), n_sweep)), bearing[:, None] + near], axis=1), TWO_PI
+        ),
+        axis=1,
+    )
+    values = f(phi)
+    is_min = (values <= np.roll(values, 1, axis=1)) & (values <= np.roll(values, -1, axis=1))
+    order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :4]
+    centres = np.take_along_axis(phi, order, axis=1)
+    half = TWO_PI / n_sweep
+    offsets = np.linspace(-1.0, 1.0, 21)
+    k = len(starts_xy)
+    best = float(values.min())
+    for _ in range(9):
+        grid = centres[:, :, None] + half * offsets[None, None, :]
+        vals = f(grid.reshape(k, -1)).reshape(grid.shape)
+        j = np.argmin(vals, axis=2)
+        centres = np.take_along_axis(grid, j[:, :, None], axis=2)[:, :, 0]
+        best = min(best, float(vals.min()))
+        half *= 0.2
+    return min(best, math.pi * (r_left_m + r_right_m))
