@@ -5,9 +5,19 @@ plan), the service runs it before it streams one, and the tests run it on everyt
 the plan was made: it re-derives every quantity from the samples.
 
 Checked: the zero-order-hold dynamics between samples; the start state; speed and the body-frame acceleration
-box at every sample; curvature at every sample; speed and curvature *between* samples on the path the vehicle
-actually flies (dense sub-sampling, within ``between_tol``); steps of at most ``max_step_s``; arrival on the
-circle (``arrival_tol_m``), tangent (``tangent_tol_deg``) in the asked direction.
+box at every sample; curvature at every sample; speed, curvature and (for a vehicle that cannot hover) body-y
+acceleration *between* samples on the path the vehicle actually flies (dense sub-sampling and each step's exact
+slowest point, where all three are worst, within ``between_tol``); steps of at most ``max_step_s``; arrival on
+the circle (``arrival_tol_m``), tangent (``tangent_tol_deg``) in the asked direction.
+
+**Between samples the limits are not held exactly.** The planner holds them exactly at the samples and within
+0.25 % at each step's middle and end and 1 % at its slowest point (:mod:`companion.planner._inner`): a
+zero-order-hold step that follows an arc at the limit dips in speed along its chord and so turns tighter
+inside the step. On the bench's 597 random plans (seeds 1-3) the worst is 0.97 % tighter than ``r_min``, 0.45 %
+beyond the lateral box and 0.29 % below v_min. :func:`between_excess` measures it exactly; the lower bound is
+for paths that keep the limits everywhere, so a plan may come out that much shorter than the bound
+(``random-1-192``: 0.24 % tighter than ``r_min``, 1.17 % shorter, where the shortest path switches between
+Dubins words). ``CheckOptions(between_tol=...)`` tightens the check (``between_tol = 1e-3`` refuses it).
 
 A vehicle that can hover (``v_min_mps == 0``) has no heading below :data:`companion.dynamics.HOVER_SPEED_MPS`:
 where it is that slow, the acceleration is checked in norm against ``hover_accel_mps2`` instead of the body box,
@@ -20,11 +30,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits, cross2
 from companion.planner._types import PlanSamples, Scenario
 
-__all__ = ["DEFAULT_CHECK", "CheckOptions", "arrival_errors", "check_samples"]
+__all__ = ["DEFAULT_CHECK", "CheckOptions", "arrival_errors", "between_excess", "between_speeds_mps", "check_samples"]
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -51,6 +64,43 @@ def arrival_errors(samples: PlanSamples, scenario: Scenario) -> tuple[float, flo
     tangent_err = abs(math.degrees(math.asin(max(-1.0, min(1.0, cosang)))))
     direction = "cw" if float(cross2(r, v)) > 0 else "ccw"
     return radius_err, tangent_err, direction
+
+
+def between_speeds_mps(samples: PlanSamples, sub_samples: int = 16) -> FloatArray:
+    """Speed on the zero-order-hold path inside every step, m/s: ``(n_steps, sub_samples)``, the step's
+    ``sub_samples - 1`` evenly spaced interior points and its exact slowest point ``v + tau* a``,
+    ``tau* = clip(-(v . a) / |a|^2, 0, h)`` (``|v(t)|^2`` is a convex quadratic along a step), where speed is
+    lowest and curvature ``|v x a| / |v|^3`` and lateral acceleration ``(v x a) / |v|`` are largest."""
+    t = np.asarray(samples.t_s, dtype=float)
+    v, a = samples.velocity_ne[:-1], samples.accel_ne[:-1]
+    h = np.diff(t)
+    frac = np.linspace(0.0, 1.0, sub_samples + 1)[1:-1]
+    aa = np.einsum("ij,ij->i", a, a)
+    tau = np.clip(-np.einsum("ij,ij->i", v, a) / np.maximum(aa, 1e-300), 0.0, h)
+    times = np.concatenate([h[:, None] * frac[None, :], tau[:, None]], axis=1)
+    vt = v[:, None, :] + times[:, :, None] * a[:, None, :]
+    return np.asarray(np.hypot(vt[..., 0], vt[..., 1]), dtype=np.float64)
+
+
+def between_excess(samples: PlanSamples, scenario: Scenario) -> float:
+    """The most by which the flown zero-order-hold path exceeds a limit between samples, as a fraction of the
+    limit (0 where it keeps them all): speed below v_min or above v_max, curvature above ``1 / r_min``, body-y
+    acceleration outside the box. Not defined for a vehicle that can hover (returns 0)."""
+    lim = scenario.limits
+    if lim.can_hover or len(samples.t_s) < 2:
+        return 0.0
+    st = between_speeds_mps(samples)
+    c = cross2(samples.velocity_ne[:-1], samples.accel_ne[:-1])[:, None]
+    lo, hi = lim.accel_body_y_mps2
+    excess = [
+        1.0 - float(np.min(st)) / lim.v_min_mps,
+        float(np.max(st)) / lim.v_max_mps - 1.0,
+        float(np.max(c / st)) / hi - 1.0,
+        float(np.min(c / st)) / lo - 1.0,
+    ]
+    if lim.r_min_m > 0:
+        excess.append(float(np.max(np.abs(c) / st**3)) * lim.r_min_m - 1.0)
+    return max(0.0, *excess)
 
 
 def check_samples(samples: PlanSamples, scenario: Scenario, options: CheckOptions = DEFAULT_CHECK) -> list[str]:
@@ -124,10 +174,8 @@ def check_samples(samples: PlanSamples, scenario: Scenario, options: CheckOption
         if np.max(kappa) > (1 + tol) / lim.r_min_m:
             problems.append(f"turn radius {1 / np.max(kappa):.2f} m below r_min {lim.r_min_m} m at a sample")
     # between samples, on the zero-order-hold path (every step: a step that starts in a hover is checked where
-    # it is fast enough to have a heading)
-    frac = np.linspace(0.0, 1.0, options.sub_samples + 1)[1:-1]
-    vt_all = v[:-1, None, :] + (h[:, None] * frac[None, :])[:, :, None] * a[:-1, None, :]
-    st_all = np.hypot(vt_all[..., 0], vt_all[..., 1])
+    # it is fast enough to have a heading): dense sub-samples and each step's exact slowest point
+    st_all = between_speeds_mps(samples, options.sub_samples)
     if np.min(st_all) < lim.v_min_mps * (1 - options.between_tol):
         problems.append(f"speed {np.min(st_all):.3f} m/s below v_min {lim.v_min_mps} between samples")
     if np.max(st_all) > lim.v_max_mps * (1 + options.between_tol):
@@ -139,6 +187,16 @@ def check_samples(samples: PlanSamples, scenario: Scenario, options: CheckOption
             kt = np.broadcast_to(cross_all, st_all.shape)[fast] / st_all[fast] ** 3
             if np.max(kt) > (1 + options.between_tol) / lim.r_min_m:
                 problems.append(f"turn radius {1 / np.max(kt):.2f} m below r_min {lim.r_min_m} m between samples")
+    if not lim.can_hover:
+        # the body-y acceleration between samples, (v x a) / |v(t)| (v x a is constant along a step): it grows
+        # where the speed dips, which tightens the turn where the lateral box, not r_min, limits it
+        ay_all = cross2(v[:-1], a[:-1])[:, None] / st_all
+        lo, hi = lim.accel_body_y_mps2
+        if np.min(ay_all) < lo * (1 + options.between_tol) or np.max(ay_all) > hi * (1 + options.between_tol):
+            problems.append(
+                f"body-y acceleration [{np.min(ay_all):.4f}, {np.max(ay_all):.4f}] outside [{lo}, {hi}] m/s^2"
+                " between samples"
+            )
     radius_err, tangent_err, direction = arrival_errors(samples, scenario)
     if radius_err > options.arrival_tol_m:
         problems.append(f"arrival {radius_err:.3f} m off the circle (limit {options.arrival_tol_m} m)")
