@@ -24,6 +24,7 @@ import time
 from companion.planner._bound import lower_bound_m, min_time_s
 from companion.planner._budget import Budget, budget_clock
 from companion.planner._hover import distance_to_circle_m, hover_bound_note, on_circle_samples
+from companion.planner._hover_join import join_plan
 from companion.planner._options import DEFAULT_PLANNER_OPTIONS, IN_FLIGHT_PLANNER_OPTIONS, PlannerOptions
 from companion.planner._search import path_length_m, speed_squared_integral
 from companion.planner._stages import (
@@ -113,6 +114,11 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
     candidates = direction_searches(ctx, strategy.search, strategy.dominated)
     for stage in strategy.after:
         candidates = stage(ctx, candidates)
+    if not candidates and scenario.limits.can_hover:
+        # a moving copter near the circle: its join, built directly (companion.planner._hover_join)
+        joined = join_plan(scenario, directions, cost, why, t0)
+        if joined is not None:
+            return joined
     if not candidates:
         return Plan(
             id=scenario.id,

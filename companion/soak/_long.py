@@ -132,8 +132,17 @@ def _figures(samples: list[dict[str, float]], key: str) -> dict[str, float | Non
 
 
 async def long_soak(
-    duration_s: float, out_dir: str, *, log: Callable[[str], None] = lambda text: None
+    duration_s: float,
+    out_dir: str,
+    *,
+    log: Callable[[str], None] = lambda text: None,
+    r_min_m: float | None = None,
+    planner: str | None = None,
 ) -> dict[str, Any]:
+    """Fly the mission for ``duration_s`` s of vehicle time; writes ``out_dir/soak-long.json``, returns its dict.
+
+    ``r_min_m``: the turn radius the copter plans with (None: :data:`TURN_RADIUS_M`); ``planner``: the
+    service's planner path (``module:function``, None: the service's default)."""
     from companion.service import ControlState
     from companion.service.demo import (
         COPTER_AIRFRAME,
@@ -147,7 +156,9 @@ async def long_soak(
     from companion.soak._cells import ALTITUDE_M, RADIUS_M, SPEED_MPS, _vehicle_wait
 
     # v_min 0: the first request starts from a hover; r_min: see the module header
-    moving = replace(COPTER_LIMITS, r_min_m=turn_radius_m(SPEED_MPS, COPTER_LIMITS.accel_lat_max_mps2))
+    if r_min_m is None:
+        r_min_m = turn_radius_m(SPEED_MPS, COPTER_LIMITS.accel_lat_max_mps2)
+    moving = replace(COPTER_LIMITS, r_min_m=r_min_m)
     samples: list[dict[str, float]] = []
     result: dict[str, Any] = {
         "duration_s": duration_s,
@@ -170,6 +181,7 @@ async def long_soak(
                 default_speed_mps=SPEED_MPS,
                 replan_period_s=REPLAN_PERIOD_S,
                 centre_moved_m=CENTRE_MOVED_M,
+                planner=planner,
             ) as fl:
                 svc, core = fl.service, fl.core
                 await takeoff(fl, ALTITUDE_M)
