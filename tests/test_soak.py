@@ -7,15 +7,14 @@ import logging
 import math
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from companion.planner import Scenario, StartState, TargetCircle, plan_transfer_in_flight
 from companion.service.demo import COPTER_LIMITS
-from companion.soak._cells import QUICK_MATRIX, SPEED_MPS, Cell, fly_cell, longest_gap_s
-from companion.soak._long import _figures, _flat, _tally, _target_ne, turn_radius_m
+from companion.soak._cells import QUICK_MATRIX, Cell, fly_cell, longest_gap_s
+from companion.soak._long import _figures, _flat, _tally, _target_ne
 from companion.soak._report import markdown_table, write_report
 from sitl_bridge.relay import FaultConfig
 
@@ -67,25 +66,26 @@ def test_errors_are_counted_as_they_are_logged_not_from_the_last_1000_events() -
     assert tally.counts["warning"] == 1
 
 
-def test_the_soak_plans_with_the_turn_radius_of_its_orbit_speed() -> None:
-    """5 m/s on a 2 m/s^2 lateral box turns at 25 / 2 = 12.5 m."""
-    assert COPTER_LIMITS.accel_lat_max_mps2 == 2.0 and SPEED_MPS == 5.0
-    assert turn_radius_m(SPEED_MPS, COPTER_LIMITS.accel_lat_max_mps2) == pytest.approx(12.5)
-
-
-def test_a_replan_from_near_the_new_circle_plans_with_the_soaks_limits() -> None:
-    """The soak's failing replans had this shape: 10 m outside the new circle, 5 m/s along it (due south at its
-    west point, the ccw tangent). The copter can fly it (turn in, join); with r_min 0 the shooting planner finds
-    no feasible transfer within its budget (docs/reliability.md), with the soak's r_min (12.5 m) it plans."""
-    limits = replace(COPTER_LIMITS, r_min_m=12.5)
+def test_a_replan_from_on_the_new_circle_plans_with_the_copters_own_limits() -> None:
+    """The soak plans with the copter's own limits, r_min 0 (companion/soak/_long.py). One of its replans that
+    failed so ("the shooting solve found no feasible final time", docs/reliability.md): 0.41 m outside the new
+    circle, 5 m/s, 11 deg into it, moving ccw (east, south of the centre). The copter can fly it; it must plan
+    with the service's in-flight planner and join the circle the way it already flies."""
+    assert COPTER_LIMITS.r_min_m == 0.0 and COPTER_LIMITS.v_min_mps == 0.0
     scenario = Scenario(
-        start=StartState(north_m=0.0, east_m=-60.0, v_north_mps=-5.0, v_east_mps=0.0),
-        circle=TargetCircle(north_m=0.0, east_m=0.0, radius_m=50.0, direction="either"),
-        limits=limits,
+        start=StartState(
+            north_m=-149.93008955747177,
+            east_m=100.48402084307487,
+            v_north_mps=0.26107948548638504,
+            v_east_mps=4.993179097755073,
+        ),
+        circle=TargetCircle(north_m=-99.99829857992104, east_m=107.39844320923343, radius_m=50.0, direction="either"),
+        limits=COPTER_LIMITS,
     )
     plan = plan_transfer_in_flight(scenario)
     assert plan.ok, plan.message
-    assert plan.length_m is not None and plan.length_m >= 10.0  # no path is shorter than the gap to the circle
+    assert plan.arrival_direction == "ccw"
+    assert plan.length_m is not None and plan.length_m >= 0.41  # no path is shorter than the gap to the circle
 
 
 def test_report_writes_markdown_and_json(tmp_path: Path) -> None:

@@ -14,15 +14,15 @@ socket is being replaced) does not decide; a leak of a plan's worth per replan (
 **No error logged**: every record of level ERROR or above from the service's loggers (``companion.*``) during
 the whole flight is counted as it is logged (the service keeps only its last 1000 events in memory).
 
-**The replans' limits.** The copter plans with ``r_min`` = :data:`TURN_RADIUS_M` (12.5 m: the radius its
-2 m/s^2 lateral box turns at the orbit's 5 m/s), not ``r_min = 0``. Each replan starts on or near the previous
-circle, moving almost along the new one, 0-20 m from it: with ``r_min = 0`` the shooting planner fails on most
-such starts ("no feasible transfer found within the solver's iteration or time budget", "the shooting solve
-found no feasible final time"; 7 of 34 plans in 5 min, reproducers in ``docs/reliability.md``), although each is
-a transfer the vehicle can fly. That is a planner defect, since fixed for most such starts but not all
-(``docs/reliability.md``). With the turn radius the
-vehicle flies at its orbit's speed anyway, the same starts plan in 0.1-3 s, and the plans do not slow down to
-turn on the spot (with ``r_min = 0`` the distance cost crawled 10 m in 14-19 s at 0.5-1.5 m/s).
+**The replans' limits.** The copter plans with its own limits (``COPTER_LIMITS``: ``v_min = 0``, ``r_min = 0``,
+as a PX4 or ArduCopter user configures it). Each replan starts on or near the previous circle, moving almost
+along the new one, 0-20 m from it. Those starts used to fail with ``r_min = 0`` ("no feasible transfer found
+within the solver's iteration or time budget", "the shooting solve found no feasible final time"; 7 of 34 plans
+in 5 min, then after a first fix 2 of 33 in 5 min and 3 of 95 in 15 min), so the soak planned with ``r_min``
+12.5 m (the radius the 2 m/s^2 lateral box turns at the orbit's 5 m/s) until the planner was fixed for them
+(``companion.planner._hover``, ``companion.planner._hover_join``; reproducers in
+``tests/test_planner_copter_follow.py`` and ``docs/reliability.md``). ``long_soak(r_min_m=...)`` still flies it
+with another turn radius.
 """
 
 from __future__ import annotations
@@ -51,11 +51,6 @@ COUNT_GROWTH_MAX = 2.0
 TARGET_SPEED_MPS = 1.0
 REPLAN_PERIOD_S = 10.0
 CENTRE_MOVED_M = 10.0
-
-
-def turn_radius_m(speed_mps: float, accel_lat_mps2: float) -> float:
-    """The radius a lateral acceleration turns at a speed, m: ``v^2 / a``."""
-    return speed_mps**2 / accel_lat_mps2
 
 
 def _rss_kib(pid: int | str = "self") -> int:
@@ -141,7 +136,7 @@ async def long_soak(
 ) -> dict[str, Any]:
     """Fly the mission for ``duration_s`` s of vehicle time; writes ``out_dir/soak-long.json``, returns its dict.
 
-    ``r_min_m``: the turn radius the copter plans with (None: :data:`TURN_RADIUS_M`); ``planner``: the
+    ``r_min_m``: the turn radius the copter plans with (None: its own, ``COPTER_LIMITS.r_min_m``, 0); ``planner``: the
     service's planner path (``module:function``, None: the service's default)."""
     from companion.service import ControlState
     from companion.service.demo import (
@@ -156,9 +151,7 @@ async def long_soak(
     from companion.soak._cells import ALTITUDE_M, RADIUS_M, SPEED_MPS, _vehicle_wait
 
     # v_min 0: the first request starts from a hover; r_min: see the module header
-    if r_min_m is None:
-        r_min_m = turn_radius_m(SPEED_MPS, COPTER_LIMITS.accel_lat_max_mps2)
-    moving = replace(COPTER_LIMITS, r_min_m=r_min_m)
+    moving = COPTER_LIMITS if r_min_m is None else replace(COPTER_LIMITS, r_min_m=r_min_m)
     samples: list[dict[str, float]] = []
     result: dict[str, Any] = {
         "duration_s": duration_s,
