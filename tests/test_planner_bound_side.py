@@ -158,3 +158,26 @@ def test_the_per_side_compression_by_hand() -> None:
     # the per-side ratio max(K_L / K_L(s_b), K_R / K_R(s_b)) is 1 once the right side is at r_min, W smaller
     w_r = compression(_limits(r_min_m=150.0), 30.0, per_side=True)[0]
     assert 0.0 < w_r < w_m
+
+
+@pytest.mark.parametrize(("seed", "index"), [(3, 92), (2, 160)])
+def test_plans_that_turn_the_weak_way_are_certified_and_never_beat_the_bound(seed: int, index: int) -> None:
+    # bench plans that must turn towards the weak side (3-92: 232 m left, 179 m right at v_min; 2-160: 272 m
+    # left, 214 m right): 3.1 % and 4.9 % above the symmetric bound, a path of the class like any other
+    from companion.planner import path_length_m, plan_transfer
+    from companion.planner.scenarios import random_scenarios
+
+    sc = random_scenarios(index + 1, seed)[index]
+    plan = plan_transfer(sc)
+    assert plan.ok and plan.samples is not None and plan.lower_bound_m is not None and plan.gap is not None
+    lim, c = sc.limits, sc.circle
+    r_sym = lim.bound_turn_radius_m
+    dirs = ["cw", "ccw"] if c.direction == "either" else [c.direction]
+    symmetric = min(
+        shortest_path_to_circle(sc.start.position_ne, sc.start.heading_rad, c.centre_ne, c.radius_m, d, r_sym).length_m
+        for d in dirs
+    )
+    assert plan.lower_bound_m > symmetric * 1.02
+    # the plan may turn up to 1 % tighter between samples (check.py); never more than that below the bound
+    assert path_length_m(plan.samples) >= plan.lower_bound_m * (1 - 0.005)
+    assert plan.gap <= 0.01
