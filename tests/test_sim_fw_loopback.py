@@ -4,7 +4,11 @@ ArduPlane: a course-hold on a 250 m circle with MAV_CMD_GUIDED_CHANGE_HEADING at
 the real ArduPlane SITL figures of issue 12 (cross-track 10.7 m max / 8.4 m mean on the circle); when the
 commands stop the heading persists (ArduPlane has no heading timeout); a DO_REPOSITION ends heading mode and the
 plane loiters round the point. PX4: a nearest-point + tangent + centripetal stream holds a circle at trim.
-Timing is on the simulator's clock (time_boot_ms), generous in wall time.
+Timing is on the simulator's clock (time_boot_ms), generous in wall time. Both fly in **lockstep**
+(``sitl-bridge sim --lockstep``): the client is a lockstep follower that answers each of the simulator's ticks
+after it has seen that step's frames and sent its commands (as PX4 answers HIL_SENSOR with
+HIL_ACTUATOR_CONTROLS), so its 5 or 10 Hz law acts at the same simulated times however busy the machine is, and
+the flight runs as fast as the two processes can step it rather than at a wall-clock pace.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sim_helpers import running_sim
 
 from companion.dynamics import VehicleLimits
+from sitl_bridge._lockstep import MAX_AHEAD_S, TICK_MSG_ID, encode_ack
 
 # like ArduPlane SITL's default plane (and PX4's SIH plane): agile, bank limited by the autopilot's roll limit
 AGILE = VehicleLimits(
@@ -38,7 +43,9 @@ class Client:
         self.vel = (0.0, 0.0, 0.0)
         self.mode = -1
         self.acks: list[tuple[int, int]] = []
+        self._each_t_s = -1.0
         self.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        self._ack(0)  # the hello: the simulator's time moves once its follower has said it is there
 
     def close(self) -> None:
         self.sock.close()
@@ -53,12 +60,24 @@ class Client:
         else:
             self.send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *params))
 
-    def pump(self) -> None:
+    def _ack(self, t_us: int) -> None:
+        # no timer of its own: the simulator steps to its own next deadline, and waits for this ack at each one
+        self.sock.sendto(encode_ack(self.mav, t_us, next_in_s=MAX_AHEAD_S, hold_in_s=None), self.addr)
+
+    def pump(self, each=None) -> None:
+        """Read one datagram; at a lockstep tick (the end of a simulator step) run ``each`` if the step moved the
+        vehicle's clock, then acknowledge the tick (the simulator steps on only then)."""
         try:
             data = self.sock.recv(65536)
         except TimeoutError:
             return
         for m in self.parser.parse_buffer(data) or []:
+            if m.get_msgId() == TICK_MSG_ID:
+                if each is not None and self.t_s != self._each_t_s:
+                    self._each_t_s = self.t_s
+                    each(self)
+                self._ack(int(m.time_usec))
+                continue
             kind = m.get_type()
             if kind == "LOCAL_POSITION_NED":
                 self.t_s = m.time_boot_ms / 1000.0
@@ -72,10 +91,7 @@ class Client:
         end = time.monotonic() + wall_s
         while self.t_s < t_s:
             assert time.monotonic() < end, f"sim time stuck at {self.t_s}"
-            before = self.t_s
-            self.pump()
-            if each is not None and self.t_s != before:
-                each(self)
+            self.pump(each)
 
     def ack_of(self, cmd: int) -> int:
         end = time.monotonic() + 10.0
@@ -98,8 +114,7 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
     from sitl_bridge.protocol import Home
 
     home = Home()
-    # speedup 5: the client's 5 Hz course law must not lag the simulator's clock on a busy machine
-    with running_sim(flavor="ardupilot", vehicle="plane", speedup=5.0, limits=AGILE) as sim:
+    with running_sim(flavor="ardupilot", vehicle="plane", limits=AGILE, lockstep=True) as sim:
         c = Client(sim.port)
         request.addfinalizer(c.close)
         c.run_until(1.0)
@@ -201,13 +216,11 @@ def test_arduplane_course_hold_heading_persistence_and_reposition_over_udp(reque
 
 
 def test_px4_plane_nearest_point_stream_holds_a_circle_at_trim_over_udp(request):
-    with running_sim(flavor="px4", vehicle="plane", speedup=4.0, limits=AGILE) as sim:
+    with running_sim(flavor="px4", vehicle="plane", limits=AGILE, lockstep=True) as sim:
         c = Client(sim.port)
         request.addfinalizer(c.close)
         c.run_until(1.0)
-        # COM_OF_LOSS_T 5 s (1.25 s of wall time at speed-up 4): this test is about the response, and a busy
-        # machine can stall this client's loop longer than PX4's 1 s default
-        c.send(mavlink.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 5.0, 9))
+        # (PX4's default COM_OF_LOSS_T 1 s: in lockstep a busy machine cannot stall this client's 10 Hz stream)
         c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert c.ack_of(mavlink.MAV_CMD_COMPONENT_ARM_DISARM) == mavlink.MAV_RESULT_ACCEPTED
         c.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, float("nan"))
