@@ -1,4 +1,6 @@
-"""`companion demo --speedup 10` as a real subprocess: the README's first command."""
+"""`companion demo` as a real subprocess: bad arguments, and the copter demos of both flavours. The README's first
+command (the PX4 plane's thesis transfer) is flown and judged once, in ``test_recording_demo.py``
+(``test_demo_flies_the_thesis_transfer``), whose other tests read that flight's recording."""
 
 from __future__ import annotations
 
@@ -10,42 +12,6 @@ from pathlib import Path
 import pytest
 
 COMPANION = Path(sys.executable).with_name("companion")
-
-
-@pytest.mark.slow
-def test_demo_flies_the_thesis_transfer(tmp_path: Path) -> None:
-    summary = tmp_path / "summary.json"
-    rrd = tmp_path / "demo.rrd"
-    # lockstep (the default): the verdict cannot depend on how busy the machine is; progress lines on stderr
-    proc = subprocess.run(
-        [str(COMPANION), "demo", "--progress", "--summary-json", str(summary), "--record", str(rrd)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-    )
-    print(proc.stdout)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "companion demo: transfer OK" in proc.stdout
-    assert "Traceback" not in proc.stderr
-    progress = [line for line in proc.stderr.splitlines() if line.startswith("companion demo: t ")]
-    assert progress and any("OFFBOARD" in line and "from the asked circle" in line for line in progress)
-    s = json.loads(summary.read_text())
-    for key in (
-        "planned_length_m",
-        "flown_length_m",
-        "arrival_radius_error_m",
-        "solve_time_ms",
-        "setpoint_interval_ms",
-        "recording",
-    ):
-        assert s[key] is not None, key
-    assert set(s["setpoint_interval_ms"]) >= {"p50", "p99", "max"}
-    assert s["arrival_radius_error_m"] < 10.0
-    assert abs(s["flown_length_m"] / s["planned_length_m"] - 1.0) < 0.03
-    assert s["actual_exit_angle_deg"] == pytest.approx(-30.0, abs=5.0)
-    assert s["setpoint_interval_ms"]["p50"] == pytest.approx(50.0, rel=0.1)  # 20 Hz in vehicle time
-    assert s["recording"] == str(rrd) and rrd.exists() and rrd.stat().st_size > 0
 
 
 @pytest.mark.parametrize(

@@ -2,7 +2,11 @@
 transfer flown by the fixed-wing executors on the simulator's PX4 fixed-wing and ArduPlane GUIDED models.
 
 In lockstep (the demo's default; it was ``--speedup 10``, wall-clock, and failed under load: a stale position
-after a 0.65 s host stall, a 130 m cross-track excursion), so the verdict cannot depend on the machine's load."""
+after a 0.65 s host stall, a 130 m cross-track excursion), so the verdict cannot depend on the machine's load.
+
+The PX4 plane is the demo's default (``companion demo`` with no flavour or vehicle): it is flown and judged,
+with this file's bars too, by ``test_recording_demo.py::test_demo_flies_the_thesis_transfer`` (the same
+simulated flight, with a recording); the ArduPlane is flown here, without one."""
 
 from __future__ import annotations
 
@@ -17,7 +21,7 @@ pytestmark = pytest.mark.slow
 COMPANION = Path(sys.executable).parent / "companion"
 
 
-@pytest.mark.parametrize("flavor", ["px4", "ardupilot"])
+@pytest.mark.parametrize("flavor", ["ardupilot"])
 def test_plane_demo_flies_the_thesis_transfer(flavor: str, tmp_path: Path) -> None:
     summary = tmp_path / "summary.json"
     proc = subprocess.run(
