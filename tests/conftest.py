@@ -11,22 +11,52 @@ _TMP_HOME = tempfile.mkdtemp(prefix="companion-tests-")
 os.environ.setdefault("XDG_CONFIG_HOME", os.path.join(_TMP_HOME, "config"))
 os.environ.setdefault("XDG_CACHE_HOME", os.path.join(_TMP_HOME, "cache"))
 
-#: The longest test files (measured with ``pytest --durations=0`` after closing note 18, on the 2-core machine),
-#: started first so that two xdist workers (``.ci/run``: ``--dist loadfile``) do not finish on one of them alone.
-#: Order within a file is kept; the files' order does not matter otherwise (every test stands alone).
+#: The longest test files, longest first (rough idle seconds from ``pytest --durations=0`` on the 2-core machine,
+#: wall-clock-paced flights at their pace, the others scaled from loaded runs), started first so that two xdist
+#: workers (``.ci/run``: ``--dist loadfile``) end together rather than one flying the last long file alone.
+#: Order within a file is kept; the files' order does not matter otherwise (every test stands alone). A file not
+#: listed runs after these, in collection order.
 LONGEST_FIRST = (
-    "test_study_cli.py",
-    "test_sim_fw_loopback.py",
-    "test_soak.py",
-    "test_planner.py",
-    "test_demo.py",
-    "test_planner_bound.py",
-    "test_exec_demo.py",
-    "test_recording_demo.py",
-    "test_link_attacks.py",
+    "test_study_cli.py",  # ~115 s, studies of 2 worker processes each
+    "test_planner.py",  # ~85 s
+    "test_link_attacks.py",  # ~60 s, real time by design (the setpoint interval in wall time)
     "test_service_sim.py",
+    "test_cli_plan_hostile.py",
+    "test_sim_autopilot.py",
+    "test_soak.py",
+    "test_soak_delay.py",
+    "test_recording_demo.py",  # the README's demo, flown once, and its recording
+    "test_report.py",
+    "test_sim_mavsdk.py",  # ~20 s, wall-clock paced (MAVSDK cannot follow lockstep)
+    "test_baselines.py",
+    "test_relay_cli.py",
+    "test_fuzz.py",
+    "test_recording.py",
+    "test_relay_core.py",
+    "test_demo.py",
+    "test_exec_px4_loop.py",
+    "test_compare.py",
+    "test_sim_loopback.py",
+    "test_sim_vehicle.py",
+    "test_sim_params.py",
+    "test_exec_arduplane_loop.py",
+    "test_link_signing.py",
+    "test_exec_demo.py",
+    "test_sim_fw_px4.py",
+    "test_sim_mc_response.py",
+    "test_sim_fw_loopback.py",
+    "test_cli_habits.py",
     "test_lockstep_flight.py",
 )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # pytest-xdist (3.x) re-sorts the files of ``--dist loadfile`` by their number of tests unless told not to
+    # (``--loadscope-reorder`` is on by default): that sent the long flights, which are one or two tests a file,
+    # to the end of the run, after the quick files of many tests, so one worker flew them alone while the other
+    # had finished. Keep the order below instead.
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
