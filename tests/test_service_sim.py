@@ -53,6 +53,9 @@ PACE = 20.0
 #: The relay's outage (vehicle s): ten position timeouts, more than PX4's offboard-loss timeout (COM_OF_LOSS_T
 #: 1 s) and the service's heartbeat timeout (3 s).
 OUTAGE_S = 5.0
+#: How long the target moves (vehicle s): 360 m at 3 m/s, seven times the 50 m that triggers a replan (it was
+#: 240 s; the assertions need two replans and the centre half-way along).
+MOVING_S = 120.0
 
 
 async def _calibrate(fl, exit_angle_deg: float) -> asyncio.Task[float]:  # type: ignore[no-untyped-def]
@@ -96,16 +99,17 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         assert m["actual_exit_angle_deg"] == pytest.approx(-60.0, abs=5.0)
         assert m["setpoint_interval_ms"]["p50"] == pytest.approx(50.0, rel=0.1)
 
-        # --- a moving target: FOLLOW_TARGET drags the circle's centre east at 3 m/s for 240 s (vehicle time)
+        # --- a moving target: FOLLOW_TARGET drags the circle's centre east at 3 m/s for MOVING_S (vehicle time)
         plans_before = core.plan_index
         t0 = svc.now_s()
         east = TARGET_EAST_M
-        while svc.now_s() - t0 < 240.0:
+        while svc.now_s() - t0 < MOVING_S:
             east = TARGET_EAST_M + 3.0 * (svc.now_s() - t0)
             fl.gcs.follow_target(0.0, east, 0.0, 3.0, timestamp_ms=int(svc.now_s() * 1000), peers=fl.comp)
             await _sleep(fl, 0.2)
             assert core.state is ControlState.ACTIVE, svc.events[-5:]
         # replanned as it moved (every 10 s or 50 m)
+        print(f"moving target: {core.plan_index - plans_before} plans in {MOVING_S:g} s, centre {core._planned_centre}")
         assert core.plan_index - plans_before >= 2, [e.text for e in svc.events[-10:]]
         assert core._planned_centre is not None
         # the circle moved with the target (each plan aims at the centre predicted for when it takes effect)

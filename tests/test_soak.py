@@ -14,10 +14,9 @@ import pytest
 
 from companion.planner import Scenario, StartState, TargetCircle, plan_transfer_in_flight
 from companion.service.demo import COPTER_LIMITS
-from companion.soak._cells import QUICK_MATRIX, SPEED_MPS, Cell, fly_cell, longest_gap_s
+from companion.soak._cells import QUICK_MATRIX, SPEED_MPS, fly_cell, longest_gap_s
 from companion.soak._long import _figures, _flat, _tally, _target_ne, turn_radius_m
 from companion.soak._report import markdown_table, write_report
-from sitl_bridge.relay import FaultConfig
 
 COMPANION = Path(sys.executable).with_name("companion")
 
@@ -120,12 +119,11 @@ def test_quick_matrix_has_the_clean_a_loss_and_an_outage_cell() -> None:
 
 
 @pytest.mark.slow
-async def test_a_clean_and_a_delayed_cell_through_the_relay() -> None:
+async def test_a_clean_cell_through_the_relay() -> None:
     """Clean: on the circle, setpoints reach the vehicle every 50 ms of simulation time (the service's period),
-    and the next request takes control again. 100 ms one-way delay: still completed or safely held."""
+    and the next request takes control again. (The delayed cell is flown in ``test_soak_delay.py``, so that the
+    two flights can run on two workers.)"""
     row = await fly_cell(QUICK_MATRIX[0])
     assert row["outcome"] == "completed", row
     assert row["longest_setpoint_gap_s"] == pytest.approx(0.05, abs=1e-3)
     assert row["next_request_ok"], row["detail"]
-    row = await fly_cell(Cell("delay 100 ms", FaultConfig(delay_ms=100.0, seed=1)))
-    assert row["outcome"] in ("completed", "safely held"), row
