@@ -232,13 +232,19 @@ def saturate_accel(
         a_max = limits.hover_accel_mps2
         norm = float(math.hypot(a[0], a[1]))
         return a if norm <= a_max else a * (a_max / norm)
-    along_arr, right_arr = body_from_ned(v, a)
-    along = float(np.clip(along_arr, *limits.accel_body_x_mps2))
+    # body_from_ned, the clips and ned_from_body on Python floats: the same operations in the same order, so the
+    # same bits (np.hypot as there), without numpy's per-call cost on 2-vectors (every simulator step calls this)
+    vn, ve, an, ae = float(v[0]), float(v[1]), float(a[0]), float(a[1])
+    norm_v = float(np.hypot(vn, ve))
+    x_lo, x_hi = limits.accel_body_x_mps2
+    y_lo, y_hi = limits.accel_body_y_mps2
+    along = min(max((vn * an + ve * ae) / norm_v, x_lo), x_hi)
     if dt_s > 0.0:
         along = min(along, (limits.v_max_mps - speed) / dt_s) if speed <= limits.v_max_mps else min(along, 0.0)
         along = max(along, (limits.v_min_mps - speed) / dt_s) if speed >= limits.v_min_mps else max(along, 0.0)
-    right = float(np.clip(right_arr, *limits.accel_body_y_mps2))
+    right = min(max((vn * ae - ve * an) / norm_v, y_lo), y_hi)
     if limits.r_min_m > 0.0:
         lat_max = speed * speed / limits.r_min_m
-        right = float(np.clip(right, -lat_max, lat_max))
-    return ned_from_body(v, along, right)
+        right = min(max(right, -lat_max), lat_max)
+    t_n, t_e = vn / norm_v, ve / norm_v  # right of (t_n, t_e) seen from above is (-t_e, t_n)
+    return np.array([along * t_n - right * t_e, along * t_e + right * t_n])
