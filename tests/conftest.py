@@ -18,8 +18,10 @@ os.environ.setdefault("XDG_CACHE_HOME", os.path.join(_TMP_HOME, "cache"))
 #: listed runs after these, in collection order.
 LONGEST_FIRST = (
     "test_study_cli.py",  # ~115 s, studies of 2 worker processes each
+    # ~60 s, real time by design (the setpoint interval in wall time), little CPU: it starts beside the study, whose
+    # two processes then have both cores (the second worker's next file, the planner's, waits behind it)
+    "test_link_attacks.py",
     "test_planner.py",  # ~85 s
-    "test_link_attacks.py",  # ~60 s, real time by design (the setpoint interval in wall time)
     "test_service_sim.py",
     "test_cli_plan_hostile.py",
     "test_sim_autopilot.py",
