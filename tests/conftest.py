@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+import resource
 import tempfile
+import time
+from collections.abc import Iterator
 
 import pytest
 
@@ -64,3 +67,25 @@ def pytest_configure(config: pytest.Config) -> None:
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # (a stable sort)
+
+
+#: ``COMPANION_TEST_TIMES=FILE``: append each test's wall and CPU seconds (this process and the subprocesses it
+#: waited for: simulators, CLIs, pools) to FILE, one ``nodeid<TAB>wall<TAB>cpu`` line each. CPU time barely moves
+#: with the machine's load, so it is the figure to keep LONGEST_FIRST by when the machine is busy.
+_TIMES = os.environ.get("COMPANION_TEST_TIMES")
+
+
+def _cpu_s() -> float:
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
+    if not _TIMES:
+        yield
+        return
+    wall0, cpu0 = time.monotonic(), _cpu_s()
+    yield
+    with open(_TIMES, "a", encoding="utf-8") as f:
+        f.write(f"{item.nodeid}\t{time.monotonic() - wall0:.2f}\t{_cpu_s() - cpu0:.2f}\n")
