@@ -14,44 +14,42 @@ _TMP_HOME = tempfile.mkdtemp(prefix="companion-tests-")
 os.environ.setdefault("XDG_CONFIG_HOME", os.path.join(_TMP_HOME, "config"))
 os.environ.setdefault("XDG_CACHE_HOME", os.path.join(_TMP_HOME, "cache"))
 
-#: The longest test files, longest first (rough idle seconds from ``pytest --durations=0`` on the 2-core machine,
-#: wall-clock-paced flights at their pace, the others scaled from loaded runs), started first so that two xdist
-#: workers (``.ci/run``: ``--dist loadfile``) end together rather than one flying the last long file alone.
-#: Order within a file is kept; the files' order does not matter otherwise (every test stands alone). A file not
-#: listed runs after these, in collection order.
+#: The longest test files, longest first, started first so that two xdist workers (``.ci/run``: ``--dist
+#: loadfile``) end together rather than one flying the last long file alone. The figures are CPU seconds
+#: (``COMPANION_TEST_TIMES`` below, measured on the busy 2-core machine; a single-process test's idle wall time
+#: is about its CPU time), or wall seconds for the tests paced by the wall clock; the study's is scaled from a
+#: loaded run. Order within a file is kept; the files' order does not matter otherwise (every test stands
+#: alone). A file not listed runs after these, in collection order.
 LONGEST_FIRST = (
-    "test_study_cli.py",  # ~115 s, studies of 2 worker processes each
+    "test_study_cli.py",  # ~100 s, studies of 2 worker processes each
     # ~60 s, real time by design (the setpoint interval in wall time), little CPU: it starts beside the study, whose
-    # two processes then have both cores (the second worker's next file, the planner's, waits behind it)
+    # two processes then have both cores
     "test_link_attacks.py",
-    "test_planner.py",  # ~85 s
-    "test_service_sim.py",
-    "test_cli_plan_hostile.py",
-    "test_sim_autopilot.py",
-    "test_soak.py",
-    "test_soak_delay.py",
-    "test_recording_demo.py",  # the README's demo, flown once, and its recording
-    "test_report.py",
-    "test_sim_mavsdk.py",  # ~20 s, wall-clock paced (MAVSDK cannot follow lockstep)
-    "test_baselines.py",
+    "test_service_sim.py",  # ~35 s
+    "test_sim_mavsdk.py",  # ~25 s wall, paced by the wall clock (MAVSDK cannot follow lockstep)
+    "test_recording_demo.py",  # ~24 s: the README's demo, flown once, its recording and report
+    "test_planner.py",  # ~15-25 s (its hypothesis test draws new scenarios each run)
+    "test_planner_bound.py",  # ~16 s
+    "test_cli_plan_hostile.py",  # ~15 s
+    "test_exec_px4_loop.py",  # ~15 s
+    "test_report.py",  # ~14 s
     "test_relay_cli.py",
-    "test_fuzz.py",
     "test_recording.py",
     "test_relay_core.py",
-    "test_demo.py",
-    "test_exec_px4_loop.py",
+    "test_fuzz.py",
+    "test_demo.py",  # the two copter demos
     "test_compare.py",
+    "test_exec_arduplane_loop.py",  # ~11 s
+    "test_exec_demo.py",  # ~9 s
     "test_sim_loopback.py",
-    "test_sim_vehicle.py",
-    "test_sim_params.py",
-    "test_exec_arduplane_loop.py",
-    "test_link_signing.py",
-    "test_exec_demo.py",
-    "test_sim_fw_px4.py",
-    "test_sim_mc_response.py",
-    "test_sim_fw_loopback.py",
-    "test_cli_habits.py",
+    "test_soak.py",  # ~9 s, the clean cell
     "test_lockstep_flight.py",
+    "test_link_signing.py",
+    "test_planner_bound_start.py",  # ~7.5 s
+    "test_sim_fw_loopback.py",  # ~7.5 s (lockstep; 104 s of wall time when it was paced at 4-5x)
+    "test_sim_autopilot.py",  # ~7 s
+    "test_soak_delay.py",  # ~6 s, the delayed cell
+    "test_baselines.py",  # ~5 s
 )
 
 
@@ -59,7 +57,7 @@ def pytest_configure(config: pytest.Config) -> None:
     # pytest-xdist (3.x) re-sorts the files of ``--dist loadfile`` by their number of tests unless told not to
     # (``--loadscope-reorder`` is on by default): that sent the long flights, which are one or two tests a file,
     # to the end of the run, after the quick files of many tests, so one worker flew them alone while the other
-    # had finished. Keep the order below instead.
+    # had finished. Keep LONGEST_FIRST's order instead.
     if hasattr(config.option, "loadscopereorder"):
         config.option.loadscopereorder = False
 
