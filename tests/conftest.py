@@ -30,6 +30,7 @@ LONGEST_FIRST = (
     "test_recording_demo.py",  # ~24 s: the README's demo, flown once, its recording and report
     "test_planner.py",  # ~15-25 s (its hypothesis test draws new scenarios each run)
     "test_planner_bound.py",  # ~16 s
+    "test_demo.py",  # ~15 s, the two copter demos
     "test_cli_plan_hostile.py",  # ~15 s
     "test_exec_px4_loop.py",  # ~15 s
     "test_report.py",  # ~14 s
@@ -37,7 +38,6 @@ LONGEST_FIRST = (
     "test_recording.py",
     "test_relay_core.py",
     "test_fuzz.py",
-    "test_demo.py",  # the two copter demos
     "test_compare.py",
     "test_exec_arduplane_loop.py",  # ~11 s
     "test_exec_demo.py",  # ~9 s
