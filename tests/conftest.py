@@ -9,10 +9,19 @@ import time
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import settings
 
 _TMP_HOME = tempfile.mkdtemp(prefix="companion-tests-")
 os.environ.setdefault("XDG_CONFIG_HOME", os.path.join(_TMP_HOME, "config"))
 os.environ.setdefault("XDG_CACHE_HOME", os.path.join(_TMP_HOME, "cache"))
+
+#: Hypothesis in the suite: the same examples on every run (``derandomize``), so that a run's verdict is the
+#: tree's and not the draw's, and no per-example deadline (its 200 ms default fails a fast function on a busy
+#: machine, which is load, not a defect). ``HYPOTHESIS_PROFILE=explore`` draws new examples each run, with
+#: 10x the examples: run it to look for new failures, and turn what it finds into an ``@example`` or a plain test.
+settings.register_profile("companion", derandomize=True, deadline=None, database=None, print_blob=True)
+settings.register_profile("explore", deadline=None, max_examples=1000, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "companion"))
 
 #: The longest test files, longest first, started first so that two xdist workers (``.ci/run``: ``--dist
 #: loadfile``) end together rather than one flying the last long file alone. The figures are CPU seconds
