@@ -15,8 +15,9 @@ for depends on the cost:
   distance plan's own path (:mod:`companion.planner._fixed_path`), then steps of 1 % down from the last optimum
   while feasible, each on an iteration cap (:meth:`DirectionSearch.search_time`). Its gap is in flight time,
   against the length bound flown at the fastest speed profile (:func:`companion.planner._bound.min_time_s`).
-* ``speed`` (s^2): golden-section search on ``t_f`` around the duration of the slowest profile (brake to v_min
-  and hold it), which is where the thesis found this cost lands (Section 3.4.3.3).
+* ``speed`` (s^2): a few warm-started probes round the duration of the slowest profile (brake to v_min and hold
+  it), where the cost curve has its kink and the thesis found this cost lands (Section 3.4.3.3):
+  :mod:`companion.planner._speed`.
 * ``switching`` (Section 5.2): one of the three, picked by :mod:`companion.planner._switching`.
 
 Which of these runs, and what happens before and after, is the cost's strategy (:mod:`companion.planner._strategy`).
@@ -33,7 +34,6 @@ strictly; the plan is then checked independently (:mod:`companion.planner.check`
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -434,22 +434,6 @@ class DirectionSearch:
             found.append(t_f)
         return found
 
-    def search_speed(self) -> float | None:
-        """Golden-section search on t_f over ``[0.9, 1.15]`` x the slowest profile's duration (or from the shortest
-        feasible t_f above it, when that duration is not feasible). A final time in the bracket that is not
-        feasible counts as infinitely costly, so the bracket's lower end need not be searched for first."""
-        t0 = max(self.slow.duration_s, self.t_min_s)
-        _, ok = self.evaluate(t0, "slow")
-        t_feas = t0 * 0.9 if ok else self._shortest_feasible(t0, "slow")
-        if t_feas is None:
-            return None
-        lo = max(t_feas, t0 * 0.9)
-        return _golden(lambda t: self._cost_or_inf(t, "slow"), lo, max(t0, lo) * 1.15, rel_tol=self.opt.outer_rel_tol)
-
-    def _cost_or_inf(self, t_f: float, profile: str = "fast") -> float:
-        res, ok = self.evaluate(t_f, profile)
-        return res.cost if ok else math.inf
-
     def candidate(self, t_f: float | None) -> Candidate | None:
         if t_f is None:
             return None
@@ -473,26 +457,6 @@ def _hover_warm_path(scenario: Scenario, db: DubinsToCircle) -> DubinsToCircle:
     p = db.path
     arc = DubinsPath(p.start_ne, p.start_heading_rad, scenario.circle.radius_m, (DubinsSegment(kind, length_m),))
     return DubinsToCircle(path=arc, arrival_direction=db.arrival_direction, arrival_angle_rad=db.arrival_angle_rad)
-
-
-def _golden(f: Callable[[float], float], lo: float, hi: float, *, rel_tol: float) -> float:
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = lo, hi
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = f(c), f(d)
-    best = min((f(lo), lo), (fc, c), (fd, d))
-    while b - a > rel_tol * b:
-        if fc <= fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = f(c)
-            best = min(best, (fc, c))
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = f(d)
-            best = min(best, (fd, d))
-    return best[1]
 
 
 def candidate_samples(cand: Candidate, scenario: Scenario) -> PlanSamples:

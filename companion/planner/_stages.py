@@ -36,6 +36,7 @@ from companion.planner._search import (
     scenario_turn_radius_m,
     solver_limits,
 )
+from companion.planner._speed import search_speed
 from companion.planner._types import CostKind, Direction, PlanSamples, Scenario
 from companion.planner.check import check_samples
 from companion.planner.dubins import DubinsToCircle, shortest_path_to_circle, shortest_path_to_circle_per_word
@@ -119,8 +120,8 @@ def distance_search(search: DirectionSearch) -> list[Candidate]:
 
 
 def speed_search(search: DirectionSearch) -> list[Candidate]:
-    """One direction's ``speed`` search (:meth:`DirectionSearch.search_speed`)."""
-    cand = search.candidate(search.search_speed())
+    """One direction's ``speed`` search (:func:`companion.planner._speed.search_speed`)."""
+    cand = search.candidate(search_speed(search))
     return [cand] if cand is not None and cand.feasible else []
 
 

@@ -8,7 +8,8 @@
 * ``time``: the same distance searches and words, then the time plans below the distance plan
   (:func:`~companion.planner._stages.time_plans`); the distance plans stay candidates, so the quickest plan is
   never slower than the shortest one; the quickest plan, ties broken by length;
-* ``speed``: the speed search (golden section around the slowest profile); the least integral of speed squared.
+* ``speed``: the speed search (:mod:`companion.planner._speed`: the kink of the cost curve at the slowest
+  profile's duration, a few warm-started probes round it); the least integral of speed squared.
 
 A vehicle that can hover has warm paths whose lengths bound nothing (:mod:`companion.planner._hover`), so for
 ``distance`` and ``time`` no warm path is ruled out.
