@@ -4,8 +4,10 @@
 and, with ``scheduler="tcp://HOST:8786"``, the executor of a Dask ``distributed.Client`` connected to that
 scheduler (``client.get_executor()``): the engine a user already runs on a workstation farm or in the cloud, no
 networking of ours. ``ordered_results`` then drives either the same way: it keeps at most ``window`` jobs in
-flight (so a 100,000-job study never holds more than that many results) and yields the results in submission
-order, so that what is written from them does not depend on which worker finished first.
+flight and yields the results in submission order, so that what is written from them does not depend on which
+worker finished first. Results that finished ahead of a slow one wait in a buffer of at most ``ahead`` (small
+strings, a few kB each), so a 100,000-job study never holds more than ``window + ahead`` results, and one slow
+job (a plan of tens of seconds) does not leave the other workers idle until it is done.
 
 This is the I/O shell around the pure study and planner; nothing here knows what a job computes.
 """
@@ -95,13 +97,16 @@ def ordered_results(
     jobs: Iterable[tuple[Any, ...]],
     *,
     window: int,
+    ahead: int | None = None,
     on_done: Callable[[], None] | None = None,
 ) -> Iterator[Any]:
     """Submit ``fn(*job)`` for each job with at most ``window`` in flight; yield the results in job order.
 
-    ``on_done`` is called as each job finishes (for progress), whatever its order. An exception of a job is
-    raised when its turn to be yielded comes; the jobs still in flight are then cancelled.
+    At most ``ahead`` (default ``16 * window``) finished results wait for an earlier, slower job; only then does
+    submission pause. ``on_done`` is called as each job finishes (for progress), whatever its order. An
+    exception of a job is raised when its turn to be yielded comes; the jobs still in flight are then cancelled.
     """
+    ahead = 16 * window if ahead is None else ahead
     it = iter(jobs)
     pending: dict[int, Future[Any]] = {}
     done: dict[int, Future[Any]] = {}
@@ -110,7 +115,7 @@ def ordered_results(
     exhausted = False
     try:
         while True:
-            while not exhausted and len(pending) + len(done) < window:
+            while not exhausted and len(pending) < window and len(done) < ahead:
                 try:
                     job = next(it)
                 except StopIteration:
