@@ -76,7 +76,22 @@ def test_twenty_run_study_writes_every_output(reference: Path) -> None:
         assert (reference / f"{png}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with (reference / "solve_times.csv").open() as f:
         times = list(csv.DictReader(f))
-    assert len(times) == 20 * 2 * 2 and all(float(t["solve_ms"]) > 0 for t in times)
+    assert all(float(t["solve_ms"]) > 0 for t in times)
+    # one row per plan solved: every distance plan; a switching plan only once the rule has picked another cost
+    # than distance (until then both missions fly the same states and the switching one takes the distance
+    # mission's plan of the same scenario)
+    keys = [(t["run"], t["method"], t["update"]) for t in times]
+    assert len(set(keys)) == len(keys)
+    assert sum(t["method"] == "distance" for t in times) == 20 * 2
+    for r in table:
+        sw = sorted(
+            (t for t in times if t["run"] == r["run"] and t["method"] == "switching"), key=lambda t: t["update"]
+        )
+        n_distance = int(r["switching_n_distance"])
+        assert len(sw) in {0: (2,), 1: (1, 2), 2: (0,)}[n_distance]
+        # the first switching plan solved is the first one the rule did not solve with the distance cost
+        assert not sw or sw[0]["cost_kind"] != "distance"
+    assert summary["meta"]["plans_solved"] == len(times) < 20 * 2 * 2
 
 
 def test_one_worker_gives_the_same_bytes(reference: Path, tmp_path: Path) -> None:

@@ -105,3 +105,28 @@ def test_free_walk_never_enters_a_building() -> None:
     path = walk_target(np.random.default_rng(3), fld, TargetWalk(), 300.0, start_ne=np.array([40.0, 40.0]))
     assert not fld.inside_building(path.pos_ne).any()
     assert np.hypot(*np.diff(path.pos_ne, axis=0).T).max() <= 5.0 + 1e-9
+
+
+def test_a_switching_plan_taken_from_the_distance_mission_is_the_plan_it_would_solve() -> None:
+    reused = 0
+    for run in range(3):
+        pair = run_pair(SHORT, 11, run, trace=True)
+        assert pair.draws is not None
+        sw = pair.results["switching"]
+        assert pair.results["distance"].reused == (False, False)  # the distance mission solves every plan
+        reused += sum(sw.reused)
+        # the same mission with every plan solved: the same flight to the last bit
+        solved = fly_mission(SHORT, pair.draws, "switching", trace=True)
+        assert solved.reused == (False, False)
+        assert (solved.cost_kinds, solved.statuses, solved.rho_uav, solved.rho_target) == (
+            sw.cost_kinds,
+            sw.statuses,
+            sw.rho_uav,
+            sw.rho_target,
+        )
+        assert solved.path_ne is not None and sw.path_ne is not None
+        assert np.array_equal(solved.path_ne, sw.path_ne)
+        # only a plan the rule solved with the distance cost, while both missions were still on the same states
+        for k, r in enumerate(sw.reused):
+            assert not r or (sw.cost_kinds[k] == "distance" and all(c == "distance" for c in sw.cost_kinds[:k]))
+    assert reused > 0  # the case is exercised

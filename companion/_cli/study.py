@@ -241,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     t0 = time.monotonic()
-    written = 0
+    written = solved = 0
     signal.signal(signal.SIGTERM, _terminate)  # `kill` stops like Ctrl-C: rows kept, workers ended
     try:
         if done < args.runs:
@@ -264,6 +264,7 @@ def run(args: argparse.Namespace) -> int:
                         fr.write(row)
                         fr.flush()
                         written += 1
+                        solved += timing.count("\n")  # one row per plan solved (a reused plan has none)
     except KeyboardInterrupt:
         print(
             f"\ncompanion study: interrupted; {done + written} runs are in {runs_path}: continue with --resume",
@@ -280,11 +281,19 @@ def run(args: argparse.Namespace) -> int:
         )
         return 1
     wall_s = time.monotonic() - t0
-    return _finish(args, cfg, fld, out, done, written, wall_s, where)
+    return _finish(args, cfg, fld, out, done, written, solved, wall_s, where)
 
 
 def _finish(
-    args: argparse.Namespace, cfg: Any, fld: Any, out: Path, done: int, written: int, wall_s: float, where: str
+    args: argparse.Namespace,
+    cfg: Any,
+    fld: Any,
+    out: Path,
+    done: int,
+    written: int,
+    solved: int,
+    wall_s: float,
+    where: str,
 ) -> int:
     import numpy as np
 
@@ -302,11 +311,15 @@ def _finish(
         "wall_s": round(wall_s, 1),
         "runs_per_s": round(written / wall_s, 3) if wall_s > 0 and written else None,
         "plans_per_s": round(plans / wall_s, 2) if wall_s > 0 and written else None,
+        #: plans solved (the rest are switching plans equal to the distance mission's, taken from it: run_pair)
+        "plans_solved": solved,
+        "plans_solved_per_s": round(solved / wall_s, 2) if wall_s > 0 and written else None,
         "load_average": [round(x, 2) for x in load],
         "cpus": os.cpu_count(),
         "figures": not args.no_figures,
         "note": (
             f"this invocation ran {written} runs in {wall_s:.0f} s on {where} ({plans / wall_s:.1f} plans/s, "
+            f"{solved} of the {plans} plans solved, the rest the other method's same plan; "
             f"load average {load[0]:.1f})"
             if written and wall_s > 0
             else "summary of runs already written"

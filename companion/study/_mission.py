@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -107,6 +107,8 @@ class MissionResult:
     cost_kinds: tuple[str, ...]
     statuses: tuple[str, ...]
     solve_ms: tuple[float, ...]  #: wall-clock, not deterministic: kept apart from the paired results
+    #: per plan: True when it is the other method's plan of the same scenario, not solved again (``run_pair``)
+    reused: tuple[bool, ...] = ()
     outer_evals: tuple[int, ...]
     mean_circle_error_m: float
     uav_sees: NDArray[np.bool_] | None = None  #: per visibility sample, only with ``trace``
@@ -244,9 +246,22 @@ def _visibility(
     return uav_sees, tgt_sees, err
 
 
-def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: bool = False) -> MissionResult:
-    """Fly one method's mission on the run's draws (see the module header)."""
+def fly_mission(
+    config: MissionConfig,
+    draws: RunDraws,
+    method: str,
+    *,
+    trace: bool = False,
+    plans: dict[int, tuple[Scenario, Plan]] | None = None,
+) -> MissionResult:
+    """Fly one method's mission on the run's draws (see the module header).
+
+    ``plans``: the distance plans of this run's other mission, by update: the ``distance`` method fills it, and
+    the ``switching`` method takes a plan from it instead of solving again when the rule picks ``distance`` for
+    the very same scenario (see :func:`run_pair`).
+    """
     from companion.planner import plan_transfer
+    from companion.planner._switching import choose_cost
 
     if method not in METHODS:
         raise ConfigError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
@@ -261,6 +276,7 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
     kinds: list[str] = []
     statuses: list[str] = []
     solve_ms: list[float] = []
+    reused: list[bool] = []
     iters: list[int] = []
     vis_pos: list[NDArray[np.float64]] = []  #: the UAV at each visibility sample, tested all at once at the end
     vis_circle: list[int] = []  #: which circle was flown then (-1: none yet)
@@ -288,7 +304,15 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
                 ),
                 id=f"t{t:.0f}",
             )
-            plan = plan_transfer(sc)
+            same = plans.get(u) if plans is not None and method == "switching" else None
+            if same is not None and same[0] == replace(sc, cost="distance") and choose_cost(sc)[0] == "distance":
+                plan = same[1]
+            else:
+                same = None
+                plan = plan_transfer(sc)
+                if plans is not None and method == "distance":
+                    plans[u] = (sc, plan)
+            reused.append(same is not None)
             kinds.append(plan.cost_kind or "none")
             statuses.append(plan.status)
             solve_ms.append(plan.solve_time_ms)
@@ -316,6 +340,7 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
         cost_kinds=tuple(kinds),
         statuses=tuple(statuses),
         solve_ms=tuple(solve_ms),
+        reused=tuple(reused),
         outer_evals=tuple(iters),
         mean_circle_error_m=float(np.mean(circle_err)) if len(circle_err) else math.nan,
         uav_sees=uav_sees if trace else None,
@@ -327,7 +352,15 @@ def fly_mission(config: MissionConfig, draws: RunDraws, method: str, *, trace: b
 def run_pair(
     config: MissionConfig, seed: int, run_index: int, *, fld: UrbanField | None = None, trace: bool = False
 ) -> PairResult:
-    """Both methods on run ``run_index``'s draws (paired; see the module header)."""
+    """Both methods on run ``run_index``'s draws (paired; see the module header).
+
+    Until the switching rule first picks another cost, both missions fly the same states, so they ask for the
+    same distance plans: the switching mission takes the distance mission's plan for a scenario equal to its own
+    (with ``cost`` distance) instead of solving it again. The planner is deterministic (its decisions count
+    iterations, never wall time), so this is the plan it would compute; only the solve is saved (a fifth of a
+    study's planning on seed 1). Such plans are flagged ``reused`` and left out of the solve times.
+    """
     draws = draw_run(config, seed, run_index, fld)
-    results = {m: fly_mission(config, draws, m, trace=trace) for m in METHODS}
+    plans: dict[int, tuple[Scenario, Plan]] = {}
+    results = {m: fly_mission(config, draws, m, trace=trace, plans=plans) for m in METHODS}
     return PairResult(run_index=run_index, results=results, draws=draws if trace else None)

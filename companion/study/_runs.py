@@ -4,7 +4,8 @@
 number in it is a deterministic function of (seed, run index, configuration), formatted with fixed precision,
 so the file is byte-identical whatever executed the runs. Solve times are wall-clock, never reproducible to
 the byte, so they go to ``solve_times.csv`` beside it: one row per plan (run, method, update, cost kind,
-status, solve ms), which is what the solve-time percentiles per cost are computed from.
+status, solve ms), which is what the solve-time percentiles per cost are computed from: one row per plan
+solved (a switching plan taken from the distance mission, :func:`~companion.study._mission.run_pair`, has none).
 """
 
 from __future__ import annotations
@@ -47,9 +48,16 @@ def run_job(config: MissionConfig, seed: int, run_index: int, fld: UrbanField | 
     timing = "".join(
         f"{run_index},{m},{k},{kind},{status},{ms:.2f}\n"
         for m in METHODS
-        for k, (kind, status, ms) in enumerate(
-            zip(pair.results[m].cost_kinds, pair.results[m].statuses, pair.results[m].solve_ms, strict=True)
+        for k, (kind, status, ms, reused) in enumerate(
+            zip(
+                pair.results[m].cost_kinds,
+                pair.results[m].statuses,
+                pair.results[m].solve_ms,
+                pair.results[m].reused,
+                strict=True,
+            )
         )
+        if not reused  # the other method's plan of the same scenario: its solve is already counted
     )
     return run_index, row, timing
 
