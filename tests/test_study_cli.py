@@ -197,9 +197,16 @@ def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal
     resumed = study(tmp_path, runs, "--resume", "--workers", "2", "--no-figures")
     assert resumed.returncode == 0, resumed.stderr
     assert rows(tmp_path / "runs.csv") == rows(reference / "runs.csv")[: runs + 1]
-    with (tmp_path / "solve_times.csv").open() as f:
-        times = list(csv.DictReader(f))
-    assert sorted({int(t["run"]) for t in times}) == list(range(runs)) and len(times) == runs * 4
+
+    # every plan solved has its one row, as in the study that was not interrupted (solve ms aside)
+    def plans_solved(path: Path, n_runs: int) -> list[tuple[str, ...]]:
+        with path.open() as f:
+            keys = [tuple(t[c] for c in ("run", "method", "update", "cost_kind", "status")) for t in csv.DictReader(f)]
+        return sorted(k for k in keys if int(k[0]) < n_runs)
+
+    times = plans_solved(tmp_path / "solve_times.csv", runs + 1)
+    assert sorted({int(t[0]) for t in times}) == list(range(runs))
+    assert times == plans_solved(reference / "solve_times.csv", runs)
 
 
 def test_resume_refuses_another_seed(reference: Path, tmp_path: Path) -> None:
