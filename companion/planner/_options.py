@@ -23,6 +23,10 @@ class PlannerOptions:
     tie_step_rel: float = 0.03  #: step down in t_f when breaking ties by time
     walk_step_rel: float = 0.1  #: step up in t_f while the cost curve falls (and half that down, see walk_down_steps)
     walk_down_steps: int = 6  #: steps down in t_f from the quickest feasible plan while the cost falls
+    walk_down_iter: int = 20  #: ... each in at most this many SLSQP iterations (those that succeed take 2-17)
+    #: SLSQP iterations of a probe near a feasible plan (walking up in t_f, polishing the minimum), with no retry
+    #: from the speed profile: it starts from that plan's optimum, and an infeasible probe is the costly kind
+    probe_max_iter: int = 40
     outer_iter_budget: int = 800  #: SLSQP iterations one plan may spend before it keeps the best it found
     time_budget_s: float | None = None  #: wall-clock time after which the outer search keeps its best (None: no limit)
     tie_max_iter: int = 15  #: iterations allowed to a tie-break probe (a quicker, equally short plan)

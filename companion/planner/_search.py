@@ -302,7 +302,7 @@ class DirectionSearch:
             if self.exhausted:
                 break
             t *= step
-            r2, ok2 = self.evaluate(t)
+            r2, ok2 = self.evaluate(t, max_iter=self.opt.probe_max_iter)
             if not ok2:
                 break
             pts.append((t, r2.cost))
@@ -338,7 +338,8 @@ class DirectionSearch:
             prob = self._problem(t_next)
             if len(accel) != prob.N and self.opt.refine_below_steps <= prob.N:
                 return  # retimed onto a finer grid, a long plan's walk costs more than it finds
-            res, ok = self.evaluate(t_next, x0=prob.variables(self._retimed(accel, t, prob)))
+            x0 = prob.variables(self._retimed(accel, t, prob))
+            res, ok = self.evaluate(t_next, x0=x0, max_iter=self.opt.walk_down_iter)
             if not ok or res.cost >= cost * (1 - 2e-4):
                 return
             t, cost, accel = t_next, res.cost, res.accel_ne
@@ -374,12 +375,12 @@ class DirectionSearch:
                 if abs(den) > 1e-12:
                     tv = t2 - 0.5 * ((t2 - t1) ** 2 * (j2 - j3) - (t2 - t3) ** 2 * (j2 - j1)) / den
                     if t1 < tv < t3 and abs(tv - t2) > 1e-3 * t2:
-                        self.evaluate(tv)
+                        self.evaluate(tv, max_iter=self.opt.probe_max_iter)
                 return
             if i != 0 or len(pts) < 2:
                 return
             (t1, j1), (t2, _) = pts[0], pts[1]
-            res, ok = self.evaluate(t1 + 0.382 * (t2 - t1))
+            res, ok = self.evaluate(t1 + 0.382 * (t2 - t1), max_iter=self.opt.probe_max_iter)
             if not ok or res.cost >= j1:
                 return
 
