@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from companion.dynamics import VehicleLimits
-from companion.planner import PlanSamples, Scenario, StartState, TargetCircle
+from companion.planner import PlanSamples, Scenario, StartState, TargetCircle, _stages
 from companion.planner._bound import lower_bound_m, min_time_s
 from companion.planner._budget import Budget
 from companion.planner._fixed_path import fixed_path_profile
@@ -307,3 +307,29 @@ def test_a_plan_does_not_depend_on_how_long_its_solves_take(monkeypatch: pytest.
     assert (slow.duration_s, slow.length_m) == (quick.duration_s, quick.length_m)
     assert np.array_equal(slow.samples.a_north_mps2, quick.samples.a_north_mps2)
     assert np.array_equal(slow.samples.a_east_mps2, quick.samples.a_east_mps2)
+
+
+def test_finer_grid_refinement_stops_once_a_refined_plan_is_certified(monkeypatch: pytest.MonkeyPatch) -> None:
+    # random-1-15: both best coarse candidates are 0.5-3 % above the bound on a short grid; the first one refined
+    # is certified, so the second (which could win at most certify_rel) is not solved
+    sc = random_scenarios(16, seed=1)[15]
+    ctx = context(sc)
+    coarse = shortest_candidates(ctx)
+    eligible = [
+        c
+        for c in sorted(coarse, key=lambda c: c.result.cost)[:2]
+        if OPT.certify_rel < c.result.cost / ctx.lower_bound_m - 1 <= OPT.refine_max_gap
+        and OPT.refine_below_steps > c.problem.N
+    ]
+    assert len(eligible) == 2  # the case needs two candidates to refine
+    calls: list[int] = []
+    real = _stages._split_and_polish
+
+    def counted(*args: object, **kwargs: object) -> object:
+        calls.append(1)
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(_stages, "_split_and_polish", counted)
+    (fine,) = finer_grid_refinement(ctx, coarse)
+    assert fine.result.cost <= ctx.lower_bound_m * (1 + OPT.certify_rel)
+    assert len(calls) == 1
