@@ -15,8 +15,9 @@ for depends on the cost:
   distance plan's own path (:mod:`companion.planner._fixed_path`), then steps of 1 % down from the last optimum
   while feasible, each on an iteration cap (:meth:`DirectionSearch.search_time`). Its gap is in flight time,
   against the length bound flown at the fastest speed profile (:func:`companion.planner._bound.min_time_s`).
-* ``speed`` (s^2): golden-section search on ``t_f`` around the duration of the slowest profile (brake to v_min
-  and hold it), which is where the thesis found this cost lands (Section 3.4.3.3).
+* ``speed`` (s^2): a few warm-started probes round the duration of the slowest profile (brake to v_min and hold
+  it), where the cost curve has its kink and the thesis found this cost lands (Section 3.4.3.3):
+  :mod:`companion.planner._speed`.
 * ``switching`` (Section 5.2): one of the three, picked by :mod:`companion.planner._switching`.
 
 Which of these runs, and what happens before and after, is the cost's strategy (:mod:`companion.planner._strategy`).
@@ -33,7 +34,6 @@ strictly; the plan is then checked independently (:mod:`companion.planner.check`
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -302,7 +302,7 @@ class DirectionSearch:
             if self.exhausted:
                 break
             t *= step
-            r2, ok2 = self.evaluate(t)
+            r2, ok2 = self.evaluate(t, max_iter=self.opt.probe_max_iter)
             if not ok2:
                 break
             pts.append((t, r2.cost))
@@ -338,7 +338,8 @@ class DirectionSearch:
             prob = self._problem(t_next)
             if len(accel) != prob.N and self.opt.refine_below_steps <= prob.N:
                 return  # retimed onto a finer grid, a long plan's walk costs more than it finds
-            res, ok = self.evaluate(t_next, x0=prob.variables(self._retimed(accel, t, prob)))
+            x0 = prob.variables(self._retimed(accel, t, prob))
+            res, ok = self.evaluate(t_next, x0=x0, max_iter=self.opt.walk_down_iter)
             if not ok or res.cost >= cost * (1 - 2e-4):
                 return
             t, cost, accel = t_next, res.cost, res.accel_ne
@@ -374,12 +375,12 @@ class DirectionSearch:
                 if abs(den) > 1e-12:
                     tv = t2 - 0.5 * ((t2 - t1) ** 2 * (j2 - j3) - (t2 - t3) ** 2 * (j2 - j1)) / den
                     if t1 < tv < t3 and abs(tv - t2) > 1e-3 * t2:
-                        self.evaluate(tv)
+                        self.evaluate(tv, max_iter=self.opt.probe_max_iter)
                 return
             if i != 0 or len(pts) < 2:
                 return
             (t1, j1), (t2, _) = pts[0], pts[1]
-            res, ok = self.evaluate(t1 + 0.382 * (t2 - t1))
+            res, ok = self.evaluate(t1 + 0.382 * (t2 - t1), max_iter=self.opt.probe_max_iter)
             if not ok or res.cost >= j1:
                 return
 
@@ -434,22 +435,6 @@ class DirectionSearch:
             found.append(t_f)
         return found
 
-    def search_speed(self) -> float | None:
-        """Golden-section search on t_f over ``[0.9, 1.15]`` x the slowest profile's duration (or from the shortest
-        feasible t_f above it, when that duration is not feasible). A final time in the bracket that is not
-        feasible counts as infinitely costly, so the bracket's lower end need not be searched for first."""
-        t0 = max(self.slow.duration_s, self.t_min_s)
-        _, ok = self.evaluate(t0, "slow")
-        t_feas = t0 * 0.9 if ok else self._shortest_feasible(t0, "slow")
-        if t_feas is None:
-            return None
-        lo = max(t_feas, t0 * 0.9)
-        return _golden(lambda t: self._cost_or_inf(t, "slow"), lo, max(t0, lo) * 1.15, rel_tol=self.opt.outer_rel_tol)
-
-    def _cost_or_inf(self, t_f: float, profile: str = "fast") -> float:
-        res, ok = self.evaluate(t_f, profile)
-        return res.cost if ok else math.inf
-
     def candidate(self, t_f: float | None) -> Candidate | None:
         if t_f is None:
             return None
@@ -473,26 +458,6 @@ def _hover_warm_path(scenario: Scenario, db: DubinsToCircle) -> DubinsToCircle:
     p = db.path
     arc = DubinsPath(p.start_ne, p.start_heading_rad, scenario.circle.radius_m, (DubinsSegment(kind, length_m),))
     return DubinsToCircle(path=arc, arrival_direction=db.arrival_direction, arrival_angle_rad=db.arrival_angle_rad)
-
-
-def _golden(f: Callable[[float], float], lo: float, hi: float, *, rel_tol: float) -> float:
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = lo, hi
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = f(c), f(d)
-    best = min((f(lo), lo), (fc, c), (fd, d))
-    while b - a > rel_tol * b:
-        if fc <= fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = f(c)
-            best = min(best, (fc, c))
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = f(d)
-            best = min(best, (fd, d))
-    return best[1]
 
 
 def candidate_samples(cand: Candidate, scenario: Scenario) -> PlanSamples:
