@@ -26,7 +26,11 @@ def flown(tmp_path_factory: pytest.TempPathFactory):
     rec = FlightRecorder(path, on_status=statuses.append)
     assert rec.status == f"recording {path}"
     flight = fly_synthetic(rec)
-    rec.close(timeout_s=20.0)
+    # wait for the writer however long it takes: the synthetic flight queues ~4300 entries in 0.3 s and the
+    # writer needs ~1.4 CPU s for them, which a load of 20 on 2 cores stretches past any wall bar (20 s was
+    # passed with 2423 still queued); the verdict is the file's (closed, nothing failed, read back below), and
+    # the timed-out close is tested on its own (test_a_close_that_times_out_still_finishes_the_file...)
+    rec.close(timeout_s=None)
     assert rec.status.startswith("stopped: closed"), rec.status
     assert statuses == []  # on_status is for failures only
     assert rec.item_errors == 0, rec.last_item_error

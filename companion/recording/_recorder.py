@@ -148,7 +148,7 @@ class NullRecorder:
     def log_summary(self, summary: dict[str, Any]) -> None:
         pass
 
-    def close(self, timeout_s: float = 2.0) -> None:
+    def close(self, timeout_s: float | None = 2.0) -> None:
         pass
 
 
@@ -293,8 +293,12 @@ class FlightRecorder:
             except Exception as exc:  # the owner's callback must not kill the recorder thread
                 self.last_item_error = f"on_status raised {exc!r}"
 
-    def close(self, timeout_s: float = 2.0) -> None:
-        """Write what is queued, finalise the file, and wait at most ``timeout_s`` for it."""
+    def close(self, timeout_s: float | None = 2.0) -> None:
+        """Write what is queued, finalise the file, and wait at most ``timeout_s`` for it.
+
+        ``timeout_s=None`` waits until the writer has finished, however long a loaded machine makes that (it
+        always finishes: the queue is bounded and every flush has its own timeout); tests use it so that their
+        verdict is the file's, not the scheduler's."""
         if self._thread is None:
             return
         self._closing = True
