@@ -16,6 +16,7 @@ import statistics
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
+from sitl_bridge._relay_core import Chunk, RelayCore
 from sitl_bridge.relay import FaultConfig, Outage, Relay
 
 N_FRAMES = 2000
@@ -133,32 +134,72 @@ async def test_loss_and_duplication_match_what_was_asked():
     assert s.delivered + s.dropped == s.received + s.duplicated
 
 
-async def test_delay_and_jitter_match_what_was_asked():
-    _, receiver, sent_at, _ = await through_relay(FaultConfig(delay_ms=40, jitter_ms=20, seed=2))
-    delays_ms = [1e3 * (t - sent_at[m.custom_mode]) for t, m in receiver.messages]
-    assert len(delays_ms) == N_FRAMES
-    # never early: the relay cannot deliver before delay-ms
-    assert min(delays_ms) >= 40 - 0.5
-    # asked: uniform on [40, 60). A busy machine only makes frames later, and that moves the tail and the
-    # mean a lot but the lower quantiles and their spacing little, so those are what is checked: p10 = 42,
-    # p50 = 50 (sampling error about 0.3 ms at 4 sigma), p50 - p10 = 8.
+def core_delays_ms(faults: FaultConfig, n: int, dt_s: float = 0.00025) -> list[float]:
+    """Frame i's delay as the relay's pure core schedules it, on a fake clock (frames ``dt_s`` apart).
+
+    The shell's only job is to hand each frame to the socket when its time comes, so this is what the
+    loopback tests hold the shell to; the core's schedule itself is checked against the asked distribution
+    (hand-computed quantiles) in the tests below. Each frame draws the same random numbers whatever its
+    receive time, so frame i's delay does not depend on the pacing.
+    """
+    core = RelayCore(faults)
+    sent_at: dict[bytes, float] = {}
+    delays: dict[int, float] = {}
+    for i in range(n):
+        frame = heartbeat(i)
+        sent_at[frame] = i * dt_s
+        core.push("a_to_b", Chunk(frame, True), i * dt_s)
+    for d in core.pop_due(math.inf):
+        index = int.from_bytes(d.data[10:14], "little")  # HEARTBEAT's custom_mode: the first payload field
+        delays[index] = 1e3 * (d.deliver_at_s - sent_at[d.data])
+    assert sorted(delays) == list(range(n))
+    return [delays[i] for i in range(n)]
+
+
+def test_the_core_schedules_delay_and_jitter_as_asked() -> None:
+    """On the core's own clock (no host scheduling): uniform on [40, 60) ms, so p10 = 42, p50 = 50 and a
+    quarter above 55 (sampling error of the quantiles about 0.3 ms at 4 sigma with 2000 frames)."""
+    delays_ms = core_delays_ms(FaultConfig(delay_ms=40, jitter_ms=20, seed=2), N_FRAMES)
+    assert min(delays_ms) >= 40 - 1e-9 and max(delays_ms) < 60
     percentiles = statistics.quantiles(delays_ms, n=100)
-    p10, p50 = percentiles[9], percentiles[49]
-    assert 42 - 0.6 <= p10 <= 42 + 6
-    assert 50 - 0.6 <= p50 <= 50 + 6
-    assert 8 - 3 <= p50 - p10 <= 8 + 3
-    # and the jitter is really there: a quarter of the frames took longer than 55 ms
-    assert sum(d > 55 for d in delays_ms) >= 0.25 * N_FRAMES * 0.8
+    assert abs(percentiles[9] - 42) <= 0.6
+    assert abs(percentiles[49] - 50) <= 0.6
+    assert within(sum(d > 55 for d in delays_ms) / N_FRAMES, 0.25, N_FRAMES, 0.25 * 0.75)
+
+
+def test_the_core_schedules_a_constant_delay_for_every_frame() -> None:
+    delays_ms = core_delays_ms(FaultConfig(delay_ms=25, seed=3), 500)
+    assert delays_ms == pytest.approx([25.0] * 500, abs=1e-9)
+
+
+def assert_never_early_and_not_held(delays_ms: list[float], asked_ms: list[float]) -> None:
+    """Over loopback, frame by frame: never before the core's schedule (0.5 ms: the loop's clock
+    resolution), and not held back: the median lateness under 40 ms. A busy machine only adds lateness
+    (6 ms at p10 with a load of 13-20 on 2 cores, which failed the old +6 ms bar); a shell that ignored the
+    schedule (sent at once) fails the first bar, one that applied the delay twice, or armed its timer
+    relative to the wrong origin, or only sent when the next datagram came in, fails the second or never
+    settles."""
+    lateness_ms = [m - a for m, a in zip(delays_ms, asked_ms, strict=True)]
+    assert min(lateness_ms) >= -0.5
+    assert statistics.median(lateness_ms) <= 40.0
+
+
+async def test_delay_and_jitter_match_what_was_asked():
+    faults = FaultConfig(delay_ms=40, jitter_ms=20, seed=2)
+    _, receiver, sent_at, _ = await through_relay(faults)
+    delays_ms = {m.custom_mode: 1e3 * (t - sent_at[m.custom_mode]) for t, m in receiver.messages}
+    assert len(receiver.messages) == N_FRAMES and sorted(delays_ms) == list(range(N_FRAMES))
+    assert_never_early_and_not_held([delays_ms[i] for i in range(N_FRAMES)], core_delays_ms(faults, N_FRAMES))
 
 
 async def test_constant_delay_is_applied_to_every_frame():
-    _, receiver, sent_at, _ = await through_relay(FaultConfig(delay_ms=25, seed=3), n=500)
+    faults = FaultConfig(delay_ms=25, seed=3)
+    _, receiver, sent_at, _ = await through_relay(faults, n=500)
     delays_ms = [1e3 * (t - sent_at[m.custom_mode]) for t, m in receiver.messages]
     assert len(delays_ms) == 500
-    assert min(delays_ms) >= 25 - 0.5
-    assert statistics.median(delays_ms) <= 25 + 6
     # no jitter: frames keep their order
     assert receiver.indices() == list(range(500))
+    assert_never_early_and_not_held(delays_ms, core_delays_ms(faults, 500))
 
 
 async def test_reordering_happens_and_is_counted():
