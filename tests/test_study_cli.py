@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from companion._cli.study import HOLD_ENV
+
 COMPANION = [sys.executable, "-m", "companion"]
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 # short runs (20 s, a plan every 10 s) from 700-900 m: the switching rule's slow time branch (closer than
@@ -171,7 +173,11 @@ def _wait_rows(path: Path, n: int, proc: subprocess.Popen[bytes], timeout_s: flo
 def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal.Signals, workers: str) -> None:
     runs = 8
     cmd = [*COMPANION, "study", "tracking", "--runs", str(runs), "--out", str(tmp_path), *SHORT, "--workers", workers]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV, start_new_session=True)
+    # SIGINT and SIGTERM: the study waits after its 2nd row for the signal (a test hook), so the signal lands
+    # mid-study however busy the machine (under a load of 13-20 the 8-run study once finished, exit 0, before
+    # the signal sent on seeing 2 rows arrived); SIGKILL: no wait, it may land mid-write or after the end
+    env = ENV if sig == signal.SIGKILL else {**ENV, HOLD_ENV: "2"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, start_new_session=True)
     try:
         _wait_rows(tmp_path / "runs.csv", 2, proc)
         if sig == signal.SIGKILL:
@@ -185,10 +191,12 @@ def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal
             proc.wait()
         if proc.stderr is not None:
             proc.stderr.close()
+    kept = rows(tmp_path / "runs.csv")
     if sig != signal.SIGKILL:
         assert proc.returncode == 130
-    kept = rows(tmp_path / "runs.csv")
-    assert 3 <= len(kept) <= runs + 1
+        assert len(kept) == 1 + 2  # the header and the two rows written before the signal, no more
+    else:
+        assert 3 <= len(kept) <= runs + 1
     if sig == signal.SIGINT:  # once is enough: without --resume the directory is refused, nothing touched
         before = (tmp_path / "runs.csv").read_bytes()
         again = study(tmp_path, runs)
