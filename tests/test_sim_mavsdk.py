@@ -289,7 +289,22 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
                     await asyncio.sleep(0.05)
             assert max(track_errors) < 5.0
             assert len(track_errors) > 40
-            # stop offboard into hold: it stays where it is
+
+            # the last setpoint is the corner at rest: wait until the vehicle is there and has stopped. The
+            # legs are paced by the wall clock (MAVSDK cannot follow lockstep), so on a busy machine the
+            # simulator falls behind the setpoints and reaches the corner still moving; a hold entered then
+            # is a hold of where it was at the switch, overshot and flown back to (1.75 m between the two
+            # samples below at a load of 13-20), which is not what the hold check is about
+            async def at_rest_on_the_corner():
+                pv = await tel.position_velocity_ned()
+                v = pv.velocity
+                return (
+                    math.hypot(pv.position.north_m, pv.position.east_m) < 1.0
+                    and math.hypot(v.north_m_s, v.east_m_s, v.down_m_s) < 0.2
+                )
+
+            await _wait_for(at_rest_on_the_corner, 30.0, "the vehicle at rest on the last corner")
+            # stop offboard into hold: it stays where it is (where it was told, the corner, and not moving)
             await off.stop()
 
             async def held():
@@ -297,6 +312,7 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
 
             await _wait_for(held, 3.0, "HOLD after stop()")
             here = await tel.position_velocity_ned()
+            assert math.hypot(here.position.north_m, here.position.east_m) < 1.5
             await asyncio.sleep(0.5)
             there = await tel.position_velocity_ned()
             assert (
