@@ -6,13 +6,15 @@ KIND: ``none`` (nothing: the baseline), ``ff`` (a truncated MAVLink 2 header, 20
 truncated frames, about 900/s), ``ports16`` (one-byte datagrams from 16 source ports in turn, 2000/s), ``orbit``
 (unauthorised DO_ORBIT, 20,000/s), ``spoof`` (HEARTBEAT in LOITER, COMMAND_ACK and HOME_POSITION claiming to be
 the autopilot, 20/s each), ``claim255`` (DO_ORBIT, FOLLOW_TARGET and stop claiming system id 255, 20/s). Prints what it sent
-and how many datagrams came back, as ``sent=N received=M``.
+and how many datagrams came back, as ``sent=N received=M``. SIGTERM ends the attack early (the test that
+stops it once it has seen enough setpoints go out under attack), with the same report.
 """
 
 from __future__ import annotations
 
 import contextlib
 import random
+import signal
 import socket
 import sys
 import time
@@ -65,8 +67,10 @@ def main() -> int:
         else 0.0
     )
     sent = received = 0
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     t0 = time.monotonic()
-    while time.monotonic() - t0 < seconds:
+    while time.monotonic() - t0 < seconds and not stop:
         if kind == "none":  # the baseline: the same measurement with nobody attacking
             time.sleep(0.05)
             continue
