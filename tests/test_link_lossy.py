@@ -11,17 +11,14 @@ import asyncio
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.service import CompanionService, ControlState, ServiceConfig
-from companion.service._sdnotify import SdNotifier
-from companion.service.client import GcsClient
-from companion.service.demo import R_M, TARGET_EAST_M, Flight, _until, request_orbit, takeoff
-from sitl_bridge.autopilot import AutopilotConfig
-from sitl_bridge.clock import ScaledClock
-from sitl_bridge.simulator import Simulator
-from sitl_bridge.vehicle import VehicleConfig, default_limits
+from companion.service import ControlState
+from companion.service.demo import R_M, TARGET_EAST_M, _until, flight, request_orbit, takeoff
 
 pytestmark = pytest.mark.slow
-K = 10.0
+#: The simulator's pace once the service has left (teardown only: in lockstep the service sets the pace).
+PACE = 20.0
+#: Generous wall caps on waits for events (a lockstep flight on a busy machine is slow, never wrong).
+WAIT_WALL_S = 120.0
 
 
 class _DropFirstSetMode(asyncio.DatagramProtocol):
@@ -53,52 +50,53 @@ class _DropFirstSetMode(asyncio.DatagramProtocol):
 
 
 async def test_a_lost_do_set_mode_is_resent_and_control_is_taken() -> None:
-    cfg = AutopilotConfig(flavor="px4", vehicle=VehicleConfig(kind="plane", limits=default_limits("plane")))
-    async with Simulator(cfg, ["udpin:127.0.0.1:0"], clock=ScaledClock(K)) as sim:
-        loop = asyncio.get_running_loop()
-        relay = _DropFirstSetMode(sim.bound_ports[0])
-        rtr, _ = await loop.create_datagram_endpoint(lambda: relay, local_addr=("127.0.0.1", 0))
-        svc = CompanionService(
-            ServiceConfig(
-                endpoint=f"udpout:127.0.0.1:{rtr.get_extra_info('sockname')[1]}",
-                speedup=K,
-                default_speed_mps=20.0,
-                latency_min_s=3.0,
-                latency_factor=1.0,
-                latency_margin_s=0.5,
-                position_timeout_s=5.0,
-                heartbeat_timeout_s=10.0,
-                mode_switch_timeout_s=10.0,
-            ),
+    """In lockstep (issue 13, like ``test_service_sim.py``): the simulator is the time master, so a busy host
+    slows the flight down instead of bending it. (At a speed-up of 10 on the wall clock, a load of 13-20 on 2
+    cores put the vehicle 214 m off the service's prediction and the mode change timed out.) The timeouts are
+    the service's real defaults (mode switch 3 s, heartbeat 3 s), and the times below are vehicle seconds."""
+    relays: list[_DropFirstSetMode] = []
+
+    async def via(port: int) -> str:
+        relay = _DropFirstSetMode(port)
+        rtr, _ = await asyncio.get_running_loop().create_datagram_endpoint(lambda: relay, local_addr=("127.0.0.1", 0))
+        relays.append(relay)
+        transports.append(rtr)
+        return f"udpout:127.0.0.1:{rtr.get_extra_info('sockname')[1]}"
+
+    transports: list[asyncio.DatagramTransport] = []
+    try:
+        async with flight(
+            flavor="px4",
+            vehicle="plane",
+            speedup=PACE,
+            lockstep=True,
+            via=via,
             planner="companion.baselines:plan_dubins",
-            notifier=SdNotifier(None),
-        )
-        gcs = GcsClient()
-        try:
-            await svc.start()
-            fl = Flight(None, sim.bound_ports[0], svc, gcs, K)  # type: ignore[arg-type]
-            await gcs.start(fl.sim + fl.comp, heartbeat_period_s=0.1)
-            await _until(lambda: gcs.tm.flavor is not None and gcs.tm.position_ned_m is not None, 15.0, "vehicle")
+            latency_min_s=3.0,
+            latency_factor=1.0,
+            latency_margin_s=0.5,
+        ) as fl:
+            svc, gcs, relay = fl.service, fl.gcs, relays[0]
+            assert svc.clock.lockstep and svc.cfg.mode_switch_timeout_s == 3.0
             await gcs.set_param("COM_OF_LOSS_T", 5.0, peers=fl.sim)
             await takeoff(fl, altitude_m=40.0)
             assert await request_orbit(fl, (0.0, TARGET_EAST_M), R_M, direction="cw") == 0
             await _until(
                 lambda: svc.core.state is not ControlState.PLANNING and svc.core.state is not ControlState.STARTING,
-                30.0,
+                WAIT_WALL_S,
                 "the mode change",
             )
             assert svc.core.state is ControlState.ACTIVE, [e.text for e in svc.events[-8:]]
             t_stop = svc.now_s()
             assert await gcs.command(191, 193, (0.0,), peers=fl.comp) == 0  # companion stop
-            await _until(lambda: sim.mode == "AUTO.LOITER", 10.0, "the hold")
+            await _until(lambda: fl.tm.mode == "AUTO.LOITER", WAIT_WALL_S, "the hold")
             t_hold = svc.now_s()
-        finally:
-            await svc.shutdown("test over")
-            await gcs.close()
+            events = [e.text for e in svc.events]
+    finally:
+        for rtr in transports:
             rtr.close()
-        events = [e.text for e in svc.events]
-        assert relay.dropped == {6.0, 4.0} and relay.set_modes >= 4, (relay.set_modes, events[-8:])
-        assert "OFFBOARD confirmed by HEARTBEAT: streaming the plan" in events, events[-8:]
-        assert not any("did not enter" in t for t in events)
-        assert t_hold - t_stop < 3.0  # resent after 0.5 s; PX4's failsafe would have taken 5 s
-        assert any("hold confirmed by HEARTBEAT (AUTO.LOITER)" in t for t in events), events[-8:]
+    assert relay.dropped == {6.0, 4.0} and relay.set_modes >= 4, (relay.set_modes, events[-8:])
+    assert "OFFBOARD confirmed by HEARTBEAT: streaming the plan" in events, events[-8:]
+    assert not any("did not enter" in t for t in events)
+    assert t_hold - t_stop < 3.0  # resent after 0.5 s; PX4's failsafe would have taken 5 s
+    assert any("hold confirmed by HEARTBEAT (AUTO.LOITER)" in t for t in events), events[-8:]
