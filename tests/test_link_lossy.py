@@ -91,6 +91,11 @@ async def test_a_lost_do_set_mode_is_resent_and_control_is_taken() -> None:
             assert await gcs.command(191, 193, (0.0,), peers=fl.comp) == 0  # companion stop
             await _until(lambda: fl.tm.mode == "AUTO.LOITER", WAIT_WALL_S, "the hold")
             t_hold = svc.now_s()
+
+            def hold_confirmed() -> bool:  # the GCS may see the HEARTBEAT before the service (through the relay)
+                return any("hold confirmed by HEARTBEAT (AUTO.LOITER)" in e.text for e in svc.events)
+
+            await _until(hold_confirmed, WAIT_WALL_S, "the service's hold confirmation")
             events = [e.text for e in svc.events]
     finally:
         for rtr in transports:
