@@ -20,6 +20,8 @@ from sitl_bridge._relay_core import Chunk, RelayCore
 from sitl_bridge.relay import FaultConfig, Outage, Relay
 
 N_FRAMES = 2000
+#: wall cap on waiting for a subprocess's event (start-up, an answer, its exit)
+SLOW_WALL_S = 120.0
 LOOPBACK = "127.0.0.1"
 
 
@@ -83,7 +85,7 @@ async def send_paced(peer: Peer, addr: tuple[str, int], frames: list[bytes], per
     return times
 
 
-async def settle(relay: Relay, receiver: Peer, timeout_s: float = 5.0) -> None:
+async def settle(relay: Relay, receiver: Peer, timeout_s: float = 60.0) -> None:
     """Wait until the relay has nothing queued or held and the receiver got everything it sent."""
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout_s
@@ -217,26 +219,44 @@ async def test_reordering_happens_and_is_counted():
 
 
 async def test_an_outage_drops_everything_in_its_window():
-    # frames go out over about 0.5 s; the link is down for [0.2, 0.35) s after the relay starts
-    start_s, end_s = 0.2, 0.35
-    s, receiver, sent_at, t0_s = await through_relay(FaultConfig(outages=(Outage(start_s, 0.15),), seed=5))
-    arrived = {m.custom_mode: t - t0_s for t, m in receiver.messages}
-    sent = [t - t0_s for t in sent_at]
-    assert sent[-1] > end_s + 0.05, "the frames must straddle the window"
-    # a frame reached the relay somewhere between its sending and its arrival: if that whole span lies in
-    # the window, the frame crossed a dead link
-    crossed = [i for i, t in arrived.items() if sent[i] >= start_s and t < end_s]
-    assert crossed == [], [(i, sent[i], arrived[i]) for i in crossed]
-    # after the window the link is back: everything sent then arrives
-    assert all(i in arrived for i, t in enumerate(sent) if t >= end_s)
-    dropped = [i for i in range(N_FRAMES) if i not in arrived]
-    assert [i for i in dropped if sent[i] >= end_s] == []
-    in_window = sum(start_s <= t < end_s for t in sent)
-    # about 600 unloaded; a starved event loop sends fewer, and may see a few of them only after the window
-    assert in_window > 20, in_window
-    assert len(dropped) >= in_window // 2, (len(dropped), in_window)
-    assert s.dropped_outage == len(dropped)
-    assert s.dropped_loss == 0
+    """Each frame is sent, then the relay is watched until it has read it: the relay's clock before the send
+    and after the read bracket the time the relay took it in. A frame whose bracket lies inside the window
+    must be dropped, one whose bracket lies outside must arrive, whatever the load (which only widens the
+    brackets). (A paced sender on the wall clock with a 0.15 s window flipped under load: a starved loop sent
+    too few frames in it, or read them only after it.)"""
+    start_s, end_s = 0.3, 1.3  # relay clock: seconds since it started
+    receiver = await open_peer()
+    sender = await open_peer()
+    brackets: list[tuple[float, float]] = []
+    try:
+        faults = FaultConfig(outages=(Outage(start_s, end_s - start_s),), seed=5)
+        async with Relay(f"udpin:{LOOPBACK}:0", f"udpout:{LOOPBACK}:{receiver.port}", faults) as relay:
+            assert sender.transport is not None
+            loop = asyncio.get_running_loop()
+            deadline = loop.time() + SLOW_WALL_S
+            while relay.now_s < end_s + 0.2:
+                i = len(brackets)
+                lo_s = relay.now_s
+                sender.transport.sendto(heartbeat(i), relay.local_address("a"))
+                while relay.stats.a_to_b.received <= i:
+                    assert loop.time() < deadline, "the relay never read a frame"
+                    await asyncio.sleep(0)
+                brackets.append((lo_s, relay.now_s))
+                await asyncio.sleep(0.001)
+            await settle(relay, receiver)
+            s = relay.stats.a_to_b
+    finally:
+        sender.close()
+        receiver.close()
+    arrived = set(receiver.indices())
+    inside = {i for i, (lo, hi) in enumerate(brackets) if lo >= start_s and hi < end_s}
+    before = {i for i, (lo, hi) in enumerate(brackets) if hi < start_s}
+    after = {i for i, (lo, hi) in enumerate(brackets) if lo >= end_s}
+    assert inside and before and after, (len(inside), len(before), len(after))  # ~1000, ~300, ~200 unloaded
+    assert not inside & arrived, sorted(inside & arrived)[:10]  # nothing crossed a dead link
+    assert before | after <= arrived, sorted((before | after) - arrived)[:10]  # the link is up outside it
+    assert s.received == len(brackets) and s.dropped_loss == 0
+    assert s.dropped_outage == len(brackets) - len(arrived)
 
 
 async def test_corrupted_frames_fail_the_receivers_crc_and_are_never_delivered_as_valid():
@@ -304,10 +324,10 @@ async def test_tcp_stream_is_reframed_into_whole_frames(listener_side):
             if listener_side == "relay":
                 reader, writer = await asyncio.open_connection(LOOPBACK, relay.local_address("b")[1])
             else:
-                reader, writer = await asyncio.wait_for(connected, 5)
+                reader, writer = await asyncio.wait_for(connected, SLOW_WALL_S)
             assert client.transport is not None
             client.transport.sendto(frames[0], relay.local_address("a"))  # so that side a learns its peer
-            got = await asyncio.wait_for(reader.readexactly(len(frames[0])), 5)
+            got = await asyncio.wait_for(reader.readexactly(len(frames[0])), SLOW_WALL_S)
             assert got == frames[0]
             stream = b"".join(frames)
             cuts = [0, 1, 2, 3, 7, 20, 21, 22, 50, 333, 1000, 2500, len(stream)]
@@ -391,7 +411,9 @@ async def test_our_simulator_through_a_lossy_laggy_relay():
         )  # fmt: skip
         try:
             assert sim.stdout is not None and client.transport is not None
-            ready = await asyncio.wait_for(sim.stdout.readline(), 20)
+            # generous wall caps on events (a starved machine makes a subprocess slow, never wrong): starting
+            # the simulator (imports) took more than 20 s under load
+            ready = await asyncio.wait_for(sim.stdout.readline(), SLOW_WALL_S)
             assert ready.startswith(b"sitl-bridge: ready"), ready
             mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
             # MAV_CMD_REQUEST_MESSAGE(AUTOPILOT_VERSION), repeated until answered, as real clients do
@@ -401,15 +423,14 @@ async def test_our_simulator_through_a_lossy_laggy_relay():
                 kinds = {m.get_type() for _, m in client.messages}
                 return {"HEARTBEAT", "COMMAND_ACK", "AUTOPILOT_VERSION"} <= kinds
 
-            for _ in range(100):
+            deadline = asyncio.get_running_loop().time() + SLOW_WALL_S
+            while not answered() and asyncio.get_running_loop().time() < deadline:
                 client.transport.sendto(request, relay.local_address("b"))
                 await asyncio.sleep(0.1)
-                if answered():
-                    break
         finally:
             sim.terminate()
-            await asyncio.wait_for(sim.communicate(), 10)
-        await asyncio.sleep(0.1)  # let the frames in flight land (delay + jitter is at most 30 ms)
+            await asyncio.wait_for(sim.communicate(), SLOW_WALL_S)
+        await settle(relay, client, SLOW_WALL_S)  # the frames in flight land (delay + jitter is at most 30 ms)
         stats = relay.stats
     client.close()
     assert sim.returncode == 0
