@@ -310,9 +310,9 @@ def test_a_plan_does_not_depend_on_how_long_its_solves_take(monkeypatch: pytest.
 
 
 def test_finer_grid_refinement_stops_once_a_refined_plan_is_certified(monkeypatch: pytest.MonkeyPatch) -> None:
-    # random-1-15: both best coarse candidates are 0.5-3 % above the bound on a short grid; the first one refined
+    # random-1-85: both best coarse candidates are 0.5-3 % above the bound on a short grid; the first one refined
     # is certified, so the second (which could win at most certify_rel) is not solved
-    sc = random_scenarios(16, seed=1)[15]
+    sc = random_scenarios(86, seed=1)[85]
     ctx = context(sc)
     coarse = shortest_candidates(ctx)
     eligible = [
