@@ -28,6 +28,15 @@ then says so.
 **A vehicle that can hover** (``v_min = 0``): no curvature bound holds, and the bound degenerates to the distance
 to the circle (:mod:`companion.planner._hover`).
 
+**A plan shorter than the bound.** The planner holds the limits exactly at the samples and within a fraction of a
+per cent between them (:mod:`companion.planner.check`), so a plan may come out a little shorter than a bound for
+paths that hold them everywhere; where the shortest path switches between Dubins words (two turn circles just
+touching at ``r_min``, just apart at 0.25 % less) a 0.25 % tighter turn buys 3 % of length. Such a plan is
+compared with :func:`held_limits_bound_m` instead: the same bound for the limits relaxed by the plan's own
+measured excess ``e`` (v_min and r_min by ``1 / (1 + e)``, v_max and both boxes by ``1 + e``). The plan keeps
+those limits everywhere, so that bound is proven for it and for every path as loose as it; the thesis set's
+plans (at most 0.03 % under the bound) never need it.
+
 **Flight time.** Along any feasible path the speed grows no faster than the body-x box allows and never beyond
 v_max, so ``v(t) <= min(v_max, v0 + a_x,hi t)`` and the distance flown by time T is at most the integral of that.
 A transfer at least ``L`` long (the length bound) therefore takes at least the T at which that integral reaches
@@ -37,6 +46,7 @@ A transfer at least ``L`` long (the length bound) therefore takes at least the T
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from companion.planner._bound_side import side_lengths_to_circle, side_radii_m
 from companion.planner._bound_start import fast_start_bound_m, min_length_to_circle
@@ -44,7 +54,12 @@ from companion.planner._hover import distance_to_circle_m
 from companion.planner._types import Direction, Scenario
 from companion.planner.dubins import shortest_path_to_circle
 
-__all__ = ["lower_bound_m", "min_time_s"]
+__all__ = ["BELOW_BOUND_TOL", "held_limits_bound_m", "lower_bound_m", "min_time_s"]
+
+#: A plan more than this fraction shorter than :func:`lower_bound_m` is compared with :func:`held_limits_bound_m`
+#: (module docstring): half the 1 % within which a plan counts as certified, well above the 0.03 % by which the
+#: thesis set's plans sit under the bound.
+BELOW_BOUND_TOL = 0.005
 
 
 def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
@@ -83,6 +98,22 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
             bound = max(bound, side)
         out = min(out, bound)
     return out
+
+
+def held_limits_bound_m(scenario: Scenario, directions: list[Direction], excess: float) -> float:
+    """:func:`lower_bound_m` for the scenario's limits relaxed by the fraction ``excess`` (module docstring: a
+    plan that keeps its limits only to within ``excess`` between samples is at least this long), m."""
+    lim = scenario.limits
+    grow = 1.0 + max(0.0, excess)
+    held = replace(
+        lim,
+        v_min_mps=lim.v_min_mps / grow,
+        v_max_mps=lim.v_max_mps * grow,
+        accel_body_x_mps2=(lim.accel_body_x_mps2[0] * grow, lim.accel_body_x_mps2[1] * grow),
+        accel_body_y_mps2=(lim.accel_body_y_mps2[0] * grow, lim.accel_body_y_mps2[1] * grow),
+        r_min_m=lim.r_min_m / grow,
+    )
+    return lower_bound_m(replace(scenario, limits=held), directions)
 
 
 def min_time_s(length_m: float, v0_mps: float, v_max_mps: float, accel_mps2: float) -> float:

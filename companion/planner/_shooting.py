@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 
-from companion.planner._bound import lower_bound_m, min_time_s
+from companion.planner._bound import BELOW_BOUND_TOL, held_limits_bound_m, lower_bound_m, min_time_s
 from companion.planner._budget import Budget, budget_clock
 from companion.planner._hover import distance_to_circle_m, hover_bound_note, on_circle_samples
 from companion.planner._hover_join import join_plan
@@ -39,7 +39,7 @@ from companion.planner._strategy import STRATEGIES
 from companion.planner._switching import choose_cost
 from companion.planner._types import CostKind, Direction, Plan, Scenario
 from companion.planner._validate import validate_scenario
-from companion.planner.check import DEFAULT_CHECK, check_samples
+from companion.planner.check import DEFAULT_CHECK, between_excess, check_samples
 
 __all__ = [
     "DEFAULT_PLANNER_OPTIONS",
@@ -146,6 +146,18 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         )
     cand, samples, length, duration = chosen.candidate, chosen.samples, chosen.length_m, chosen.duration_s
     lower_bound, lim, s0 = ctx.lower_bound_m, scenario.limits, scenario.start
+    held_note = ""
+    if not lim.can_hover and length < lower_bound * (1.0 - BELOW_BOUND_TOL):
+        # shorter than any path that keeps the limits everywhere: compare it with the bound for the limits it
+        # does keep (companion.planner._bound, "A plan shorter than the bound")
+        excess = between_excess(samples, scenario)
+        nominal, lower_bound = lower_bound, held_limits_bound_m(scenario, directions, excess)
+        held_note = (
+            f"; {100 * (1 - length / nominal):.1f}% shorter than the {nominal:.0f} m bound for the limits held "
+            f"everywhere, since it keeps them only to within {100 * excess:.2f}% between samples and the shortest "
+            f"path is that sensitive to the limits here: compared with the {lower_bound:.0f} m bound for "
+            "the limits it keeps"
+        )
     certified = cost == "distance" and length <= lower_bound * (1 + options.certify_rel)
     gap = length / lower_bound - 1.0 if lower_bound > 0 else 0.0
     # the least flight time: the length bound flown at the fastest speed profile (companion.planner._bound)
@@ -165,6 +177,7 @@ def _plan(scenario: Scenario, options: PlannerOptions, t0: float) -> Plan:
         message += (
             hover_bound_note(scenario, tight=False) if lim.can_hover else _why_not_tight(scenario, ctx.turn_radius_m)
         )
+    message += held_note
     if cand.refined_from_steps:
         message += f"; on a grid of {cand.problem.N} steps (refined from {cand.refined_from_steps})"
     if budget.past_deadline:
