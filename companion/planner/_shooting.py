@@ -238,9 +238,9 @@ def _on_circle_plan(
 def _why_not_tight(scenario: Scenario, bound_turn_r_m: float) -> str:
     """Why the lower bound may be loose for this scenario ('' if no reason is known).
 
-    The bound turns at ``bound_turn_r_m`` both ways from the first metre. A lateral box tighter on one side
-    keeps the vehicle from turning that tightly that way even at v_min, and a start faster than v_min keeps it
-    from turning that tightly until it has braked.
+    The bound turns at ``bound_turn_r_m`` both ways, or at each side's radius at v_min where the lateral box is
+    tighter on one side, and takes off a proven share of what a start faster than v_min costs until it has
+    braked (:mod:`companion.planner._bound`); the rest of that cost it does not see.
     """
     lim, v0 = scenario.limits, scenario.start.speed_mps
     ay_lo, ay_hi = lim.accel_body_y_mps2
@@ -264,7 +264,16 @@ def _why_not_tight(scenario: Scenario, bound_turn_r_m: float) -> str:
         )
     if not reasons:
         return ""
-    return f" ({'; and '.join(reasons)}; the bound turns at {bound_turn_r_m:.0f} m both ways from the start, so it is not tight here)"
+    cw_m, ccw_m = lim.turn_radius_for_m("cw"), lim.turn_radius_for_m("ccw")
+    how = (
+        f"turns at each side's own radius at v_min ({cw_m:.0f} m right, {ccw_m:.0f} m left)"
+        if cw_m != ccw_m
+        else f"turns at {bound_turn_r_m:.0f} m both ways"
+    )
+    return (
+        f" ({'; and '.join(reasons)}; the bound {how} and takes off only a proven share of the braking a fast start "
+        "needs (companion.planner._bound), so it is not tight here)"
+    )
 
 
 def plan_transfer_in_flight(scenario: Scenario) -> Plan:
