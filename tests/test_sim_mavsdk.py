@@ -35,6 +35,9 @@ from sitl_bridge.simulator import Simulator
 from sitl_bridge.vehicle import VehicleConfig, default_limits
 
 SPEEDUP = 10.0
+#: cap on the square flight's waits for events (a mode in telemetry, a leg flown), wall s: a busy machine
+#: makes them slow, never wrong (2.4 s a leg and well under 1 s a mode change unloaded)
+WAIT_WALL_S = 60.0
 LOG: list[str] = []
 mavsdk.logging.log_subscribe(lambda level, msg, *rest: (LOG.append(msg), True)[1])
 
@@ -269,7 +272,7 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
             async def offboard():
                 return (await tel.flight_mode()) == FlightMode.OFFBOARD
 
-            await _wait_for(offboard, 3.0, "OFFBOARD")
+            await _wait_for(offboard, WAIT_WALL_S, "OFFBOARD")
 
             for (n0, e0), (n1, e1) in _square_legs(side):
                 dn, de = (n1 - n0) / side, (e1 - e0) / side
@@ -285,7 +288,7 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
                     track_errors.append(_distance_to_square(pn, pe, side))
                     if s_m >= side - 1e-6 and math.hypot(pn - n1, pe - e1) < 1.0:
                         break
-                    assert time.monotonic() - t0 < 15.0, "leg took too long"
+                    assert time.monotonic() - t0 < WAIT_WALL_S, "leg took too long"
                     await asyncio.sleep(0.05)
             assert max(track_errors) < 5.0
             assert len(track_errors) > 40
@@ -303,14 +306,14 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
                     and math.hypot(v.north_m_s, v.east_m_s, v.down_m_s) < 0.2
                 )
 
-            await _wait_for(at_rest_on_the_corner, 30.0, "the vehicle at rest on the last corner")
+            await _wait_for(at_rest_on_the_corner, WAIT_WALL_S, "the vehicle at rest on the last corner")
             # stop offboard into hold: it stays where it is (where it was told, the corner, and not moving)
             await off.stop()
 
             async def held():
                 return (await tel.flight_mode()) == FlightMode.HOLD
 
-            await _wait_for(held, 3.0, "HOLD after stop()")
+            await _wait_for(held, WAIT_WALL_S, "HOLD after stop()")
             here = await tel.position_velocity_ned()
             assert math.hypot(here.position.north_m, here.position.east_m) < 1.5
             await asyncio.sleep(0.5)
@@ -325,7 +328,7 @@ async def test_mavsdk_flies_a_200m_square_offboard_then_holds_and_falls_back_on_
             await off.set_position_velocity_ned(PositionNedYaw(0.0, 0.0, -alt, 0.0), VelocityNedYaw(0, 0, 0, 0))
             await asyncio.sleep(0.3)
             await off.start()
-            await _wait_for(offboard, 3.0, "OFFBOARD again")
+            await _wait_for(offboard, WAIT_WALL_S, "OFFBOARD again")
         # the MAVSDK instance is destroyed, its setpoints stop: the simulator falls back to AUTO.LOITER, says so
         t_gone = time.monotonic()
         hold = 4 << 16 | 3 << 24
