@@ -13,7 +13,8 @@ kink the curve can be nearly flat on one side before it falls steeply.
 The search (every decision compares costs or counts iterations, never wall time):
 
 1. solve at ``t0`` from the slow profile (if that is not feasible: the shortest feasible final time above it,
-   found as the distance search finds it, and ``t0`` becomes that);
+   found as the distance search finds it, and ``t0`` becomes that; if there is none, the same from the cruise
+   profile's duration, as the distance search starts: a short transfer from a fast start cannot fly the slow one);
 2. expand upwards from ``t0`` in steps doubling from ``STEP_REL`` while the cost falls (up to ``MAX_ABOVE_REL``);
    if the first step up did not lower it, downwards the same way (to ``MAX_BELOW_REL``). Each probe starts from
    the optimum before it, retimed onto its grid, in at most ``PROBE_MAX_ITER`` iterations (2-8 are needed);
@@ -56,6 +57,12 @@ def search_speed(search: DirectionSearch) -> float | None:
     res, ok = search.evaluate(t0, "slow")
     if not ok:
         t_feas = search._shortest_feasible(t0, "slow")
+        if t_feas is None:
+            # a short transfer from a fast start: it cannot brake to the slow profile and still arrive tangent,
+            # so no final time near that profile's is feasible, but quicker ones are: start where the distance
+            # search starts, from the cruise profile (study run 174 of seed 1: 122 m at 30 m/s, distance and
+            # time plans 4.1 s, the slow profile 5.3 s, and no speed plan before)
+            t_feas = search._shortest_feasible(max(search.cruise.duration_s, search.t_min_s), "cruise")
         if t_feas is None:
             return None
         t0 = t_feas
