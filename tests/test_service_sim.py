@@ -28,6 +28,7 @@ import pytest
 
 from companion.planner import Scenario, TargetCircle
 from companion.service import ControlState
+from companion.service._core import Log
 from companion.service.demo import (
     ALTITUDE_M,
     MAV_CMD_DO_SET_MODE,
@@ -134,15 +135,27 @@ async def test_px4_plane_transfer_moving_target_mode_change_and_link_loss() -> N
         await _until(
             lambda: core.state is ControlState.ACTIVE, fl.wall(core.latency_s() * 3 + 30) + 10, "control again"
         )
+        # when the service logs the link loss, on its own clock: not when this test next looks (during the outage
+        # the simulator runs on alone, so how much vehicle time passes before the test looks is the host's load)
+        stale_at_s: list[float] = []
+        log_entry = svc._log
+
+        def note_stale(entry: Log, now: float | None = None) -> None:
+            if "position stale" in entry.text:
+                stale_at_s.append(svc.now_s() if now is None else now)
+            log_entry(entry, now)
+
+        svc._log = note_stale  # type: ignore[method-assign]
         t_cut = relay.now_s
         relay.add_outage(t_cut, OUTAGE_S)
         losses = core.stats.link_losses
         await _until(lambda: core.state is ControlState.IDLE, fl.wall(OUTAGE_S) + 10.0, "idle after the link loss")
         t_idle = svc.now_s()
+        svc._log = log_entry  # type: ignore[method-assign]
         # the position timeout (0.5 s) fired, well inside the outage: not the heartbeat's (3 s)
         assert core.stats.link_losses == losses + 1
         assert "position stale" in " ".join(e.text for e in svc.events[-5:])
-        assert t_idle - t_cut < 0.5 + 0.3, (t_cut, t_idle)
+        assert len(stale_at_s) == 1 and stale_at_s[0] - t_cut < 0.5 + 0.3, (t_cut, stale_at_s)
         n = len(svc.setpoint_times_s)
         assert relay.stats.a_to_b.dropped_outage > 0 and relay.stats.b_to_a.dropped_outage > 0
         await _until(lambda: relay.now_s > t_cut + OUTAGE_S, fl.wall(OUTAGE_S) + 10.0, "the end of the outage")

@@ -262,6 +262,9 @@ def run(args: argparse.Namespace) -> int:
     written = solved = 0
     hold_after = _hold_after()
     signal.signal(signal.SIGTERM, _terminate)  # `kill` stops like Ctrl-C: rows kept, workers ended
+    # and Ctrl-C itself, even where the study was started with SIGINT ignored (a background job of a script, as
+    # `companion run` takes it too): Python installs its KeyboardInterrupt handler only where SIGINT was default
+    signal.signal(signal.SIGINT, _terminate)
     try:
         if done < args.runs:
             jobs = ((cfg, args.seed, i, fld) for i in range(done, args.runs))
