@@ -22,8 +22,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion._cli.study import HOLD_ENV
-
 COMPANION = [sys.executable, "-m", "companion"]
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 # short runs (20 s, a plan every 10 s) from 700-900 m: the switching rule's slow time branch (closer than
@@ -173,11 +171,12 @@ def _wait_rows(path: Path, n: int, proc: subprocess.Popen[bytes], timeout_s: flo
 def test_killed_midway_then_resumed(reference: Path, tmp_path: Path, sig: signal.Signals, workers: str) -> None:
     runs = 8
     cmd = [*COMPANION, "study", "tracking", "--runs", str(runs), "--out", str(tmp_path), *SHORT, "--workers", workers]
-    # SIGINT and SIGTERM: the study waits after its 2nd row for the signal (a test hook), so the signal lands
+    # SIGINT and SIGTERM: the study waits after its 2nd row for the signal (tests/_study_hold.py), so the signal lands
     # mid-study however busy the machine (under a load of 13-20 the 8-run study once finished, exit 0, before
     # the signal sent on seeing 2 rows arrived); SIGKILL: no wait, it may land mid-write or after the end
-    env = ENV if sig == signal.SIGKILL else {**ENV, HOLD_ENV: "2"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, start_new_session=True)
+    if sig != signal.SIGKILL:
+        cmd = [sys.executable, str(Path(__file__).with_name("_study_hold.py")), "2", *cmd[3:]]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV, start_new_session=True)
     try:
         _wait_rows(tmp_path / "runs.csv", 2, proc)
         if sig == signal.SIGKILL:

@@ -167,24 +167,6 @@ def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-#: Test hook (the interruption tests): after writing this many rows in this process, wait (at most
-#: ``_HOLD_S``) for a signal before writing more, so that a signal sent once the rows are seen always lands
-#: mid-study however busy the machine is. Unset in normal use.
-HOLD_ENV = "COMPANION_STUDY_HOLD_AFTER_RUNS"
-_HOLD_S = 600.0
-
-
-def _hold_after() -> int | None:
-    text = os.environ.get(HOLD_ENV)
-    return int(text) if text else None
-
-
-def _hold() -> None:
-    deadline = time.monotonic() + _HOLD_S
-    while time.monotonic() < deadline:  # Ctrl-C or SIGTERM raises KeyboardInterrupt in here
-        time.sleep(0.05)
-
-
 class _Progress:
     """A bar on a terminal (runs done, runs/s, ETA), plain lines otherwise (every 5 % or every minute)."""
 
@@ -260,7 +242,6 @@ def run(args: argparse.Namespace) -> int:
     )
     t0 = time.monotonic()
     written = solved = 0
-    hold_after = _hold_after()
     signal.signal(signal.SIGTERM, _terminate)  # `kill` stops like Ctrl-C: rows kept, workers ended
     # and Ctrl-C itself, even where the study was started with SIGINT ignored (a background job of a script, as
     # `companion run` takes it too): Python installs its KeyboardInterrupt handler only where SIGINT was default
@@ -287,8 +268,6 @@ def run(args: argparse.Namespace) -> int:
                         fr.flush()
                         written += 1
                         solved += timing.count("\n")  # one row per plan solved (a reused plan has none)
-                        if written == hold_after:
-                            _hold()
     except KeyboardInterrupt:
         print(
             f"\ncompanion study: interrupted; {done + written} runs are in {runs_path}: continue with --resume",
