@@ -69,12 +69,24 @@ from companion.planner.dubins import TWO_PI
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["side_lengths_to_circle", "side_radii_m", "side_word_lengths"]
+__all__ = ["arrival_angles", "side_lengths_to_circle", "side_radii_m", "side_word_lengths"]
 
 #: arrival angles searched on either side of the start's bearing from the centre, rad (1e-6 to 0.5, log-spaced)
 _NEAR_OFFSETS_RAD = np.logspace(-6.0, math.log10(0.5), 60)
 #: an arc this close to a full turn is taken as empty, rad (rounding; the bound may only err low)
 _ARC_EPS_RAD = 1e-9
+
+
+def arrival_angles(starts_xy: FloatArray, centre_xy: FloatArray, n_sweep: int) -> FloatArray:
+    """The arrival angles on the circle to try from each start (k, m), rad, in the internal x = east, y = north
+    frame: a uniform sweep, and angles close to each start's own bearing from the centre (a start near the
+    circle joins it within metres, in a basin of arrival angles far narrower than the sweep's step when the turn
+    radius exceeds the circle's: the sweep alone then finds only a loop)."""
+    bearing = np.arctan2(starts_xy[:, 1] - centre_xy[1], starts_xy[:, 0] - centre_xy[0])
+    near = np.concatenate([-_NEAR_OFFSETS_RAD[::-1], [0.0], _NEAR_OFFSETS_RAD])
+    uniform = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
+    angles = np.concatenate([np.broadcast_to(uniform, (len(bearing), n_sweep)), bearing[:, None] + near], axis=1)
+    return np.sort(np.mod(angles, TWO_PI), axis=1)
 
 
 def side_radii_m(v_min_mps: float, accel_body_y_mps2: tuple[float, float], r_min_m: float) -> tuple[float, float]:
@@ -180,15 +192,7 @@ def side_lengths_to_circle(
     centre_xy = np.asarray(centre_ne, dtype=float)[::-1]
     th0 = math.pi / 2.0 - heading_rad
     f = _lengths(starts_xy, th0, centre_xy, radius_m, direction, r_left_m, r_right_m)
-    bearing = np.arctan2(starts_xy[:, 1] - centre_xy[1], starts_xy[:, 0] - centre_xy[0])
-    near = np.concatenate([-_NEAR_OFFSETS_RAD[::-1], [0.0], _NEAR_OFFSETS_RAD])
-    uniform = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
-    phi = np.sort(
-        np.mod(
-            np.concatenate([np.broadcast_to(uniform, (len(bearing), n_sweep)), bearing[:, None] + near], axis=1), TWO_PI
-        ),
-        axis=1,
-    )
+    phi = arrival_angles(starts_xy, centre_xy, n_sweep)
     values = f(phi)
     is_min = (values <= np.roll(values, 1, axis=1)) & (values <= np.roll(values, -1, axis=1))
     order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :4]

@@ -67,7 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from companion.dynamics import VehicleLimits
-from companion.planner._bound_side import side_lengths_to_circle
+from companion.planner._bound_side import arrival_angles, side_lengths_to_circle
 from companion.planner.dubins import TWO_PI, word_lengths
 
 FloatArray = NDArray[np.float64]
@@ -80,8 +80,6 @@ _BINS = 400
 _GRID = (3, 5)
 #: grid of the lengths below s_b for the short-transfer case
 _SHORT_BINS = 8
-#: arrival angles searched on either side of the start's bearing from the centre, rad (1e-6 to 0.5, log-spaced)
-_NEAR_OFFSETS_RAD = np.logspace(-6.0, math.log10(0.5), 60)
 
 
 def braking_distance_m(limits: VehicleLimits, v0_mps: float) -> float:
@@ -170,18 +168,7 @@ def min_length_to_circle(
     starts_xy = np.asarray(starts_ne, dtype=float)[:, ::-1]
     centre_xy = np.asarray(centre_ne, dtype=float)[::-1]
     th0 = math.pi / 2.0 - heading_rad
-    # the uniform sweep, and arrival points close to each start's own bearing from the centre: a start near the
-    # circle joins it within metres, in a basin of arrival angles far narrower than the sweep's step when the
-    # turn radius exceeds the circle's (the sweep alone then finds only a loop)
-    bearing = np.arctan2(starts_xy[:, 1] - centre_xy[1], starts_xy[:, 0] - centre_xy[0])
-    near = np.concatenate([-_NEAR_OFFSETS_RAD[::-1], [0.0], _NEAR_OFFSETS_RAD])
-    uniform = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
-    phi = np.sort(
-        np.mod(
-            np.concatenate([np.broadcast_to(uniform, (len(bearing), n_sweep)), bearing[:, None] + near], axis=1), TWO_PI
-        ),
-        axis=1,
-    )
+    phi = arrival_angles(starts_xy, centre_xy, n_sweep)
     values = _lengths(starts_xy, th0, centre_xy, radius_m, direction, turn_radius_m, phi)  # (k, m)
     is_min = (values <= np.roll(values, 1, axis=1)) & (values <= np.roll(values, -1, axis=1))
     order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :4]

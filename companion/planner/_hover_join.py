@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +40,7 @@ from companion.planner.check import check_samples
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["join_plan", "join_samples"]
+__all__ = ["direct_plan", "join_plan", "join_samples"]
 
 _STEP_S = 0.5  #: the join's zero-order-hold step, s (at most; the checks allow 2 s)
 _T_MIN_S = 2.0  #: the shortest join, s
@@ -143,6 +144,40 @@ def _samples(scenario: Scenario, direction: Direction, t_f_s: float, w_end_mps: 
     return PlanSamples.from_arrays(t, p, v, np.vstack([a, a_last]))
 
 
+def direct_plan(
+    scenario: Scenario,
+    samples: PlanSamples,
+    direction: Direction,
+    cost: CostKind,
+    status: Literal["optimal", "feasible"],
+    message: str,
+    *,
+    why: str,
+    t0: float,
+) -> Plan:
+    """The plan of a hover vehicle's ``samples`` built without the shooting solve (a join, or one step on the
+    circle), its cost, the distance-to-circle bound and its note; ``t0`` as in :func:`join_plan`."""
+    length = path_length_m(samples)
+    duration = float(samples.t_s[-1])
+    value = {"distance": length, "time": duration, "speed": speed_squared_integral(samples)}[cost]
+    bound = distance_to_circle_m(scenario)
+    return Plan(
+        id=scenario.id,
+        status=status,
+        cost_kind=cost,
+        cost=value,
+        length_m=length,
+        duration_s=duration,
+        lower_bound_m=bound,
+        gap=length / bound - 1.0 if bound > 0 else 0.0,
+        arrival_direction=direction,
+        solve_time_ms=(time.perf_counter() - t0) * 1e3,
+        message=message + hover_bound_note(scenario, tight=status == "optimal") + (f"; {why}" if why else ""),
+        samples=samples,
+        planner="shooting",
+    )
+
+
 def join_plan(scenario: Scenario, directions: list[Direction], cost: CostKind, why: str, t0: float) -> Plan | None:
     """The plan of the first of ``directions`` a join reaches (:func:`join_samples`), or None.
 
@@ -152,27 +187,10 @@ def join_plan(scenario: Scenario, directions: list[Direction], cost: CostKind, w
         samples = join_samples(scenario, direction)
         if samples is None:
             continue
-        length = path_length_m(samples)
         duration = float(samples.t_s[-1])
-        value = {"distance": length, "time": duration, "speed": speed_squared_integral(samples)}[cost]
-        bound = distance_to_circle_m(scenario)
         message = (
             f"{cost} plan: the shooting solve found no feasible final time from this start near the circle, so "
             f"the vehicle joins it along a smooth {duration:.1f} s curve"
         )
-        return Plan(
-            id=scenario.id,
-            status="feasible",
-            cost_kind=cost,
-            cost=value,
-            length_m=length,
-            duration_s=duration,
-            lower_bound_m=bound,
-            gap=length / bound - 1.0 if bound > 0 else 0.0,
-            arrival_direction=direction,
-            solve_time_ms=(time.perf_counter() - t0) * 1e3,
-            message=message + hover_bound_note(scenario, tight=False) + (f"; {why}" if why else ""),
-            samples=samples,
-            planner="shooting",
-        )
+        return direct_plan(scenario, samples, direction, cost, "feasible", message, why=why, t0=t0)
     return None

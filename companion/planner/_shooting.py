@@ -23,8 +23,8 @@ import time
 
 from companion.planner._bound import BELOW_BOUND_TOL, held_limits_bound_m, lower_bound_m, min_time_s
 from companion.planner._budget import Budget, budget_clock
-from companion.planner._hover import distance_to_circle_m, hover_bound_note, on_circle_samples
-from companion.planner._hover_join import join_plan
+from companion.planner._hover import hover_bound_note, on_circle_samples
+from companion.planner._hover_join import direct_plan, join_plan
 from companion.planner._options import DEFAULT_PLANNER_OPTIONS, IN_FLIGHT_PLANNER_OPTIONS, PlannerOptions
 from companion.planner._search import path_length_m, speed_squared_integral
 from companion.planner._stages import (
@@ -212,26 +212,9 @@ def _on_circle_plan(
         samples = on_circle_samples(scenario, direction, tangent_tol_rad=math.radians(DEFAULT_CHECK.tangent_tol_deg))
         if samples is None or check_samples(samples, scenario):
             continue
-        length = path_length_m(samples)
         duration = float(samples.t_s[-1])
-        value = {"distance": length, "time": duration, "speed": speed_squared_integral(samples)}[cost]
-        bound = distance_to_circle_m(scenario)
         message = f"{cost} plan: already on the circle in a hover, one step of {duration:.2f} s gets it moving along it"
-        return Plan(
-            id=scenario.id,
-            status="optimal",
-            cost_kind=cost,
-            cost=value,
-            length_m=length,
-            duration_s=duration,
-            lower_bound_m=bound,
-            gap=length / bound - 1.0 if bound > 0 else 0.0,
-            arrival_direction=direction,
-            solve_time_ms=(time.perf_counter() - t0) * 1e3,
-            message=message + hover_bound_note(scenario, tight=True) + (f"; {why}" if why else ""),
-            samples=samples,
-            planner="shooting",
-        )
+        return direct_plan(scenario, samples, direction, cost, "optimal", message, why=why, t0=t0)
     return None
 
 
