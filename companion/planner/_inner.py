@@ -85,6 +85,33 @@ class SolverLimits:
     hover_accel_mps2: float = 0.0
 
 
+def implied_rows(lim: SolverLimits, v0_mps: float) -> tuple[tuple[bool, bool], tuple[bool, bool]]:
+    """Which lateral and curvature rows the problem needs: ``((right, left), (cw, ccw))``, False where the other
+    family's rows imply them (the feasible set is the same without them, and SLSQP's subproblem, whose cost grows
+    with its rows, is smaller).
+
+    Along a step ``v x a = c`` is constant, so at any point ``w`` of it the body-y acceleration is ``c / |w|`` and
+    the curvature ``c / |w|^3 = a_y / |w|^2``. Every speed row holds ``|w| <= V = max(v_max, |v0|)`` at the samples,
+    and so on the whole step (``|w|^2`` is convex in time). So where the turn radius limit holds (curvature
+    ``<= 1 / r`` at the sample, ``(1 + slack) / r`` at the middle and end), ``a_y <= V^2 / r`` there, within the same
+    factor: the lateral rows of a side whose box is at least ``V^2 / r`` follow. Likewise the speed rows hold ``|w|
+    >= u`` at the samples (``u = min(v_min, |v0|)``) and ``u (1 - slack)`` at the middle, so where the lateral box
+    holds, the curvature there is at most ``a_y / (u (1 - slack))^2``: the curvature rows of a side whose box gives
+    at most ``1 / r`` at that speed follow. The slowest point's curvature rows always stay (no lateral row is held
+    there). Each test keeps a 0.1 % margin so that the rows' own tolerance (``feas_tol``) cannot open a gap.
+    """
+    r = lim.r_min_m
+    if r <= 0.0:
+        return (True, True), (True, True)
+    margin = 1.0 - 1e-3
+    v_hi2 = max(lim.v_max_mps, v0_mps) ** 2
+    u2 = (min(lim.v_min_mps, v0_mps) * (1.0 - lim.between_slack)) ** 2
+    sides = (lim.ay_hi, -lim.ay_lo)  # right (cw, body +y), left (ccw)
+    lateral = tuple(not (v_hi2 / r <= a * margin) for a in sides)
+    curvature = tuple(not (u2 > 0.0 and a / u2 <= margin / r) for a in sides)
+    return (lateral[0], lateral[1]), (curvature[0], curvature[1])
+
+
 @dataclass(frozen=True, slots=True)
 class InnerResult:
     t_f_s: float
@@ -131,6 +158,7 @@ class InnerProblem:
         self.wp = self.h * self.h * (n - self.idx - 0.5)  # d p_N / d a_j
         self._cache_key: bytes | None = None
         self._cache: tuple[Any, ...] | None = None
+        self.keep_lateral, self.keep_curvature = implied_rows(limits, float(np.hypot(*self.v0)))
 
     # ---- evaluation -------------------------------------------------------------------------------------------
     def states(self, accel_ne: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -233,8 +261,11 @@ class InnerProblem:
         day_dv = np.stack([a[:, 1], -a[:, 0]], axis=1) / s[:, None] - (ay / s)[:, None] * t
         add_held((lim.ax_hi - ax) / A, -dax_dv / A, -t / A)
         add_held((ax - lim.ax_lo) / A, dax_dv / A, t / A)
-        add_held((lim.ay_hi - ay) / A, -day_dv / A, -nrm / A)
-        add_held((ay - lim.ay_lo) / A, day_dv / A, nrm / A)
+        keep_right, keep_left = self.keep_lateral
+        if keep_right:
+            add_held((lim.ay_hi - ay) / A, -day_dv / A, -nrm / A)
+        if keep_left:
+            add_held((ay - lim.ay_lo) / A, day_dv / A, nrm / A)
         if hover0:
             ah2 = lim.hover_accel_mps2**2
             add(np.where(free, 1.0 - aa / ah2, 1.0), np.zeros((N, 2)), np.where(free[:, None], -2.0 * a / ah2, 0.0))
@@ -253,21 +284,30 @@ class InnerProblem:
             dayw_da = dc_da / sw[:, None] - w_da * corr
             hi_w = lim.ay_hi * (1.0 + lim.between_slack)
             lo_w = lim.ay_lo * (1.0 + lim.between_slack)
-            add_held((hi_w - ayw) / A, -dayw_dv / A, -dayw_da / A)
-            add_held((ayw - lo_w) / A, dayw_dv / A, dayw_da / A)
+            if keep_right:
+                add_held((hi_w - ayw) / A, -dayw_dv / A, -dayw_da / A)
+            if keep_left:
+                add_held((ayw - lo_w) / A, dayw_dv / A, dayw_da / A)
         r = lim.r_min_m
         if r > 0.0:
             r_between = r / (1.0 + lim.between_slack)
             r_slowest = r / (1.0 + lim.slowest_slack)
-            for w, w_da, rr_w in ((v, 0.0, r), (m, 0.5 * h, r_between), (v1, h, r_between), (wl, tau, r_slowest)):
+            for w, w_da, rr_w, keep in (
+                (v, 0.0, r, self.keep_curvature),
+                (m, 0.5 * h, r_between, self.keep_curvature),
+                (v1, h, r_between, self.keep_curvature),
+                (wl, tau, r_slowest, (True, True)),
+            ):
                 wn2 = np.maximum(np.einsum("ij,ij->i", w, w), 1e-18)
                 wn3 = wn2**1.5
                 rho = rr_w * c / wn3
                 common = (3.0 * rr_w * c / (wn3 * wn2))[:, None] * w
                 drho_dv = rr_w * dc_dv / wn3[:, None] - common
                 drho_da = rr_w * dc_da / wn3[:, None] - w_da * common
-                add_held(1.0 - rho, -drho_dv, -drho_da)
-                add_held(1.0 + rho, drho_dv, drho_da)
+                if keep[0]:
+                    add_held(1.0 - rho, -drho_dv, -drho_da)
+                if keep[1]:
+                    add_held(1.0 + rho, drho_dv, drho_da)
             if hover0:
                 # a hover start's first step turns with curvature |c| / |v(t)|^3; above the hover speed (where
                 # the check holds r_min) it is worst where the speed crosses it: hold it there, 3 % below
