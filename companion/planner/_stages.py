@@ -128,7 +128,7 @@ def speed_search(search: DirectionSearch) -> list[Candidate]:
 def direction_searches(
     ctx: PlanContext,
     search: Callable[[DirectionSearch], list[Candidate]],
-    dominated: Callable[[Candidate, DubinsToCircle, Scenario], bool],
+    dominated: Callable[[Candidate, DubinsToCircle, PlanContext], bool],
 ) -> list[Candidate]:
     """Stage 3: ``search`` from each warm path, skipping those ``dominated`` by the first plan found.
 
@@ -141,7 +141,7 @@ def direction_searches(
     for inflate in ctx.options.warm_radius_inflation:
         paths = ctx.warm if inflate == 1.0 else warm_paths(ctx, ctx.turn_radius_m * inflate)
         for db in paths:
-            if found and dominated(found[0], db, ctx.scenario):
+            if found and dominated(min(found, key=lambda c: c.result.cost), db, ctx):
                 continue
             if ctx.budget.exhausted:
                 break

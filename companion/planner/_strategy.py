@@ -11,8 +11,10 @@
 * ``speed``: the speed search (:mod:`companion.planner._speed`: the kink of the cost curve at the slowest
   profile's duration, a few warm-started probes round it); the least integral of speed squared.
 
-A vehicle that can hover has warm paths whose lengths bound nothing (:mod:`companion.planner._hover`), so for
-``distance`` and ``time`` no warm path is ruled out.
+A ``distance`` plan already certified (within ``certify_rel`` of the bound, which holds for every direction) rules
+out the other direction's warm path: it could win at most that. Otherwise a warm path is ruled out by its length;
+a vehicle that can hover has warm paths whose lengths bound nothing (:mod:`companion.planner._hover`), so for
+``distance`` and ``time`` none is ruled out that way.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from companion.planner._stages import (
     speed_search,
     time_plans,
 )
-from companion.planner._types import CostKind, Scenario
+from companion.planner._types import CostKind
 from companion.planner.dubins import DubinsToCircle
 
 __all__ = ["STRATEGIES", "CostStrategy"]
@@ -45,8 +47,8 @@ class CostStrategy:
     cost: CostKind
     #: one warm path's search (stage 3)
     search: Callable[[DirectionSearch], list[Candidate]]
-    #: True when no plan along the warm path can beat the candidate (the path is then not searched)
-    dominated: Callable[[Candidate, DubinsToCircle, Scenario], bool]
+    #: True when no plan along the warm path can beat the candidate by enough to search it
+    dominated: Callable[[Candidate, DubinsToCircle, PlanContext], bool]
     #: the stages after the direction searches, in order, each from the candidates so far to the next ones
     after: tuple[Stage, ...]
     #: the order in which sound plans are chosen (least first)
@@ -69,17 +71,20 @@ def _with_time_plans(ctx: PlanContext, candidates: list[Candidate]) -> list[Cand
     return time_plans(ctx, candidates) + candidates
 
 
-def _length_dominated(best: Candidate, db: DubinsToCircle, scenario: Scenario) -> bool:
-    return not scenario.limits.can_hover and best.result.cost <= db.length_m  # db's length bounds its plans'
+def _length_dominated(best: Candidate, db: DubinsToCircle, ctx: PlanContext) -> bool:
+    # certified: within certify_rel of the bound for every direction, so the other one can win at most that (and
+    # a long transfer's search costs as much again); else db's length bounds its plans' (not a hover vehicle's)
+    certified = best.result.cost <= ctx.lower_bound_m * (1 + ctx.options.certify_rel)
+    return certified or (not ctx.scenario.limits.can_hover and best.result.cost <= db.length_m)
 
 
-def _time_dominated(best: Candidate, db: DubinsToCircle, scenario: Scenario) -> bool:
-    lim = scenario.limits
+def _time_dominated(best: Candidate, db: DubinsToCircle, ctx: PlanContext) -> bool:
+    lim = ctx.scenario.limits
     return not lim.can_hover and best.result.t_f_s <= db.length_m / lim.v_max_mps
 
 
-def _speed_dominated(best: Candidate, db: DubinsToCircle, scenario: Scenario) -> bool:
-    return best.result.cost <= scenario.limits.v_min_mps * db.length_m  # integral of v^2 >= v_min * length
+def _speed_dominated(best: Candidate, db: DubinsToCircle, ctx: PlanContext) -> bool:
+    return best.result.cost <= ctx.scenario.limits.v_min_mps * db.length_m  # integral of v^2 >= v_min * length
 
 
 STRATEGIES: dict[CostKind, CostStrategy] = {
