@@ -63,6 +63,11 @@ from companion.planner._budget import budget_clock
 
 FloatArray = NDArray[np.float64]
 
+#: A solve whose iterate violates its (scaled, order-one) constraints by more than this, this many iterations in a
+#: row, has diverged: it is stopped and reported infeasible (:meth:`InnerProblem.solve`)
+DIVERGED_VIOLATION = 1e3
+DIVERGED_ITERATIONS = 3
+
 
 @dataclass(frozen=True, slots=True)
 class SolverLimits:
@@ -434,6 +439,11 @@ class InnerProblem:
         the rows times the square of the variables, so it is given only the rows within ``screen`` (scaled) of
         their bound at the start; rows that end up violated join the set and the solve resumes from where it
         stopped. The result is then checked against every row by the caller.
+
+        A solve whose iterates violate the constraints by more than :data:`DIVERGED_VIOLATION` (a terminal miss
+        of a thousand circle radii, say) :data:`DIVERGED_ITERATIONS` iterations in a row has diverged and is stopped
+        there instead of running to ``max_iter``: on the benchmark's random sets no solve that got that far ever
+        came back to a feasible plan, and a third of the iterations spent on infeasible solves were spent there.
         """
         ineq0 = self._evaluate(x0)[4]
         active = ineq0 <= screen
@@ -444,9 +454,14 @@ class InnerProblem:
 
         last: dict[str, Any] = {"x": x, "nit": 0}
 
+        diverged = [0]  # iterations in a row with a diverged iterate
+
         def stop_at_deadline(xk: FloatArray) -> None:
             last["x"], last["nit"] = np.array(xk, dtype=float), last["nit"] + 1
             if budget_clock() > deadline:
+                raise StopIteration
+            diverged[0] = diverged[0] + 1 if self.max_violation(last["x"]) > DIVERGED_VIOLATION else 0
+            if diverged[0] >= DIVERGED_ITERATIONS:
                 raise StopIteration
 
         for _ in range(4):
@@ -473,7 +488,7 @@ class InnerProblem:
             x = np.asarray(res.x, dtype=float)
             g = self._evaluate(x)[4]
             violated = (g < -feas_tol) & ~active
-            if not np.any(violated) or nit >= max_iter or budget_clock() > deadline:
+            if not np.any(violated) or nit >= max_iter or budget_clock() > deadline or diverged[0]:
                 break
             active |= g <= screen
         assert res is not None
