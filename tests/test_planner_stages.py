@@ -247,6 +247,25 @@ def test_the_quickest_profile_on_a_turn_keeps_the_lateral_limit_of_its_side() ->
         assert np.all(prof.speed_mps <= cap * (1 + 2e-3))
 
 
+def test_a_blend_of_the_plans_own_and_the_quickest_profile_takes_the_asked_time() -> None:
+    # the straight of the tests above flown at 10 m/s (100 s for 1000 m); the quickest profile takes 36.67 s. A
+    # blend lasting 60 s: on the same path, from the same start speed, between the two profiles at every point
+    lim = solver_limits(_limits(), 0.0)
+    prof = fixed_path_profile(_straight_samples(10.0, 50, 2.0), lim, radius_m=1e9, direction="cw")
+    pos, vel = prof.sample_between(60.0, 30) or (None, None)
+    assert pos is not None and vel is not None
+    assert pos[0] == pytest.approx([0.0, 0.0]) and pos[-1] == pytest.approx([1000.0, 0.0], abs=1e-6)
+    assert np.allclose(pos[:, 1], 0.0) and np.allclose(vel[:, 1], 0.0)
+    speed = vel[:, 0]
+    assert speed[0] == pytest.approx(10.0)
+    assert np.all(speed >= 10.0 - 1e-9) and np.all(speed <= 30.0 + 1e-9)
+    # 60 s over 30 steps of 2 s: the positions advance by the blended speeds (trapezoids, 1 % for the sampling)
+    flown = np.sum(0.5 * (speed[1:] + speed[:-1]) * 2.0)
+    assert flown == pytest.approx(1000.0, rel=1e-2)
+    assert prof.sample_between(30.0, 30) is None  # quicker than the quickest profile
+    assert prof.sample_between(101.0, 30) is None  # slower than the plan itself
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_running_minimum_passes_equal_their_loops(seed: int) -> None:
     rng = np.random.default_rng(seed)

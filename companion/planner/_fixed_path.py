@@ -50,6 +50,10 @@ class FixedPathProfile:
     pos_ne: FloatArray  #: (k, 2) position, m
     tangent_ne: FloatArray  #: (k, 2) unit direction of travel
     speed_mps: FloatArray  #: (k,) the quickest speed, m/s
+    #: (k,) the plan's own speed at each point, m/s, and (k - 1,) the arc length between points, m (None: not
+    #: known); see :meth:`sample_between`
+    own_speed_mps: FloatArray | None = None
+    ds_m: FloatArray | None = None
 
     @property
     def duration_s(self) -> float:
@@ -66,6 +70,34 @@ class FixedPathProfile:
         tangent /= np.maximum(np.hypot(tangent[:, 0], tangent[:, 1]), 1e-12)[:, None]
         speed = np.interp(tq, self.t_s, self.speed_mps) * scale
         return pos, speed[:, None] * tangent
+
+    def sample_between(self, t_f_s: float, n_steps: int) -> tuple[FloatArray, FloatArray] | None:
+        """Like :meth:`sample`, but for a final time between the quickest profile's and the plan's own: the
+        speed profile ``(1 - lam) own + lam quickest`` (pointwise along the path) whose duration is ``t_f_s``.
+        Both profiles keep the path's speed caps and floor, so their blend does too, and it starts at the plan's
+        start speed (the quicker distance plan's warm start, :meth:`companion.planner._search.DirectionSearch.
+        search_distance`). None where ``t_f_s`` is not between the two durations."""
+        own, ds = self.own_speed_mps, self.ds_m
+        if own is None or ds is None:
+            return None
+
+        def duration(lam: float) -> float:
+            u = (1.0 - lam) * own + lam * self.speed_mps
+            return float(np.sum(2.0 * ds / (u[1:] + u[:-1])))
+
+        if not duration(1.0) <= t_f_s <= duration(0.0):
+            return None
+        lo, hi = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if duration(mid) > t_f_s else (lo, mid)
+        u = (1.0 - hi) * own + hi * self.speed_mps
+        t = np.concatenate([[0.0], np.cumsum(2.0 * ds / (u[1:] + u[:-1]))])
+        tq = np.linspace(0.0, float(t[-1]), n_steps + 1)
+        pos = np.stack([np.interp(tq, t, self.pos_ne[:, i]) for i in range(2)], axis=1)
+        tangent = np.stack([np.interp(tq, t, self.tangent_ne[:, i]) for i in range(2)], axis=1)
+        tangent /= np.maximum(np.hypot(tangent[:, 0], tangent[:, 1]), 1e-12)[:, None]
+        return pos, np.interp(tq, t, u)[:, None] * tangent
 
 
 def fixed_path_profile(
@@ -99,5 +131,10 @@ def fixed_path_profile(
     u[0] = speed[0]
     dt = 2.0 * ds / (u[1:] + u[:-1])  # exact for constant acceleration along each piece
     return FixedPathProfile(
-        t_s=np.concatenate([[0.0], np.cumsum(dt)]), pos_ne=pos, tangent_ne=vel / speed[:, None], speed_mps=u
+        t_s=np.concatenate([[0.0], np.cumsum(dt)]),
+        pos_ne=pos,
+        tangent_ne=vel / speed[:, None],
+        speed_mps=u,
+        own_speed_mps=speed,
+        ds_m=ds,
     )

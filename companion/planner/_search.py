@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from companion.dynamics import HOVER_SPEED_MPS, VehicleLimits
 from companion.planner._budget import Budget
-from companion.planner._fixed_path import FixedPathProfile
+from companion.planner._fixed_path import FixedPathProfile, fixed_path_profile
 from companion.planner._hover import solver_turn_radius_m
 from companion.planner._inner import InnerProblem, InnerResult, SolverLimits
 from companion.planner._options import PlannerOptions
@@ -115,6 +115,7 @@ class DirectionSearch:
         budget: Budget | None = None,
     ) -> None:
         self.lower_bound_m = lower_bound_m
+        self.scenario = scenario
         self.db = db = _hover_warm_path(scenario, db)
         self.cost = cost
         self.opt = options
@@ -293,7 +294,7 @@ class DirectionSearch:
             t_try = t0 * (1 - self.opt.tie_step_rel)
             if self.fast.duration_s > t_try:  # not even the fastest profile along the path is that much quicker
                 return t0
-            r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter)
+            r2, ok2 = self.evaluate(t_try, max_iter=self.opt.tie_max_iter, x0=self._quicker_warm_start(t0, t_try))
             return t_try if ok2 and r2.cost <= certified else t0
         step = 1.0 + self.opt.walk_step_rel
         pts = [(t0, res.cost)]
@@ -315,6 +316,21 @@ class DirectionSearch:
         best = min(p.cost for p in self.outer if p.feasible)
         ties = [p.t_f_s for p in self.outer if p.feasible and p.cost <= best * (1 + 2e-4)]
         return min(ties)
+
+    def _quicker_warm_start(self, t_f_s: float, t_quick_s: float) -> FloatArray | None:
+        """A warm start at ``t_quick_s`` for the plan at ``t_f_s``: its own path, flown quicker by blending its
+        speed profile with the quickest one along that path (:meth:`FixedPathProfile.sample_between`), so that the
+        solve starts on the circle; None (start from the last optimum) where that blend does not exist."""
+        cand = self.candidate(t_f_s)
+        assert cand is not None
+        profile = fixed_path_profile(
+            candidate_samples(cand, self.scenario), self.lim, self.R, self.db.arrival_direction
+        )
+        prob = self._problem(t_quick_s)
+        between = profile.sample_between(t_quick_s, prob.N)
+        if between is None:
+            return None
+        return prob.variables(fit_controls(self.p0, self.v0, between[0], between[1], t_quick_s))
 
     def _walk_down(self, certified: float) -> None:
         """Walk down in t_f from the quickest feasible final time while the cost falls.
