@@ -257,7 +257,7 @@ class DirectionSearch:
             if hi is None:
                 return None
         assert lo is not None and hi is not None
-        return self._bisect(lo, hi, tol, profile)
+        return self._bisect(lo, hi, tol, profile, max_iter=self.opt.inner_max_iter)
 
     def _bisect(self, lo: float, hi: float, tol: float, profile: str = "fast", *, max_iter: int | None = None) -> float:
         """The feasibility boundary between an infeasible ``lo`` and a feasible ``hi``, to within ``tol * hi``
