@@ -67,6 +67,8 @@ FloatArray = NDArray[np.float64]
 #: row, has diverged: it is stopped and reported infeasible (:meth:`InnerProblem.solve`)
 DIVERGED_VIOLATION = 1e3
 DIVERGED_ITERATIONS = 3
+#: SLSQP runs on the working set at most this many times (each time with the rows it left the feasible set by)
+WORKING_SET_PASSES = 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -463,8 +465,10 @@ class InnerProblem:
             diverged[0] = diverged[0] + 1 if self.max_violation(last["x"]) > DIVERGED_VIOLATION else 0
             if diverged[0] >= DIVERGED_ITERATIONS:
                 raise StopIteration
+            if np.any((self._evaluate(last["x"])[4] < -feas_tol) & ~active):
+                raise StopIteration  # it left the feasible set through a row outside the working set: add it
 
-        for _ in range(4):
+        for _ in range(WORKING_SET_PASSES):
             rows = np.flatnonzero(active)
             last["x"], last["nit"] = x, 0
             res = _minimize_or_stopped(
