@@ -87,17 +87,18 @@ def test_short_uncertified_transfer_is_solved_again_on_a_finer_grid() -> None:
 IPOPT_LENGTH_M = {151: 230.99, 56: 931.17}
 
 
-def test_a_fast_start_that_cannot_fly_the_shortest_word_is_searched_from_another() -> None:
-    # starts at 1.8x v_min: the LRL bound (1198 m) needs a tight first left turn; from it the plan is 1393 m.
-    # The RSL word is 1204 m on paper and IPOPT finds 1219 m along it (random starts, same grid).
+def test_a_fast_start_that_cannot_fly_the_shortest_word_is_planned_as_short_as_an_independent_solver() -> None:
+    # starts at 1.8x v_min: the LRL bound (1198 m) needs a tight first left turn. The RSL word is 1204 m on paper
+    # and IPOPT finds 1219 m along it (random starts, same grid). From the LRL word alone the plan was 1393 m, and
+    # the search from other Dubins words (other_word_searches) found the RSL plan; since the inner solve resumes
+    # with a row as soon as it leaves the feasible set by it, the LRL word's own search gets there too.
     from companion.planner import PlannerOptions
 
     sc = random_scenarios(107, seed=3)[106]
-    # from the LRL word alone the plan stays well above that (1393 m before the slowest-point rows, 1348 m after)
-    assert plan_transfer(sc, options=PlannerOptions(other_words_max=0)).length_m > 1219.0 * 1.05
-    plan = plan_transfer(sc)
-    assert_sound(plan, sc)
-    assert plan.length_m is not None and plan.length_m < 1219.0 * 1.02, plan.length_m
+    for options in (PlannerOptions(), PlannerOptions(other_words_max=0)):
+        plan = plan_transfer(sc, options=options)
+        assert_sound(plan, sc)
+        assert plan.length_m is not None and plan.length_m < 1219.0 * 1.02, plan.length_m
 
 
 @pytest.mark.parametrize("index", sorted(IPOPT_LENGTH_M))

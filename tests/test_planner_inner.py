@@ -1,5 +1,5 @@
-"""The inner solve: its derivatives are exact (checked against central differences), the rows it leaves out are
-implied by those it keeps, and a diverged solve stops early."""
+"""The inner solve: its derivatives are exact (checked against central differences), and the rows it leaves out are
+implied by those it keeps."""
 
 from __future__ import annotations
 
@@ -119,27 +119,3 @@ def test_the_rows_of_a_side_are_left_out_only_where_the_other_family_binds_first
     assert implied_rows(lim, 30.0) == ((True, True), (False, True))
     # a start below v_min (a hover vehicle's) keeps every row
     assert implied_rows(lim, 0.5) == ((True, True), (True, True))
-
-
-def test_a_diverged_solve_stops_before_its_iteration_cap() -> None:
-    # random-1-109 at 61.5 s (the benchmark's): the solve from the cruise profile diverges (violation 1e15) and
-    # used to run all 40 iterations; a feasible final time of the same search still converges
-    from companion.planner._bound import lower_bound_m
-    from companion.planner._budget import Budget
-    from companion.planner._inner import DIVERGED_ITERATIONS
-    from companion.planner._options import DEFAULT_PLANNER_OPTIONS
-    from companion.planner._search import DirectionSearch
-    from companion.planner._stages import PlanContext, holdable_directions, warm_paths
-    from companion.planner.scenarios import random_scenarios
-
-    sc = random_scenarios(110, 1, "distance")[109]
-    directions, _ = holdable_directions(sc)
-    ctx = PlanContext(sc, DEFAULT_PLANNER_OPTIONS, "distance", directions, lower_bound_m(sc, directions), Budget(800))
-    db = warm_paths(ctx, ctx.turn_radius_m)[0]
-    search = DirectionSearch(sc, db, "distance", DEFAULT_PLANNER_OPTIONS, lower_bound_m=ctx.lower_bound_m)
-    prob = search._problem(61.5)
-    res = prob.solve(search.warm_x(prob, "cruise"), max_iter=40, ftol=1e-4)
-    assert prob.max_violation(res.x) > 1e3
-    assert DIVERGED_ITERATIONS <= res.n_iter < 40
-    res_ok, ok = search.evaluate(73.8, "cruise")
-    assert ok and res_ok.n_iter < 40

@@ -127,14 +127,17 @@ def test_a_speed_search_flies_slower_than_the_distance_search() -> None:
 def test_other_word_searches_run_only_far_above_the_bound() -> None:
     certified = context(thesis_scenario(-45))
     assert other_word_searches(certified, shortest_candidates(certified)) == []
-    # random-3-106 starts at 1.8x v_min: the shortest word's plan is far above the bound, another word's is not
-    # (IPOPT's best on that word is 1219 m, see test_planner)
-    sc = random_scenarios(107, seed=3)[106]
+    # random-3-141 starts at 1.9x v_min and its shortest word's plan is 5.8 % above the bound: the stage searches
+    # one other word (other_words_max), one that first turns the other way, and returns its feasible plans
+    sc = random_scenarios(142, seed=3)[141]
     ctx = context(sc)
     first = shortest_candidates(ctx)
     assert min(c.result.cost for c in first) > ctx.lower_bound_m * (1 + OPT.other_words_above)
     more = other_word_searches(ctx, first)
-    assert more and min(c.result.cost for c in more) < 1219.0 * 1.02
+    assert more and all(c.feasible for c in more)
+    first_turns = {_stages._first_turn(db) for db in ctx.warm}
+    assert {c.warm is not None and _stages._first_turn(c.warm) for c in more}.isdisjoint(first_turns)
+    assert len({id(c.warm) for c in more}) <= OPT.other_words_max
 
 
 # ---- stage 4: refinement and time plans -----------------------------------------------------------------------------
@@ -149,6 +152,20 @@ def test_finer_grid_refinement_halves_the_steps_of_a_short_uncertified_plan() ->
     assert fine.result.cost < best.result.cost
     certified = context(thesis_scenario(-45))
     assert finer_grid_refinement(certified, shortest_candidates(certified)) == []
+
+
+def test_a_refinement_from_a_plan_just_outside_the_finer_grids_limits_is_feasible() -> None:
+    # random-3-165: the split plan violates the new midpoint samples' rows by 0.25 %, rows outside the solve's
+    # working set; SLSQP, blind to them, used to walk far outside (a violation of 10) and both refinements failed.
+    # Stopped at the first such iterate and resumed with the row, the refinement is certified (within 0.5 %).
+    sc = random_scenarios(166, seed=3)[165]
+    ctx = context(sc)
+    coarse = shortest_candidates(ctx)
+    assert min(c.result.cost for c in coarse) > ctx.lower_bound_m * (1 + OPT.certify_rel)
+    (fine,) = finer_grid_refinement(ctx, coarse)
+    (built,) = build_and_check([fine], sc)
+    assert not built.problems
+    assert built.length_m <= ctx.lower_bound_m * (1 + OPT.certify_rel)
 
 
 @pytest.mark.parametrize("exit_deg", [-60, 0])

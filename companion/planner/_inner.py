@@ -63,10 +63,6 @@ from companion.planner._budget import budget_clock
 
 FloatArray = NDArray[np.float64]
 
-#: A solve whose iterate violates its (scaled, order-one) constraints by more than this, this many iterations in a
-#: row, has diverged: it is stopped and reported infeasible (:meth:`InnerProblem.solve`)
-DIVERGED_VIOLATION = 1e3
-DIVERGED_ITERATIONS = 3
 #: SLSQP runs on the working set at most this many times (each time with the rows it left the feasible set by)
 WORKING_SET_PASSES = 4
 
@@ -442,10 +438,10 @@ class InnerProblem:
         their bound at the start; rows that end up violated join the set and the solve resumes from where it
         stopped. The result is then checked against every row by the caller.
 
-        A solve whose iterates violate the constraints by more than :data:`DIVERGED_VIOLATION` (a terminal miss
-        of a thousand circle radii, say) :data:`DIVERGED_ITERATIONS` iterations in a row has diverged and is stopped
-        there instead of running to ``max_iter``: on the benchmark's random sets no solve that got that far ever
-        came back to a feasible plan, and a third of the iterations spent on infeasible solves were spent there.
+        SLSQP does not see the rows outside the set, and once it has left the feasible set through one it can walk
+        far outside (a finer-grid refinement from a plan violating 0.25 % between samples ended at a violation of
+        10 and failed): the solve is stopped at the first iterate that violates a row outside the set, and resumes
+        from it with that row, at most :data:`WORKING_SET_PASSES` times.
         """
         ineq0 = self._evaluate(x0)[4]
         active = ineq0 <= screen
@@ -456,14 +452,9 @@ class InnerProblem:
 
         last: dict[str, Any] = {"x": x, "nit": 0}
 
-        diverged = [0]  # iterations in a row with a diverged iterate
-
-        def stop_at_deadline(xk: FloatArray) -> None:
+        def stop_at_deadline_or_outside(xk: FloatArray) -> None:
             last["x"], last["nit"] = np.array(xk, dtype=float), last["nit"] + 1
             if budget_clock() > deadline:
-                raise StopIteration
-            diverged[0] = diverged[0] + 1 if self.max_violation(last["x"]) > DIVERGED_VIOLATION else 0
-            if diverged[0] >= DIVERGED_ITERATIONS:
                 raise StopIteration
             if np.any((self._evaluate(last["x"])[4] < -feas_tol) & ~active):
                 raise StopIteration  # it left the feasible set through a row outside the working set: add it
@@ -486,13 +477,13 @@ class InnerProblem:
                     },
                 ],
                 options={"maxiter": max(1, max_iter - nit), "ftol": ftol},
-                callback=stop_at_deadline,
+                callback=stop_at_deadline_or_outside,
             )
             nit += int(res.nit)
             x = np.asarray(res.x, dtype=float)
             g = self._evaluate(x)[4]
             violated = (g < -feas_tol) & ~active
-            if not np.any(violated) or nit >= max_iter or budget_clock() > deadline or diverged[0]:
+            if not np.any(violated) or nit >= max_iter or budget_clock() > deadline:
                 break
             active |= g <= screen
         assert res is not None
