@@ -124,6 +124,22 @@ def test_a_speed_search_flies_slower_than_the_distance_search() -> None:
     assert min(c.result.t_f_s for c in slow) > min(c.result.t_f_s for c in quick)
 
 
+def test_a_box_tighter_on_one_side_warm_starts_from_a_path_it_can_fly() -> None:
+    # random-3-83: at v_min the box turns it no tighter than 161 m to the left and 272 m to the right. The
+    # symmetric warm path turned right at 161 m, which it cannot fly at any speed, and ten solves from it came out
+    # infeasible; from the per-side path the first solve is a certified plan
+    sc = random_scenarios(84, seed=3)[83]
+    lim = sc.limits
+    ctx = context(sc)
+    for db in ctx.warm:
+        _, _, kappa = db.path.sample(np.linspace(0.0, db.length_m, 500))
+        assert kappa.max() <= (1 + 1e-9) / lim.turn_radius_for_m("cw")
+        assert -kappa.min() <= (1 + 1e-9) / lim.turn_radius_for_m("ccw")
+    best = min(shortest_candidates(ctx), key=lambda c: c.result.cost)
+    assert all(p.feasible for p in best.outer)
+    assert best.result.cost <= ctx.lower_bound_m * (1 + OPT.certify_rel)
+
+
 def test_other_word_searches_run_only_far_above_the_bound() -> None:
     certified = context(thesis_scenario(-45))
     assert other_word_searches(certified, shortest_candidates(certified)) == []

@@ -24,7 +24,7 @@ _CURVATURE_SIGN = {"L": -1.0, "R": 1.0, "S": 0.0}
 def pieces_of(path: DubinsPath) -> tuple[Piece, ...]:
     """A Dubins path's segments as signed-curvature pieces (``R`` = right = +1/turn radius)."""
     return tuple(
-        Piece(_CURVATURE_SIGN[s.kind] / path.turn_radius_m, s.length_m) for s in path.segments if s.length_m > 0.0
+        Piece(_CURVATURE_SIGN[s.kind] / path.radius_of(s.kind), s.length_m) for s in path.segments if s.length_m > 0.0
     )
 
 

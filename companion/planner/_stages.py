@@ -38,6 +38,7 @@ from companion.planner._search import (
 )
 from companion.planner._speed import search_speed
 from companion.planner._types import CostKind, Direction, PlanSamples, Scenario
+from companion.planner._warm_side import side_path_to_circle
 from companion.planner.check import check_samples
 from companion.planner.dubins import DubinsToCircle, shortest_path_to_circle, shortest_path_to_circle_per_word
 
@@ -95,10 +96,20 @@ def holdable_directions(scenario: Scenario) -> tuple[list[Direction], str]:
 
 def warm_paths(ctx: PlanContext, radius_m: float) -> list[DubinsToCircle]:
     """Stage 2: the analytic shortest paths turning at ``radius_m``, shortest first: the one direction asked, or
-    both when the longer is within ``both_directions_within`` (+1 m) of the shorter."""
-    s0, circle = ctx.scenario.start, ctx.scenario.circle
+    both when the longer is within ``both_directions_within`` (+1 m) of the shorter. A fixed-wing whose lateral
+    box is tighter on one side turns each way at that side's own radius (scaled as ``radius_m`` is from the
+    warm radius), which it can fly at v_min (:mod:`companion.planner._warm_side`)."""
+    s0, circle, lim = ctx.scenario.start, ctx.scenario.circle, ctx.scenario.limits
+    # a fixed-wing whose box is tighter on one side: each side's own radius (companion.planner._warm_side)
+    scale = radius_m / ctx.turn_radius_m
+    r_left_m, r_right_m = lim.turn_radius_for_m("ccw") * scale, lim.turn_radius_for_m("cw") * scale
+    per_side = not lim.can_hover and abs(r_left_m - r_right_m) > 1e-9 * radius_m
 
     def path(direction: Direction) -> DubinsToCircle:
+        if per_side:
+            return side_path_to_circle(
+                s0.position_ne, ctx.heading_rad, circle.centre_ne, circle.radius_m, direction, r_left_m, r_right_m
+            )
         return shortest_path_to_circle(
             s0.position_ne, ctx.heading_rad, circle.centre_ne, circle.radius_m, direction, radius_m
         )

@@ -57,8 +57,14 @@ class DubinsPath:
 
     start_ne: tuple[float, float]
     start_heading_rad: float
-    turn_radius_m: float
+    turn_radius_m: float  #: the radius of every arc, or of the left (ccw) ones where ``right_radius_m`` is set
     segments: tuple[DubinsSegment, ...]
+    #: the right (cw) arcs' radius where it differs (:mod:`companion.planner._warm_side`); None: ``turn_radius_m``
+    right_radius_m: float | None = None
+
+    def radius_of(self, kind: SegmentKind) -> float:
+        """The radius of an arc of ``kind``, m."""
+        return self.right_radius_m if kind == "R" and self.right_radius_m is not None else self.turn_radius_m
 
     @property
     def length_m(self) -> float:
@@ -78,7 +84,6 @@ class DubinsPath:
         curvature_per_m : (k,) array, positive = right turn (cw seen from above)
         """
         s = np.clip(np.atleast_1d(np.asarray(s_m, dtype=float)), 0.0, self.length_m)
-        r = self.turn_radius_m
         x = np.empty_like(s)
         y = np.empty_like(s)
         th = np.empty_like(s)
@@ -92,6 +97,7 @@ class DubinsPath:
             last = i == len(self.segments) - 1
             mask = ~assigned & ((s <= s0 + seg.length_m) | last)
             ds = s[mask] - s0
+            r = self.radius_of(seg.kind)
             if seg.kind == "S":
                 x[mask] = x0 + ds * math.cos(th0)
                 y[mask] = y0 + ds * math.sin(th0)
