@@ -62,3 +62,18 @@ def test_with_equal_radii_it_is_the_dubins_path() -> None:
             side = side_path_to_circle(start, heading, centre, radius, direction, r, r)
             dubins = shortest_path_to_circle(start, heading, centre, radius, direction, r)
             assert side.length_m == pytest.approx(dubins.length_m, rel=1e-6, abs=1e-6)
+
+
+def test_the_shortest_path_to_a_circle_is_kept_and_given_again_for_the_same_arguments() -> None:
+    from companion.planner.dubins import clear_path_cache
+
+    clear_path_cache()
+    args = (np.array([100.0, -50.0]), 0.3, np.array([900.0, 700.0]), 400.0, "cw", 150.0)
+    first = shortest_path_to_circle(*args)  # type: ignore[arg-type]
+    assert shortest_path_to_circle(*args) is first  # type: ignore[arg-type]
+    # the same values as lists are the same arguments; another radius is another path
+    assert shortest_path_to_circle([100.0, -50.0], 0.3, [900.0, 700.0], 400.0, "cw", 150.0) is first
+    assert shortest_path_to_circle(*args[:5], 151.0) is not first  # type: ignore[arg-type]
+    clear_path_cache()
+    again = shortest_path_to_circle(*args)  # type: ignore[arg-type]
+    assert again is not first and again == first

@@ -39,6 +39,7 @@ def _pct(values: list[float], q: float) -> float:
 def run(args: argparse.Namespace) -> int:
     from companion.errors import ConfigError, ScenarioError
     from companion.planner import plan_transfer
+    from companion.planner.dubins import clear_path_cache
     from companion.planner.scenarios import random_scenarios, thesis_scenario, thesis_scenarios
 
     if args.random < 0:
@@ -61,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         statuses: dict[str, int] = {}
         t_set = time.perf_counter()
         for i, sc in enumerate(scenarios, 1):
+            clear_path_cache()  # a cold solve: no analytic path of an earlier scenario is reused
             c0 = time.process_time()
             try:
                 plan = plan_transfer(sc)

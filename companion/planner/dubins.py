@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -33,6 +34,7 @@ __all__ = [
     "DubinsPath",
     "DubinsSegment",
     "DubinsToCircle",
+    "clear_path_cache",
     "dubins_path",
     "shortest_path_to_circle",
     "shortest_path_to_circle_per_word",
@@ -323,7 +325,40 @@ def shortest_path_to_circle(
     radius_m : circle radius, m
     direction : ``"cw"``, ``"ccw"`` (as seen from above) or ``"either"``
     turn_radius_m : minimum turn radius of the path, m
+
+    The answer is a pure function of its arguments and immutable, so the last few are kept
+    (:func:`_shortest_path_to_circle`): one plan asks for the same path for its lower bound, its warm start and
+    its refinement, at 2-4 ms each.
     """
+    s = np.asarray(start_ne, dtype=float)
+    c = np.asarray(centre_ne, dtype=float)
+    return _shortest_path_to_circle(
+        (float(s[0]), float(s[1])),
+        float(heading_rad),
+        (float(c[0]), float(c[1])),
+        float(radius_m),
+        direction,
+        float(turn_radius_m),
+        int(n_sweep),
+    )
+
+
+def clear_path_cache() -> None:
+    """Forget the paths :func:`shortest_path_to_circle` keeps (``companion bench`` times every plan cold)."""
+    _shortest_path_to_circle.cache_clear()
+
+
+@lru_cache(maxsize=64)
+def _shortest_path_to_circle(
+    start_ne: tuple[float, float],
+    heading_rad: float,
+    centre_ne: tuple[float, float],
+    radius_m: float,
+    direction: Literal["cw", "ccw", "either"],
+    turn_radius_m: float,
+    n_sweep: int,
+) -> DubinsToCircle:
+    """:func:`shortest_path_to_circle`, memoised on its (hashable) arguments."""
     s, start_xy, centre_xy, th0 = _to_xy(start_ne, heading_rad, centre_ne)
     r, directions, phi = float(turn_radius_m), _directions(direction), np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
     best: tuple[float, str, float] | None = None
