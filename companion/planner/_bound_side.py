@@ -98,23 +98,31 @@ def side_radii_m(v_min_mps: float, accel_body_y_mps2: tuple[float, float], r_min
 def _arc(a: FloatArray) -> FloatArray:
     """An arc's angle in ``[0, 2 pi)``, rad; within 1e-9 rad of a full turn it counts as none (the rounding of
     an arc that is exactly empty; a bound may only err low)."""
-    return np.maximum(np.mod(a + _ARC_EPS_RAD, TWO_PI) - _ARC_EPS_RAD, 0.0)
+    b = a + _ARC_EPS_RAD
+    return np.maximum(b - TWO_PI * np.floor(b * (1.0 / TWO_PI)) - _ARC_EPS_RAD, 0.0)  # np.mod, 2.5 times faster
 
 
 def side_word_lengths(
-    x0: FloatArray, y0: FloatArray, th0: float, x1: FloatArray, y1: FloatArray, th1: FloatArray, r_l: float, r_r: float
+    x0: FloatArray,
+    y0: FloatArray,
+    th0: float | FloatArray,
+    x1: FloatArray,
+    y1: FloatArray,
+    th1: FloatArray,
+    r_l: float,
+    r_r: float,
 ) -> FloatArray:
-    """Least length (m) of the six words with a radius per side between start ``(x0, y0, th0)`` and goals
-    ``(x1, y1, th1)`` (internal x = east, y = north, ccw angles; arrays broadcast together); inf where none
-    exists. The ``CCC`` words are tried with both middle circles."""
-    c0, s0 = math.cos(th0), math.sin(th0)
+    """Least length (m) of the six words with a radius per side between starts ``(x0, y0, th0)`` and goals
+    ``(x1, y1, th1)`` (internal x = east, y = north, ccw angles; arrays broadcast together, a start heading per
+    start or one for all); inf where none exists. The ``CCC`` words are tried with both middle circles."""
+    c0, s0 = np.cos(th0), np.sin(th0)
     c1, s1 = np.cos(th1), np.sin(th1)
     # left (ccw) centres lie to the left of the heading, right (cw) ones to its right
     lx0, ly0 = x0 - r_l * s0, y0 + r_l * c0
     rx0, ry0 = x0 + r_r * s0, y0 - r_r * c0
     lx1, ly1 = x1 - r_l * s1, y1 + r_l * c1
     rx1, ry1 = x1 + r_r * s1, y1 - r_r * c1
-    out = np.full(np.broadcast(x0, x1, th1).shape, np.inf)
+    out = np.full(np.broadcast(x0, th0, x1, th1).shape, np.inf)
     with np.errstate(invalid="ignore", divide="ignore"):
         # LSL and RSR: the outer tangent of two equal circles, parallel to the line of centres
         for ax, ay, bx, by, r, sense in ((lx0, ly0, lx1, ly1, r_l, 1.0), (rx0, ry0, rx1, ry1, r_r, -1.0)):
@@ -146,6 +154,8 @@ def side_word_lengths(
             d = np.hypot(dx, dy)
             h = np.sqrt((r_o + r_m) ** 2 - 0.25 * d * d)
             ok = d <= 2.0 * (r_o + r_m)
+            if not np.any(ok):  # the end circles too far apart for a middle circle: no CCC word anywhere
+                continue
             ux, uy = dx / np.maximum(d, 1e-300), dy / np.maximum(d, 1e-300)
             for side in (1.0, -1.0):
                 mx = ax + 0.5 * dx - side * h * uy
