@@ -48,8 +48,9 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from companion.planner._bound_reach import reach_bounds_m
 from companion.planner._bound_side import side_lengths_to_circle, side_radii_m
-from companion.planner._bound_start import fast_start_bound_m, min_length_to_circle
+from companion.planner._bound_start import braking_distance_m, fast_start_bound_m, min_length_to_circle
 from companion.planner._hover import distance_to_circle_m
 from companion.planner._types import Direction, Scenario
 from companion.planner.dubins import shortest_path_to_circle
@@ -60,6 +61,8 @@ __all__ = ["BELOW_BOUND_TOL", "held_limits_bound_m", "lower_bound_m", "min_time_
 #: (module docstring): half the 1 % within which a plan counts as certified, well above the 0.03 % by which the
 #: thesis set's plans sit under the bound.
 BELOW_BOUND_TOL = 0.005
+#: where the reachable-set bound splits a fast start's path, as fractions of its braking distance
+_SPLITS = (0.5, 1.0)
 
 
 def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
@@ -69,6 +72,22 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
     s0, c, lim = scenario.start, scenario.circle, scenario.limits
     r = lim.bound_turn_radius_m
     r_left, r_right = side_radii_m(lim.v_min_mps, lim.accel_body_y_mps2, lim.r_min_m)
+    s_b = braking_distance_m(lim, s0.speed_mps)
+    # the reachable-set bound needs a start that turns less tightly than at v_min on some side
+    weak_start = s_b > 0.0 and side_radii_m(s0.speed_mps, lim.accel_body_y_mps2, lim.r_min_m) != (r_left, r_right)
+    reach: dict[str, float] = {}
+    if weak_start:  # the reachable-set bound, for the transfers at least s_b long
+        reach = reach_bounds_m(
+            lim,
+            s0.position_ne,
+            s0.speed_mps,
+            s0.heading_rad,
+            c.centre_ne,
+            c.radius_m,
+            list(directions),
+            (r_left, r_right),
+            [f * s_b for f in _SPLITS],
+        )
     out = math.inf
     for d in directions:
         # the curvature-K_f bound from the start itself; the search that also samples the arrival points next to
@@ -78,7 +97,15 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
             min_length_to_circle(s0.position_ne[None, :], s0.heading_rad, c.centre_ne, c.radius_m, d, r),
         )
         bound = fast_start_bound_m(
-            lim, s0.position_ne, s0.speed_mps, s0.heading_rad, c.centre_ne, c.radius_m, d, old_bound_m=old
+            lim,
+            s0.position_ne,
+            s0.speed_mps,
+            s0.heading_rad,
+            c.centre_ne,
+            c.radius_m,
+            d,
+            old_bound_m=old,
+            long_bound_m=reach.get(d, 0.0),
         )
         if r_left != r_right:  # a box tighter on one side even at v_min: the per-side words (_bound_side)
             side = side_lengths_to_circle(
@@ -94,6 +121,7 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
                 d,
                 old_bound_m=max(old, side),
                 side_radii_m=(r_left, r_right),
+                long_bound_m=reach.get(d, 0.0),
             )
             bound = max(bound, side)
         out = min(out, bound)

@@ -199,17 +199,60 @@ def fast_start_bound_m(
     old_bound_m: float,
     *,
     side_radii_m: tuple[float, float] | None = None,
+    long_bound_m: float = 0.0,
 ) -> float:
     """The fast-start bound (module docstring) for one arrival direction, never below ``old_bound_m`` (a bound
     that holds for every path, e.g. the curvature-``K_f`` shortest path from the start itself), m.
 
     ``side_radii_m``: ``(r_L, r_R)`` at v_min when they differ: the compression is per side and the compressed
     path is bounded by the per-side words (:mod:`companion.planner._bound_side`) instead of radius ``1/K_f``.
+    ``long_bound_m``: another proven bound for the transfers at least s_b long (the reachable-set bound,
+    :mod:`companion.planner._bound_reach`); the larger one bounds them.
     """
     w_m, (f_lo, f_hi), (y_lo, y_hi) = compression(limits, v0_mps, per_side=side_radii_m is not None)
-    if w_m <= 0.0:
-        return old_bound_m
     s_b = braking_distance_m(limits, v0_mps)
+    if s_b <= 0.0 or (w_m <= 0.0 and long_bound_m <= old_bound_m):
+        return old_bound_m
+    long_m = max(s_b, long_bound_m)
+    if w_m > 0.0:
+        long_m = max(
+            long_m,
+            w_m
+            + _compressed_m(
+                limits,
+                v0_mps,
+                start_ne,
+                heading_rad,
+                centre_ne,
+                radius_m,
+                direction,
+                s_b,
+                (f_lo, f_hi),
+                (y_lo, y_hi),
+                side_radii_m,
+            ),
+        )
+    return _with_short_transfers(
+        limits, v0_mps, start_ne, heading_rad, centre_ne, radius_m, direction, s_b, old_bound_m, long_m
+    )
+
+
+def _compressed_m(
+    limits: VehicleLimits,
+    v0_mps: float,
+    start_ne: FloatArray,
+    heading_rad: float,
+    centre_ne: FloatArray,
+    radius_m: float,
+    direction: str,
+    s_b: float,
+    forward_m: tuple[float, float],
+    right_m: tuple[float, float],
+    side_radii_m: tuple[float, float] | None,
+) -> float:
+    """The theorem's ``min_U D_f`` over a grid of the rectangle enclosing ``U`` (module docstring), m."""
+    f_lo, f_hi = forward_m
+    y_lo, y_hi = right_m
     k_l, k_r = _curvatures(limits, v0_mps, np.array([s_b]))
     r_f = 1.0 / max(float(k_l[0]), float(k_r[0]))
     e0 = np.array([math.cos(heading_rad), math.sin(heading_rad)])
@@ -220,7 +263,23 @@ def fast_start_bound_m(
         compressed_m = min_length_to_circle(starts, heading_rad, centre_ne, radius_m, direction, r_f)
     else:
         compressed_m = side_lengths_to_circle(starts, heading_rad, centre_ne, radius_m, direction, *side_radii_m)
-    long_m = max(s_b, w_m + compressed_m)
+    return compressed_m
+
+
+def _with_short_transfers(
+    limits: VehicleLimits,
+    v0_mps: float,
+    start_ne: FloatArray,
+    heading_rad: float,
+    centre_ne: FloatArray,
+    radius_m: float,
+    direction: str,
+    s_b: float,
+    old_bound_m: float,
+    long_m: float,
+) -> float:
+    """The bound from ``long_m`` (for the transfers at least ``s_b`` long) and the short-transfer grid (module
+    docstring), never below ``old_bound_m``, m."""
     if old_bound_m >= s_b or long_m <= old_bound_m:
         return max(old_bound_m, long_m)  # no transfer is shorter than s_b, or nothing to gain over the old bound
     # a transfer shorter than s_b: on [l_j, l_j+1) its curvature is at most K*(l_j+1)

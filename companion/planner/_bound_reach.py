@@ -1,0 +1,335 @@
+"""The fast-start bound by reachable sets: what the vehicle can reach while it brakes, then the v_min bound.
+
+Frame: local NED, horizontal plane; headings from north towards east; a positive curvature turns right (``cw``).
+(The word lengths are computed in :mod:`companion.planner._bound_side`'s internal frame.)
+
+**Setting** (as in :mod:`companion.planner._bound_start`). Along a feasible path, parametrised by its arc length
+``s``, ``v(s)^2 >= V(s)^2 = max(v_min^2, v0^2 - 2 |a_x,lo| s)``, so the heading ``theta(s)`` is Lipschitz with
+``-K_L(s) <= theta'(s) <= K_R(s)``, ``K_R(s) = min(1/r_min, a_y,hi / V(s)^2)``, ``K_L(s) = min(1/r_min,
+|a_y,lo| / V(s)^2)``; both are non-decreasing and reach the v_min values ``1/r_L``, ``1/r_R``
+(:func:`companion.planner._bound_side.side_radii_m`) at the braking distance ``s_b``. Write
+``Theta_side(s) = int_0^s K_side`` and ``e(theta)`` for the unit vector of a heading.
+
+**Theorem.** For a final heading ``theta_f`` let ``I(s)`` be the interval ``[max(theta0 - Theta_L(s), theta_f -
+int_s^s_b K_R), min(theta0 + Theta_R(s), theta_f + int_s^s_b K_L)]`` and ``C(theta_f) = int_0^s_b conv e(I(s))
+ds`` (a compact convex set, the integral of a set-valued map). Let ``D(p, theta)`` be the shortest path to the
+circle, arriving in the given direction, from the pose ``(p, theta)`` with curvature in ``[-1/r_L, 1/r_R]``
+(:mod:`companion.planner._bound_side`'s theorem; with ``r_L = r_R`` the classic Dubins bound). Every feasible
+transfer at least ``s_b`` long is at least
+
+    ``s_b + min { D(p0 + u, theta_f) : theta0 - Theta_L(s_b) <= theta_f <= theta0 + Theta_R(s_b), u in
+    C(theta_f) }``
+
+long.
+
+*Proof.* Take a feasible path of length ``L >= s_b`` and put ``theta_f = theta(s_b)``, ``u = p(s_b) - p0``.
+Integrating the curvature bounds forward from ``s = 0`` gives ``theta0 - Theta_L(s) <= theta(s) <= theta0 +
+Theta_R(s)``, and backward from ``s_b``: ``theta_f - int_s^s_b K_R <= theta(s) <= theta_f + int_s^s_b K_L``; so
+``theta(s)`` lies in ``I(s)`` (which is therefore not empty), ``theta_f`` in the stated range, and ``u = int_0^s_b
+e(theta(s)) ds`` in ``C(theta_f)`` (``e(theta(s))`` is a measurable selection of ``conv e(I(s))``). The rest of
+the path, ``L - s_b`` long, flies at ``v >= v_min``, so its curvature lies in ``[-1/r_L, 1/r_R]``, and it goes
+from the pose ``(p0 + u, theta_f)`` to a pose tangent to the circle in the arrival direction: ``L - s_b >= D(p0 +
+u, theta_f)``. QED.
+
+The relaxation is that a selection may chatter between headings (the convex hull): it forgets that the heading
+changes continuously inside ``I(s)``. Where ``K_L = K_R`` throughout the fast start compresses better
+(:mod:`companion.planner._bound_start`); the fast-start bound takes the larger of the two. Where the box is
+asymmetric only at the start speed (the compression's "not covered" case), this bound sees what the weak side
+loses while the vehicle brakes. A transfer shorter than ``s_b`` is bounded as before
+(:func:`companion.planner._bound_start.fast_start_bound_m`).
+
+**What is computed, and how.** The arc length ``[0, s_b]`` is cut into bins; over each bin the interval is
+widened outwards (upper Riemann sums of the non-decreasing ``K_side``, at the bin's end going forward and from its
+start going backward), so the binned set contains ``C(theta_f)``: the bound stays proven for it. Its support
+function and its support points (``int e(theta*(s)) ds``, ``theta*(s)`` the heading of ``I(s)`` closest to the
+direction) are exact sums. The minimum over ``theta_f`` and ``u`` is numerical, in the sense of the bounds it
+joins (a sampled minimum of ``D`` over the arrival point, refined; the old rectangle grid): ``theta_f`` on a grid
+refined around its best values, and ``u`` over the support points in a fan of directions around the bearing to
+the best arrival point (moving the start by ``u`` shortens the path by about ``u`` dotted with the direction of
+its straight, so the least ``D`` over the convex set sits at the support point in about that direction) and in
+eight fixed directions. ``test_planner_bound_reach`` checks the sampled minimum against dense grids and against
+flown feasible paths.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from companion.dynamics import VehicleLimits
+from companion.planner._bound_side import arrival_angles, side_word_lengths
+from companion.planner.dubins import TWO_PI
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+__all__ = ["heading_intervals", "reach_bounds_m", "support_points"]
+
+#: bins over the split's arc length (finer: a tighter enclosing set)
+_BINS = 64
+#: final headings on the first grid, and refinement rounds (each halves the spacing around the two best)
+_HEADINGS = 7
+_HEADING_ROUNDS = 5
+#: the best final heading's neighbours in a refinement round, in steps
+_BEST_OFFSETS = np.array([-0.75, -0.5, -0.25, 0.25, 0.5, 0.75])
+#: support directions: a fan around the bearing to the best arrival point (rad), and four fixed ones
+_FAN_RAD = np.radians([-25.0, 0.0, 25.0])
+_FIXED_RAD = np.linspace(0.0, TWO_PI, 4, endpoint=False)
+#: the step of the finite differences of D at the representative point, m
+_NUDGE_M = 0.5
+#: the starts polished at the end (per problem), and the zoom rounds they get
+_POLISH = 4
+_POLISH_ROUNDS = 6
+#: the first arrival-angle sweep (points over the full turn), the basins kept, and the zoom after it
+_SWEEP = 120
+_KEEP = 2
+_ZOOM_OFFSETS = np.linspace(-1.0, 1.0, 7)
+#: the zoom of the few starts searched first and last (more points per round, fewer rounds)
+_FINE_OFFSETS = np.linspace(-1.0, 1.0, 21)
+_FINE_ROUNDS = 2
+#: the window (rad, half-width) searched around a parent start's best arrival angles for a nearby start
+_WINDOW_RAD = 0.12
+_WINDOW_POINTS = 9
+_WINDOW_STEP_RAD = 2.0 * _WINDOW_RAD / (_WINDOW_POINTS - 1)
+_WINDOW_ROUNDS = 2
+
+
+def _curvature_sums(limits: VehicleLimits, v0_mps: float, s_end_m: float) -> tuple[float, FloatArray, FloatArray]:
+    """``(ds, K_L ds, K_R ds)``: the bins of ``[0, s_end]`` and the most each bin turns left and right (its
+    curvature bound at the bin's end: the bounds are non-decreasing), m and rad (bins,)."""
+    ds = s_end_m / _BINS
+    ends = np.linspace(ds, s_end_m, _BINS)
+    v2 = np.maximum(limits.v_min_mps**2, v0_mps**2 - 2.0 * -limits.accel_body_x_mps2[0] * ends)
+    k_turn = 1.0 / limits.r_min_m if limits.r_min_m > 0.0 else math.inf
+    k_l = np.minimum(k_turn, -limits.accel_body_y_mps2[0] / v2) * ds
+    k_r = np.minimum(k_turn, limits.accel_body_y_mps2[1] / v2) * ds
+    return ds, k_l, k_r
+
+
+def heading_intervals(
+    heading_rad: float, turn_l: FloatArray, turn_r: FloatArray, theta_f_rad: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``(lo, hi)``: the binned intervals ``I(s)`` (module docstring), widened outwards, for final headings
+    ``theta_f_rad`` (k,), rad (k, bins). ``turn_l``/``turn_r`` (k, bins): the most each bin turns left/right."""
+    fwd_l, fwd_r = np.cumsum(turn_l, axis=1), np.cumsum(turn_r, axis=1)  # Theta_side at each bin's end
+    bwd_l = np.cumsum(turn_l[:, ::-1], axis=1)[:, ::-1]  # int from the bin's start to the split
+    bwd_r = np.cumsum(turn_r[:, ::-1], axis=1)[:, ::-1]
+    tf = np.asarray(theta_f_rad, dtype=float)[:, None]
+    lo = np.maximum(heading_rad - fwd_l, tf - bwd_r)
+    hi = np.minimum(heading_rad + fwd_r, tf + bwd_l)
+    return lo, np.maximum(hi, lo)
+
+
+def support_points(ds: FloatArray, lo: FloatArray, hi: FloatArray, direction_rad: FloatArray) -> FloatArray:
+    """The points of the binned sets (one per row of ``lo``/``hi``, (k, bins), bins ``ds`` (k,) long) furthest in
+    each direction (``direction_rad`` (k, q), NED angles): (k, q, 2) north-east offsets from the start, m."""
+    phi = np.asarray(direction_rad, dtype=float)[:, :, None]
+    lo3, hi3 = lo[:, None, :], hi[:, None, :]
+    inside = np.mod(phi - lo3, TWO_PI) <= hi3 - lo3
+    nearer_lo = np.cos(lo3 - phi) >= np.cos(hi3 - phi)
+    best = np.where(inside, phi, np.where(nearer_lo, lo3, hi3))
+    return np.stack([np.cos(best).sum(axis=2), np.sin(best).sum(axis=2)], axis=2) * ds[:, None, None]
+
+
+class _Search:
+    """Least word length to the circle from many start poses, each with its own arrival direction."""
+
+    def __init__(self, centre_ne: FloatArray, radius_m: float, r_left_m: float, r_right_m: float) -> None:
+        self.centre_ne = np.asarray(centre_ne, dtype=float)
+        self.centre_xy = self.centre_ne[::-1]
+        self.radius_m, self.r_l, self.r_r = radius_m, r_left_m, r_right_m
+
+    def lengths(self, xy: FloatArray, th: FloatArray, turn: FloatArray, phi: FloatArray) -> FloatArray:
+        gx = self.centre_xy[0] + self.radius_m * np.cos(phi)
+        gy = self.centre_xy[1] + self.radius_m * np.sin(phi)
+        return side_word_lengths(
+            xy[:, 0, None], xy[:, 1, None], th[:, None], gx, gy, phi + turn[:, None], self.r_l, self.r_r
+        )
+
+    def run(
+        self,
+        starts_ne: FloatArray,
+        heading_rad: FloatArray,
+        turn: FloatArray,
+        phi: FloatArray,
+        half: float,
+        rounds: int,
+        offsets: FloatArray = _ZOOM_OFFSETS,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Least length per start (k,), m, over the arrival angles ``phi`` (k, m, sorted per row) and ``rounds``
+        zooms of half-width ``half`` (rad, the step of ``phi``) around the best ``_KEEP`` local minima; and the
+        angles those zooms end at (k, _KEEP), rad. ``turn`` (k,): the arrival heading's offset from the arrival
+        angle (+pi/2 ``ccw``, -pi/2 ``cw``, internal frame)."""
+        xy = np.asarray(starts_ne, dtype=float)[:, ::-1]
+        th = math.pi / 2.0 - np.asarray(heading_rad, dtype=float)
+        values = self.lengths(xy, th, turn, phi)
+        is_min = (values <= np.roll(values, 1, axis=1)) & (values <= np.roll(values, -1, axis=1))
+        order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :_KEEP]
+        centres = np.take_along_axis(phi, order, axis=1)
+        best = values.min(axis=1)
+        k = len(xy)
+        for _ in range(rounds):
+            grid = centres[:, :, None] + half * offsets[None, None, :]
+            vals = self.lengths(xy, th, turn, grid.reshape(k, -1)).reshape(grid.shape)
+            j = np.argmin(vals, axis=2)
+            centres = np.take_along_axis(grid, j[:, :, None], axis=2)[:, :, 0]
+            best = np.minimum(best, vals.min(axis=(1, 2)))
+            half *= 2.0 / (len(offsets) - 1)  # one step of the zoom's grid either side
+        return best, centres
+
+    def goal_ne(self, phi: FloatArray) -> FloatArray:
+        """The arrival point of arrival angle ``phi`` (internal frame), NED (..., 2), m."""
+        return self.centre_ne + self.radius_m * np.stack([np.sin(phi), np.cos(phi)], axis=-1)
+
+
+def _window(centres: FloatArray) -> FloatArray:
+    """Arrival angles (k, m) around each row's ``centres`` (k, _KEEP), rad, sorted: the first search of a start
+    close to one already searched."""
+    near = np.linspace(-_WINDOW_RAD, _WINDOW_RAD, _WINDOW_POINTS)
+    return np.sort((centres[:, :, None] + near[None, None, :]).reshape(len(centres), -1), axis=1)
+
+
+def reach_bounds_m(
+    limits: VehicleLimits,
+    start_ne: FloatArray,
+    v0_mps: float,
+    heading_rad: float,
+    centre_ne: FloatArray,
+    radius_m: float,
+    directions: list[str],
+    side_radii_m: tuple[float, float],
+    splits_m: list[float],
+) -> dict[str, float]:
+    """The theorem's bound (module docstring) per arrival direction, the largest over the split points
+    ``splits_m`` (each in ``(0, s_b]``), m: a bound for the transfers at least ``max(splits_m)`` long.
+
+    ``side_radii_m``: ``(r_L, r_R)`` at v_min (equal for a symmetric box).
+    """
+    p0 = np.asarray(start_ne, dtype=float)
+    search = _Search(centre_ne, radius_m, *side_radii_m)
+    problems = [(d, s) for d in directions for s in splits_m]
+    n_p = len(problems)
+    sums = [_curvature_sums(limits, v0_mps, s) for _, s in problems]
+    ds_p = np.array([x[0] for x in sums])
+    turn_l_p = np.stack([x[1] for x in sums])  # (P, bins)
+    turn_r_p = np.stack([x[2] for x in sums])
+    turn_p = np.array([math.pi / 2.0 if d == "ccw" else -math.pi / 2.0 for d, _ in problems])
+    th_lo = heading_rad - turn_l_p.sum(axis=1)
+    th_hi = heading_rad + turn_r_p.sum(axis=1)
+
+    def support(rows: IntArray, tf: FloatArray, dirs: FloatArray) -> FloatArray:
+        lo, hi = heading_intervals(heading_rad, turn_l_p[rows], turn_r_p[rows], tf)
+        return np.asarray(support_points(ds_p[rows], lo, hi, dirs) + p0, dtype=np.float64)
+
+    # every start searched: its problem, pose, least length so far and the arrival angles it ended at
+    pool_rows: list[IntArray] = []
+    pool_xy: list[FloatArray] = []
+    pool_tf: list[FloatArray] = []
+    pool_d: list[FloatArray] = []
+    pool_arr: list[FloatArray] = []
+
+    def record(rows: IntArray, xy: FloatArray, tf: FloatArray, d: FloatArray, arr: FloatArray) -> None:
+        pool_rows.append(rows)
+        pool_xy.append(xy)
+        pool_tf.append(tf)
+        pool_d.append(d)
+        pool_arr.append(arr)
+
+    def fan(rows: IntArray, tf: FloatArray, bearing: FloatArray, arrivals: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Per row: least D over the support points of the fan around ``bearing`` (k,), m, searched around
+        ``arrivals`` (k, _KEEP); and the best point's arrival angles (k, _KEEP)."""
+        pts = support(rows, tf, bearing[:, None] + _FAN_RAD[None, :])
+        k, q = pts.shape[:2]
+        r_q, tf_q = np.repeat(rows, q), np.repeat(tf, q)
+        d, arr = search.run(
+            pts.reshape(-1, 2),
+            tf_q,
+            turn_p[r_q],
+            _window(np.repeat(arrivals, q, axis=0)),
+            _WINDOW_STEP_RAD,
+            _WINDOW_ROUNDS,
+        )
+        record(r_q, pts.reshape(-1, 2), tf_q, d, arr)
+        j = np.argmin(d.reshape(k, q), axis=1)
+        return d.reshape(k, q)[np.arange(k), j], arr.reshape(k, q, -1)[np.arange(k), j]
+
+    # the first grid of final headings: the set's representative point (the mean of four support points: inside
+    # it) searched over every arrival angle, the direction in which D falls fastest there (finite differences),
+    # and the support points in a fan around that direction
+    rows = np.repeat(np.arange(n_p), _HEADINGS)
+    tf = th_lo[rows] + np.tile(np.linspace(0.0, 1.0, _HEADINGS), n_p) * (th_hi - th_lo)[rows]
+    k = len(rows)
+    rep = support(rows, tf, np.broadcast_to(_FIXED_RAD, (k, len(_FIXED_RAD)))).mean(axis=1)
+    d_rep, arrivals = search.run(
+        rep,
+        tf,
+        turn_p[rows],
+        arrival_angles(rep[:, ::-1], search.centre_xy, _SWEEP),
+        TWO_PI / _SWEEP,
+        _FINE_ROUNDS,
+        _FINE_OFFSETS,
+    )
+    record(rows, rep, tf, d_rep, arrivals)
+    nudged = np.concatenate([rep + np.array([_NUDGE_M, 0.0]), rep + np.array([0.0, _NUDGE_M])])
+    twice = np.concatenate([arrivals, arrivals])
+    d_nudged, _ = search.run(
+        nudged,
+        np.concatenate([tf, tf]),
+        turn_p[np.concatenate([rows, rows])],
+        _window(twice),
+        _WINDOW_STEP_RAD,
+        _FINE_ROUNDS,
+        _FINE_OFFSETS,
+    )
+    bearing = np.arctan2(d_rep - d_nudged[k:], d_rep - d_nudged[:k])  # minus the gradient
+    values, arrivals = fan(rows, tf, bearing, arrivals)
+    values = np.minimum(values, d_rep)
+    # refine the final heading: around each problem's best, three headings either side a quarter step apart (its
+    # step then a quarter); around its second best, one either side half a step away (its step then halved). D
+    # has V-shaped minima in the final heading too (where the first arc vanishes), so the step must get small
+    step = (th_hi - th_lo)[rows] / (_HEADINGS - 1)
+    for _ in range(_HEADING_ROUNDS):
+        order = [np.flatnonzero(rows == j)[np.argsort(values[rows == j])] for j in range(n_p)]
+        firsts = np.array([o[0] for o in order])
+        seconds = np.array([o[1] for o in order if len(o) > 1], dtype=np.intp)
+        parent = np.concatenate([np.repeat(firsts, len(_BEST_OFFSETS)), np.repeat(seconds, 2)])
+        offsets = np.concatenate([np.tile(_BEST_OFFSETS, len(firsts)), np.tile([-0.5, 0.5], len(seconds))])
+        new_tf = np.clip(tf[parent] + offsets * step[parent], th_lo[rows[parent]], th_hi[rows[parent]])
+        new_step = step[parent] * np.where(np.abs(offsets) < 0.5, 0.25, 0.5)
+        step[firsts] *= 0.25
+        step[seconds] *= 0.5
+        new_vals, new_arr = fan(rows[parent], new_tf, bearing[parent], arrivals[parent])
+        rows, tf, step = (
+            np.concatenate([rows, rows[parent]]),
+            np.concatenate([tf, new_tf]),
+            np.concatenate([step, new_step]),
+        )
+        bearing, arrivals = np.concatenate([bearing, bearing[parent]]), np.concatenate([arrivals, new_arr])
+        values = np.concatenate([values, new_vals])
+    # polish: the best few starts of each problem, their arrival angles zoomed on (a kink between two words is a
+    # V-shaped minimum, whose sampled value is above it by its slope times the step)
+    all_rows, all_xy, all_tf = np.concatenate(pool_rows), np.concatenate(pool_xy), np.concatenate(pool_tf)
+    all_d, all_arr = np.concatenate(pool_d), np.concatenate(pool_arr)
+    best = np.concatenate(
+        [np.flatnonzero(all_rows == j)[np.argsort(all_d[all_rows == j])[:_POLISH]] for j in range(n_p)]
+    )
+    half = _WINDOW_STEP_RAD * (2.0 / (len(_ZOOM_OFFSETS) - 1)) ** _WINDOW_ROUNDS
+    polished, _ = search.run(
+        all_xy[best],
+        all_tf[best],
+        turn_p[all_rows[best]],
+        np.sort((all_arr[best][:, :, None] + half * _ZOOM_OFFSETS).reshape(len(best), -1), axis=1),
+        half * 2.0 / (len(_ZOOM_OFFSETS) - 1),
+        _POLISH_ROUNDS,
+        _FINE_OFFSETS,
+    )
+    all_d[best] = np.minimum(all_d[best], polished)
+    r_l, r_r = side_radii_m
+    cap = math.pi * (r_l + r_r) if r_l != r_r else math.inf  # the per-side theorem's other case
+    out: dict[str, float] = {}
+    for j, (d, s) in enumerate(problems):
+        bound = s + min(float(all_d[all_rows == j].min()), cap)
+        out[d] = max(out.get(d, 0.0), bound)
+    return out
