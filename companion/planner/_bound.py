@@ -9,21 +9,38 @@ an arrival direction the vehicle can hold, and it is at least as long as the sho
 (:func:`companion.planner.dubins.shortest_path_to_circle`, Manyam et al., arXiv:1804.07238). The bound is tight
 when the vehicle can fly that path: a start at v_min with a symmetric lateral box (the thesis' set).
 
-**A start faster than v_min** turns with a curvature of at most ``min(1/r_min, max(|a_y,lo|, a_y,hi) / v^2)``,
-less than ``K_f``, until it has braked; the bound then adds what that costs (:mod:`companion.planner._bound_start`:
-a reparametrisation of any feasible path into a curvature-``K_f`` path that is ``W`` metres shorter from a start a
-little ahead, proved in that module's header). Where the start is at v_min, or the turn radius limit binds from
-the start, that term is zero and the bound is the one above.
+**A start faster than v_min** turns with a curvature of at most ``min(1/r_min, a_y / v^2)`` per side, less than
+at v_min, until it has braked (the braking distance ``s_b``). Two proven terms bound what that costs a transfer at
+least ``s_b`` long, and the larger is taken:
+
+- the compression (:mod:`companion.planner._bound_start`): a reparametrisation of any feasible path into a
+  curvature-``K_f`` path that is ``W`` metres shorter from a start a little ahead (zero where one side turns at
+  its v_min radius from the first metre);
+- the reachable set (:mod:`companion.planner._bound_reach`): while it brakes the vehicle's heading stays in an
+  interval per arc length, so its position at a split point ``s <= s_b`` lies in a convex set with an exact
+  support function; from there on the v_min (per-side) bound holds, so the transfer is at least ``s`` plus the
+  least such bound over the final heading and the set (split at ``s_b``; any ``s <= s_b`` would do). It sees a box
+  asymmetric only at the start speed, which the compression cannot. Its minimum over the set is sampled (the
+  support points in a fan around the direction in which the bound falls fastest, and the final heading on a
+  refined grid), checked against denser searches and flown paths; where the rest of the path would be shorter
+  than a v_min turn radius (a join close by, where that minimum is irregular) it is not used.
+
+A transfer shorter than ``s_b`` is bounded by the turn radius the speed allows over its length (the short
+grid of :func:`companion.planner._bound_start.fast_start_bound_m`). Where the start is at v_min, or the turn
+radius limit binds from the start on both sides, both terms are zero and the bound is the one above (the thesis'
+set is unchanged).
 
 **A lateral box tighter on one side even at v_min** (``r_L != r_R``): every feasible path is also a path with a
 curvature bound per side, and the bound is at least the shortest of those (:mod:`companion.planner._bound_side`,
 proved there from Pontryagin's principle: the six words with a radius per side, or ``pi (r_L + r_R)``), with the
-fast-start compression taken per side. The larger of this and the bound above is the bound.
+fast-start terms taken per side. The larger of this and the bound above is the bound.
 
-It stays loose where the box is asymmetric only at the start speed (one side limited by ``r_min`` from the first
-metre, the other by the box until the vehicle has braked): the compression cannot shorten a path whose strong
-side already turns at its v_min radius, so the bound turns at that radius both ways until s_b. The plan's message
-then says so.
+**Where it is still loose.** The reachable set is relaxed to its convex hull (a heading history may chatter
+inside its intervals), widened by its bins, and the split forgets that the vehicle at ``s`` may still be faster
+than v_min. On seed 3's plans that stay uncertified the sampled minimum sits at a support point, whose heading
+history (brake hard, keep the heading of each interval nearest the support direction) the vehicle can fly, up to
+the bins' widening, before the v_min word: there the bound is close to a flyable path and the rest of the gap is
+the plan's. The plan's message says what the bound turns at.
 
 **A vehicle that can hover** (``v_min = 0``): no curvature bound holds, and the bound degenerates to the distance
 to the circle (:mod:`companion.planner._hover`).
@@ -62,7 +79,7 @@ __all__ = ["BELOW_BOUND_TOL", "held_limits_bound_m", "lower_bound_m", "min_time_
 #: thesis set's plans sit under the bound.
 BELOW_BOUND_TOL = 0.005
 #: where the reachable-set bound splits a fast start's path, as fractions of its braking distance
-_SPLITS = (0.5, 1.0)
+_SPLITS = (1.0,)
 
 
 def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
@@ -106,6 +123,7 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
             d,
             old_bound_m=old,
             long_bound_m=reach.get(d, 0.0),
+            compress=reach.get(d, 0.0) <= 0.0,  # the reachable set is rarely below it, and then by < 0.5 %
         )
         if r_left != r_right:  # a box tighter on one side even at v_min: the per-side words (_bound_side)
             side = side_lengths_to_circle(
@@ -122,6 +140,7 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
                 old_bound_m=max(old, side),
                 side_radii_m=(r_left, r_right),
                 long_bound_m=reach.get(d, 0.0),
+                compress=reach.get(d, 0.0) <= 0.0,
             )
             bound = max(bound, side)
         out = min(out, bound)

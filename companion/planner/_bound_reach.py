@@ -38,17 +38,32 @@ asymmetric only at the start speed (the compression's "not covered" case), this 
 loses while the vehicle brakes. A transfer shorter than ``s_b`` is bounded as before
 (:func:`companion.planner._bound_start.fast_start_bound_m`).
 
-**What is computed, and how.** The arc length ``[0, s_b]`` is cut into bins; over each bin the interval is
-widened outwards (upper Riemann sums of the non-decreasing ``K_side``, at the bin's end going forward and from its
-start going backward), so the binned set contains ``C(theta_f)``: the bound stays proven for it. Its support
-function and its support points (``int e(theta*(s)) ds``, ``theta*(s)`` the heading of ``I(s)`` closest to the
-direction) are exact sums. The minimum over ``theta_f`` and ``u`` is numerical, in the sense of the bounds it
-joins (a sampled minimum of ``D`` over the arrival point, refined; the old rectangle grid): ``theta_f`` on a grid
-refined around its best values, and ``u`` over the support points in a fan of directions around the bearing to
-the best arrival point (moving the start by ``u`` shortens the path by about ``u`` dotted with the direction of
-its straight, so the least ``D`` over the convex set sits at the support point in about that direction) and in
-eight fixed directions. ``test_planner_bound_reach`` checks the sampled minimum against dense grids and against
-flown feasible paths.
+**What is computed, and how.** The arc length ``[0, s]`` up to the split (the planner splits at ``s_b``; the
+proof holds for any ``s <= s_b`` with ``s`` for ``s_b``, the rest of the path then at least ``D`` from the pose at
+``s``, and :func:`reach_bounds_m` takes several) is cut into bins; over each bin the interval is widened outwards (upper Riemann sums of the non-decreasing
+``K_side``, at the bin's end going forward and from its start going backward), so the binned set contains
+``C(theta_f)``: the bound stays proven for it. Its support points (``int e(theta*(s)) ds``, ``theta*(s)`` the
+heading of ``I(s)`` nearest the direction) are exact sums.
+
+The minimum over ``theta_f`` and ``u`` is numerical, in the sense of the bounds it joins (a sampled minimum of
+``D`` over the arrival point, refined by zooming; the compression's rectangle grid). Moving the start by ``u``
+changes ``D`` by about ``u`` dotted with its gradient (for a word with a straight, minus the straight's
+direction), so over the convex set the least ``D`` sits at the support point in about the direction of steepest
+descent: ``D``'s gradient is taken by finite differences at a representative point of each set (the mean of four
+support points), with a full sweep of the arrival angle there, and ``D`` is searched at the support points in a
+fan around that direction, their arrival angles in windows around the representative point's best (and next to
+each start's own bearing from the centre where the sets come within two turn radii of the circle). The final
+heading starts on a grid and is refined around the best two (``D`` has V-shaped minima in it, where the first arc
+vanishes, so the step is taken down to a few thousandths of the range); the best few starts are polished last
+(a kink between two words is a V-shaped minimum in the arrival angle too).
+
+That argument fails next to the circle, where ``D`` has narrow valleys inside the set (a join a few metres away
+from some of its points and not from its boundary): where the least tail found is shorter than a v_min turn
+radius the split gives no bound (the property tests found such a case; the short-transfer grid and the other
+terms still bound it). ``tests/test_planner_bound_reach.py`` checks the enclosing sets by brute force, the
+sampled minimum against a search about ten times denser and against the exact answer where the curvature bound
+is constant (the relaxation then contains the shortest path's own state), and the bound against flown feasible
+paths and the planner's plans.
 """
 
 from __future__ import annotations
@@ -71,14 +86,25 @@ __all__ = ["heading_intervals", "reach_bounds_m", "support_points"]
 _BINS = 64
 #: final headings on the first grid, and refinement rounds (each halves the spacing around the two best)
 _HEADINGS = 7
-_HEADING_ROUNDS = 5
-#: the best final heading's neighbours in a refinement round, in steps
-_BEST_OFFSETS = np.array([-0.75, -0.5, -0.25, 0.25, 0.5, 0.75])
+_HEADING_ROUNDS = 4
+#: the best final heading's neighbours in a refinement round, in steps (its step then a third)
+_BEST_OFFSETS = np.array([-2.0, -1.0, 1.0, 2.0]) / 3.0
 #: support directions: a fan around the bearing to the best arrival point (rad), and four fixed ones
 _FAN_RAD = np.radians([-25.0, 0.0, 25.0])
 _FIXED_RAD = np.linspace(0.0, TWO_PI, 4, endpoint=False)
+_ONE = np.zeros(1)
+#: halvings of the support direction around the best final headings' best
+_DIRECTION_ROUNDS = 5
+#: the polygon (support directions) in which the single-arc valley is sampled, and its points on the valley
+_POLYGON_RAD = np.linspace(0.0, TWO_PI, 16, endpoint=False)
+_LOCUS_POINTS = 240
+#: the valley's own grid of final headings, and its refinement rounds (each a third of the step)
+_VALLEY_HEADINGS = 33
+_VALLEY_ROUNDS = 3
 #: the step of the finite differences of D at the representative point, m
 _NUDGE_M = 0.5
+#: the least tail (in turn radii at v_min) for which the sampled minimum is trusted (module docstring)
+_SHORT_TAIL = 1.0
 #: the starts polished at the end (per problem), and the zoom rounds they get
 _POLISH = 4
 _POLISH_ROUNDS = 6
@@ -94,6 +120,10 @@ _WINDOW_RAD = 0.12
 _WINDOW_POINTS = 9
 _WINDOW_STEP_RAD = 2.0 * _WINDOW_RAD / (_WINDOW_POINTS - 1)
 _WINDOW_ROUNDS = 2
+#: arrival angles either side of a start's bearing from the centre, searched where the start is near the circle
+_NEAR_BEARING_RAD = np.concatenate(
+    [-np.logspace(-4.0, math.log10(0.3), 5)[::-1], [0.0], np.logspace(-4.0, math.log10(0.3), 5)]
+)
 
 
 def _curvature_sums(limits: VehicleLimits, v0_mps: float, s_end_m: float) -> tuple[float, FloatArray, FloatArray]:
@@ -184,11 +214,70 @@ class _Search:
         return self.centre_ne + self.radius_m * np.stack([np.sin(phi), np.cos(phi)], axis=-1)
 
 
-def _window(centres: FloatArray) -> FloatArray:
+def _window(
+    centres: FloatArray, starts_ne: FloatArray | None = None, centre_ne: FloatArray | None = None
+) -> FloatArray:
     """Arrival angles (k, m) around each row's ``centres`` (k, _KEEP), rad, sorted: the first search of a start
-    close to one already searched."""
+    close to one already searched. With ``starts_ne`` (k, 2), also the angles next to each start's own bearing
+    from the circle's centre (``centre_ne``), where a start near the circle joins it, in a basin that moves with
+    the start and is far narrower than the window's step."""
     near = np.linspace(-_WINDOW_RAD, _WINDOW_RAD, _WINDOW_POINTS)
-    return np.sort((centres[:, :, None] + near[None, None, :]).reshape(len(centres), -1), axis=1)
+    phi = (centres[:, :, None] + near[None, None, :]).reshape(len(centres), -1)
+    if starts_ne is not None and centre_ne is not None:
+        rel = starts_ne - centre_ne
+        bearing = np.arctan2(rel[:, 0], rel[:, 1])  # internal frame: x = east, y = north
+        phi = np.concatenate([phi, bearing[:, None] + _NEAR_BEARING_RAD[None, :]], axis=1)
+    return np.sort(np.mod(phi, TWO_PI), axis=1)
+
+
+def _single_arc_tails(
+    support_ne: FloatArray,
+    normals_rad: FloatArray,
+    theta_f_rad: FloatArray,
+    direction: FloatArray,
+    centre_ne: FloatArray,
+    radius_m: float,
+    side_radii_m: tuple[float, float],
+) -> FloatArray:
+    """Per row, the least length of a single arc to the circle from the points of an outer polygon of the set
+    with heading ``theta_f_rad`` (k,), m (inf if none). The polygon is the intersection of the half-planes
+    ``n . x <= n . support`` for the support points ``support_ne`` (k, q, 2 NED) in the directions
+    ``normals_rad`` (q,): it contains the set, so its least value is at most the set's.
+
+    ``direction`` (k,): +1 ``cw``, -1 ``ccw``. The poses from which one arc joins the circle are those whose turning
+    circle touches it (inside it, turning with it; outside, turning against it): for a final heading, a circle
+    of positions. ``D`` has a V-shaped valley along it (off it the path needs another piece), which the support
+    points meet only by chance (an extreme heading history, turning hard one way and then the other, ends on the
+    set's boundary and on the valley); this samples the valley where it crosses the polygon.
+    """
+    k = len(theta_f_rad)
+    best = np.full(k, np.inf)
+    normals = np.stack([np.cos(normals_rad), np.sin(normals_rad)], axis=1)  # (q, 2)
+    h = np.einsum("kqi,qi->kq", support_ne, normals)  # the support function, (k, q)
+    right = np.stack([-np.sin(theta_f_rad), np.cos(theta_f_rad)], axis=1)  # NED, to the right of the heading
+    for sense, r in ((1.0, side_radii_m[1]), (-1.0, side_radii_m[0])):  # right (cw) then left (ccw) arcs
+        internal = sense == direction  # turning with the circle: inside it
+        rho = np.where(internal, radius_m - r, radius_m + r)
+        # turning centre on the circle of radius rho around the target's centre, the vehicle r to its side: the
+        # part of that circle whose vehicle points can be in the polygon (within its diameter of its middle)
+        middle = support_ne.mean(axis=1) + sense * r * right  # the turning centre of the polygon's middle
+        rel = middle - centre_ne[None, :]
+        psi0 = np.arctan2(rel[:, 1], rel[:, 0])
+        diameter = np.max(np.hypot(*(support_ne - support_ne.mean(axis=1)[:, None, :]).transpose(2, 0, 1)), axis=1)
+        half = np.minimum(math.pi, 2.0 * (diameter + 1.0) / np.maximum(rho, 1e-9))
+        psi = psi0[:, None] + half[:, None] * np.linspace(-1.0, 1.0, _LOCUS_POINTS)[None, :]
+        unit = np.stack([np.cos(psi), np.sin(psi)], axis=2)  # NED angles as (north, east) = (cos, sin)
+        c_turn = centre_ne[None, None, :] + rho[:, None, None] * unit  # (k, m, 2)
+        p = c_turn - sense * r * right[:, None, :]
+        inside = np.all(np.einsum("kmi,qi->kmq", p, normals) <= h[:, None, :] + 1e-9, axis=2)
+        # where the arc touches the circle: on the line of centres
+        to_touch = (centre_ne[None, None, :] - c_turn) * np.where(internal, -1.0, 1.0)[:, None, None]
+        b_touch = np.arctan2(to_touch[..., 1], to_touch[..., 0])  # bearing from the turning centre
+        b_now = np.arctan2(p[..., 1] - c_turn[..., 1], p[..., 0] - c_turn[..., 0])
+        arc = np.mod(sense * (b_touch - b_now), TWO_PI)  # a right turn's bearing grows
+        length = np.where(inside & (rho > 0.0)[:, None], r * arc, np.inf)
+        best = np.minimum(best, length.min(axis=1))
+    return best
 
 
 def reach_bounds_m(
@@ -218,6 +307,9 @@ def reach_bounds_m(
     turn_p = np.array([math.pi / 2.0 if d == "ccw" else -math.pi / 2.0 for d, _ in problems])
     th_lo = heading_rad - turn_l_p.sum(axis=1)
     th_hi = heading_rad + turn_r_p.sum(axis=1)
+    # a start whose sets may come within a few turn radii of the circle: search its own near basin everywhere
+    to_circle_m = abs(float(np.hypot(*(p0 - search.centre_ne))) - radius_m)
+    near = to_circle_m < max(splits_m) + 2.0 * max(side_radii_m)
 
     def support(rows: IntArray, tf: FloatArray, dirs: FloatArray) -> FloatArray:
         lo, hi = heading_intervals(heading_rad, turn_l_p[rows], turn_r_p[rows], tf)
@@ -237,23 +329,25 @@ def reach_bounds_m(
         pool_d.append(d)
         pool_arr.append(arr)
 
-    def fan(rows: IntArray, tf: FloatArray, bearing: FloatArray, arrivals: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Per row: least D over the support points of the fan around ``bearing`` (k,), m, searched around
-        ``arrivals`` (k, _KEEP); and the best point's arrival angles (k, _KEEP)."""
-        pts = support(rows, tf, bearing[:, None] + _FAN_RAD[None, :])
+    def fan(
+        rows: IntArray, tf: FloatArray, bearing: FloatArray, arrivals: FloatArray, spread: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Per row: least D over the support points in the directions ``bearing + spread`` ((k,) + (q,)), m,
+        searched around ``arrivals`` (k, _KEEP); the best point's arrival angles (k, _KEEP) and direction (k,)."""
+        pts = support(rows, tf, bearing[:, None] + spread[None, :])
         k, q = pts.shape[:2]
         r_q, tf_q = np.repeat(rows, q), np.repeat(tf, q)
         d, arr = search.run(
             pts.reshape(-1, 2),
             tf_q,
             turn_p[r_q],
-            _window(np.repeat(arrivals, q, axis=0)),
+            _window(np.repeat(arrivals, q, axis=0), *((pts.reshape(-1, 2), search.centre_ne) if near else ())),
             _WINDOW_STEP_RAD,
             _WINDOW_ROUNDS,
         )
         record(r_q, pts.reshape(-1, 2), tf_q, d, arr)
         j = np.argmin(d.reshape(k, q), axis=1)
-        return d.reshape(k, q)[np.arange(k), j], arr.reshape(k, q, -1)[np.arange(k), j]
+        return d.reshape(k, q)[np.arange(k), j], arr.reshape(k, q, -1)[np.arange(k), j], bearing + spread[j]
 
     # the first grid of final headings: the set's representative point (the mean of four support points: inside
     # it) searched over every arrival angle, the direction in which D falls fastest there (finite differences),
@@ -272,22 +366,18 @@ def reach_bounds_m(
         _FINE_OFFSETS,
     )
     record(rows, rep, tf, d_rep, arrivals)
-    nudged = np.concatenate([rep + np.array([_NUDGE_M, 0.0]), rep + np.array([0.0, _NUDGE_M])])
-    twice = np.concatenate([arrivals, arrivals])
-    d_nudged, _ = search.run(
-        nudged,
-        np.concatenate([tf, tf]),
-        turn_p[np.concatenate([rows, rows])],
-        _window(twice),
-        _WINDOW_STEP_RAD,
-        _FINE_ROUNDS,
-        _FINE_OFFSETS,
-    )
-    bearing = np.arctan2(d_rep - d_nudged[k:], d_rep - d_nudged[:k])  # minus the gradient
-    values, arrivals = fan(rows, tf, bearing, arrivals)
+    # the gradient at the best arrival angle found (the envelope theorem: the same as D's own where D is smooth)
+    th_rep, turn_rep = math.pi / 2.0 - tf, turn_p[rows]
+    at = search.lengths(rep[:, ::-1], th_rep, turn_rep, arrivals)  # (k, _KEEP)
+    phi_best = arrivals[np.arange(k), np.argmin(at, axis=1)][:, None]
+    d_at = search.lengths(rep[:, ::-1], th_rep, turn_rep, phi_best)[:, 0]
+    d_north = search.lengths((rep + np.array([_NUDGE_M, 0.0]))[:, ::-1], th_rep, turn_rep, phi_best)[:, 0]
+    d_east = search.lengths((rep + np.array([0.0, _NUDGE_M]))[:, ::-1], th_rep, turn_rep, phi_best)[:, 0]
+    bearing = np.arctan2(d_at - d_east, d_at - d_north)  # minus the gradient
+    values, arrivals, bearing = fan(rows, tf, bearing, arrivals, _FAN_RAD)
     values = np.minimum(values, d_rep)
-    # refine the final heading: around each problem's best, three headings either side a quarter step apart (its
-    # step then a quarter); around its second best, one either side half a step away (its step then halved). D
+    # refine the final heading: around each problem's best, two headings either side a third of a step apart (its
+    # step then a third); around its second best, one either side half a step away (its step then halved). D
     # has V-shaped minima in the final heading too (where the first arc vanishes), so the step must get small
     step = (th_hi - th_lo)[rows] / (_HEADINGS - 1)
     for _ in range(_HEADING_ROUNDS):
@@ -297,10 +387,11 @@ def reach_bounds_m(
         parent = np.concatenate([np.repeat(firsts, len(_BEST_OFFSETS)), np.repeat(seconds, 2)])
         offsets = np.concatenate([np.tile(_BEST_OFFSETS, len(firsts)), np.tile([-0.5, 0.5], len(seconds))])
         new_tf = np.clip(tf[parent] + offsets * step[parent], th_lo[rows[parent]], th_hi[rows[parent]])
-        new_step = step[parent] * np.where(np.abs(offsets) < 0.5, 0.25, 0.5)
-        step[firsts] *= 0.25
+        new_step = step[parent] * np.where(np.abs(offsets) == 0.5, 0.5, 1.0 / 3.0)
+        step[firsts] *= 1.0 / 3.0
         step[seconds] *= 0.5
-        new_vals, new_arr = fan(rows[parent], new_tf, bearing[parent], arrivals[parent])
+        # one support point per new heading: in the direction that was best for its parent
+        new_vals, new_arr, _ = fan(rows[parent], new_tf, bearing[parent], arrivals[parent], _ONE)
         rows, tf, step = (
             np.concatenate([rows, rows[parent]]),
             np.concatenate([tf, new_tf]),
@@ -308,6 +399,43 @@ def reach_bounds_m(
         )
         bearing, arrivals = np.concatenate([bearing, bearing[parent]]), np.concatenate([arrivals, new_arr])
         values = np.concatenate([values, new_vals])
+    # the support direction of the best two final headings of each problem, refined by halving (the fan's step is
+    # coarse: where the set has corners D changes to first order as the support point moves round it)
+    order = [np.flatnonzero(rows == j)[np.argsort(values[rows == j])[:2]] for j in range(n_p)]
+    sel = np.concatenate(order)
+    d_sel, arr_sel, dir_sel = values[sel], arrivals[sel], bearing[sel]
+    delta = float(_FAN_RAD[1] - _FAN_RAD[0]) if len(_FAN_RAD) > 1 else 0.2
+    for _ in range(_DIRECTION_ROUNDS):
+        delta *= 0.5
+        d_new, arr_new, dir_new = fan(rows[sel], tf[sel], dir_sel, arr_sel, np.array([-delta, delta]))
+        better = d_new < d_sel
+        d_sel = np.where(better, d_new, d_sel)
+        arr_sel = np.where(better[:, None], arr_new, arr_sel)
+        dir_sel = np.where(better, dir_new, dir_sel)
+
+    # the single-arc valley of D (see _single_arc_tails): at every final heading searched and on a grid of its
+    # own, refined around its best
+    def valley(v_rows: IntArray, v_tf: FloatArray) -> FloatArray:
+        pts = support(v_rows, v_tf, np.broadcast_to(_POLYGON_RAD, (len(v_rows), len(_POLYGON_RAD))))
+        sign = np.where(turn_p[v_rows] < 0.0, 1.0, -1.0)  # cw arrives at -pi/2 from the arrival angle
+        return _single_arc_tails(pts, _POLYGON_RAD, v_tf, sign, search.centre_ne, radius_m, side_radii_m)
+
+    grid_rows = np.repeat(np.arange(n_p), _VALLEY_HEADINGS)
+    grid_tf = th_lo[grid_rows] + np.tile(np.linspace(0.0, 1.0, _VALLEY_HEADINGS), n_p) * (th_hi - th_lo)[grid_rows]
+    arc_rows, arc_tf = np.concatenate([rows, grid_rows]), np.concatenate([tf, grid_tf])
+    arcs = valley(arc_rows, arc_tf)
+    v_step = (th_hi - th_lo) / (_VALLEY_HEADINGS - 1)
+    for _ in range(_VALLEY_ROUNDS):
+        v_step = v_step / 3.0
+        top = np.array([np.flatnonzero(arc_rows == j)[np.argmin(arcs[arc_rows == j])] for j in range(n_p)])
+        new_rows = np.repeat(arc_rows[top], 4)
+        new_tf = np.clip(
+            np.repeat(arc_tf[top], 4) + np.tile([-2.0, -1.0, 1.0, 2.0], n_p) * np.repeat(v_step, 4),
+            th_lo[new_rows],
+            th_hi[new_rows],
+        )
+        arc_rows, arc_tf = np.concatenate([arc_rows, new_rows]), np.concatenate([arc_tf, new_tf])
+        arcs = np.concatenate([arcs, valley(new_rows, new_tf)])
     # polish: the best few starts of each problem, their arrival angles zoomed on (a kink between two words is a
     # V-shaped minimum, whose sampled value is above it by its slope times the step)
     all_rows, all_xy, all_tf = np.concatenate(pool_rows), np.concatenate(pool_xy), np.concatenate(pool_tf)
@@ -330,6 +458,9 @@ def reach_bounds_m(
     cap = math.pi * (r_l + r_r) if r_l != r_r else math.inf  # the per-side theorem's other case
     out: dict[str, float] = {}
     for j, (d, s) in enumerate(problems):
-        bound = s + min(float(all_d[all_rows == j].min()), cap)
+        tail_m = min(float(all_d[all_rows == j].min()), float(arcs[arc_rows == j].min()))
+        # a tail shorter than a turn radius joins the circle close by, where D is irregular over the set (narrow
+        # valleys inside it, which the support points miss): no bound from there
+        bound = s + min(tail_m, cap) if tail_m >= _SHORT_TAIL * max(side_radii_m) else 0.0
         out[d] = max(out.get(d, 0.0), bound)
     return out

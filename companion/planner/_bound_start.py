@@ -51,12 +51,13 @@ non-decreasing, so ``w`` stays non-increasing and the rectangle's sums stay outw
 either side at most that side's own v_min value (``|theta'| / tau' <= K_side(s) / (K_side(s) / K_side(s_b))``),
 so ``D_f`` becomes the per-side bound of :mod:`companion.planner._bound_side`; the proof is otherwise the same.
 
-**Not covered.** A box asymmetric only at the start speed (say the right side at ``r_min`` from the first metre,
-the left limited by the box until s_b): ``tau'`` is then 1 on the right side's account, ``W = 0``, and the bound
-does not see that the left side turns less tightly early on. Here the proof breaks: a compression that depends on
-which way the path turns has no fixed ``W`` (a path that does not turn the weak way early loses nothing), and the
-shortest path with curvature bounds that change along the arc length has no constant Hamiltonian, so the equal
-interior arcs of :mod:`companion.planner._bound_side` do not follow.
+**Not covered here.** A box asymmetric only at the start speed (say the right side at ``r_min`` from the first
+metre, the left limited by the box until s_b): ``tau'`` is then 1 on the right side's account, ``W = 0``, and the
+compression does not see that the left side turns less tightly early on (a compression that depends on which way
+the path turns has no fixed ``W``: a path that does not turn the weak way early loses nothing). The reachable-set
+bound of :mod:`companion.planner._bound_reach` covers that case; :func:`fast_start_bound_m` takes it as
+``long_bound_m``, another bound for the transfers at least s_b long, and uses the larger of the two with the
+short-transfer grid above.
 """
 
 from __future__ import annotations
@@ -200,6 +201,7 @@ def fast_start_bound_m(
     *,
     side_radii_m: tuple[float, float] | None = None,
     long_bound_m: float = 0.0,
+    compress: bool = True,
 ) -> float:
     """The fast-start bound (module docstring) for one arrival direction, never below ``old_bound_m`` (a bound
     that holds for every path, e.g. the curvature-``K_f`` shortest path from the start itself), m.
@@ -207,9 +209,13 @@ def fast_start_bound_m(
     ``side_radii_m``: ``(r_L, r_R)`` at v_min when they differ: the compression is per side and the compressed
     path is bounded by the per-side words (:mod:`companion.planner._bound_side`) instead of radius ``1/K_f``.
     ``long_bound_m``: another proven bound for the transfers at least s_b long (the reachable-set bound,
-    :mod:`companion.planner._bound_reach`); the larger one bounds them.
+    :mod:`companion.planner._bound_reach`); the larger one bounds them. ``compress=False`` leaves the compression
+    out (the caller has a bound that is nearly always at least as high, and the compression's grid search costs
+    as much again).
     """
     w_m, (f_lo, f_hi), (y_lo, y_hi) = compression(limits, v0_mps, per_side=side_radii_m is not None)
+    if not compress:
+        w_m = 0.0
     s_b = braking_distance_m(limits, v0_mps)
     if s_b <= 0.0 or (w_m <= 0.0 and long_bound_m <= old_bound_m):
         return old_bound_m
