@@ -222,8 +222,8 @@ def _why_not_tight(scenario: Scenario, bound_turn_r_m: float) -> str:
     """Why the lower bound may be loose for this scenario ('' if no reason is known).
 
     The bound turns at ``bound_turn_r_m`` both ways, or at each side's radius at v_min where the lateral box is
-    tighter on one side, and takes off a proven share of what a start faster than v_min costs until it has
-    braked (:mod:`companion.planner._bound`); the rest of that cost it does not see.
+    tighter on one side; while a start faster than v_min brakes it follows the set the start can reach, relaxed
+    to its convex hull (:mod:`companion.planner._bound`).
     """
     lim, v0 = scenario.limits, scenario.start.speed_mps
     ay_lo, ay_hi = lim.accel_body_y_mps2
@@ -253,9 +253,12 @@ def _why_not_tight(scenario: Scenario, bound_turn_r_m: float) -> str:
         if cw_m != ccw_m
         else f"turns at {bound_turn_r_m:.0f} m both ways"
     )
+    if v0 <= lim.v_min_mps * (1 + 1e-3):
+        return f" ({'; and '.join(reasons)}; the bound {how}, so it is not tight here)"
     return (
-        f" ({'; and '.join(reasons)}; the bound {how} and takes off only a proven share of the braking a fast start "
-        "needs (companion.planner._bound), so it is not tight here)"
+        f" ({'; and '.join(reasons)}; the bound {how} and, while the start brakes, follows the positions and headings"
+        " it can reach, relaxed to their convex hull (companion.planner._bound): where the rest of the path is"
+        " long that is close to a path it can fly and the gap mostly the plan's, else the bound is not tight here)"
     )
 
 
