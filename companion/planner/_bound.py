@@ -11,7 +11,8 @@ when the vehicle can fly that path: a start at v_min with a symmetric lateral bo
 
 **A start faster than v_min** turns with a curvature of at most ``min(1/r_min, a_y / v^2)`` per side, less than
 at v_min, until it has braked (the braking distance ``s_b``). Two proven terms bound what that costs a transfer at
-least ``s_b`` long, and the larger is taken:
+least ``s_b`` long (the compression is computed only where the reachable-set term is not used: on seeds 1 and 3
+it was above it in 23 of 528 arrival directions, by less than 0.5 %, and its grid search costs as much again):
 
 - the compression (:mod:`companion.planner._bound_start`): a reparametrisation of any feasible path into a
   curvature-``K_f`` path that is ``W`` metres shorter from a start a little ahead (zero where one side turns at

@@ -39,25 +39,35 @@ loses while the vehicle brakes. A transfer shorter than ``s_b`` is bounded as be
 (:func:`companion.planner._bound_start.fast_start_bound_m`).
 
 **What is computed, and how.** The arc length ``[0, s]`` up to the split (the planner splits at ``s_b``; the
-proof holds for any ``s <= s_b`` with ``s`` for ``s_b``, the rest of the path then at least ``D`` from the pose at
-``s``, and :func:`reach_bounds_m` takes several) is cut into bins; over each bin the interval is widened outwards (upper Riemann sums of the non-decreasing
-``K_side``, at the bin's end going forward and from its start going backward), so the binned set contains
-``C(theta_f)``: the bound stays proven for it. Its support points (``int e(theta*(s)) ds``, ``theta*(s)`` the
-heading of ``I(s)`` nearest the direction) are exact sums.
+proof holds for any ``s <= s_b`` with ``s`` for ``s_b``, the rest of the path then at least ``D`` from the pose
+at ``s``, and :func:`reach_bounds_m` takes several) is cut into bins; over each bin the interval is widened
+outwards (upper Riemann sums of the non-decreasing ``K_side``, at the bin's end going forward and from its start
+going backward), so the binned set contains ``C(theta_f)``: the bound stays proven for it. Its support points
+(``int e(theta*(s)) ds``, ``theta*(s)`` the heading of ``I(s)`` nearest the direction) are exact sums.
 
 The minimum over ``theta_f`` and ``u`` is numerical, in the sense of the bounds it joins (a sampled minimum of
 ``D`` over the arrival point, refined by zooming; the compression's rectangle grid). Moving the start by ``u``
 changes ``D`` by about ``u`` dotted with its gradient (for a word with a straight, minus the straight's
 direction), so over the convex set the least ``D`` sits at the support point in about the direction of steepest
-descent: ``D``'s gradient is taken by finite differences at a representative point of each set (the mean of four
-support points), with a full sweep of the arrival angle there, and ``D`` is searched at the support points in a
-fan around that direction, their arrival angles in windows around the representative point's best (and next to
-each start's own bearing from the centre where the sets come within two turn radii of the circle). The final
-heading starts on a grid and is refined around the best two (``D`` has V-shaped minima in it, where the first arc
-vanishes, so the step is taken down to a few thousandths of the range); the best few starts are polished last
-(a kink between two words is a V-shaped minimum in the arrival angle too).
+descent. ``D`` is searched over every arrival angle at a representative point of each set (the mean of four
+support points); its gradient there is taken by finite differences at the best arrival angle (the envelope
+theorem), and ``D`` is searched at the support points in a fan around minus that gradient, their arrival angles
+in windows around the representative point's best (and next to each start's own bearing from the centre where
+the sets come within two turn radii of the circle). The final heading starts on a grid and is refined around the
+best two (``D`` has V-shaped minima in it, where the first arc vanishes, so the step is taken down to a
+five-hundredth of the range), each new heading at its parent's best direction; the support direction of the best two
+is then refined by halving, and the best few starts polished last (a kink between two words is a V-shaped
+minimum in the arrival angle too).
 
-That argument fails next to the circle, where ``D`` has narrow valleys inside the set (a join a few metres away
+The argument fails where the rest of the path is a single arc: the poses from which one arc joins the circle
+(its turning circle touching the circle) form, for a final heading, a circle of positions along which ``D`` has a
+V-shaped valley, and an extreme heading history (hard one way, then the other) ends on the set's boundary right
+on it. That valley is searched on its own (:func:`_single_arc_tails`, in closed form, over the outer polygon of
+the set's support half-planes: a superset, so its least value is at most the set's), on the final headings
+searched and on a grid of its own, refined. Without it, random cases with a constant curvature bound came out up
+to 1 % above the exact answer; with it, within 1e-5 of it.
+
+It also fails next to the circle, where ``D`` has narrow valleys inside the set (a join a few metres away
 from some of its points and not from its boundary): where the least tail found is shorter than a v_min turn
 radius the split gives no bound (the property tests found such a case; the short-transfer grid and the other
 terms still bound it). ``tests/test_planner_bound_reach.py`` checks the enclosing sets by brute force, the
@@ -97,7 +107,6 @@ _ONE = np.zeros(1)
 _DIRECTION_ROUNDS = 5
 #: the polygon (support directions) in which the single-arc valley is sampled, and its points on the valley
 _POLYGON_RAD = np.linspace(0.0, TWO_PI, 16, endpoint=False)
-_LOCUS_POINTS = 240
 #: the valley's own grid of final headings, and its refinement rounds (each a third of the step)
 _VALLEY_HEADINGS = 33
 _VALLEY_ROUNDS = 3
@@ -248,35 +257,33 @@ def _single_arc_tails(
     circle touches it (inside it, turning with it; outside, turning against it): for a final heading, a circle
     of positions. ``D`` has a V-shaped valley along it (off it the path needs another piece), which the support
     points meet only by chance (an extreme heading history, turning hard one way and then the other, ends on the
-    set's boundary and on the valley); this samples the valley where it crosses the polygon.
+    set's boundary and on the valley). Along the valley the arc's length is monotone between the points where it
+    crosses the polygon's sides, so its least over the polygon is at one of those crossings, which are exact.
     """
-    k = len(theta_f_rad)
-    best = np.full(k, np.inf)
     normals = np.stack([np.cos(normals_rad), np.sin(normals_rad)], axis=1)  # (q, 2)
     h = np.einsum("kqi,qi->kq", support_ne, normals)  # the support function, (k, q)
     right = np.stack([-np.sin(theta_f_rad), np.cos(theta_f_rad)], axis=1)  # NED, to the right of the heading
+    best = np.full(len(theta_f_rad), np.inf)
     for sense, r in ((1.0, side_radii_m[1]), (-1.0, side_radii_m[0])):  # right (cw) then left (ccw) arcs
-        internal = sense == direction  # turning with the circle: inside it
-        rho = np.where(internal, radius_m - r, radius_m + r)
-        # turning centre on the circle of radius rho around the target's centre, the vehicle r to its side: the
-        # part of that circle whose vehicle points can be in the polygon (within its diameter of its middle)
-        middle = support_ne.mean(axis=1) + sense * r * right  # the turning centre of the polygon's middle
-        rel = middle - centre_ne[None, :]
-        psi0 = np.arctan2(rel[:, 1], rel[:, 0])
-        diameter = np.max(np.hypot(*(support_ne - support_ne.mean(axis=1)[:, None, :]).transpose(2, 0, 1)), axis=1)
-        half = np.minimum(math.pi, 2.0 * (diameter + 1.0) / np.maximum(rho, 1e-9))
-        psi = psi0[:, None] + half[:, None] * np.linspace(-1.0, 1.0, _LOCUS_POINTS)[None, :]
-        unit = np.stack([np.cos(psi), np.sin(psi)], axis=2)  # NED angles as (north, east) = (cos, sin)
-        c_turn = centre_ne[None, None, :] + rho[:, None, None] * unit  # (k, m, 2)
+        inward = sense == direction  # turning with the circle: its turning circle inside the circle
+        rho = np.where(inward, radius_m - r, radius_m + r)
+        # the turning centre on the circle of radius rho about the target's centre, the vehicle r to its side: the
+        # vehicle on a_ne + rho e(psi); it crosses the side of normal phi_k where cos(psi - phi_k) = gamma_k
+        a_ne = centre_ne[None, :] - sense * r * right
+        gamma = (h - a_ne @ normals.T) / np.maximum(rho, 1e-9)[:, None]
+        beta = np.arccos(np.clip(gamma, -1.0, 1.0))
+        psi = np.concatenate([normals_rad[None, :] - beta, normals_rad[None, :] + beta], axis=1)  # (k, 2q)
+        unit = np.stack([np.cos(psi), np.sin(psi)], axis=2)  # NED angles: (north, east) = (cos, sin)
+        c_turn = centre_ne[None, None, :] + rho[:, None, None] * unit
         p = c_turn - sense * r * right[:, None, :]
-        inside = np.all(np.einsum("kmi,qi->kmq", p, normals) <= h[:, None, :] + 1e-9, axis=2)
-        # where the arc touches the circle: on the line of centres
-        to_touch = (centre_ne[None, None, :] - c_turn) * np.where(internal, -1.0, 1.0)[:, None, None]
+        inside = np.all(np.einsum("kmi,qi->kmq", p, normals) <= h[:, None, :] + 1e-6, axis=2)
+        # where the arc touches the circle: on the line of centres, beyond the turning centre if it is inside
+        to_touch = (c_turn - centre_ne[None, None, :]) * np.where(inward, 1.0, -1.0)[:, None, None]
         b_touch = np.arctan2(to_touch[..., 1], to_touch[..., 0])  # bearing from the turning centre
         b_now = np.arctan2(p[..., 1] - c_turn[..., 1], p[..., 0] - c_turn[..., 0])
-        arc = np.mod(sense * (b_touch - b_now), TWO_PI)  # a right turn's bearing grows
-        length = np.where(inside & (rho > 0.0)[:, None], r * arc, np.inf)
-        best = np.minimum(best, length.min(axis=1))
+        length = r * np.mod(sense * (b_touch - b_now), TWO_PI)  # a right turn's bearing grows
+        ok = inside & (rho > 0.0)[:, None]
+        best = np.minimum(best, np.where(ok, length, np.inf).min(axis=1))
     return best
 
 
@@ -422,7 +429,7 @@ def reach_bounds_m(
 
     grid_rows = np.repeat(np.arange(n_p), _VALLEY_HEADINGS)
     grid_tf = th_lo[grid_rows] + np.tile(np.linspace(0.0, 1.0, _VALLEY_HEADINGS), n_p) * (th_hi - th_lo)[grid_rows]
-    arc_rows, arc_tf = np.concatenate([rows, grid_rows]), np.concatenate([tf, grid_tf])
+    arc_rows, arc_tf = grid_rows, grid_tf
     arcs = valley(arc_rows, arc_tf)
     v_step = (th_hi - th_lo) / (_VALLEY_HEADINGS - 1)
     for _ in range(_VALLEY_ROUNDS):
