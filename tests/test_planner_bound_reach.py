@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from test_planner_bound_start import _circle_at_end, _fly
 
 from companion.dynamics import VehicleLimits
-from companion.planner import Scenario, StartState, plan_transfer
+from companion.planner import Scenario, StartState, TargetCircle, plan_transfer
 from companion.planner import _bound_reach as reach
 from companion.planner._bound import BELOW_BOUND_TOL, lower_bound_m
 from companion.planner._bound_reach import heading_intervals, reach_bounds_m, support_points
@@ -109,9 +109,9 @@ def test_with_a_constant_curvature_bound_the_bound_is_the_dubins_bound() -> None
     # contains the shortest path's own state at s_b, so the sampled minimum may not be above the exact answer
     # (shortest_path_to_circle) by more than its numerical slack; and it is not far below it either
     lim = _limits(accel_body_y_mps2=(-4.5, 4.5), r_min_m=300.0)
-    rng = np.random.default_rng(11)
+    rng = np.random.default_rng(21)
     checked = 0
-    for _ in range(16):
+    for _ in range(40):
         v0 = float(rng.uniform(25.0, 36.0))
         start = rng.uniform(-300.0, 300.0, 2)
         heading = float(rng.uniform(-math.pi, math.pi))
@@ -120,13 +120,25 @@ def test_with_a_constant_curvature_bound_the_bound_is_the_dubins_bound() -> None
         d = str(rng.choice(["cw", "ccw"]))
         s_b = braking_distance_m(lim, v0)
         exact = shortest_path_to_circle(start, heading, centre, radius, d, 300.0).length_m  # type: ignore[arg-type]
-        if exact < s_b + 1.0:  # the reachable-set bound is for transfers at least s_b long
+        if exact < s_b + 300.0:  # the term is for transfers at least s_b long, the rest at least a turn radius
             continue
         got = reach_bounds_m(lim, start, v0, heading, centre, radius, [d], (300.0, 300.0), [0.5 * s_b, s_b])[d]
-        assert got <= exact * (1 + 2e-4) + 1e-6, (got, exact)
-        assert got >= exact * (1 - 0.02)
-        checked += 1
-    assert checked >= 10
+        assert got <= exact * (1 + 1e-4) + 1e-6, (got, exact)
+        assert got == 0.0 or got >= exact * (1 - 0.02)  # 0: the rest of the path found shorter than a turn radius
+        checked += got > 0.0
+    assert checked >= 25, checked
+
+
+def test_a_join_next_to_the_circle_is_not_bounded_by_the_reachable_set() -> None:
+    # found by the property test below: 59.8 m flown from 14 m/s (s_b 17 m) onto a cw circle the start is 1.6 m
+    # outside of; D has a narrow valley inside the set there, which the support points missed (the bound said
+    # 61.6 m). The rest of the path is shorter than a turn radius, so the term is not used
+    lim = VehicleLimits(
+        v_min_mps=12.0, v_max_mps=24.0, accel_body_x_mps2=(-1.5, 2.0), accel_body_y_mps2=(-3.0, 1.0), r_min_m=192.0
+    )
+    start = StartState(north_m=0.0, east_m=0.0, v_north_mps=14.0, v_east_mps=0.0)
+    circle = TargetCircle(north_m=35.221101767289994, east_m=190.4072927525927, radius_m=192.0, direction="cw")
+    assert lower_bound_m(Scenario(start=start, circle=circle, limits=lim), ["cw"]) <= 17.90639536943836
 
 
 def test_the_sampled_minimum_matches_a_dense_search(monkeypatch: pytest.MonkeyPatch) -> None:
