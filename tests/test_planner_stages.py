@@ -124,17 +124,36 @@ def test_a_speed_search_flies_slower_than_the_distance_search() -> None:
     assert min(c.result.t_f_s for c in slow) > min(c.result.t_f_s for c in quick)
 
 
+def test_a_box_tighter_on_one_side_warm_starts_from_a_path_it_can_fly() -> None:
+    # random-3-83: at v_min the box turns it no tighter than 161 m to the left and 272 m to the right. The
+    # symmetric warm path turned right at 161 m, which it cannot fly at any speed, and ten solves from it came out
+    # infeasible; from the per-side path the first solve is a certified plan
+    sc = random_scenarios(84, seed=3)[83]
+    lim = sc.limits
+    ctx = context(sc)
+    for db in ctx.warm:
+        _, _, kappa = db.path.sample(np.linspace(0.0, db.length_m, 500))
+        assert kappa.max() <= (1 + 1e-9) / lim.turn_radius_for_m("cw")
+        assert -kappa.min() <= (1 + 1e-9) / lim.turn_radius_for_m("ccw")
+    best = min(shortest_candidates(ctx), key=lambda c: c.result.cost)
+    assert all(p.feasible for p in best.outer)
+    assert best.result.cost <= ctx.lower_bound_m * (1 + OPT.certify_rel)
+
+
 def test_other_word_searches_run_only_far_above_the_bound() -> None:
     certified = context(thesis_scenario(-45))
     assert other_word_searches(certified, shortest_candidates(certified)) == []
-    # random-3-106 starts at 1.8x v_min: the shortest word's plan is far above the bound, another word's is not
-    # (IPOPT's best on that word is 1219 m, see test_planner)
-    sc = random_scenarios(107, seed=3)[106]
+    # random-3-141 starts at 1.9x v_min and its shortest word's plan is 5.8 % above the bound: the stage searches
+    # one other word (other_words_max), one that first turns the other way, and returns its feasible plans
+    sc = random_scenarios(142, seed=3)[141]
     ctx = context(sc)
     first = shortest_candidates(ctx)
     assert min(c.result.cost for c in first) > ctx.lower_bound_m * (1 + OPT.other_words_above)
     more = other_word_searches(ctx, first)
-    assert more and min(c.result.cost for c in more) < 1219.0 * 1.02
+    assert more and all(c.feasible for c in more)
+    first_turns = {_stages._first_turn(db) for db in ctx.warm}
+    assert {c.warm is not None and _stages._first_turn(c.warm) for c in more}.isdisjoint(first_turns)
+    assert len({id(c.warm) for c in more}) <= OPT.other_words_max
 
 
 # ---- stage 4: refinement and time plans -----------------------------------------------------------------------------
@@ -149,6 +168,20 @@ def test_finer_grid_refinement_halves_the_steps_of_a_short_uncertified_plan() ->
     assert fine.result.cost < best.result.cost
     certified = context(thesis_scenario(-45))
     assert finer_grid_refinement(certified, shortest_candidates(certified)) == []
+
+
+def test_a_refinement_from_a_plan_just_outside_the_finer_grids_limits_is_feasible() -> None:
+    # random-3-165: the split plan violates the new midpoint samples' rows by 0.25 %, rows outside the solve's
+    # working set; SLSQP, blind to them, used to walk far outside (a violation of 10) and both refinements failed.
+    # Stopped at the first such iterate and resumed with the row, the refinement is certified (within 0.5 %).
+    sc = random_scenarios(166, seed=3)[165]
+    ctx = context(sc)
+    coarse = shortest_candidates(ctx)
+    assert min(c.result.cost for c in coarse) > ctx.lower_bound_m * (1 + OPT.certify_rel)
+    (fine,) = finer_grid_refinement(ctx, coarse)
+    (built,) = build_and_check([fine], sc)
+    assert not built.problems
+    assert built.length_m <= ctx.lower_bound_m * (1 + OPT.certify_rel)
 
 
 @pytest.mark.parametrize("exit_deg", [-60, 0])
@@ -245,6 +278,25 @@ def test_the_quickest_profile_on_a_turn_keeps_the_lateral_limit_of_its_side() ->
         prof = fixed_path_profile(smp, solver_limits(_limits(), 0.0), radius_m=1e9, direction="cw")
         assert prof.speed_mps.max() == pytest.approx(cap, rel=2e-3)
         assert np.all(prof.speed_mps <= cap * (1 + 2e-3))
+
+
+def test_a_blend_of_the_plans_own_and_the_quickest_profile_takes_the_asked_time() -> None:
+    # the straight of the tests above flown at 10 m/s (100 s for 1000 m); the quickest profile takes 36.67 s. A
+    # blend lasting 60 s: on the same path, from the same start speed, between the two profiles at every point
+    lim = solver_limits(_limits(), 0.0)
+    prof = fixed_path_profile(_straight_samples(10.0, 50, 2.0), lim, radius_m=1e9, direction="cw")
+    pos, vel = prof.sample_between(60.0, 30) or (None, None)
+    assert pos is not None and vel is not None
+    assert pos[0] == pytest.approx([0.0, 0.0]) and pos[-1] == pytest.approx([1000.0, 0.0], abs=1e-6)
+    assert np.allclose(pos[:, 1], 0.0) and np.allclose(vel[:, 1], 0.0)
+    speed = vel[:, 0]
+    assert speed[0] == pytest.approx(10.0)
+    assert np.all(speed >= 10.0 - 1e-9) and np.all(speed <= 30.0 + 1e-9)
+    # 60 s over 30 steps of 2 s: the positions advance by the blended speeds (trapezoids, 1 % for the sampling)
+    flown = np.sum(0.5 * (speed[1:] + speed[:-1]) * 2.0)
+    assert flown == pytest.approx(1000.0, rel=1e-2)
+    assert prof.sample_between(30.0, 30) is None  # quicker than the quickest profile
+    assert prof.sample_between(101.0, 30) is None  # slower than the plan itself
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
