@@ -51,12 +51,13 @@ non-decreasing, so ``w`` stays non-increasing and the rectangle's sums stay outw
 either side at most that side's own v_min value (``|theta'| / tau' <= K_side(s) / (K_side(s) / K_side(s_b))``),
 so ``D_f`` becomes the per-side bound of :mod:`companion.planner._bound_side`; the proof is otherwise the same.
 
-**Not covered.** A box asymmetric only at the start speed (say the right side at ``r_min`` from the first metre,
-the left limited by the box until s_b): ``tau'`` is then 1 on the right side's account, ``W = 0``, and the bound
-does not see that the left side turns less tightly early on. Here the proof breaks: a compression that depends on
-which way the path turns has no fixed ``W`` (a path that does not turn the weak way early loses nothing), and the
-shortest path with curvature bounds that change along the arc length has no constant Hamiltonian, so the equal
-interior arcs of :mod:`companion.planner._bound_side` do not follow.
+**Not covered here.** A box asymmetric only at the start speed (say the right side at ``r_min`` from the first
+metre, the left limited by the box until s_b): ``tau'`` is then 1 on the right side's account, ``W = 0``, and the
+compression does not see that the left side turns less tightly early on (a compression that depends on which way
+the path turns has no fixed ``W``: a path that does not turn the weak way early loses nothing). The reachable-set
+bound of :mod:`companion.planner._bound_reach` covers that case; :func:`fast_start_bound_m` takes it as
+``long_bound_m``, another bound for the transfers at least s_b long, and uses the larger of the two with the
+short-transfer grid above.
 """
 
 from __future__ import annotations
@@ -199,17 +200,65 @@ def fast_start_bound_m(
     old_bound_m: float,
     *,
     side_radii_m: tuple[float, float] | None = None,
+    long_bound_m: float = 0.0,
+    compress: bool = True,
 ) -> float:
     """The fast-start bound (module docstring) for one arrival direction, never below ``old_bound_m`` (a bound
     that holds for every path, e.g. the curvature-``K_f`` shortest path from the start itself), m.
 
     ``side_radii_m``: ``(r_L, r_R)`` at v_min when they differ: the compression is per side and the compressed
     path is bounded by the per-side words (:mod:`companion.planner._bound_side`) instead of radius ``1/K_f``.
+    ``long_bound_m``: another proven bound for the transfers at least s_b long (the reachable-set bound,
+    :mod:`companion.planner._bound_reach`); the larger one bounds them. ``compress=False`` leaves the compression
+    out (the caller has a bound that is nearly always at least as high, and the compression's grid search costs
+    as much again).
     """
     w_m, (f_lo, f_hi), (y_lo, y_hi) = compression(limits, v0_mps, per_side=side_radii_m is not None)
-    if w_m <= 0.0:
-        return old_bound_m
+    if not compress:
+        w_m = 0.0
     s_b = braking_distance_m(limits, v0_mps)
+    if s_b <= 0.0 or (w_m <= 0.0 and long_bound_m <= old_bound_m):
+        return old_bound_m
+    long_m = max(s_b, long_bound_m)
+    if w_m > 0.0:
+        long_m = max(
+            long_m,
+            w_m
+            + _compressed_m(
+                limits,
+                v0_mps,
+                start_ne,
+                heading_rad,
+                centre_ne,
+                radius_m,
+                direction,
+                s_b,
+                (f_lo, f_hi),
+                (y_lo, y_hi),
+                side_radii_m,
+            ),
+        )
+    return _with_short_transfers(
+        limits, v0_mps, start_ne, heading_rad, centre_ne, radius_m, direction, s_b, old_bound_m, long_m
+    )
+
+
+def _compressed_m(
+    limits: VehicleLimits,
+    v0_mps: float,
+    start_ne: FloatArray,
+    heading_rad: float,
+    centre_ne: FloatArray,
+    radius_m: float,
+    direction: str,
+    s_b: float,
+    forward_m: tuple[float, float],
+    right_m: tuple[float, float],
+    side_radii_m: tuple[float, float] | None,
+) -> float:
+    """The theorem's ``min_U D_f`` over a grid of the rectangle enclosing ``U`` (module docstring), m."""
+    f_lo, f_hi = forward_m
+    y_lo, y_hi = right_m
     k_l, k_r = _curvatures(limits, v0_mps, np.array([s_b]))
     r_f = 1.0 / max(float(k_l[0]), float(k_r[0]))
     e0 = np.array([math.cos(heading_rad), math.sin(heading_rad)])
@@ -220,7 +269,23 @@ def fast_start_bound_m(
         compressed_m = min_length_to_circle(starts, heading_rad, centre_ne, radius_m, direction, r_f)
     else:
         compressed_m = side_lengths_to_circle(starts, heading_rad, centre_ne, radius_m, direction, *side_radii_m)
-    long_m = max(s_b, w_m + compressed_m)
+    return compressed_m
+
+
+def _with_short_transfers(
+    limits: VehicleLimits,
+    v0_mps: float,
+    start_ne: FloatArray,
+    heading_rad: float,
+    centre_ne: FloatArray,
+    radius_m: float,
+    direction: str,
+    s_b: float,
+    old_bound_m: float,
+    long_m: float,
+) -> float:
+    """The bound from ``long_m`` (for the transfers at least ``s_b`` long) and the short-transfer grid (module
+    docstring), never below ``old_bound_m``, m."""
     if old_bound_m >= s_b or long_m <= old_bound_m:
         return max(old_bound_m, long_m)  # no transfer is shorter than s_b, or nothing to gain over the old bound
     # a transfer shorter than s_b: on [l_j, l_j+1) its curvature is at most K*(l_j+1)
