@@ -362,9 +362,10 @@ def test_a_plan_does_not_depend_on_how_long_its_solves_take(monkeypatch: pytest.
 
 
 def test_finer_grid_refinement_stops_once_a_refined_plan_is_certified(monkeypatch: pytest.MonkeyPatch) -> None:
-    # random-1-85: both best coarse candidates are 0.5-3 % above the bound on a short grid; the first one refined
-    # is certified, so the second (which could win at most certify_rel) is not solved
-    sc = random_scenarios(86, seed=1)[85]
+    # random-1-22: both best coarse candidates are 0.5-3 % above the bound on a short grid; the first one refined
+    # is certified, so the second (which could win at most certify_rel) is not solved (random-1-85 was such a case
+    # until the search's working-set stop found it a better coarse plan)
+    sc = random_scenarios(23, seed=1)[22]
     ctx = context(sc)
     coarse = shortest_candidates(ctx)
     eligible = [
