@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from companion.planner._bound import min_time_s
 from companion.planner._budget import Budget
 from companion.planner._fixed_path import fixed_path_profile
 from companion.planner._hover import warm_heading_rad, warm_turn_radius_m
@@ -49,6 +50,7 @@ __all__ = [
     "distance_search",
     "finer_grid_refinement",
     "holdable_directions",
+    "least_flight_time_s",
     "other_word_searches",
     "select",
     "speed_search",
@@ -218,8 +220,15 @@ def time_plans(ctx: PlanContext, shortest: list[Candidate]) -> list[Candidate]:
     profile, base = min(profiles, key=lambda pc: (pc[0].duration_s, pc[1].result.t_f_s))
     assert base.warm is not None
     search = DirectionSearch(scenario, base.warm, "time", options, lower_bound_m=ctx.lower_bound_m, budget=budget)
-    found = (search.candidate(t) for t in search.search_time(profile, base))
+    found = (search.candidate(t) for t in search.search_time(profile, base, t_lower_s=least_flight_time_s(ctx)))
     return [c for c in found if c is not None and c.feasible]
+
+
+def least_flight_time_s(ctx: PlanContext) -> float:
+    """The least flight time a ``time`` plan is reported against, s: the length bound flown at the fastest speed
+    profile (:func:`companion.planner._bound.min_time_s`; the plan's ``lower_bound_s``)."""
+    lim, s0 = ctx.scenario.limits, ctx.scenario.start
+    return min_time_s(ctx.lower_bound_m, s0.speed_mps, lim.v_max_mps, lim.accel_body_x_mps2[1])
 
 
 def finer_grid_refinement(ctx: PlanContext, candidates: list[Candidate]) -> list[Candidate]:

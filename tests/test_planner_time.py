@@ -1,0 +1,82 @@
+"""The ``time`` cost's search below the distance plan (:meth:`DirectionSearch.search_time`, :func:`time_plans`).
+
+Judged by the analytic bound on flight time (:func:`companion.planner._bound.min_time_s`), the distance plan
+and the independent check, never by numbers read back from the search under test.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.planner import Scenario
+from companion.planner import _inner as inner
+from companion.planner._bound import lower_bound_m
+from companion.planner._budget import Budget
+from companion.planner._options import DEFAULT_PLANNER_OPTIONS
+from companion.planner._search import Candidate
+from companion.planner._shooting import plan_transfer
+from companion.planner._stages import (
+    PlanContext,
+    build_and_check,
+    direction_searches,
+    distance_search,
+    holdable_directions,
+    least_flight_time_s,
+    time_plans,
+    warm_paths,
+)
+from companion.planner._strategy import STRATEGIES
+from companion.planner.scenarios import random_scenarios
+
+OPT = DEFAULT_PLANNER_OPTIONS
+
+
+def time_context(sc: Scenario) -> PlanContext:
+    directions, why = holdable_directions(sc)
+    assert directions, why
+    ctx = PlanContext(
+        scenario=sc,
+        options=OPT,
+        cost="time",
+        directions=directions,
+        lower_bound_m=lower_bound_m(sc, directions),
+        budget=Budget(OPT.outer_iter_budget),
+    )
+    ctx.warm = warm_paths(ctx, ctx.turn_radius_m)
+    return ctx
+
+
+def distance_candidates(ctx: PlanContext) -> list[Candidate]:
+    return direction_searches(ctx, distance_search, STRATEGIES["time"].dominated)
+
+
+def random_time_scenario(seed: int, index: int) -> Scenario:
+    return random_scenarios(index + 1, seed=seed, cost="time")[index]
+
+
+def test_the_least_flight_time_is_the_one_the_plan_is_reported_against() -> None:
+    sc = random_time_scenario(1, 145)
+    plan = plan_transfer(sc)
+    assert plan.lower_bound_s == pytest.approx(least_flight_time_s(time_context(sc)), rel=1e-12)
+
+
+def test_the_time_search_solves_no_final_time_below_the_least_flight_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    # random-1-145: its time plan is within 1 % of the bound, so a 1 % step down from it would be below the bound
+    sc = random_time_scenario(1, 145)
+    ctx = time_context(sc)
+    shortest = distance_candidates(ctx)
+    solved: list[float] = []
+    solve = inner.InnerProblem.solve
+
+    def recording(self: inner.InnerProblem, x0: inner.FloatArray, **kw: object) -> inner.InnerResult:
+        solved.append(self.T)
+        return solve(self, x0, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(inner.InnerProblem, "solve", recording)
+    quick = time_plans(ctx, shortest)
+    t_lower_s = least_flight_time_s(ctx)
+    assert solved and min(solved) >= t_lower_s
+    built = build_and_check(quick, sc)
+    assert built and all(b.problems == [] for b in built)
+    best_s = min(b.duration_s for b in built)
+    assert t_lower_s <= best_s < t_lower_s / (1 - OPT.time_rel_tol)  # the next step was below the bound
