@@ -60,23 +60,42 @@ def test_the_least_flight_time_is_the_one_the_plan_is_reported_against() -> None
     assert plan.lower_bound_s == pytest.approx(least_flight_time_s(time_context(sc)), rel=1e-12)
 
 
+def _time_solves(monkeypatch: pytest.MonkeyPatch, ctx: PlanContext) -> tuple[list[Candidate], list[tuple[float, bool]]]:
+    """``time_plans``' candidates and its inner solves in order: (final time, feasible)."""
+    shortest = distance_candidates(ctx)
+    solved: list[tuple[float, bool]] = []
+    solve = inner.InnerProblem.solve
+
+    def recording(self: inner.InnerProblem, x0: inner.FloatArray, **kw: object) -> inner.InnerResult:
+        res = solve(self, x0, **kw)  # type: ignore[arg-type]
+        solved.append((self.T, self.max_violation(res.x) <= OPT.feas_tol))
+        return res
+
+    monkeypatch.setattr(inner.InnerProblem, "solve", recording)
+    return time_plans(ctx, shortest), solved
+
+
 def test_the_time_search_solves_no_final_time_below_the_least_flight_time(monkeypatch: pytest.MonkeyPatch) -> None:
     # random-1-145: its time plan is within 1 % of the bound, so a 1 % step down from it would be below the bound
     sc = random_time_scenario(1, 145)
     ctx = time_context(sc)
-    shortest = distance_candidates(ctx)
-    solved: list[float] = []
-    solve = inner.InnerProblem.solve
-
-    def recording(self: inner.InnerProblem, x0: inner.FloatArray, **kw: object) -> inner.InnerResult:
-        solved.append(self.T)
-        return solve(self, x0, **kw)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(inner.InnerProblem, "solve", recording)
-    quick = time_plans(ctx, shortest)
+    quick, solved = _time_solves(monkeypatch, ctx)
     t_lower_s = least_flight_time_s(ctx)
-    assert solved and min(solved) >= t_lower_s
+    assert solved and min(t for t, _ in solved) >= t_lower_s * (1 + OPT.time_bound_margin)
     built = build_and_check(quick, sc)
     assert built and all(b.problems == [] for b in built)
     best_s = min(b.duration_s for b in built)
     assert t_lower_s <= best_s < t_lower_s / (1 - OPT.time_rel_tol)  # the next step was below the bound
+
+
+@pytest.mark.parametrize(("seed", "index"), [(1, 5), (1, 161), (3, 12)])
+def test_the_time_search_never_solves_at_or_below_a_final_time_that_failed(
+    monkeypatch: pytest.MonkeyPatch, seed: int, index: int
+) -> None:
+    # random-1-5: the first profile solve fails, the second succeeds and the steps down reach the first's final
+    # time; random-1-161: both fail and the bisection fails too; random-3-12: like random-1-5, on a longer grid
+    ctx = time_context(random_time_scenario(seed, index))
+    quick, solved = _time_solves(monkeypatch, ctx)
+    assert quick and any(not ok for _, ok in solved)
+    for i, (t_s, _) in enumerate(solved):
+        assert all(t_s > failed_s for failed_s, ok in solved[:i] if not ok)

@@ -52,6 +52,9 @@ class PlannerOptions:
     time_rel_tol: float = 0.01  #: then steps down in t_f of this much, each from the last optimum, ...
     time_steps_down: int = 4  #: ... at most this many, while each stays feasible ...
     time_step_iter: int = 6  #: ... in at most this many SLSQP iterations (those that succeed take 2-5)
+    #: no ``time`` solve comes this close to the least flight time (``min_time_s``; on seeds 1-3 no solve within
+    #: 0.19 % of it came back feasible, and those within 0.15 % were a tenth of the failed ``time`` solves)
+    time_bound_margin: float = 0.0015
 
 
 DEFAULT_PLANNER_OPTIONS = PlannerOptions()

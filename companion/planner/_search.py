@@ -409,20 +409,22 @@ class DirectionSearch:
         if that fails too, it bisects between the failed final time and the distance plan's, warm-started from the
         distance plan (``time_bisect_probes`` solves). From the first feasible plan (or the distance plan) it steps
         down in t_f by ``time_rel_tol`` while the plans stay feasible, each from the last optimum in at most
-        ``time_step_iter`` iterations. No final time below ``t_lower_s`` is solved (the least flight time the
-        plan is reported against, :func:`companion.planner._bound.min_time_s`): a plan within ``time_rel_tol`` of
-        it is as good as the steps can tell, and such a solve fails (on seeds 1-3 none below it came back
-        feasible, and they were a fifth of the failed ``time`` solves, the costly kind). Every decision counts
-        iterations, never wall time, so the plan does not depend on the load.
+        ``time_step_iter`` iterations, and never down to a final time whose solve has failed. No final time below
+        ``t_lower_s`` (the least flight time the plan is reported against, :func:`companion.planner._bound.
+        min_time_s`) or within ``time_bound_margin`` of it is solved: a plan within ``time_rel_tol`` of it is as
+        good as the steps can tell, and such a solve fails (on seeds 1-3 none came back feasible, and they were
+        a third of the failed ``time`` solves, the costly kind). Every decision counts iterations, never wall
+        time, so the plan does not depend on the load.
         """
         opt = self.opt
         t_upper = shortest.result.t_f_s
+        t_least = t_lower_s * (1 + opt.time_bound_margin)  # no solve below this
         found: list[float] = []
         for slack in opt.time_profile_slack:
             t_f = profile.duration_s * (1 + slack)
             if t_f >= t_upper * (1 - opt.time_rel_tol) or self.exhausted:
                 break
-            if t_f < t_lower_s:
+            if t_f < t_least:
                 continue
             prob = self._problem(t_f)
             pos, vel = profile.sample(t_f, prob.N)
@@ -441,18 +443,21 @@ class DirectionSearch:
                 assert lo is not None
                 if self.exhausted or t_f - lo <= opt.time_rel_tol * t_f:
                     break
-                mid = max(0.5 * (lo + t_f), t_lower_s)
+                mid = max(0.5 * (lo + t_f), t_least)
+                if mid >= t_f:
+                    break
                 _, ok = self.evaluate(mid, max_iter=opt.time_probe_iter)
                 if ok:
                     t_f = mid
                     found.append(mid)
                 else:
                     lo = mid
+        failed_s = max((t for t, p in self.results.items() if not p[2]), default=0.0)
         for _ in range(opt.time_steps_down):
             if self.exhausted:
                 break
             t_f *= 1 - opt.time_rel_tol
-            if t_f < t_lower_s:
+            if t_f < t_least or t_f <= failed_s:  # failed from the profile or in the bisection: fails again
                 break
             _, ok = self.evaluate(t_f, max_iter=opt.time_step_iter)  # from the last optimum (same grid)
             if not ok:
