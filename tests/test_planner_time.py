@@ -6,6 +6,8 @@ and the independent check, never by numbers read back from the search under test
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from companion.planner import Scenario
@@ -99,3 +101,23 @@ def test_the_time_search_never_solves_at_or_below_a_final_time_that_failed(
     assert quick and any(not ok for _, ok in solved)
     for i, (t_s, _) in enumerate(solved):
         assert all(t_s > failed_s for failed_s, ok in solved[:i] if not ok)
+
+
+@pytest.mark.parametrize(("seed", "index"), [(1, 7), (1, 25), (1, 161), (3, 116), (3, 159)])
+def test_the_time_plan_is_never_slower_than_the_distance_plan(seed: int, index: int) -> None:
+    # plans whose time search falls back on the distance plan: both first profile solves fail and it bisects
+    # from the distance plan (1-25, 1-161, 3-159), or whose distance plan is its tie-break's quicker final time
+    # (3-116); random-1-7: when the distance search changed, its time plan was 78.4 s against 69.8 s before
+    sc = random_time_scenario(seed, index)
+    dist = plan_transfer(dataclasses.replace(sc, cost="distance"))
+    fast = plan_transfer(sc)
+    assert fast.status in ("optimal", "feasible") and dist.duration_s is not None and fast.duration_s is not None
+    assert fast.duration_s <= dist.duration_s + 1e-9
+    assert fast.lower_bound_s is not None and fast.lower_bound_s <= fast.duration_s
+
+
+def test_random_1_7s_time_plan_stays_near_the_least_flight_time() -> None:
+    # 6.3 % above the least flight time (the quickest profile along the distance plan's path, 2 % slower): 19.5 %
+    # when its first profile solve failed and the bisection found nothing quicker than 78 s
+    plan = plan_transfer(random_time_scenario(1, 7))
+    assert plan.gap is not None and plan.gap <= 0.10
