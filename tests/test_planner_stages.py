@@ -124,17 +124,36 @@ def test_a_speed_search_flies_slower_than_the_distance_search() -> None:
     assert min(c.result.t_f_s for c in slow) > min(c.result.t_f_s for c in quick)
 
 
+def test_a_box_tighter_on_one_side_warm_starts_from_a_path_it_can_fly() -> None:
+    # random-3-83: at v_min the box turns it no tighter than 161 m to the left and 272 m to the right. The
+    # symmetric warm path turned right at 161 m, which it cannot fly at any speed, and ten solves from it came out
+    # infeasible; from the per-side path the first solve is a certified plan
+    sc = random_scenarios(84, seed=3)[83]
+    lim = sc.limits
+    ctx = context(sc)
+    for db in ctx.warm:
+        _, _, kappa = db.path.sample(np.linspace(0.0, db.length_m, 500))
+        assert kappa.max() <= (1 + 1e-9) / lim.turn_radius_for_m("cw")
+        assert -kappa.min() <= (1 + 1e-9) / lim.turn_radius_for_m("ccw")
+    best = min(shortest_candidates(ctx), key=lambda c: c.result.cost)
+    assert all(p.feasible for p in best.outer)
+    assert best.result.cost <= ctx.lower_bound_m * (1 + OPT.certify_rel)
+
+
 def test_other_word_searches_run_only_far_above_the_bound() -> None:
     certified = context(thesis_scenario(-45))
     assert other_word_searches(certified, shortest_candidates(certified)) == []
-    # random-3-106 starts at 1.8x v_min: the shortest word's plan is far above the bound, another word's is not
-    # (IPOPT's best on that word is 1219 m, see test_planner)
-    sc = random_scenarios(107, seed=3)[106]
+    # random-3-141 starts at 1.9x v_min and its shortest word's plan is 5.8 % above the bound: the stage searches
+    # one other word (other_words_max), one that first turns the other way, and returns its feasible plans
+    sc = random_scenarios(142, seed=3)[141]
     ctx = context(sc)
     first = shortest_candidates(ctx)
     assert min(c.result.cost for c in first) > ctx.lower_bound_m * (1 + OPT.other_words_above)
     more = other_word_searches(ctx, first)
-    assert more and min(c.result.cost for c in more) < 1219.0 * 1.02
+    assert more and all(c.feasible for c in more)
+    first_turns = {_stages._first_turn(db) for db in ctx.warm}
+    assert {c.warm is not None and _stages._first_turn(c.warm) for c in more}.isdisjoint(first_turns)
+    assert len({id(c.warm) for c in more}) <= OPT.other_words_max
 
 
 # ---- stage 4: refinement and time plans -----------------------------------------------------------------------------
@@ -149,6 +168,20 @@ def test_finer_grid_refinement_halves_the_steps_of_a_short_uncertified_plan() ->
     assert fine.result.cost < best.result.cost
     certified = context(thesis_scenario(-45))
     assert finer_grid_refinement(certified, shortest_candidates(certified)) == []
+
+
+def test_a_refinement_from_a_plan_just_outside_the_finer_grids_limits_is_feasible() -> None:
+    # random-3-165: the split plan violates the new midpoint samples' rows by 0.25 %, rows outside the solve's
+    # working set; SLSQP, blind to them, used to walk far outside (a violation of 10) and both refinements failed.
+    # Stopped at the first such iterate and resumed with the row, the refinement is certified (within 0.5 %).
+    sc = random_scenarios(166, seed=3)[165]
+    ctx = context(sc)
+    coarse = shortest_candidates(ctx)
+    assert min(c.result.cost for c in coarse) > ctx.lower_bound_m * (1 + OPT.certify_rel)
+    (fine,) = finer_grid_refinement(ctx, coarse)
+    (built,) = build_and_check([fine], sc)
+    assert not built.problems
+    assert built.length_m <= ctx.lower_bound_m * (1 + OPT.certify_rel)
 
 
 @pytest.mark.parametrize("exit_deg", [-60, 0])
