@@ -13,8 +13,8 @@ for depends on the cost:
 * ``time`` (s^0): after the distance search, feasible final times below the distance plan's (so a time plan is
   never slower than the distance plan): a first solve warm-started from the quickest speed profile along the
   distance plan's own path (:mod:`companion.planner._fixed_path`), then steps of 1 % down from the last optimum
-  while feasible and above the least possible flight time, each on an iteration cap
-  (:meth:`DirectionSearch.search_time`). Its gap is in flight time,
+  while feasible, each on an iteration cap, never to a final time already found infeasible nor to within
+  0.15 % of the least possible flight time (:meth:`DirectionSearch.search_time`). Its gap is in flight time,
   against the length bound flown at the fastest speed profile (:func:`companion.planner._bound.min_time_s`).
 * ``speed`` (s^2): a few warm-started probes round the duration of the slowest profile (brake to v_min and hold
   it), where the cost curve has its kink and the thesis found this cost lands (Section 3.4.3.3):
