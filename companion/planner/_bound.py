@@ -93,27 +93,35 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
     s_b = braking_distance_m(lim, s0.speed_mps)
     # the reachable-set bound needs a start that turns less tightly than at v_min on some side
     weak_start = s_b > 0.0 and side_radii_m(s0.speed_mps, lim.accel_body_y_mps2, lim.r_min_m) != (r_left, r_right)
-    reach: dict[str, float] = {}
-    if weak_start:  # the reachable-set bound, for the transfers at least s_b long
-        reach = reach_bounds_m(
-            lim,
-            s0.position_ne,
-            s0.speed_mps,
-            s0.heading_rad,
-            c.centre_ne,
-            c.radius_m,
-            list(directions),
-            (r_left, r_right),
-            [f * s_b for f in _SPLITS],
-        )
-    out = math.inf
-    for d in directions:
-        # the curvature-K_f bound from the start itself; the search that also samples the arrival points next to
-        # the start (min_length_to_circle) never misses the narrow basin of a start close to the circle
-        old = min(
+    # the curvature-K_f bound from the start itself; the search that also samples the arrival points next to the
+    # start (min_length_to_circle) never misses the narrow basin of a start close to the circle
+    old_m = {
+        d: min(
             shortest_path_to_circle(s0.position_ne, s0.heading_rad, c.centre_ne, c.radius_m, d, r).length_m,
             min_length_to_circle(s0.position_ne[None, :], s0.heading_rad, c.centre_ne, c.radius_m, d, r),
         )
+        for d in directions
+    }
+    out = math.inf
+    # least old bound first: a direction's bound is at least its old one, so once that is not below the least
+    # bound so far the direction cannot lower it, and its fast-start terms (tens of ms) are not computed
+    for d in sorted(directions, key=old_m.__getitem__):
+        old = old_m[d]
+        if old >= out:
+            continue
+        reach: dict[str, float] = {}
+        if weak_start:  # the reachable-set bound, for the transfers at least s_b long
+            reach = reach_bounds_m(
+                lim,
+                s0.position_ne,
+                s0.speed_mps,
+                s0.heading_rad,
+                c.centre_ne,
+                c.radius_m,
+                [d],
+                (r_left, r_right),
+                [f * s_b for f in _SPLITS],
+            )
         bound = fast_start_bound_m(
             lim,
             s0.position_ne,
