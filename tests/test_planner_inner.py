@@ -119,3 +119,38 @@ def test_the_rows_of_a_side_are_left_out_only_where_the_other_family_binds_first
     assert implied_rows(lim, 30.0) == ((True, True), (False, True))
     # a start below v_min (a hover vehicle's) keeps every row
     assert implied_rows(lim, 0.5) == ((True, True), (True, True))
+
+
+def test_a_long_transfer_starts_from_fewer_rows_and_solves_the_same(monkeypatch: pytest.MonkeyPatch) -> None:
+    # random-3-190 (95 steps): the cruise warm start's working set within 0.2 of the bounds instead of 0.4 is some
+    # 40 % smaller, and the solve ends at the same plan in the same iterations
+    import companion.planner._inner as inner
+    from companion.planner._bound import lower_bound_m
+    from companion.planner._budget import Budget
+    from companion.planner._options import DEFAULT_PLANNER_OPTIONS
+    from companion.planner._search import DirectionSearch
+    from companion.planner._stages import PlanContext, holdable_directions, warm_paths
+    from companion.planner.scenarios import random_scenarios
+
+    sc = random_scenarios(191, 3, "distance")[190]
+    directions, _ = holdable_directions(sc)
+    ctx = PlanContext(sc, DEFAULT_PLANNER_OPTIONS, "distance", directions, lower_bound_m(sc, directions), Budget(800))
+    db = warm_paths(ctx, ctx.turn_radius_m)[0]
+    search = DirectionSearch(sc, db, "distance", DEFAULT_PLANNER_OPTIONS, lower_bound_m=ctx.lower_bound_m)
+    prob = search._problem(search.cruise.duration_s)
+    assert prob.N > inner.LONG_STEPS
+    x0 = search.warm_x(prob, "cruise")
+    rows: list[int] = []
+    real = inner._minimize_or_stopped
+
+    def counted(last: dict[str, object], *args: object, **kwargs: object) -> object:
+        rows.append(len(kwargs["constraints"][1]["fun"](args[1])))  # type: ignore[index]
+        return real(last, *args, **kwargs)
+
+    monkeypatch.setattr(inner, "_minimize_or_stopped", counted)
+    small = prob.solve(x0, max_iter=40, ftol=1e-4)
+    monkeypatch.setattr(inner, "LONG_SCREEN", 0.4)
+    wide = prob.solve(x0, max_iter=40, ftol=1e-4)
+    assert rows[0] < 0.7 * rows[-1]
+    assert prob.max_violation(small.x) <= 1e-4 and prob.max_violation(wide.x) <= 1e-4
+    assert small.cost == pytest.approx(wide.cost, rel=1e-5)

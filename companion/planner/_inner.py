@@ -65,6 +65,12 @@ FloatArray = NDArray[np.float64]
 
 #: SLSQP runs on the working set at most this many times (each time with the rows it left the feasible set by)
 WORKING_SET_PASSES = 4
+#: a problem of more steps starts from the rows within this (scaled) distance of their bound instead of ``screen``:
+#: its subproblem's cost grows with the rows times the square of the variables, and a long transfer's warm start
+#: has hundreds of rows between 0.2 and 0.4 that never bind (random-3-190, 95 steps: 644 -> 382 rows, the same
+#: 8 iterations, 369 -> 193 ms); a short transfer keeps ``screen`` (at 0.2 random-1-151 lost its certificate)
+LONG_STEPS = 48
+LONG_SCREEN = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -444,7 +450,7 @@ class InnerProblem:
         from it with that row, at most :data:`WORKING_SET_PASSES` times.
         """
         ineq0 = self._evaluate(x0)[4]
-        active = ineq0 <= screen
+        active = ineq0 <= (min(screen, LONG_SCREEN) if self.N > LONG_STEPS else screen)
         active[-2:] = True  # arrival direction and orbit speed
         x = np.asarray(x0, dtype=float)
         nit = 0
