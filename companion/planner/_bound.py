@@ -65,6 +65,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from functools import partial
 
 from companion.planner._bound_reach import reach_bounds_m
 from companion.planner._bound_side import side_lengths_to_circle, side_radii_m
@@ -122,7 +123,9 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
                 (r_left, r_right),
                 [f * s_b for f in _SPLITS],
             )
-        bound = fast_start_bound_m(
+        long_m = reach.get(d, 0.0)
+        fast_start = partial(
+            fast_start_bound_m,
             lim,
             s0.position_ne,
             s0.speed_mps,
@@ -130,28 +133,15 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
             c.centre_ne,
             c.radius_m,
             d,
-            old_bound_m=old,
-            long_bound_m=reach.get(d, 0.0),
-            compress=reach.get(d, 0.0) <= 0.0,  # the reachable set is rarely below it, and then by < 0.5 %
+            long_bound_m=long_m,
+            compress=long_m <= 0.0,  # the reachable set is rarely below the compression, and then by < 0.5 %
         )
+        bound = fast_start(old_bound_m=old)
         if r_left != r_right:  # a box tighter on one side even at v_min: the per-side words (_bound_side)
             side = side_lengths_to_circle(
                 s0.position_ne[None, :], s0.heading_rad, c.centre_ne, c.radius_m, d, r_left, r_right
             )
-            side = fast_start_bound_m(
-                lim,
-                s0.position_ne,
-                s0.speed_mps,
-                s0.heading_rad,
-                c.centre_ne,
-                c.radius_m,
-                d,
-                old_bound_m=max(old, side),
-                side_radii_m=(r_left, r_right),
-                long_bound_m=reach.get(d, 0.0),
-                compress=reach.get(d, 0.0) <= 0.0,
-            )
-            bound = max(bound, side)
+            bound = max(bound, fast_start(old_bound_m=max(old, side), side_radii_m=(r_left, r_right)))
         out = min(out, bound)
     return out
 
