@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_planner_bound_start import _circle_at_end, _fly
+from test_planner_bound_start import _circle_at_end, _fly, flown_transfer
 
 from companion.dynamics import VehicleLimits
 from companion.planner import Scenario, StartState, TargetCircle, plan_transfer
@@ -228,22 +228,7 @@ def asymmetric_start_transfers(draw: st.DrawFn) -> tuple[Scenario, float]:
         accel_body_y_mps2=ay,
         r_min_m=r_min,
     )
-    v0 = draw(st.floats(v_min * 1.1, v_max))
-    heading = draw(st.floats(-math.pi, math.pi))
-    dt = draw(st.floats(0.1, 0.5))
-    first = (-1.0, draw(st.sampled_from([-1.0, -0.5, 0.0, 0.5, 1.0])), draw(st.integers(1, 80)))
-    rest = draw(
-        st.lists(
-            st.tuples(st.sampled_from([-1.0, -0.3, 0.0, 0.5]), st.sampled_from([-1.0, 0.0, 1.0]), st.integers(1, 100)),
-            max_size=3,
-        )
-    )
-    p, v, flown, ok = _fly(limits, v0, heading, [first, *rest], dt)
-    assume(ok)
-    direction = draw(st.sampled_from(["cw", "ccw"]))
-    circle = _circle_at_end(limits, p, v, direction, draw(st.floats(1.0, 3.0)))
-    start = StartState(north_m=0.0, east_m=0.0, v_north_mps=v0 * math.cos(heading), v_east_mps=v0 * math.sin(heading))
-    return Scenario(start=start, circle=circle, limits=limits), flown
+    return flown_transfer(draw, limits, v_min * 1.1, [-1.0, -0.5, 0.0, 0.5, 1.0])
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])

@@ -188,10 +188,18 @@ def braking_transfers(draw: st.DrawFn) -> tuple[Scenario, float]:
         accel_body_y_mps2=(-draw(st.floats(1.5, 5.0)), draw(st.floats(1.5, 5.0))),
         r_min_m=draw(st.floats(0.0, 250.0)),
     )
-    v0 = draw(st.floats(v_min * 1.05, limits.v_max_mps))
+    return flown_transfer(draw, limits, v_min * 1.05, [-1.0, 0.0, 1.0])
+
+
+def flown_transfer(
+    draw: st.DrawFn, limits: VehicleLimits, v0_lo_mps: float, first_turns: list[float]
+) -> tuple[Scenario, float]:
+    """A start between ``v0_lo_mps`` and v_max that brakes hard while turning (one of ``first_turns``), then
+    flies up to three random commands; the circle is put where it ends, tangent. Returns (scenario, flown m)."""
+    v0 = draw(st.floats(v0_lo_mps, limits.v_max_mps))
     heading = draw(st.floats(-math.pi, math.pi))
     dt = draw(st.floats(0.1, 0.5))
-    first = (-1.0, draw(st.sampled_from([-1.0, 0.0, 1.0])), draw(st.integers(1, 80)))  # brake hard and turn
+    first = (-1.0, draw(st.sampled_from(first_turns)), draw(st.integers(1, 80)))  # brake hard and turn
     rest = draw(
         st.lists(
             st.tuples(st.sampled_from([-1.0, -0.3, 0.0, 0.5]), st.sampled_from([-1.0, 0.0, 1.0]), st.integers(1, 100)),

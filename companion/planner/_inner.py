@@ -115,10 +115,15 @@ def implied_rows(lim: SolverLimits, v0_mps: float) -> tuple[tuple[bool, bool], t
     margin = 1.0 - 1e-3
     v_hi2 = max(lim.v_max_mps, v0_mps) ** 2
     u2 = (min(lim.v_min_mps, v0_mps) * (1.0 - lim.between_slack)) ** 2
-    sides = (lim.ay_hi, -lim.ay_lo)  # right (cw, body +y), left (ccw)
-    lateral = tuple(not (v_hi2 / r <= a * margin) for a in sides)
-    curvature = tuple(not (u2 > 0.0 and a / u2 <= margin / r) for a in sides)
-    return (lateral[0], lateral[1]), (curvature[0], curvature[1])
+    right, left = lim.ay_hi, -lim.ay_lo  # cw turns are to body +y, ccw to body -y
+
+    def lateral(a: float) -> bool:
+        return not v_hi2 / r <= a * margin
+
+    def curvature(a: float) -> bool:
+        return not (u2 > 0.0 and a / u2 <= margin / r)
+
+    return (lateral(right), lateral(left)), (curvature(right), curvature(left))
 
 
 @dataclass(frozen=True, slots=True)
