@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
 import os
 import resource
+import shutil
 import tempfile
 import time
 from collections.abc import Iterator
@@ -12,6 +14,7 @@ import pytest
 from hypothesis import settings
 
 _TMP_HOME = tempfile.mkdtemp(prefix="companion-tests-")
+atexit.register(shutil.rmtree, _TMP_HOME, ignore_errors=True)  # each pytest process's own; gone when it exits
 os.environ.setdefault("XDG_CONFIG_HOME", os.path.join(_TMP_HOME, "config"))
 os.environ.setdefault("XDG_CACHE_HOME", os.path.join(_TMP_HOME, "cache"))
 
