@@ -172,7 +172,80 @@ class InnerProblem:
         self.wp = self.h * self.h * (n - self.idx - 0.5)  # d p_N / d a_j
         self._cache_key: bytes | None = None
         self._cache: tuple[Any, ...] | None = None
-        self.keep_lateral, self.keep_curvature = implied_rows(limits, float(np.hypot(*self.v0)))
+        self._keep_lateral, self._keep_curvature = implied_rows(limits, float(np.hypot(*self.v0)))
+        # a hover start (a vehicle that can hover, starting below the hover speed): its first step has no
+        # heading, so the body box, the speed floor and the curvature do not apply there; its acceleration is
+        # limited in norm instead (the dynamics' hover rule, :func:`companion.dynamics.saturate_accel`)
+        self.hover0 = limits.hover_accel_mps2 > 0.0 and float(self.v0 @ self.v0) < limits.v_min_mps**2
+        # constants of _compute, once per problem instead of once per evaluation
+        self._wp_col = self.wp[:, None]
+        self._between_dt_s = np.array([0.5 * self.h, self.h])[:, None, None]  # middle and end of a step
+        r = limits.r_min_m
+        r_between = r / (1.0 + limits.between_slack)
+        r_slowest = r / (1.0 + limits.slowest_slack)
+        self._curv_radius_m = np.array([r, r_between, r_between, r_slowest])[:, None]  # sample, middle, end, slowest
+        self._curv_radius3_m = 3.0 * self._curv_radius_m
+        self._curv_dt_s = np.zeros((4, n, 1))
+        self._curv_dt_s[1] = 0.5 * self.h
+        self._curv_dt_s[2] = self.h
+        self._layout_rows()
+
+    @property
+    def keep_lateral(self) -> tuple[bool, bool]:
+        """Which lateral rows the problem holds, ``(right, left)`` (:func:`implied_rows`)."""
+        return self._keep_lateral
+
+    @keep_lateral.setter
+    def keep_lateral(self, keep: tuple[bool, bool]) -> None:
+        self._keep_lateral = keep
+        self._layout_rows()
+
+    @property
+    def keep_curvature(self) -> tuple[bool, bool]:
+        """Which curvature rows the problem holds, ``(cw, ccw)`` (:func:`implied_rows`)."""
+        return self._keep_curvature
+
+    @keep_curvature.setter
+    def keep_curvature(self, keep: tuple[bool, bool]) -> None:
+        self._keep_curvature = keep
+        self._layout_rows()
+
+    def _layout_rows(self) -> None:
+        """Where each per-step family goes in the inequality rows (``n_step_rows`` families of N rows).
+
+        The order is the constraint order SLSQP sees: speed ceiling and floor at the end, speed at the middle and
+        at the slowest point, body x box, body y box (kept sides), a hover start's norm row, lateral acceleration
+        at the middle and at the end (kept sides), curvature at the sample, middle, end and slowest point (cw then
+        ccw, kept sides; the slowest point keeps both), a hover start's two curvature rows.
+        """
+        keep_right, keep_left = self.keep_lateral
+        n_side = keep_right + keep_left
+        held = [2, 3, 4, 5, *range(6, 6 + n_side)]  # rows that do not apply to a hover start's first step
+        i = 6 + n_side + self.hover0
+        held += range(i, i + 2 * n_side)
+        i += 2 * n_side
+        cw_rows: list[int] = []
+        cw_pts: list[int] = []
+        ccw_rows: list[int] = []
+        ccw_pts: list[int] = []
+        first = i
+        if self.lim.r_min_m > 0.0:
+            for point, (cw, ccw) in enumerate((self.keep_curvature,) * 3 + ((True, True),)):
+                if cw:
+                    cw_rows.append(i)
+                    cw_pts.append(point)
+                    i += 1
+                if ccw:
+                    ccw_rows.append(i)
+                    ccw_pts.append(point)
+                    i += 1
+            held += range(first, i)
+        self._n_curv_rows = i - first
+        self._curv_rows = ((_index(cw_rows), _index(cw_pts)), (_index(ccw_rows), _index(ccw_pts)))
+        if self.lim.r_min_m > 0.0 and self.hover0:
+            i += 2
+        self.n_step_rows = i
+        self._held_rows = np.array(held, dtype=np.intp)
 
     # ---- evaluation -------------------------------------------------------------------------------------------
     def states(self, accel_ne: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -214,45 +287,28 @@ class InnerProblem:
         return out
 
     def _compute(self, x: FloatArray) -> tuple[Any, ...]:
+        """Every value and derivative at ``x``, the per-step rows written straight into preallocated arrays.
+
+        Each expression is evaluated as the list-and-stack version it replaced did, operand for operand (floating
+        point is not associative): batching a family's points into one array, or negating a quotient instead of
+        dividing a negated numerator, gives the same bits, and the plans are bit-identical (checked on the thesis
+        set and the random benchmark).
+        """
         lim = self.lim
         N, h, A = self.N, self.h, self.a_ref
+        hover0 = self.hover0
         a = self.controls(x)
         v_all = np.empty((N + 1, 2))
         v_all[0] = self.v0
         v_all[1:] = self.v0 + h * np.cumsum(a, axis=0)
         v = v_all[:-1]
         v1 = v_all[1:]
-        m = v + 0.5 * h * a
-
-        G: list[FloatArray] = []
-        dGv: list[FloatArray] = []
-        dGa: list[FloatArray] = []
-
-        def add(g: FloatArray, gv: FloatArray, ga: FloatArray) -> None:
-            G.append(g)
-            dGv.append(gv)
-            dGa.append(ga)
-
-        # a hover start (a vehicle that can hover, starting below the hover speed): its first step has no
-        # heading, so the body box, the speed floor and the curvature do not apply there; its acceleration is
-        # limited in norm instead (the dynamics' hover rule, :func:`companion.dynamics.saturate_accel`)
-        hover0 = lim.hover_accel_mps2 > 0.0 and float(self.v0 @ self.v0) < lim.v_min_mps**2
-        free = np.zeros(N, dtype=bool)
-        free[0] = hover0
-
-        def add_held(g: FloatArray, gv: FloatArray, ga: FloatArray) -> None:
-            """A row that does not apply to a hover start's first step."""
-            if hover0:
-                g, gv, ga = np.where(free, 1.0, g), np.where(free[:, None], 0.0, gv), np.where(free[:, None], 0.0, ga)
-            add(g, gv, ga)
-
-        e = np.einsum("ij,ij->i", v1, v1)
-        q = np.einsum("ij,ij->i", m, m)
-        vmax2, vmin2 = lim.v_max_mps**2, lim.v_min_mps**2
-        add(1.0 - e / vmax2, -2.0 * v1 / vmax2, -2.0 * h * v1 / vmax2)
-        add(e / vmin2 - 1.0, 2.0 * v1 / vmin2, 2.0 * h * v1 / vmin2)
-        vmid2 = (lim.v_min_mps * (1.0 - lim.between_slack)) ** 2
-        add_held(q / vmid2 - 1.0, 2.0 * m / vmid2, h * m / vmid2)
+        # the four points of each step the rows hold: the sample v, the middle m, the end v1 and the slowest point wl
+        W = np.empty((4, N, 2))
+        W[0] = v
+        W[1] = v + 0.5 * h * a
+        W[2] = v1
+        m = W[1]
         # the slowest point of each step: |v + tau a|^2 is a convex quadratic in tau, least at
         # tau* = clip(-(v . a) / |a|^2, 0, h); speed is lowest and curvature |v x a| / |v(tau)|^3 highest there, so
         # rows at w* = v + tau* a hold both everywhere on the step (within ``slowest_slack``). Their derivatives
@@ -261,120 +317,184 @@ class InnerProblem:
         aa = np.einsum("ij,ij->i", a, a)
         va = np.einsum("ij,ij->i", v, a)
         tau = np.clip(-va / np.maximum(aa, 1e-18), 0.0, h)[:, None]
-        wl = v + tau * a
-        ql = np.einsum("ij,ij->i", wl, wl)
-        vlow2 = (lim.v_min_mps * (1.0 - lim.slowest_slack)) ** 2
-        add_held(ql / vlow2 - 1.0, 2.0 * wl / vlow2, 2.0 * tau * wl / vlow2)
+        W[3] = v + tau * a
+        wl = W[3]
+        W2 = np.einsum("kij,kij->ki", W, W)  # squared speeds (4, N), m^2/s^2: the same bits as one einsum per point
+        e, q, ql = W2[2], W2[1], W2[3]
+        speed = np.maximum(np.sqrt(W2[:3]), 1e-9)  # at the sample, the middle and the end, m/s
 
-        s = np.maximum(np.sqrt(np.einsum("ij,ij->i", v, v)), 1e-9)
+        F = self.n_step_rows
+        ineq = np.empty(F * N + 2)
+        G = ineq[: F * N].reshape(F, N)  # row f * N + k: family f at step k (the order SLSQP sees)
+        gv = np.empty((F, N, 2))  # d G / d v_k
+        ga = np.empty((F, N, 2))  # d G / d a_k
+
+        vmax2, vmin2 = lim.v_max_mps**2, lim.v_min_mps**2
+        G[0] = 1.0 - e / vmax2
+        gv[0] = -2.0 * v1 / vmax2
+        ga[0] = -2.0 * h * v1 / vmax2
+        G[1] = e / vmin2 - 1.0
+        gv[1] = 2.0 * v1 / vmin2
+        ga[1] = 2.0 * h * v1 / vmin2
+        vmid2 = (lim.v_min_mps * (1.0 - lim.between_slack)) ** 2
+        G[2] = q / vmid2 - 1.0
+        gv[2] = 2.0 * m / vmid2
+        ga[2] = h * m / vmid2
+        vlow2 = (lim.v_min_mps * (1.0 - lim.slowest_slack)) ** 2
+        G[3] = ql / vlow2 - 1.0
+        gv[3] = 2.0 * wl / vlow2
+        ga[3] = 2.0 * tau * wl / vlow2
+
+        s = speed[0]
         t = v / s[:, None]
-        nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)  # right of the velocity, seen from above
+        nrm = np.empty((N, 2))  # right of the velocity, seen from above
+        nrm[:, 0] = -t[:, 1]
+        nrm[:, 1] = t[:, 0]
         ax = np.einsum("ij,ij->i", t, a)
         ay = np.einsum("ij,ij->i", nrm, a)
-        dax_dv = (a - ax[:, None] * t) / s[:, None]
-        day_dv = np.stack([a[:, 1], -a[:, 0]], axis=1) / s[:, None] - (ay / s)[:, None] * t
-        add_held((lim.ax_hi - ax) / A, -dax_dv / A, -t / A)
-        add_held((ax - lim.ax_lo) / A, dax_dv / A, t / A)
+        dc_dv = np.empty((N, 2))  # d (v x a) / d v
+        dc_dv[:, 0] = a[:, 1]
+        dc_dv[:, 1] = -a[:, 0]
+        dc_da = np.empty((N, 2))  # d (v x a) / d a
+        dc_da[:, 0] = -v[:, 1]
+        dc_da[:, 1] = v[:, 0]
+        dax_dv_A = (a - ax[:, None] * t) / s[:, None] / A
+        t_A = t / A
+        # a negated quotient is the quotient of the negated numerator, to the bit: each pair of rows divides once
+        G[4] = (lim.ax_hi - ax) / A
+        np.negative(dax_dv_A, out=gv[4])
+        np.negative(t_A, out=ga[4])
+        G[5] = (ax - lim.ax_lo) / A
+        gv[5] = dax_dv_A
+        ga[5] = t_A
         keep_right, keep_left = self.keep_lateral
+        i = 6
+        if keep_right or keep_left:
+            day_dv_A = (dc_dv / s[:, None] - (ay / s)[:, None] * t) / A
+            nrm_A = nrm / A
         if keep_right:
-            add_held((lim.ay_hi - ay) / A, -day_dv / A, -nrm / A)
+            G[i] = (lim.ay_hi - ay) / A
+            np.negative(day_dv_A, out=gv[i])
+            np.negative(nrm_A, out=ga[i])
+            i += 1
         if keep_left:
-            add_held((ay - lim.ay_lo) / A, day_dv / A, nrm / A)
+            G[i] = (ay - lim.ay_lo) / A
+            gv[i] = day_dv_A
+            ga[i] = nrm_A
+            i += 1
         if hover0:
+            # a hover start's first control is limited in norm (only step 0 has the row; 1 elsewhere)
             ah2 = lim.hover_accel_mps2**2
-            add(np.where(free, 1.0 - aa / ah2, 1.0), np.zeros((N, 2)), np.where(free[:, None], -2.0 * a / ah2, 0.0))
+            G[i] = 1.0
+            G[i, :1] = 1.0 - aa[:1] / ah2
+            gv[i] = 0.0
+            ga[i] = 0.0
+            ga[i, :1] = -2.0 * a[:1] / ah2
+            i += 1
 
         c = v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]
-        dc_dv = np.stack([a[:, 1], -a[:, 0]], axis=1)
-        dc_da = np.stack([-v[:, 1], v[:, 0]], axis=1)
         # lateral acceleration between samples: along a zero-order-hold step v x a stays constant, so the body-y
         # acceleration there is (v x a) / |v(t)|; holding it (within the slack) keeps the flown path's turn
-        # radius honest where the lateral box, not r_min, limits the turn
-        for w, w_da in ((m, 0.5 * h), (v1, h)):
-            sw = np.maximum(np.sqrt(np.einsum("ij,ij->i", w, w)), 1e-9)
+        # radius honest where the lateral box, not r_min, limits the turn. Middle and end in one (2, N) batch;
+        # rows: middle (right, left), end (right, left).
+        n_side = keep_right + keep_left
+        if n_side:
+            sw = speed[1:]
             ayw = c / sw
-            corr = (c / sw**3)[:, None] * w
-            dayw_dv = dc_dv / sw[:, None] - corr
-            dayw_da = dc_da / sw[:, None] - w_da * corr
-            hi_w = lim.ay_hi * (1.0 + lim.between_slack)
-            lo_w = lim.ay_lo * (1.0 + lim.between_slack)
+            corr = (c / sw**3)[..., None] * W[1:3]
+            dayw_dv_A = (dc_dv / sw[..., None] - corr) / A
+            dayw_da_A = (dc_da / sw[..., None] - self._between_dt_s * corr) / A
+            stop = i + 2 * n_side
             if keep_right:
-                add_held((hi_w - ayw) / A, -dayw_dv / A, -dayw_da / A)
+                rows = slice(i, stop, n_side)
+                G[rows] = (lim.ay_hi * (1.0 + lim.between_slack) - ayw) / A
+                np.negative(dayw_dv_A, out=gv[rows])
+                np.negative(dayw_da_A, out=ga[rows])
             if keep_left:
-                add_held((ayw - lo_w) / A, dayw_dv / A, dayw_da / A)
+                rows = slice(i + keep_right, stop, n_side)
+                G[rows] = (ayw - lim.ay_lo * (1.0 + lim.between_slack)) / A
+                gv[rows] = dayw_dv_A
+                ga[rows] = dayw_da_A
+            i = stop
         r = lim.r_min_m
         if r > 0.0:
-            r_between = r / (1.0 + lim.between_slack)
-            r_slowest = r / (1.0 + lim.slowest_slack)
-            for w, w_da, rr_w, keep in (
-                (v, 0.0, r, self.keep_curvature),
-                (m, 0.5 * h, r_between, self.keep_curvature),
-                (v1, h, r_between, self.keep_curvature),
-                (wl, tau, r_slowest, (True, True)),
-            ):
-                wn2 = np.maximum(np.einsum("ij,ij->i", w, w), 1e-18)
-                wn3 = wn2**1.5
-                rho = rr_w * c / wn3
-                common = (3.0 * rr_w * c / (wn3 * wn2))[:, None] * w
-                drho_dv = rr_w * dc_dv / wn3[:, None] - common
-                drho_da = rr_w * dc_da / wn3[:, None] - w_da * common
-                if keep[0]:
-                    add_held(1.0 - rho, -drho_dv, -drho_da)
-                if keep[1]:
-                    add_held(1.0 + rho, drho_dv, drho_da)
+            # curvature at the four points in one (4, N) batch, each against its own radius (r at the sample,
+            # r / (1 + slack) between samples and at the slowest point); rows per point: cw (1 - rho), ccw (1 + rho)
+            wn2 = np.maximum(W2, 1e-18)
+            wn3 = wn2**1.5
+            rr_w = self._curv_radius_m  # (4, 1)
+            rho = rr_w * c / wn3
+            common = (self._curv_radius3_m * c / (wn3 * wn2))[..., None] * W
+            drho_dv = rr_w[..., None] * dc_dv / wn3[..., None] - common
+            w_da = self._curv_dt_s  # (4, N, 1): 0, h / 2, h and tau* (this call's; the array is reused)
+            w_da[3] = tau
+            drho_da = rr_w[..., None] * dc_da / wn3[..., None] - w_da * common
+            (cw_rows, cw_pts), (ccw_rows, ccw_pts) = self._curv_rows
+            G[cw_rows] = 1.0 - rho[cw_pts]
+            gv[cw_rows] = -drho_dv[cw_pts]
+            ga[cw_rows] = -drho_da[cw_pts]
+            G[ccw_rows] = 1.0 + rho[ccw_pts]
+            gv[ccw_rows] = drho_dv[ccw_pts]
+            ga[ccw_rows] = drho_da[ccw_pts]
+            i += self._n_curv_rows
             if hover0:
                 # a hover start's first step turns with curvature |c| / |v(t)|^3; above the hover speed (where
-                # the check holds r_min) it is worst where the speed crosses it: hold it there, 3 % below
+                # the check holds r_min) it is worst where the speed crosses it: hold it there, 3 % below. Only
+                # step 0 has the rows: 1 and signed zero derivatives elsewhere, as the old np.where rows had
                 w3 = (0.97 * lim.v_min_mps) ** 3
-                rho0 = np.where(free, r * c / w3, 0.0)
-                d0v, d0a = np.where(free[:, None], r * dc_dv / w3, 0.0), np.where(free[:, None], r * dc_da / w3, 0.0)
-                add(1.0 - rho0, -d0v, -d0a)
-                add(1.0 + rho0, d0v, d0a)
-
-        g_steps = np.concatenate(G)
-        F = len(G)
-        gv = np.stack(dGv)  # (F, N, 2)
-        ga = np.stack(dGa)
+                rho0 = r * c[:1] / w3
+                d0v, d0a = r * dc_dv[:1] / w3, r * dc_da[:1] / w3
+                G[i : i + 2] = 1.0
+                G[i, :1] = 1.0 - rho0
+                G[i + 1, :1] = 1.0 + rho0
+                gv[i] = -0.0
+                ga[i] = -0.0
+                gv[i, :1] = -d0v
+                ga[i, :1] = -d0a
+                gv[i + 1] = 0.0
+                ga[i + 1] = 0.0
+                gv[i + 1, :1] = d0v
+                ga[i + 1, :1] = d0a
+                i += 2
+        assert i == F
+        if hover0:
+            # a hover start's first step has no heading: the body box, the speed floor and the curvature rows do
+            # not apply there (value 1, derivatives 0)
+            held = self._held_rows
+            G[held, 0] = 1.0
+            gv[held, 0] = 0.0
+            ga[held, 0] = 0.0
         # the step rows' Jacobian is built on demand, for the working set only (see jineq_rows)
         jac_pieces = (gv.reshape(F * N, 2), ga.reshape(F * N, 2))
 
-        # terminal
+        # terminal; the four arrival Jacobian rows and the gradient share one pull-back
+        pulled = np.empty((5, N, 2))
         pN = self.p0 + N * h * self.v0 + np.einsum("j,jk->k", self.wp, a)
         vN = v_all[N]
         rr = pN - self.c
         R, vr = self.R, self.v_ref
+        wp = self._wp_col
         eq = np.array([(rr @ rr - R * R) / (2.0 * R), (rr @ vN) / (R * vr)])
-        jeq = np.empty((2, N, 2))
-        jeq[0] = (rr / R)[None, :] * self.wp[:, None]
-        jeq[1] = (vN[None, :] * self.wp[:, None] + rr[None, :] * h) / (R * vr)
+        pulled[0] = (rr / R)[None, :] * wp
+        pulled[1] = (vN[None, :] * wp + rr[None, :] * h) / (R * vr)
         cross = rr[0] * vN[1] - rr[1] * vN[0]
         d_cross_dr = np.array([vN[1], -vN[0]])
         d_cross_dv = np.array([-rr[1], rr[0]])
         orbit = (lim.ay_hi if self.dir > 0 else -lim.ay_lo) * R  # cw orbits turn right (body +y)
-        g_term = np.array([self.dir * cross / (R * vr), 1.0 - (vN @ vN) / orbit])
-        jterm = np.empty((2, N, 2))
-        jterm[0] = self.dir * (d_cross_dr[None, :] * self.wp[:, None] + d_cross_dv[None, :] * h) / (R * vr)
-        jterm[1] = np.broadcast_to(-2.0 * vN * h / orbit, (N, 2))
-
-        ineq = np.concatenate([g_steps, g_term])
-        jineq = (jac_pieces, self._pull_back(jterm))
-        jeq2 = self._pull_back(jeq)
+        ineq[-2] = self.dir * cross / (R * vr)
+        ineq[-1] = 1.0 - (vN @ vN) / orbit
+        pulled[2] = self.dir * (d_cross_dr[None, :] * wp + d_cross_dv[None, :] * h) / (R * vr)
+        pulled[3] = -2.0 * vN * h / orbit
 
         # objective
         if self.cost == "speed":
-            f_k = (
-                h * np.einsum("ij,ij->i", v, v)
-                + h * h * np.einsum("ij,ij->i", v, a)
-                + h**3 / 3.0 * np.einsum("ij,ij->i", a, a)
-            )
+            f_k = h * W2[0] + h * h * va + h**3 / 3.0 * aa
             df_dv = 2.0 * h * v + h * h * a
             df_da = h * h * v + 2.0 * h**3 / 3.0 * a
             scale = self.L_ref * self.v_ref
         else:
-            sv = s
-            sm = np.maximum(np.sqrt(q), 1e-9)
-            s1 = np.maximum(np.sqrt(e), 1e-9)
-            f_k = h / 6.0 * (sv + 4.0 * sm + s1)
+            sm, s1 = speed[1], speed[2]
+            f_k = h / 6.0 * (s + 4.0 * sm + s1)
             um, u1 = m / sm[:, None], v1 / s1[:, None]
             df_dv = h / 6.0 * (t + 4.0 * um + u1)
             df_da = h / 6.0 * (2.0 * h * um + h * u1)
@@ -384,9 +504,10 @@ class InnerProblem:
         rev = np.cumsum(df_dv[::-1], axis=0)[::-1]
         later = np.zeros_like(rev)
         later[:-1] = rev[1:]
-        grad = self._pull_back((df_da + h * later) / scale)
+        pulled[4] = (df_da + h * later) / scale
+        pulled = self._pull_back(pulled)
 
-        return f, grad, eq, jeq2, ineq, jineq
+        return f, pulled[4], eq, pulled[:2], ineq, (jac_pieces, pulled[2:4])
 
     # ---- scipy callbacks -------------------------------------------------------------------------------------
     def fun(self, x: FloatArray) -> tuple[float, FloatArray]:
@@ -412,13 +533,13 @@ class InnerProblem:
         step_rows = rows[rows < n_steps]
         k = step_rows % N
         n = len(step_rows)
-        blk = np.zeros((n, N, 2))
+        out = np.zeros((len(rows), 2 * N))
+        blk = out[:n].reshape(n, N, 2)  # a view: the step rows are written in place
         at = np.arange(n)
-        blk[at, k, :] = ga[step_rows] * (vr / h)
+        ga_rows = ga[step_rows]
+        blk[at, k, :] = ga_rows * (vr / h)
         later = k > 0
-        blk[at[later], k[later] - 1, :] = (gv[step_rows[later]] - ga[step_rows[later]] / h) * vr
-        out = np.empty((len(rows), 2 * N))
-        out[:n] = blk.reshape(n, 2 * N)
+        blk[at[later], k[later] - 1, :] = (gv[step_rows[later]] - ga_rows[later] / h) * vr
         term = rows[rows >= n_steps] - n_steps
         out[n:] = jterm[term]
         return out
@@ -522,3 +643,11 @@ def _minimize_or_stopped(last: dict[str, Any], *args: Any, **kwargs: Any) -> Any
         return minimize(*args, **kwargs)
     except StopIteration:
         return OptimizeResult(x=last["x"], nit=last["nit"], success=False, message="stopped at the deadline")
+
+
+def _index(idx: list[int]) -> slice | NDArray[np.intp]:
+    """Increasing ``idx`` as a slice where it is evenly spaced (a basic index: a view, no gather), else an array."""
+    step = idx[1] - idx[0] if len(idx) > 1 else 1
+    if idx and step > 0 and idx == list(range(idx[0], idx[-1] + 1, step)):
+        return slice(idx[0], idx[-1] + 1, step)
+    return np.array(idx, dtype=np.intp)
