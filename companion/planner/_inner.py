@@ -258,8 +258,9 @@ class InnerProblem:
         z = x.reshape(self.N, 2) * self.v_ref
         a = np.empty_like(z)
         a[0] = z[0]
-        a[1:] = z[1:] - z[:-1]
-        return a / self.h
+        np.subtract(z[1:], z[:-1], out=a[1:])
+        a /= self.h
+        return a
 
     def variables(self, accel_ne: FloatArray) -> FloatArray:
         """The inverse of :meth:`controls`: scaled velocity increments (2N,) from accelerations (N, 2)."""
