@@ -69,7 +69,7 @@ from numpy.typing import NDArray
 
 from companion.dynamics import VehicleLimits
 from companion.planner._bound_side import arrival_angles, side_lengths_to_circle
-from companion.planner.dubins import TWO_PI, word_lengths
+from companion.planner.dubins import TWO_PI, least_word_lengths
 
 FloatArray = NDArray[np.float64]
 
@@ -143,9 +143,8 @@ def _lengths(
     dx = gx - starts_xy[:, 0, None]
     dy = gy - starts_xy[:, 1, None]
     ang = np.arctan2(dy, dx)
-    segs = word_lengths(np.mod(th0 - ang, TWO_PI), np.mod(th1 - ang, TWO_PI), np.hypot(dx, dy) / r)
-    total = np.nan_to_num(segs.sum(axis=1), nan=np.inf)
-    return np.asarray(r * total.min(axis=0), dtype=np.float64)
+    least = least_word_lengths(np.mod(th0 - ang, TWO_PI), np.mod(th1 - ang, TWO_PI), np.hypot(dx, dy) / r)
+    return np.asarray(r * least, dtype=np.float64)
 
 
 def min_length_to_circle(

@@ -18,6 +18,7 @@ below a millimetre, which is what a certificate needs.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
@@ -36,6 +37,7 @@ __all__ = [
     "DubinsToCircle",
     "clear_path_cache",
     "dubins_path",
+    "least_word_lengths",
     "shortest_path_to_circle",
     "shortest_path_to_circle_per_word",
     "word_lengths",
@@ -147,63 +149,104 @@ def _mod2pi(a: FloatArray) -> FloatArray:
     return np.mod(a, TWO_PI)
 
 
-def _word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
-    """Normalised segment lengths ``(6, 3, k)`` of the six words (NaN where a word does not exist).
+#: One word's existence mask and its three normalised segment lengths (each valid where the mask is true).
+_WordParts = tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray]
+
+
+def _word_parts(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> Iterator[_WordParts | None]:
+    """The six words in :data:`WORDS` order: each its existence mask and segment lengths, or None where it
+    exists for no goal (its lengths are then not computed: a far goal has no ``CCC`` word).
 
     Classic formulas in the frame where the goal lies on the +x axis at distance ``d`` (in turn radii),
-    start heading ``alpha``, goal heading ``beta``.
+    start heading ``alpha``, goal heading ``beta``. A subexpression that several words share is computed once,
+    but only where it is literally the same expression in the same order (floating point is not associative:
+    ``2 + d^2 - 2 cos(a - b) + 2 d (sa - sb)`` is summed left to right as written), so every length is
+    bit-identical to the formula spelled out per word.
     """
     sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
-    cab = np.cos(alpha - beta)
-    out = np.full((6, 3, *np.shape(d)), np.nan)
+    a_minus_b = alpha - beta
+    cab = np.cos(a_minus_b)
+    dd, two_d, two_cab = d * d, 2.0 * d, 2.0 * cab
+    two_d_sa_sb = two_d * (sa - sb)  # 2 d (sa - sb)
+    two_d_sb_sa = two_d * (sb - sa)
+    x_plus = d + sa - sb  # (d + sa) - sb
+    x_minus = d - sa + sb  # (d - sa) + sb
+    ca_cb = ca - cb
     with np.errstate(invalid="ignore"):
-        # LSL
-        p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
-        tmp = np.arctan2(cb - ca, d + sa - sb)
+        # LSL and RSR: 2 + d^2 - 2 cab + 2 d (sa - sb), and the same with sb - sa
+        lsl_rsr = 2.0 + dd - two_cab
+        p2 = lsl_rsr + two_d_sa_sb
+        tmp = np.arctan2(cb - ca, x_plus)
+        yield p2 >= 0, _mod2pi(-alpha + tmp), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(beta - tmp)
+        p2 = lsl_rsr + two_d_sb_sa
+        atan_rsr = np.arctan2(ca_cb, x_minus)  # RLR's too
+        yield p2 >= 0, _mod2pi(alpha - atan_rsr), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(-beta + atan_rsr)
+        # LSR and RSL: d^2 - 2 + 2 cab +/- 2 d (sa + sb) (-2 + d^2 = d^2 - 2: addition commutes exactly)
+        lsr_rsl = dd - 2.0 + two_cab
+        two_d_sum = two_d * (sa + sb)
+        p2 = lsr_rsl + two_d_sum
         ok = p2 >= 0
-        out[0, 0] = np.where(ok, _mod2pi(-alpha + tmp), np.nan)
-        out[0, 1] = np.where(ok, np.sqrt(np.maximum(p2, 0.0)), np.nan)
-        out[0, 2] = np.where(ok, _mod2pi(beta - tmp), np.nan)
-        # RSR
-        p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
-        tmp = np.arctan2(ca - cb, d - sa + sb)
+        if ok.any():
+            p = np.sqrt(np.maximum(p2, 0.0))
+            tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
+            yield ok, _mod2pi(-alpha + tmp), p, _mod2pi(-_mod2pi(beta) + tmp)
+        else:
+            yield None
+        p2 = lsr_rsl - two_d_sum
         ok = p2 >= 0
-        out[1, 0] = np.where(ok, _mod2pi(alpha - tmp), np.nan)
-        out[1, 1] = np.where(ok, np.sqrt(np.maximum(p2, 0.0)), np.nan)
-        out[1, 2] = np.where(ok, _mod2pi(-beta + tmp), np.nan)
-        # LSR
-        p2 = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
-        ok = p2 >= 0
-        p = np.sqrt(np.maximum(p2, 0.0))
-        tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
-        out[2, 0] = np.where(ok, _mod2pi(-alpha + tmp), np.nan)
-        out[2, 1] = np.where(ok, p, np.nan)
-        out[2, 2] = np.where(ok, _mod2pi(-_mod2pi(beta) + tmp), np.nan)
-        # RSL
-        p2 = d * d - 2.0 + 2.0 * cab - 2.0 * d * (sa + sb)
-        ok = p2 >= 0
-        p = np.sqrt(np.maximum(p2, 0.0))
-        tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
-        out[3, 0] = np.where(ok, _mod2pi(alpha - tmp), np.nan)
-        out[3, 1] = np.where(ok, p, np.nan)
-        out[3, 2] = np.where(ok, _mod2pi(beta - tmp), np.nan)
-        # RLR
-        c = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
+        if ok.any():
+            p = np.sqrt(np.maximum(p2, 0.0))
+            tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
+            yield ok, _mod2pi(alpha - tmp), p, _mod2pi(beta - tmp)
+        else:
+            yield None
+        # RLR and LRL: (6 - d^2 + 2 cab +/- 2 d (sa - sb)) / 8; none where the goal is too far for a middle circle
+        ccc = 6.0 - dd + two_cab
+        c = (ccc + two_d_sa_sb) / 8.0
         ok = np.abs(c) <= 1.0
-        p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-        t = _mod2pi(alpha - np.arctan2(ca - cb, d - sa + sb) + p / 2.0)
-        out[4, 0] = np.where(ok, t, np.nan)
-        out[4, 1] = np.where(ok, p, np.nan)
-        out[4, 2] = np.where(ok, _mod2pi(alpha - beta - t + p), np.nan)
-        # LRL
-        c = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
+        if ok.any():
+            p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+            t = _mod2pi(alpha - atan_rsr + p / 2.0)
+            yield ok, t, p, _mod2pi(a_minus_b - t + p)
+        else:
+            yield None
+        c = (ccc + two_d_sb_sa) / 8.0
         ok = np.abs(c) <= 1.0
-        p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-        t = _mod2pi(-alpha - np.arctan2(ca - cb, d + sa - sb) + p / 2.0)
-        out[5, 0] = np.where(ok, t, np.nan)
-        out[5, 1] = np.where(ok, p, np.nan)
-        out[5, 2] = np.where(ok, _mod2pi(beta - alpha - t + p), np.nan)
+        if ok.any():
+            p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+            t = _mod2pi(-alpha - np.arctan2(ca_cb, x_plus) + p / 2.0)
+            yield ok, t, p, _mod2pi(beta - alpha - t + p)
+        else:
+            yield None
+
+
+def _word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
+    """Normalised segment lengths ``(6, 3, k)`` of the six words (NaN where a word does not exist)."""
+    out = np.full((6, 3, *np.shape(d)), np.nan)
+    for w, parts in enumerate(_word_parts(alpha, beta, d)):
+        if parts is not None:
+            ok, first, middle, last = parts
+            for i, seg in enumerate((first, middle, last)):
+                np.copyto(out[w, i], seg, where=ok)
     return out
+
+
+def _word_totals(alpha: FloatArray, beta: FloatArray, d: FloatArray, missing: float = math.nan) -> FloatArray:
+    """Normalised length ``(6, k)`` of each word (``missing`` where it does not exist): the sum over the
+    segments of :func:`_word_lengths`, in the same order (``(first + middle) + last``, as numpy reduces a
+    length-3 axis), without building the segments' array."""
+    out = np.full((6, *np.shape(d)), missing)
+    for w, parts in enumerate(_word_parts(alpha, beta, d)):
+        if parts is not None:
+            ok, first, middle, last = parts
+            np.copyto(out[w], first + middle + last, where=ok)
+    return out
+
+
+def least_word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
+    """Normalised length ``(k,)`` of the shortest of the six words (inf where none exists): the minimum over
+    the words of :func:`_word_totals` (a minimum is exact, so its order does not matter)."""
+    return np.asarray(_word_totals(alpha, beta, d, math.inf).min(axis=0), dtype=np.float64)
 
 
 #: Public name of the six-word length kernel (vectorised; used by the receding-horizon cost-to-go table).
@@ -220,11 +263,12 @@ def _normalise(
     return _mod2pi(th0 - phi), _mod2pi(th1 - phi), d
 
 
-def _lengths_to_goals(start_xy: FloatArray, th0: float, goal_xy: FloatArray, th1: FloatArray, r: float) -> FloatArray:
-    """Length (m) of every word to every goal: array ``(6, k)``, NaN where a word does not exist."""
+def _lengths_to_goals(
+    start_xy: FloatArray, th0: float, goal_xy: FloatArray, th1: FloatArray, r: float, missing: float = math.nan
+) -> FloatArray:
+    """Length (m) of every word to every goal: array ``(6, k)``, ``missing`` where a word does not exist."""
     alpha, beta, d = _normalise(start_xy, th0, goal_xy, th1, r)
-    segs = _word_lengths(alpha, beta, d)
-    return np.asarray(r * segs.sum(axis=1), dtype=np.float64)
+    return np.asarray(r * _word_totals(alpha, beta, d, missing), dtype=np.float64)
 
 
 def dubins_path(
@@ -366,8 +410,9 @@ def _shortest_path_to_circle(
 
         def length(ph: FloatArray, dirn: str = dirn) -> FloatArray:
             goal, th1 = _circle_goals(centre_xy, radius_m, ph, dirn)
-            lengths = _lengths_to_goals(start_xy, th0, goal, th1, r)
-            return np.asarray(np.nanmin(np.where(np.isnan(lengths), np.inf, lengths), axis=0), dtype=np.float64)
+            alpha, beta, d = _normalise(start_xy, th0, goal, th1, r)
+            # r times the least is the least of r times each: rounding is monotone, so the same bits
+            return np.asarray(r * least_word_lengths(alpha, beta, d), dtype=np.float64)
 
         values = length(phi)
         # local minima of the periodic sweep; refine the best few together by repeated zooming
@@ -417,7 +462,7 @@ def shortest_path_to_circle_per_word(
 
         def lengths(ph: FloatArray, dirn: str = dirn) -> FloatArray:  # (6, k), inf where a word does not exist
             goal, th1 = _circle_goals(centre_xy, radius_m, ph, dirn)
-            return np.nan_to_num(_lengths_to_goals(start_xy, th0, goal, th1, r), nan=np.inf)
+            return _lengths_to_goals(start_xy, th0, goal, th1, r, math.inf)
 
         values = lengths(phi)
         exists = np.isfinite(values).any(axis=1)
