@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from companion.planner._bound_side import _arc, side_word_lengths
 from companion.planner.dubins import _word_totals, least_word_lengths, word_lengths
 
 TWO_PI = 2.0 * math.pi
@@ -102,3 +103,89 @@ def test_word_totals_and_least_are_bit_identical_to_the_summed_segments(seed: in
     assert _same_bits(_word_totals(alpha, beta, d), totals)
     assert _same_bits(_word_totals(alpha, beta, d, math.inf), np.nan_to_num(totals, nan=np.inf))
     assert _same_bits(least_word_lengths(alpha, beta, d), np.nan_to_num(totals, nan=np.inf).min(axis=0))
+
+
+def _reference_side_word_lengths(
+    x0: np.ndarray,
+    y0: np.ndarray,
+    th0: float | np.ndarray,
+    x1: np.ndarray,
+    y1: np.ndarray,
+    th1: np.ndarray,
+    r_l: float,
+    r_r: float,
+) -> np.ndarray:
+    """The per-side words' least length, every word over every goal (the kernel before it skipped any)."""
+    c0, s0 = np.cos(th0), np.sin(th0)
+    c1, s1 = np.cos(th1), np.sin(th1)
+    # left (ccw) centres lie to the left of the heading, right (cw) ones to its right
+    lx0, ly0 = x0 - r_l * s0, y0 + r_l * c0
+    rx0, ry0 = x0 + r_r * s0, y0 - r_r * c0
+    lx1, ly1 = x1 - r_l * s1, y1 + r_l * c1
+    rx1, ry1 = x1 + r_r * s1, y1 - r_r * c1
+    out = np.full(np.broadcast(x0, th0, x1, th1).shape, np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # LSL and RSR: the outer tangent of two equal circles, parallel to the line of centres
+        for ax, ay, bx, by, r, sense in ((lx0, ly0, lx1, ly1, r_l, 1.0), (rx0, ry0, rx1, ry1, r_r, -1.0)):
+            dx, dy = bx - ax, by - ay
+            psi = np.arctan2(dy, dx)
+            arcs = _arc(sense * (psi - th0)) + _arc(sense * (th1 - psi))
+            out = np.minimum(out, r * arcs + np.hypot(dx, dy))
+            # one circle: the single arc (the tangent's direction above is then rounding)
+            same = np.hypot(dx, dy) <= 1e-9 * r
+            out = np.minimum(out, np.where(same, r * _arc(sense * (th1 - th0)), np.inf))
+        # LSR and RSL: the inner tangent; D = l e(psi) -/+ (r_L + r_R) e(psi + pi/2)
+        rr = r_l + r_r
+        for ax, ay, bx, by, r_a, r_b, sense in (
+            (lx0, ly0, rx1, ry1, r_l, r_r, 1.0),
+            (rx0, ry0, lx1, ly1, r_r, r_l, -1.0),
+        ):
+            dx, dy = bx - ax, by - ay
+            d2 = dx * dx + dy * dy
+            straight = np.sqrt(d2 - rr * rr)
+            psi = np.arctan2(dy, dx) + sense * np.arctan2(rr, straight)
+            length = r_a * _arc(sense * (psi - th0)) + straight + r_b * _arc(sense * (psi - th1))
+            out = np.minimum(out, np.where(d2 >= rr * rr, length, np.inf))
+        # LRL and RLR: a middle circle of the other side tangent to both end circles (two solutions)
+        for ax, ay, bx, by, r_o, r_m, sense in (
+            (lx0, ly0, lx1, ly1, r_l, r_r, 1.0),
+            (rx0, ry0, rx1, ry1, r_r, r_l, -1.0),
+        ):
+            dx, dy = bx - ax, by - ay
+            d = np.hypot(dx, dy)
+            h = np.sqrt((r_o + r_m) ** 2 - 0.25 * d * d)
+            ok = d <= 2.0 * (r_o + r_m)
+            if not np.any(ok):  # the end circles too far apart for a middle circle: no CCC word anywhere
+                continue
+            ux, uy = dx / np.maximum(d, 1e-300), dy / np.maximum(d, 1e-300)
+            for side in (1.0, -1.0):
+                mx = ax + 0.5 * dx - side * h * uy
+                my = ay + 0.5 * dy + side * h * ux
+                a12 = np.arctan2(my - ay, mx - ax)  # first centre to the middle one
+                a23 = np.arctan2(by - my, bx - mx)  # middle centre to the last one
+                psi1 = a12 + sense * math.pi / 2.0  # heading at the first tangency
+                psi2 = a23 - sense * math.pi / 2.0  # heading at the second tangency
+                length = (
+                    r_o * _arc(sense * (psi1 - th0))
+                    + r_m * _arc(sense * (psi1 - psi2))
+                    + r_o * _arc(sense * (th1 - psi2))
+                )
+                out = np.minimum(out, np.where(ok, length, np.inf))
+    return np.asarray(np.nan_to_num(out, nan=np.inf), dtype=np.float64)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_side_word_lengths_are_bit_identical_to_every_word_folded_in(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    k, m = int(rng.integers(1, 20)), int(rng.integers(1, 60))
+    x0, y0 = rng.normal(0.0, 400.0, (k, 1)), rng.normal(0.0, 400.0, (k, 1))
+    th0: float | np.ndarray = rng.uniform(-4.0, 4.0, (k, 1)) if seed % 2 else float(rng.uniform(-4.0, 4.0))
+    phi = rng.uniform(0.0, TWO_PI, (k, m))
+    radius = float(rng.uniform(50.0, 900.0))
+    x1, y1 = rng.normal(0.0, 300.0) + radius * np.cos(phi), rng.normal(0.0, 300.0) + radius * np.sin(phi)
+    th1 = phi + (math.pi / 2.0 if seed % 3 else -math.pi / 2.0)
+    if seed % 4 == 0:  # starts on the goals: the single-arc case
+        x1, y1, th1 = x0 + 0.0 * phi, y0 + 0.0 * phi, np.broadcast_to(th0, phi.shape) + 0.0 * phi
+    r_l, r_r = float(rng.uniform(50.0, 500.0)), float(rng.uniform(50.0, 500.0))
+    new = side_word_lengths(x0, y0, th0, x1, y1, th1, r_l, r_r)
+    assert _same_bits(new, _reference_side_word_lengths(x0, y0, th0, x1, y1, th1, r_l, r_r))

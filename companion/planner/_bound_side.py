@@ -122,44 +122,59 @@ def side_word_lengths(
     rx0, ry0 = x0 + r_r * s0, y0 - r_r * c0
     lx1, ly1 = x1 - r_l * s1, y1 + r_l * c1
     rx1, ry1 = x1 + r_r * s1, y1 - r_r * c1
-    out = np.full(np.broadcast(x0, th0, x1, th1).shape, np.inf)
+    # The words are folded into one running minimum in the order LSL, L, RSR, R, LSR, RSL, LRL (both middle
+    # circles), RLR. Where a word does not exist the minimum is left as it is (as np.minimum with inf would),
+    # and a word that exists for no goal is not computed.
+    out: FloatArray | None = None
     with np.errstate(invalid="ignore", divide="ignore"):
-        # LSL and RSR: the outer tangent of two equal circles, parallel to the line of centres
+        # LSL and RSR: the outer tangent of two equal circles, parallel to the line of centres (the CCC words
+        # below join the same two circles)
+        same_side: list[tuple[FloatArray, FloatArray, FloatArray]] = []
         for ax, ay, bx, by, r, sense in ((lx0, ly0, lx1, ly1, r_l, 1.0), (rx0, ry0, rx1, ry1, r_r, -1.0)):
             dx, dy = bx - ax, by - ay
+            centres_m = np.hypot(dx, dy)
+            same_side.append((dx, dy, centres_m))
             psi = np.arctan2(dy, dx)
             arcs = _arc(sense * (psi - th0)) + _arc(sense * (th1 - psi))
-            out = np.minimum(out, r * arcs + np.hypot(dx, dy))
+            length = r * arcs + centres_m
+            # the first word is the minimum so far: np.minimum(inf, x) is x (an array, to take the others in place)
+            out = np.asarray(length) if out is None else np.minimum(out, length, out=out)
             # one circle: the single arc (the tangent's direction above is then rounding)
-            same = np.hypot(dx, dy) <= 1e-9 * r
-            out = np.minimum(out, np.where(same, r * _arc(sense * (th1 - th0)), np.inf))
+            same = centres_m <= 1e-9 * r
+            if same.any():
+                np.minimum(out, r * _arc(sense * (th1 - th0)), out=out, where=same)
+        assert out is not None
         # LSR and RSL: the inner tangent; D = l e(psi) -/+ (r_L + r_R) e(psi + pi/2)
         rr = r_l + r_r
+        rr2 = rr * rr
         for ax, ay, bx, by, r_a, r_b, sense in (
             (lx0, ly0, rx1, ry1, r_l, r_r, 1.0),
             (rx0, ry0, lx1, ly1, r_r, r_l, -1.0),
         ):
             dx, dy = bx - ax, by - ay
             d2 = dx * dx + dy * dy
-            straight = np.sqrt(d2 - rr * rr)
+            ok = d2 >= rr2
+            if not ok.any():
+                continue
+            straight = np.sqrt(d2 - rr2)
             psi = np.arctan2(dy, dx) + sense * np.arctan2(rr, straight)
             length = r_a * _arc(sense * (psi - th0)) + straight + r_b * _arc(sense * (psi - th1))
-            out = np.minimum(out, np.where(d2 >= rr * rr, length, np.inf))
+            np.minimum(out, length, out=out, where=ok)
         # LRL and RLR: a middle circle of the other side tangent to both end circles (two solutions)
-        for ax, ay, bx, by, r_o, r_m, sense in (
-            (lx0, ly0, lx1, ly1, r_l, r_r, 1.0),
-            (rx0, ry0, rx1, ry1, r_r, r_l, -1.0),
+        for (dx, dy, d), ax, ay, bx, by, r_o, r_m, sense in (
+            (same_side[0], lx0, ly0, lx1, ly1, r_l, r_r, 1.0),
+            (same_side[1], rx0, ry0, rx1, ry1, r_r, r_l, -1.0),
         ):
-            dx, dy = bx - ax, by - ay
-            d = np.hypot(dx, dy)
-            h = np.sqrt((r_o + r_m) ** 2 - 0.25 * d * d)
             ok = d <= 2.0 * (r_o + r_m)
-            if not np.any(ok):  # the end circles too far apart for a middle circle: no CCC word anywhere
+            if not ok.any():  # the end circles too far apart for a middle circle: no CCC word anywhere
                 continue
-            ux, uy = dx / np.maximum(d, 1e-300), dy / np.maximum(d, 1e-300)
-            for side in (1.0, -1.0):
-                mx = ax + 0.5 * dx - side * h * uy
-                my = ay + 0.5 * dy + side * h * ux
+            h = np.sqrt((r_o + r_m) ** 2 - 0.25 * d * d)
+            d_safe = np.maximum(d, 1e-300)
+            ux, uy = dx / d_safe, dy / d_safe
+            mid_x, mid_y = ax + 0.5 * dx, ay + 0.5 * dy
+            # the middle centre side * h off the midpoint: (-h) u = -(h u) and a - (-b) = a + b, exactly
+            h_ux, h_uy = h * ux, h * uy
+            for mx, my in ((mid_x - h_uy, mid_y + h_ux), (mid_x + h_uy, mid_y - h_ux)):
                 a12 = np.arctan2(my - ay, mx - ax)  # first centre to the middle one
                 a23 = np.arctan2(by - my, bx - mx)  # middle centre to the last one
                 psi1 = a12 + sense * math.pi / 2.0  # heading at the first tangency
@@ -169,8 +184,10 @@ def side_word_lengths(
                     + r_m * _arc(sense * (psi1 - psi2))
                     + r_o * _arc(sense * (th1 - psi2))
                 )
-                out = np.minimum(out, np.where(ok, length, np.inf))
-    return np.asarray(np.nan_to_num(out, nan=np.inf), dtype=np.float64)
+                np.minimum(out, length, out=out, where=ok)
+    if not np.isfinite(out).all():  # only from non-finite inputs; as before, NaN -> inf and inf -> the largest float
+        out = np.nan_to_num(out, nan=np.inf)
+    return np.asarray(out, dtype=np.float64)
 
 
 def _lengths(
