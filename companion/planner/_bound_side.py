@@ -172,18 +172,19 @@ def side_word_lengths(
             d_safe = np.maximum(d, 1e-300)
             ux, uy = dx / d_safe, dy / d_safe
             mid_x, mid_y = ax + 0.5 * dx, ay + 0.5 * dy
-            # the middle centre side * h off the midpoint: (-h) u = -(h u) and a - (-b) = a + b, exactly
-            h_ux, h_uy = h * ux, h * uy
-            for mx, my in ((mid_x - h_uy, mid_y + h_ux), (mid_x + h_uy, mid_y - h_ux)):
-                a12 = np.arctan2(my - ay, mx - ax)  # first centre to the middle one
-                a23 = np.arctan2(by - my, bx - mx)  # middle centre to the last one
-                psi1 = a12 + sense * math.pi / 2.0  # heading at the first tangency
-                psi2 = a23 - sense * math.pi / 2.0  # heading at the second tangency
-                length = (
-                    r_o * _arc(sense * (psi1 - th0))
-                    + r_m * _arc(sense * (psi1 - psi2))
-                    + r_o * _arc(sense * (th1 - psi2))
-                )
+            # both middle circles at once, along a leading axis: the centre side * h off the midpoint, side = +-1
+            # ((side h) u = side (h u) exactly), so every element is the same arithmetic as one circle at a time
+            side = np.array([1.0, -1.0]).reshape((2,) + (1,) * np.ndim(h))
+            mx = mid_x - side * (h * uy)
+            my = mid_y + side * (h * ux)
+            a12 = np.arctan2(my - ay, mx - ax)  # first centre to the middle one
+            a23 = np.arctan2(by - my, bx - mx)  # middle centre to the last one
+            psi1 = a12 + sense * math.pi / 2.0  # heading at the first tangency
+            psi2 = a23 - sense * math.pi / 2.0  # heading at the second tangency
+            lengths = (
+                r_o * _arc(sense * (psi1 - th0)) + r_m * _arc(sense * (psi1 - psi2)) + r_o * _arc(sense * (th1 - psi2))
+            )
+            for length in lengths:  # the first middle circle, then the second
                 np.minimum(out, length, out=out, where=ok)
     if not np.isfinite(out).all():  # only from non-finite inputs; as before, NaN -> inf and inf -> the largest float
         out = np.nan_to_num(out, nan=np.inf)
