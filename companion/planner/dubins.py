@@ -18,7 +18,6 @@ below a millimetre, which is what a certificate needs.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
@@ -149,20 +148,25 @@ def _mod2pi(a: FloatArray) -> FloatArray:
     return np.mod(a, TWO_PI)
 
 
-#: One word's existence mask and its three normalised segment lengths (each valid where the mask is true).
-_WordParts = tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray]
+#: The six words' existence masks and normalised segment lengths, each ``(6, k)`` in :data:`WORDS` order.
+_WordSegments = tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray]
 
 
-def _word_parts(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> Iterator[_WordParts | None]:
-    """The six words in :data:`WORDS` order: each its existence mask and segment lengths, or None where it
-    exists for no goal (its lengths are then not computed: a far goal has no ``CCC`` word).
+def _word_segments(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> _WordSegments:
+    """``(exists, first, middle, last)``: each word's existence mask and its segment lengths (valid where it
+    exists), arrays ``(6, k)``. A word that exists for no goal is not computed (a far goal has no ``CCC`` word).
 
     Classic formulas in the frame where the goal lies on the +x axis at distance ``d`` (in turn radii),
     start heading ``alpha``, goal heading ``beta``. A subexpression that several words share is computed once,
     but only where it is literally the same expression in the same order (floating point is not associative:
     ``2 + d^2 - 2 cos(a - b) + 2 d (sa - sb)`` is summed left to right as written), so every length is
-    bit-identical to the formula spelled out per word.
+    bit-identical to the formula spelled out per word. The arcs' angles are reduced to ``[0, 2 pi)`` for all six
+    words in one call (np.mod is elementwise: the same bits as word by word), which is most of the saving where a
+    call has only tens of goals.
     """
+    shape = (6, *np.shape(d))
+    exists = np.empty(shape, dtype=bool)
+    first, middle, last = np.zeros(shape), np.zeros(shape), np.zeros(shape)  # the arcs before np.mod
     sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
     a_minus_b = alpha - beta
     cab = np.cos(a_minus_b)
@@ -177,57 +181,54 @@ def _word_parts(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> Iterator[
         lsl_rsr = 2.0 + dd - two_cab
         p2 = lsl_rsr + two_d_sa_sb
         tmp = np.arctan2(cb - ca, x_plus)
-        yield p2 >= 0, _mod2pi(-alpha + tmp), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(beta - tmp)
+        np.greater_equal(p2, 0, out=exists[0])
+        first[0], middle[0], last[0] = -alpha + tmp, np.sqrt(np.maximum(p2, 0.0)), beta - tmp
         p2 = lsl_rsr + two_d_sb_sa
         atan_rsr = np.arctan2(ca_cb, x_minus)  # RLR's too
-        yield p2 >= 0, _mod2pi(alpha - atan_rsr), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(-beta + atan_rsr)
+        np.greater_equal(p2, 0, out=exists[1])
+        first[1], middle[1], last[1] = alpha - atan_rsr, np.sqrt(np.maximum(p2, 0.0)), -beta + atan_rsr
         # LSR and RSL: d^2 - 2 + 2 cab +/- 2 d (sa + sb) (-2 + d^2 = d^2 - 2: addition commutes exactly)
         lsr_rsl = dd - 2.0 + two_cab
         two_d_sum = two_d * (sa + sb)
         p2 = lsr_rsl + two_d_sum
-        ok = p2 >= 0
-        if ok.any():
+        np.greater_equal(p2, 0, out=exists[2])
+        if exists[2].any():
             p = np.sqrt(np.maximum(p2, 0.0))
             tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
-            yield ok, _mod2pi(-alpha + tmp), p, _mod2pi(-_mod2pi(beta) + tmp)
-        else:
-            yield None
+            first[2], middle[2], last[2] = -alpha + tmp, p, -_mod2pi(beta) + tmp
         p2 = lsr_rsl - two_d_sum
-        ok = p2 >= 0
-        if ok.any():
+        np.greater_equal(p2, 0, out=exists[3])
+        if exists[3].any():
             p = np.sqrt(np.maximum(p2, 0.0))
             tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
-            yield ok, _mod2pi(alpha - tmp), p, _mod2pi(beta - tmp)
-        else:
-            yield None
+            first[3], middle[3], last[3] = alpha - tmp, p, beta - tmp
         # RLR and LRL: (6 - d^2 + 2 cab +/- 2 d (sa - sb)) / 8; none where the goal is too far for a middle circle
         ccc = 6.0 - dd + two_cab
-        c = (ccc + two_d_sa_sb) / 8.0
-        ok = np.abs(c) <= 1.0
-        if ok.any():
-            p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-            t = _mod2pi(alpha - atan_rsr + p / 2.0)
-            yield ok, t, p, _mod2pi(a_minus_b - t + p)
-        else:
-            yield None
-        c = (ccc + two_d_sb_sa) / 8.0
-        ok = np.abs(c) <= 1.0
-        if ok.any():
-            p = _mod2pi(TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-            t = _mod2pi(-alpha - np.arctan2(ca_cb, x_plus) + p / 2.0)
-            yield ok, t, p, _mod2pi(beta - alpha - t + p)
-        else:
-            yield None
+        c_rlr, c_lrl = (ccc + two_d_sa_sb) / 8.0, (ccc + two_d_sb_sa) / 8.0
+        np.less_equal(np.abs(c_rlr), 1.0, out=exists[4])
+        np.less_equal(np.abs(c_lrl), 1.0, out=exists[5])
+        rlr, lrl = bool(exists[4].any()), bool(exists[5].any())
+        if rlr or lrl:
+            # the middle arcs first: the first arcs need them
+            middle[4] = TWO_PI - np.arccos(np.clip(c_rlr, -1.0, 1.0))
+            middle[5] = TWO_PI - np.arccos(np.clip(c_lrl, -1.0, 1.0))
+            middle[4:] = _mod2pi(middle[4:])
+            first[4] = alpha - atan_rsr + middle[4] / 2.0
+            first[5] = -alpha - np.arctan2(ca_cb, x_plus) + middle[5] / 2.0
+        first = _mod2pi(first)
+        if rlr or lrl:  # the last arcs need the first ones
+            last[4] = a_minus_b - first[4] + middle[4]
+            last[5] = beta - alpha - first[5] + middle[5]
+        last = _mod2pi(last)
+    return exists, first, middle, last
 
 
 def _word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
     """Normalised segment lengths ``(6, 3, k)`` of the six words (NaN where a word does not exist)."""
+    exists, *segments = _word_segments(alpha, beta, d)
     out = np.full((6, 3, *np.shape(d)), np.nan)
-    for w, parts in enumerate(_word_parts(alpha, beta, d)):
-        if parts is not None:
-            ok, first, middle, last = parts
-            for i, seg in enumerate((first, middle, last)):
-                np.copyto(out[w, i], seg, where=ok)
+    for i, seg in enumerate(segments):
+        np.copyto(out[:, i], seg, where=exists)
     return out
 
 
@@ -235,12 +236,10 @@ def _word_totals(alpha: FloatArray, beta: FloatArray, d: FloatArray, missing: fl
     """Normalised length ``(6, k)`` of each word (``missing`` where it does not exist): the sum over the
     segments of :func:`_word_lengths`, in the same order (``(first + middle) + last``, as numpy reduces a
     length-3 axis), without building the segments' array."""
-    out = np.full((6, *np.shape(d)), missing)
-    for w, parts in enumerate(_word_parts(alpha, beta, d)):
-        if parts is not None:
-            ok, first, middle, last = parts
-            np.copyto(out[w], first + middle + last, where=ok)
-    return out
+    exists, first, middle, last = _word_segments(alpha, beta, d)
+    total = first + middle
+    total += last
+    return np.where(exists, total, missing)
 
 
 def least_word_lengths(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
