@@ -84,7 +84,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from companion.dynamics import VehicleLimits
-from companion.planner._bound_side import arrival_angles, side_word_lengths
+from companion.planner._bound_side import arrival_angles, periodic_minima, side_word_lengths
 from companion.planner.dubins import TWO_PI
 
 FloatArray = NDArray[np.float64]
@@ -204,16 +204,20 @@ class _Search:
         xy = np.asarray(starts_ne, dtype=float)[:, ::-1]
         th = math.pi / 2.0 - np.asarray(heading_rad, dtype=float)
         values = self.lengths(xy, th, turn, phi)
-        is_min = (values <= np.roll(values, 1, axis=1)) & (values <= np.roll(values, -1, axis=1))
+        is_min = periodic_minima(values)
         order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :_KEEP]
-        centres = np.take_along_axis(phi, order, axis=1)
-        best = values.min(axis=1)
         k = len(xy)
+        rows, cols = (
+            np.arange(k)[:, None],
+            np.arange(order.shape[1])[None, :],
+        )  # np.take_along_axis's picks, by fancy indexing (a tenth of its per-call cost)
+        centres = phi[rows, order]
+        best = values.min(axis=1)
         for _ in range(rounds):
             grid = centres[:, :, None] + half * offsets[None, None, :]
             vals = self.lengths(xy, th, turn, grid.reshape(k, -1)).reshape(grid.shape)
             j = np.argmin(vals, axis=2)
-            centres = np.take_along_axis(grid, j[:, :, None], axis=2)[:, :, 0]
+            centres = grid[rows, cols, j]
             best = np.minimum(best, vals.min(axis=(1, 2)))
             half *= 2.0 / (len(offsets) - 1)  # one step of the zoom's grid either side
         return best, centres

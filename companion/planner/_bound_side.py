@@ -69,7 +69,7 @@ from companion.planner.dubins import TWO_PI
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["arrival_angles", "side_lengths_to_circle", "side_radii_m", "side_word_lengths"]
+__all__ = ["arrival_angles", "periodic_minima", "side_lengths_to_circle", "side_radii_m", "side_word_lengths"]
 
 #: arrival angles searched on either side of the start's bearing from the centre, rad (1e-6 to 0.5, log-spaced)
 _NEAR_OFFSETS_RAD = np.logspace(-6.0, math.log10(0.5), 60)
@@ -87,6 +87,19 @@ def arrival_angles(starts_xy: FloatArray, centre_xy: FloatArray, n_sweep: int) -
     uniform = np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
     angles = np.concatenate([np.broadcast_to(uniform, (len(bearing), n_sweep)), bearing[:, None] + near], axis=1)
     return np.sort(np.mod(angles, TWO_PI), axis=1)
+
+
+def periodic_minima(values: FloatArray) -> NDArray[np.bool_]:
+    """Where each row of ``values`` (k, m) is at most both its neighbours, the ends wrapping round: the
+    comparisons with ``np.roll(values, +-1, axis=1)``, on shifted views instead of rolled copies (np.roll costs
+    some 10 us a call, on rows of a few hundred values)."""
+    after_prev = np.empty(values.shape, dtype=bool)  # at most the value before it
+    np.less_equal(values[:, 1:], values[:, :-1], out=after_prev[:, 1:])
+    np.less_equal(values[:, :1], values[:, -1:], out=after_prev[:, :1])
+    before_next = np.empty(values.shape, dtype=bool)  # at most the value after it
+    np.less_equal(values[:, :-1], values[:, 1:], out=before_next[:, :-1])
+    np.less_equal(values[:, -1:], values[:, :1], out=before_next[:, -1:])
+    return after_prev & before_next
 
 
 def side_radii_m(v_min_mps: float, accel_body_y_mps2: tuple[float, float], r_min_m: float) -> tuple[float, float]:
@@ -222,18 +235,22 @@ def side_lengths_to_circle(
     f = _lengths(starts_xy, th0, centre_xy, radius_m, direction, r_left_m, r_right_m)
     phi = arrival_angles(starts_xy, centre_xy, n_sweep)
     values = f(phi)
-    is_min = (values <= np.roll(values, 1, axis=1)) & (values <= np.roll(values, -1, axis=1))
+    is_min = periodic_minima(values)
     order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :4]
-    centres = np.take_along_axis(phi, order, axis=1)
+    k = len(starts_xy)
+    rows, cols = (
+        np.arange(k)[:, None],
+        np.arange(order.shape[1])[None, :],
+    )  # np.take_along_axis's picks, by fancy indexing (a tenth of its per-call cost)
+    centres = phi[rows, order]
     half = TWO_PI / n_sweep
     offsets = np.linspace(-1.0, 1.0, 21)
-    k = len(starts_xy)
     best = float(values.min())
     for _ in range(9):
         grid = centres[:, :, None] + half * offsets[None, None, :]
         vals = f(grid.reshape(k, -1)).reshape(grid.shape)
         j = np.argmin(vals, axis=2)
-        centres = np.take_along_axis(grid, j[:, :, None], axis=2)[:, :, 0]
+        centres = grid[rows, cols, j]
         best = min(best, float(vals.min()))
         half *= 0.2
     return min(best, math.pi * (r_left_m + r_right_m))

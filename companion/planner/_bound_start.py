@@ -68,7 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from companion.dynamics import VehicleLimits
-from companion.planner._bound_side import arrival_angles, side_lengths_to_circle
+from companion.planner._bound_side import arrival_angles, periodic_minima, side_lengths_to_circle
 from companion.planner.dubins import TWO_PI, least_word_lengths
 
 FloatArray = NDArray[np.float64]
@@ -170,19 +170,23 @@ def min_length_to_circle(
     th0 = math.pi / 2.0 - heading_rad
     phi = arrival_angles(starts_xy, centre_xy, n_sweep)
     values = _lengths(starts_xy, th0, centre_xy, radius_m, direction, turn_radius_m, phi)  # (k, m)
-    is_min = (values <= np.roll(values, 1, axis=1)) & (values <= np.roll(values, -1, axis=1))
+    is_min = periodic_minima(values)
     order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :4]
-    centres = np.take_along_axis(phi, order, axis=1)  # (k, 4)
+    k = len(starts_xy)
+    rows, cols = (
+        np.arange(k)[:, None],
+        np.arange(order.shape[1])[None, :],
+    )  # np.take_along_axis's picks, by fancy indexing (a tenth of its per-call cost)
+    centres = phi[rows, order]  # (k, 4)
     half = TWO_PI / n_sweep
     offsets = np.linspace(-1.0, 1.0, 21)
-    k = len(starts_xy)
     best = np.full(k, np.inf)
     for _ in range(9):
         grid = centres[:, :, None] + half * offsets[None, None, :]  # (k, 4, 21)
         vals = _lengths(starts_xy, th0, centre_xy, radius_m, direction, turn_radius_m, grid.reshape(k, -1))
         vals = vals.reshape(grid.shape)
         j = np.argmin(vals, axis=2)
-        centres = np.take_along_axis(grid, j[:, :, None], axis=2)[:, :, 0]
+        centres = grid[rows, cols, j]
         best = np.minimum(best, vals.min(axis=(1, 2)))
         half *= 0.2
     return float(min(best.min(), values.min()))
