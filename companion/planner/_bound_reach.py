@@ -128,6 +128,7 @@ _FINE_ROUNDS = 2
 _WINDOW_RAD = 0.12
 _WINDOW_POINTS = 9
 _WINDOW_STEP_RAD = 2.0 * _WINDOW_RAD / (_WINDOW_POINTS - 1)
+_WINDOW_NEAR_RAD = np.linspace(-_WINDOW_RAD, _WINDOW_RAD, _WINDOW_POINTS)  # the window's offsets
 _WINDOW_ROUNDS = 2
 #: arrival angles either side of a start's bearing from the centre, searched where the start is near the circle
 _NEAR_BEARING_RAD = np.concatenate(
@@ -234,8 +235,7 @@ def _window(
     close to one already searched. With ``starts_ne`` (k, 2), also the angles next to each start's own bearing
     from the circle's centre (``centre_ne``), where a start near the circle joins it, in a basin that moves with
     the start and is far narrower than the window's step."""
-    near = np.linspace(-_WINDOW_RAD, _WINDOW_RAD, _WINDOW_POINTS)
-    phi = (centres[:, :, None] + near[None, None, :]).reshape(len(centres), -1)
+    phi = (centres[:, :, None] + _WINDOW_NEAR_RAD[None, None, :]).reshape(len(centres), -1)
     if starts_ne is not None and centre_ne is not None:
         rel = starts_ne - centre_ne
         bearing = np.arctan2(rel[:, 0], rel[:, 1])  # internal frame: x = east, y = north

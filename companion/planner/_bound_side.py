@@ -73,6 +73,9 @@ __all__ = ["arrival_angles", "periodic_minima", "side_lengths_to_circle", "side_
 
 #: arrival angles searched on either side of the start's bearing from the centre, rad (1e-6 to 0.5, log-spaced)
 _NEAR_OFFSETS_RAD = np.logspace(-6.0, math.log10(0.5), 60)
+#: the zoom's grid around a minimum, in half-widths (a constant: np.linspace costs some 10 us a call)
+_ZOOM_OFFSETS = np.linspace(-1.0, 1.0, 21)
+_ZOOM_OFFSETS.setflags(write=False)
 #: an arc this close to a full turn is taken as empty, rad (rounding; the bound may only err low)
 _ARC_EPS_RAD = 1e-9
 
@@ -244,7 +247,7 @@ def side_lengths_to_circle(
     )  # np.take_along_axis's picks, by fancy indexing (a tenth of its per-call cost)
     centres = phi[rows, order]
     half = TWO_PI / n_sweep
-    offsets = np.linspace(-1.0, 1.0, 21)
+    offsets = _ZOOM_OFFSETS
     best = float(values.min())
     for _ in range(9):
         grid = centres[:, :, None] + half * offsets[None, None, :]

@@ -75,6 +75,9 @@ FloatArray = NDArray[np.float64]
 
 __all__ = ["braking_distance_m", "compression", "fast_start_bound_m", "min_length_to_circle"]
 
+#: the zoom's grid around a minimum, in half-widths (a constant: np.linspace costs some 10 us a call)
+_ZOOM_OFFSETS = np.linspace(-1.0, 1.0, 21)
+_ZOOM_OFFSETS.setflags(write=False)
 #: Riemann-sum bins over the braking distance (more bins: a bound closer to the exact integrals).
 _BINS = 400
 #: grid of the rectangle that encloses ``U`` (forward x lateral points)
@@ -179,7 +182,7 @@ def min_length_to_circle(
     )  # np.take_along_axis's picks, by fancy indexing (a tenth of its per-call cost)
     centres = phi[rows, order]  # (k, 4)
     half = TWO_PI / n_sweep
-    offsets = np.linspace(-1.0, 1.0, 21)
+    offsets = _ZOOM_OFFSETS
     best = np.full(k, np.inf)
     for _ in range(9):
         grid = centres[:, :, None] + half * offsets[None, None, :]  # (k, 4, 21)

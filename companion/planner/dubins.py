@@ -42,6 +42,10 @@ __all__ = [
     "word_lengths",
 ]
 
+#: the zoom's grid around a minimum, in half-widths (a constant: np.linspace costs some 10 us a call)
+_ZOOM_OFFSETS = np.linspace(-1.0, 1.0, 21)
+_ZOOM_OFFSETS.setflags(write=False)
+
 # The six words, as segment kinds.
 WORDS: tuple[str, ...] = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
 
@@ -209,9 +213,10 @@ def _word_segments(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> _WordS
         np.less_equal(np.abs(c_lrl), 1.0, out=exists[5])
         rlr, lrl = bool(exists[4].any()), bool(exists[5].any())
         if rlr or lrl:
-            # the middle arcs first: the first arcs need them
-            middle[4] = TWO_PI - np.arccos(np.clip(c_rlr, -1.0, 1.0))
-            middle[5] = TWO_PI - np.arccos(np.clip(c_lrl, -1.0, 1.0))
+            # the middle arcs first: the first arcs need them. Unclipped: where the word exists |c| <= 1, where
+            # clipping changes no bit; elsewhere arccos's NaN is masked like any other value
+            middle[4] = TWO_PI - np.arccos(c_rlr)
+            middle[5] = TWO_PI - np.arccos(c_lrl)
             middle[4:] = _mod2pi(middle[4:])
             first[4] = alpha - atan_rsr + middle[4] / 2.0
             first[5] = -alpha - np.arctan2(ca_cb, x_plus) + middle[5] / 2.0
@@ -420,7 +425,7 @@ def _shortest_path_to_circle(
         minima = np.flatnonzero((values <= prev) & (values <= nxt))
         centres = phi[minima[np.argsort(values[minima])][:4]]
         half = TWO_PI / n_sweep
-        offsets = np.linspace(-1.0, 1.0, 21)
+        offsets = _ZOOM_OFFSETS
         for _ in range(9):
             grid = centres[:, None] + half * offsets[None, :]
             vals = length(grid.ravel()).reshape(grid.shape)
@@ -467,7 +472,7 @@ def shortest_path_to_circle_per_word(
         exists = np.isfinite(values).any(axis=1)
         centres = phi[np.argmin(values, axis=1)]
         half = TWO_PI / n_sweep
-        offsets = np.linspace(-1.0, 1.0, 21)
+        offsets = _ZOOM_OFFSETS
         rows = np.arange(6)
         for _ in range(9):
             grid = centres[:, None] + half * offsets[None, :]  # (6, 21): each word zooms on its own minimum
