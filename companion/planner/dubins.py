@@ -213,10 +213,9 @@ def _word_segments(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> _WordS
         np.less_equal(np.abs(c_lrl), 1.0, out=exists[5])
         rlr, lrl = bool(exists[4].any()), bool(exists[5].any())
         if rlr or lrl:
-            # the middle arcs first: the first arcs need them. Unclipped: where the word exists |c| <= 1, where
-            # clipping changes no bit; elsewhere arccos's NaN is masked like any other value
-            middle[4] = TWO_PI - np.arccos(c_rlr)
-            middle[5] = TWO_PI - np.arccos(c_lrl)
+            # the middle arcs first: the first arcs need them
+            middle[4] = TWO_PI - np.arccos(np.clip(c_rlr, -1.0, 1.0))
+            middle[5] = TWO_PI - np.arccos(np.clip(c_lrl, -1.0, 1.0))
             middle[4:] = _mod2pi(middle[4:])
             first[4] = alpha - atan_rsr + middle[4] / 2.0
             first[5] = -alpha - np.arctan2(ca_cb, x_plus) + middle[5] / 2.0
