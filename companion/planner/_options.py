@@ -25,8 +25,9 @@ class PlannerOptions:
     walk_down_steps: int = 6  #: steps down in t_f from the quickest feasible plan while the cost falls
     walk_down_iter: int = 20  #: ... each in at most this many SLSQP iterations (those that succeed take 2-17)
     #: SLSQP iterations of a probe near a feasible plan (walking up in t_f, polishing the minimum), with no retry
-    #: from the speed profile: it starts from that plan's optimum, and an infeasible probe is the costly kind
-    probe_max_iter: int = 40
+    #: from the speed profile: it starts from that plan's optimum, and an infeasible probe is the costly kind (on
+    #: seeds 1-3 the feasible ones took 2-29, while the infeasible ones that ran on took 33-40)
+    probe_max_iter: int = 30
     outer_iter_budget: int = 800  #: SLSQP iterations one plan may spend before it keeps the best it found
     time_budget_s: float | None = None  #: wall-clock time after which the outer search keeps its best (None: no limit)
     tie_max_iter: int = 15  #: iterations allowed to a tie-break probe (a quicker, equally short plan)
