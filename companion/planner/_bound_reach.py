@@ -197,11 +197,12 @@ class _Search:
         half: float,
         rounds: int,
         offsets: FloatArray = _ZOOM_OFFSETS,
-    ) -> tuple[FloatArray, FloatArray]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Least length per start (k,), m, over the arrival angles ``phi`` (k, m, sorted per row) and ``rounds``
-        zooms of half-width ``half`` (rad, the step of ``phi``) around the best ``_KEEP`` local minima; and the
-        angles those zooms end at (k, _KEEP), rad. ``turn`` (k,): the arrival heading's offset from the arrival
-        angle (+pi/2 ``ccw``, -pi/2 ``cw``, internal frame)."""
+        zooms of half-width ``half`` (rad, the step of ``phi``) around the best ``_KEEP`` local minima; the angles
+        those zooms end at (k, _KEEP), rad, and the lengths there (k, _KEEP), m (already computed: the gradient
+        step reuses them instead of calling the kernel again). ``turn`` (k,): the arrival heading's offset from
+        the arrival angle (+pi/2 ``ccw``, -pi/2 ``cw``, internal frame)."""
         xy = np.asarray(starts_ne, dtype=float)[:, ::-1]
         th = math.pi / 2.0 - np.asarray(heading_rad, dtype=float)
         values = self.lengths(xy, th, turn, phi)
@@ -212,16 +213,16 @@ class _Search:
             np.arange(k)[:, None],
             np.arange(order.shape[1])[None, :],
         )  # np.take_along_axis's picks, by fancy indexing (a tenth of its per-call cost)
-        centres = phi[rows, order]
+        centres, at_centres = phi[rows, order], values[rows, order]
         best = values.min(axis=1)
         for _ in range(rounds):
             grid = centres[:, :, None] + half * offsets[None, None, :]
             vals = self.lengths(xy, th, turn, grid.reshape(k, -1)).reshape(grid.shape)
             j = np.argmin(vals, axis=2)
-            centres = grid[rows, cols, j]
+            centres, at_centres = grid[rows, cols, j], vals[rows, cols, j]
             best = np.minimum(best, vals.min(axis=(1, 2)))
             half *= 2.0 / (len(offsets) - 1)  # one step of the zoom's grid either side
-        return best, centres
+        return best, centres, at_centres
 
     def goal_ne(self, phi: FloatArray) -> FloatArray:
         """The arrival point of arrival angle ``phi`` (internal frame), NED (..., 2), m."""
@@ -348,7 +349,7 @@ def reach_bounds_m(
         pts = support(rows, tf, bearing[:, None] + spread[None, :])
         k, q = pts.shape[:2]
         r_q, tf_q = np.repeat(rows, q), np.repeat(tf, q)
-        d, arr = search.run(
+        d, arr, _ = search.run(
             pts.reshape(-1, 2),
             tf_q,
             turn_p[r_q],
@@ -367,7 +368,7 @@ def reach_bounds_m(
     tf = th_lo[rows] + np.tile(np.linspace(0.0, 1.0, _HEADINGS), n_p) * (th_hi - th_lo)[rows]
     k = len(rows)
     rep = support(rows, tf, np.broadcast_to(_FIXED_RAD, (k, len(_FIXED_RAD)))).mean(axis=1)
-    d_rep, arrivals = search.run(
+    d_rep, arrivals, at = search.run(
         rep,
         tf,
         turn_p[rows],
@@ -378,12 +379,14 @@ def reach_bounds_m(
     )
     record(rows, rep, tf, d_rep, arrivals)
     # the gradient at the best arrival angle found (the envelope theorem: the same as D's own where D is smooth)
-    th_rep, turn_rep = math.pi / 2.0 - tf, turn_p[rows]
-    at = search.lengths(rep[:, ::-1], th_rep, turn_rep, arrivals)  # (k, _KEEP)
-    phi_best = arrivals[np.arange(k), np.argmin(at, axis=1)][:, None]
-    d_at = search.lengths(rep[:, ::-1], th_rep, turn_rep, phi_best)[:, 0]
-    d_north = search.lengths((rep + np.array([_NUDGE_M, 0.0]))[:, ::-1], th_rep, turn_rep, phi_best)[:, 0]
-    d_east = search.lengths((rep + np.array([0.0, _NUDGE_M]))[:, ::-1], th_rep, turn_rep, phi_best)[:, 0]
+    # (the lengths at the zoom's end points come from the search; both nudged points in one kernel call)
+    j_best = np.argmin(at, axis=1)
+    phi_best, d_at = arrivals[np.arange(k), j_best], at[np.arange(k), j_best]
+    nudged = np.concatenate([rep + np.array([_NUDGE_M, 0.0]), rep + np.array([0.0, _NUDGE_M])])
+    d_nudged = search.lengths(
+        nudged[:, ::-1], np.tile(math.pi / 2.0 - tf, 2), np.tile(turn_p[rows], 2), np.tile(phi_best, 2)[:, None]
+    )[:, 0]
+    d_north, d_east = d_nudged[:k], d_nudged[k:]
     bearing = np.arctan2(d_at - d_east, d_at - d_north)  # minus the gradient
     values, arrivals, bearing = fan(rows, tf, bearing, arrivals, _FAN_RAD)
     values = np.minimum(values, d_rep)
@@ -455,7 +458,7 @@ def reach_bounds_m(
         [np.flatnonzero(all_rows == j)[np.argsort(all_d[all_rows == j])[:_POLISH]] for j in range(n_p)]
     )
     half = _WINDOW_STEP_RAD * (2.0 / (len(_ZOOM_OFFSETS) - 1)) ** _WINDOW_ROUNDS
-    polished, _ = search.run(
+    polished, _, _ = search.run(
         all_xy[best],
         all_tf[best],
         turn_p[all_rows[best]],
