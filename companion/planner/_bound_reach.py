@@ -167,10 +167,20 @@ def support_points(ds: FloatArray, lo: FloatArray, hi: FloatArray, direction_rad
     each direction (``direction_rad`` (k, q), NED angles): (k, q, 2) north-east offsets from the start, m."""
     phi = np.asarray(direction_rad, dtype=float)[:, :, None]
     lo3, hi3 = lo[:, None, :], hi[:, None, :]
-    inside = np.mod(phi - lo3, TWO_PI) <= hi3 - lo3
+    # np.mod(phi - lo, 2 pi), as numpy defines it for a positive divisor (the exact fmod, a turn added where it is
+    # negative), at a third of its cost
+    wrapped = np.fmod(phi - lo3, TWO_PI)
+    np.add(wrapped, TWO_PI, out=wrapped, where=wrapped < 0.0)
+    inside = wrapped <= hi3 - lo3
     nearer_lo = np.cos(lo3 - phi) >= np.cos(hi3 - phi)
-    best = np.where(inside, phi, np.where(nearer_lo, lo3, hi3))
-    return np.stack([np.cos(best).sum(axis=2), np.sin(best).sum(axis=2)], axis=2) * ds[:, None, None]
+    # each bin's heading is the direction (inside its interval) or the nearer end: its cosine and sine are picked
+    # from those of the (k, q) directions and (k, bins) ends rather than computed over all (k, q, bins)
+    sums = []
+    for unit in (np.cos, np.sin):
+        of_best = np.where(nearer_lo, unit(lo)[:, None, :], unit(hi)[:, None, :])
+        np.copyto(of_best, unit(phi), where=inside)
+        sums.append(of_best.sum(axis=2))
+    return np.stack(sums, axis=2) * ds[:, None, None]
 
 
 class _Search:
