@@ -153,12 +153,30 @@ def heading_intervals(
 ) -> tuple[FloatArray, FloatArray]:
     """``(lo, hi)``: the binned intervals ``I(s)`` (module docstring), widened outwards, for final headings
     ``theta_f_rad`` (k,), rad (k, bins). ``turn_l``/``turn_r`` (k, bins): the most each bin turns left/right."""
-    fwd_l, fwd_r = np.cumsum(turn_l, axis=1), np.cumsum(turn_r, axis=1)  # Theta_side at each bin's end
-    bwd_l = np.cumsum(turn_l[:, ::-1], axis=1)[:, ::-1]  # int from the bin's start to the split
+    return _intervals(_turn_bounds(heading_rad, turn_l, turn_r), theta_f_rad)
+
+
+def _turn_bounds(
+    heading_rad: float, turn_l: FloatArray, turn_r: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The parts of :func:`heading_intervals` that do not depend on the final heading, rad (k, bins): the least
+    and most heading going forward (``theta0 -/+ Theta_side`` at each bin's end) and the most turn left and right
+    from each bin's start to the split (computed once per problem and indexed, not once per support call)."""
+    fwd_lo = heading_rad - np.cumsum(turn_l, axis=1)
+    fwd_hi = heading_rad + np.cumsum(turn_r, axis=1)
+    bwd_l = np.cumsum(turn_l[:, ::-1], axis=1)[:, ::-1]
     bwd_r = np.cumsum(turn_r[:, ::-1], axis=1)[:, ::-1]
+    return fwd_lo, fwd_hi, bwd_l, bwd_r
+
+
+def _intervals(
+    bounds: tuple[FloatArray, FloatArray, FloatArray, FloatArray], theta_f_rad: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`heading_intervals` from its :func:`_turn_bounds` (one row per final heading)."""
+    fwd_lo, fwd_hi, bwd_l, bwd_r = bounds
     tf = np.asarray(theta_f_rad, dtype=float)[:, None]
-    lo = np.maximum(heading_rad - fwd_l, tf - bwd_r)
-    hi = np.minimum(heading_rad + fwd_r, tf + bwd_l)
+    lo = np.maximum(fwd_lo, tf - bwd_r)
+    hi = np.minimum(fwd_hi, tf + bwd_l)
     return lo, np.maximum(hi, lo)
 
 
@@ -333,8 +351,10 @@ def reach_bounds_m(
     to_circle_m = abs(float(np.hypot(*(p0 - search.centre_ne))) - radius_m)
     near = to_circle_m < max(splits_m) + 2.0 * max(side_radii_m)
 
+    bounds_p = _turn_bounds(heading_rad, turn_l_p, turn_r_p)  # (P, bins) each
+
     def support(rows: IntArray, tf: FloatArray, dirs: FloatArray) -> FloatArray:
-        lo, hi = heading_intervals(heading_rad, turn_l_p[rows], turn_r_p[rows], tf)
+        lo, hi = _intervals((bounds_p[0][rows], bounds_p[1][rows], bounds_p[2][rows], bounds_p[3][rows]), tf)
         return np.asarray(support_points(ds_p[rows], lo, hi, dirs) + p0, dtype=np.float64)
 
     # every start searched: its problem, pose, least length so far and the arrival angles it ended at
