@@ -63,9 +63,9 @@ The argument fails where the rest of the path is a single arc: the poses from wh
 (its turning circle touching the circle) form, for a final heading, a circle of positions along which ``D`` has a
 V-shaped valley, and an extreme heading history (hard one way, then the other) ends on the set's boundary right
 on it. That valley is searched on its own (:func:`_single_arc_tails`, in closed form, over the outer polygon of
-the set's support half-planes: a superset, so its least value is at most the set's), on the final headings
-searched and on a grid of its own, refined. Without it, random cases with a constant curvature bound came out up
-to 1 % above the exact answer; with it, within 1e-5 of it.
+the set's support half-planes: a superset, so its least value is at most the set's), on a grid of final
+headings of its own (not the main search's), refined. Without it, random cases with a constant curvature bound
+came out up to 1 % above the exact answer; with it, within 1e-5 of it.
 
 It also fails next to the circle, where ``D`` has narrow valleys inside the set (a join a few metres away
 from some of its points and not from its boundary): where the least tail found is shorter than a v_min turn
@@ -457,8 +457,8 @@ def reach_bounds_m(
         arr_sel = np.where(better[:, None], arr_new, arr_sel)
         dir_sel = np.where(better, dir_new, dir_sel)
 
-    # the single-arc valley of D (see _single_arc_tails): at every final heading searched and on a grid of its
-    # own, refined around its best
+    # the single-arc valley of D (see _single_arc_tails): on a grid of final headings of its own, refined around
+    # its best
     def valley(v_rows: IntArray, v_tf: FloatArray) -> FloatArray:
         pts = support(v_rows, v_tf, np.broadcast_to(_POLYGON_RAD, (len(v_rows), len(_POLYGON_RAD))))
         sign = np.where(turn_p[v_rows] < 0.0, 1.0, -1.0)  # cw arrives at -pi/2 from the arrival angle
