@@ -361,11 +361,15 @@ def test_a_plan_does_not_depend_on_how_long_its_solves_take(monkeypatch: pytest.
     assert np.array_equal(slow.samples.a_east_mps2, quick.samples.a_east_mps2)
 
 
-def test_finer_grid_refinement_stops_once_a_refined_plan_is_certified(monkeypatch: pytest.MonkeyPatch) -> None:
-    # random-1-22: both best coarse candidates are 0.5-3 % above the bound on a short grid; the first one refined
-    # is certified, so the second (which could win at most certify_rel) is not solved (random-1-85 was such a case
-    # until the search's working-set stop found it a better coarse plan)
-    sc = random_scenarios(23, seed=1)[22]
+@pytest.mark.parametrize(("seed", "index", "within_rel"), [(1, 22, OPT.certify_rel), (3, 8, OPT.refine_enough_rel)])
+def test_finer_grid_refinement_stops_once_a_refined_plan_is_close_enough(
+    monkeypatch: pytest.MonkeyPatch, seed: int, index: int, within_rel: float
+) -> None:
+    # random-1-22 and random-3-8: both best coarse candidates are 0.5-3 % above the bound on a short grid; the
+    # first one refined is within 0.5 % (1-22) or within 1 % but not 0.5 % (3-8) of it, so the second (which could
+    # win at most that, and in 3-8 came out at 1.17 % when it was solved) is not (random-1-85 was such a case until
+    # the search's working-set stop found it a better coarse plan)
+    sc = random_scenarios(index + 1, seed=seed)[index]
     ctx = context(sc)
     coarse = shortest_candidates(ctx)
     eligible = [
@@ -384,5 +388,5 @@ def test_finer_grid_refinement_stops_once_a_refined_plan_is_certified(monkeypatc
 
     monkeypatch.setattr(_stages, "_split_and_polish", counted)
     (fine,) = finer_grid_refinement(ctx, coarse)
-    assert fine.result.cost <= ctx.lower_bound_m * (1 + OPT.certify_rel)
+    assert fine.result.cost <= ctx.lower_bound_m * (1 + within_rel)
     assert len(calls) == 1

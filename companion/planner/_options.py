@@ -45,6 +45,9 @@ class PlannerOptions:
     refine_max_gap: float = (
         0.03  #: ... if it is at most this far above the bound (a coarse grid costs a few %, not more)
     )
+    #: ... and a refined plan this close to the bound ends the refinement (the second candidate's was never the
+    #: better one in the six plans of seeds 1-3 that refined both, and costs as much again)
+    refine_enough_rel: float = 0.01
     #: the ``time`` plan's first solves: the quickest profile along the distance plan's path flown this much
     #: slower (the zero-order hold needs some slack at the limits), the next one only if the first fails
     time_profile_slack: tuple[float, ...] = (0.02, 0.05)

@@ -250,8 +250,8 @@ def finer_grid_refinement(ctx: PlanContext, candidates: list[Candidate]) -> list
     path closely (an arc flown as a few chords, each keeping the curvature limit between samples). If such a
     plan is not certified but within ``refine_max_gap`` of the bound (more is not the grid's doing), one inner
     solve on the finer grid improves it (:func:`_split_and_polish`). The two best candidates are refined: the
-    coarse grid's best final time need not be the fine grid's; but once a refined plan is certified (within
-    ``certify_rel``), as the search stops there, so does refinement.
+    coarse grid's best final time need not be the fine grid's; but once a refined plan is within
+    ``refine_enough_rel`` of the bound (1 %, the certificate the benchmark counts), refinement stops.
     """
     scenario, options, budget, lower_bound_m = ctx.scenario, ctx.options, ctx.budget, ctx.lower_bound_m
     best_fine: Candidate | None = None
@@ -269,8 +269,8 @@ def finer_grid_refinement(ctx: PlanContext, candidates: list[Candidate]) -> list
             and (best_fine is None or fine.result.cost < best_fine.result.cost)
         ):
             best_fine = fine
-        if best_fine is not None and best_fine.result.cost <= lower_bound_m * (1 + options.certify_rel):
-            break  # certified: the other refinement could win at most certify_rel, and costs as much again
+        if best_fine is not None and best_fine.result.cost <= lower_bound_m * (1 + options.refine_enough_rel):
+            break  # within refine_enough_rel: the other refinement could win at most that, and costs as much again
     return [] if best_fine is None else [best_fine]
 
 
