@@ -84,7 +84,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from companion.dynamics import VehicleLimits
-from companion.planner._bound_side import arrival_angles, periodic_minima, side_word_lengths
+from companion.planner._bound_side import arrival_angles, periodic_minima, side_start_centres, side_word_lengths
 from companion.planner.dubins import TWO_PI
 
 FloatArray = NDArray[np.float64]
@@ -209,12 +209,26 @@ class _Search:
         self.centre_xy = self.centre_ne[::-1]
         self.radius_m, self.r_l, self.r_r = radius_m, r_left_m, r_right_m
 
-    def lengths(self, xy: FloatArray, th: FloatArray, turn: FloatArray, phi: FloatArray) -> FloatArray:
+    def lengths(
+        self,
+        xy: FloatArray,
+        th: FloatArray,
+        turn: FloatArray,
+        phi: FloatArray,
+        start_centres: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
+    ) -> FloatArray:
+        """Least word length (k, m) from the starts ``xy`` (k, 2), ``th`` (k,) (internal frame) to the arrival
+        angles ``phi`` (k, m), m; ``start_centres``: :meth:`start_centres` of these starts, if already known."""
         gx = self.centre_xy[0] + self.radius_m * np.cos(phi)
         gy = self.centre_xy[1] + self.radius_m * np.sin(phi)
         return side_word_lengths(
-            xy[:, 0, None], xy[:, 1, None], th[:, None], gx, gy, phi + turn[:, None], self.r_l, self.r_r
+            xy[:, 0, None], xy[:, 1, None], th[:, None], gx, gy, phi + turn[:, None], self.r_l, self.r_r, start_centres
         )
+
+    def start_centres(self, xy: FloatArray, th: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The turning centres of the starts ``xy`` (k, 2), ``th`` (k,) that :meth:`lengths` needs: computed once
+        for a search's sweep and all its zoom rounds, which share the starts."""
+        return side_start_centres(xy[:, 0, None], xy[:, 1, None], th[:, None], self.r_l, self.r_r)
 
     def run(
         self,
@@ -233,7 +247,8 @@ class _Search:
         the arrival angle (+pi/2 ``ccw``, -pi/2 ``cw``, internal frame)."""
         xy = np.asarray(starts_ne, dtype=float)[:, ::-1]
         th = math.pi / 2.0 - np.asarray(heading_rad, dtype=float)
-        values = self.lengths(xy, th, turn, phi)
+        turn_centres_m = self.start_centres(xy, th)
+        values = self.lengths(xy, th, turn, phi, turn_centres_m)
         is_min = periodic_minima(values)
         order = np.argsort(np.where(is_min, values, np.inf), axis=1)[:, :_KEEP]
         k = len(xy)
@@ -245,7 +260,7 @@ class _Search:
         best = values.min(axis=1)
         for _ in range(rounds):
             grid = centres[:, :, None] + half * offsets[None, None, :]
-            vals = self.lengths(xy, th, turn, grid.reshape(k, -1)).reshape(grid.shape)
+            vals = self.lengths(xy, th, turn, grid.reshape(k, -1), turn_centres_m).reshape(grid.shape)
             j = np.argmin(vals, axis=2)
             centres, at_centres = grid[rows, cols, j], vals[rows, cols, j]
             best = np.minimum(best, vals.min(axis=(1, 2)))

@@ -78,6 +78,11 @@ _ZOOM_OFFSETS = np.linspace(-1.0, 1.0, 21)
 _ZOOM_OFFSETS.setflags(write=False)
 #: an arc this close to a full turn is taken as empty, rad (rounding; the bound may only err low)
 _ARC_EPS_RAD = 1e-9
+#: the most elements :func:`_arcs` puts in one buffer (64 kB)
+_FUSE_MAX_ELEMENTS = 8192
+#: the two middle circles' sides of the line of centres (a constant: np.array costs a few us a call)
+_SIDES = np.array([1.0, -1.0])
+_SIDES.setflags(write=False)
 
 
 def arrival_angles(starts_xy: FloatArray, centre_xy: FloatArray, n_sweep: int) -> FloatArray:
@@ -113,9 +118,48 @@ def side_radii_m(v_min_mps: float, accel_body_y_mps2: tuple[float, float], r_min
 
 def _arc(a: FloatArray) -> FloatArray:
     """An arc's angle in ``[0, 2 pi)``, rad; within 1e-9 rad of a full turn it counts as none (the rounding of
-    an arc that is exactly empty; a bound may only err low)."""
+    an arc that is exactly empty; a bound may only err low). ``np.mod``, 2.5 times faster; in place on one
+    temporary (the same operations on each element as ``max(b - 2 pi floor(b / 2 pi) - eps, 0)``, b = a + eps)."""
+    if np.ndim(a) == 0:  # a scalar: the expression itself (the in-place steps need an array)
+        c = a + _ARC_EPS_RAD
+        return np.maximum(c - TWO_PI * np.floor(c * (1.0 / TWO_PI)) - _ARC_EPS_RAD, 0.0)
     b = a + _ARC_EPS_RAD
-    return np.maximum(b - TWO_PI * np.floor(b * (1.0 / TWO_PI)) - _ARC_EPS_RAD, 0.0)  # np.mod, 2.5 times faster
+    turns = np.multiply(b, 1.0 / TWO_PI)
+    np.floor(turns, out=turns)
+    np.multiply(turns, TWO_PI, out=turns)  # 2 pi floor(..): multiplication commutes exactly
+    np.subtract(b, turns, out=b)
+    np.subtract(b, _ARC_EPS_RAD, out=b)
+    return np.maximum(b, 0.0, out=b)
+
+
+def _arcs(
+    sense: float, shape: tuple[int, ...], *pairs: tuple[FloatArray | float, FloatArray | float]
+) -> tuple[FloatArray, ...]:
+    """:func:`_arc` of ``sense * (a - b)`` for each pair, broadcast to ``shape``. On a few hundred elements,
+    where each numpy call's fixed cost is most of the time, the pairs share one buffer and one :func:`_arc` (a
+    dozen calls fewer per word); on more than :data:`_FUSE_MAX_ELEMENTS` one buffer costs more than it saves
+    (measured: twice the time on 25 000 elements, a fresh large allocation each call), and each pair has its own.
+    The same bits either way: ``-1.0 * x`` is ``-x`` exactly (a NaN's sign aside, and NaN ends as inf anyway)."""
+    size = len(pairs) * math.prod(shape)
+    if size > _FUSE_MAX_ELEMENTS:
+        return tuple(_arc(np.subtract(a, b) if sense > 0.0 else np.negative(np.subtract(a, b))) for a, b in pairs)
+    buf = np.empty((len(pairs), *shape))
+    for i, (a, b) in enumerate(pairs):
+        np.subtract(a, b, out=buf[i, ...])  # a view even where buf[i] is a scalar
+    if sense < 0.0:
+        np.negative(buf, out=buf)
+    return tuple(_arc(buf))
+
+
+def side_start_centres(
+    x0: FloatArray, y0: FloatArray, th0: float | FloatArray, r_l: float, r_r: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The start poses' left (ccw) and right (cw) turning centres ``(lx0, ly0, rx0, ry0)``, m (internal frame),
+    as :func:`side_word_lengths` computes them: a search that calls it many times from the same starts passes
+    them as ``start_centres`` and saves their eight numpy calls each time."""
+    c0, s0 = np.cos(th0), np.sin(th0)
+    # left (ccw) centres lie to the left of the heading, right (cw) ones to its right
+    return x0 - r_l * s0, y0 + r_l * c0, x0 + r_r * s0, y0 - r_r * c0
 
 
 def side_word_lengths(
@@ -127,15 +171,17 @@ def side_word_lengths(
     th1: FloatArray,
     r_l: float,
     r_r: float,
+    start_centres: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """Least length (m) of the six words with a radius per side between starts ``(x0, y0, th0)`` and goals
     ``(x1, y1, th1)`` (internal x = east, y = north, ccw angles; arrays broadcast together, a start heading per
-    start or one for all); inf where none exists. The ``CCC`` words are tried with both middle circles."""
-    c0, s0 = np.cos(th0), np.sin(th0)
+    start or one for all); inf where none exists. The ``CCC`` words are tried with both middle circles.
+    ``start_centres``: :func:`side_start_centres` of the starts, if already computed.
+
+    Each word's arcs go through one :func:`_arcs` call (a sense of -1 as a negated difference: ``-1.0 * x`` and
+    ``-x`` are the same bits)."""
+    lx0, ly0, rx0, ry0 = side_start_centres(x0, y0, th0, r_l, r_r) if start_centres is None else start_centres
     c1, s1 = np.cos(th1), np.sin(th1)
-    # left (ccw) centres lie to the left of the heading, right (cw) ones to its right
-    lx0, ly0 = x0 - r_l * s0, y0 + r_l * c0
-    rx0, ry0 = x0 + r_r * s0, y0 - r_r * c0
     lx1, ly1 = x1 - r_l * s1, y1 + r_l * c1
     rx1, ry1 = x1 + r_r * s1, y1 - r_r * c1
     # The words are folded into one running minimum in the order LSL, L, RSR, R, LSR, RSL, LRL (both middle
@@ -151,7 +197,8 @@ def side_word_lengths(
             centres_m = np.hypot(dx, dy)
             same_side.append((dx, dy, centres_m))
             psi = np.arctan2(dy, dx)
-            arcs = _arc(sense * (psi - th0)) + _arc(sense * (th1 - psi))
+            first, last = _arcs(sense, psi.shape, (psi, th0), (th1, psi))  # psi: the broadcast shape
+            arcs = first + last
             length = r * arcs + centres_m
             # the first word is the minimum so far: np.minimum(inf, x) is x (an array, to take the others in place)
             out = np.asarray(length) if out is None else np.minimum(out, length, out=out)
@@ -174,7 +221,8 @@ def side_word_lengths(
                 continue
             straight = np.sqrt(d2 - rr2)
             psi = np.arctan2(dy, dx) + sense * np.arctan2(rr, straight)
-            length = r_a * _arc(sense * (psi - th0)) + straight + r_b * _arc(sense * (psi - th1))
+            first, last = _arcs(sense, psi.shape, (psi, th0), (psi, th1))
+            length = r_a * first + straight + r_b * last
             np.minimum(out, length, out=out, where=ok)
         # LRL and RLR: a middle circle of the other side tangent to both end circles (two solutions)
         for (dx, dy, d), ax, ay, bx, by, r_o, r_m, sense in (
@@ -190,16 +238,15 @@ def side_word_lengths(
             mid_x, mid_y = ax + 0.5 * dx, ay + 0.5 * dy
             # both middle circles at once, along a leading axis: the centre side * h off the midpoint, side = +-1
             # ((side h) u = side (h u) exactly), so every element is the same arithmetic as one circle at a time
-            side = np.array([1.0, -1.0]).reshape((2,) + (1,) * np.ndim(h))
+            side = _SIDES.reshape((2,) + (1,) * np.ndim(h))
             mx = mid_x - side * (h * uy)
             my = mid_y + side * (h * ux)
             a12 = np.arctan2(my - ay, mx - ax)  # first centre to the middle one
             a23 = np.arctan2(by - my, bx - mx)  # middle centre to the last one
             psi1 = a12 + sense * math.pi / 2.0  # heading at the first tangency
             psi2 = a23 - sense * math.pi / 2.0  # heading at the second tangency
-            lengths = (
-                r_o * _arc(sense * (psi1 - th0)) + r_m * _arc(sense * (psi1 - psi2)) + r_o * _arc(sense * (th1 - psi2))
-            )
+            first, middle, last = _arcs(sense, psi1.shape, (psi1, th0), (psi1, psi2), (th1, psi2))
+            lengths = r_o * first + r_m * middle + r_o * last
             for length in lengths:  # the first middle circle, then the second
                 np.minimum(out, length, out=out, where=ok)
     if not np.isfinite(out).all():  # only from non-finite inputs; as before, NaN -> inf and inf -> the largest float
@@ -210,11 +257,14 @@ def side_word_lengths(
 def _lengths(
     starts_xy: FloatArray, th0: float, centre_xy: FloatArray, radius_m: float, direction: str, r_l: float, r_r: float
 ) -> Callable[[FloatArray], FloatArray]:
+    x0, y0 = starts_xy[:, 0, None], starts_xy[:, 1, None]
+    start_centres = side_start_centres(x0, y0, th0, r_l, r_r)  # the same starts in every call
+
     def f(phi: FloatArray) -> FloatArray:  # phi (k, m) -> (k, m)
         gx = centre_xy[0] + radius_m * np.cos(phi)
         gy = centre_xy[1] + radius_m * np.sin(phi)
         th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
-        return side_word_lengths(starts_xy[:, 0, None], starts_xy[:, 1, None], th0, gx, gy, th1, r_l, r_r)
+        return side_word_lengths(x0, y0, th0, gx, gy, th1, r_l, r_r, start_centres)
 
     return f
 
