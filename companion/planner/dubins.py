@@ -170,7 +170,7 @@ def _word_segments(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> _WordS
     """
     shape = (6, *np.shape(d))
     exists = np.empty(shape, dtype=bool)
-    first, middle, last = np.zeros(shape), np.zeros(shape), np.zeros(shape)  # the arcs before np.mod
+    first, middle, last = np.zeros((3, *shape))  # the arcs before np.mod, one allocation
     sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
     a_minus_b = alpha - beta
     cab = np.cos(a_minus_b)
@@ -180,50 +180,62 @@ def _word_segments(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> _WordS
     x_plus = d + sa - sb  # (d + sa) - sb
     x_minus = d - sa + sb  # (d - sa) + sb
     ca_cb = ca - cb
+    # The segments are written into their rows with out= (no temporary and copy per row): each numpy call has a
+    # fixed cost of about a microsecond, most of the time on the 84 goals of a zoom round. ``t - a`` stands for
+    # the formula's ``-a + t``: the same bits in IEEE arithmetic (x - y is x + (-y), and addition commutes).
     with np.errstate(invalid="ignore"):
         # LSL and RSR: 2 + d^2 - 2 cab + 2 d (sa - sb), and the same with sb - sa
         lsl_rsr = 2.0 + dd - two_cab
         p2 = lsl_rsr + two_d_sa_sb
         tmp = np.arctan2(cb - ca, x_plus)
         np.greater_equal(p2, 0, out=exists[0])
-        first[0], middle[0], last[0] = -alpha + tmp, np.sqrt(np.maximum(p2, 0.0)), beta - tmp
+        np.subtract(tmp, alpha, out=first[0])  # -alpha + tmp
+        np.sqrt(np.maximum(p2, 0.0), out=middle[0])
+        np.subtract(beta, tmp, out=last[0])
         p2 = lsl_rsr + two_d_sb_sa
         atan_rsr = np.arctan2(ca_cb, x_minus)  # RLR's too
         np.greater_equal(p2, 0, out=exists[1])
-        first[1], middle[1], last[1] = alpha - atan_rsr, np.sqrt(np.maximum(p2, 0.0)), -beta + atan_rsr
+        np.subtract(alpha, atan_rsr, out=first[1])
+        np.sqrt(np.maximum(p2, 0.0), out=middle[1])
+        np.subtract(atan_rsr, beta, out=last[1])  # -beta + atan_rsr
         # LSR and RSL: d^2 - 2 + 2 cab +/- 2 d (sa + sb) (-2 + d^2 = d^2 - 2: addition commutes exactly)
         lsr_rsl = dd - 2.0 + two_cab
         two_d_sum = two_d * (sa + sb)
         p2 = lsr_rsl + two_d_sum
         np.greater_equal(p2, 0, out=exists[2])
         if exists[2].any():
-            p = np.sqrt(np.maximum(p2, 0.0))
+            p = np.sqrt(np.maximum(p2, 0.0), out=middle[2])
             tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
-            first[2], middle[2], last[2] = -alpha + tmp, p, -_mod2pi(beta) + tmp
+            np.subtract(tmp, alpha, out=first[2])  # -alpha + tmp
+            np.subtract(tmp, _mod2pi(beta), out=last[2])  # -mod(beta) + tmp
         p2 = lsr_rsl - two_d_sum
         np.greater_equal(p2, 0, out=exists[3])
         if exists[3].any():
-            p = np.sqrt(np.maximum(p2, 0.0))
+            p = np.sqrt(np.maximum(p2, 0.0), out=middle[3])
             tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
-            first[3], middle[3], last[3] = alpha - tmp, p, beta - tmp
-        # RLR and LRL: (6 - d^2 + 2 cab +/- 2 d (sa - sb)) / 8; none where the goal is too far for a middle circle
+            np.subtract(alpha, tmp, out=first[3])
+            np.subtract(beta, tmp, out=last[3])
+        # RLR and LRL: (6 - d^2 + 2 cab +/- 2 d (sa - sb)) / 8; none where the goal is too far for a middle circle.
+        # Both words in one (2, k) array from here on (elementwise: the same bits as one word at a time).
         ccc = 6.0 - dd + two_cab
-        c_rlr, c_lrl = (ccc + two_d_sa_sb) / 8.0, (ccc + two_d_sb_sa) / 8.0
-        np.less_equal(np.abs(c_rlr), 1.0, out=exists[4])
-        np.less_equal(np.abs(c_lrl), 1.0, out=exists[5])
-        rlr, lrl = bool(exists[4].any()), bool(exists[5].any())
-        if rlr or lrl:
-            # the middle arcs first: the first arcs need them
-            middle[4] = TWO_PI - np.arccos(np.clip(c_rlr, -1.0, 1.0))
-            middle[5] = TWO_PI - np.arccos(np.clip(c_lrl, -1.0, 1.0))
-            middle[4:] = _mod2pi(middle[4:])
+        c_ccc = np.empty((2, *np.shape(d)))
+        np.add(ccc, two_d_sa_sb, out=c_ccc[0])  # RLR
+        np.add(ccc, two_d_sb_sa, out=c_ccc[1])  # LRL
+        np.divide(c_ccc, 8.0, out=c_ccc)
+        np.less_equal(np.abs(c_ccc), 1.0, out=exists[4:])
+        ccc_any = bool(exists[4:].any())
+        if ccc_any:
+            # the middle arcs first: the first arcs need them (clip as maximum then minimum: np.clip's own
+            # arithmetic, without its Python wrapper)
+            np.subtract(TWO_PI, np.arccos(np.minimum(np.maximum(c_ccc, -1.0), 1.0)), out=middle[4:])
+            np.mod(middle[4:], TWO_PI, out=middle[4:])
             first[4] = alpha - atan_rsr + middle[4] / 2.0
             first[5] = -alpha - np.arctan2(ca_cb, x_plus) + middle[5] / 2.0
-        first = _mod2pi(first)
-        if rlr or lrl:  # the last arcs need the first ones
+        np.mod(first, TWO_PI, out=first)
+        if ccc_any:  # the last arcs need the first ones
             last[4] = a_minus_b - first[4] + middle[4]
             last[5] = beta - alpha - first[5] + middle[5]
-        last = _mod2pi(last)
+        np.mod(last, TWO_PI, out=last)
     return exists, first, middle, last
 
 
@@ -410,12 +422,17 @@ def _shortest_path_to_circle(
     r, directions, phi = float(turn_radius_m), _directions(direction), np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
     best: tuple[float, str, float] | None = None
     for dirn in directions:
+        turn = math.pi / 2.0 if dirn == "ccw" else -math.pi / 2.0  # _circle_goals' arrival heading offset
 
-        def length(ph: FloatArray, dirn: str = dirn) -> FloatArray:
-            goal, th1 = _circle_goals(centre_xy, radius_m, ph, dirn)
-            alpha, beta, d = _normalise(start_xy, th0, goal, th1, r)
+        def length(ph: FloatArray, turn: float = turn) -> FloatArray:
+            # _circle_goals and _normalise spelled out on the goals' x and y apart (no (k, 2) array to stack and
+            # take apart again each zoom round): the same operations on each element
+            dx = (centre_xy[0] + radius_m * np.cos(ph)) - start_xy[0]
+            dy = (centre_xy[1] + radius_m * np.sin(ph)) - start_xy[1]
+            ang = np.arctan2(dy, dx)
+            alpha, beta = _mod2pi(th0 - ang), _mod2pi((ph + turn) - ang)
             # r times the least is the least of r times each: rounding is monotone, so the same bits
-            return np.asarray(r * least_word_lengths(alpha, beta, d), dtype=np.float64)
+            return np.asarray(r * least_word_lengths(alpha, beta, np.hypot(dx, dy) / r), dtype=np.float64)
 
         values = length(phi)
         # local minima of the periodic sweep; refine the best few together by repeated zooming
