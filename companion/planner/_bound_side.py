@@ -65,7 +65,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from companion.planner.dubins import TWO_PI
+from companion.planner.dubins import TWO_PI, tangent_goals_xy
 
 FloatArray = NDArray[np.float64]
 
@@ -261,9 +261,7 @@ def _lengths(
     start_centres = side_start_centres(x0, y0, th0, r_l, r_r)  # the same starts in every call
 
     def f(phi: FloatArray) -> FloatArray:  # phi (k, m) -> (k, m)
-        gx = centre_xy[0] + radius_m * np.cos(phi)
-        gy = centre_xy[1] + radius_m * np.sin(phi)
-        th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
+        gx, gy, th1 = tangent_goals_xy(centre_xy, radius_m, phi, direction)
         return side_word_lengths(x0, y0, th0, gx, gy, th1, r_l, r_r, start_centres)
 
     return f

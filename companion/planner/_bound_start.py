@@ -69,7 +69,7 @@ from numpy.typing import NDArray
 
 from companion.dynamics import VehicleLimits
 from companion.planner._bound_side import arrival_angles, periodic_minima, side_lengths_to_circle
-from companion.planner.dubins import TWO_PI, least_word_lengths
+from companion.planner.dubins import TWO_PI, least_word_lengths, tangent_goals_xy
 
 FloatArray = NDArray[np.float64]
 
@@ -140,9 +140,7 @@ def _lengths(
 ) -> FloatArray:
     """Shortest word length (m) from each start (k, 2) to the tangent pose at each arrival angle ``phi`` ((m,)
     or (k, m)): array (k, m) (internal x = east, y = north frame; inf where no word exists)."""
-    gx = centre_xy[0] + radius_m * np.cos(phi)
-    gy = centre_xy[1] + radius_m * np.sin(phi)
-    th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
+    gx, gy, th1 = tangent_goals_xy(centre_xy, radius_m, phi, direction)
     dx = gx - starts_xy[:, 0, None]
     dy = gy - starts_xy[:, 1, None]
     ang = np.arctan2(dy, dx)

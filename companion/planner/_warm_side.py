@@ -23,7 +23,14 @@ from typing import cast
 import numpy as np
 from numpy.typing import NDArray
 
-from companion.planner.dubins import TWO_PI, DubinsPath, DubinsSegment, DubinsToCircle, SegmentKind
+from companion.planner.dubins import (
+    TWO_PI,
+    DubinsPath,
+    DubinsSegment,
+    DubinsToCircle,
+    SegmentKind,
+    tangent_goals_xy,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -97,8 +104,7 @@ def _best(
     r_r: float,
 ) -> tuple[FloatArray, list[tuple[str, tuple[FloatArray, FloatArray, FloatArray]]]]:
     """The least word length at each arrival angle ``phi`` (inf where none exists), and every word's segments."""
-    gx, gy = centre_xy[0] + radius_m * np.cos(phi), centre_xy[1] + radius_m * np.sin(phi)
-    th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
+    gx, gy, th1 = tangent_goals_xy(centre_xy, radius_m, phi, direction)
     with np.errstate(invalid="ignore"):
         words = _words(x0, y0, th0, gx, gy, th1, r_l, r_r)
     totals = np.stack([np.nan_to_num(a + b + c, nan=np.inf) for _, (a, b, c) in words])

@@ -39,6 +39,7 @@ __all__ = [
     "least_word_lengths",
     "shortest_path_to_circle",
     "shortest_path_to_circle_per_word",
+    "tangent_goals_xy",
     "word_lengths",
 ]
 
@@ -342,13 +343,22 @@ class DubinsToCircle:
         return self.path.length_m
 
 
+def tangent_goals_xy(
+    centre_xy: FloatArray, radius_m: float, phi: FloatArray, direction: str
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The poses tangent to the circle at arrival angles ``phi`` (internal x = east, y = north frame, ccw angles
+    from +x): their x and y, m, and the heading, rad, of an orbit flown ``direction`` (``cw``/``ccw`` as seen from
+    above; ccw from above is counter-clockwise in this frame)."""
+    gx = centre_xy[0] + radius_m * np.cos(phi)
+    gy = centre_xy[1] + radius_m * np.sin(phi)
+    return gx, gy, phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
+
+
 def _circle_goals(
     centre_xy: FloatArray, radius_m: float, phi: FloatArray, direction: str
 ) -> tuple[FloatArray, FloatArray]:
-    goal = np.stack([centre_xy[0] + radius_m * np.cos(phi), centre_xy[1] + radius_m * np.sin(phi)], axis=-1)
-    # ccw (seen from above) = counter-clockwise in x=east, y=north
-    th1 = phi + (math.pi / 2.0 if direction == "ccw" else -math.pi / 2.0)
-    return goal, th1
+    gx, gy, th1 = tangent_goals_xy(centre_xy, radius_m, phi, direction)
+    return np.stack([gx, gy], axis=-1), th1
 
 
 def _to_xy(
@@ -422,15 +432,14 @@ def _shortest_path_to_circle(
     r, directions, phi = float(turn_radius_m), _directions(direction), np.linspace(0.0, TWO_PI, n_sweep, endpoint=False)
     best: tuple[float, str, float] | None = None
     for dirn in directions:
-        turn = math.pi / 2.0 if dirn == "ccw" else -math.pi / 2.0  # _circle_goals' arrival heading offset
 
-        def length(ph: FloatArray, turn: float = turn) -> FloatArray:
-            # _circle_goals and _normalise spelled out on the goals' x and y apart (no (k, 2) array to stack and
-            # take apart again each zoom round): the same operations on each element
-            dx = (centre_xy[0] + radius_m * np.cos(ph)) - start_xy[0]
-            dy = (centre_xy[1] + radius_m * np.sin(ph)) - start_xy[1]
+        def length(ph: FloatArray, dirn: str = dirn) -> FloatArray:
+            # _normalise spelled out on the goals' x and y apart (no (k, 2) array to stack and take apart again
+            # each zoom round): the same operations on each element
+            gx, gy, th1 = tangent_goals_xy(centre_xy, radius_m, ph, dirn)
+            dx, dy = gx - start_xy[0], gy - start_xy[1]
             ang = np.arctan2(dy, dx)
-            alpha, beta = _mod2pi(th0 - ang), _mod2pi((ph + turn) - ang)
+            alpha, beta = _mod2pi(th0 - ang), _mod2pi(th1 - ang)
             # r times the least is the least of r times each: rounding is monotone, so the same bits
             return np.asarray(r * least_word_lengths(alpha, beta, np.hypot(dx, dy) / r), dtype=np.float64)
 
