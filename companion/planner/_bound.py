@@ -103,6 +103,8 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
         )
         for d in directions
     }
+    # the arguments both fast-start terms begin with: the limits, the start (local NED) and the circle
+    start_and_circle = (lim, s0.position_ne, s0.speed_mps, s0.heading_rad, c.centre_ne, c.radius_m)
     out = math.inf
     # least old bound first: a direction's bound is at least its old one, so once that is not below the least
     # bound so far the direction cannot lower it, and its fast-start terms (tens of ms) are not computed
@@ -112,26 +114,11 @@ def lower_bound_m(scenario: Scenario, directions: list[Direction]) -> float:
             continue
         reach: dict[str, float] = {}
         if weak_start:  # the reachable-set bound, for the transfers at least s_b long
-            reach = reach_bounds_m(
-                lim,
-                s0.position_ne,
-                s0.speed_mps,
-                s0.heading_rad,
-                c.centre_ne,
-                c.radius_m,
-                [d],
-                (r_left, r_right),
-                [f * s_b for f in _SPLITS],
-            )
+            reach = reach_bounds_m(*start_and_circle, [d], (r_left, r_right), [f * s_b for f in _SPLITS])
         long_m = reach.get(d, 0.0)
         fast_start = partial(
             fast_start_bound_m,
-            lim,
-            s0.position_ne,
-            s0.speed_mps,
-            s0.heading_rad,
-            c.centre_ne,
-            c.radius_m,
+            *start_and_circle,
             d,
             long_bound_m=long_m,
             compress=long_m <= 0.0,  # the reachable set is rarely below the compression, and then by < 0.5 %
