@@ -42,6 +42,15 @@ def _sets(lim: VehicleLimits, v0: float, s_end: float, theta_f: np.ndarray) -> t
     return lo, hi, ds
 
 
+def _curvature_bounds(lim: VehicleLimits, v0: float, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``K_L(s)``, ``K_R(s)`` (1/m) written out from the module docstring, not taken from the module: the speed
+    squared falls at most ``2 |a_x,lo|`` per metre down to v_min, and each side turns at most ``min(1/r_min,
+    |a_y,side| / v^2)``."""
+    v2 = np.maximum(lim.v_min_mps**2, v0**2 - 2 * -lim.accel_body_x_mps2[0] * s)
+    k_l = np.minimum(1 / lim.r_min_m, -lim.accel_body_y_mps2[0] / v2)
+    return k_l, np.minimum(1 / lim.r_min_m, lim.accel_body_y_mps2[1] / v2)
+
+
 def test_the_sets_enclose_every_heading_history() -> None:
     # brute force: random bang / straight heading histories within the per-side curvature bounds (a box
     # asymmetric only at the start speed: the right side at r_min from the first metre, the left weak until s_b);
@@ -50,9 +59,7 @@ def test_the_sets_enclose_every_heading_history() -> None:
     s_b = braking_distance_m(lim, v0)
     s = np.linspace(0.0, s_b, 20001)
     ds = s[1] - s[0]
-    v2 = np.maximum(lim.v_min_mps**2, v0**2 - 2 * 2.0 * s)
-    k_l = np.minimum(1 / 260.0, 2.5 / v2)
-    k_r = np.minimum(1 / 260.0, 4.5 / v2)
+    k_l, k_r = _curvature_bounds(lim, v0, s)
     assert k_r[0] == pytest.approx(1 / 260.0) and k_l[0] < 0.6 * k_l[-1]  # the case the compression cannot see
     rng = np.random.default_rng(5)
     normals = np.linspace(0.0, 2 * math.pi, 72, endpoint=False)
@@ -84,8 +91,7 @@ def test_the_support_points_are_reached_by_feasible_heading_histories() -> None:
     s_b = braking_distance_m(lim, v0)
     s = np.linspace(0.0, s_b, 40001)
     ds = s[1] - s[0]
-    v2 = np.maximum(lim.v_min_mps**2, v0**2 - 2 * 2.0 * s)
-    k_l, k_r = np.minimum(1 / 260.0, 2.5 / v2), np.minimum(1 / 260.0, 4.5 / v2)
+    k_l, k_r = _curvature_bounds(lim, v0, s)
     cum_l = np.concatenate([[0.0], np.cumsum(0.5 * (k_l[1:] + k_l[:-1]) * ds)])
     cum_r = np.concatenate([[0.0], np.cumsum(0.5 * (k_r[1:] + k_r[:-1]) * ds)])
     for tf in (-0.3, 0.0, 0.25):
